@@ -1,0 +1,253 @@
+//! `clearsight detectability`: DSM → cell raster of Hv, Fcover and detectability.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clearsight::io::raster::{DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA};
+use clearsight::model::{RecallCurve, RecallModel};
+use clearsight::terrain::{self, DetectabilityParams, Plan};
+use clearsight::units::Length;
+use clearsight::Error;
+
+/// Arguments of `clearsight detectability`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The DSM (GeoTIFF or any GDAL raster in a metric CRS).
+    pub dsm: PathBuf,
+    /// Output GeoTIFF (cell resolution).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Object height Ho (metres, or with a unit: 2cm, 20mm); repeat for several. Default 2, 4, 6, 8 cm
+    /// (without --model). Uses the paper's recall curve.
+    #[arg(long = "object-height", value_name = "LENGTH")]
+    pub object_heights: Vec<Length>,
+    /// Gaussian σ of the high-pass.
+    #[arg(long, default_value = "0.125", value_name = "LENGTH")]
+    pub sigma: Length,
+    /// Cell side.
+    #[arg(long, default_value = "0.5", value_name = "LENGTH")]
+    pub cell: Length,
+    /// Quantile of vegetation height taken as Hv (0–1).
+    #[arg(long, default_value_t = 0.99)]
+    pub quantile: f64,
+    /// Least share of a cell's pixels that must be valid (0–1).
+    #[arg(long = "min-valid", default_value_t = 0.5)]
+    pub min_valid: f64,
+    /// Recall model (TOML): its classes give the bands (height and curve each).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Also write the full-resolution vegetation height (DSM high-pass) here.
+    #[arg(long = "vegetation-height", value_name = "TIF")]
+    pub vegetation_height: Option<PathBuf>,
+    /// DSM band to read.
+    #[arg(long, default_value_t = 1)]
+    pub band: usize,
+    /// Cell rows per processing strip (memory vs. overhead; results do not depend on it).
+    #[arg(long = "strip-cells", value_name = "N")]
+    pub strip_cells: Option<usize>,
+}
+
+/// A validated detectability job.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// Input DSM.
+    pub dsm: PathBuf,
+    /// DSM band.
+    pub band: usize,
+    /// Output cell raster.
+    pub output: PathBuf,
+    /// Optional vegetation-height raster.
+    pub vegetation_height: Option<PathBuf>,
+    /// Parameters.
+    pub params: DetectabilityParams,
+    /// Detector description.
+    pub detector: String,
+    /// Strip height in cell rows (None: about 1024 pixel rows).
+    pub strip_cells: Option<usize>,
+}
+
+/// Builds the object classes from `--model` and `--object-height`.
+///
+/// # Errors
+/// Model file errors; heights must be positive.
+pub fn classes(model: Option<&Path>, heights: &[Length]) -> anyhow::Result<RecallModel> {
+    let mut m = match model {
+        Some(p) => RecallModel::from_file(p)?,
+        None if heights.is_empty() => RecallModel::paper_at_heights(&[0.02, 0.04, 0.06, 0.08]),
+        None => RecallModel {
+            classes: vec![],
+            ..RecallModel::paper_at_heights(&[])
+        },
+    };
+    for h in heights {
+        if h.metres().is_nan() || h.metres() <= 0.0 {
+            return Err(Error::parameter(
+                "--object-height",
+                h,
+                "must be a positive length, e.g. 2cm",
+            )
+            .into());
+        }
+        let extra = RecallModel::paper_at_heights(&[h.metres()])
+            .classes
+            .remove(0);
+        if !m
+            .classes
+            .iter()
+            .any(|c| c.height_m == extra.height_m && c.curve == RecallCurve::PAPER)
+        {
+            m.classes.push(extra);
+        }
+    }
+    if m.default_class.is_empty() {
+        m.default_class = m
+            .classes
+            .first()
+            .map(|c| c.name.clone())
+            .unwrap_or_default();
+    }
+    Ok(m)
+}
+
+/// Runs `clearsight detectability`.
+///
+/// # Errors
+/// Bad input or parameters, I/O failures.
+pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+    let model = classes(a.model.as_deref(), &a.object_heights)?;
+    let job = Job {
+        dsm: a.dsm,
+        band: a.band,
+        output: a.output,
+        vegetation_height: a.vegetation_height,
+        params: DetectabilityParams {
+            sigma_m: a.sigma.metres(),
+            cell_m: a.cell.metres(),
+            quantile: a.quantile,
+            min_valid_frac: a.min_valid,
+            classes: model.classes,
+        },
+        detector: model.detector,
+        strip_cells: a.strip_cells,
+    };
+    let plan = execute(&job, quiet)?;
+    if !quiet {
+        eprintln!(
+            "wrote {} ({} bands: {})",
+            job.output.display(),
+            plan.band_names().len(),
+            plan.band_names().join(", ")
+        );
+    }
+    Ok(())
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Computes and writes the detectability raster (and optional vegetation height).
+///
+/// # Errors
+/// Bad input or parameters, I/O failures; on error nothing is left at the outputs.
+pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Plan> {
+    for out in std::iter::once(&job.output).chain(job.vegetation_height.as_ref()) {
+        if same_file(out, &job.dsm) {
+            anyhow::bail!(
+                "{}: refusing to write the output over the input DSM; choose another -o",
+                out.display()
+            );
+        }
+        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("cannot create folder {}", parent.display()))?;
+        }
+    }
+    let mut reader = DsmReader::open(&job.dsm, job.band)?;
+    let grid = reader.grid().clone();
+    let plan = job
+        .params
+        .plan(grid.pixel_size())
+        .with_context(|| format!("parameters for {}", job.dsm.display()))?;
+    let spec = cell_spec(job, &plan, &grid);
+    let veg = match &job.vegetation_height {
+        Some(p) => Some(GeoTiffWriter::create(
+            p,
+            &RasterSpec {
+                grid: grid.clone(),
+                band_names: vec!["vegetation_height_m".into()],
+                band_metadata: vec![vec![]],
+                metadata: spec.metadata.clone(),
+            },
+        )?),
+        None => None,
+    };
+    let mut writer = DetectabilityWriter {
+        cells: GeoTiffWriter::create(&job.output, &spec)?,
+        veg,
+    };
+    let strip = job
+        .strip_cells
+        .unwrap_or_else(|| (1024 / plan.rule.block_px).max(1));
+    let pb = crate::clearsight_cli::progress::bar(grid.height as u64, "DSM rows", quiet);
+    let stats = terrain::run(&mut reader, &mut writer, &plan, strip, &mut |done, _| {
+        pb.set_position(done as u64)
+    })?;
+    pb.finish_and_clear();
+    if stats.valid_cells == 0 {
+        return Err(Error::NoValidData {
+            path: job.dsm.clone(),
+            what: format!(
+                "no cell has {:.0} % valid pixels (nodata value {:?})",
+                job.params.min_valid_frac * 100.0,
+                reader.nodata()
+            ),
+        }
+        .into());
+    }
+    writer.finish()?;
+    Ok(plan)
+}
+
+fn cell_spec(job: &Job, plan: &Plan, grid: &clearsight::grid::Grid) -> RasterSpec {
+    let p = &job.params;
+    let metadata = vec![
+        ("CLEARSIGHT_VERSION".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("METHOD".into(), "Baur et al. 2024, Remote Sensing 16(12):2046: veg = DSM - Gaussian(DSM); Hv = quantile; Fcover = % veg > Ho; detectability = Recall(Fcover)".into()),
+        ("SOURCE_DSM".into(), job.dsm.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
+        ("SOURCE_BAND".into(), job.band.to_string()),
+        ("SIGMA_M".into(), p.sigma_m.to_string()),
+        ("SIGMA_PX".into(), plan.kernel.sigma_px.to_string()),
+        ("GAUSSIAN".into(), "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into()),
+        ("CELL_M".into(), p.cell_m.to_string()),
+        ("CELL_PX".into(), plan.rule.block_px.to_string()),
+        ("QUANTILE".into(), p.quantile.to_string()),
+        ("MIN_VALID_FRAC".into(), p.min_valid_frac.to_string()),
+        ("DETECTOR".into(), job.detector.clone()),
+        ("NODATA".into(), NODATA.to_string()),
+    ];
+    let mut band_metadata = vec![vec![("UNITS".to_string(), "m".to_string())]];
+    for c in &plan.classes {
+        let common = vec![
+            ("CLASS".to_string(), c.name.clone()),
+            ("OBJECT_HEIGHT_M".to_string(), c.height_m.to_string()),
+            ("RECALL_K".to_string(), c.curve.k.to_string()),
+            ("RECALL_X0".to_string(), c.curve.x0.to_string()),
+        ];
+        let mut f = common.clone();
+        f.push(("UNITS".into(), "percent".into()));
+        let mut d = common;
+        d.push(("UNITS".into(), "probability 0-1".into()));
+        band_metadata.push(f);
+        band_metadata.push(d);
+    }
+    RasterSpec {
+        grid: grid.coarsen(plan.rule.block_px),
+        band_names: plan.band_names(),
+        band_metadata,
+        metadata,
+    }
+}

@@ -1,0 +1,41 @@
+//! Command-line interface: argument types and dispatch. Each subcommand lives in its own
+//! module with an `Args` struct and a `run` function; arguments are validated into the
+//! library's parameter types before any work starts.
+
+pub mod detectability;
+pub mod progress;
+pub mod simulate;
+
+use clap::{Parser, Subcommand};
+
+/// What the UAV detector could not see: detectability maps and missed-mine estimates.
+#[derive(Debug, Parser)]
+#[command(name = "clearsight", version, about, long_about = None)]
+pub struct Cli {
+    /// No progress bar.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// DSM → vegetation height, foliar cover and detectability per cell (GeoTIFF).
+    Detectability(detectability::Args),
+    /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
+    Simulate(simulate::Args),
+}
+
+/// Runs the parsed command.
+///
+/// # Errors
+/// Whatever the subcommand fails with, with context.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Detectability(a) => detectability::run(a, cli.quiet),
+        Command::Simulate(a) => simulate::run(a, cli.quiet),
+    }
+}

@@ -1,0 +1,204 @@
+//! `clearsight simulate`: write a deterministic synthetic survey site.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clearsight::grid::Grid;
+use clearsight::io::raster::{GeoTiffWriter, RasterSpec};
+use clearsight::io::vector::{
+    feature, point, polygon, spatial_ref, wgs84, write_feature_collection, Reprojector,
+};
+use clearsight::model::RecallCurve;
+use clearsight::sim::{noise, on_footprint, Site, MINE_TYPES};
+use clearsight::units::Length;
+use ndarray::Array2;
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+
+/// Arguments of `clearsight simulate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Random seed: the same seed gives the same site, byte for byte.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Side of the square site, metres.
+    #[arg(long = "size-m", default_value_t = 40.0)]
+    pub size_m: f64,
+    /// Ground sampling distance (pixel size).
+    #[arg(long, default_value = "0.01", value_name = "LENGTH")]
+    pub gsd: Length,
+    /// EPSG code of the projected (metric) CRS to place the site in.
+    #[arg(long, default_value_t = 32636)]
+    pub epsg: u32,
+    /// Output folder.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Top-left corner of the site in its CRS (metres).
+const ORIGIN: (f64, f64) = (412_000.0, 5_598_000.0);
+const STRIP_ROWS: usize = 256;
+
+/// Runs `clearsight simulate`.
+///
+/// # Errors
+/// Bad parameters, I/O failures.
+pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+    let gsd = a.gsd.metres();
+    if !(gsd > 0.0 && gsd <= 0.1) {
+        anyhow::bail!(
+            "--gsd {gsd} m: give a pixel size above 0 and at most 10 cm, e.g. 0.01 or 1cm"
+        );
+    }
+    if !(a.size_m >= 2.0 && a.size_m <= 2000.0) {
+        anyhow::bail!("--size-m {}: give a site side from 2 to 2000 m", a.size_m);
+    }
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create folder {}", a.output.display()))?;
+    let site = Site {
+        seed: a.seed,
+        size_m: a.size_m,
+        gsd_m: gsd,
+    };
+    let crs = spatial_ref(&format!("EPSG:{}", a.epsg), "--epsg")?;
+    if crs.is_geographic() {
+        anyhow::bail!(
+            "--epsg {}: a geographic CRS; give a projected one in metres (a UTM zone, e.g. 32636)",
+            a.epsg
+        );
+    }
+    let n = site.pixels();
+    let grid = Grid {
+        width: n,
+        height: n,
+        geotransform: [ORIGIN.0, gsd, 0.0, ORIGIN.1, 0.0, -gsd],
+        crs_wkt: crs.to_wkt().context("CRS to WKT")?,
+    };
+    let mines = site.mines(&RecallCurve::PAPER);
+    let detections = site.detections(&mines);
+    write_dsm(&site, &grid, &mines, &a, quiet)?;
+
+    let to_wgs = Reprojector::new(&crs, &wgs84()?)?;
+    let world = |x: f64, y: f64| (ORIGIN.0 + x, ORIGIN.1 - y);
+    let mut truth = Vec::new();
+    for m in &mines {
+        let t = MINE_TYPES[m.kind];
+        let p = to_wgs.points(&[world(m.x_m, m.y_m)])?[0];
+        let props = obj(json!({
+            "id": m.id, "class": t.name, "height_m": t.height_m, "environment": m.environment.name(),
+            "true_cover_pct": round(m.true_cover_pct, 2), "p_detect": round(m.p_detect, 4), "detected": m.detected,
+        }));
+        truth.push(feature(point(p), props));
+    }
+    let mut dets = Vec::new();
+    for d in &detections {
+        let (x0, y0, x1, y1) = d.bbox;
+        let ring = to_wgs.points(&[
+            world(x0, y0),
+            world(x1, y0),
+            world(x1, y1),
+            world(x0, y1),
+            world(x0, y0),
+        ])?;
+        let props = obj(json!({"id": d.id, "class": d.class, "score": round(d.score, 3)}));
+        dets.push(feature(polygon(&[ring]), props));
+    }
+    let mut zones = Vec::new();
+    for (i, z) in site.zones().iter().enumerate() {
+        let ring: Vec<(f64, f64)> = z.ring.iter().map(|&(x, y)| world(x, y)).collect();
+        let props = obj(json!({"id": format!("Z{}", i + 1), "name": z.name}));
+        zones.push(feature(polygon(&[to_wgs.points(&ring)?]), props));
+    }
+    write_feature_collection(&a.output.join("truth.geojson"), &truth, None)?;
+    write_feature_collection(&a.output.join("detections.geojson"), &dets, None)?;
+    write_feature_collection(&a.output.join("zones.geojson"), &zones, None)?;
+    if !quiet {
+        let found = mines.iter().filter(|m| m.detected).count();
+        eprintln!(
+            "wrote {}: {n}×{n} px DSM, {} mines ({found} detected), {} detections, {} zones",
+            a.output.display(),
+            mines.len(),
+            detections.len(),
+            zones.len()
+        );
+    }
+    Ok(())
+}
+
+fn obj(v: Value) -> Map<String, Value> {
+    match v {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    }
+}
+
+fn round(v: f64, digits: i32) -> f64 {
+    let f = 10f64.powi(digits);
+    (v * f).round() / f
+}
+
+fn write_dsm(
+    site: &Site,
+    grid: &Grid,
+    mines: &[clearsight::sim::Mine],
+    a: &Args,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let spec = RasterSpec {
+        grid: grid.clone(),
+        band_names: vec!["dsm_m".into()],
+        band_metadata: vec![vec![("UNITS".into(), "m".into())]],
+        metadata: vec![
+            (
+                "CLEARSIGHT_VERSION".into(),
+                env!("CARGO_PKG_VERSION").into(),
+            ),
+            (
+                "SIMULATED".into(),
+                format!(
+                    "clearsight simulate --seed {} --size-m {} --gsd {}",
+                    a.seed, a.size_m, site.gsd_m
+                ),
+            ),
+        ],
+    };
+    let mut w = GeoTiffWriter::create(&a.output.join("dsm.tif"), &spec)?;
+    let n = grid.width;
+    let gsd = site.gsd_m;
+    let pb = crate::clearsight_cli::progress::bar(n as u64, "DSM rows", quiet);
+    for lo in (0..n).step_by(STRIP_ROWS) {
+        let hi = (lo + STRIP_ROWS).min(n);
+        let (y_lo, y_hi) = (lo as f64 * gsd - 0.1, hi as f64 * gsd + 0.1);
+        let near: Vec<_> = mines
+            .iter()
+            .filter(|m| m.y_m > y_lo && m.y_m < y_hi)
+            .collect();
+        let mut block = Array2::<f32>::zeros((hi - lo, n));
+        block
+            .axis_iter_mut(ndarray::Axis(0))
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(j, mut row)| {
+                let y = (lo + j) as f64 * gsd + 0.5 * gsd;
+                for (i, v) in row.iter_mut().enumerate() {
+                    let x = i as f64 * gsd + 0.5 * gsd;
+                    let ground = site.ground(x, y);
+                    let mut above = site.vegetation(x, y);
+                    for m in &near {
+                        if on_footprint(m, x, y) {
+                            above = above.max(MINE_TYPES[m.kind].height_m);
+                        }
+                    }
+                    // Photogrammetric noise of about ±1 mm.
+                    let jitter =
+                        0.002 * (noise::lattice(site.seed ^ 0xA0, i as i64, (lo + j) as i64) - 0.5);
+                    *v = (ground + above + jitter) as f32;
+                }
+            });
+        w.write_rows(0, lo, block.view())?;
+        pb.set_position(hi as u64);
+    }
+    pb.finish_and_clear();
+    w.finish()?;
+    Ok(())
+}

@@ -1,0 +1,150 @@
+//! The library's error type: every variant names the file or parameter at fault and,
+//! where there is one, the fix.
+
+use std::path::PathBuf;
+
+/// Errors from clearsight's library functions.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be opened as a raster.
+    #[error("{path}: cannot open as a raster ({message}); give a GeoTIFF or another GDAL-readable raster")]
+    NotARaster {
+        /// The file.
+        path: PathBuf,
+        /// What GDAL said.
+        message: String,
+    },
+    /// The file does not exist.
+    #[error("{path}: no such file")]
+    Missing {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The raster has no geotransform or no CRS.
+    #[error("{path}: {what}; assign one, e.g. `gdal_edit.py -a_srs EPSG:32636 -a_ullr ...` or export the DSM as a georeferenced GeoTIFF")]
+    NoGeoreference {
+        /// The file.
+        path: PathBuf,
+        /// What is missing.
+        what: String,
+    },
+    /// The raster's CRS is geographic (degrees), so pixel sizes are not metres.
+    #[error("{path}: CRS '{crs}' is geographic (degrees); reproject to a metric CRS first, e.g. `gdalwarp -t_srs EPSG:32636 in.tif out.tif` (use the UTM zone of the site)")]
+    GeographicCrs {
+        /// The file.
+        path: PathBuf,
+        /// CRS name.
+        crs: String,
+    },
+    /// The raster's CRS units are not metres.
+    #[error("{path}: CRS linear unit is '{unit}' ({metres} m), not metres; reproject to a metric CRS, e.g. with gdalwarp -t_srs EPSG:<UTM zone>")]
+    NonMetricCrs {
+        /// The file.
+        path: PathBuf,
+        /// The unit name.
+        unit: String,
+        /// Metres per unit.
+        metres: f64,
+    },
+    /// The geotransform is rotated or sheared.
+    #[error("{path}: the raster is rotated (geotransform {geotransform:?}); warp it north-up first, e.g. `gdalwarp in.tif out.tif`")]
+    Rotated {
+        /// The file.
+        path: PathBuf,
+        /// The geotransform.
+        geotransform: [f64; 6],
+    },
+    /// Pixels are not square.
+    #[error("{path}: pixels are not square ({dx} m × {dy} m); resample to square pixels, e.g. `gdalwarp -tr {dx} {dx} in.tif out.tif`")]
+    NonSquarePixels {
+        /// The file.
+        path: PathBuf,
+        /// Pixel width.
+        dx: f64,
+        /// Pixel height.
+        dy: f64,
+    },
+    /// The raster holds no valid pixel at all (or no cell with enough valid pixels).
+    #[error(
+        "{path}: {what}; check the nodata value (gdalinfo shows it) or the --min-valid setting"
+    )]
+    NoValidData {
+        /// The file.
+        path: PathBuf,
+        /// What was found.
+        what: String,
+    },
+    /// A band could not be read.
+    #[error("{path}: cannot read band {band}: {message}")]
+    RasterRead {
+        /// The file.
+        path: PathBuf,
+        /// Band number (1-based).
+        band: usize,
+        /// What GDAL said.
+        message: String,
+    },
+    /// An output could not be written.
+    #[error("{path}: cannot write: {message}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// A parameter is out of range.
+    #[error("{name} = {value}: {problem}")]
+    Parameter {
+        /// The parameter (as the CLI names it).
+        name: String,
+        /// The value given.
+        value: String,
+        /// What is wrong and how to fix it.
+        problem: String,
+    },
+    /// The recall model is unusable.
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    /// A vector file (GeoJSON, CSV) is unusable.
+    #[error("{path}: {message}")]
+    Vector {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the feature and field, and the fix.
+        message: String,
+    },
+    /// A coordinate reference system could not be read or used.
+    #[error("{what}: {message}")]
+    Crs {
+        /// Which CRS (file or option).
+        what: String,
+        /// What GDAL said.
+        message: String,
+    },
+    /// Plain I/O failure on a path.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// Result with the library's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// Builds a [`Error::Parameter`].
+    pub fn parameter(
+        name: &str,
+        value: impl std::fmt::Display,
+        problem: impl Into<String>,
+    ) -> Self {
+        Error::Parameter {
+            name: name.to_string(),
+            value: value.to_string(),
+            problem: problem.into(),
+        }
+    }
+}

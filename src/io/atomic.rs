@@ -1,0 +1,120 @@
+//! Atomic output: write to a hidden temporary file beside the target, rename on success.
+//!
+//! A run that fails or is interrupted leaves any earlier output untouched and no
+//! partial file behind.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// A file being written: lives at [`PendingFile::path`] until [`PendingFile::commit`]
+/// renames it onto the target; dropped uncommitted, it is deleted.
+#[derive(Debug)]
+pub struct PendingFile {
+    tmp: PathBuf,
+    target: PathBuf,
+    committed: bool,
+}
+
+impl PendingFile {
+    /// Prepares to write `target`.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when the target's folder does not exist.
+    pub fn new(target: &Path) -> Result<Self> {
+        let name = target.file_name().ok_or_else(|| Error::Write {
+            path: target.to_path_buf(),
+            message: "not a file name".into(),
+        })?;
+        let dir = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(Error::Write {
+                path: target.to_path_buf(),
+                message: format!("folder {} does not exist; create it first", dir.display()),
+            });
+        }
+        let tmp = dir.join(format!(
+            ".{}.partial-{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_file(&tmp);
+        Ok(PendingFile {
+            tmp,
+            target: target.to_path_buf(),
+            committed: false,
+        })
+    }
+
+    /// Where to write now.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// The final path.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Moves the finished file onto the target.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when the rename fails.
+    pub fn commit(mut self) -> Result<()> {
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::Write {
+            path: self.target.clone(),
+            message: e.to_string(),
+        })?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for PendingFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+            // GDAL may leave sidecars (e.g. .aux.xml) next to the temporary file.
+            let mut aux = self.tmp.clone().into_os_string();
+            aux.push(".aux.xml");
+            let _ = std::fs::remove_file(aux);
+        }
+    }
+}
+
+/// Writes `bytes` to `target` atomically.
+///
+/// # Errors
+/// [`Error::Write`] on any failure; the target is then unchanged.
+pub fn write_atomic(target: &Path, bytes: &[u8]) -> Result<()> {
+    let pending = PendingFile::new(target)?;
+    std::fs::write(pending.path(), bytes).map_err(|e| Error::Write {
+        path: target.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    pending.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uncommitted_file_vanishes_and_target_survives() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("out.txt");
+        std::fs::write(&target, "old").unwrap();
+        {
+            let p = PendingFile::new(&target).unwrap();
+            std::fs::write(p.path(), "half").unwrap();
+        }
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        write_atomic(&target, b"new").unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        assert!(PendingFile::new(&dir.path().join("nope/x.tif")).is_err());
+    }
+}

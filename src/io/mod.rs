@@ -1,0 +1,13 @@
+//! Everything that touches files: GDAL rasters, vector files, atomic output.
+//!
+//! Nothing outside this module opens a path; the algorithms receive arrays and values.
+
+pub mod atomic;
+pub mod raster;
+pub mod vector;
+
+/// Caps GDAL's block cache so memory stays flat whatever the raster size.
+pub fn init_gdal() {
+    // 64 MB is ample for strip-wise reading; GDAL's default is 5 % of RAM.
+    let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "64");
+}

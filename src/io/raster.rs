@@ -1,0 +1,380 @@
+//! GDAL raster I/O: the DSM reader (strip-wise, any numeric type, nodata and scale/offset
+//! applied) and tiled, compressed GeoTIFF writers that commit atomically.
+
+use std::path::{Path, PathBuf};
+
+use gdal::cpl::CslStringList;
+use gdal::raster::Buffer;
+use gdal::spatial_ref::SpatialRef;
+use gdal::{Dataset, DriverManager, Metadata};
+use ndarray::{Array2, ArrayView2};
+
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::io::atomic::PendingFile;
+use crate::terrain::{CellSink, RowSource};
+
+/// Nodata value written to clearsight's float rasters.
+pub const NODATA: f64 = -9999.0;
+
+/// Opens a raster with a clear error for missing files and non-rasters.
+///
+/// # Errors
+/// [`Error::Missing`], [`Error::NotARaster`].
+pub fn open_raster(path: &Path) -> Result<Dataset> {
+    if !path.exists() {
+        return Err(Error::Missing {
+            path: path.to_path_buf(),
+        });
+    }
+    let ds = Dataset::open(path).map_err(|e| Error::NotARaster {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    if ds.raster_count() == 0 {
+        return Err(Error::NotARaster {
+            path: path.to_path_buf(),
+            message: "the file has no raster band".into(),
+        });
+    }
+    Ok(ds)
+}
+
+/// Reads and checks a raster's georeferencing: a geotransform, a projected CRS in
+/// metres, north-up, square pixels.
+///
+/// # Errors
+/// [`Error::NoGeoreference`], [`Error::GeographicCrs`], [`Error::NonMetricCrs`],
+/// [`Error::Rotated`], [`Error::NonSquarePixels`].
+pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
+    let no_geo = |what: &str| Error::NoGeoreference {
+        path: path.to_path_buf(),
+        what: what.into(),
+    };
+    let gt = ds
+        .geo_transform()
+        .map_err(|_| no_geo("no geotransform (pixel positions unknown)"))?;
+    let wkt = ds.projection();
+    if wkt.trim().is_empty() {
+        return Err(no_geo("no coordinate reference system (CRS)"));
+    }
+    let srs = SpatialRef::from_wkt(&wkt).map_err(|e| Error::Crs {
+        what: path.display().to_string(),
+        message: format!("unreadable CRS: {e}"),
+    })?;
+    let name = srs.name().unwrap_or_else(|| "unnamed".into());
+    if srs.is_geographic() {
+        return Err(Error::GeographicCrs {
+            path: path.to_path_buf(),
+            crs: name,
+        });
+    }
+    let metres = srs.linear_units();
+    if (metres - 1.0).abs() > 1e-9 {
+        return Err(Error::NonMetricCrs {
+            path: path.to_path_buf(),
+            unit: srs.linear_units_name().unwrap_or_else(|| "unknown".into()),
+            metres,
+        });
+    }
+    if gt[2] != 0.0 || gt[4] != 0.0 {
+        return Err(Error::Rotated {
+            path: path.to_path_buf(),
+            geotransform: gt,
+        });
+    }
+    let (dx, dy) = (gt[1], -gt[5]);
+    if !(dx > 0.0 && dy > 0.0) || ((dx - dy).abs() > 1e-6 * dx) {
+        return Err(Error::NonSquarePixels {
+            path: path.to_path_buf(),
+            dx,
+            dy,
+        });
+    }
+    let (width, height) = ds.raster_size();
+    Ok(Grid {
+        width,
+        height,
+        geotransform: gt,
+        crs_wkt: wkt,
+    })
+}
+
+/// A DSM opened for strip-wise reading. Values are metres after the band's scale and
+/// offset; the band's nodata value and non-finite values become NaN.
+pub struct DsmReader {
+    ds: Dataset,
+    path: PathBuf,
+    grid: Grid,
+    band: usize,
+    nodata: Option<f64>,
+    scale: f64,
+    offset: f64,
+}
+
+impl DsmReader {
+    /// Opens band `band` (1-based) of a DSM and checks its georeferencing.
+    ///
+    /// # Errors
+    /// As [`open_raster`] and [`metric_grid`]; [`Error::Parameter`] for a band that does not exist.
+    pub fn open(path: &Path, band: usize) -> Result<Self> {
+        let ds = open_raster(path)?;
+        if band == 0 || band > ds.raster_count() {
+            return Err(Error::parameter(
+                "--band",
+                band,
+                format!("{} has {} band(s)", path.display(), ds.raster_count()),
+            ));
+        }
+        let grid = metric_grid(path, &ds)?;
+        let b = ds.rasterband(band).map_err(|e| read_err(path, band, e))?;
+        let nodata = b.no_data_value();
+        let scale = b.scale().unwrap_or(1.0);
+        let offset = b.offset().unwrap_or(0.0);
+        Ok(DsmReader {
+            ds,
+            path: path.to_path_buf(),
+            grid,
+            band,
+            nodata,
+            scale,
+            offset,
+        })
+    }
+
+    /// The DSM's grid.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The declared nodata value, if any.
+    pub fn nodata(&self) -> Option<f64> {
+        self.nodata
+    }
+}
+
+fn read_err(path: &Path, band: usize, e: gdal::errors::GdalError) -> Error {
+    Error::RasterRead {
+        path: path.to_path_buf(),
+        band,
+        message: e.to_string(),
+    }
+}
+
+impl RowSource for DsmReader {
+    fn size(&self) -> (usize, usize) {
+        (self.grid.width, self.grid.height)
+    }
+
+    fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>> {
+        let w = self.grid.width;
+        let band = self
+            .ds
+            .rasterband(self.band)
+            .map_err(|e| read_err(&self.path, self.band, e))?;
+        let buf = band
+            .read_as::<f64>((0, lo as isize), (w, hi - lo), (w, hi - lo), None)
+            .map_err(|e| read_err(&self.path, self.band, e))?;
+        let (_, data) = buf.into_shape_and_vec();
+        let (nodata, scale, offset) = (self.nodata, self.scale, self.offset);
+        let values = data
+            .into_iter()
+            .map(|v| {
+                if !v.is_finite() || nodata.is_some_and(|n| v == n) {
+                    f32::NAN
+                } else {
+                    (v * scale + offset) as f32
+                }
+            })
+            .collect();
+        Ok(Array2::from_shape_vec((hi - lo, w), values)
+            .expect("GDAL returned the requested window"))
+    }
+}
+
+/// What a new GeoTIFF holds besides pixels.
+#[derive(Debug, Clone)]
+pub struct RasterSpec {
+    /// Georeferencing.
+    pub grid: Grid,
+    /// One description per band.
+    pub band_names: Vec<String>,
+    /// Per-band metadata items (same length as `band_names`, may be empty vectors).
+    pub band_metadata: Vec<Vec<(String, String)>>,
+    /// Dataset metadata items.
+    pub metadata: Vec<(String, String)>,
+}
+
+/// A Float32 GeoTIFF being written (tiled, DEFLATE, nodata [`NODATA`]); committed
+/// atomically by [`GeoTiffWriter::finish`].
+pub struct GeoTiffWriter {
+    ds: Dataset,
+    pending: PendingFile,
+}
+
+impl GeoTiffWriter {
+    /// Creates the file (at a temporary path until [`GeoTiffWriter::finish`]).
+    ///
+    /// # Errors
+    /// [`Error::Write`] when GDAL cannot create it.
+    pub fn create(target: &Path, spec: &RasterSpec) -> Result<Self> {
+        let pending = PendingFile::new(target)?;
+        let werr = |e: gdal::errors::GdalError| Error::Write {
+            path: target.to_path_buf(),
+            message: e.to_string(),
+        };
+        let driver = DriverManager::get_driver_by_name("GTiff").map_err(werr)?;
+        let mut opts = CslStringList::new();
+        for (k, v) in [
+            ("TILED", "YES"),
+            ("BLOCKXSIZE", "256"),
+            ("BLOCKYSIZE", "256"),
+            ("COMPRESS", "DEFLATE"),
+            ("PREDICTOR", "3"),
+            ("BIGTIFF", "IF_SAFER"),
+        ] {
+            opts.set_name_value(k, v).map_err(werr)?;
+        }
+        let g = &spec.grid;
+        let mut ds = driver
+            .create_with_band_type_with_options::<f32, _>(
+                pending.path(),
+                g.width,
+                g.height,
+                spec.band_names.len(),
+                &opts,
+            )
+            .map_err(werr)?;
+        ds.set_geo_transform(&g.geotransform).map_err(werr)?;
+        ds.set_projection(&g.crs_wkt).map_err(werr)?;
+        for (k, v) in &spec.metadata {
+            ds.set_metadata_item(k, v, "").map_err(werr)?;
+        }
+        for (i, name) in spec.band_names.iter().enumerate() {
+            let mut band = ds.rasterband(i + 1).map_err(werr)?;
+            band.set_description(name).map_err(werr)?;
+            band.set_no_data_value(Some(NODATA)).map_err(werr)?;
+            for (k, v) in spec.band_metadata.get(i).into_iter().flatten() {
+                band.set_metadata_item(k, v, "").map_err(werr)?;
+            }
+        }
+        Ok(GeoTiffWriter { ds, pending })
+    }
+
+    /// Writes rows starting at `row0` of band `band` (0-based); NaN becomes nodata.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn write_rows(&mut self, band: usize, row0: usize, data: ArrayView2<f32>) -> Result<()> {
+        let target = self.pending.target().to_path_buf();
+        let werr = |e: gdal::errors::GdalError| Error::Write {
+            path: target.clone(),
+            message: e.to_string(),
+        };
+        let (h, w) = data.dim();
+        let values: Vec<f32> = data
+            .iter()
+            .map(|&v| if v.is_nan() { NODATA as f32 } else { v })
+            .collect();
+        let mut buf = Buffer::new((w, h), values);
+        let mut b = self.ds.rasterband(band + 1).map_err(werr)?;
+        b.write((0, row0 as isize), (w, h), &mut buf).map_err(werr)
+    }
+
+    /// Flushes, closes and renames the file onto its target.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn finish(self) -> Result<()> {
+        let target = self.pending.target().to_path_buf();
+        self.ds.close().map_err(|e| Error::Write {
+            path: target,
+            message: e.to_string(),
+        })?;
+        self.pending.commit()
+    }
+}
+
+/// Writes the cell raster and, optionally, the full-resolution vegetation height.
+pub struct DetectabilityWriter {
+    /// The cell raster.
+    pub cells: GeoTiffWriter,
+    /// The vegetation-height raster, when asked for.
+    pub veg: Option<GeoTiffWriter>,
+}
+
+impl CellSink for DetectabilityWriter {
+    fn write_cells(&mut self, cell_row0: usize, bands: &[Array2<f32>]) -> Result<()> {
+        for (i, b) in bands.iter().enumerate() {
+            self.cells.write_rows(i, cell_row0, b.view())?;
+        }
+        Ok(())
+    }
+
+    fn write_veg(&mut self, row0: usize, veg: ArrayView2<f32>) -> Result<()> {
+        match &mut self.veg {
+            Some(w) => w.write_rows(0, row0, veg),
+            None => Ok(()),
+        }
+    }
+}
+
+impl DetectabilityWriter {
+    /// Commits every file.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn finish(self) -> Result<()> {
+        if let Some(v) = self.veg {
+            v.finish()?;
+        }
+        self.cells.finish()
+    }
+}
+
+/// A raster band read whole into memory (small rasters: cell maps), NaN for nodata.
+#[derive(Debug, Clone)]
+pub struct BandData {
+    /// Georeferencing (any CRS).
+    pub grid: Grid,
+    /// Values, `rows × cols`.
+    pub values: Array2<f32>,
+    /// Band description.
+    pub description: String,
+}
+
+/// Reads every band of a (small) raster with descriptions.
+///
+/// # Errors
+/// As [`open_raster`] and [`metric_grid`]; [`Error::RasterRead`].
+pub fn read_all_bands(path: &Path) -> Result<Vec<BandData>> {
+    let ds = open_raster(path)?;
+    let grid = metric_grid(path, &ds)?;
+    let (w, h) = ds.raster_size();
+    let mut out = Vec::new();
+    for i in 1..=ds.raster_count() {
+        let band = ds.rasterband(i).map_err(|e| read_err(path, i, e))?;
+        let nodata = band.no_data_value();
+        let buf = band
+            .read_as::<f64>((0, 0), (w, h), (w, h), None)
+            .map_err(|e| read_err(path, i, e))?;
+        let (_, data) = buf.into_shape_and_vec();
+        let values = data
+            .into_iter()
+            .map(|v| {
+                if !v.is_finite() || nodata.is_some_and(|n| v == n) {
+                    f32::NAN
+                } else {
+                    v as f32
+                }
+            })
+            .collect();
+        out.push(BandData {
+            grid: grid.clone(),
+            values: Array2::from_shape_vec((h, w), values)
+                .expect("GDAL returned the requested window"),
+            description: band.description().unwrap_or_default(),
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,131 @@
+//! Vector output and coordinate reprojection (GDAL/PROJ).
+
+use std::path::Path;
+
+use gdal::spatial_ref::{AxisMappingStrategy, CoordTransform, SpatialRef};
+use serde_json::{Map, Value};
+
+use crate::error::{Error, Result};
+use crate::io::atomic::write_atomic;
+
+/// Reads a CRS definition (WKT, `EPSG:n`, PROJ string) with x/y = east/north (lon/lat) order.
+///
+/// # Errors
+/// [`Error::Crs`] naming `what`.
+pub fn spatial_ref(definition: &str, what: &str) -> Result<SpatialRef> {
+    let mut srs = SpatialRef::from_definition(definition).map_err(|e| Error::Crs {
+        what: what.to_string(),
+        message: format!("cannot read CRS '{}': {e}", short(definition)),
+    })?;
+    srs.set_axis_mapping_strategy(AxisMappingStrategy::TraditionalGisOrder);
+    Ok(srs)
+}
+
+fn short(s: &str) -> String {
+    let t: String = s.chars().take(60).collect();
+    if t.len() < s.len() {
+        format!("{t}…")
+    } else {
+        t
+    }
+}
+
+/// WGS84 longitude/latitude (RFC 7946).
+///
+/// # Errors
+/// [`Error::Crs`] if PROJ's database is missing.
+pub fn wgs84() -> Result<SpatialRef> {
+    spatial_ref("EPSG:4326", "WGS84")
+}
+
+/// Transforms coordinates between two CRSs.
+pub struct Reprojector {
+    ct: Option<CoordTransform>,
+}
+
+impl Reprojector {
+    /// A transform from `from` to `to`; the identity when they are the same CRS.
+    ///
+    /// # Errors
+    /// [`Error::Crs`].
+    pub fn new(from: &SpatialRef, to: &SpatialRef) -> Result<Self> {
+        if from == to {
+            return Ok(Reprojector { ct: None });
+        }
+        let ct = CoordTransform::new(from, to).map_err(|e| Error::Crs {
+            what: "reprojection".into(),
+            message: e.to_string(),
+        })?;
+        Ok(Reprojector { ct: Some(ct) })
+    }
+
+    /// Transforms points in place.
+    ///
+    /// # Errors
+    /// [`Error::Crs`] when a point cannot be transformed.
+    pub fn transform(&self, xs: &mut [f64], ys: &mut [f64]) -> Result<()> {
+        match &self.ct {
+            None => Ok(()),
+            Some(ct) => ct
+                .transform_coords(xs, ys, &mut [])
+                .map_err(|e| Error::Crs {
+                    what: "reprojection".into(),
+                    message: e.to_string(),
+                }),
+        }
+    }
+
+    /// Transforms a list of points.
+    ///
+    /// # Errors
+    /// As [`Reprojector::transform`].
+    pub fn points(&self, pts: &[(f64, f64)]) -> Result<Vec<(f64, f64)>> {
+        let mut xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        self.transform(&mut xs, &mut ys)?;
+        Ok(xs.into_iter().zip(ys).collect())
+    }
+}
+
+/// A GeoJSON feature: geometry and properties.
+pub fn feature(geometry: Value, properties: Map<String, Value>) -> Value {
+    serde_json::json!({"type": "Feature", "properties": properties, "geometry": geometry})
+}
+
+/// A GeoJSON Point.
+pub fn point(p: (f64, f64)) -> Value {
+    serde_json::json!({"type": "Point", "coordinates": [p.0, p.1]})
+}
+
+/// A GeoJSON Polygon from exterior ring(s).
+pub fn polygon(rings: &[Vec<(f64, f64)>]) -> Value {
+    let rings: Vec<Vec<[f64; 2]>> = rings
+        .iter()
+        .map(|r| r.iter().map(|p| [p.0, p.1]).collect())
+        .collect();
+    serde_json::json!({"type": "Polygon", "coordinates": rings})
+}
+
+/// Writes a FeatureCollection atomically, one feature per line. `crs_name`, when given,
+/// adds the legacy `crs` member (for files kept in a projected CRS).
+///
+/// # Errors
+/// [`Error::Write`].
+pub fn write_feature_collection(
+    path: &Path,
+    features: &[Value],
+    crs_name: Option<&str>,
+) -> Result<()> {
+    let mut out = String::from("{\"type\":\"FeatureCollection\",\n");
+    if let Some(name) = crs_name {
+        let crs = serde_json::json!({"type": "name", "properties": {"name": name}});
+        out.push_str(&format!("\"crs\":{crs},\n"));
+    }
+    out.push_str("\"features\":[\n");
+    for (i, f) in features.iter().enumerate() {
+        out.push_str(&f.to_string());
+        out.push_str(if i + 1 < features.len() { ",\n" } else { "\n" });
+    }
+    out.push_str("]}\n");
+    write_atomic(path, out.as_bytes())
+}

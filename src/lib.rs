@@ -1,0 +1,28 @@
+//! # clearsight
+//!
+//! What a UAV mine detector could not see. From a photogrammetric Digital Surface Model
+//! (DSM) clearsight maps how well the ground could be seen, and from a detector's boxes
+//! it estimates how many mines were probably missed, following Baur, Dewey, Steinberg &
+//! Nitsche (2024), *Modeling the Effect of Vegetation Coverage on UAV-Based Object
+//! Detection*, Remote Sensing 16(12):2046.
+//!
+//! The pipeline:
+//! 1. [`terrain`]: `veg = DSM − Gaussian(DSM, σ)`; per cell the 99th percentile of `veg`
+//!    (Hv) and the share of pixels above the object height (Fcover); detectability =
+//!    Recall(Fcover) through the detector's [`model::RecallCurve`].
+//! 2. [`io`]: the only code that touches files (GDAL rasters, GeoJSON, atomic writes).
+//! 3. [`sim`]: a deterministic synthetic survey site for tests and demonstrations.
+//!
+//! The command-line tool `clearsight` wraps these; see the README.
+#![deny(missing_docs)]
+#![deny(unsafe_code)]
+
+pub mod error;
+pub mod grid;
+pub mod io;
+pub mod model;
+pub mod sim;
+pub mod terrain;
+pub mod units;
+
+pub use error::{Error, Result};

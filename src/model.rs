@@ -1,0 +1,397 @@
+//! The recall model: detection probability as a function of foliar cover (paper Eq. 5),
+//! per object class, and the TOML file that carries it.
+//!
+//! `Recall(F) = 1 − 1 / (1 + exp(k · (F − X0)))`, F in percent (Baur et al. 2024, §3.1).
+//! The paper's fit for YOLOv8 on PFM-1 is k = −0.132379, X0 = 35.80863.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::units::parse_length_m;
+
+/// Slope of the paper's fitted sigmoid (YOLOv8 on PFM-1), per percent of cover.
+pub const PAPER_K: f64 = -0.132379;
+/// Midpoint of the paper's fitted sigmoid, in percent of cover.
+pub const PAPER_X0: f64 = 35.80863;
+
+/// A sigmoid recall curve over foliar cover in percent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RecallCurve {
+    /// Slope parameter k (negative: recall falls as cover grows), per percent.
+    pub k: f64,
+    /// Cover in percent at which recall is 0.5.
+    pub x0: f64,
+}
+
+impl RecallCurve {
+    /// The paper's curve (YOLOv8 trained on PFM-1).
+    pub const PAPER: RecallCurve = RecallCurve {
+        k: PAPER_K,
+        x0: PAPER_X0,
+    };
+
+    /// Recall at foliar cover `cover_pct` (0–100), in 0–1.
+    ///
+    /// ```
+    /// use clearsight::model::RecallCurve;
+    /// let r = RecallCurve::PAPER;
+    /// assert!((r.recall(r.x0) - 0.5).abs() < 1e-12);
+    /// assert!(r.recall(60.0) < 0.1);
+    /// ```
+    pub fn recall(&self, cover_pct: f64) -> f64 {
+        // 1 − 1/(1+e^z) = e^z/(1+e^z) = 1/(1+e^−z); written this way it cannot overflow to NaN.
+        let z = self.k * (cover_pct - self.x0);
+        if z >= 0.0 {
+            1.0 / (1.0 + (-z).exp())
+        } else {
+            let e = z.exp();
+            e / (1.0 + e)
+        }
+    }
+
+    /// Uncertainty due to foliar cover: `Recall(0) − Recall(F)` (paper §2.1).
+    pub fn uncertainty(&self, cover_pct: f64) -> f64 {
+        self.recall(0.0) - self.recall(cover_pct)
+    }
+}
+
+/// One object class: its name, its height above ground and its recall curve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectClass {
+    /// Class name as the detector labels it (e.g. `PFM-1`).
+    pub name: String,
+    /// Height of the object's top surface above the ground, in metres (Ho).
+    pub height_m: f64,
+    /// The detector's recall curve for this object.
+    pub curve: RecallCurve,
+}
+
+/// A detector's recall model: one or more object classes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecallModel {
+    /// Free-text description of the detector (shown in reports).
+    pub detector: String,
+    /// The classes, in the order bands are written.
+    pub classes: Vec<ObjectClass>,
+    /// Class used for detections whose class is not in the model.
+    pub default_class: String,
+}
+
+impl Default for RecallModel {
+    /// The paper's model: one class `PFM-1`, 2 cm tall, with the paper's curve.
+    fn default() -> Self {
+        RecallModel {
+            detector: "YOLOv8 trained on PFM-1 (Baur et al. 2024, Eq. 5)".to_string(),
+            classes: vec![ObjectClass {
+                name: "PFM-1".to_string(),
+                height_m: 0.02,
+                curve: RecallCurve::PAPER,
+            }],
+            default_class: "PFM-1".to_string(),
+        }
+    }
+}
+
+/// Why a model file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("cannot read model file {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or has wrong or unknown keys.
+    #[error(
+        "model file {path} is malformed: {message}\n  (see README, 'Model file', for the format)"
+    )]
+    Syntax {
+        /// The file.
+        path: String,
+        /// What the TOML reader said, with the key and line.
+        message: String,
+    },
+    /// A value is present but not acceptable.
+    #[error("model file {path}: {key} {problem}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The key path, e.g. `class[2].height`.
+        key: String,
+        /// What is wrong and how to fix it.
+        problem: String,
+    },
+}
+
+/// A length in a model file: a number of metres or a string with a unit.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum LengthValue {
+    Metres(f64),
+    Text(String),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelFile {
+    #[serde(default)]
+    detector: Option<String>,
+    #[serde(default)]
+    default_class: Option<String>,
+    #[serde(rename = "class")]
+    classes: Vec<ClassEntry>,
+    /// Free-form provenance (e.g. written by `clearsight calibrate`); kept, not interpreted.
+    #[serde(default)]
+    #[allow(dead_code)]
+    provenance: Option<toml::Table>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClassEntry {
+    name: String,
+    height: LengthValue,
+    k: f64,
+    x0: f64,
+}
+
+impl RecallModel {
+    /// Reads a model from a TOML file (format in the README, sample in `samples/`).
+    ///
+    /// # Errors
+    /// [`ModelError`] naming the file and the offending key.
+    pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Parses a model from TOML text; `origin` names the source in errors.
+    ///
+    /// # Errors
+    /// [`ModelError::Syntax`] or [`ModelError::Invalid`], naming the key.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let file: ModelFile = toml::from_str(text).map_err(|e| ModelError::Syntax {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let invalid = |key: String, problem: &str| ModelError::Invalid {
+            path: origin.to_string(),
+            key,
+            problem: problem.to_string(),
+        };
+        if file.classes.is_empty() {
+            return Err(invalid(
+                "[[class]]".into(),
+                "is missing: add at least one [[class]] table with name, height, k and x0",
+            ));
+        }
+        let mut classes = Vec::with_capacity(file.classes.len());
+        for (i, c) in file.classes.into_iter().enumerate() {
+            let at = |field: &str| format!("class[{}].{field}", i + 1);
+            let name = c.name.trim().to_string();
+            if name.is_empty() {
+                return Err(invalid(
+                    at("name"),
+                    "is empty: give the detector's class label",
+                ));
+            }
+            if classes.iter().any(|o: &ObjectClass| o.name == name) {
+                return Err(invalid(
+                    at("name"),
+                    "repeats an earlier class: class names must be unique",
+                ));
+            }
+            let height_m = match c.height {
+                LengthValue::Metres(m) => m,
+                LengthValue::Text(t) => parse_length_m(&t)
+                    .map_err(|e| invalid(at("height"), &format!("is not a length: {e}")))?,
+            };
+            if !(height_m.is_finite() && height_m > 0.0) {
+                return Err(invalid(
+                    at("height"),
+                    "must be a positive length (metres, or with a unit like \"2cm\")",
+                ));
+            }
+            if !c.k.is_finite() || c.k == 0.0 {
+                return Err(invalid(
+                    at("k"),
+                    "must be a finite, non-zero number (negative: recall falls with cover)",
+                ));
+            }
+            if !c.x0.is_finite() {
+                return Err(invalid(at("x0"), "must be a finite number of percent"));
+            }
+            classes.push(ObjectClass {
+                name,
+                height_m,
+                curve: RecallCurve { k: c.k, x0: c.x0 },
+            });
+        }
+        let default_class = match file.default_class {
+            Some(d) if !classes.iter().any(|c| c.name == d) => {
+                return Err(invalid(
+                    "default_class".into(),
+                    &format!("names '{d}', which is not one of the [[class]] names"),
+                ))
+            }
+            Some(d) => d,
+            None => classes[0].name.clone(),
+        };
+        Ok(RecallModel {
+            detector: file
+                .detector
+                .unwrap_or_else(|| "unnamed detector".to_string()),
+            classes,
+            default_class,
+        })
+    }
+
+    /// A model with the paper's curve at each of the given object heights (metres);
+    /// classes are named by height, e.g. `Ho=4cm`.
+    pub fn paper_at_heights(heights_m: &[f64]) -> Self {
+        let classes: Vec<ObjectClass> = heights_m
+            .iter()
+            .map(|&h| ObjectClass {
+                name: format!("Ho={}", crate::units::cm_label(h)),
+                height_m: h,
+                curve: RecallCurve::PAPER,
+            })
+            .collect();
+        RecallModel {
+            detector: RecallModel::default().detector,
+            default_class: classes.first().map(|c| c.name.clone()).unwrap_or_default(),
+            classes,
+        }
+    }
+
+    /// The class with this name, if any.
+    pub fn class(&self, name: &str) -> Option<&ObjectClass> {
+        self.classes.iter().find(|c| c.name == name)
+    }
+
+    /// Serialises the model as a TOML model file (readable by [`RecallModel::from_toml_str`]).
+    pub fn to_toml(&self, provenance: Option<&toml::Table>) -> String {
+        let mut out = String::new();
+        out.push_str(&format!("detector = {}\n", toml_str(&self.detector)));
+        out.push_str(&format!(
+            "default_class = {}\n",
+            toml_str(&self.default_class)
+        ));
+        for c in &self.classes {
+            out.push_str("\n[[class]]\n");
+            out.push_str(&format!("name = {}\n", toml_str(&c.name)));
+            out.push_str(&format!(
+                "height = {:?} # metres ({})\n",
+                c.height_m,
+                crate::units::cm_label(c.height_m)
+            ));
+            out.push_str(&format!("k = {:?}\n", c.curve.k));
+            out.push_str(&format!("x0 = {:?}\n", c.curve.x0));
+        }
+        if let Some(p) = provenance {
+            out.push_str("\n[provenance]\n");
+            out.push_str(&toml::to_string(p).unwrap_or_default());
+        }
+        out
+    }
+}
+
+fn toml_str(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_curve_numbers() {
+        let r = RecallCurve::PAPER;
+        // Eq. 5 at F = 0 by hand: 1 / (1 + exp(-0.132379 * 35.80863)) = 1 / (1 + exp(-4.740299))
+        // = 0.991340. (The often-quoted 0.99125 does not follow from these k and X0.)
+        let by_hand = 1.0 / (1.0 + (-4.740299f64).exp());
+        assert!((r.recall(0.0) - by_hand).abs() < 1e-6, "{}", r.recall(0.0));
+        assert!((r.recall(0.0) - 0.99134).abs() < 1e-5, "{}", r.recall(0.0));
+        assert!((r.recall(PAPER_X0) - 0.5).abs() < 1e-12);
+        assert!(r.recall(60.0) < 0.1);
+        assert!((r.recall(20.0) - 0.89).abs() < 0.01);
+        // Direct form of Eq. 5.
+        for f in [0.0, 10.0, 35.0, 50.0, 100.0] {
+            let direct = 1.0 - 1.0 / (1.0 + (PAPER_K * (f - PAPER_X0)).exp());
+            assert!((r.recall(f) - direct).abs() < 1e-12);
+        }
+        assert!((r.uncertainty(0.0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn extreme_cover_stays_finite() {
+        let steep = RecallCurve { k: -50.0, x0: 10.0 };
+        assert_eq!(steep.recall(1e6), 0.0);
+        assert_eq!(steep.recall(-1e6), 1.0);
+    }
+
+    #[test]
+    fn model_file_round_trips() {
+        let text = r#"
+detector = "my YOLO"
+[[class]]
+name = "PFM-1"
+height = "2cm"
+k = -0.13
+x0 = 36.0
+[[class]]
+name = "PMN-2"
+height = 0.054
+k = -0.2
+x0 = 50.0
+"#;
+        let m = RecallModel::from_toml_str(text, "m.toml").unwrap();
+        assert_eq!(m.classes.len(), 2);
+        assert_eq!(m.classes[0].height_m, 0.02);
+        assert_eq!(m.classes[1].height_m, 0.054);
+        assert_eq!(m.default_class, "PFM-1");
+        let again = RecallModel::from_toml_str(&m.to_toml(None), "again").unwrap();
+        assert_eq!(again, m);
+    }
+
+    #[test]
+    fn malformed_model_names_the_key() {
+        let cases = [
+            ("[[class]]\nname='a'\nheight='2cm'\nk=-0.1\n", "x0"),
+            (
+                "[[class]]\nname='a'\nheight='2cm'\nk=-0.1\nx0=3\ncolour=1\n",
+                "colour",
+            ),
+            (
+                "[[class]]\nname='a'\nheight='-2cm'\nk=-0.1\nx0=3\n",
+                "class[1].height",
+            ),
+            (
+                "[[class]]\nname='a'\nheight='2in'\nk=-0.1\nx0=3\n",
+                "class[1].height",
+            ),
+            (
+                "[[class]]\nname='a'\nheight='2cm'\nk=0\nx0=3\n",
+                "class[1].k",
+            ),
+            (
+                "default_class='b'\n[[class]]\nname='a'\nheight='2cm'\nk=-1\nx0=3\n",
+                "default_class",
+            ),
+            ("detector='x'\n", "class"),
+            ("[[class]\n", "class"),
+        ];
+        for (text, key) in cases {
+            let e = RecallModel::from_toml_str(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("bad.toml") && e.contains(key), "{key}: {e}");
+        }
+    }
+}

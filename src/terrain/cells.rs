@@ -1,0 +1,194 @@
+//! Per-cell statistics of vegetation height: Hv (a high quantile) and foliar cover
+//! Fcover(Ho) (paper §2.3, DOMAIN.md).
+//!
+//! A cell is a block of `b × b` pixels counted from the raster's top-left corner; cells
+//! at the right and bottom edge may be partial. A cell is nodata when fewer than
+//! `min_valid_frac · b²` of its pixels are valid (so a partial edge cell must still hold
+//! that share of a full cell).
+
+use ndarray::ArrayView2;
+use rayon::prelude::*;
+
+/// How cells are summarised.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellRule {
+    /// Cell side in pixels (`b`).
+    pub block_px: usize,
+    /// Quantile of `veg` taken as Hv, in 0–1 (0.99 by default).
+    pub quantile: f64,
+    /// Least share of a full cell's `b²` pixels that must be valid, in 0–1.
+    pub min_valid_frac: f64,
+    /// Object heights Ho in metres, one Fcover per height.
+    pub heights_m: Vec<f64>,
+}
+
+/// Statistics of one row of cells; NaN marks a nodata cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellRow {
+    /// Hv per cell, metres.
+    pub hv_m: Vec<f32>,
+    /// Fcover per object height (outer) and cell (inner), percent 0–100.
+    pub fcover_pct: Vec<Vec<f32>>,
+}
+
+/// The quantile `q` of `values` by linear interpolation between order statistics
+/// (Hyndman–Fan type 7, numpy's default). Reorders `values`; `None` when empty.
+pub fn quantile_type7(values: &mut [f32], q: f64) -> Option<f64> {
+    let n = values.len();
+    if n == 0 {
+        return None;
+    }
+    let pos = q.clamp(0.0, 1.0) * (n - 1) as f64;
+    let lo = pos.floor() as usize;
+    let frac = pos - lo as f64;
+    let (_, &mut below, above) = values.select_nth_unstable_by(lo, f32::total_cmp);
+    let s_lo = below as f64;
+    if frac == 0.0 || above.is_empty() {
+        return Some(s_lo);
+    }
+    let s_hi = above.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+    Some(s_lo + frac * (s_hi - s_lo))
+}
+
+/// Summarises one row of cells. `veg` holds the cell row's pixel rows (at most
+/// `block_px`, fewer at the bottom edge), full raster width, NaN for nodata.
+pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
+    let b = rule.block_px;
+    let n_cells = veg.ncols().div_ceil(b);
+    let need = (rule.min_valid_frac * (b * b) as f64).ceil().max(1.0) as usize;
+    let per_cell: Vec<(f32, Vec<f32>)> = (0..n_cells)
+        .into_par_iter()
+        .map_init(Vec::new, |buf: &mut Vec<f32>, c| {
+            buf.clear();
+            let x1 = ((c + 1) * b).min(veg.ncols());
+            for row in veg.rows() {
+                buf.extend(row.iter().take(x1).skip(c * b).filter(|v| !v.is_nan()));
+            }
+            let nodata = (f32::NAN, vec![f32::NAN; rule.heights_m.len()]);
+            if buf.len() < need {
+                return nodata;
+            }
+            let n = buf.len() as f64;
+            let cover: Vec<f32> = rule
+                .heights_m
+                .iter()
+                .map(|&h| (100.0 * buf.iter().filter(|&&v| v as f64 > h).count() as f64 / n) as f32)
+                .collect();
+            let hv = quantile_type7(buf, rule.quantile).map_or(f32::NAN, |q| q as f32);
+            (hv, cover)
+        })
+        .collect();
+    let mut out = CellRow {
+        hv_m: Vec::with_capacity(n_cells),
+        fcover_pct: vec![Vec::with_capacity(n_cells); rule.heights_m.len()],
+    };
+    for (hv, cover) in per_cell {
+        out.hv_m.push(hv);
+        for (band, c) in out.fcover_pct.iter_mut().zip(cover) {
+            band.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Sort-based reference for the type-7 quantile.
+    fn sorted_quantile(values: &[f32], q: f64) -> f64 {
+        let mut s: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+        s.sort_by(f64::total_cmp);
+        let p = q * (s.len() - 1) as f64;
+        let i = p.floor() as usize;
+        if i + 1 < s.len() {
+            s[i] + (p - i as f64) * (s[i + 1] - s[i])
+        } else {
+            s[i]
+        }
+    }
+
+    #[test]
+    fn quantile_against_sort() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for n in [1, 2, 3, 10, 101, 2500] {
+            let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>() * 0.3 - 0.05).collect();
+            for q in [0.0, 0.5, 0.9, 0.99, 1.0] {
+                let mut w = v.clone();
+                let got = quantile_type7(&mut w, q).unwrap();
+                let want = sorted_quantile(&v, q);
+                assert!((got - want).abs() < 1e-9, "n={n} q={q}: {got} vs {want}");
+            }
+        }
+        assert_eq!(quantile_type7(&mut [], 0.5), None);
+        // numpy.quantile([1, 2, 3, 4], 0.99) = 3.97
+        assert!((quantile_type7(&mut [4.0, 1.0, 3.0, 2.0], 0.99).unwrap() - 3.97).abs() < 1e-6);
+    }
+
+    #[test]
+    fn cells_against_reference() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (h, w, b) = (4, 11, 4); // three cells, the last 3 px wide
+        let veg = Array2::from_shape_fn((h, w), |_| {
+            if rng.random::<f64>() < 0.1 {
+                f32::NAN
+            } else {
+                rng.random::<f32>() * 0.1
+            }
+        });
+        let rule = CellRule {
+            block_px: b,
+            quantile: 0.99,
+            min_valid_frac: 0.5,
+            heights_m: vec![0.02, 0.06],
+        };
+        let row = cell_row(veg.view(), &rule);
+        assert_eq!(row.hv_m.len(), 3);
+        for c in 0..3 {
+            let vals: Vec<f32> = (0..h)
+                .flat_map(|y| (c * b..((c + 1) * b).min(w)).map(move |x| (y, x)))
+                .map(|(y, x)| veg[[y, x]])
+                .filter(|v| !v.is_nan())
+                .collect();
+            if vals.len() < 8 {
+                assert!(
+                    row.hv_m[c].is_nan(),
+                    "cell {c} has {} valid of 16",
+                    vals.len()
+                );
+                continue;
+            }
+            let want = sorted_quantile(&vals, 0.99) as f32;
+            assert!((row.hv_m[c] - want).abs() < 1e-7);
+            for (k, &ho) in rule.heights_m.iter().enumerate() {
+                let above = vals.iter().filter(|&&v| v as f64 > ho).count();
+                let want = 100.0 * above as f64 / vals.len() as f64;
+                assert!((row.fcover_pct[k][c] as f64 - want).abs() < 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn partial_and_sparse_cells_follow_the_valid_rule() {
+        // 2 x 5 pixels, b = 2: cells of 4, 4 and 2 pixels.
+        let veg = ndarray::arr2(&[
+            [0.1, f32::NAN, 0.0, 0.0, 0.05],
+            [f32::NAN, f32::NAN, 0.0, 0.03, 0.01],
+        ]);
+        let rule = CellRule {
+            block_px: 2,
+            quantile: 1.0,
+            min_valid_frac: 0.5,
+            heights_m: vec![0.02],
+        };
+        let row = cell_row(veg.view(), &rule);
+        assert!(row.hv_m[0].is_nan()); // 1 of 4 valid
+        assert_eq!(row.hv_m[1], 0.03);
+        assert_eq!(row.fcover_pct[0][1], 25.0);
+        assert_eq!(row.hv_m[2], 0.05); // partial: 2 valid = 50 % of a full cell
+        assert_eq!(row.fcover_pct[0][2], 50.0);
+    }
+}
