@@ -1,0 +1,87 @@
+//! Helpers shared by the integration tests: running the real binary, writing small
+//! GeoTIFFs through GDAL, reading bands back.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use gdal::raster::Buffer;
+use gdal::spatial_ref::SpatialRef;
+use gdal::{Dataset, DriverManager};
+
+/// Runs `clearsight` with arguments.
+pub fn clearsight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clearsight"))
+        .args(args)
+        .output()
+        .expect("run clearsight")
+}
+
+/// Runs `clearsight` and asserts success.
+pub fn ok(args: &[&str]) -> Output {
+    let out = clearsight(args);
+    assert!(
+        out.status.success(),
+        "clearsight {:?} failed:\n{}",
+        args,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs `clearsight`, asserts failure with exit code 1 and returns stderr.
+pub fn fails(args: &[&str]) -> String {
+    let out = clearsight(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "clearsight {args:?} should fail; stderr:\n{err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+    err
+}
+
+/// The repository's root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A UTM zone 36N WKT.
+pub fn utm36() -> String {
+    SpatialRef::from_epsg(32636).unwrap().to_wkt().unwrap()
+}
+
+/// Writes a one-band Float32 GeoTIFF (`rows × cols` row-major data).
+pub fn write_f32(path: &Path, cols: usize, rows: usize, data: Vec<f32>, gt: Option<[f64; 6]>, wkt: Option<&str>, nodata: Option<f64>) {
+    let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
+    let mut ds = driver.create_with_band_type::<f32, _>(path, cols, rows, 1).unwrap();
+    if let Some(gt) = gt {
+        ds.set_geo_transform(&gt).unwrap();
+    }
+    if let Some(w) = wkt {
+        ds.set_projection(w).unwrap();
+    }
+    let mut band = ds.rasterband(1).unwrap();
+    band.set_no_data_value(nodata).unwrap();
+    let mut buf = Buffer::new((cols, rows), data);
+    band.write((0, 0), (cols, rows), &mut buf).unwrap();
+}
+
+/// Reads every band of a raster as f64, row-major.
+pub fn read_bands(path: &Path) -> Vec<Vec<f64>> {
+    let ds = Dataset::open(path).unwrap();
+    let (w, h) = ds.raster_size();
+    (1..=ds.raster_count())
+        .map(|i| {
+            let b = ds.rasterband(i).unwrap();
+            b.read_as::<f64>((0, 0), (w, h), (w, h), None).unwrap().into_shape_and_vec().1
+        })
+        .collect()
+}
+
+/// Files in a folder (names), sorted.
+pub fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
