@@ -19,7 +19,11 @@ pub struct Args {
     pub output: PathBuf,
     /// Object height Ho (metres, or with a unit: 2cm, 20mm); repeat for several. Default 2, 4, 6, 8 cm
     /// (without --model). Uses the paper's recall curve.
-    #[arg(long = "object-height", value_name = "LENGTH", allow_hyphen_values = true)]
+    #[arg(
+        long = "object-height",
+        value_name = "LENGTH",
+        allow_hyphen_values = true
+    )]
     pub object_heights: Vec<Length>,
     /// Gaussian σ of the high-pass.
     #[arg(long, default_value = "0.125", value_name = "LENGTH")]

@@ -33,7 +33,11 @@ pub fn ok(args: &[&str]) -> Output {
 pub fn fails(args: &[&str]) -> String {
     let out = clearsight(args);
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(1), "clearsight {args:?} should fail; stderr:\n{err}");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "clearsight {args:?} should fail; stderr:\n{err}"
+    );
     assert!(!err.contains("panicked"), "panic: {err}");
     err
 }
@@ -49,9 +53,19 @@ pub fn utm36() -> String {
 }
 
 /// Writes a one-band Float32 GeoTIFF (`rows × cols` row-major data).
-pub fn write_f32(path: &Path, cols: usize, rows: usize, data: Vec<f32>, gt: Option<[f64; 6]>, wkt: Option<&str>, nodata: Option<f64>) {
+pub fn write_f32(
+    path: &Path,
+    cols: usize,
+    rows: usize,
+    data: Vec<f32>,
+    gt: Option<[f64; 6]>,
+    wkt: Option<&str>,
+    nodata: Option<f64>,
+) {
     let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
-    let mut ds = driver.create_with_band_type::<f32, _>(path, cols, rows, 1).unwrap();
+    let mut ds = driver
+        .create_with_band_type::<f32, _>(path, cols, rows, 1)
+        .unwrap();
     if let Some(gt) = gt {
         ds.set_geo_transform(&gt).unwrap();
     }
@@ -71,7 +85,10 @@ pub fn read_bands(path: &Path) -> Vec<Vec<f64>> {
     (1..=ds.raster_count())
         .map(|i| {
             let b = ds.rasterband(i).unwrap();
-            b.read_as::<f64>((0, 0), (w, h), (w, h), None).unwrap().into_shape_and_vec().1
+            b.read_as::<f64>((0, 0), (w, h), (w, h), None)
+                .unwrap()
+                .into_shape_and_vec()
+                .1
         })
         .collect()
 }
