@@ -20,7 +20,9 @@
 pub mod error;
 pub mod grid;
 pub mod io;
+pub mod items;
 pub mod model;
+pub mod report;
 pub mod sim;
 pub mod terrain;
 pub mod units;

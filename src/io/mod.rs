@@ -3,7 +3,9 @@
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
+pub mod features;
 pub mod raster;
+pub mod table;
 pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.

@@ -1,0 +1,179 @@
+//! What the reporter works on: detections, ground-truth items and zones, already in the
+//! detectability raster's CRS (metres).
+
+use serde::Serialize;
+
+/// Where an item is: a point, or an axis-aligned box (a detector's bounding box).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum Footprint {
+    /// A point.
+    Point {
+        /// Easting.
+        x: f64,
+        /// Northing.
+        y: f64,
+    },
+    /// A box.
+    Box {
+        /// West edge.
+        xmin: f64,
+        /// South edge.
+        ymin: f64,
+        /// East edge.
+        xmax: f64,
+        /// North edge.
+        ymax: f64,
+    },
+}
+
+impl Footprint {
+    /// The centre.
+    pub fn centre(&self) -> (f64, f64) {
+        match *self {
+            Footprint::Point { x, y } => (x, y),
+            Footprint::Box {
+                xmin,
+                ymin,
+                xmax,
+                ymax,
+            } => (0.5 * (xmin + xmax), 0.5 * (ymin + ymax)),
+        }
+    }
+
+    /// The bounding box `(xmin, ymin, xmax, ymax)` (degenerate for a point).
+    pub fn bbox(&self) -> (f64, f64, f64, f64) {
+        match *self {
+            Footprint::Point { x, y } => (x, y, x, y),
+            Footprint::Box {
+                xmin,
+                ymin,
+                xmax,
+                ymax,
+            } => (xmin, ymin, xmax, ymax),
+        }
+    }
+}
+
+/// A detection or a ground-truth item.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Item {
+    /// Identifier: the feature's `id` property, else its 1-based position in the file.
+    pub id: String,
+    /// Class label, if given.
+    pub class: Option<String>,
+    /// Confidence 0–1, if given.
+    pub score: Option<f64>,
+    /// Location in the raster's CRS.
+    pub footprint: Footprint,
+    /// 1-based position in the input file (for messages).
+    pub feature: usize,
+}
+
+/// A named zone: one or more polygons (each an exterior ring and holes), raster CRS.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Zone {
+    /// Identifier.
+    pub id: String,
+    /// Display name.
+    pub name: String,
+    /// Polygons: `polygons[k][0]` is the exterior ring, the rest are holes; rings closed.
+    pub polygons: Vec<Vec<Vec<(f64, f64)>>>,
+}
+
+impl Zone {
+    /// Bounding box of all rings.
+    pub fn bbox(&self) -> (f64, f64, f64, f64) {
+        let mut b = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for p in self.polygons.iter().flatten().flatten() {
+            b = (b.0.min(p.0), b.1.min(p.1), b.2.max(p.0), b.3.max(p.1));
+        }
+        b
+    }
+
+    /// As a `geo` MultiPolygon (for containment, area and validity).
+    pub fn to_geo(&self) -> geo::MultiPolygon<f64> {
+        let ring = |r: &Vec<(f64, f64)>| geo::LineString::from(r.clone());
+        geo::MultiPolygon(
+            self.polygons
+                .iter()
+                .map(|p| geo::Polygon::new(ring(&p[0]), p[1..].iter().map(ring).collect()))
+                .collect(),
+        )
+    }
+}
+
+/// Square zones of `size_m` covering the extent `(xmin, ymin, xmax, ymax)` from its
+/// north-west corner, named by row letter and column number (`A1`, `A2`, … `B1` …).
+pub fn grid_zones(extent: (f64, f64, f64, f64), size_m: f64) -> Vec<Zone> {
+    let (xmin, ymin, xmax, ymax) = extent;
+    let cols = ((xmax - xmin) / size_m).ceil().max(1.0) as usize;
+    let rows = ((ymax - ymin) / size_m).ceil().max(1.0) as usize;
+    let mut zones = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let x0 = xmin + c as f64 * size_m;
+            let y1 = ymax - r as f64 * size_m;
+            let (x1, y0) = ((x0 + size_m).min(xmax), (y1 - size_m).max(ymin));
+            let name = format!("{}{}", row_label(r), c + 1);
+            zones.push(Zone {
+                id: name.clone(),
+                name,
+                polygons: vec![vec![vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]]],
+            });
+        }
+    }
+    zones
+}
+
+/// Spreadsheet-style row labels: A … Z, AA, AB, …
+fn row_label(mut r: usize) -> String {
+    let mut s = Vec::new();
+    loop {
+        s.push(b'A' + (r % 26) as u8);
+        if r < 26 {
+            break;
+        }
+        r = r / 26 - 1;
+    }
+    s.reverse();
+    String::from_utf8(s).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_covers_the_extent() {
+        let z = grid_zones((0.0, 0.0, 25.0, 12.0), 10.0);
+        assert_eq!(z.len(), 3 * 2);
+        assert_eq!(z[0].name, "A1");
+        assert_eq!(z[5].name, "B3");
+        assert_eq!(z[2].bbox(), (20.0, 2.0, 25.0, 12.0));
+        assert_eq!(z[5].bbox(), (20.0, 0.0, 25.0, 2.0));
+        assert_eq!(row_label(25), "Z");
+        assert_eq!(row_label(26), "AA");
+        assert_eq!(row_label(27), "AB");
+    }
+
+    #[test]
+    fn centre_and_bbox() {
+        let b = Footprint::Box {
+            xmin: 0.0,
+            ymin: 2.0,
+            xmax: 4.0,
+            ymax: 6.0,
+        };
+        assert_eq!(b.centre(), (2.0, 4.0));
+        assert_eq!(
+            Footprint::Point { x: 1.0, y: 2.0 }.bbox(),
+            (1.0, 2.0, 1.0, 2.0)
+        );
+    }
+}

@@ -1,0 +1,8 @@
+//! The evidence report: map, plots and the HTML page, plus machine-readable outputs.
+//!
+//! Rendering only: figures arrive computed; nothing here reads input files.
+
+pub mod image;
+pub mod map;
+pub mod plots;
+pub mod svg;

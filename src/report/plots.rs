@@ -1,0 +1,149 @@
+//! QA plots as inline SVG (plotters' SVG backend): observed versus predicted rolling
+//! recall (paper Fig. 12) and recall versus foliar cover with the sigmoid (Fig. 8/9).
+
+use plotters::prelude::*;
+
+use crate::model::RecallCurve;
+
+/// The paper's pooled field fit, observed = 0.83 · predicted + 7.14 (percent; §3.2).
+pub const PAPER_FIELD_FIT: (f64, f64) = (0.83, 7.14);
+
+const SIZE: (u32, u32) = (520, 380);
+
+fn fail(e: impl std::fmt::Display) -> String {
+    format!(
+        "<p class=\"warn\">plot could not be drawn: {}</p>",
+        super::svg::esc(&e.to_string())
+    )
+}
+
+/// Observed versus predicted rolling recall, both in percent, with the 1:1 line, the
+/// paper's field fit and this site's fit `(slope, intercept)`.
+pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> String {
+    let mut s = String::new();
+    let r = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut c = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0f64..100f64, 0f64..100f64)?;
+        c.configure_mesh()
+            .x_desc("predicted detectability (rolling mean, %)")
+            .y_desc("observed recall (rolling mean, %)")
+            .light_line_style(WHITE)
+            .draw()?;
+        let line = |a: f64, b: f64| {
+            (0..=100)
+                .step_by(5)
+                .map(move |x| (x as f64, (a * x as f64 + b).clamp(0.0, 100.0)))
+        };
+        c.draw_series(LineSeries::new(line(1.0, 0.0), BLACK.mix(0.5)))?
+            .label("1:1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        let (pa, pb) = PAPER_FIELD_FIT;
+        c.draw_series(LineSeries::new(line(pa, pb), BLUE.stroke_width(2)))?
+            .label("paper, nine minefields: y = 0.83x + 7.14")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+        c.draw_series(
+            points
+                .iter()
+                .map(|&(x, y)| Circle::new((x, y), 3, RED.mix(0.6).filled())),
+        )?
+        .label("this site (rolling means)")
+        .legend(|(x, y)| Circle::new((x + 9, y), 3, RED.filled()));
+        if let Some((a, b)) = fit {
+            c.draw_series(LineSeries::new(line(a, b), RED.stroke_width(2)))?
+                .label(format!("this site: y = {a:.2}x + {b:.2}"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+        Ok(())
+    })();
+    match r {
+        Ok(()) => s,
+        Err(e) => fail(e),
+    }
+}
+
+/// Recall versus foliar cover: each truth item at its cover (found at 100 %, missed at
+/// 0 %), observed recall per cover bin `(bin centre %, recall %, count)`, and the
+/// model's sigmoid.
+pub fn recall_vs_cover_svg(
+    items: &[(f64, bool)],
+    bins: &[(f64, f64, usize)],
+    curve: &RecallCurve,
+) -> String {
+    let mut s = String::new();
+    let r = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut c = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0f64..100f64, -5f64..105f64)?;
+        c.configure_mesh()
+            .x_desc("foliar cover above the object's height (%)")
+            .y_desc("recall (%)")
+            .light_line_style(WHITE)
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            (0..=200).map(|i| (i as f64 * 0.5, 100.0 * curve.recall(i as f64 * 0.5))),
+            BLUE.stroke_width(2),
+        ))?
+        .label(format!("model: k = {:.4}, X0 = {:.2}", curve.k, curve.x0))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+        c.draw_series(items.iter().map(|&(f, found)| {
+            let y = if found { 102.0 } else { -2.0 };
+            Circle::new((f.clamp(0.0, 100.0), y), 2, BLACK.mix(0.35).filled())
+        }))?
+        .label("truth items (found at top, missed at bottom)")
+        .legend(|(x, y)| Circle::new((x + 9, y), 2, BLACK.mix(0.5).filled()));
+        c.draw_series(bins.iter().map(|&(x, y, n)| {
+            let r = (2.0 + (n as f64).sqrt() * 1.5).min(12.0) as i32;
+            Circle::new((x, y), r, RED.mix(0.7).filled())
+        }))?
+        .label("observed recall per bin (area ∝ count)")
+        .legend(|(x, y)| Circle::new((x + 9, y), 4, RED.filled()));
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()?;
+        root.present()?;
+        Ok(())
+    })();
+    match r {
+        Ok(()) => s,
+        Err(e) => fail(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plots_are_svg_with_their_series() {
+        let svg = rolling_recall_svg(&[(50.0, 40.0), (90.0, 85.0)], Some((0.9, 2.0)));
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{svg}"
+        );
+        assert!(svg.contains("0.83x + 7.14") && svg.contains("y = 0.90x + 2.00"));
+        let svg = recall_vs_cover_svg(
+            &[(10.0, true), (70.0, false)],
+            &[(10.0, 100.0, 1)],
+            &RecallCurve::PAPER,
+        );
+        assert!(svg.contains("X0 = 35.81"));
+        assert!(svg.matches("<circle").count() >= 3);
+    }
+}
