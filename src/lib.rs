@@ -21,6 +21,7 @@ pub mod error;
 pub mod grid;
 pub mod io;
 pub mod items;
+pub mod join;
 pub mod model;
 pub mod report;
 pub mod sim;

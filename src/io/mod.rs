@@ -4,6 +4,7 @@
 
 pub mod atomic;
 pub mod features;
+pub mod provenance;
 pub mod raster;
 pub mod table;
 pub mod vector;

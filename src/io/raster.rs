@@ -341,6 +341,18 @@ pub struct BandData {
     pub values: Array2<f32>,
     /// Band description.
     pub description: String,
+    /// Band metadata items (default domain), e.g. `CLASS`, `OBJECT_HEIGHT_M`.
+    pub metadata: Vec<(String, String)>,
+}
+
+impl BandData {
+    /// A metadata item's value.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
 }
 
 /// Reads every band of a (small) raster with descriptions.
@@ -374,6 +386,7 @@ pub fn read_all_bands(path: &Path) -> Result<Vec<BandData>> {
             values: Array2::from_shape_vec((h, w), values)
                 .expect("GDAL returned the requested window"),
             description: band.description().unwrap_or_default(),
+            metadata: band.metadata().map(|e| (e.key, e.value)).collect(),
         });
     }
     Ok(out)

@@ -51,18 +51,19 @@ pub fn read_items_csv(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, Read
             col(&["ymax"]),
         ),
     );
-    let boxed =
-        match (xy, bx) {
-            (_, (Some(a), Some(b), Some(c), Some(d))) => Some([a, b, c, d]),
-            ((Some(_), Some(_)), _) => None,
-            _ => return Err(verr(
+    let boxed = match (xy, bx) {
+        (_, (Some(a), Some(b), Some(c), Some(d))) => Some([a, b, c, d]),
+        ((Some(_), Some(_)), _) => None,
+        _ => {
+            return Err(verr(
                 path,
                 format!(
                     "needs columns x,y (points) or xmin,ymin,xmax,ymax (boxes); the header has: {}",
                     headers.join(",")
                 ),
-            )),
-        };
+            ))
+        }
+    };
     let (score_c, class_c, id_c) = (
         col(&["score", "confidence", "conf"]),
         col(&["class", "label"]),

@@ -2,6 +2,7 @@
 //!
 //! Rendering only: figures arrive computed; nothing here reads input files.
 
+pub mod html;
 pub mod image;
 pub mod map;
 pub mod plots;

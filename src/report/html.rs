@@ -1,0 +1,114 @@
+//! The HTML evidence report: one self-contained page (inline CSS and SVG, the raster as
+//! a `data:` PNG, a Content-Security-Policy that forbids any request). The template is
+//! `templates/report.html`; askama escapes every value not marked `safe`, and the SVG
+//! marked safe is built with [`super::svg::esc`] on every user string.
+
+use askama::Template;
+
+/// One row of the zone table, formatted.
+#[derive(Debug, Clone, Default)]
+pub struct ZoneRow {
+    /// Priority rank (1 = clear first).
+    pub rank: String,
+    /// Zone name.
+    pub name: String,
+    /// Area, m².
+    pub area: String,
+    /// Found count.
+    pub found: String,
+    /// Mean detectability.
+    pub detectability: String,
+    /// CSS colour of the mean detectability.
+    pub colour: String,
+    /// Expected total, per area (n / D̄).
+    pub per_area: String,
+    /// Expected undetected.
+    pub undetected: String,
+    /// Horvitz–Thompson total ± SE.
+    pub ht: String,
+    /// 95 % upper bound on the number present.
+    pub upper: String,
+    /// P(a present item was missed).
+    pub p_miss: String,
+    /// Found per hectare.
+    pub density: String,
+    /// Hv mean / p95 in cm.
+    pub hv: String,
+    /// Fcover mean.
+    pub fcover: String,
+    /// Detectability p05–p95.
+    pub det_range: String,
+}
+
+/// The QA section, formatted.
+#[derive(Debug, Clone, Default)]
+pub struct QaView {
+    /// One sentence.
+    pub lead: String,
+    /// Per class: class, items, TP, FN, FP, recall, precision.
+    pub classes: Vec<(String, String, String, String, String, String, String)>,
+    /// Headline figures (value, label).
+    pub cards: Vec<(String, String)>,
+    /// Observed vs predicted plot.
+    pub rolling_svg: String,
+    /// Recall vs cover plot.
+    pub cover_svg: String,
+    /// Reliability rows: bin, items, mean predicted, observed, Wilson interval.
+    pub reliability: Vec<(String, String, String, String, String)>,
+}
+
+/// The whole page.
+#[derive(Template, Debug, Clone, Default)]
+#[template(path = "report.html")]
+pub struct ReportPage {
+    /// Site name.
+    pub site: String,
+    /// Tool version.
+    pub version: String,
+    /// Generation time (UTC, RFC 3339).
+    pub generated: String,
+    /// The class whose detectability the map and headline use.
+    pub reference_class: String,
+    /// Cell size, e.g. `0.5 m`.
+    pub cell: String,
+    /// One-paragraph summary.
+    pub lead: String,
+    /// Headline figures (value, label).
+    pub cards: Vec<(String, String)>,
+    /// Warnings for the reader.
+    pub warnings: Vec<String>,
+    /// The map (built with escaping).
+    pub map_svg: String,
+    /// The colour legend.
+    pub legend_svg: String,
+    /// Whether truth markers are drawn.
+    pub has_truth: bool,
+    /// How zones are ranked.
+    pub ranking_note: String,
+    /// Zone rows in priority order.
+    pub zones: Vec<ZoneRow>,
+    /// QA, when truth was given.
+    pub qa: Option<QaView>,
+    /// Provenance (key, value).
+    pub provenance: Vec<(String, String)>,
+    /// Inputs: role, file, SHA-256.
+    pub inputs: Vec<(String, String, String)>,
+    /// Model: class, height, k, X0, Recall(0).
+    pub model: Vec<(String, String, String, String, String)>,
+    /// Plain-language limitations.
+    pub limitations: Vec<String>,
+}
+
+/// The method's limitations, in plain words, for every report.
+pub fn limitations() -> Vec<String> {
+    [
+        "Detectability only describes what vegetation hides from a camera looking straight down. It says nothing about buried mines, mines under debris or water, or mines the detector misses for other reasons (blur, light, shadow, camouflage, damage).",
+        "Field recall runs below the synthetic prediction: across the paper's nine minefields observed recall was about 0.83 × predicted + 7 %. Read the estimates of undetected mines as lower bounds when the detector has not been validated on this site.",
+        "The recall curve belongs to one detector and one object. The paper's curve is for YOLOv8 trained on PFM-1; other detectors and mine types need their own curve (clearsight calibrate).",
+        "Vegetation height comes from the DSM alone, which merges small gaps in vegetation: modelled foliar cover runs about 1.5 × true cover (paper §4.1). Wind, DSM noise and bare-soil roughness add error (Hv ±3.3 cm, Fcover ±2 % in the paper).",
+        "Expected totals assume detections are independent and detectability is right where each mine lies. A zone where nothing was found is evidence of absence only in proportion to its detectability: the 95 % upper bound says how many mines could still be there.",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
