@@ -22,6 +22,7 @@ pub mod grid;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod survey;
 pub mod terrain;
 pub mod units;
 

@@ -1,0 +1,13 @@
+//! The statistics of a survey: what the detector found, how well each zone could be
+//! seen, and what was probably missed (Baur et al. 2024 §3.2, §4.5; DOMAIN.md "What was
+//! missed", "Field recall versus prediction", "Table 1").
+//!
+//! Everything here is pure computation on slices, iterators and `ArrayView2` bands:
+//! - [`coverage`]: exact fractional pixel coverage of a zone polygon and the zone's
+//!   area-weighted band statistics (D̄ and the Table 1 columns);
+//! - [`sample`]: a band's value at a point and its mean over a box footprint;
+//! - [`describe`]: mean, std, p05, p95 of a set of values;
+
+pub mod coverage;
+pub mod describe;
+pub mod sample;
