@@ -7,7 +7,12 @@
 //!   area-weighted band statistics (D̄ and the Table 1 columns);
 //! - [`sample`]: a band's value at a point and its mean over a box footprint;
 //! - [`describe`]: mean, std, p05, p95 of a set of values;
+//! - [`estimate`]: Horvitz–Thompson and per-area estimates of the missed count and the
+//!   95 % upper bound on the number present;
+//! - [`zone`]: one zone's estimates together, and the clearance priority order;
 
 pub mod coverage;
 pub mod describe;
+pub mod estimate;
 pub mod sample;
+pub mod zone;
