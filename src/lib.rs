@@ -25,6 +25,7 @@ pub mod join;
 pub mod model;
 pub mod report;
 pub mod sim;
+pub mod survey;
 pub mod terrain;
 pub mod units;
 
