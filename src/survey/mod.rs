@@ -15,4 +15,5 @@ pub mod coverage;
 pub mod describe;
 pub mod estimate;
 pub mod sample;
+pub mod site;
 pub mod zone;

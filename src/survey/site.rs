@@ -1,0 +1,512 @@
+//! The whole site's analysis: every detection sampled on its class's detectability band,
+//! joined to zones through the R-tree, and every zone's estimates and Table 1 statistics,
+//! in clearance-priority order. Pure: bands and items in, figures out.
+
+use std::collections::BTreeMap;
+
+use ndarray::ArrayView2;
+use serde::Serialize;
+
+use crate::grid::Grid;
+use crate::items::{Footprint, Item, Zone};
+use crate::join::ZoneIndex;
+use crate::model::ObjectClass;
+use crate::survey::coverage::{pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
+use crate::survey::sample::{box_mean, point_value};
+use crate::survey::zone::{
+    estimate_zone, priority_order, EstimateParams, RankBy, ZoneEstimate, ZoneInput,
+};
+
+/// One object class's layers on the cell grid.
+#[derive(Debug, Clone)]
+pub struct ClassLayer<'a> {
+    /// The class (name, height, curve).
+    pub class: ObjectClass,
+    /// Detectability 0–1, NaN for nodata.
+    pub detectability: ArrayView2<'a, f32>,
+    /// Foliar cover above the class's height, percent, when known.
+    pub fcover: Option<ArrayView2<'a, f32>>,
+}
+
+/// The rasters the analysis samples.
+#[derive(Debug, Clone)]
+pub struct Layers<'a> {
+    /// The cell grid (all bands share it).
+    pub grid: &'a Grid,
+    /// Per class; the first is the fallback for unknown classes unless `reference` says otherwise.
+    pub classes: Vec<ClassLayer<'a>>,
+    /// Index into `classes` of the reference class (zone D̄, the map, unknown classes).
+    pub reference: usize,
+    /// Hv in metres, when known.
+    pub hv: Option<ArrayView2<'a, f32>>,
+}
+
+impl Layers<'_> {
+    /// The layer for a class label: `(index, known)`; unknown labels get the reference.
+    pub fn layer_for(&self, class: Option<&str>) -> (usize, bool) {
+        match class.and_then(|c| self.classes.iter().position(|l| l.class.name == c)) {
+            Some(i) => (i, true),
+            None => (self.reference, false),
+        }
+    }
+}
+
+/// Parameters of the analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SiteParams {
+    /// Detections scoring below this are counted but not used (`--min-score`).
+    pub min_score: f64,
+    /// Estimator parameters (floor, α, cap).
+    pub estimate: EstimateParams,
+    /// Which expected-undetected figure ranks zones.
+    pub rank_by: RankBy,
+}
+
+/// Why a detection was or was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Used in the estimates.
+    Used,
+    /// Score below `--min-score`.
+    BelowMinScore,
+    /// Centre outside the raster.
+    OutsideRaster,
+}
+
+/// A detection with what the analysis found about it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectionResult {
+    /// The detection as read.
+    pub item: Item,
+    /// Used or why not.
+    pub status: Status,
+    /// The class whose band was sampled.
+    pub class_used: String,
+    /// Whether its own class was in the model.
+    pub class_known: bool,
+    /// Detectability at the box centre.
+    pub detectability_centre: Option<f64>,
+    /// Area-weighted detectability over the box footprint.
+    pub detectability_box: Option<f64>,
+    /// Ids of the zones its centre lies in.
+    pub zones: Vec<String>,
+}
+
+/// Table 1 statistics of a zone (area-weighted over the zone's cells).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ZoneLayers {
+    /// Hv, metres.
+    pub hv_m: Option<ZoneRasterStats>,
+    /// Fcover for the reference class, percent.
+    pub fcover_pct: Option<ZoneRasterStats>,
+    /// Detectability for the reference class, 0–1.
+    pub detectability: ZoneRasterStats,
+    /// Mean detectability per class (name → D̄).
+    pub detectability_by_class: BTreeMap<String, Option<f64>>,
+}
+
+/// One zone's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ZoneResult {
+    /// Zone id.
+    pub id: String,
+    /// Zone name.
+    pub name: String,
+    /// Clearance priority, 1 = first (0 for the whole-site figures).
+    pub rank: usize,
+    /// Found per class.
+    pub found_by_class: BTreeMap<String, usize>,
+    /// The estimates (D̄ of the reference class; HT with each detection's own class).
+    pub estimate: ZoneEstimate,
+    /// Band statistics.
+    pub layers: ZoneLayers,
+}
+
+/// Counts of what happened to the detections.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct DetectionCounts {
+    /// All detections read.
+    pub total: usize,
+    /// Used.
+    pub used: usize,
+    /// Below `--min-score`.
+    pub below_min_score: usize,
+    /// Outside the raster.
+    pub outside_raster: usize,
+    /// Used detections whose centre has no detectability value (nodata cell).
+    pub no_detectability: usize,
+    /// Unknown class labels → count (sampled on the reference class).
+    pub unknown_classes: BTreeMap<String, usize>,
+}
+
+/// The whole analysis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SiteAnalysis {
+    /// The whole raster extent as one zone.
+    pub site: ZoneResult,
+    /// Zones in priority order.
+    pub zones: Vec<ZoneResult>,
+    /// Every detection, in input order.
+    pub detections: Vec<DetectionResult>,
+    /// Counts.
+    pub counts: DetectionCounts,
+    /// Zones left out (no overlap with the raster, or nothing valid under them).
+    pub zones_outside: Vec<String>,
+}
+
+/// Why no honest analysis can be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SiteError {
+    /// Every detection lies outside the raster.
+    #[error("all {0} detections lie outside the detectability raster: check that the detections and the raster are of the same site, and the detections' CRS (--vector-crs)")]
+    AllOutside(usize),
+    /// No zone overlaps the raster's valid cells.
+    #[error("none of the {0} zones overlaps the detectability raster's valid cells: check the zones' CRS (--vector-crs) and that they belong to this site")]
+    NoZoneOverlaps(usize),
+    /// A zone polygon could not be rasterised.
+    #[error("zone '{zone}': {message}")]
+    Zone {
+        /// Zone name.
+        zone: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn polygons(z: &Zone) -> Vec<Polygon> {
+    let ring = |r: &Vec<(f64, f64)>| r.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>();
+    z.polygons
+        .iter()
+        .map(|p| Polygon::new(ring(&p[0]), p[1..].iter().map(ring).collect()))
+        .collect()
+}
+
+/// Samples every detection on its class's band.
+fn sample_detections(
+    layers: &Layers,
+    detections: &[Item],
+    params: &SiteParams,
+) -> (Vec<DetectionResult>, DetectionCounts) {
+    let (xmin, ymin, xmax, ymax) = layers.grid.bounds();
+    let mut counts = DetectionCounts {
+        total: detections.len(),
+        ..Default::default()
+    };
+    let mut out = Vec::with_capacity(detections.len());
+    for d in detections {
+        let (li, known) = layers.layer_for(d.class.as_deref());
+        let layer = &layers.classes[li];
+        if !known {
+            *counts
+                .unknown_classes
+                .entry(d.class.clone().unwrap_or_else(|| "(none)".into()))
+                .or_default() += 1;
+        }
+        let (cx, cy) = d.footprint.centre();
+        let inside = cx >= xmin && cx < xmax && cy > ymin && cy <= ymax;
+
+        let status = if d.score.is_some_and(|s| s < params.min_score) {
+            Status::BelowMinScore
+        } else if !inside {
+            Status::OutsideRaster
+        } else {
+            Status::Used
+        };
+        let band = layer.detectability;
+        let centre = point_value(layers.grid, band, cx, cy).map(f64::from);
+        let boxed = match d.footprint {
+            Footprint::Box {
+                xmin,
+                ymin,
+                xmax,
+                ymax,
+            } => box_mean(layers.grid, band, xmin, ymin, xmax, ymax),
+            Footprint::Point { .. } => centre,
+        };
+        match status {
+            Status::Used => counts.used += 1,
+            Status::BelowMinScore => counts.below_min_score += 1,
+            Status::OutsideRaster => counts.outside_raster += 1,
+        }
+        if status == Status::Used && centre.is_none() && boxed.is_none() {
+            counts.no_detectability += 1;
+        }
+        out.push(DetectionResult {
+            item: d.clone(),
+            status,
+            class_used: layer.class.name.clone(),
+            class_known: known,
+            detectability_centre: centre,
+            detectability_box: boxed,
+            zones: vec![],
+        });
+    }
+    (out, counts)
+}
+
+/// One zone's statistics and estimates from its detections.
+fn zone_result(
+    layers: &Layers,
+    zone: &Zone,
+    dets: &[&DetectionResult],
+    params: &SiteParams,
+) -> Result<ZoneResult, SiteError> {
+    let cov = pixel_coverage(layers.grid, &polygons(zone)).map_err(|e| SiteError::Zone {
+        zone: zone.name.clone(),
+        message: e.to_string(),
+    })?;
+    let reference = &layers.classes[layers.reference];
+    let det_stats = raster_stats(reference.detectability, &cov);
+    let by_class = layers
+        .classes
+        .iter()
+        .map(|l| {
+            (
+                l.class.name.clone(),
+                raster_stats(l.detectability, &cov).summary.map(|s| s.mean),
+            )
+        })
+        .collect();
+    let mut found_by_class = BTreeMap::new();
+    for d in dets {
+        *found_by_class.entry(d.class_used.clone()).or_default() += 1;
+    }
+    let p: Vec<f64> = dets
+        .iter()
+        .map(|d| {
+            d.detectability_centre
+                .or(d.detectability_box)
+                .unwrap_or(f64::NAN)
+        })
+        .collect();
+    let mean = det_stats.summary.map(|s| s.mean);
+    let estimate = estimate_zone(
+        &ZoneInput {
+            id: &zone.id,
+            area_m2: cov.area_m2,
+            detection_p: &p,
+            mean_detectability: mean,
+        },
+        &params.estimate,
+    );
+    Ok(ZoneResult {
+        id: zone.id.clone(),
+        name: zone.name.clone(),
+        rank: 0,
+        found_by_class,
+        estimate,
+        layers: ZoneLayers {
+            hv_m: layers.hv.map(|b| raster_stats(b, &cov)),
+            fcover_pct: reference.fcover.map(|b| raster_stats(b, &cov)),
+            detectability: det_stats,
+            detectability_by_class: by_class,
+        },
+    })
+}
+
+/// Runs the analysis.
+///
+/// # Errors
+/// [`SiteError`] when every detection is outside the raster or no zone overlaps it.
+pub fn analyse(
+    layers: &Layers,
+    detections: &[Item],
+    zones: &[Zone],
+    params: &SiteParams,
+) -> Result<SiteAnalysis, SiteError> {
+    let (mut dets, counts) = sample_detections(layers, detections, params);
+    let (xmin, ymin, xmax, ymax) = layers.grid.bounds();
+    let outside = |d: &Item| {
+        let (x, y) = d.footprint.centre();
+        !(x >= xmin && x < xmax && y > ymin && y <= ymax)
+    };
+    if !detections.is_empty() && detections.iter().all(outside) {
+        return Err(SiteError::AllOutside(detections.len()));
+    }
+    let index = ZoneIndex::new(zones);
+    let mut per_zone: Vec<Vec<usize>> = vec![Vec::new(); zones.len()];
+    for (i, d) in dets.iter_mut().enumerate() {
+        if d.status != Status::Used {
+            continue;
+        }
+        let (x, y) = d.item.footprint.centre();
+        for z in index.zones_at(x, y) {
+            per_zone[z].push(i);
+            d.zones.push(zones[z].id.clone());
+        }
+    }
+    let mut results = Vec::with_capacity(zones.len());
+    let mut outside = Vec::new();
+    for (z, members) in zones.iter().zip(&per_zone) {
+        let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
+        let r = zone_result(layers, z, &ds, params)?;
+        if r.layers.detectability.summary.is_none() {
+            outside.push(z.name.clone());
+        } else {
+            results.push(r);
+        }
+    }
+    if !zones.is_empty() && results.is_empty() {
+        return Err(SiteError::NoZoneOverlaps(zones.len()));
+    }
+    let estimates: Vec<ZoneEstimate> = results.iter().map(|r| r.estimate.clone()).collect();
+    let order = priority_order(&estimates, params.rank_by);
+    let mut ranked: Vec<ZoneResult> = order.iter().map(|&i| results[i].clone()).collect();
+    for (k, r) in ranked.iter_mut().enumerate() {
+        r.rank = k + 1;
+    }
+    let (a, b, c, d) = layers.grid.bounds();
+    let whole = Zone {
+        id: "site".into(),
+        name: "whole site".into(),
+        polygons: vec![vec![vec![(a, b), (c, b), (c, d), (a, d), (a, b)]]],
+    };
+    let used: Vec<&DetectionResult> = dets.iter().filter(|d| d.status == Status::Used).collect();
+    let site = zone_result(layers, &whole, &used, params)?;
+    Ok(SiteAnalysis {
+        site,
+        zones: ranked,
+        detections: dets,
+        counts,
+        zones_outside: outside,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::items::grid_zones;
+    use crate::model::RecallCurve;
+    use ndarray::Array2;
+
+    fn grid() -> Grid {
+        Grid {
+            width: 4,
+            height: 2,
+            geotransform: [0.0, 1.0, 0.0, 2.0, 0.0, -1.0],
+            crs_wkt: String::new(),
+        }
+    }
+
+    fn item(id: &str, class: &str, score: f64, x: f64, y: f64) -> Item {
+        Item {
+            id: id.into(),
+            class: Some(class.into()),
+            score: Some(score),
+            footprint: Footprint::Point { x, y },
+            feature: 1,
+        }
+    }
+
+    #[test]
+    fn detections_are_sampled_joined_and_zones_ranked() {
+        // Left half well seen (0.9), right half poorly (0.1 and 0.5).
+        let det =
+            Array2::from_shape_vec((2, 4), vec![0.9f32, 0.9, 0.1, 0.1, 0.9, 0.9, 0.5, f32::NAN])
+                .unwrap();
+        let other = Array2::from_elem((2, 4), 0.7f32);
+        let g = grid();
+        let class = |name: &str| ObjectClass {
+            name: name.into(),
+            height_m: 0.02,
+            curve: RecallCurve::PAPER,
+        };
+        let layers = Layers {
+            grid: &g,
+            classes: vec![
+                ClassLayer {
+                    class: class("A"),
+                    detectability: det.view(),
+                    fcover: None,
+                },
+                ClassLayer {
+                    class: class("B"),
+                    detectability: other.view(),
+                    fcover: None,
+                },
+            ],
+            reference: 0,
+            hv: None,
+        };
+        let zones = grid_zones((0.0, 0.0, 4.0, 2.0), 2.0);
+        let dets = vec![
+            item("1", "A", 0.9, 2.5, 1.5), // right zone, p = 0.1
+            item("2", "B", 0.9, 0.5, 0.5), // left zone, class B: p = 0.7
+            item("3", "X", 0.9, 0.5, 1.5), // unknown class: sampled on A, p = 0.9
+            item("4", "A", 0.1, 2.5, 0.5), // below the score threshold
+            item("5", "A", 0.9, 9.0, 9.0), // outside
+        ];
+        let params = SiteParams {
+            min_score: 0.25,
+            estimate: EstimateParams::default(),
+            rank_by: RankBy::PerArea,
+        };
+        let a = analyse(&layers, &dets, &zones, &params).unwrap();
+        assert_eq!(
+            (
+                a.counts.used,
+                a.counts.below_min_score,
+                a.counts.outside_raster
+            ),
+            (3, 1, 1)
+        );
+        assert_eq!(a.counts.unknown_classes.get("X"), Some(&1));
+        assert_eq!(a.detections[1].detectability_centre, Some(0.7f32 as f64));
+        assert_eq!(a.detections[0].zones, vec!["A2".to_string()]);
+        // Right zone A2: D̄ over its 3 valid cells = (0.1 + 0.1 + 0.5) / 3, one found at p = 0.1.
+        let right = a.zones.iter().find(|z| z.id == "A2").unwrap();
+        let d = (0.1f32 as f64 + 0.1f32 as f64 + 0.5f32 as f64) / 3.0;
+        assert!((right.estimate.mean_detectability.unwrap() - d).abs() < 1e-9);
+        assert!(
+            (right.estimate.horvitz_thompson.expected_total - 1.0 / 0.1f32 as f64).abs() < 1e-6
+        );
+        assert!((right.estimate.per_area_expected_total.unwrap() - 1.0 / d).abs() < 1e-9);
+        // The poorly seen zone with a find ranks first.
+        assert_eq!(a.zones[0].id, "A2");
+        assert_eq!(a.zones[0].rank, 1);
+        assert_eq!(a.site.estimate.n_found, 3);
+    }
+
+    #[test]
+    fn all_outside_and_no_overlap_are_errors() {
+        let det = Array2::from_elem((2, 4), 0.5f32);
+        let g = grid();
+        let layers = Layers {
+            grid: &g,
+            classes: vec![ClassLayer {
+                class: ObjectClass {
+                    name: "A".into(),
+                    height_m: 0.02,
+                    curve: RecallCurve::PAPER,
+                },
+                detectability: det.view(),
+                fcover: None,
+            }],
+            reference: 0,
+            hv: None,
+        };
+        let params = SiteParams {
+            min_score: 0.25,
+            estimate: EstimateParams::default(),
+            rank_by: RankBy::PerArea,
+        };
+        let zones = grid_zones((0.0, 0.0, 4.0, 2.0), 2.0);
+        let far = vec![item("1", "A", 0.9, 50.0, 50.0)];
+        assert_eq!(
+            analyse(&layers, &far, &zones, &params),
+            Err(SiteError::AllOutside(1))
+        );
+        let away = grid_zones((100.0, 100.0, 104.0, 102.0), 2.0);
+        assert_eq!(
+            analyse(&layers, &[], &away, &params),
+            Err(SiteError::NoZoneOverlaps(2))
+        );
+        // Empty detections are valid: zero found, every zone still gets its bound.
+        let a = analyse(&layers, &[], &zones, &params).unwrap();
+        assert!(a
+            .zones
+            .iter()
+            .all(|z| z.estimate.n_found == 0 && z.estimate.upper_bound.unwrap().count == 4));
+    }
+}
