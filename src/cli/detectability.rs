@@ -25,6 +25,23 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub object_heights: Vec<Length>,
+    /// Method parameters.
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    /// Recall model (TOML): its classes give the bands (height and curve each).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Also write the full-resolution vegetation height (DSM high-pass) here.
+    #[arg(long = "vegetation-height", value_name = "TIF")]
+    pub vegetation_height: Option<PathBuf>,
+    /// DSM band to read.
+    #[arg(long, default_value_t = 1)]
+    pub band: usize,
+}
+
+/// The detectability method's parameters (shared by `detectability` and `report --dsm`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct TerrainArgs {
     /// Gaussian σ of the high-pass.
     #[arg(long, default_value = "0.125", value_name = "LENGTH")]
     pub sigma: Length,
@@ -37,18 +54,22 @@ pub struct Args {
     /// Least share of a cell's pixels that must be valid (0–1).
     #[arg(long = "min-valid", default_value_t = 0.5)]
     pub min_valid: f64,
-    /// Recall model (TOML): its classes give the bands (height and curve each).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// Also write the full-resolution vegetation height (DSM high-pass) here.
-    #[arg(long = "vegetation-height", value_name = "TIF")]
-    pub vegetation_height: Option<PathBuf>,
-    /// DSM band to read.
-    #[arg(long, default_value_t = 1)]
-    pub band: usize,
     /// Cell rows per processing strip (memory vs. overhead; results do not depend on it).
     #[arg(long = "strip-cells", value_name = "N")]
     pub strip_cells: Option<usize>,
+}
+
+impl TerrainArgs {
+    /// The parameters for these classes.
+    pub fn params(&self, classes: Vec<clearsight::model::ObjectClass>) -> DetectabilityParams {
+        DetectabilityParams {
+            sigma_m: self.sigma.metres(),
+            cell_m: self.cell.metres(),
+            quantile: self.quantile,
+            min_valid_frac: self.min_valid,
+            classes,
+        }
+    }
 }
 
 /// A validated detectability job.
@@ -124,15 +145,9 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         band: a.band,
         output: a.output,
         vegetation_height: a.vegetation_height,
-        params: DetectabilityParams {
-            sigma_m: a.sigma.metres(),
-            cell_m: a.cell.metres(),
-            quantile: a.quantile,
-            min_valid_frac: a.min_valid,
-            classes: model.classes,
-        },
+        params: a.terrain.params(model.classes),
         detector: model.detector,
-        strip_cells: a.strip_cells,
+        strip_cells: a.terrain.strip_cells,
     };
     let plan = execute(&job, quiet)?;
     if !quiet {

@@ -4,6 +4,7 @@
 
 pub mod detectability;
 pub mod progress;
+pub mod report;
 pub mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,8 @@ pub struct Cli {
 pub enum Command {
     /// DSM → vegetation height, foliar cover and detectability per cell (GeoTIFF).
     Detectability(detectability::Args),
+    /// Detections × detectability → what was missed per zone (HTML, GeoJSON, JSON).
+    Report(Box<report::Args>),
     /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
     Simulate(simulate::Args),
 }
@@ -36,6 +39,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Detectability(a) => detectability::run(a, cli.quiet),
+        Command::Report(a) => report::run(*a, cli.quiet),
         Command::Simulate(a) => simulate::run(a, cli.quiet),
     }
 }

@@ -2,8 +2,10 @@
 //!
 //! Rendering only: figures arrive computed; nothing here reads input files.
 
+pub mod geojson;
 pub mod html;
 pub mod image;
 pub mod map;
+pub mod page;
 pub mod plots;
 pub mod svg;

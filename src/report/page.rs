@@ -1,0 +1,209 @@
+//! Turns a [`SiteAnalysis`] into the formatted [`ReportPage`]: headline sentence and
+//! figures, zone rows, map layers. Presentation only: no figure is computed here that is
+//! not already in the analysis (summary.json holds the same numbers unformatted).
+
+use ndarray::ArrayView2;
+
+use super::html::{limitations, ReportPage, ZoneRow};
+use super::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
+use super::map::{legend_svg, map_svg, MapItem, MapSpec, MapZone};
+use crate::grid::Grid;
+use crate::items::{Item, Zone};
+use crate::model::RecallModel;
+use crate::survey::site::{SiteAnalysis, Status, ZoneResult};
+use crate::survey::zone::RankBy;
+
+/// What the page says about its inputs, besides the analysis.
+#[derive(Debug, Clone, Default)]
+pub struct PageMeta {
+    /// Site name.
+    pub site: String,
+    /// Generation time.
+    pub generated: String,
+    /// Provenance rows (key, value).
+    pub provenance: Vec<(String, String)>,
+    /// Inputs: role, file, SHA-256.
+    pub inputs: Vec<(String, String, String)>,
+    /// Warnings.
+    pub warnings: Vec<String>,
+    /// Cell side in metres.
+    pub cell_m: f64,
+}
+
+/// A number with `d` decimals, or an em dash.
+pub fn fmt(v: Option<f64>, d: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.d$}"),
+        _ => "—".to_string(),
+    }
+}
+
+/// A probability as a percentage with one decimal.
+pub fn pct(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{:.1} %", 100.0 * x),
+        _ => "—".to_string(),
+    }
+}
+
+fn upper(z: &ZoneResult) -> String {
+    match z.estimate.upper_bound {
+        Some(u) if u.capped => format!("> {}", u.count),
+        Some(u) => u.count.to_string(),
+        None => "—".into(),
+    }
+}
+
+fn zone_row(z: &ZoneResult) -> ZoneRow {
+    let e = &z.estimate;
+    let ht = &e.horvitz_thompson;
+    let det = z.layers.detectability.summary;
+    ZoneRow {
+        rank: z.rank.to_string(),
+        name: z.name.clone(),
+        area: fmt(Some(e.area_m2), 0),
+        found: e.n_found.to_string(),
+        detectability: pct(e.mean_detectability),
+        colour: e.mean_detectability.map(detectability_css).unwrap_or_else(|| "#ffffff".into()),
+        per_area: fmt(e.per_area_expected_total, 1),
+        undetected: fmt(e.per_area_expected_undetected, 1),
+        ht: format!("{} ± {}", fmt(Some(ht.expected_total), 1), fmt(Some(ht.std_error), 1)),
+        upper: upper(z),
+        p_miss: pct(e.p_miss),
+        density: fmt(e.found_per_ha, 1),
+        hv: z.layers.hv_m.as_ref().and_then(|s| s.summary).map_or("—".into(), |s| format!("{:.1} / {:.1}", 100.0 * s.mean, 100.0 * s.p95)),
+        fcover: fmt(z.layers.fcover_pct.as_ref().and_then(|s| s.summary).map(|s| s.mean), 1),
+        det_range: det.map_or("—".into(), |s| format!("{:.0}–{:.0} %", 100.0 * s.p05, 100.0 * s.p95)),
+    }
+}
+
+fn lead(a: &SiteAnalysis, reference: &str) -> String {
+    let s = &a.site.estimate;
+    let mut text = format!(
+        "{} detections were used. Mean detectability of a {reference} over the site is {}, so about {} mines would be expected in all (found ÷ detectability), {} of them not detected.",
+        a.counts.used,
+        pct(s.mean_detectability),
+        fmt(s.per_area_expected_total, 0),
+        fmt(s.per_area_expected_undetected, 0),
+    );
+    if let Some(first) = a.zones.first() {
+        text.push_str(&format!(
+            " Clear first: {} (expected undetected {}, up to {} present at 95 %).",
+            first.name,
+            fmt(first.estimate.per_area_expected_undetected, 1),
+            upper(first)
+        ));
+    }
+    text
+}
+
+/// The map's layers: zones, detections and truth (with hover text), raster extent.
+pub struct MapInput<'a> {
+    /// The reference class's detectability band.
+    pub band: ArrayView2<'a, f32>,
+    /// Its grid.
+    pub grid: &'a Grid,
+    /// Zone geometry, in the analysis' order of ids.
+    pub zones: &'a [Zone],
+    /// Truth items with found flags and tooltips.
+    pub truth: Vec<(Item, bool, String)>,
+}
+
+fn map(a: &SiteAnalysis, m: &MapInput) -> String {
+    let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
+    let uri = data_uri(&png);
+    let zones = a
+        .zones
+        .iter()
+        .filter_map(|r| {
+            let z = m.zones.iter().find(|z| z.id == r.id)?;
+            Some(MapZone {
+                polygons: &z.polygons,
+                label: r.rank.to_string(),
+                tooltip: format!(
+                    "#{} {}\nfound {} · detectability {} · expected undetected {} · 95 % bound {}",
+                    r.rank,
+                    r.name,
+                    r.estimate.n_found,
+                    pct(r.estimate.mean_detectability),
+                    fmt(r.estimate.per_area_expected_undetected, 1),
+                    upper(r)
+                ),
+            })
+        })
+        .collect();
+    let mut items: Vec<MapItem> = a
+        .detections
+        .iter()
+        .filter(|d| d.status != Status::OutsideRaster)
+        .map(|d| MapItem {
+            footprint: d.item.footprint,
+            class: if d.status == Status::Used { "det" } else { "det-low" },
+            tooltip: format!(
+                "detection {} · {} · score {} · detectability {}{}",
+                d.item.id,
+                d.item.class.as_deref().unwrap_or("no class"),
+                fmt(d.item.score, 2),
+                pct(d.detectability_centre),
+                if d.status == Status::BelowMinScore { " · below --min-score" } else { "" }
+            ),
+        })
+        .collect();
+    for (t, found, tip) in &m.truth {
+        items.push(MapItem { footprint: t.footprint, class: if *found { "truth-found" } else { "truth-missed" }, tooltip: tip.clone() });
+    }
+    map_svg(&MapSpec { extent: m.grid.bounds(), image_uri: &uri, zones, items, width_px: 1000.0 })
+}
+
+/// Builds the page (QA section filled in separately).
+pub fn build_page(a: &SiteAnalysis, model: &RecallModel, reference: &str, rank_by: RankBy, meta: &PageMeta, m: &MapInput) -> ReportPage {
+    let s = &a.site.estimate;
+    let cards = vec![
+        (a.counts.used.to_string(), "detections used".to_string()),
+        (pct(s.mean_detectability), format!("mean detectability ({reference})")),
+        (fmt(s.per_area_expected_undetected, 1), "expected undetected (found ÷ detectability)".into()),
+        (format!("{} ± {}", fmt(Some(s.horvitz_thompson.expected_undetected), 1), fmt(Some(s.horvitz_thompson.std_error), 1)), "expected undetected (Horvitz–Thompson ± SE)".into()),
+        (upper(&a.site), "95 % upper bound on mines present".into()),
+        (a.zones.len().to_string(), "zones".into()),
+    ];
+    let ranking_note = format!(
+        "Ranked by expected undetected mines ({}), then by the 95 % upper bound. D̄ is the zone's area-weighted mean detectability of a {reference}; the Horvitz–Thompson total uses each detection's own class. The upper bound is the largest number present still consistent, at 95 %, with finding only what was found.",
+        match rank_by {
+            RankBy::PerArea => "found ÷ mean detectability, minus found",
+            RankBy::HorvitzThompson => "Horvitz–Thompson Σ 1/p − found",
+        }
+    );
+    let model_rows = model
+        .classes
+        .iter()
+        .map(|c| {
+            (
+                c.name.clone(),
+                format!("{:.1} cm", 100.0 * c.height_m),
+                format!("{}", c.curve.k),
+                format!("{}", c.curve.x0),
+                format!("{:.4}", c.curve.recall(0.0)),
+            )
+        })
+        .collect();
+    ReportPage {
+        site: meta.site.clone(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        generated: meta.generated.clone(),
+        reference_class: reference.to_string(),
+        cell: format!("{} m", meta.cell_m),
+        lead: lead(a, reference),
+        cards,
+        warnings: meta.warnings.clone(),
+        map_svg: map(a, m),
+        legend_svg: legend_svg(detectability_css),
+        has_truth: !m.truth.is_empty(),
+        ranking_note,
+        zones: a.zones.iter().map(zone_row).collect(),
+        qa: None,
+        provenance: meta.provenance.clone(),
+        inputs: meta.inputs.clone(),
+        model: model_rows,
+        limitations: limitations(),
+    }
+}
