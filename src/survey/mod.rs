@@ -10,9 +10,11 @@
 //! - [`estimate`]: Horvitz–Thompson and per-area estimates of the missed count and the
 //!   95 % upper bound on the number present;
 //! - [`zone`]: one zone's estimates together, and the clearance priority order;
+//! - [`matching`]: one-to-one matching of detections to ground truth, TP/FP/FN;
 
 pub mod coverage;
 pub mod describe;
 pub mod estimate;
+pub mod matching;
 pub mod sample;
 pub mod zone;
