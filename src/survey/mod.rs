@@ -11,10 +11,14 @@
 //!   95 % upper bound on the number present;
 //! - [`zone`]: one zone's estimates together, and the clearance priority order;
 //! - [`matching`]: one-to-one matching of detections to ground truth, TP/FP/FN;
+//! - [`qa`]: field recall against predicted detectability (rolling means, linear fit);
+//! - [`calibration`]: reliability bins, Wilson intervals, ECE and Brier score.
 
+pub mod calibration;
 pub mod coverage;
 pub mod describe;
 pub mod estimate;
 pub mod matching;
+pub mod qa;
 pub mod sample;
 pub mod zone;

@@ -48,9 +48,15 @@ impl Footprint {
     pub fn bounds(&self) -> [[f64; 2]; 2] {
         match *self {
             Footprint::Point { x, y } => [[x, y], [x, y]],
-            Footprint::Box { xmin, ymin, xmax, ymax } => {
-                [[xmin.min(xmax), ymin.min(ymax)], [xmin.max(xmax), ymin.max(ymax)]]
-            }
+            Footprint::Box {
+                xmin,
+                ymin,
+                xmax,
+                ymax,
+            } => [
+                [xmin.min(xmax), ymin.min(ymax)],
+                [xmin.max(xmax), ymin.max(ymax)],
+            ],
         }
     }
 
@@ -192,7 +198,11 @@ pub fn match_detections(
     truth: &[TruthItem],
     params: &MatchParams,
 ) -> MatchReport {
-    let tol = if params.tolerance_m.is_finite() { params.tolerance_m.max(0.0) } else { 0.0 };
+    let tol = if params.tolerance_m.is_finite() {
+        params.tolerance_m.max(0.0)
+    } else {
+        0.0
+    };
     let tree: RTree<Indexed> = RTree::bulk_load(
         truth
             .iter()
@@ -224,7 +234,12 @@ pub fn match_detections(
             .filter(|&ti| truth_detection[ti].is_none())
             .filter(|&ti| !params.class_must_agree || truth[ti].class == det.class)
             .filter_map(|ti| admit(det, &truth[ti], ti, di, params.iou_threshold, tol))
-            .min_by(|a, b| b.iou.total_cmp(&a.iou).then(a.distance_m.total_cmp(&b.distance_m)).then(a.truth.cmp(&b.truth)));
+            .min_by(|a, b| {
+                b.iou
+                    .total_cmp(&a.iou)
+                    .then(a.distance_m.total_cmp(&b.distance_m))
+                    .then(a.truth.cmp(&b.truth))
+            });
         if let Some(m) = best {
             truth_detection[m.truth] = Some(di);
             detection_truth[di] = Some(m.truth);
@@ -232,7 +247,14 @@ pub fn match_detections(
         }
     }
     let (overall, per_class, confusions) = tally(detections, truth, &matches);
-    MatchReport { matches, detection_truth, truth_detection, overall, per_class, confusions }
+    MatchReport {
+        matches,
+        detection_truth,
+        truth_detection,
+        overall,
+        per_class,
+        confusions,
+    }
 }
 
 /// The detection's box grown to include the square of side 2·tol around its centre.
@@ -246,9 +268,20 @@ fn search_window(f: &Footprint, tol: f64) -> AABB<[f64; 2]> {
 }
 
 /// The match of `det` to `item`, if a rule admits it.
-fn admit(det: &Detection, item: &TruthItem, ti: usize, di: usize, iou_min: f64, tol: f64) -> Option<Match> {
+fn admit(
+    det: &Detection,
+    item: &TruthItem,
+    ti: usize,
+    di: usize,
+    iou_min: f64,
+    tol: f64,
+) -> Option<Match> {
     let (a, b) = (det.footprint, item.footprint);
-    let iou = if a.is_box() && b.is_box() { iou(&a, &b) } else { 0.0 };
+    let iou = if a.is_box() && b.is_box() {
+        iou(&a, &b)
+    } else {
+        0.0
+    };
     let (ca, cb) = (a.centre(), b.centre());
     let distance_m = (ca[0] - cb[0]).hypot(ca[1] - cb[1]);
     let [lo, hi] = a.bounds();
@@ -262,7 +295,13 @@ fn admit(det: &Detection, item: &TruthItem, ti: usize, di: usize, iou_min: f64, 
     } else {
         return None;
     };
-    Some(Match { detection: di, truth: ti, rule, iou, distance_m })
+    Some(Match {
+        detection: di,
+        truth: ti,
+        rule,
+        iou,
+        distance_m,
+    })
 }
 
 /// Intersection over union of two boxes; 0 when either has no area.
@@ -273,7 +312,11 @@ pub fn iou(a: &Footprint, b: &Footprint) -> f64 {
     let inter = w * h;
     let area = |lo: [f64; 2], hi: [f64; 2]| (hi[0] - lo[0]) * (hi[1] - lo[1]);
     let union = area(alo, ahi) + area(blo, bhi) - inter;
-    if union > 0.0 { inter / union } else { 0.0 }
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
 }
 
 /// Overall and per-class counts and the class confusions of a set of matches.
@@ -296,11 +339,19 @@ fn tally(
     }
     for (t, &found) in truth.iter().zip(&truth_found) {
         let c = per_class.entry(t.class.clone()).or_default();
-        if found { c.true_positives += 1 } else { c.false_negatives += 1 }
+        if found {
+            c.true_positives += 1
+        } else {
+            c.false_negatives += 1
+        }
     }
     for (d, &matched) in detections.iter().zip(&det_matched) {
         let c = per_class.entry(d.class.clone()).or_default();
-        if matched { c.matched_detections += 1 } else { c.false_positives += 1 }
+        if matched {
+            c.matched_detections += 1
+        } else {
+            c.false_positives += 1
+        }
     }
     let mut overall = Counts::default();
     for c in per_class.values_mut() {
@@ -313,7 +364,11 @@ fn tally(
     finish(&mut overall);
     let confusions = confusions
         .into_iter()
-        .map(|((truth_class, detection_class), count)| ClassConfusion { truth_class, detection_class, count })
+        .map(|((truth_class, detection_class), count)| ClassConfusion {
+            truth_class,
+            detection_class,
+            count,
+        })
         .collect();
     (overall, per_class, confusions)
 }
@@ -322,7 +377,10 @@ fn tally(
 fn finish(c: &mut Counts) {
     let ratio = |num: usize, den: usize| (den > 0).then(|| num as f64 / den as f64);
     c.recall = ratio(c.true_positives, c.true_positives + c.false_negatives);
-    c.precision = ratio(c.matched_detections, c.matched_detections + c.false_positives);
+    c.precision = ratio(
+        c.matched_detections,
+        c.matched_detections + c.false_positives,
+    );
 }
 
 #[cfg(test)]
