@@ -11,7 +11,11 @@
 //!    (Hv) and the share of pixels above the object height (Fcover); detectability =
 //!    Recall(Fcover) through the detector's [`model::RecallCurve`].
 //! 2. [`io`]: the only code that touches files (GDAL rasters, GeoJSON, atomic writes).
-//! 3. [`sim`]: a deterministic synthetic survey site for tests and demonstrations.
+//! 3. [`survey`]: per zone, the area-weighted detectability D̄ and Table 1 statistics,
+//!    the expected number of missed items (Horvitz–Thompson and per area), the 95 %
+//!    upper bound and the clearance priority; with ground truth, detection matching,
+//!    field recall against prediction and calibration (paper §3.2, §4.5).
+//! 4. [`sim`]: a deterministic synthetic survey site for tests and demonstrations.
 //!
 //! The command-line tool `clearsight` wraps these; see the README.
 #![deny(missing_docs)]

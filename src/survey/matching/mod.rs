@@ -214,16 +214,10 @@ pub fn match_detections(
             })
             .collect(),
     );
-    let mut order: Vec<usize> = (0..detections.len()).collect();
-    let score = |i: usize| Some(detections[i].score).filter(|s| !s.is_nan());
-    order.sort_by(|&a, &b| match (score(a), score(b)) {
-        (Some(x), Some(y)) => y.total_cmp(&x).then(a.cmp(&b)),
-        (x, y) => y.is_some().cmp(&x.is_some()).then(a.cmp(&b)),
-    });
     let mut truth_detection = vec![None; truth.len()];
     let mut detection_truth = vec![None; detections.len()];
     let mut matches = Vec::new();
-    for di in order {
+    for di in score_order(detections) {
         let det = &detections[di];
         if !det.footprint.is_finite() {
             continue;
@@ -255,6 +249,17 @@ pub fn match_detections(
         per_class,
         confusions,
     }
+}
+
+/// Detection indices by descending score, NaN scores last, ties by position.
+fn score_order(detections: &[Detection]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..detections.len()).collect();
+    let score = |i: usize| Some(detections[i].score).filter(|s| !s.is_nan());
+    order.sort_by(|&a, &b| match (score(a), score(b)) {
+        (Some(x), Some(y)) => y.total_cmp(&x).then(a.cmp(&b)),
+        (x, y) => y.is_some().cmp(&x.is_some()).then(a.cmp(&b)),
+    });
+    order
 }
 
 /// The detection's box grown to include the square of side 2·tol around its centre.
