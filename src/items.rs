@@ -41,6 +41,22 @@ impl Footprint {
         }
     }
 
+    /// `[[xmin, ymin], [xmax, ymax]]`, ordered whatever the corners' order.
+    pub fn bounds(&self) -> [[f64; 2]; 2] {
+        let (a, b, c, d) = self.bbox();
+        [[a.min(c), b.min(d)], [a.max(c), b.max(d)]]
+    }
+
+    /// Whether every coordinate is finite.
+    pub fn is_finite(&self) -> bool {
+        self.bounds().iter().flatten().all(|v| v.is_finite())
+    }
+
+    /// Whether this is a box.
+    pub fn is_box(&self) -> bool {
+        matches!(self, Footprint::Box { .. })
+    }
+
     /// The bounding box `(xmin, ymin, xmax, ymax)` (degenerate for a point).
     pub fn bbox(&self) -> (f64, f64, f64, f64) {
         match *self {

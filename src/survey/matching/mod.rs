@@ -13,61 +13,7 @@ use rstar::primitives::{GeomWithData, Rectangle};
 use rstar::{RTree, AABB};
 use serde::Serialize;
 
-/// Where an object is: a point, or an axis-aligned box (corners in either order), in
-/// metres of the raster's CRS.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub enum Footprint {
-    /// A point.
-    Point {
-        /// Easting.
-        x: f64,
-        /// Northing.
-        y: f64,
-    },
-    /// A box.
-    Box {
-        /// One corner's easting.
-        xmin: f64,
-        /// One corner's northing.
-        ymin: f64,
-        /// The opposite corner's easting.
-        xmax: f64,
-        /// The opposite corner's northing.
-        ymax: f64,
-    },
-}
-
-impl Footprint {
-    /// The point, or the box's centre.
-    pub fn centre(&self) -> [f64; 2] {
-        let [lo, hi] = self.bounds();
-        [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0]
-    }
-
-    /// `[[xmin, ymin], [xmax, ymax]]`, ordered.
-    pub fn bounds(&self) -> [[f64; 2]; 2] {
-        match *self {
-            Footprint::Point { x, y } => [[x, y], [x, y]],
-            Footprint::Box {
-                xmin,
-                ymin,
-                xmax,
-                ymax,
-            } => [
-                [xmin.min(xmax), ymin.min(ymax)],
-                [xmin.max(xmax), ymin.max(ymax)],
-            ],
-        }
-    }
-
-    fn is_finite(&self) -> bool {
-        self.bounds().iter().flatten().all(|v| v.is_finite())
-    }
-
-    fn is_box(&self) -> bool {
-        matches!(self, Footprint::Box { .. })
-    }
-}
+pub use crate::items::Footprint;
 
 /// One detector output.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -265,7 +211,7 @@ fn score_order(detections: &[Detection]) -> Vec<usize> {
 /// The detection's box grown to include the square of side 2·tol around its centre.
 fn search_window(f: &Footprint, tol: f64) -> AABB<[f64; 2]> {
     let [lo, hi] = f.bounds();
-    let c = f.centre();
+    let c = centre(f);
     AABB::from_corners(
         [lo[0].min(c[0] - tol), lo[1].min(c[1] - tol)],
         [hi[0].max(c[0] + tol), hi[1].max(c[1] + tol)],
@@ -287,7 +233,7 @@ fn admit(
     } else {
         0.0
     };
-    let (ca, cb) = (a.centre(), b.centre());
+    let (ca, cb) = (centre(&a), centre(&b));
     let distance_m = (ca[0] - cb[0]).hypot(ca[1] - cb[1]);
     let [lo, hi] = a.bounds();
     let covers = a.is_box() && (lo[0]..=hi[0]).contains(&cb[0]) && (lo[1]..=hi[1]).contains(&cb[1]);
@@ -390,3 +336,9 @@ fn finish(c: &mut Counts) {
 
 #[cfg(test)]
 mod tests;
+
+/// The point, or the box's centre, as `[x, y]`.
+fn centre(f: &Footprint) -> [f64; 2] {
+    let (x, y) = f.centre();
+    [x, y]
+}

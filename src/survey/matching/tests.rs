@@ -248,10 +248,10 @@ fn brute_force(dets: &[Detection], truth: &[TruthItem], p: &MatchParams) -> Vec<
     let mut out = vec![None; dets.len()];
     for d in order {
         let [lo, hi] = dets[d].footprint.bounds();
-        let c = dets[d].footprint.centre();
+        let c: [f64; 2] = dets[d].footprint.centre().into();
         let mut best: Option<(f64, f64, usize)> = None;
         for (t, item) in truth.iter().enumerate() {
-            let q = item.footprint.centre();
+            let q: [f64; 2] = item.footprint.centre().into();
             let dist = ((c[0] - q[0]).powi(2) + (c[1] - q[1]).powi(2)).sqrt();
             let covers = lo[0] <= q[0] && q[0] <= hi[0] && lo[1] <= q[1] && q[1] <= hi[1];
             let i = if item.footprint.is_box() {
