@@ -14,7 +14,11 @@ use clearsight::io::vector::{spatial_ref, wgs84, write_feature_collection, Repro
 use clearsight::items::{grid_zones, Item, Zone};
 use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
 use clearsight::report::geojson::{detection_features, zone_features};
-use clearsight::report::page::{build_page, MapInput, PageMeta};
+use clearsight::report::geojson::{footprint_geometry, obj};
+use clearsight::report::page::{build_page, pct, qa_view, MapInput, PageMeta};
+use clearsight::survey::field_qa::{field_qa, QaResult};
+use clearsight::survey::matching::MatchParams;
+use clearsight::survey::qa::QaParams;
 use clearsight::survey::site::{analyse, ClassLayer, Layers, SiteAnalysis, SiteParams};
 use clearsight::survey::zone::{EstimateParams, RankBy};
 use clearsight::units::{cm_label, Length};
@@ -67,6 +71,12 @@ pub struct Args {
     /// Write GeoJSON in the raster's CRS (with a legacy `crs` member) instead of WGS84.
     #[arg(long = "native-crs")]
     pub native_crs: bool,
+    /// Items per rolling window in the field-recall QA.
+    #[arg(long, default_value_t = 30)]
+    pub window: usize,
+    /// Greatest centre distance for a detection to match a reference item.
+    #[arg(long = "match-distance", default_value = "0.5", value_name = "LENGTH")]
+    pub match_distance: Length,
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -97,9 +107,13 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         bail!("--min-score {}: give a score threshold in 0–1", a.min_score);
     }
     if !(a.min_detectability > 0.0 && a.min_detectability <= 1.0) {
-        bail!("--min-detectability {}: give a floor in (0, 1], e.g. 0.05", a.min_detectability);
+        bail!(
+            "--min-detectability {}: give a floor in (0, 1], e.g. 0.05",
+            a.min_detectability
+        );
     }
-    std::fs::create_dir_all(&a.output).with_context(|| format!("cannot create output folder {}", a.output.display()))?;
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let inputs = read_inputs(&a, quiet)?;
     let layers_owned = class_layers(&a, &inputs)?;
     let reference = layers_owned
@@ -120,22 +134,70 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         reference,
         hv: hv.map(|b| b.values.view()),
     };
-    let rank_by = if a.rank_by == "horvitz-thompson" { RankBy::HorvitzThompson } else { RankBy::PerArea };
+    let rank_by = if a.rank_by == "horvitz-thompson" {
+        RankBy::HorvitzThompson
+    } else {
+        RankBy::PerArea
+    };
     let params = SiteParams {
         min_score: a.min_score,
-        estimate: EstimateParams { min_detectability: a.min_detectability, ..Default::default() },
+        estimate: EstimateParams {
+            min_detectability: a.min_detectability,
+            ..Default::default()
+        },
         rank_by,
     };
     let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
     warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
-    write_outputs(&a, &inputs, &layers, &analysis, &params, &warnings)?;
+    let qa = match &inputs.truth {
+        Some(t) => {
+            if a.window == 0 {
+                bail!("--window 0: give the number of reference items per rolling window, e.g. 30");
+            }
+            let mp = MatchParams {
+                tolerance_m: a.match_distance.metres(),
+                ..Default::default()
+            };
+            let q = field_qa(
+                &layers,
+                &analysis,
+                t,
+                &mp,
+                &QaParams {
+                    window: a.window,
+                    n_bins: 10,
+                },
+            );
+            for (class, n) in &q.unknown_classes {
+                warnings.push(format!("{n} reference items of class '{class}', which the model does not know, are predicted with the {reference_name} detectability"));
+            }
+            if q.field.rolling.is_none() {
+                warnings.push(format!("only {} reference items with a prediction: fewer than the rolling window of {}, so no rolling curve", q.field.n_items, a.window));
+            }
+            Some(q)
+        }
+        None => None,
+    };
+    write_outputs(
+        &a,
+        &inputs,
+        &layers,
+        &analysis,
+        qa.as_ref(),
+        &params,
+        &warnings,
+    )?;
     if !quiet {
         eprintln!(
             "wrote {}: report.html, summary.json, zones.geojson, detections.geojson{}",
             a.output.display(),
-            if inputs.truth.is_some() { ", truth.geojson" } else { "" }
+            if inputs.truth.is_some() {
+                ", truth.geojson"
+            } else {
+                ""
+            }
         );
         eprintln!("open {}", a.output.join("report.html").display());
     }
@@ -159,7 +221,8 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 detector: model.detector.clone(),
                 strip_cells: a.terrain.strip_cells,
             };
-            execute(&job, quiet).with_context(|| format!("computing detectability from {}", dsm.display()))?;
+            execute(&job, quiet)
+                .with_context(|| format!("computing detectability from {}", dsm.display()))?;
             out
         }
         (None, Some(d)) => {
@@ -178,7 +241,10 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         files.push(("model".into(), m.clone()));
     }
     let srs = spatial_ref(&grid.crs_wkt, &format!("{}: CRS", raster.display()))?;
-    let opts = ReadOptions { target: &srs, override_crs: a.vector_crs.as_deref() };
+    let opts = ReadOptions {
+        target: &srs,
+        override_crs: a.vector_crs.as_deref(),
+    };
     let (detections, dn) = read_items(&a.detections, opts)?;
     let mut warnings = dn.warnings;
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
@@ -189,14 +255,20 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
             warnings.extend(zn.warnings);
             crs_notes.push(("zones".into(), zn.crs));
             if zones.is_empty() {
-                bail!("{}: no usable zone polygon; give Polygon features, or use --grid 10m", z.display());
+                bail!(
+                    "{}: no usable zone polygon; give Polygon features, or use --grid 10m",
+                    z.display()
+                );
             }
             zones
         }
         None => {
             let side = a.grid.map_or(10.0, Length::metres);
             if !(side.is_finite() && side >= grid.pixel_size()) {
-                bail!("--grid {side} m: give a zone side of at least one cell ({} m)", grid.pixel_size());
+                bail!(
+                    "--grid {side} m: give a zone side of at least one cell ({} m)",
+                    grid.pixel_size()
+                );
             }
             grid_zones(grid.bounds(), side)
         }
@@ -211,45 +283,99 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         }
         None => None,
     };
-    Ok(Inputs { grid, bands, model, detections, zones, truth, warnings, files, crs_notes })
+    Ok(Inputs {
+        grid,
+        bands,
+        model,
+        detections,
+        zones,
+        truth,
+        warnings,
+        files,
+        crs_notes,
+    })
 }
 
 /// Classes recorded in a detectability raster's band metadata (`CLASS`, `OBJECT_HEIGHT_M`,
 /// `RECALL_K`, `RECALL_X0`), as a model.
 fn model_from_bands(bands: &[BandData]) -> Option<RecallModel> {
     let mut classes: Vec<ObjectClass> = Vec::new();
-    for b in bands.iter().filter(|b| b.description.starts_with("detectability_")) {
+    for b in bands
+        .iter()
+        .filter(|b| b.description.starts_with("detectability_"))
+    {
         let num = |k: &str| b.meta(k).and_then(|v| v.parse::<f64>().ok());
-        let (Some(name), Some(h), Some(k), Some(x0)) = (b.meta("CLASS"), num("OBJECT_HEIGHT_M"), num("RECALL_K"), num("RECALL_X0")) else {
+        let (Some(name), Some(h), Some(k), Some(x0)) = (
+            b.meta("CLASS"),
+            num("OBJECT_HEIGHT_M"),
+            num("RECALL_K"),
+            num("RECALL_X0"),
+        ) else {
             continue;
         };
         if !classes.iter().any(|c| c.name == name) {
-            classes.push(ObjectClass { name: name.to_string(), height_m: h, curve: RecallCurve { k, x0 } });
+            classes.push(ObjectClass {
+                name: name.to_string(),
+                height_m: h,
+                curve: RecallCurve { k, x0 },
+            });
         }
     }
     let first = classes.first()?.name.clone();
-    Some(RecallModel { detector: "from the raster's band metadata".into(), classes, default_class: first })
+    Some(RecallModel {
+        detector: "from the raster's band metadata".into(),
+        classes,
+        default_class: first,
+    })
 }
 
 /// For each model class: (class, detectability band index, fcover band index).
-fn class_layers(a: &Args, inp: &Inputs) -> anyhow::Result<Vec<(ObjectClass, usize, Option<usize>)>> {
-    let raster = a.detectability.clone().unwrap_or_else(|| a.output.join("detectability.tif"));
+fn class_layers(
+    a: &Args,
+    inp: &Inputs,
+) -> anyhow::Result<Vec<(ObjectClass, usize, Option<usize>)>> {
+    let raster = a
+        .detectability
+        .clone()
+        .unwrap_or_else(|| a.output.join("detectability.tif"));
     if let Some(n) = a.band {
         if n == 0 || n > inp.bands.len() {
-            bail!("--band {n}: {} has {} band(s)", raster.display(), inp.bands.len());
+            bail!(
+                "--band {n}: {} has {} band(s)",
+                raster.display(),
+                inp.bands.len()
+            );
         }
         let b = &inp.bands[n - 1];
-        let max = b.values.iter().filter(|v| !v.is_nan()).fold(f32::NEG_INFINITY, |m, &v| m.max(v));
-        let min = b.values.iter().filter(|v| !v.is_nan()).fold(f32::INFINITY, |m, &v| m.min(v));
+        let max = b
+            .values
+            .iter()
+            .filter(|v| !v.is_nan())
+            .fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+        let min = b
+            .values
+            .iter()
+            .filter(|v| !v.is_nan())
+            .fold(f32::INFINITY, |m, &v| m.min(v));
         if max > 1.0 + 1e-6 || min < -1e-6 {
             bail!("{} band {n} ('{}') holds values from {min} to {max}, not detectability in 0–1: choose a detectability band with --band", raster.display(), b.description);
         }
-        let reference = inp.model.class(&inp.model.default_class).cloned().unwrap_or_else(|| inp.model.classes[0].clone());
+        let reference = inp
+            .model
+            .class(&inp.model.default_class)
+            .cloned()
+            .unwrap_or_else(|| inp.model.classes[0].clone());
         return Ok(vec![(reference, n - 1, None)]);
     }
     let find = |prefix: &str, c: &ObjectClass| {
-        let by_class = inp.bands.iter().position(|b| b.description.starts_with(prefix) && b.meta("CLASS") == Some(c.name.as_str()));
-        by_class.or_else(|| inp.bands.iter().position(|b| b.description == format!("{prefix}{}", cm_label(c.height_m))))
+        let by_class = inp.bands.iter().position(|b| {
+            b.description.starts_with(prefix) && b.meta("CLASS") == Some(c.name.as_str())
+        });
+        by_class.or_else(|| {
+            inp.bands
+                .iter()
+                .position(|b| b.description == format!("{prefix}{}", cm_label(c.height_m)))
+        })
     };
     let mut out = Vec::new();
     let mut missing = Vec::new();
@@ -269,7 +395,10 @@ fn class_layers(a: &Args, inp: &Inputs) -> anyhow::Result<Vec<(ObjectClass, usiz
         );
     }
     if !missing.is_empty() {
-        eprintln!("warning: no detectability band for {}; their detections use the reference class", missing.join(", "));
+        eprintln!(
+            "warning: no detectability band for {}; their detections use the reference class",
+            missing.join(", ")
+        );
     }
     Ok(out)
 }
@@ -281,7 +410,10 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
         w.push(format!("{} of {} detections score below --min-score {} and are not used (drawn dashed on the map)", c.below_min_score, c.total, p.min_score));
     }
     if c.outside_raster > 0 {
-        w.push(format!("{} detections lie outside the detectability raster and are not used", c.outside_raster));
+        w.push(format!(
+            "{} detections lie outside the detectability raster and are not used",
+            c.outside_raster
+        ));
     }
     for (class, n) in &c.unknown_classes {
         w.push(format!("{n} detections of class '{class}', which the model does not know, use the {reference} detectability"));
@@ -294,12 +426,24 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
         w.push(format!("{floored} detections had detectability below --min-detectability {} and were floored to it", p.estimate.min_detectability));
     }
     if !a.zones_outside.is_empty() {
-        w.push(format!("{} zones do not overlap the raster's valid cells and are left out: {}", a.zones_outside.len(), a.zones_outside.join(", ")));
+        w.push(format!(
+            "{} zones do not overlap the raster's valid cells and are left out: {}",
+            a.zones_outside.len(),
+            a.zones_outside.join(", ")
+        ));
     }
     w
 }
 
-fn write_outputs<'a>(a: &Args, inp: &'a Inputs, layers: &Layers<'a>, analysis: &SiteAnalysis, params: &SiteParams, warnings: &[String]) -> anyhow::Result<()> {
+fn write_outputs<'a>(
+    a: &Args,
+    inp: &'a Inputs,
+    layers: &Layers<'a>,
+    analysis: &SiteAnalysis,
+    qa: Option<&QaResult>,
+    params: &SiteParams,
+    warnings: &[String],
+) -> anyhow::Result<()> {
     let srs = spatial_ref(&inp.grid.crs_wkt, "raster CRS")?;
     let (to_out, crs_member) = if a.native_crs {
         let mut s = srs.clone();
@@ -313,7 +457,17 @@ fn write_outputs<'a>(a: &Args, inp: &'a Inputs, layers: &Layers<'a>, analysis: &
     };
     let project = |pts: &[(f64, f64)]| to_out.points(pts);
     let zone_feats = zone_features(&analysis.zones, &inp.zones, &project)?;
-    let det_feats = detection_features(&analysis.detections, &project, &|_| Map::new())?;
+    let det_feats = detection_features(&analysis.detections, &project, &|i| {
+        let mut m = Map::new();
+        if let Some(q) = qa {
+            m.insert("matched_truth".into(), json!(q.detection_truth[i]));
+        }
+        m
+    })?;
+    let truth_feats = match qa {
+        Some(q) => Some(truth_features(q, &project)?),
+        None => None,
+    };
     let generated = timestamp();
     let mut input_rows = Vec::new();
     for (role, path) in &inp.files {
@@ -337,29 +491,92 @@ fn write_outputs<'a>(a: &Args, inp: &'a Inputs, layers: &Layers<'a>, analysis: &
         "counts": analysis.counts,
         "site_figures": analysis.site,
         "zones": analysis.zones,
+        "qa": qa,
     });
     let provenance = vec![
-        ("tool".to_string(), format!("clearsight {}", env!("CARGO_PKG_VERSION"))),
+        (
+            "tool".to_string(),
+            format!("clearsight {}", env!("CARGO_PKG_VERSION")),
+        ),
         ("command".into(), command_line()),
         ("generated".into(), generated.clone()),
         ("min score".into(), a.min_score.to_string()),
-        ("min detectability (HT floor)".into(), a.min_detectability.to_string()),
-        ("upper bound".into(), format!("95 % (α = {})", params.estimate.alpha)),
+        (
+            "min detectability (HT floor)".into(),
+            a.min_detectability.to_string(),
+        ),
+        (
+            "upper bound".into(),
+            format!("95 % (α = {})", params.estimate.alpha),
+        ),
         ("detector".into(), inp.model.detector.clone()),
         ("cell".into(), format!("{} m", inp.grid.pixel_size())),
     ]
     .into_iter()
-    .chain(inp.crs_notes.iter().map(|(k, v)| (format!("{k} CRS"), v.clone())))
+    .chain(
+        inp.crs_notes
+            .iter()
+            .map(|(k, v)| (format!("{k} CRS"), v.clone())),
+    )
     .collect();
-    let meta = PageMeta { site, generated, provenance, inputs: input_rows, warnings: warnings.to_vec(), cell_m: inp.grid.pixel_size() };
-    let map = MapInput { band: layers.classes[layers.reference].detectability, grid: &inp.grid, zones: &inp.zones, truth: vec![] };
-    let page = build_page(analysis, &inp.model, &reference, params.rank_by, &meta, &map);
+    let meta = PageMeta {
+        site,
+        generated,
+        provenance,
+        inputs: input_rows,
+        warnings: warnings.to_vec(),
+        cell_m: inp.grid.pixel_size(),
+    };
+    let truth_marks = qa
+        .map(|q| {
+            q.truth
+                .iter()
+                .map(|t| {
+                    let tip = format!(
+                        "reference {} · {} · predicted {} · {}",
+                        t.item.id,
+                        t.item.class.as_deref().unwrap_or("no class"),
+                        pct(t.predicted),
+                        t.detection
+                            .as_deref()
+                            .map_or("missed".to_string(), |d| format!("found by {d}"))
+                    );
+                    (t.item.clone(), t.found, tip)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let map = MapInput {
+        band: layers.classes[layers.reference].detectability,
+        grid: &inp.grid,
+        zones: &inp.zones,
+        truth: truth_marks,
+    };
+    let mut page = build_page(
+        analysis,
+        &inp.model,
+        &reference,
+        params.rank_by,
+        &meta,
+        &map,
+    );
+    page.qa = qa.map(|q| qa_view(q, &layers.classes[layers.reference].class.curve));
     let html = page.render().context("rendering the HTML report")?;
 
     let out = |name: &str| a.output.join(name);
     write_feature_collection(&out("zones.geojson"), &zone_feats, crs_member.as_deref())?;
-    write_feature_collection(&out("detections.geojson"), &det_feats, crs_member.as_deref())?;
-    write_atomic(&out("summary.json"), (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
+    write_feature_collection(
+        &out("detections.geojson"),
+        &det_feats,
+        crs_member.as_deref(),
+    )?;
+    if let Some(t) = &truth_feats {
+        write_feature_collection(&out("truth.geojson"), t, crs_member.as_deref())?;
+    }
+    write_atomic(
+        &out("summary.json"),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
     write_atomic(&out("report.html"), html.as_bytes())?;
     Ok(())
 }
@@ -371,4 +588,28 @@ fn site_name(detections: &Path) -> String {
         .map(|n| n.to_string_lossy().into_owned())
         .filter(|n| !n.is_empty())
         .unwrap_or_else(|| "survey site".into())
+}
+
+fn truth_features(
+    q: &QaResult,
+    project: clearsight::report::geojson::Project,
+) -> anyhow::Result<Vec<Value>> {
+    let mut out = Vec::with_capacity(q.truth.len());
+    for t in &q.truth {
+        let props = json!({
+            "id": t.item.id,
+            "class": t.item.class,
+            "class_used": t.class_used,
+            "class_known": t.class_known,
+            "predicted_detectability": t.predicted,
+            "fcover_pct": t.fcover_pct,
+            "found": t.found,
+            "detection": t.detection,
+        });
+        out.push(clearsight::io::vector::feature(
+            footprint_geometry(&t.item.footprint, project)?,
+            obj(props),
+        ));
+    }
+    Ok(out)
 }

@@ -183,7 +183,7 @@ fn write_dsm(
                 for (i, v) in row.iter_mut().enumerate() {
                     let x = i as f64 * gsd + 0.5 * gsd;
                     let ground = site.ground(x, y);
-                    let mut above = site.vegetation(x, y);
+                    let mut above = site.reconstructed_vegetation(x, y);
                     for m in &near {
                         if on_footprint(m, x, y) {
                             above = above.max(MINE_TYPES[m.kind].height_m);

@@ -12,7 +12,8 @@ use crate::survey::site::{DetectionResult, ZoneResult};
 /// Projects a list of points (raster CRS → output CRS).
 pub type Project<'a> = &'a dyn Fn(&[(f64, f64)]) -> Result<Vec<(f64, f64)>>;
 
-fn obj(v: Value) -> Map<String, Value> {
+/// The map inside a JSON object (empty for any other value).
+pub fn obj(v: Value) -> Map<String, Value> {
     match v {
         Value::Object(m) => m,
         _ => Map::new(),
@@ -23,9 +24,18 @@ fn obj(v: Value) -> Map<String, Value> {
 pub fn footprint_geometry(f: &Footprint, project: Project) -> Result<Value> {
     Ok(match *f {
         Footprint::Point { x, y } => point(project(&[(x, y)])?[0]),
-        Footprint::Box { xmin, ymin, xmax, ymax } => {
-            polygon(&[project(&[(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax), (xmin, ymin)])?])
-        }
+        Footprint::Box {
+            xmin,
+            ymin,
+            xmax,
+            ymax,
+        } => polygon(&[project(&[
+            (xmin, ymin),
+            (xmax, ymin),
+            (xmax, ymax),
+            (xmin, ymax),
+            (xmin, ymin),
+        ])?]),
     })
 }
 
@@ -33,17 +43,29 @@ pub fn footprint_geometry(f: &Footprint, project: Project) -> Result<Value> {
 ///
 /// # Errors
 /// Reprojection failures.
-pub fn zone_features(results: &[ZoneResult], zones: &[Zone], project: Project) -> Result<Vec<Value>> {
+pub fn zone_features(
+    results: &[ZoneResult],
+    zones: &[Zone],
+    project: Project,
+) -> Result<Vec<Value>> {
     let mut out = Vec::with_capacity(results.len());
     for r in results {
-        let Some(z) = zones.iter().find(|z| z.id == r.id) else { continue };
+        let Some(z) = zones.iter().find(|z| z.id == r.id) else {
+            continue;
+        };
         let mut polys = Vec::new();
         for p in &z.polygons {
             let rings: Result<Vec<Vec<(f64, f64)>>> = p.iter().map(|ring| project(ring)).collect();
             polys.push(rings?);
         }
-        let coords: Vec<Vec<Vec<[f64; 2]>>> =
-            polys.iter().map(|p| p.iter().map(|r| r.iter().map(|q| [q.0, q.1]).collect()).collect()).collect();
+        let coords: Vec<Vec<Vec<[f64; 2]>>> = polys
+            .iter()
+            .map(|p| {
+                p.iter()
+                    .map(|r| r.iter().map(|q| [q.0, q.1]).collect())
+                    .collect()
+            })
+            .collect();
         let geometry = json!({"type": "MultiPolygon", "coordinates": coords});
         out.push(feature(geometry, zone_properties(r)));
     }
@@ -54,7 +76,8 @@ pub fn zone_features(results: &[ZoneResult], zones: &[Zone], project: Project) -
 pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
     let e = &r.estimate;
     let ht = &e.horvitz_thompson;
-    let s = |x: &Option<crate::survey::coverage::ZoneRasterStats>| x.as_ref().and_then(|s| s.summary);
+    let s =
+        |x: &Option<crate::survey::coverage::ZoneRasterStats>| x.as_ref().and_then(|s| s.summary);
     let det = r.layers.detectability.summary;
     let hv = s(&r.layers.hv_m);
     let fc = s(&r.layers.fcover_pct);
@@ -98,7 +121,11 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
 ///
 /// # Errors
 /// Reprojection failures.
-pub fn detection_features(dets: &[DetectionResult], project: Project, extra: &dyn Fn(usize) -> Map<String, Value>) -> Result<Vec<Value>> {
+pub fn detection_features(
+    dets: &[DetectionResult],
+    project: Project,
+    extra: &dyn Fn(usize) -> Map<String, Value>,
+) -> Result<Vec<Value>> {
     let mut out = Vec::with_capacity(dets.len());
     for (i, d) in dets.iter().enumerate() {
         let mut p = obj(json!({

@@ -64,16 +64,39 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
         area: fmt(Some(e.area_m2), 0),
         found: e.n_found.to_string(),
         detectability: pct(e.mean_detectability),
-        colour: e.mean_detectability.map(detectability_css).unwrap_or_else(|| "#ffffff".into()),
+        colour: e
+            .mean_detectability
+            .map(detectability_css)
+            .unwrap_or_else(|| "#ffffff".into()),
         per_area: fmt(e.per_area_expected_total, 1),
         undetected: fmt(e.per_area_expected_undetected, 1),
-        ht: format!("{} ± {}", fmt(Some(ht.expected_total), 1), fmt(Some(ht.std_error), 1)),
+        ht: format!(
+            "{} ± {}",
+            fmt(Some(ht.expected_total), 1),
+            fmt(Some(ht.std_error), 1)
+        ),
         upper: upper(z),
         p_miss: pct(e.p_miss),
         density: fmt(e.found_per_ha, 1),
-        hv: z.layers.hv_m.as_ref().and_then(|s| s.summary).map_or("—".into(), |s| format!("{:.1} / {:.1}", 100.0 * s.mean, 100.0 * s.p95)),
-        fcover: fmt(z.layers.fcover_pct.as_ref().and_then(|s| s.summary).map(|s| s.mean), 1),
-        det_range: det.map_or("—".into(), |s| format!("{:.0}–{:.0} %", 100.0 * s.p05, 100.0 * s.p95)),
+        hv: z
+            .layers
+            .hv_m
+            .as_ref()
+            .and_then(|s| s.summary)
+            .map_or("—".into(), |s| {
+                format!("{:.1} / {:.1}", 100.0 * s.mean, 100.0 * s.p95)
+            }),
+        fcover: fmt(
+            z.layers
+                .fcover_pct
+                .as_ref()
+                .and_then(|s| s.summary)
+                .map(|s| s.mean),
+            1,
+        ),
+        det_range: det.map_or("—".into(), |s| {
+            format!("{:.0}–{:.0} %", 100.0 * s.p05, 100.0 * s.p95)
+        }),
     }
 }
 
@@ -138,31 +161,73 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
         .filter(|d| d.status != Status::OutsideRaster)
         .map(|d| MapItem {
             footprint: d.item.footprint,
-            class: if d.status == Status::Used { "det" } else { "det-low" },
+            class: if d.status == Status::Used {
+                "det"
+            } else {
+                "det-low"
+            },
             tooltip: format!(
                 "detection {} · {} · score {} · detectability {}{}",
                 d.item.id,
                 d.item.class.as_deref().unwrap_or("no class"),
                 fmt(d.item.score, 2),
                 pct(d.detectability_centre),
-                if d.status == Status::BelowMinScore { " · below --min-score" } else { "" }
+                if d.status == Status::BelowMinScore {
+                    " · below --min-score"
+                } else {
+                    ""
+                }
             ),
         })
         .collect();
     for (t, found, tip) in &m.truth {
-        items.push(MapItem { footprint: t.footprint, class: if *found { "truth-found" } else { "truth-missed" }, tooltip: tip.clone() });
+        items.push(MapItem {
+            footprint: t.footprint,
+            class: if *found {
+                "truth-found"
+            } else {
+                "truth-missed"
+            },
+            tooltip: tip.clone(),
+        });
     }
-    map_svg(&MapSpec { extent: m.grid.bounds(), image_uri: &uri, zones, items, width_px: 1000.0 })
+    map_svg(&MapSpec {
+        extent: m.grid.bounds(),
+        image_uri: &uri,
+        zones,
+        items,
+        width_px: 1000.0,
+    })
 }
 
 /// Builds the page (QA section filled in separately).
-pub fn build_page(a: &SiteAnalysis, model: &RecallModel, reference: &str, rank_by: RankBy, meta: &PageMeta, m: &MapInput) -> ReportPage {
+pub fn build_page(
+    a: &SiteAnalysis,
+    model: &RecallModel,
+    reference: &str,
+    rank_by: RankBy,
+    meta: &PageMeta,
+    m: &MapInput,
+) -> ReportPage {
     let s = &a.site.estimate;
     let cards = vec![
         (a.counts.used.to_string(), "detections used".to_string()),
-        (pct(s.mean_detectability), format!("mean detectability ({reference})")),
-        (fmt(s.per_area_expected_undetected, 1), "expected undetected (found ÷ detectability)".into()),
-        (format!("{} ± {}", fmt(Some(s.horvitz_thompson.expected_undetected), 1), fmt(Some(s.horvitz_thompson.std_error), 1)), "expected undetected (Horvitz–Thompson ± SE)".into()),
+        (
+            pct(s.mean_detectability),
+            format!("mean detectability ({reference})"),
+        ),
+        (
+            fmt(s.per_area_expected_undetected, 1),
+            "expected undetected (found ÷ detectability)".into(),
+        ),
+        (
+            format!(
+                "{} ± {}",
+                fmt(Some(s.horvitz_thompson.expected_undetected), 1),
+                fmt(Some(s.horvitz_thompson.std_error), 1)
+            ),
+            "expected undetected (Horvitz–Thompson ± SE)".into(),
+        ),
         (upper(&a.site), "95 % upper bound on mines present".into()),
         (a.zones.len().to_string(), "zones".into()),
     ];
@@ -205,5 +270,128 @@ pub fn build_page(a: &SiteAnalysis, model: &RecallModel, reference: &str, rank_b
         inputs: meta.inputs.clone(),
         model: model_rows,
         limitations: limitations(),
+    }
+}
+
+/// The QA section from the QA results; `curve` is the reference class's recall curve.
+pub fn qa_view(
+    q: &crate::survey::field_qa::QaResult,
+    curve: &crate::model::RecallCurve,
+) -> super::html::QaView {
+    use super::plots::{recall_vs_cover_svg, rolling_recall_svg};
+    let f = &q.field;
+    let count = |c: &crate::survey::matching::Counts, n: usize| {
+        (
+            n.to_string(),
+            c.true_positives.to_string(),
+            c.false_negatives.to_string(),
+            c.false_positives.to_string(),
+            pct(c.recall),
+            pct(c.precision),
+        )
+    };
+    let o = &q.matching.overall;
+    let mut classes = vec![{
+        let (a, b, c, d, e, g) = count(o, q.truth.len());
+        ("all".to_string(), a, b, c, d, e, g)
+    }];
+    for (name, c) in &q.matching.per_class {
+        let n = q
+            .truth
+            .iter()
+            .filter(|t| t.item.class.as_deref().unwrap_or("") == name)
+            .count();
+        let (a, b, cc, d, e, g) = count(c, n);
+        classes.push((
+            if name.is_empty() {
+                "(no class)".into()
+            } else {
+                name.clone()
+            },
+            a,
+            b,
+            cc,
+            d,
+            e,
+            g,
+        ));
+    }
+    let fit = f.fit_pct.map(|l| (l.slope, l.intercept));
+    let points: Vec<(f64, f64)> = f
+        .rolling
+        .as_ref()
+        .map(|r| {
+            r.predicted_pct
+                .iter()
+                .copied()
+                .zip(r.observed_pct.iter().copied())
+                .collect()
+        })
+        .unwrap_or_default();
+    let items: Vec<(f64, bool)> = q
+        .truth
+        .iter()
+        .filter_map(|t| t.fcover_pct.map(|c| (c, t.found)))
+        .collect();
+    let bins: Vec<(f64, f64, usize)> = q
+        .cover_bins
+        .iter()
+        .map(|b| (0.5 * (b.lower_pct + b.upper_pct), 100.0 * b.recall, b.count))
+        .collect();
+    let cards = vec![
+        (
+            pct(o.recall),
+            "field recall (matched reference items)".to_string(),
+        ),
+        (
+            fit.map_or("—".into(), |(a, b)| format!("y = {a:.2}x + {b:.1}")),
+            format!(
+                "fit of observed on predicted (R² {}); paper: y = 0.83x + 7.14",
+                fmt(f.fit_pct.and_then(|l| l.r_squared), 2)
+            ),
+        ),
+        (
+            fmt(f.rolling_mse, 3),
+            format!(
+                "mean squared error, rolling observed vs predicted (window {})",
+                f.rolling.as_ref().map_or(0, |r| r.window)
+            ),
+        ),
+        (
+            fmt(f.calibration.expected_calibration_error, 3),
+            "expected calibration error (10 bins)".into(),
+        ),
+        (fmt(f.calibration.brier_score, 3), "Brier score".into()),
+    ];
+    let reliability = f
+        .calibration
+        .bins
+        .iter()
+        .filter(|b| b.count > 0)
+        .map(|b| {
+            (
+                format!("{:.0}–{:.0} %", 100.0 * b.lower, 100.0 * b.upper),
+                b.count.to_string(),
+                pct(b.mean_predicted),
+                pct(b.observed_rate),
+                b.wilson_95.map_or("—".into(), |w| {
+                    format!("{:.0}–{:.0} %", 100.0 * w.lower, 100.0 * w.upper)
+                }),
+            )
+        })
+        .collect();
+    let lead = format!(
+        "{} reference items; {} found by a detection scoring at least the threshold. Items are sorted by predicted detectability and averaged over windows of {} (paper Fig. 12). Field recall usually runs below the prediction.",
+        q.truth.len(),
+        o.true_positives,
+        f.rolling.as_ref().map_or("—".to_string(), |r| r.window.to_string())
+    );
+    super::html::QaView {
+        lead,
+        classes,
+        cards,
+        rolling_svg: rolling_recall_svg(&points, fit),
+        cover_svg: recall_vs_cover_svg(&items, &bins, curve),
+        reliability,
     }
 }

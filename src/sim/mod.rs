@@ -194,9 +194,19 @@ impl Site {
             Environment::DirtRoad => 0.008 * fine,
             Environment::Gravel => 0.012 * fine + 0.01 * tuft,
             Environment::ShortGrass => {
+                // Tufts with bare soil between them: the part of a 6 cm noise field above
+                // a threshold, scaled by a slowly varying vigour.
                 let vigour = value_noise(seed ^ 0x3, x, y, 4.0);
-                let amplitude = 0.03 + 0.11 * vigour * vigour;
-                (amplitude * (0.55 * fine + 0.75 * tuft) - 0.015).max(0.0)
+                let amplitude = 0.03 + 0.12 * vigour * vigour;
+                let tufts = value_noise(seed ^ 0x6, x, y, 0.06);
+                let threshold = 0.62 - 0.25 * vigour;
+                if tufts > threshold {
+                    amplitude
+                        * ((tufts - threshold) / (1.0 - threshold)).sqrt()
+                        * (0.7 + 0.3 * fine)
+                } else {
+                    0.004 * fine
+                }
             }
             Environment::FlowerPatch => {
                 // Low herbs everywhere, with tall flower clumps where a fine noise field
@@ -212,6 +222,20 @@ impl Site {
                 }
             }
         }
+    }
+
+    /// Vegetation as photogrammetry reconstructs it: structure-from-motion closes gaps
+    /// between leaves narrower than about two pixels ("blobs", paper §4.1), modelled as
+    /// the maximum of [`Site::vegetation`] within one pixel of the point.
+    pub fn reconstructed_vegetation(&self, x: f64, y: f64) -> f64 {
+        let g = self.gsd_m;
+        let mut top = 0.0f64;
+        for dy in [-g, 0.0, g] {
+            for dx in [-g, 0.0, g] {
+                top = top.max(self.vegetation(x + dx, y + dy));
+            }
+        }
+        top
     }
 
     /// Foliar cover above `height_m` in the 0.5 m square centred on a point, percent,

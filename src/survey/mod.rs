@@ -18,6 +18,7 @@ pub mod calibration;
 pub mod coverage;
 pub mod describe;
 pub mod estimate;
+pub mod field_qa;
 pub mod matching;
 pub mod qa;
 pub mod sample;

@@ -1,0 +1,249 @@
+//! QA against validated reference items (paper §3.2, Fig. 12): one-to-one matching of
+//! the used detections to truth, each item's predicted detectability for its own class,
+//! and field recall versus prediction.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::items::Item;
+use crate::survey::matching::{match_detections, Detection, MatchParams, MatchReport, TruthItem};
+use crate::survey::qa::{field_recall, FieldRecallQa, QaItem, QaParams};
+use crate::survey::sample::point_value;
+use crate::survey::site::{Layers, SiteAnalysis, Status};
+
+/// One reference item with what QA found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TruthResult {
+    /// The item as read.
+    pub item: Item,
+    /// The class whose band predicted it.
+    pub class_used: String,
+    /// Whether its class was in the model.
+    pub class_known: bool,
+    /// Predicted detectability at its location (None outside the raster or on nodata).
+    pub predicted: Option<f64>,
+    /// Foliar cover above its class's height at its location, percent.
+    pub fcover_pct: Option<f64>,
+    /// Whether a used detection matched it.
+    pub found: bool,
+    /// The id of the detection that matched it.
+    pub detection: Option<String>,
+}
+
+/// Observed recall in a band of foliar cover (for the recall-vs-cover plot).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CoverBin {
+    /// Lower edge, percent.
+    pub lower_pct: f64,
+    /// Upper edge, percent.
+    pub upper_pct: f64,
+    /// Items in the band.
+    pub count: usize,
+    /// Share found, 0–1.
+    pub recall: f64,
+}
+
+/// The QA results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QaResult {
+    /// Matching parameters.
+    pub match_params: MatchParams,
+    /// Matching counts, per class and overall (indices refer to used detections and truth items).
+    pub matching: MatchReport,
+    /// Every reference item, in input order.
+    pub truth: Vec<TruthResult>,
+    /// Field recall versus prediction and calibration.
+    pub field: FieldRecallQa,
+    /// Observed recall by 10 % bands of cover.
+    pub cover_bins: Vec<CoverBin>,
+    /// Reference items of classes the model does not know → count (predicted with the reference class).
+    pub unknown_classes: BTreeMap<String, usize>,
+    /// For each detection of the analysis (input order), the id of the truth item it matched.
+    pub detection_truth: Vec<Option<String>>,
+}
+
+/// Runs QA for the used detections of `analysis` against `truth`.
+pub fn field_qa(
+    layers: &Layers,
+    analysis: &SiteAnalysis,
+    truth: &[Item],
+    match_params: &MatchParams,
+    qa_params: &QaParams,
+) -> QaResult {
+    let used: Vec<usize> = (0..analysis.detections.len())
+        .filter(|&i| analysis.detections[i].status == Status::Used)
+        .collect();
+    let dets: Vec<Detection> = used
+        .iter()
+        .map(|&i| {
+            let d = &analysis.detections[i].item;
+            Detection {
+                class: d.class.clone().unwrap_or_default(),
+                score: d.score.unwrap_or(1.0),
+                footprint: d.footprint,
+            }
+        })
+        .collect();
+    let items: Vec<TruthItem> = truth
+        .iter()
+        .map(|t| TruthItem {
+            class: t.class.clone().unwrap_or_default(),
+            footprint: t.footprint,
+        })
+        .collect();
+    let matching = match_detections(&dets, &items, match_params);
+    let mut unknown_classes = BTreeMap::new();
+    let mut results = Vec::with_capacity(truth.len());
+    for (k, t) in truth.iter().enumerate() {
+        let (li, known) = layers.layer_for(t.class.as_deref());
+        if !known {
+            *unknown_classes
+                .entry(t.class.clone().unwrap_or_else(|| "(none)".into()))
+                .or_default() += 1;
+        }
+        let layer = &layers.classes[li];
+        let (x, y) = t.footprint.centre();
+        let matched = matching.truth_detection[k].map(|d| used[d]);
+        results.push(TruthResult {
+            item: t.clone(),
+            class_used: layer.class.name.clone(),
+            class_known: known,
+            predicted: point_value(layers.grid, layer.detectability, x, y).map(f64::from),
+            fcover_pct: layer
+                .fcover
+                .and_then(|b| point_value(layers.grid, b, x, y))
+                .map(f64::from),
+            found: matched.is_some(),
+            detection: matched.map(|d| analysis.detections[d].item.id.clone()),
+        });
+    }
+    let qa_items: Vec<QaItem> = results
+        .iter()
+        .map(|r| QaItem {
+            predicted: r.predicted.unwrap_or(f64::NAN),
+            found: r.found,
+        })
+        .collect();
+    let field = field_recall(&qa_items, qa_params);
+    let mut detection_truth = vec![None; analysis.detections.len()];
+    for (j, &i) in used.iter().enumerate() {
+        detection_truth[i] = matching.detection_truth[j].map(|t| truth[t].id.clone());
+    }
+    QaResult {
+        match_params: *match_params,
+        matching,
+        cover_bins: cover_bins(&results),
+        truth: results,
+        field,
+        unknown_classes,
+        detection_truth,
+    }
+}
+
+/// Observed recall by 10 % bands of cover, for bands holding at least one item.
+fn cover_bins(results: &[TruthResult]) -> Vec<CoverBin> {
+    let mut bins = [(0usize, 0usize); 10];
+    for r in results {
+        if let Some(f) = r.fcover_pct.filter(|f| f.is_finite()) {
+            let b = ((f / 10.0).floor() as usize).min(9);
+            bins[b].0 += 1;
+            bins[b].1 += r.found as usize;
+        }
+    }
+    bins.iter()
+        .enumerate()
+        .filter(|(_, (n, _))| *n > 0)
+        .map(|(i, &(n, found))| CoverBin {
+            lower_pct: 10.0 * i as f64,
+            upper_pct: 10.0 * (i + 1) as f64,
+            count: n,
+            recall: found as f64 / n as f64,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+    use crate::items::{grid_zones, Footprint};
+    use crate::model::{ObjectClass, RecallCurve};
+    use crate::survey::site::{analyse, ClassLayer, SiteParams};
+    use crate::survey::zone::{EstimateParams, RankBy};
+
+    #[test]
+    fn truth_items_are_predicted_matched_and_binned() {
+        let g = Grid {
+            width: 2,
+            height: 1,
+            geotransform: [0.0, 1.0, 0.0, 1.0, 0.0, -1.0],
+            crs_wkt: String::new(),
+        };
+        let det = ndarray::arr2(&[[0.9f32, 0.2]]);
+        let cover = ndarray::arr2(&[[5.0f32, 55.0]]);
+        let layers = Layers {
+            grid: &g,
+            classes: vec![ClassLayer {
+                class: ObjectClass {
+                    name: "A".into(),
+                    height_m: 0.02,
+                    curve: RecallCurve::PAPER,
+                },
+                detectability: det.view(),
+                fcover: Some(cover.view()),
+            }],
+            reference: 0,
+            hv: None,
+        };
+        let pt = |id: &str, class: &str, x: f64, score: Option<f64>| Item {
+            id: id.into(),
+            class: Some(class.into()),
+            score,
+            footprint: Footprint::Point { x, y: 0.5 },
+            feature: 1,
+        };
+        let dets = vec![pt("d1", "A", 0.3, Some(0.9)), pt("d2", "A", 1.6, Some(0.1))];
+        let truth = vec![pt("t1", "A", 0.35, None), pt("t2", "Z", 1.5, None)];
+        let params = SiteParams {
+            min_score: 0.25,
+            estimate: EstimateParams::default(),
+            rank_by: RankBy::PerArea,
+        };
+        let a = analyse(
+            &layers,
+            &dets,
+            &grid_zones((0.0, 0.0, 2.0, 1.0), 1.0),
+            &params,
+        )
+        .unwrap();
+        let q = field_qa(
+            &layers,
+            &a,
+            &truth,
+            &MatchParams::default(),
+            &QaParams {
+                window: 2,
+                n_bins: 10,
+            },
+        );
+        // d2 scores below 0.25 so it cannot find t2.
+        assert_eq!(q.truth[0].detection.as_deref(), Some("d1"));
+        assert!(!q.truth[1].found);
+        assert_eq!(q.truth[0].predicted, Some(0.9f32 as f64));
+        assert_eq!(q.truth[1].predicted, Some(0.2f32 as f64));
+        assert_eq!(q.unknown_classes.get("Z"), Some(&1));
+        assert_eq!(q.detection_truth, vec![Some("t1".to_string()), None]);
+        assert_eq!(q.matching.overall.true_positives, 1);
+        assert_eq!(q.matching.overall.false_negatives, 1);
+        assert_eq!(q.cover_bins.len(), 2);
+        assert_eq!(
+            (q.cover_bins[0].lower_pct, q.cover_bins[0].recall),
+            (0.0, 1.0)
+        );
+        assert_eq!(
+            (q.cover_bins[1].lower_pct, q.cover_bins[1].recall),
+            (50.0, 0.0)
+        );
+    }
+}
