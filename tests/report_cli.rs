@@ -1,0 +1,662 @@
+//! `clearsight report` end to end on the shipped demo site: outputs, GDAL read-back,
+//! figures recomputed independently from the written layers, determinism, escaping, and
+//! the page in headless Chromium.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::*;
+use gdal::vector::LayerAccess;
+use gdal::Dataset;
+use serde_json::Value;
+
+fn sample(name: &str) -> String {
+    root()
+        .join("samples/demo-site")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn model() -> String {
+    root()
+        .join("samples/recall-model.toml")
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The sample's detectability raster, made once per test in `dir`.
+fn detectability(dir: &Path) -> PathBuf {
+    let out = dir.join("detectability.tif");
+    ok(&[
+        "detectability",
+        &sample("dsm.tif"),
+        "--model",
+        &model(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    out
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn report(dir: &Path, raster: &Path, out: &str, extra: &[&str]) -> PathBuf {
+    let o = dir.join(out);
+    let mut args = vec![
+        "report",
+        "--detections",
+        &sample("detections.geojson"),
+        "--detectability",
+        raster.to_str().unwrap(),
+        "--model",
+        &model(),
+        "-o",
+        o.to_str().unwrap(),
+        "-q",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    ok(&refs);
+    o
+}
+
+#[test]
+fn full_report_on_the_demo_site() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let out = report(
+        dir.path(),
+        &raster,
+        "rep",
+        &[
+            "--zones",
+            &sample("zones.geojson"),
+            "--truth",
+            &sample("truth.geojson"),
+            "--site",
+            "Demo",
+        ],
+    );
+    assert_eq!(
+        listing(&out),
+        [
+            "detections.geojson",
+            "report.html",
+            "summary.json",
+            "truth.geojson",
+            "zones.geojson"
+        ]
+    );
+
+    // GDAL reads every layer back, in WGS84.
+    for f in ["zones.geojson", "detections.geojson", "truth.geojson"] {
+        let ds = Dataset::open(out.join(f)).unwrap();
+        let layer = ds.layer(0).unwrap();
+        assert_eq!(
+            layer.spatial_ref().unwrap().auth_code().unwrap(),
+            4326,
+            "{f}"
+        );
+        assert!(layer.feature_count() > 0, "{f}");
+    }
+
+    let summary = json(&out.join("summary.json"));
+    let dets = json(&out.join("detections.geojson"));
+    let zones = json(&out.join("zones.geojson"));
+    let truth_in = json(&Path::new(&sample("truth.geojson")).to_path_buf());
+    let det_feats = dets["features"].as_array().unwrap();
+    assert_eq!(
+        det_feats.len(),
+        json(Path::new(&sample("detections.geojson")))["features"]
+            .as_array()
+            .unwrap()
+            .len()
+    );
+
+    // Recompute each zone's Horvitz–Thompson total from the written detection layer.
+    let floor = 0.05;
+    for z in zones["features"].as_array().unwrap() {
+        let id = z["properties"]["id"].as_str().unwrap();
+        let mine: Vec<f64> = det_feats
+            .iter()
+            .filter(|d| {
+                d["properties"]["status"] == "used"
+                    && d["properties"]["zones"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .any(|v| v == id)
+            })
+            .map(|d| d["properties"]["detectability_centre"].as_f64().unwrap())
+            .collect();
+        let n = mine.len() as f64;
+        let ht: f64 = mine.iter().map(|p| 1.0 / p.max(floor)).sum();
+        let zp = &z["properties"];
+        assert_eq!(zp["n_found"].as_u64().unwrap() as f64, n, "zone {id}");
+        assert!(
+            (zp["expected_total_ht"].as_f64().unwrap() - ht).abs() < 1e-9,
+            "zone {id}"
+        );
+        let d = zp["mean_detectability"].as_f64().unwrap();
+        assert!((zp["expected_total_per_area"].as_f64().unwrap() - n / d).abs() < 1e-9);
+        // The upper bound is the largest N with P(Bin(N, D) <= n) >= 0.05: check N and N + 1.
+        let ub = zp["upper_bound_95"].as_u64().unwrap();
+        let cdf = |big: u64| -> f64 { (0..=n as u64).map(|k| binom_pmf(big, k, d)).sum() };
+        assert!(
+            cdf(ub) >= 0.05 && cdf(ub + 1) < 0.05,
+            "zone {id}: bound {ub}"
+        );
+    }
+    // Zones come in priority order, ranked 1..
+    let ranks: Vec<u64> = zones["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|z| z["properties"]["rank"].as_u64().unwrap())
+        .collect();
+    assert_eq!(ranks, (1..=ranks.len() as u64).collect::<Vec<_>>());
+
+    // QA: every truth item appears, found iff a detection names it.
+    let truth = json(&out.join("truth.geojson"));
+    let t_feats = truth["features"].as_array().unwrap();
+    assert_eq!(
+        t_feats.len(),
+        truth_in["features"].as_array().unwrap().len()
+    );
+    let tp = summary["qa"]["matching"]["overall"]["true_positives"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(
+        t_feats
+            .iter()
+            .filter(|t| t["properties"]["found"] == true)
+            .count() as u64,
+        tp
+    );
+    let matched: usize = det_feats
+        .iter()
+        .filter(|d| d["properties"]["matched_truth"].is_string())
+        .count();
+    assert_eq!(matched as u64, tp);
+    assert!(
+        summary["qa"]["field"]["rolling"]["predicted_pct"]
+            .as_array()
+            .unwrap()
+            .len()
+            == t_feats.len() - 30 + 1
+    );
+
+    // The HTML is self-contained.
+    let html = std::fs::read_to_string(out.join("report.html"))
+        .unwrap()
+        .replace(r#"xmlns="http://www.w3.org/2000/svg""#, "");
+    for bad in [
+        "<script", "http://", "https://", "<link", "@import", "url(http",
+    ] {
+        assert!(!html.contains(bad), "report.html contains {bad}");
+    }
+    assert!(html.contains("Content-Security-Policy"));
+    assert!(html.contains("data:image/png;base64,"));
+    assert!(html.contains("Field recall versus prediction"));
+}
+
+fn binom_pmf(n: u64, k: u64, p: f64) -> f64 {
+    if k > n {
+        return 0.0;
+    }
+    let ln_choose: f64 = (1..=k)
+        .map(|i| ((n - k + i) as f64).ln() - (i as f64).ln())
+        .sum();
+    (ln_choose + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp()
+}
+
+#[test]
+fn rerun_gives_identical_outputs_and_native_crs_keeps_utm() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let run = |name: &str, extra: &[&str]| {
+        let o = dir.path().join(name);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_clearsight"))
+            .args([
+                "report",
+                "--detections",
+                &sample("detections.geojson"),
+                "--detectability",
+                raster.to_str().unwrap(),
+                "--model",
+                &model(),
+                "--grid",
+                "5m",
+                "--truth",
+                &sample("truth.geojson"),
+                "-q",
+                "-o",
+                o.to_str().unwrap(),
+            ])
+            .args(extra)
+            .env("SOURCE_DATE_EPOCH", "1700000000")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        o
+    };
+    let (a, b) = (run("a", &[]), run("b", &[]));
+    for f in ["zones.geojson", "detections.geojson", "truth.geojson"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let strip = |p: &Path| {
+        let mut v = json(&p.join("summary.json"));
+        v["command"] = Value::Null;
+        v
+    };
+    assert_eq!(strip(&a), strip(&b));
+    assert_eq!(
+        json(&a.join("summary.json"))["generated"],
+        "2023-11-14T22:13:20Z"
+    );
+    // 25 m site, 5 m grid: 25 zones named A1..E5.
+    let zones = json(&a.join("zones.geojson"));
+    assert_eq!(zones["features"].as_array().unwrap().len(), 25);
+    let native = run("native", &["--native-crs"]);
+    let ds = Dataset::open(native.join("zones.geojson")).unwrap();
+    assert_eq!(
+        ds.layer(0)
+            .unwrap()
+            .spatial_ref()
+            .unwrap()
+            .auth_code()
+            .unwrap(),
+        32636
+    );
+}
+
+#[test]
+fn user_strings_are_escaped_and_warnings_listed() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let mut zones = json(Path::new(&sample("zones.geojson")));
+    zones["features"][0]["properties"]["name"] = Value::String("<script>alert(1)</script>".into());
+    // A zone far from the site: listed, not an error.
+    let mut far = zones["features"][1].clone();
+    far["properties"]["name"] = "Far away".into();
+    for p in far["geometry"]["coordinates"][0].as_array_mut().unwrap() {
+        p[0] = Value::from(p[0].as_f64().unwrap() + 1.0);
+    }
+    zones["features"].as_array_mut().unwrap().push(far);
+    let zpath = dir.path().join("zones.geojson");
+    std::fs::write(&zpath, zones.to_string()).unwrap();
+    // Detections: one without score, one of an unknown class, one outside the raster.
+    let mut dets = json(Path::new(&sample("detections.geojson")));
+    let f = dets["features"].as_array_mut().unwrap();
+    f[0]["properties"].as_object_mut().unwrap().remove("score");
+    f[1]["properties"]["class"] = "TM-62".into();
+    let mut out_of_site = f[2].clone();
+    for p in out_of_site["geometry"]["coordinates"][0]
+        .as_array_mut()
+        .unwrap()
+    {
+        p[1] = Value::from(p[1].as_f64().unwrap() + 0.01);
+    }
+    f.push(out_of_site);
+    let dpath = dir.path().join("dets.geojson");
+    std::fs::write(&dpath, dets.to_string()).unwrap();
+    let o = dir.path().join("rep");
+    ok(&[
+        "report",
+        "--detections",
+        dpath.to_str().unwrap(),
+        "--detectability",
+        raster.to_str().unwrap(),
+        "--model",
+        &model(),
+        "--zones",
+        zpath.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+        "-q",
+    ]);
+    let html = std::fs::read_to_string(o.join("report.html")).unwrap();
+    assert!(!html.contains("<script>alert(1)</script>"));
+    assert!(
+        html.contains("&lt;script&gt;alert(1)&lt;/script&gt;")
+            || html.contains("&#60;script&#62;alert(1)&#60;/script&#62;"),
+        "escaped zone name missing"
+    );
+    let summary = json(&o.join("summary.json"));
+    let warnings = summary["warnings"].to_string();
+    for w in [
+        "no &#39;score&#39;",
+        "TM-62",
+        "outside the detectability raster",
+        "Far away",
+    ] {
+        let plain = w.replace("&#39;", "'");
+        assert!(
+            warnings.contains(&plain),
+            "warning about {plain} missing: {warnings}"
+        );
+        assert!(
+            html.contains(w) || html.contains(&plain),
+            "HTML lacks warning {plain}"
+        );
+    }
+    assert_eq!(summary["counts"]["outside_raster"], 1);
+    assert_eq!(summary["counts"]["unknown_classes"]["TM-62"], 1);
+}
+
+#[test]
+fn empty_detections_still_give_a_full_report_and_csv_works() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let empty = dir.path().join("empty.geojson");
+    std::fs::write(&empty, r#"{"type":"FeatureCollection","features":[]}"#).unwrap();
+    let o = dir.path().join("rep");
+    ok(&[
+        "report",
+        "--detections",
+        empty.to_str().unwrap(),
+        "--detectability",
+        raster.to_str().unwrap(),
+        "--model",
+        &model(),
+        "--zones",
+        &sample("zones.geojson"),
+        "-o",
+        o.to_str().unwrap(),
+        "-q",
+    ]);
+    let s = json(&o.join("summary.json"));
+    assert_eq!(s["site_figures"]["estimate"]["n_found"], 0);
+    for z in s["zones"].as_array().unwrap() {
+        let d = z["estimate"]["mean_detectability"].as_f64().unwrap();
+        let want = ((0.05f64).ln() / (1.0 - d).ln()).floor() as u64;
+        assert_eq!(
+            z["estimate"]["upper_bound"]["count"].as_u64().unwrap(),
+            want,
+            "n = 0 bound for {}",
+            z["name"]
+        );
+    }
+    // CSV boxes in the raster's CRS, and --band for a single 0–1 band.
+    let csv = dir.path().join("dets.csv");
+    std::fs::write(&csv, "id,xmin,ymin,xmax,ymax,score,class\na,412005.0,5597990.0,412005.1,5597990.1,0.9,PFM-1\nb,412010.0,5597985.0,412010.1,5597985.1,0.1,PFM-1\n").unwrap();
+    let o2 = dir.path().join("rep2");
+    ok(&[
+        "report",
+        "--detections",
+        csv.to_str().unwrap(),
+        "--vector-crs",
+        "EPSG:32636",
+        "--detectability",
+        raster.to_str().unwrap(),
+        "--band",
+        "3",
+        "--grid",
+        "25m",
+        "-o",
+        o2.to_str().unwrap(),
+        "-q",
+    ]);
+    let s2 = json(&o2.join("summary.json"));
+    assert_eq!(s2["counts"]["used"], 1);
+    assert_eq!(s2["counts"]["below_min_score"], 1);
+}
+
+#[test]
+fn bad_report_inputs_fail_clearly_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let r = raster.to_str().unwrap().to_string();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_string_lossy().into_owned()
+    };
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            vec![
+                "--detections".into(),
+                write(
+                    "trunc.geojson",
+                    r#"{"type":"FeatureCollection","features":[{"type":"Fea"#,
+                ),
+            ],
+            vec!["trunc.geojson", "not valid GeoJSON"],
+        ),
+        (
+            vec!["--detections".into(), write("text.geojson", "hello")],
+            vec!["text.geojson", "not valid GeoJSON"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                write(
+                    "far.geojson",
+                    r#"{"type":"FeatureCollection","features":[{"type":"Feature","properties":{"score":0.9},"geometry":{"type":"Point","coordinates":[10.0,10.0]}}]}"#,
+                ),
+            ],
+            vec!["outside the detectability raster"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                write(
+                    "utm.geojson",
+                    r#"{"type":"FeatureCollection","features":[{"type":"Feature","properties":{"score":0.9},"geometry":{"type":"Point","coordinates":[412005.0,5597990.0]}}]}"#,
+                ),
+            ],
+            vec!["utm.geojson", "not longitude/latitude", "--vector-crs"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                write(
+                    "badcrs.geojson",
+                    r#"{"type":"FeatureCollection","crs":{"type":"name","properties":{"name":"EPSG:999999"}},"features":[]}"#,
+                ),
+            ],
+            vec!["badcrs.geojson", "cannot read CRS"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                write("nan.csv", "x,y,score\nNaN,50.5,0.9\n"),
+            ],
+            vec!["nan.csv", "row 2", "not a finite number"],
+        ),
+        (
+            vec!["--detections".into(), write("cols.csv", "lon,lat\n1,2\n")],
+            vec!["cols.csv", "x,y"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                sample("detections.geojson"),
+                "--zones".into(),
+                write(
+                    "bowtie.geojson",
+                    r#"{"type":"FeatureCollection","features":[{"type":"Feature","properties":{"name":"Bow tie"},"geometry":{"type":"Polygon","coordinates":[[[31.8,50.5],[31.81,50.51],[31.81,50.5],[31.8,50.51],[31.8,50.5]]]}}]}"#,
+                ),
+            ],
+            vec!["bowtie.geojson", "Bow tie", "not a valid polygon"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                sample("detections.geojson"),
+                "--zones".into(),
+                write(
+                    "away.geojson",
+                    r#"{"type":"FeatureCollection","features":[{"type":"Feature","properties":{"name":"Away"},"geometry":{"type":"Polygon","coordinates":[[[10.0,10.0],[10.1,10.0],[10.1,10.1],[10.0,10.1],[10.0,10.0]]]}}]}"#,
+                ),
+            ],
+            vec!["none of the 1 zones overlaps"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                sample("detections.geojson"),
+                "--min-score".into(),
+                "2".into(),
+            ],
+            vec!["--min-score"],
+        ),
+        (
+            vec![
+                "--detections".into(),
+                sample("detections.geojson"),
+                "--band".into(),
+                "2".into(),
+            ],
+            vec!["band 2", "not detectability in 0–1"],
+        ),
+    ];
+    for (i, (extra, needles)) in cases.into_iter().enumerate() {
+        let o = dir.path().join(format!("out{i}"));
+        let mut args: Vec<String> = vec![
+            "report".into(),
+            "--detectability".into(),
+            r.clone(),
+            "--model".into(),
+            model(),
+            "-o".into(),
+            o.to_string_lossy().into_owned(),
+        ];
+        args.extend(extra);
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let err = fails(&refs);
+        for n in needles {
+            assert!(
+                err.contains(n),
+                "case {i}: stderr should mention {n:?}:\n{err}"
+            );
+        }
+        let left = if o.exists() { listing(&o) } else { vec![] };
+        assert!(left.is_empty(), "case {i}: output left behind: {left:?}");
+    }
+}
+
+/// Renders `page` in headless Chromium: a screenshot, and the URLs that the page itself
+/// asked for (from Chromium's net log: requests whose site is the file:// page, so the
+/// browser's own background traffic does not count).
+fn render(page: &Path, dir: &Path, tag: &str) -> (Vec<u8>, Vec<String>) {
+    let chromium = ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|c| {
+            std::process::Command::new(c)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+        .expect(
+            "headless Chromium is needed for this test: run .ci/setup (apt-get install chromium)",
+        );
+    let (shot, netlog, profile) = (
+        dir.join(format!("{tag}.png")),
+        dir.join(format!("{tag}-net.json")),
+        dir.join(format!("{tag}-profile")),
+    );
+    let out = std::process::Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--window-size=1200,2400",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--log-net-log={}", netlog.display()))
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = json(&netlog);
+    let start_job = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+        .as_u64()
+        .unwrap();
+    let urls = log["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["type"].as_u64() == Some(start_job))
+        .filter(|e| {
+            e["params"]["network_isolation_key"]
+                .as_str()
+                .is_some_and(|k| k.contains("file://"))
+        })
+        .filter_map(|e| e["params"]["url"].as_str().map(String::from))
+        .collect();
+    (std::fs::read(&shot).unwrap(), urls)
+}
+
+#[test]
+fn chromium_renders_the_report_without_network() {
+    let dir = tempfile::tempdir().unwrap();
+    // Control: a page that does fetch something is caught.
+    let control = dir.path().join("control.html");
+    std::fs::write(
+        &control,
+        r#"<html><body><img src="http://127.0.0.1:9/probe.png"></body></html>"#,
+    )
+    .unwrap();
+    let (_, urls) = render(&control, dir.path(), "control");
+    assert!(
+        urls.iter().any(|u| u.contains("127.0.0.1:9/probe.png")),
+        "the net-log check sees page requests: {urls:?}"
+    );
+
+    let raster = detectability(dir.path());
+    let out = report(
+        dir.path(),
+        &raster,
+        "rep",
+        &[
+            "--zones",
+            &sample("zones.geojson"),
+            "--truth",
+            &sample("truth.geojson"),
+        ],
+    );
+    let (png, urls) = render(&out.join("report.html"), dir.path(), "report");
+    assert!(
+        png.len() > 50_000 && png.starts_with(b"\x89PNG"),
+        "screenshot of {} bytes",
+        png.len()
+    );
+    let external: Vec<&String> = urls
+        .iter()
+        .filter(|u| !u.starts_with("file://") && !u.starts_with("data:"))
+        .collect();
+    assert!(external.is_empty(), "requests left the page: {external:?}");
+    std::fs::copy(
+        dir.path().join("report.png"),
+        std::env::temp_dir().join("clearsight-report-screenshot.png"),
+    )
+    .ok();
+}
