@@ -112,7 +112,7 @@ fn full_report_on_the_demo_site() {
     let summary = json(&out.join("summary.json"));
     let dets = json(&out.join("detections.geojson"));
     let zones = json(&out.join("zones.geojson"));
-    let truth_in = json(&Path::new(&sample("truth.geojson")).to_path_buf());
+    let truth_in = json(Path::new(&sample("truth.geojson")));
     let det_feats = dets["features"].as_array().unwrap();
     assert_eq!(
         det_feats.len(),
