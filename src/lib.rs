@@ -12,11 +12,14 @@
 //!    Recall(Fcover) through the detector's [`model::RecallCurve`].
 //! 2. [`io`]: the only code that touches files (GDAL rasters, GeoJSON, atomic writes).
 //! 3. [`sim`]: a deterministic synthetic survey site for tests and demonstrations.
+//! 4. [`calibrate`]: a detector's own recall curve: synthetic grass occlusion over
+//!    images of the object (§2.2) and the sigmoid fitted to detection outcomes (§3.1).
 //!
 //! The command-line tool `clearsight` wraps these; see the README.
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod calibrate;
 pub mod error;
 pub mod grid;
 pub mod io;
