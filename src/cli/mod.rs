@@ -2,7 +2,9 @@
 //! module with an `Args` struct and a `run` function; arguments are validated into the
 //! library's parameter types before any work starts.
 
+pub mod calibrate;
 pub mod detectability;
+pub mod occlude;
 pub mod progress;
 pub mod simulate;
 
@@ -27,6 +29,10 @@ pub enum Command {
     Detectability(detectability::Args),
     /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
     Simulate(simulate::Args),
+    /// Grow synthetic grass over images of an object: occluded images, labels, occlusion.csv.
+    Occlude(occlude::Args),
+    /// Fit a recall curve to detector results on occluded images; write a model file.
+    Calibrate(calibrate::Args),
 }
 
 /// Runs the parsed command.
@@ -37,5 +43,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Detectability(a) => detectability::run(a, cli.quiet),
         Command::Simulate(a) => simulate::run(a, cli.quiet),
+        Command::Occlude(a) => occlude::run(a, cli.quiet),
+        Command::Calibrate(a) => calibrate::run(a, cli.quiet),
     }
 }

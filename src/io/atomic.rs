@@ -98,6 +98,91 @@ pub fn write_atomic(target: &Path, bytes: &[u8]) -> Result<()> {
     pending.commit()
 }
 
+/// A folder being filled: lives at [`PendingDir::path`] (a hidden sibling of the target)
+/// until [`PendingDir::commit`] renames it onto the target; dropped uncommitted, it is
+/// deleted with everything in it.
+#[derive(Debug)]
+pub struct PendingDir {
+    tmp: PathBuf,
+    target: PathBuf,
+    committed: bool,
+}
+
+impl PendingDir {
+    /// Prepares to fill `target`, which must not exist or be an empty folder; its parent
+    /// folder is created if needed.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when the target holds files or the folders cannot be made.
+    pub fn new(target: &Path) -> Result<Self> {
+        let fail = |message: String| Error::Write {
+            path: target.to_path_buf(),
+            message,
+        };
+        if target.exists() {
+            let empty = std::fs::read_dir(target)
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(false);
+            if !empty {
+                return Err(fail(
+                    "already exists and is not an empty folder; choose a new output folder or remove it".into(),
+                ));
+            }
+        }
+        let name = target
+            .file_name()
+            .ok_or_else(|| fail("not a folder name".into()))?;
+        let parent = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&parent)
+            .map_err(|e| fail(format!("cannot create {}: {e}", parent.display())))?;
+        let tmp = parent.join(format!(
+            ".{}.partial-{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp)
+            .map_err(|e| fail(format!("cannot create {}: {e}", tmp.display())))?;
+        Ok(PendingDir {
+            tmp,
+            target: target.to_path_buf(),
+            committed: false,
+        })
+    }
+
+    /// Where to write now.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Moves the finished folder onto the target.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when the rename fails.
+    pub fn commit(mut self) -> Result<()> {
+        if self.target.is_dir() {
+            let _ = std::fs::remove_dir(&self.target);
+        }
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::Write {
+            path: self.target.clone(),
+            message: e.to_string(),
+        })?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for PendingDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -116,5 +201,26 @@ mod tests {
         write_atomic(&target, b"new").unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
         assert!(PendingFile::new(&dir.path().join("nope/x.tif")).is_err());
+    }
+
+    #[test]
+    fn pending_folder_appears_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("run/out");
+        {
+            let p = PendingDir::new(&target).unwrap();
+            std::fs::write(p.path().join("a.png"), "x").unwrap();
+        }
+        assert!(!target.exists());
+        assert_eq!(
+            std::fs::read_dir(dir.path().join("run")).unwrap().count(),
+            0
+        );
+        let p = PendingDir::new(&target).unwrap();
+        std::fs::write(p.path().join("a.png"), "x").unwrap();
+        p.commit().unwrap();
+        assert!(target.join("a.png").is_file());
+        let e = PendingDir::new(&target).unwrap_err().to_string();
+        assert!(e.contains("not an empty folder"), "{e}");
     }
 }

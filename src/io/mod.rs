@@ -1,9 +1,12 @@
-//! Everything that touches files: GDAL rasters, vector files, atomic output.
+//! Everything that touches files: GDAL rasters, vector files, images, CSV tables,
+//! atomic output.
 //!
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
+pub mod images;
 pub mod raster;
+pub mod table;
 pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.

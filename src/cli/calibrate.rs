@@ -1,0 +1,274 @@
+//! `clearsight calibrate`: fit a detector's recall curve to its results on occluded
+//! images and write a model file for `detectability --model`.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clearsight::calibrate::{calibrate, plot, Calibration, Outcome};
+use clearsight::io::atomic::PendingFile;
+use clearsight::io::table::{join, read_occlusion, read_results, ResultRow};
+use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
+use clearsight::units::Length;
+use sha2::{Digest, Sha256};
+
+/// Which fit goes into the model file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Maximum-likelihood logistic fit on the raw 0/1 outcomes.
+    Mle,
+    /// The paper's least squares on 1 % bin means.
+    Binned,
+}
+
+/// Arguments of `clearsight calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Detector results (CSV): one row per image with occlusion_pct (0–100) and detected
+    /// (0/1); optional score, class, file.
+    #[arg(long)]
+    pub results: PathBuf,
+    /// occlusion.csv from `clearsight occlude`: take each image's occlusion from it,
+    /// joined on the results' file column by file name.
+    #[arg(long)]
+    pub occlusion: Option<PathBuf>,
+    /// Object class: only rows of this class are fitted (with a class column); the class
+    /// name in the model. Default: the one class in the results, else "object".
+    #[arg(long)]
+    pub class: Option<String>,
+    /// Object height Ho for the model (metres, or with a unit: 2cm). Default 2cm (PFM-1).
+    #[arg(long, value_name = "LENGTH")]
+    pub height: Option<Length>,
+    /// Detector description written into the model.
+    #[arg(long)]
+    pub detector: Option<String>,
+    /// Which fit to write.
+    #[arg(long, value_enum, default_value_t = Method::Mle)]
+    pub method: Method,
+    /// Model file to write (TOML).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write a self-contained HTML plot of the fits here.
+    #[arg(long, value_name = "HTML")]
+    pub plot: Option<PathBuf>,
+}
+
+/// Runs `clearsight calibrate`.
+///
+/// # Errors
+/// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
+/// no output is written.
+pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+    for out in std::iter::once(&a.output).chain(a.plot.as_ref()) {
+        for input in std::iter::once(&a.results).chain(a.occlusion.as_ref()) {
+            if out
+                .canonicalize()
+                .ok()
+                .is_some_and(|o| input.canonicalize().ok() == Some(o))
+            {
+                anyhow::bail!(
+                    "{}: refusing to write an output over an input; choose another path",
+                    out.display()
+                );
+            }
+        }
+    }
+    let height_m = match a.height {
+        Some(h) if h.metres() > 0.0 => h.metres(),
+        Some(h) => anyhow::bail!("--height {h}: give the object's positive height, e.g. 2cm"),
+        None => {
+            if !quiet {
+                eprintln!("no --height given: assuming 2 cm (PFM-1); set --height to your object's height");
+            }
+            0.02
+        }
+    };
+    let rows = read_results(&a.results, a.occlusion.is_some())?;
+    let (class, rows) = pick_class(&a.results, rows, a.class.as_deref())?;
+    let outcomes = match &a.occlusion {
+        Some(occ) => join(&a.results, &rows, &read_occlusion(occ)?, occ)?,
+        None => rows
+            .iter()
+            .map(|r| Outcome {
+                occlusion_pct: r.occlusion_pct.unwrap_or(f64::NAN),
+                detected: r.detected,
+            })
+            .collect(),
+    };
+    let c = calibrate(&outcomes).with_context(|| format!("{}", a.results.display()))?;
+    let curve = match a.method {
+        Method::Mle => c.mle.curve,
+        Method::Binned => c.binned.curve,
+    };
+    let detector = a.detector.clone().unwrap_or_else(|| {
+        format!(
+            "calibrated by clearsight calibrate from {}",
+            file_name(&a.results)
+        )
+    });
+    let model = RecallModel {
+        detector,
+        classes: vec![ObjectClass {
+            name: class.clone(),
+            height_m,
+            curve,
+        }],
+        default_class: class.clone(),
+    };
+    let text = model.to_toml(Some(&provenance(&a, &class, &c)?));
+    RecallModel::from_toml_str(&text, &a.output.display().to_string())
+        .context("the model file written would not read back")?;
+    let mut pending = vec![(PendingFile::new(&a.output)?, text)];
+    if let Some(p) = &a.plot {
+        let title = format!("Recall curve: {class}, {}", model.detector);
+        let sub = format!(
+            "{}: {} images, {} detected",
+            file_name(&a.results),
+            c.n,
+            c.n_detected
+        );
+        pending.push((PendingFile::new(p)?, plot::html(&c, &title, &sub)));
+    }
+    for (f, body) in &pending {
+        std::fs::write(f.path(), body)
+            .with_context(|| format!("cannot write {}", f.target().display()))?;
+    }
+    for (f, _) in pending {
+        f.commit()?;
+    }
+    print_report(&a, &class, &c);
+    Ok(())
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Chooses the class and keeps its rows.
+fn pick_class(
+    path: &Path,
+    rows: Vec<ResultRow>,
+    wanted: Option<&str>,
+) -> anyhow::Result<(String, Vec<ResultRow>)> {
+    let classes: BTreeSet<&str> = rows.iter().filter_map(|r| r.class.as_deref()).collect();
+    let found = || classes.iter().copied().collect::<Vec<_>>().join(", ");
+    match wanted {
+        Some(w) if rows.iter().any(|r| r.class.is_some()) => {
+            if !classes.contains(w) {
+                anyhow::bail!(
+                    "{}: no row has class '{w}' (classes found: {}); give one of them with --class",
+                    path.display(),
+                    found()
+                );
+            }
+            let name = w.to_string();
+            Ok((
+                name,
+                rows.into_iter()
+                    .filter(|r| r.class.as_deref() == Some(w))
+                    .collect(),
+            ))
+        }
+        Some(w) => Ok((w.to_string(), rows)),
+        None if classes.len() > 1 => anyhow::bail!(
+            "{}: the results hold several classes ({}); choose one with --class",
+            path.display(),
+            found()
+        ),
+        None => {
+            let name = classes
+                .iter()
+                .next()
+                .map(|s| s.to_string())
+                .unwrap_or_else(|| "object".into());
+            Ok((name, rows))
+        }
+    }
+}
+
+fn sha256(path: &Path) -> anyhow::Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+fn provenance(a: &Args, class: &str, c: &Calibration) -> anyhow::Result<toml::Table> {
+    let mut t = toml::Table::new();
+    let mut put = |k: &str, v: toml::Value| {
+        t.insert(k.to_string(), v);
+    };
+    let s = |v: &str| toml::Value::String(v.to_string());
+    let f = toml::Value::Float;
+    let pair = |lo: f64, hi: f64| toml::Value::Array(vec![f(lo), f(hi)]);
+    put(
+        "tool",
+        s(&format!(
+            "clearsight calibrate {}",
+            env!("CARGO_PKG_VERSION")
+        )),
+    );
+    put("results", s(&a.results.display().to_string()));
+    put("results_sha256", s(&sha256(&a.results)?));
+    if let Some(o) = &a.occlusion {
+        put("occlusion", s(&o.display().to_string()));
+        put("occlusion_sha256", s(&sha256(o)?));
+    }
+    put("class", s(class));
+    put("n", toml::Value::Integer(c.n as i64));
+    put("n_detected", toml::Value::Integer(c.n_detected as i64));
+    let (method, note) = match a.method {
+        Method::Mle => ("mle", "maximum-likelihood logistic regression on the raw 0/1 outcomes (Newton's method), logit = k*F - k*X0"),
+        Method::Binned => ("binned", "paper's least squares (Levenberg-Marquardt) of the sigmoid on mean detection per 1 % occlusion bin"),
+    };
+    put("method", s(method));
+    put("method_note", s(note));
+    put("mle_k", f(c.mle.curve.k));
+    put("mle_x0", f(c.mle.curve.x0));
+    put("mle_k_ci95", pair(c.mle.k_ci.lo, c.mle.k_ci.hi));
+    put("mle_x0_ci95", pair(c.mle.x0_ci.lo, c.mle.x0_ci.hi));
+    put("mle_interval_method", s("profile likelihood: deviance below the chi-square(1) 0.95 quantile 3.841; inf = unbounded"));
+    put("mle_log_likelihood", f(c.mle.log_likelihood));
+    put("binned_k", f(c.binned.curve.k));
+    put("binned_x0", f(c.binned.curve.x0));
+    put("binned_lse", f(c.binned.sse));
+    put("binned_rmse", f(c.binned.rmse));
+    put("binned_r2", f(c.binned.r2));
+    put("binned_bins", toml::Value::Integer(c.binned.points as i64));
+    put(
+        "binned_bin_width_pct",
+        f(clearsight::calibrate::binned::BIN_WIDTH_PCT),
+    );
+    put("paper_k", f(RecallCurve::PAPER.k));
+    put("paper_x0", f(RecallCurve::PAPER.x0));
+    Ok(t)
+}
+
+fn print_report(a: &Args, class: &str, c: &Calibration) {
+    let (m, b) = (&c.mle, &c.binned);
+    println!(
+        "{}: {} images, {} detected, class {class}",
+        a.results.display(),
+        c.n,
+        c.n_detected
+    );
+    println!(
+        "binned least squares (paper): k = {:.6}, X0 = {:.4} %, LSE (sum of squared residuals) = {:.4}, R² = {:.4}, {} bins of 1 %",
+        b.curve.k, b.curve.x0, b.sse, b.r2, b.points
+    );
+    println!(
+        "maximum likelihood:           k = {:.6} (95 % {:.6} … {:.6}), X0 = {:.4} % (95 % {:.4} … {:.4}), profile likelihood",
+        m.curve.k, m.k_ci.lo, m.k_ci.hi, m.curve.x0, m.x0_ci.lo, m.x0_ci.hi
+    );
+    let which = match a.method {
+        Method::Mle => "maximum-likelihood",
+        Method::Binned => "binned least-squares",
+    };
+    println!("wrote {} ({which} fit)", a.output.display());
+    if let Some(p) = &a.plot {
+        println!("wrote {}", p.display());
+    }
+}
