@@ -30,7 +30,7 @@ pub enum FitError {
         value: f64,
     },
     /// Every outcome is the same.
-    #[error("all {n} outcomes are {}: no curve can be fitted; include images the detector {} (e.g. higher or lower occlusion)", if *detected { "detected" } else { "missed" }, if *detected { "misses" } else { "finds" })]
+    #[error("all {n} outcomes are {}: no curve can be fitted; include images the detector {}", if *detected { "detected" } else { "missed" }, if *detected { "misses (more occlusion)" } else { "finds (less occlusion)" })]
     AllSame {
         /// The common outcome.
         detected: bool,

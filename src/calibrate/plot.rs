@@ -96,8 +96,8 @@ pub fn svg(c: &Calibration) -> String {
     for (i, (curve, colour, dash, label)) in curves.iter().enumerate() {
         let _ = writeln!(s, "<path d=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"{dash}\"/>", curve_path(curve));
         let ly = y1 + 18.0 + 18.0 * i as f64;
-        let lx = x1 - 250.0;
-        let _ = writeln!(s, "<line x1=\"{lx}\" y1=\"{ly}\" x2=\"{}\" y2=\"{ly}\" stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{}\" font-size=\"12\">{} (k = {:.4}, X0 = {:.2})</text>", lx + 28.0, lx + 34.0, ly + 4.0, escape(label), curve.k, curve.x0);
+        let lx = x1 - 345.0;
+        let _ = writeln!(s, "<line x1=\"{lx}\" y1=\"{ly}\" x2=\"{}\" y2=\"{ly}\" stroke=\"{colour}\" stroke-width=\"2\" stroke-dasharray=\"{dash}\"/><text x=\"{}\" y=\"{}\" font-size=\"11\">{} (k = {:.4}, X0 = {:.2} %)</text>", lx + 28.0, lx + 34.0, ly + 4.0, escape(label), curve.k, curve.x0);
     }
     s.push_str("</svg>\n");
     s

@@ -59,42 +59,13 @@ pub struct Args {
 /// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
 /// no output is written.
 pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
-    for out in std::iter::once(&a.output).chain(a.plot.as_ref()) {
-        for input in std::iter::once(&a.results).chain(a.occlusion.as_ref()) {
-            if out
-                .canonicalize()
-                .ok()
-                .is_some_and(|o| input.canonicalize().ok() == Some(o))
-            {
-                anyhow::bail!(
-                    "{}: refusing to write an output over an input; choose another path",
-                    out.display()
-                );
-            }
-        }
-    }
+    refuse_overwriting_inputs(&a)?;
     let height_m = match a.height {
         Some(h) if h.metres() > 0.0 => h.metres(),
         Some(h) => anyhow::bail!("--height {h}: give the object's positive height, e.g. 2cm"),
-        None => {
-            if !quiet {
-                eprintln!("no --height given: assuming 2 cm (PFM-1); set --height to your object's height");
-            }
-            0.02
-        }
+        None => 0.02,
     };
-    let rows = read_results(&a.results, a.occlusion.is_some())?;
-    let (class, rows) = pick_class(&a.results, rows, a.class.as_deref())?;
-    let outcomes = match &a.occlusion {
-        Some(occ) => join(&a.results, &rows, &read_occlusion(occ)?, occ)?,
-        None => rows
-            .iter()
-            .map(|r| Outcome {
-                occlusion_pct: r.occlusion_pct.unwrap_or(f64::NAN),
-                detected: r.detected,
-            })
-            .collect(),
-    };
+    let (class, outcomes) = read_outcomes(&a)?;
     let c = calibrate(&outcomes).with_context(|| format!("{}", a.results.display()))?;
     let curve = match a.method {
         Method::Mle => c.mle.curve,
@@ -118,7 +89,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     let text = model.to_toml(Some(&provenance(&a, &class, &c)?));
     RecallModel::from_toml_str(&text, &a.output.display().to_string())
         .context("the model file written would not read back")?;
-    let mut pending = vec![(PendingFile::new(&a.output)?, text)];
+    let mut outputs = vec![(a.output.clone(), text)];
     if let Some(p) = &a.plot {
         let title = format!("Recall curve: {class}, {}", model.detector);
         let sub = format!(
@@ -127,16 +98,64 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
             c.n,
             c.n_detected
         );
-        pending.push((PendingFile::new(p)?, plot::html(&c, &title, &sub)));
+        outputs.push((p.clone(), plot::html(&c, &title, &sub)));
     }
-    for (f, body) in &pending {
+    write_all(&outputs)?;
+    print_report(&a, &class, &c);
+    if a.height.is_none() && !quiet {
+        eprintln!("no --height given: the model assumes 2 cm (PFM-1); set --height to your object's height");
+    }
+    Ok(())
+}
+
+fn refuse_overwriting_inputs(a: &Args) -> anyhow::Result<()> {
+    for out in std::iter::once(&a.output).chain(a.plot.as_ref()) {
+        for input in std::iter::once(&a.results).chain(a.occlusion.as_ref()) {
+            let same = out
+                .canonicalize()
+                .ok()
+                .is_some_and(|o| input.canonicalize().ok() == Some(o));
+            if same {
+                anyhow::bail!(
+                    "{}: refusing to write an output over an input; choose another path",
+                    out.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The class fitted and its outcomes, from the results (joined with --occlusion if given).
+fn read_outcomes(a: &Args) -> anyhow::Result<(String, Vec<Outcome>)> {
+    let rows = read_results(&a.results, a.occlusion.is_some())?;
+    let (class, rows) = pick_class(&a.results, rows, a.class.as_deref())?;
+    let outcomes = match &a.occlusion {
+        Some(occ) => join(&a.results, &rows, &read_occlusion(occ)?, occ)?,
+        None => rows
+            .iter()
+            .map(|r| Outcome {
+                occlusion_pct: r.occlusion_pct.unwrap_or(f64::NAN),
+                detected: r.detected,
+            })
+            .collect(),
+    };
+    Ok((class, outcomes))
+}
+
+/// Writes every file to a temporary beside it, then renames them all: on an error
+/// none of the targets is touched.
+fn write_all(outputs: &[(PathBuf, String)]) -> anyhow::Result<()> {
+    let mut pending = Vec::new();
+    for (target, body) in outputs {
+        let f = PendingFile::new(target)?;
         std::fs::write(f.path(), body)
-            .with_context(|| format!("cannot write {}", f.target().display()))?;
+            .with_context(|| format!("cannot write {}", target.display()))?;
+        pending.push(f);
     }
-    for (f, _) in pending {
+    for f in pending {
         f.commit()?;
     }
-    print_report(&a, &class, &c);
     Ok(())
 }
 

@@ -138,28 +138,46 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         .iter()
         .map(|(i, m)| check_base(i, m, &colours, quiet))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let grid = a.grid.then(|| space.grid(a.steps));
     let pending = PendingDir::new(&a.output)?;
     for sub in ["images", "grass", "labels"] {
         std::fs::create_dir(pending.path().join(sub))
             .with_context(|| format!("cannot create {}", pending.path().join(sub).display()))?;
     }
-    let mut csv = csv::Writer::from_path(pending.path().join("occlusion.csv"))
-        .context("cannot create occlusion.csv")?;
-    csv.write_record([
-        "file",
-        "base_image",
-        "mask",
-        "density",
-        "length_px",
-        "width_px",
-        "occlusion_pct",
-        "roots",
-    ])?;
     let pb = crate::clearsight_cli::progress::bar(a.count as u64, "images", quiet);
+    let occ = write_images(&a, &space, &bases, pending.path(), &|n| pb.set_position(n))?;
+    pb.finish_and_clear();
+    pending.commit()?;
+    if !quiet {
+        eprintln!(
+            "wrote {} images from {} base image(s) to {}: occlusion {:.1}–{:.1} %, mean {:.1} %",
+            a.count,
+            bases.len(),
+            a.output.display(),
+            occ.0,
+            occ.1,
+            occ.2 / a.count as f64
+        );
+    }
+    Ok(())
+}
+
+/// Writes the images, grass masks and labels into `out` with `occlusion.csv`, a few
+/// images at a time in parallel (memory flat in `--count`); image i uses base
+/// `i × bases / count`, so each base is loaded once. Returns occlusion (min, max, sum).
+fn write_images(
+    a: &Args,
+    space: &GrassSpace,
+    bases: &[Base],
+    out: &Path,
+    progress: &dyn Fn(u64),
+) -> anyhow::Result<(f64, f64, f64)> {
+    let grid = a.grid.then(|| space.grid(a.steps));
+    let mut csv =
+        csv::Writer::from_path(out.join("occlusion.csv")).context("cannot create occlusion.csv")?;
+    csv.write_record(CSV_COLUMNS)?;
     let chunk = 2 * rayon::current_num_threads().max(1);
     let mut loaded: HashMap<usize, Loaded> = HashMap::new();
-    let (mut lo_pct, mut hi_pct, mut sum_pct) = (f64::MAX, f64::MIN, 0.0);
+    let mut occ = (f64::MAX, f64::MIN, 0.0);
     for start in (0..a.count).step_by(chunk) {
         let idx: Vec<usize> = (start..(start + chunk).min(a.count)).collect();
         let need: Vec<usize> = idx.iter().map(|&i| i * bases.len() / a.count).collect();
@@ -177,43 +195,44 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
                     Some(g) => g[i % g.len()],
                     None => space.sample(&mut image_rng(a.seed, i, 0)),
                 };
-                one_image(i, b, &bases[b], &loaded[&b], params, &a, pending.path())
+                one_image(i, b, &bases[b], &loaded[&b], params, a, out)
             })
             .collect::<anyhow::Result<Vec<Row>>>()?;
         for r in rows {
+            let o = r.occlusion_pct;
+            occ = (occ.0.min(o), occ.1.max(o), occ.2 + o);
             let base = &bases[r.base];
-            csv.write_record([
-                r.file,
-                base.image.display().to_string(),
-                base.mask.display().to_string(),
-                r.params.density.to_string(),
-                r.params.length_px.to_string(),
-                r.params.width_px.to_string(),
-                format!("{:.4}", r.occlusion_pct),
-                r.roots.to_string(),
-            ])?;
-            (lo_pct, hi_pct, sum_pct) = (
-                lo_pct.min(r.occlusion_pct),
-                hi_pct.max(r.occlusion_pct),
-                sum_pct + r.occlusion_pct,
-            );
+            csv.write_record(csv_row(r, base))?;
         }
-        pb.set_position(idx.len() as u64 + start as u64);
+        progress((start + idx.len()) as u64);
     }
     csv.flush().context("cannot write occlusion.csv")?;
-    drop(csv);
-    pb.finish_and_clear();
-    pending.commit()?;
-    if !quiet {
-        eprintln!(
-            "wrote {} images from {} base image(s) to {}: occlusion {lo_pct:.1}–{hi_pct:.1} %, mean {:.1} %",
-            a.count,
-            bases.len(),
-            a.output.display(),
-            sum_pct / a.count as f64
-        );
-    }
-    Ok(())
+    Ok(occ)
+}
+
+/// Columns of `occlusion.csv`.
+pub const CSV_COLUMNS: [&str; 8] = [
+    "file",
+    "base_image",
+    "mask",
+    "density",
+    "length_px",
+    "width_px",
+    "occlusion_pct",
+    "roots",
+];
+
+fn csv_row(r: Row, base: &Base) -> [String; 8] {
+    [
+        r.file,
+        base.image.display().to_string(),
+        base.mask.display().to_string(),
+        r.params.density.to_string(),
+        r.params.length_px.to_string(),
+        r.params.width_px.to_string(),
+        format!("{:.4}", r.occlusion_pct),
+        r.roots.to_string(),
+    ]
 }
 
 /// The random stream of image `i`: the run's seed, stream `i`, so an image does not

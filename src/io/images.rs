@@ -29,12 +29,12 @@ pub enum ImageError {
         message: String,
     },
     /// The mask is unusable.
-    #[error("mask {path}: {source}")]
+    #[error("mask {path}: {problem}")]
     Mask {
         /// The mask file.
         path: PathBuf,
         /// What is wrong with it.
-        source: OcclusionError,
+        problem: OcclusionError,
     },
     /// The mask's size differs from its image's.
     #[error("mask {mask}: {mask_cols}×{mask_rows} px, but image {image} is {image_cols}×{image_rows} px; give the mask made for this image (same size)")]
@@ -123,9 +123,9 @@ pub fn read_mask(
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    binary_mask(grey.view()).map_err(|source| ImageError::Mask {
+    binary_mask(grey.view()).map_err(|problem| ImageError::Mask {
         path: path.to_path_buf(),
-        source,
+        problem,
     })
 }
 
