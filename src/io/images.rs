@@ -94,9 +94,9 @@ pub fn read_rgb(path: &Path) -> Result<Array3<u8>, ImageError> {
     })
 }
 
-/// Reads an object mask for an image of `rows × cols`: converted to 8-bit grey, 0 is
-/// background and one other value (1 or 255, say) the object; a mask with more grey
-/// levels is refused rather than thresholded.
+/// Reads an object mask for an image of `rows × cols`: converted to 8-bit grey (a 16-bit
+/// mask with values up to 255 keeps them), 0 is background and one other value (1 or
+/// 255, say) the object; a mask with more grey levels is refused rather than thresholded.
 ///
 /// # Errors
 /// [`ImageError::Read`], [`ImageError::SizeMismatch`] (naming both files),
@@ -107,7 +107,7 @@ pub fn read_mask(
     rows: usize,
     cols: usize,
 ) -> Result<Array2<bool>, ImageError> {
-    let img = decode(path)?.to_luma8();
+    let img = luma8_levels(decode(path)?);
     let (w, h) = (img.width() as usize, img.height() as usize);
     if (h, w) != (rows, cols) {
         return Err(ImageError::SizeMismatch {
@@ -127,6 +127,22 @@ pub fn read_mask(
         path: path.to_path_buf(),
         problem,
     })
+}
+
+/// 8-bit grey levels of a mask. A 16-bit mask whose values all fit in 0–255 (a label
+/// image with 0 and 1, say) keeps its values instead of being rescaled to 0.
+fn luma8_levels(img: image::DynamicImage) -> image::GrayImage {
+    if img.color().bytes_per_pixel() / img.color().channel_count() == 2 {
+        let wide = img.to_luma16();
+        if wide.pixels().all(|p| p[0] <= 255) {
+            let (w, h) = wide.dimensions();
+            let bytes = wide.pixels().map(|p| p[0] as u8).collect();
+            if let Some(g) = image::GrayImage::from_raw(w, h, bytes) {
+                return g;
+            }
+        }
+    }
+    img.to_luma8()
 }
 
 fn is_image(p: &Path) -> bool {
@@ -264,6 +280,12 @@ mod tests {
             e.contains("a_mask.png") && e.contains("4×3") && e.contains("4×4"),
             "{e}"
         );
+        let labels = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(4, 3, |x, y| {
+            image::Luma([(y == 1 && x > 0) as u16])
+        });
+        let m16 = dir.path().join("a16_mask.png");
+        labels.save(&m16).unwrap();
+        assert_eq!(read_mask(&m16, &img, 3, 4).unwrap(), mask);
         let e = read_rgb(&dir.path().join("nope.png"))
             .unwrap_err()
             .to_string();
