@@ -291,6 +291,7 @@ fn occlude_refuses_bad_inputs_and_writes_nothing() {
     .save(p.join("grey_mask.png"))
     .unwrap();
     std::fs::write(p.join("broken.png"), b"not a png").unwrap();
+    make_pair(p, "full", 40, 30, &Rect(0, 30, 0, 40));
     let base = ["occlude", "--image", "ok.png", "--count", "5", "-o", "out"];
     let with = |mask: &'static str, extra: &[&'static str]| {
         let mut v: Vec<&str> = base.to_vec();
@@ -320,6 +321,11 @@ fn occlude_refuses_bad_inputs_and_writes_nothing() {
         &["broken.png", "cannot read as an image"],
     );
     fails(p, &with("missing.png", &[]), &["missing.png"]);
+    fails(
+        p,
+        &with("full_mask.png", &[]),
+        &["full_mask.png", "no pixel for grass roots"],
+    );
     fails(
         p,
         &with("ok_mask.png", &["--length", "60:5"]),

@@ -48,7 +48,7 @@ pub enum FitError {
         /// Whether the lower group was detected.
         detected_below: bool,
     },
-    /// Fewer than two distinct data points for the binned fit.
+    /// Fewer than 3 bins with data, or bin means without spread, for the binned fit.
     #[error("only {bins} occlusion bin(s) with data: the binned fit needs at least 3 (spread the occlusion wider)")]
     TooFewBins {
         /// How many bins hold data.

@@ -7,7 +7,7 @@ use std::str::FromStr;
 
 use anyhow::Context;
 use clearsight::calibrate::occlusion::{
-    greenest_colours, grow_grass, object_box, occlusion_pct, paint, PixelBox,
+    expand_box, greenest_colours, grow_grass, object_box, occlusion_pct, paint, PixelBox,
 };
 use clearsight::calibrate::params::{GrassParams, GrassSpace, ParamRange};
 use clearsight::io::atomic::PendingDir;
@@ -138,6 +138,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         .iter()
         .map(|(i, m)| check_base(i, m, &colours, quiet))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    warn_unused(&a, &space, bases.len(), quiet);
     let pending = PendingDir::new(&a.output)?;
     for sub in ["images", "grass", "labels"] {
         std::fs::create_dir(pending.path().join(sub))
@@ -159,6 +160,23 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Says when --count is too small for every grid cell or every base image to be used.
+fn warn_unused(a: &Args, space: &GrassSpace, bases: usize, quiet: bool) {
+    if quiet {
+        return;
+    }
+    let cells = if a.grid { space.grid(a.steps).len() } else { 0 };
+    if cells > a.count {
+        eprintln!("the grid has {cells} parameter cells but --count is {}: only the first {} are used; raise --count or lower --steps", a.count, a.count);
+    }
+    if bases > a.count {
+        eprintln!(
+            "{bases} base images but --count is {}: only {} of them are used; raise --count",
+            a.count, a.count
+        );
+    }
 }
 
 /// Writes the images, grass masks and labels into `out` with `occlusion.csv`, a few
@@ -247,6 +265,16 @@ fn check_base(image: &Path, mask: &Path, colours: &[[u8; 3]], quiet: bool) -> an
     let l = load_pair(image, mask)?;
     let (rows, cols) = l.object.dim();
     let object = object_box(l.object.view()).context("mask has no object pixel")?;
+    let root_box = expand_box(object, rows, cols);
+    let free = (root_box.row0..root_box.row1)
+        .flat_map(|r| (root_box.col0..root_box.col1).map(move |c| (r, c)))
+        .any(|rc| !l.object[rc]);
+    if !free {
+        anyhow::bail!(
+            "mask {}: the object fills its whole expanded box, leaving no pixel for grass roots; give an image with background around the object",
+            mask.display()
+        );
+    }
     let palette = if !colours.is_empty() {
         colours.to_vec()
     } else {
