@@ -108,15 +108,12 @@ pub fn fit_logistic(outcomes: &[Outcome]) -> Result<MleFit, FitError> {
     crate::calibrate::fit::check_outcomes(outcomes)?;
     check_separation(outcomes)?;
     let mean_f = outcomes.iter().map(|o| o.occlusion_pct).sum::<f64>() / outcomes.len() as f64;
+    let y: Vec<f64> = outcomes.iter().map(|o| o.detected as u8 as f64).collect();
+    let ybar = y.iter().sum::<f64>() / y.len() as f64;
     let data = Data {
         u: outcomes.iter().map(|o| o.occlusion_pct - mean_f).collect(),
-        y: outcomes.iter().map(|o| o.detected as u8 as f64).collect(),
-        null_logit: 0.0,
-    };
-    let ybar = data.y.iter().sum::<f64>() / data.y.len() as f64;
-    let data = Data {
+        y,
         null_logit: (ybar / (1.0 - ybar)).ln(),
-        ..data
     };
     let (a, b, ll, iterations) = newton(&data)?;
     if b == 0.0 {
