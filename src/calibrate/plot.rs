@@ -17,26 +17,13 @@ const BOTTOM: f64 = 50.0;
 /// Radius of the circle of the fullest bin, px.
 const R_MAX: f64 = 12.0;
 
-/// Escapes text for HTML and SVG content and attribute values.
+/// Escapes text for HTML and SVG content and attribute values (the report's escaper).
 ///
 /// ```
 /// assert_eq!(clearsight::calibrate::plot::escape("<a href=\"x\">&'"),
 ///            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;");
 /// ```
-pub fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for ch in s.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
+pub use crate::report::svg::esc as escape;
 
 fn px(cover_pct: f64, recall: f64) -> (f64, f64) {
     (
