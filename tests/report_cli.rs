@@ -317,6 +317,11 @@ fn user_strings_are_escaped_and_warnings_listed() {
     f.push(out_of_site);
     let dpath = dir.path().join("dets.geojson");
     std::fs::write(&dpath, dets.to_string()).unwrap();
+    // Truth with a class the model does not know.
+    let mut truth = json(Path::new(&sample("truth.geojson")));
+    truth["features"][0]["properties"]["class"] = "UXO-77".into();
+    let tpath = dir.path().join("truth.geojson");
+    std::fs::write(&tpath, truth.to_string()).unwrap();
     let o = dir.path().join("rep");
     ok(&[
         "report",
@@ -328,6 +333,8 @@ fn user_strings_are_escaped_and_warnings_listed() {
         &model(),
         "--zones",
         zpath.to_str().unwrap(),
+        "--truth",
+        tpath.to_str().unwrap(),
         "-o",
         o.to_str().unwrap(),
         "-q",
@@ -346,6 +353,7 @@ fn user_strings_are_escaped_and_warnings_listed() {
         "TM-62",
         "outside the detectability raster",
         "Far away",
+        "reference items of class &#39;UXO-77&#39;",
     ] {
         let plain = w.replace("&#39;", "'");
         assert!(
@@ -553,11 +561,9 @@ fn bad_report_inputs_fail_clearly_without_output() {
     }
 }
 
-/// Renders `page` in headless Chromium: a screenshot, and the URLs that the page itself
-/// asked for (from Chromium's net log: requests whose site is the file:// page, so the
-/// browser's own background traffic does not count).
-fn render(page: &Path, dir: &Path, tag: &str) -> (Vec<u8>, Vec<String>) {
-    let chromium = ["chromium", "chromium-browser", "google-chrome"]
+/// The Chromium binary.
+fn chromium() -> &'static str {
+    ["chromium", "chromium-browser", "google-chrome"]
         .into_iter()
         .find(|c| {
             std::process::Command::new(c)
@@ -567,7 +573,14 @@ fn render(page: &Path, dir: &Path, tag: &str) -> (Vec<u8>, Vec<String>) {
         })
         .expect(
             "headless Chromium is needed for this test: run .ci/setup (apt-get install chromium)",
-        );
+        )
+}
+
+/// Renders `page` in headless Chromium: a screenshot, and the URLs that the page itself
+/// asked for (from Chromium's net log: requests whose site is the file:// page, so the
+/// browser's own background traffic does not count).
+fn render(page: &Path, dir: &Path, tag: &str) -> (Vec<u8>, Vec<String>) {
+    let chromium = chromium();
     let (shot, netlog, profile) = (
         dir.join(format!("{tag}.png")),
         dir.join(format!("{tag}-net.json")),
@@ -659,4 +672,34 @@ fn chromium_renders_the_report_without_network() {
         std::env::temp_dir().join("clearsight-report-screenshot.png"),
     )
     .ok();
+
+    // It prints to PDF through the print stylesheet: several pages for this site.
+    let pdf = dir.path().join("report.pdf");
+    let printed = std::process::Command::new(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--no-pdf-header-footer",
+        ])
+        .arg(format!(
+            "--user-data-dir={}",
+            dir.path().join("pdf-profile").display()
+        ))
+        .arg(format!("--print-to-pdf={}", pdf.display()))
+        .arg(format!("file://{}", out.join("report.html").display()))
+        .output()
+        .unwrap();
+    assert!(
+        printed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&printed.stderr)
+    );
+    let bytes = std::fs::read(&pdf).unwrap();
+    assert!(bytes.starts_with(b"%PDF"));
+    let text = String::from_utf8_lossy(&bytes);
+    let pages = text.matches("/Type /Page").count() - text.matches("/Type /Pages").count();
+    assert!(pages >= 2, "{pages} PDF pages");
 }
