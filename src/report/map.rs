@@ -113,7 +113,7 @@ pub fn map_svg(spec: &MapSpec) -> String {
                 let (x, y) = fp.centre();
                 let _ = write!(
                     s,
-                    r#"<circle class="{}" cx="{}" cy="{}" r="4"><title>{t}</title></circle>"#,
+                    r#"<circle class="{}" cx="{}" cy="{}" r="6"><title>{t}</title></circle>"#,
                     it.class,
                     n2(sx(x)),
                     n2(sy(y))

@@ -155,33 +155,11 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
             })
         })
         .collect();
-    let mut items: Vec<MapItem> = a
-        .detections
+    // Reference items first, so the detection boxes stay visible on top of them.
+    let mut items: Vec<MapItem> = m
+        .truth
         .iter()
-        .filter(|d| d.status != Status::OutsideRaster)
-        .map(|d| MapItem {
-            footprint: d.item.footprint,
-            class: if d.status == Status::Used {
-                "det"
-            } else {
-                "det-low"
-            },
-            tooltip: format!(
-                "detection {} · {} · score {} · detectability {}{}",
-                d.item.id,
-                d.item.class.as_deref().unwrap_or("no class"),
-                fmt(d.item.score, 2),
-                pct(d.detectability_centre),
-                if d.status == Status::BelowMinScore {
-                    " · below --min-score"
-                } else {
-                    ""
-                }
-            ),
-        })
-        .collect();
-    for (t, found, tip) in &m.truth {
-        items.push(MapItem {
+        .map(|(t, found, tip)| MapItem {
             footprint: t.footprint,
             class: if *found {
                 "truth-found"
@@ -189,8 +167,33 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
                 "truth-missed"
             },
             tooltip: tip.clone(),
-        });
-    }
+        })
+        .collect();
+    items.extend(
+        a.detections
+            .iter()
+            .filter(|d| d.status != Status::OutsideRaster)
+            .map(|d| MapItem {
+                footprint: d.item.footprint,
+                class: if d.status == Status::Used {
+                    "det"
+                } else {
+                    "det-low"
+                },
+                tooltip: format!(
+                    "detection {} · {} · score {} · detectability {}{}",
+                    d.item.id,
+                    d.item.class.as_deref().unwrap_or("no class"),
+                    fmt(d.item.score, 2),
+                    pct(d.detectability_centre),
+                    if d.status == Status::BelowMinScore {
+                        " · below --min-score"
+                    } else {
+                        ""
+                    }
+                ),
+            }),
+    );
     map_svg(&MapSpec {
         extent: m.grid.bounds(),
         image_uri: &uri,
