@@ -703,3 +703,31 @@ fn chromium_renders_the_report_without_network() {
     let pages = text.matches("/Type /Page").count() - text.matches("/Type /Pages").count();
     assert!(pages >= 2, "{pages} PDF pages");
 }
+
+#[test]
+fn classes_missing_from_the_raster_fall_back_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    // Bands for 2, 4, 6 and 8 cm only: the model's 5.4 cm and 6.1 cm classes have none.
+    let raster = dir.path().join("det.tif");
+    ok(&[
+        "detectability",
+        &sample("dsm.tif"),
+        "-o",
+        raster.to_str().unwrap(),
+        "-q",
+    ]);
+    let out = report(dir.path(), &raster, "rep", &["--grid", "25m"]);
+    let s = json(&out.join("summary.json"));
+    let w = s["warnings"].to_string();
+    assert!(
+        w.contains("no detectability band for PMN-2 (5.4cm), PMA-2 (6.1cm)"),
+        "{w}"
+    );
+    // PFM-1 (2 cm) found its band by name: its detections are sampled on it.
+    let d = json(&out.join("detections.geojson"));
+    assert!(d["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f["properties"]["class_used"] == "PFM-1"));
+}

@@ -115,7 +115,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let inputs = read_inputs(&a, quiet)?;
-    let layers_owned = class_layers(&a, &inputs)?;
+    let (layers_owned, band_notes) = class_layers(&a, &inputs)?;
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -150,6 +150,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
+    warnings.extend(band_notes);
     warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
     let qa = match &inputs.truth {
         Some(t) => {
@@ -330,10 +331,10 @@ fn model_from_bands(bands: &[BandData]) -> Option<RecallModel> {
 }
 
 /// For each model class: (class, detectability band index, fcover band index).
-fn class_layers(
-    a: &Args,
-    inp: &Inputs,
-) -> anyhow::Result<Vec<(ObjectClass, usize, Option<usize>)>> {
+type ClassBands = Vec<(ObjectClass, usize, Option<usize>)>;
+
+/// The bands of each model class, and a note for classes the raster lacks.
+fn class_layers(a: &Args, inp: &Inputs) -> anyhow::Result<(ClassBands, Vec<String>)> {
     let raster = a
         .detectability
         .clone()
@@ -365,7 +366,7 @@ fn class_layers(
             .class(&inp.model.default_class)
             .cloned()
             .unwrap_or_else(|| inp.model.classes[0].clone());
-        return Ok(vec![(reference, n - 1, None)]);
+        return Ok((vec![(reference, n - 1, None)], vec![]));
     }
     let find = |prefix: &str, c: &ObjectClass| {
         let by_class = inp.bands.iter().position(|b| {
@@ -394,13 +395,16 @@ fn class_layers(
             names.join(", ")
         );
     }
-    if !missing.is_empty() {
-        eprintln!(
-            "warning: no detectability band for {}; their detections use the reference class",
+    let notes = if missing.is_empty() {
+        vec![]
+    } else {
+        vec![format!(
+            "{} has no detectability band for {}; detections of those classes use the reference class",
+            raster.display(),
             missing.join(", ")
-        );
-    }
-    Ok(out)
+        )]
+    };
+    Ok((out, notes))
 }
 
 fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<String> {
