@@ -54,7 +54,19 @@ pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNote
     if is_csv(path) {
         return crate::io::table::read_items_csv(path, opts);
     }
-    let (features, crs, mut notes) = open_geojson(path, opts)?;
+    items_from_geojson(&read_text(path)?, path, opts)
+}
+
+/// Parses detections or truth items from GeoJSON text; `path` names the source in errors.
+///
+/// # Errors
+/// As [`read_items`].
+pub fn items_from_geojson(
+    text: &str,
+    path: &Path,
+    opts: ReadOptions,
+) -> Result<(Vec<Item>, ReadNotes)> {
+    let (features, crs, mut notes) = parse_geojson(text, path, opts)?;
     let proj = Reprojector::new(&crs, opts.target)?;
     let mut items = Vec::with_capacity(features.len());
     let mut no_score = 0;
@@ -114,7 +126,19 @@ pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNote
 /// # Errors
 /// [`Error::Vector`] for missing or invalid geometry (self-intersections, too few points).
 pub fn read_zones(path: &Path, opts: ReadOptions) -> Result<(Vec<Zone>, ReadNotes)> {
-    let (features, crs, mut notes) = open_geojson(path, opts)?;
+    zones_from_geojson(&read_text(path)?, path, opts)
+}
+
+/// Parses zones from GeoJSON text; `path` names the source in errors.
+///
+/// # Errors
+/// As [`read_zones`].
+pub fn zones_from_geojson(
+    text: &str,
+    path: &Path,
+    opts: ReadOptions,
+) -> Result<(Vec<Zone>, ReadNotes)> {
+    let (features, crs, mut notes) = parse_geojson(text, path, opts)?;
     let proj = Reprojector::new(&crs, opts.target)?;
     let check_wgs = opts.override_crs.is_none() && is_wgs84(&crs);
     let mut zones = Vec::with_capacity(features.len());
@@ -185,17 +209,20 @@ fn short(s: &str) -> String {
     }
 }
 
-fn open_geojson(
-    path: &Path,
-    opts: ReadOptions,
-) -> Result<(Vec<geojson::Feature>, SpatialRef, ReadNotes)> {
+fn read_text(path: &Path) -> Result<String> {
     if !path.exists() {
         return Err(Error::Missing {
             path: path.to_path_buf(),
         });
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| verr(path, format!("cannot read as UTF-8 text: {e}")))?;
+    std::fs::read_to_string(path).map_err(|e| verr(path, format!("cannot read as UTF-8 text: {e}")))
+}
+
+fn parse_geojson(
+    text: &str,
+    path: &Path,
+    opts: ReadOptions,
+) -> Result<(Vec<geojson::Feature>, SpatialRef, ReadNotes)> {
     let gj: GeoJson = text.parse().map_err(|e| {
         verr(
             path,

@@ -26,11 +26,23 @@ pub fn read_items_csv(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, Read
             path: path.to_path_buf(),
         });
     }
+    let file = std::fs::File::open(path).map_err(|e| verr(path, format!("cannot read: {e}")))?;
+    items_from_csv(file, path, opts)
+}
+
+/// Parses items from CSV read from `input`; `path` names the source in errors.
+///
+/// # Errors
+/// As [`read_items_csv`].
+pub fn items_from_csv(
+    input: impl std::io::Read,
+    path: &Path,
+    opts: ReadOptions,
+) -> Result<(Vec<Item>, ReadNotes)> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .flexible(false)
-        .from_path(path)
-        .map_err(|e| verr(path, format!("cannot read as CSV: {e}")))?;
+        .from_reader(input);
     let headers: Vec<String> = rdr
         .headers()
         .map_err(|e| verr(path, format!("cannot read the header row: {e}")))?
