@@ -20,13 +20,19 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
-    /// The raster has no geotransform or no CRS.
+    /// The raster has no geotransform.
     #[error("{path}: {what}; assign one, e.g. `gdal_edit.py -a_srs EPSG:32636 -a_ullr ...` or export the DSM as a georeferenced GeoTIFF")]
     NoGeoreference {
         /// The file.
         path: PathBuf,
         /// What is missing.
         what: String,
+    },
+    /// The raster has a geotransform but no coordinate reference system.
+    #[error("{path}: no coordinate reference system (CRS); assign the survey's projected CRS in place with `gdal_edit.py -a_srs EPSG:<code> FILE`, or to a copy with `gdal_translate -a_srs EPSG:<code> in.tif out.tif` (e.g. EPSG:32636 for UTM zone 36N)")]
+    NoCrs {
+        /// The file.
+        path: PathBuf,
     },
     /// The raster's CRS is geographic (degrees), so pixel sizes are not metres.
     #[error("{path}: CRS '{crs}' is geographic (degrees); reproject to a metric CRS first, e.g. `gdalwarp -t_srs EPSG:32636 in.tif out.tif` (use the UTM zone of the site)")]
@@ -90,6 +96,30 @@ pub enum Error {
         /// The file.
         path: PathBuf,
         /// What went wrong.
+        message: String,
+    },
+    /// An output would replace one of the run's inputs.
+    #[error("{output}: refusing to write over the input given as {role} ({input}); choose another output")]
+    OverInput {
+        /// The output.
+        output: PathBuf,
+        /// The input it names.
+        input: PathBuf,
+        /// The option or argument that gave the input.
+        role: String,
+    },
+    /// An output exists and `--force` was not given.
+    #[error("{path} exists; pass --force to replace it (it is replaced only once the new file is complete)")]
+    OutputExists {
+        /// The output.
+        path: PathBuf,
+    },
+    /// A manifest cannot be read or is malformed.
+    #[error("{path}: {message}")]
+    Manifest {
+        /// The manifest file.
+        path: PathBuf,
+        /// What is wrong.
         message: String,
     },
     /// A parameter is out of range.

@@ -339,6 +339,7 @@ fn simulator_is_deterministic() {
         [
             "detections.geojson",
             "dsm.tif",
+            "manifest.json",
             "truth.geojson",
             "zones.geojson"
         ]

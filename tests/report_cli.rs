@@ -90,6 +90,7 @@ fn full_report_on_the_demo_site() {
         listing(&out),
         [
             "detections.geojson",
+            "manifest.json",
             "report.html",
             "summary.json",
             "truth.geojson",

@@ -3,11 +3,16 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use clearsight::grid::Grid;
+use clearsight::io::atomic::PendingFile;
 use clearsight::io::raster::{DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA};
+use clearsight::io::targets::check_targets;
 use clearsight::model::{RecallCurve, RecallModel};
 use clearsight::terrain::{self, DetectabilityParams, Plan};
 use clearsight::units::Length;
 use clearsight::Error;
+
+use super::bundle::{Bundle, How};
 
 /// Arguments of `clearsight detectability`.
 #[derive(Debug, clap::Args)]
@@ -134,11 +139,13 @@ pub fn classes(model: Option<&Path>, heights: &[Length]) -> anyhow::Result<Recal
     Ok(m)
 }
 
-/// Runs `clearsight detectability`.
+/// Runs `clearsight detectability`: the raster (and vegetation height) and, beside it,
+/// `<OUT>.manifest.json`, committed together.
 ///
 /// # Errors
-/// Bad input or parameters, I/O failures.
-pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+/// Bad input or parameters, I/O failures, outputs that exist (without `--force`) or
+/// that are inputs.
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let model = classes(a.model.as_deref(), &a.object_heights)?;
     let job = Job {
         dsm: a.dsm,
@@ -149,37 +156,65 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         detector: model.detector,
         strip_cells: a.terrain.strip_cells,
     };
-    let plan = execute(&job, quiet)?;
-    if !quiet {
+    let mut manifest_name = job.output.clone().into_os_string();
+    manifest_name.push(".manifest.json");
+    let manifest = PathBuf::from(manifest_name);
+    let mut inputs = vec![("the DSM", job.dsm.as_path())];
+    inputs.extend(a.model.as_deref().map(|m| ("--model", m)));
+    let mut outputs = job.outputs();
+    outputs.push(&manifest);
+    check_targets(&inputs, &outputs, how.force)?;
+    let (plan, files) = execute(&job, how.quiet)?;
+    let mut bundle = Bundle::new(
+        manifest.clone(),
+        serde_json::json!({
+            "detectability": job.params, "band": job.band,
+            "cell_px": plan.rule.block_px, "sigma_px": plan.kernel.sigma_px,
+            "detector": job.detector,
+        }),
+    );
+    for (role, path) in &inputs {
+        bundle.input(
+            role.trim_start_matches("the ").trim_start_matches("--"),
+            path,
+        )?;
+    }
+    let mut files = files.into_iter();
+    bundle.output("detectability", files.next().expect("the cell raster"))?;
+    for f in files {
+        bundle.output("vegetation_height", f)?;
+    }
+    bundle.commit()?;
+    if !how.quiet {
         eprintln!(
-            "wrote {} ({} bands: {})",
+            "wrote {} ({} bands: {}) and {}",
             job.output.display(),
             plan.band_names().len(),
-            plan.band_names().join(", ")
+            plan.band_names().join(", "),
+            manifest.display()
         );
     }
     Ok(())
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
+impl Job {
+    /// The files the job writes.
+    pub fn outputs(&self) -> Vec<&Path> {
+        std::iter::once(self.output.as_path())
+            .chain(self.vegetation_height.as_deref())
+            .collect()
     }
 }
 
-/// Computes and writes the detectability raster (and optional vegetation height).
+/// Computes the detectability raster (and optional vegetation height), closed at
+/// temporary paths: the caller commits them (cell raster first). Checks only that no
+/// output is the DSM; the caller checks the rest.
 ///
 /// # Errors
 /// Bad input or parameters, I/O failures; on error nothing is left at the outputs.
-pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Plan> {
-    for out in std::iter::once(&job.output).chain(job.vegetation_height.as_ref()) {
-        if same_file(out, &job.dsm) {
-            anyhow::bail!(
-                "{}: refusing to write the output over the input DSM; choose another -o",
-                out.display()
-            );
-        }
+pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>)> {
+    check_targets(&[("the DSM", &job.dsm)], &job.outputs(), true)?;
+    for out in job.outputs() {
         if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent)
                 .with_context(|| format!("cannot create folder {}", parent.display()))?;
@@ -187,10 +222,21 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Plan> {
     }
     let mut reader = DsmReader::open(&job.dsm, job.band)?;
     let grid = reader.grid().clone();
+    check_scale(&job.params, &grid)
+        .with_context(|| format!("parameters for {}", job.dsm.display()))?;
     let plan = job
         .params
         .plan(grid.pixel_size())
         .with_context(|| format!("parameters for {}", job.dsm.display()))?;
+    let cell_m = effective_cell_m(&plan, &grid);
+    if !quiet && (cell_m - job.params.cell_m).abs() > 1e-9 * cell_m {
+        eprintln!(
+            "note: --cell {} m is not a whole number of {} m pixels; cells are b = round(cell / pixel) = {} px = {cell_m} m",
+            job.params.cell_m,
+            grid.pixel_size(),
+            plan.rule.block_px
+        );
+    }
     let spec = cell_spec(job, &plan, &grid);
     let veg = match &job.vegetation_height {
         Some(p) => Some(GeoTiffWriter::create(
@@ -227,11 +273,31 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Plan> {
         }
         .into());
     }
-    writer.finish()?;
-    Ok(plan)
+    let files = writer.close()?;
+    Ok((plan, files))
 }
 
-fn cell_spec(job: &Job, plan: &Plan, grid: &clearsight::grid::Grid) -> RasterSpec {
+/// Refuses σ or a cell larger than the raster itself (also keeps the kernel's size bounded).
+fn check_scale(p: &DetectabilityParams, grid: &Grid) -> clearsight::Result<()> {
+    let extent_m = grid.width.max(grid.height) as f64 * grid.pixel_size();
+    for (name, v) in [("--sigma", p.sigma_m), ("--cell", p.cell_m)] {
+        if v > extent_m {
+            return Err(Error::parameter(
+                name,
+                v,
+                format!("is larger than the raster itself ({extent_m} m across); give a length in metres, e.g. 0.125 or 12.5cm"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The cell side actually used: `round(cell / pixel)` pixels, in metres (to 1 nm).
+fn effective_cell_m(plan: &Plan, grid: &Grid) -> f64 {
+    (plan.rule.block_px as f64 * grid.pixel_size() * 1e9).round() / 1e9
+}
+
+fn cell_spec(job: &Job, plan: &Plan, grid: &Grid) -> RasterSpec {
     let p = &job.params;
     let metadata = vec![
         ("CLEARSIGHT_VERSION".to_string(), env!("CARGO_PKG_VERSION").to_string()),
@@ -243,6 +309,8 @@ fn cell_spec(job: &Job, plan: &Plan, grid: &clearsight::grid::Grid) -> RasterSpe
         ("GAUSSIAN".into(), "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into()),
         ("CELL_M".into(), p.cell_m.to_string()),
         ("CELL_PX".into(), plan.rule.block_px.to_string()),
+        ("CELL_EFFECTIVE_M".into(), effective_cell_m(plan, grid).to_string()),
+        ("CELL_RULE".into(), "CELL_PX = round(CELL_M / pixel size) pixels from the raster's top-left corner; CELL_EFFECTIVE_M = CELL_PX x pixel size".into()),
         ("QUANTILE".into(), p.quantile.to_string()),
         ("MIN_VALID_FRAC".into(), p.min_valid_frac.to_string()),
         ("DETECTOR".into(), job.detector.clone()),

@@ -2,10 +2,12 @@
 //! module with an `Args` struct and a `run` function; arguments are validated into the
 //! library's parameter types before any work starts.
 
+pub mod bundle;
 pub mod detectability;
 pub mod progress;
 pub mod report;
 pub mod simulate;
+pub mod verify;
 
 use clap::{Parser, Subcommand};
 
@@ -16,6 +18,9 @@ pub struct Cli {
     /// No progress bar.
     #[arg(long, short, global = true)]
     pub quiet: bool,
+    /// Replace outputs that exist (never an input); without it, existing outputs are refused.
+    #[arg(long, global = true)]
+    pub force: bool,
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
@@ -30,6 +35,8 @@ pub enum Command {
     Report(Box<report::Args>),
     /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
     Simulate(simulate::Args),
+    /// Re-hash the files a manifest.json lists and say which differ or are missing.
+    Verify(verify::Args),
 }
 
 /// Runs the parsed command.
@@ -37,9 +44,14 @@ pub enum Command {
 /// # Errors
 /// Whatever the subcommand fails with, with context.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let how = bundle::How {
+        quiet: cli.quiet,
+        force: cli.force,
+    };
     match cli.command {
-        Command::Detectability(a) => detectability::run(a, cli.quiet),
-        Command::Report(a) => report::run(*a, cli.quiet),
-        Command::Simulate(a) => simulate::run(a, cli.quiet),
+        Command::Detectability(a) => detectability::run(a, how),
+        Command::Report(a) => report::run(*a, how),
+        Command::Simulate(a) => simulate::run(a, how),
+        Command::Verify(a) => verify::run(a, how),
     }
 }

@@ -4,27 +4,26 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use askama::Template;
 use clearsight::grid::Grid;
-use clearsight::io::atomic::write_atomic;
+use clearsight::io::atomic::PendingFile;
 use clearsight::io::features::{read_items, read_zones, ReadOptions};
-use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::raster::{read_all_bands, BandData};
-use clearsight::io::vector::{spatial_ref, wgs84, write_feature_collection, Reprojector};
+use clearsight::io::targets::check_targets;
+use clearsight::io::vector::spatial_ref;
 use clearsight::items::{grid_zones, Item, Zone};
 use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
-use clearsight::report::geojson::{detection_features, zone_features};
-use clearsight::report::geojson::{footprint_geometry, obj};
-use clearsight::report::page::{build_page, pct, qa_view, MapInput, PageMeta};
-use clearsight::survey::field_qa::{field_qa, QaResult};
+use clearsight::survey::field_qa::field_qa;
 use clearsight::survey::matching::MatchParams;
 use clearsight::survey::qa::QaParams;
 use clearsight::survey::site::{analyse, ClassLayer, Layers, SiteAnalysis, SiteParams};
 use clearsight::survey::zone::{EstimateParams, RankBy};
 use clearsight::units::{cm_label, Length};
-use serde_json::{json, Map, Value};
 
+use super::bundle::How;
 use super::detectability::{execute, Job, TerrainArgs};
+
+mod write;
+use write::{write_outputs, Staged};
 
 /// Arguments of `clearsight report`.
 #[derive(Debug, clap::Args)]
@@ -96,13 +95,16 @@ struct Inputs {
     warnings: Vec<String>,
     files: Vec<(String, PathBuf)>,
     crs_notes: Vec<(String, String)>,
+    /// Outputs already made (the detectability raster with --dsm), not yet committed.
+    staged: std::cell::RefCell<Vec<PendingFile>>,
 }
 
 /// Runs `clearsight report`.
 ///
 /// # Errors
 /// Bad input (named), I/O failures; nothing half-written.
-pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let quiet = how.quiet;
     if !(0.0..=1.0).contains(&a.min_score) {
         bail!("--min-score {}: give a score threshold in 0–1", a.min_score);
     }
@@ -112,6 +114,13 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
             a.min_detectability
         );
     }
+    let outputs = output_names(&a);
+    let targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
+    check_targets(
+        &input_files(&a),
+        &targets.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+        how.force,
+    )?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let inputs = read_inputs(&a, quiet)?;
@@ -180,33 +189,58 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         }
         None => None,
     };
-    write_outputs(
-        &a,
-        &inputs,
-        &layers,
-        &analysis,
-        qa.as_ref(),
-        &params,
-        &warnings,
-    )?;
+    let staged = Staged {
+        inputs: &inputs,
+        layers: &layers,
+        analysis: &analysis,
+        qa: qa.as_ref(),
+        params: &params,
+        warnings: &warnings,
+    };
+    write_outputs(&a, staged)?;
     if !quiet {
-        eprintln!(
-            "wrote {}: report.html, summary.json, zones.geojson, detections.geojson{}",
-            a.output.display(),
-            if inputs.truth.is_some() {
-                ", truth.geojson"
-            } else {
-                ""
-            }
-        );
+        eprintln!("wrote {}: {}", a.output.display(), outputs.join(", "));
         eprintln!("open {}", a.output.join("report.html").display());
     }
     Ok(())
 }
 
+/// The files `report` writes in OUT_DIR.
+fn output_names(a: &Args) -> Vec<&'static str> {
+    let mut v = vec![
+        "report.html",
+        "summary.json",
+        "zones.geojson",
+        "detections.geojson",
+    ];
+    if a.truth.is_some() {
+        v.push("truth.geojson");
+    }
+    if a.dsm.is_some() {
+        v.push("detectability.tif");
+    }
+    v.push("manifest.json");
+    v
+}
+
+/// Every input file, with the option that names it.
+fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
+    fn opt<'a>(role: &'static str, p: &'a Option<PathBuf>) -> Option<(&'static str, &'a Path)> {
+        p.as_deref().map(|p| (role, p))
+    }
+    std::iter::once(("--detections", a.detections.as_path()))
+        .chain(opt("--detectability", &a.detectability))
+        .chain(opt("--dsm", &a.dsm))
+        .chain(opt("--zones", &a.zones))
+        .chain(opt("--truth", &a.truth))
+        .chain(opt("--model", &a.model))
+        .collect()
+}
+
 fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let mut files = vec![("detections".to_string(), a.detections.clone())];
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
+    let mut staged = Vec::new();
     let raster = match (&a.dsm, &a.detectability) {
         (Some(dsm), _) => {
             files.push(("dsm".into(), dsm.clone()));
@@ -221,9 +255,10 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 detector: model.detector.clone(),
                 strip_cells: a.terrain.strip_cells,
             };
-            execute(&job, quiet)
+            let (_, files) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;
-            out
+            staged = files;
+            staged[0].path().to_path_buf()
         }
         (None, Some(d)) => {
             files.push(("detectability".into(), d.clone()));
@@ -293,6 +328,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         warnings,
         files,
         crs_notes,
+        staged: std::cell::RefCell::new(staged),
     })
 }
 
@@ -433,183 +469,4 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
         ));
     }
     w
-}
-
-fn write_outputs<'a>(
-    a: &Args,
-    inp: &'a Inputs,
-    layers: &Layers<'a>,
-    analysis: &SiteAnalysis,
-    qa: Option<&QaResult>,
-    params: &SiteParams,
-    warnings: &[String],
-) -> anyhow::Result<()> {
-    let srs = spatial_ref(&inp.grid.crs_wkt, "raster CRS")?;
-    let (to_out, crs_member) = if a.native_crs {
-        let mut s = srs.clone();
-        let name = match s.auto_identify_epsg().ok().and_then(|_| s.auth_code().ok()) {
-            Some(code) => format!("urn:ogc:def:crs:EPSG::{code}"),
-            None => inp.grid.crs_wkt.clone(),
-        };
-        (Reprojector::new(&srs, &srs)?, Some(name))
-    } else {
-        (Reprojector::new(&srs, &wgs84()?)?, None)
-    };
-    let project = |pts: &[(f64, f64)]| to_out.points(pts);
-    let zone_feats = zone_features(&analysis.zones, &inp.zones, &project)?;
-    let det_feats = detection_features(&analysis.detections, &project, &|i| {
-        let mut m = Map::new();
-        if let Some(q) = qa {
-            m.insert("matched_truth".into(), json!(q.detection_truth[i]));
-        }
-        m
-    })?;
-    let truth_feats = match qa {
-        Some(q) => Some(truth_features(q, &project)?),
-        None => None,
-    };
-    let generated = timestamp();
-    let mut input_rows = Vec::new();
-    for (role, path) in &inp.files {
-        input_rows.push((role.clone(), path.display().to_string(), sha256_file(path)?));
-    }
-    let site = a.site.clone().unwrap_or_else(|| site_name(&a.detections));
-    let reference = layers.classes[layers.reference].class.name.clone();
-    let summary = json!({
-        "tool": "clearsight",
-        "version": env!("CARGO_PKG_VERSION"),
-        "generated": generated,
-        "command": command_line(),
-        "site": site,
-        "inputs": input_rows.iter().map(|(r, p, h)| json!({"role": r, "path": p, "sha256": h})).collect::<Vec<_>>(),
-        "vector_crs": inp.crs_notes.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<Map<String, Value>>(),
-        "parameters": params,
-        "model": inp.model,
-        "reference_class": reference,
-        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size(), "geotransform": inp.grid.geotransform},
-        "warnings": warnings,
-        "counts": analysis.counts,
-        "site_figures": analysis.site,
-        "zones": analysis.zones,
-        "qa": qa,
-    });
-    let provenance = vec![
-        (
-            "tool".to_string(),
-            format!("clearsight {}", env!("CARGO_PKG_VERSION")),
-        ),
-        ("command".into(), command_line()),
-        ("generated".into(), generated.clone()),
-        ("min score".into(), a.min_score.to_string()),
-        (
-            "min detectability (HT floor)".into(),
-            a.min_detectability.to_string(),
-        ),
-        (
-            "upper bound".into(),
-            format!("95 % (α = {})", params.estimate.alpha),
-        ),
-        ("detector".into(), inp.model.detector.clone()),
-        ("cell".into(), format!("{} m", inp.grid.pixel_size())),
-    ]
-    .into_iter()
-    .chain(
-        inp.crs_notes
-            .iter()
-            .map(|(k, v)| (format!("{k} CRS"), v.clone())),
-    )
-    .collect();
-    let meta = PageMeta {
-        site,
-        generated,
-        provenance,
-        inputs: input_rows,
-        warnings: warnings.to_vec(),
-        cell_m: inp.grid.pixel_size(),
-    };
-    let truth_marks = qa
-        .map(|q| {
-            q.truth
-                .iter()
-                .map(|t| {
-                    let tip = format!(
-                        "reference {} · {} · predicted {} · {}",
-                        t.item.id,
-                        t.item.class.as_deref().unwrap_or("no class"),
-                        pct(t.predicted),
-                        t.detection
-                            .as_deref()
-                            .map_or("missed".to_string(), |d| format!("found by {d}"))
-                    );
-                    (t.item.clone(), t.found, tip)
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let map = MapInput {
-        band: layers.classes[layers.reference].detectability,
-        grid: &inp.grid,
-        zones: &inp.zones,
-        truth: truth_marks,
-    };
-    let mut page = build_page(
-        analysis,
-        &inp.model,
-        &reference,
-        params.rank_by,
-        &meta,
-        &map,
-    );
-    page.qa = qa.map(|q| qa_view(q, &layers.classes[layers.reference].class.curve));
-    let html = page.render().context("rendering the HTML report")?;
-
-    let out = |name: &str| a.output.join(name);
-    write_feature_collection(&out("zones.geojson"), &zone_feats, crs_member.as_deref())?;
-    write_feature_collection(
-        &out("detections.geojson"),
-        &det_feats,
-        crs_member.as_deref(),
-    )?;
-    if let Some(t) = &truth_feats {
-        write_feature_collection(&out("truth.geojson"), t, crs_member.as_deref())?;
-    }
-    write_atomic(
-        &out("summary.json"),
-        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
-    )?;
-    write_atomic(&out("report.html"), html.as_bytes())?;
-    Ok(())
-}
-
-fn site_name(detections: &Path) -> String {
-    detections
-        .parent()
-        .and_then(|p| p.file_name())
-        .map(|n| n.to_string_lossy().into_owned())
-        .filter(|n| !n.is_empty())
-        .unwrap_or_else(|| "survey site".into())
-}
-
-fn truth_features(
-    q: &QaResult,
-    project: clearsight::report::geojson::Project,
-) -> anyhow::Result<Vec<Value>> {
-    let mut out = Vec::with_capacity(q.truth.len());
-    for t in &q.truth {
-        let props = json!({
-            "id": t.item.id,
-            "class": t.item.class,
-            "class_used": t.class_used,
-            "class_known": t.class_known,
-            "predicted_detectability": t.predicted,
-            "fcover_pct": t.fcover_pct,
-            "found": t.found,
-            "detection": t.detection,
-        });
-        out.push(clearsight::io::vector::feature(
-            footprint_geometry(&t.item.footprint, project)?,
-            obj(props),
-        ));
-    }
-    Ok(out)
 }

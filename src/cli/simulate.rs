@@ -4,9 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clearsight::grid::Grid;
+use clearsight::io::atomic::PendingFile;
 use clearsight::io::raster::{GeoTiffWriter, RasterSpec};
+use clearsight::io::targets::check_targets;
 use clearsight::io::vector::{
-    feature, point, polygon, spatial_ref, wgs84, write_feature_collection, Reprojector,
+    feature, point, polygon, spatial_ref, stage_feature_collection, wgs84, Reprojector,
 };
 use clearsight::model::RecallCurve;
 use clearsight::sim::{noise, on_footprint, Site, MINE_TYPES};
@@ -14,6 +16,8 @@ use clearsight::units::Length;
 use ndarray::Array2;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
+
+use super::bundle::{Bundle, How};
 
 /// Arguments of `clearsight simulate`.
 #[derive(Debug, clap::Args)]
@@ -43,7 +47,8 @@ const STRIP_ROWS: usize = 256;
 ///
 /// # Errors
 /// Bad parameters, I/O failures.
-pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let quiet = how.quiet;
     let gsd = a.gsd.metres();
     if !(gsd > 0.0 && gsd <= 0.1) {
         anyhow::bail!(
@@ -55,6 +60,19 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
+    let names = [
+        "dsm.tif",
+        "truth.geojson",
+        "detections.geojson",
+        "zones.geojson",
+        "manifest.json",
+    ];
+    let targets: Vec<PathBuf> = names.iter().map(|n| a.output.join(n)).collect();
+    check_targets(
+        &[],
+        &targets.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+        how.force,
+    )?;
     let site = Site {
         seed: a.seed,
         size_m: a.size_m,
@@ -76,7 +94,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     };
     let mines = site.mines(&RecallCurve::PAPER);
     let detections = site.detections(&mines);
-    write_dsm(&site, &grid, &mines, &a, quiet)?;
+    let dsm = write_dsm(&site, &grid, &mines, &a, quiet)?;
 
     let to_wgs = Reprojector::new(&crs, &wgs84()?)?;
     let world = |x: f64, y: f64| (ORIGIN.0 + x, ORIGIN.1 - y);
@@ -109,9 +127,16 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         let props = obj(json!({"id": format!("Z{}", i + 1), "name": z.name}));
         zones.push(feature(polygon(&[to_wgs.points(&ring)?]), props));
     }
-    write_feature_collection(&a.output.join("truth.geojson"), &truth, None)?;
-    write_feature_collection(&a.output.join("detections.geojson"), &dets, None)?;
-    write_feature_collection(&a.output.join("zones.geojson"), &zones, None)?;
+    let mut bundle = Bundle::new(
+        a.output.join("manifest.json"),
+        json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg}),
+    );
+    bundle.output("dsm", dsm)?;
+    for (role, features) in [("truth", &truth), ("detections", &dets), ("zones", &zones)] {
+        let path = a.output.join(format!("{role}.geojson"));
+        bundle.output(role, stage_feature_collection(&path, features, None)?)?;
+    }
+    bundle.commit()?;
     if !quiet {
         let found = mines.iter().filter(|m| m.detected).count();
         eprintln!(
@@ -143,7 +168,7 @@ fn write_dsm(
     mines: &[clearsight::sim::Mine],
     a: &Args,
     quiet: bool,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<PendingFile> {
     let spec = RasterSpec {
         grid: grid.clone(),
         band_names: vec!["dsm_m".into()],
@@ -199,6 +224,5 @@ fn write_dsm(
         pb.set_position(hi as u64);
     }
     pb.finish_and_clear();
-    w.finish()?;
-    Ok(())
+    Ok(w.close()?)
 }

@@ -1,11 +1,54 @@
 //! Atomic output: write to a hidden temporary file beside the target, rename on success.
 //!
 //! A run that fails or is interrupted leaves any earlier output untouched and no
-//! partial file behind.
+//! partial file behind: every temporary file is listed in a process-wide registry, which
+//! a signal handler empties with [`remove_pending_files`] before the process exits.
+//! [`commit_all`] renames a run's files while holding that registry, so an interrupt
+//! sees either all of them committed or none.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
 
 use crate::error::{Error, Result};
+
+/// Temporary files not yet committed or removed.
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn registry() -> MutexGuard<'static, Vec<PathBuf>> {
+    PENDING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn remove_with_sidecars(tmp: &Path) {
+    let _ = std::fs::remove_file(tmp);
+    // GDAL may leave sidecars (e.g. .aux.xml) next to the temporary file.
+    let mut aux = tmp.to_path_buf().into_os_string();
+    aux.push(".aux.xml");
+    let _ = std::fs::remove_file(aux);
+}
+
+/// Deletes every temporary file not yet committed, and keeps the registry locked so no
+/// commit can follow: for a signal handler that exits right after.
+pub fn remove_pending_files() {
+    let mut reg = registry();
+    for tmp in reg.drain(..) {
+        remove_with_sidecars(&tmp);
+    }
+    std::mem::forget(reg);
+}
+
+/// Commits several files as one step: no signal cleanup can run between their renames.
+///
+/// # Errors
+/// [`Error::Write`] for the first rename that fails; the files not yet renamed are removed.
+pub fn commit_all(files: Vec<PendingFile>) -> Result<()> {
+    let mut files = files;
+    let result = {
+        let mut reg = registry();
+        files.iter_mut().try_for_each(|f| f.rename_locked(&mut reg))
+    };
+    drop(files);
+    result
+}
 
 /// A file being written: lives at [`PendingFile::path`] until [`PendingFile::commit`]
 /// renames it onto the target; dropped uncommitted, it is deleted.
@@ -42,6 +85,7 @@ impl PendingFile {
             std::process::id()
         ));
         let _ = std::fs::remove_file(&tmp);
+        registry().push(tmp.clone());
         Ok(PendingFile {
             tmp,
             target: target.to_path_buf(),
@@ -64,11 +108,20 @@ impl PendingFile {
     /// # Errors
     /// [`Error::Write`] when the rename fails.
     pub fn commit(mut self) -> Result<()> {
+        let mut reg = registry();
+        self.rename_locked(&mut reg)
+    }
+
+    fn rename_locked(&mut self, reg: &mut Vec<PathBuf>) -> Result<()> {
+        if self.committed {
+            return Ok(());
+        }
         std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::Write {
             path: self.target.clone(),
             message: e.to_string(),
         })?;
         self.committed = true;
+        reg.retain(|p| p != &self.tmp);
         Ok(())
     }
 }
@@ -76,11 +129,8 @@ impl PendingFile {
 impl Drop for PendingFile {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_file(&self.tmp);
-            // GDAL may leave sidecars (e.g. .aux.xml) next to the temporary file.
-            let mut aux = self.tmp.clone().into_os_string();
-            aux.push(".aux.xml");
-            let _ = std::fs::remove_file(aux);
+            remove_with_sidecars(&self.tmp);
+            registry().retain(|p| p != &self.tmp);
         }
     }
 }
@@ -90,12 +140,26 @@ impl Drop for PendingFile {
 /// # Errors
 /// [`Error::Write`] on any failure; the target is then unchanged.
 pub fn write_atomic(target: &Path, bytes: &[u8]) -> Result<()> {
+    stage(target, bytes)?.commit()
+}
+
+/// Writes `bytes` to a temporary file for `target`, to be committed later.
+///
+/// # Errors
+/// [`Error::Write`] on any failure (a full disk, a read-only folder), naming `target`.
+pub fn stage(target: &Path, bytes: &[u8]) -> Result<PendingFile> {
     let pending = PendingFile::new(target)?;
-    std::fs::write(pending.path(), bytes).map_err(|e| Error::Write {
+    let write = || -> std::io::Result<()> {
+        use std::io::Write;
+        let mut f = std::fs::File::create(pending.path())?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    };
+    write().map_err(|e| Error::Write {
         path: target.to_path_buf(),
-        message: e.to_string(),
+        message: format!("{e}; check the folder is writable and the disk has space"),
     })?;
-    pending.commit()
+    Ok(pending)
 }
 
 #[cfg(test)]
@@ -116,5 +180,21 @@ mod tests {
         write_atomic(&target, b"new").unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
         assert!(PendingFile::new(&dir.path().join("nope/x.tif")).is_err());
+    }
+
+    #[test]
+    fn commit_all_renames_every_file_and_the_registry_forgets_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let staged = vec![stage(&a, b"1").unwrap(), stage(&b, b"2").unwrap()];
+        commit_all(staged).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"1");
+        assert_eq!(std::fs::read(&b).unwrap(), b"2");
+        assert!(!registry().iter().any(|p| p.starts_with(dir.path())));
+        let left = stage(&dir.path().join("c"), b"3").unwrap();
+        let tmp = left.path().to_path_buf();
+        assert!(registry().contains(&tmp), "a staged file is registered");
+        drop(left);
+        assert!(!tmp.exists() && !registry().contains(&tmp));
     }
 }

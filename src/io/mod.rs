@@ -4,9 +4,11 @@
 
 pub mod atomic;
 pub mod features;
+pub mod manifest;
 pub mod provenance;
 pub mod raster;
 pub mod table;
+pub mod targets;
 pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.

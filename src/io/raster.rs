@@ -44,7 +44,7 @@ pub fn open_raster(path: &Path) -> Result<Dataset> {
 /// metres, north-up, square pixels.
 ///
 /// # Errors
-/// [`Error::NoGeoreference`], [`Error::GeographicCrs`], [`Error::NonMetricCrs`],
+/// [`Error::NoGeoreference`], [`Error::NoCrs`], [`Error::GeographicCrs`], [`Error::NonMetricCrs`],
 /// [`Error::Rotated`], [`Error::NonSquarePixels`].
 pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     let no_geo = |what: &str| Error::NoGeoreference {
@@ -56,7 +56,9 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
         .map_err(|_| no_geo("no geotransform (pixel positions unknown)"))?;
     let wkt = ds.projection();
     if wkt.trim().is_empty() {
-        return Err(no_geo("no coordinate reference system (CRS)"));
+        return Err(Error::NoCrs {
+            path: path.to_path_buf(),
+        });
     }
     let srs = SpatialRef::from_wkt(&wkt).map_err(|e| Error::Crs {
         what: path.display().to_string(),
@@ -286,12 +288,20 @@ impl GeoTiffWriter {
     /// # Errors
     /// [`Error::Write`].
     pub fn finish(self) -> Result<()> {
+        self.close()?.commit()
+    }
+
+    /// Flushes and closes the file, leaving it at its temporary path to be committed.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn close(self) -> Result<PendingFile> {
         let target = self.pending.target().to_path_buf();
         self.ds.close().map_err(|e| Error::Write {
             path: target,
-            message: e.to_string(),
+            message: format!("{e}; check the folder is writable and the disk has space"),
         })?;
-        self.pending.commit()
+        Ok(self.pending)
     }
 }
 
@@ -325,10 +335,19 @@ impl DetectabilityWriter {
     /// # Errors
     /// [`Error::Write`].
     pub fn finish(self) -> Result<()> {
+        crate::io::atomic::commit_all(self.close()?)
+    }
+
+    /// Closes every file, leaving them to be committed: the cell raster first.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn close(self) -> Result<Vec<PendingFile>> {
+        let mut files = vec![self.cells.close()?];
         if let Some(v) = self.veg {
-            v.finish()?;
+            files.push(v.close()?);
         }
-        self.cells.finish()
+        Ok(files)
     }
 }
 

@@ -6,7 +6,7 @@ use gdal::spatial_ref::{AxisMappingStrategy, CoordTransform, SpatialRef};
 use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
-use crate::io::atomic::write_atomic;
+use crate::io::atomic::{stage, PendingFile};
 
 /// Reads a CRS definition (WKT, `EPSG:n`, PROJ string) with x/y = east/north (lon/lat) order.
 ///
@@ -116,6 +116,18 @@ pub fn write_feature_collection(
     features: &[Value],
     crs_name: Option<&str>,
 ) -> Result<()> {
+    stage_feature_collection(path, features, crs_name)?.commit()
+}
+
+/// As [`write_feature_collection`], left at a temporary path to be committed.
+///
+/// # Errors
+/// [`Error::Write`].
+pub fn stage_feature_collection(
+    path: &Path,
+    features: &[Value],
+    crs_name: Option<&str>,
+) -> Result<PendingFile> {
     let mut out = String::from("{\"type\":\"FeatureCollection\",\n");
     if let Some(name) = crs_name {
         let crs = serde_json::json!({"type": "name", "properties": {"name": name}});
@@ -127,5 +139,5 @@ pub fn write_feature_collection(
         out.push_str(if i + 1 < features.len() { ",\n" } else { "\n" });
     }
     out.push_str("]}\n");
-    write_atomic(path, out.as_bytes())
+    stage(path, out.as_bytes())
 }

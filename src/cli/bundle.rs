@@ -1,0 +1,79 @@
+//! A run's outputs, staged at temporary paths, recorded in a manifest and committed
+//! together (all or none).
+
+use std::path::{Path, PathBuf};
+
+use clearsight::io::atomic::{commit_all, stage, PendingFile};
+use clearsight::io::manifest::Manifest;
+
+/// Options every writing command shares.
+#[derive(Debug, Clone, Copy)]
+pub struct How {
+    /// No progress output.
+    pub quiet: bool,
+    /// Replace existing outputs.
+    pub force: bool,
+}
+
+/// Staged outputs and the manifest that will describe them.
+pub struct Bundle {
+    manifest: Manifest,
+    path: PathBuf,
+    files: Vec<PendingFile>,
+}
+
+impl Bundle {
+    /// A bundle whose manifest will be written at `manifest_path`.
+    pub fn new(manifest_path: PathBuf, parameters: serde_json::Value) -> Self {
+        Bundle {
+            manifest: Manifest::new(parameters),
+            path: manifest_path,
+            files: vec![],
+        }
+    }
+
+    /// Records an input.
+    ///
+    /// # Errors
+    /// When it cannot be read.
+    pub fn input(&mut self, role: &str, path: &Path) -> anyhow::Result<()> {
+        Ok(self.manifest.add_input(role, path)?)
+    }
+
+    /// Adds a staged output, named relative to the manifest's folder when it is inside
+    /// it, else by its absolute path.
+    ///
+    /// # Errors
+    /// When the staged file cannot be read.
+    pub fn output(&mut self, role: &str, file: PendingFile) -> anyhow::Result<()> {
+        let name = relative_name(&self.path, file.target());
+        self.manifest.add_output(role, &name, file.path())?;
+        self.files.push(file);
+        Ok(())
+    }
+
+    /// Stages the manifest and commits every file.
+    ///
+    /// # Errors
+    /// When a file cannot be written or renamed; then no output has changed, except in
+    /// the unlikely case of a rename failing midway.
+    pub fn commit(mut self) -> anyhow::Result<()> {
+        let m = stage(&self.path, self.manifest.to_json().as_bytes())?;
+        self.files.push(m);
+        Ok(commit_all(self.files)?)
+    }
+}
+
+fn relative_name(manifest: &Path, target: &Path) -> String {
+    let dir = manifest.parent().unwrap_or(Path::new(""));
+    let tdir = target.parent().unwrap_or(Path::new(""));
+    let same = tdir == dir
+        || matches!((tdir.canonicalize(), dir.canonicalize()), (Ok(a), Ok(b)) if a == b);
+    match target.file_name() {
+        Some(n) if same => n.to_string_lossy().into_owned(),
+        _ => std::path::absolute(target)
+            .unwrap_or_else(|_| target.to_path_buf())
+            .display()
+            .to_string(),
+    }
+}

@@ -1,0 +1,237 @@
+//! Writing the report's outputs: GeoJSON layers, summary.json, report.html and the
+//! manifest, staged and committed together.
+
+use std::path::Path;
+
+use anyhow::Context;
+use askama::Template;
+use clearsight::io::atomic::stage;
+use clearsight::io::provenance::{command_line, sha256_file, timestamp};
+use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
+use clearsight::report::geojson::{detection_features, footprint_geometry, obj, zone_features};
+use clearsight::report::page::{build_page, pct, qa_view, MapInput, PageMeta};
+use clearsight::survey::field_qa::QaResult;
+use clearsight::survey::site::{Layers, SiteAnalysis, SiteParams};
+use clearsight::units::Length;
+use serde_json::{json, Map, Value};
+
+use super::{Args, Inputs};
+use crate::clearsight_cli::bundle::Bundle;
+
+/// What the report is made of.
+pub(super) struct Staged<'a, 'b> {
+    pub inputs: &'a Inputs,
+    pub layers: &'b Layers<'a>,
+    pub analysis: &'b SiteAnalysis,
+    pub qa: Option<&'b QaResult>,
+    pub params: &'b SiteParams,
+    pub warnings: &'b [String],
+}
+
+/// Writes report.html, summary.json, the GeoJSON layers and manifest.json, committed
+/// together with the detectability raster made from --dsm.
+pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
+    let Staged {
+        inputs: inp,
+        layers,
+        analysis,
+        qa,
+        params,
+        warnings,
+    } = s;
+    let srs = spatial_ref(&inp.grid.crs_wkt, "raster CRS")?;
+    let (to_out, crs_member) = if a.native_crs {
+        let mut s = srs.clone();
+        let name = match s.auto_identify_epsg().ok().and_then(|_| s.auth_code().ok()) {
+            Some(code) => format!("urn:ogc:def:crs:EPSG::{code}"),
+            None => inp.grid.crs_wkt.clone(),
+        };
+        (Reprojector::new(&srs, &srs)?, Some(name))
+    } else {
+        (Reprojector::new(&srs, &wgs84()?)?, None)
+    };
+    let project = |pts: &[(f64, f64)]| to_out.points(pts);
+    let zone_feats = zone_features(&analysis.zones, &inp.zones, &project)?;
+    let det_feats = detection_features(&analysis.detections, &project, &|i| {
+        let mut m = Map::new();
+        if let Some(q) = qa {
+            m.insert("matched_truth".into(), json!(q.detection_truth[i]));
+        }
+        m
+    })?;
+    let truth_feats = match qa {
+        Some(q) => Some(truth_features(q, &project)?),
+        None => None,
+    };
+    let generated = timestamp();
+    let mut input_rows = Vec::new();
+    for (role, path) in &inp.files {
+        input_rows.push((role.clone(), path.display().to_string(), sha256_file(path)?));
+    }
+    let site = a.site.clone().unwrap_or_else(|| site_name(&a.detections));
+    let reference = layers.classes[layers.reference].class.name.clone();
+    let summary = json!({
+        "tool": "clearsight",
+        "version": env!("CARGO_PKG_VERSION"),
+        "generated": generated,
+        "command": command_line(),
+        "site": site,
+        "inputs": input_rows.iter().map(|(r, p, h)| json!({"role": r, "path": p, "sha256": h})).collect::<Vec<_>>(),
+        "vector_crs": inp.crs_notes.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<Map<String, Value>>(),
+        "parameters": params,
+        "model": inp.model,
+        "reference_class": reference,
+        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size(), "geotransform": inp.grid.geotransform},
+        "warnings": warnings,
+        "counts": analysis.counts,
+        "site_figures": analysis.site,
+        "zones": analysis.zones,
+        "qa": qa,
+    });
+    let provenance = vec![
+        (
+            "tool".to_string(),
+            format!("clearsight {}", env!("CARGO_PKG_VERSION")),
+        ),
+        ("command".into(), command_line()),
+        ("generated".into(), generated.clone()),
+        ("min score".into(), a.min_score.to_string()),
+        (
+            "min detectability (HT floor)".into(),
+            a.min_detectability.to_string(),
+        ),
+        (
+            "upper bound".into(),
+            format!("95 % (α = {})", params.estimate.alpha),
+        ),
+        ("detector".into(), inp.model.detector.clone()),
+        ("cell".into(), format!("{} m", inp.grid.pixel_size())),
+    ]
+    .into_iter()
+    .chain(
+        inp.crs_notes
+            .iter()
+            .map(|(k, v)| (format!("{k} CRS"), v.clone())),
+    )
+    .collect();
+    let meta = PageMeta {
+        site,
+        generated,
+        provenance,
+        inputs: input_rows,
+        warnings: warnings.to_vec(),
+        cell_m: inp.grid.pixel_size(),
+    };
+    let truth_marks = qa
+        .map(|q| {
+            q.truth
+                .iter()
+                .map(|t| {
+                    let tip = format!(
+                        "reference {} · {} · predicted {} · {}",
+                        t.item.id,
+                        t.item.class.as_deref().unwrap_or("no class"),
+                        pct(t.predicted),
+                        t.detection
+                            .as_deref()
+                            .map_or("missed".to_string(), |d| format!("found by {d}"))
+                    );
+                    (t.item.clone(), t.found, tip)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let map = MapInput {
+        band: layers.classes[layers.reference].detectability,
+        grid: &inp.grid,
+        zones: &inp.zones,
+        truth: truth_marks,
+    };
+    let mut page = build_page(
+        analysis,
+        &inp.model,
+        &reference,
+        params.rank_by,
+        &meta,
+        &map,
+    );
+    page.qa = qa.map(|q| qa_view(q, &layers.classes[layers.reference].class.curve));
+    let html = page.render().context("rendering the HTML report")?;
+
+    let out = |name: &str| a.output.join(name);
+    let mut bundle = Bundle::new(out("manifest.json"), manifest_parameters(a, params));
+    for (role, path) in &inp.files {
+        bundle.input(role, path)?;
+    }
+    for f in inp.staged.borrow_mut().drain(..) {
+        bundle.output("detectability", f)?;
+    }
+    let crs = crs_member.as_deref();
+    bundle.output(
+        "zones",
+        stage_feature_collection(&out("zones.geojson"), &zone_feats, crs)?,
+    )?;
+    let dets = stage_feature_collection(&out("detections.geojson"), &det_feats, crs)?;
+    bundle.output("detections", dets)?;
+    if let Some(t) = &truth_feats {
+        bundle.output(
+            "truth",
+            stage_feature_collection(&out("truth.geojson"), t, crs)?,
+        )?;
+    }
+    let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
+    bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
+    bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
+    bundle.commit()
+}
+
+fn manifest_parameters(a: &Args, params: &SiteParams) -> Value {
+    let t = &a.terrain;
+    json!({
+        "site": params,
+        "band": a.band,
+        "grid_m": a.grid.map(Length::metres),
+        "site_name": a.site,
+        "vector_crs": a.vector_crs,
+        "native_crs": a.native_crs,
+        "window": a.window,
+        "match_distance_m": a.match_distance.metres(),
+        "dsm_terrain": a.dsm.as_ref().map(|_| json!({
+            "sigma_m": t.sigma.metres(), "cell_m": t.cell.metres(),
+            "quantile": t.quantile, "min_valid": t.min_valid,
+        })),
+    })
+}
+
+fn site_name(detections: &Path) -> String {
+    detections
+        .parent()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| "survey site".into())
+}
+
+fn truth_features(
+    q: &QaResult,
+    project: clearsight::report::geojson::Project,
+) -> anyhow::Result<Vec<Value>> {
+    let mut out = Vec::with_capacity(q.truth.len());
+    for t in &q.truth {
+        let props = json!({
+            "id": t.item.id,
+            "class": t.item.class,
+            "class_used": t.class_used,
+            "class_known": t.class_known,
+            "predicted_detectability": t.predicted,
+            "fcover_pct": t.fcover_pct,
+            "found": t.found,
+            "detection": t.detection,
+        });
+        out.push(clearsight::io::vector::feature(
+            footprint_geometry(&t.item.footprint, project)?,
+            obj(props),
+        ));
+    }
+    Ok(out)
+}

@@ -1,0 +1,66 @@
+//! `clearsight verify`: re-hash an evidence bundle against its manifest.
+
+use std::path::PathBuf;
+
+use clearsight::io::manifest::{verify, Status};
+
+use super::bundle::How;
+
+/// Arguments of `clearsight verify`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// An output folder holding manifest.json, or a manifest file (e.g. det.tif.manifest.json).
+    pub target: PathBuf,
+    /// Also re-hash the inputs, at the paths the manifest gives (relative to the current folder).
+    #[arg(long)]
+    pub inputs: bool,
+}
+
+/// Runs `clearsight verify`: one line per file on stdout; fails when any differs.
+///
+/// # Errors
+/// An unreadable manifest, or any file missing or changed.
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let v = verify(&a.target, a.inputs)?;
+    let mut bad = 0;
+    for c in &v.checks {
+        let kind = if c.input { "input" } else { "output" };
+        let line = match &c.status {
+            Status::Ok => format!("ok       {kind} {}", c.entry.path),
+            Status::Missing => format!(
+                "MISSING  {kind} {} (looked at {})",
+                c.entry.path,
+                c.location.display()
+            ),
+            Status::Differs { bytes, sha256 } => format!(
+                "DIFFERS  {kind} {}: sha256 {sha256} ({bytes} bytes), manifest says {} ({} bytes)",
+                c.entry.path, c.entry.sha256, c.entry.bytes
+            ),
+            Status::Unreadable(e) => format!("UNREADABLE {kind} {}: {e}", c.entry.path),
+        };
+        bad += usize::from(c.status != Status::Ok);
+        println!("{line}");
+    }
+    if !how.quiet {
+        for n in &v.unlisted {
+            eprintln!("note: {n} is in the folder but not in the manifest");
+        }
+    }
+    if bad > 0 {
+        anyhow::bail!(
+            "{}: {bad} of {} files differ from the manifest or are missing",
+            v.path.display(),
+            v.checks.len()
+        );
+    }
+    if !how.quiet {
+        eprintln!(
+            "{}: all {} files match (written by clearsight {} on {})",
+            v.path.display(),
+            v.checks.len(),
+            v.manifest.version,
+            v.manifest.created
+        );
+    }
+    Ok(())
+}
