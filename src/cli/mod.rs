@@ -2,12 +2,14 @@
 //! module with an `Args` struct and a `run` function; arguments are validated into the
 //! library's parameter types before any work starts.
 
+pub mod bundle;
 pub mod calibrate;
 pub mod detectability;
 pub mod occlude;
 pub mod progress;
 pub mod report;
 pub mod simulate;
+pub mod verify;
 
 use clap::{Parser, Subcommand};
 
@@ -18,6 +20,9 @@ pub struct Cli {
     /// No progress bar.
     #[arg(long, short, global = true)]
     pub quiet: bool,
+    /// Replace outputs that exist (never an input); without it, existing outputs are refused.
+    #[arg(long, global = true)]
+    pub force: bool,
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
@@ -36,6 +41,8 @@ pub enum Command {
     Occlude(occlude::Args),
     /// Fit a recall curve to detector results on occluded images; write a model file.
     Calibrate(calibrate::Args),
+    /// Re-hash the files a manifest.json lists and say which differ or are missing.
+    Verify(verify::Args),
 }
 
 /// Runs the parsed command.
@@ -43,11 +50,16 @@ pub enum Command {
 /// # Errors
 /// Whatever the subcommand fails with, with context.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let how = bundle::How {
+        quiet: cli.quiet,
+        force: cli.force,
+    };
     match cli.command {
-        Command::Detectability(a) => detectability::run(a, cli.quiet),
-        Command::Report(a) => report::run(*a, cli.quiet),
-        Command::Simulate(a) => simulate::run(a, cli.quiet),
-        Command::Occlude(a) => occlude::run(a, cli.quiet),
-        Command::Calibrate(a) => calibrate::run(a, cli.quiet),
+        Command::Detectability(a) => detectability::run(a, how),
+        Command::Report(a) => report::run(*a, how),
+        Command::Simulate(a) => simulate::run(a, how),
+        Command::Verify(a) => verify::run(a, how),
+        Command::Occlude(a) => occlude::run(a, how.quiet),
+        Command::Calibrate(a) => calibrate::run(a, how.quiet),
     }
 }

@@ -7,9 +7,11 @@ pub mod atomic;
 pub mod features;
 pub mod images;
 pub mod items_csv;
+pub mod manifest;
 pub mod outcomes;
 pub mod provenance;
 pub mod raster;
+pub mod targets;
 pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.
