@@ -310,3 +310,54 @@ fn calibrate_refuses_bad_tables_and_writes_nothing() {
         &["--height"],
     );
 }
+
+#[test]
+fn existing_model_is_replaced_only_with_force_and_never_an_input() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    std::fs::write(
+        p.join("results.csv"),
+        results_csv(RecallCurve::PAPER, 600, 3, "PFM-1"),
+    )
+    .unwrap();
+    let args = [
+        "calibrate",
+        "--results",
+        "results.csv",
+        "--height",
+        "2cm",
+        "-o",
+        "recall.toml",
+    ];
+    ok(&run(&args, p));
+    let first = std::fs::read(p.join("recall.toml")).unwrap();
+    let again = run(&args, p);
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("recall.toml") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(p.join("recall.toml")).unwrap(), first);
+    let mut forced = vec!["--force"];
+    forced.extend_from_slice(&args);
+    ok(&run(&forced, p));
+    let over = run(
+        &[
+            "--force",
+            "calibrate",
+            "--results",
+            "results.csv",
+            "--height",
+            "2cm",
+            "-o",
+            "results.csv",
+        ],
+        p,
+    );
+    assert!(!over.status.success());
+    assert!(String::from_utf8_lossy(&over.stderr).contains("results.csv"));
+    assert!(std::fs::read_to_string(p.join("results.csv"))
+        .unwrap()
+        .starts_with("file,occlusion_pct"));
+}

@@ -58,8 +58,9 @@ pub struct Args {
 /// # Errors
 /// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
 /// no output is written.
-pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
-    refuse_overwriting_inputs(&a)?;
+pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<()> {
+    let quiet = how.quiet;
+    check_outputs(&a, how.force)?;
     let height_m = match a.height {
         Some(h) if h.metres() > 0.0 => h.metres(),
         Some(h) => anyhow::bail!("--height {h}: give the object's positive height, e.g. 2cm"),
@@ -108,22 +109,17 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn refuse_overwriting_inputs(a: &Args) -> anyhow::Result<()> {
-    for out in std::iter::once(&a.output).chain(a.plot.as_ref()) {
-        for input in std::iter::once(&a.results).chain(a.occlusion.as_ref()) {
-            let same = out
-                .canonicalize()
-                .ok()
-                .is_some_and(|o| input.canonicalize().ok() == Some(o));
-            if same {
-                anyhow::bail!(
-                    "{}: refusing to write an output over an input; choose another path",
-                    out.display()
-                );
-            }
-        }
+fn check_outputs(a: &Args, force: bool) -> anyhow::Result<()> {
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("--results", a.results.as_path())];
+    if let Some(o) = &a.occlusion {
+        inputs.push(("--occlusion", o.as_path()));
     }
-    Ok(())
+    let outputs: Vec<&std::path::Path> = std::iter::once(a.output.as_path())
+        .chain(a.plot.as_deref())
+        .collect();
+    Ok(clearsight::io::targets::check_targets(
+        &inputs, &outputs, force,
+    )?)
 }
 
 /// The class fitted and its outcomes, from the results (joined with --occlusion if given).

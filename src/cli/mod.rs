@@ -60,6 +60,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(a, how),
         Command::Verify(a) => verify::run(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),
-        Command::Calibrate(a) => calibrate::run(a, how.quiet),
+        Command::Calibrate(a) => calibrate::run(a, how),
     }
 }

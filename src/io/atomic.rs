@@ -19,6 +19,10 @@ fn registry() -> MutexGuard<'static, Vec<PathBuf>> {
 }
 
 fn remove_with_sidecars(tmp: &Path) {
+    if tmp.is_dir() {
+        let _ = std::fs::remove_dir_all(tmp);
+        return;
+    }
     let _ = std::fs::remove_file(tmp);
     // GDAL may leave sidecars (e.g. .aux.xml) next to the temporary file.
     let mut aux = tmp.to_path_buf().into_os_string();
@@ -210,6 +214,7 @@ impl PendingDir {
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir(&tmp)
             .map_err(|e| fail(format!("cannot create {}: {e}", tmp.display())))?;
+        registry().push(tmp.clone());
         Ok(PendingDir {
             tmp,
             target: target.to_path_buf(),
@@ -227,6 +232,7 @@ impl PendingDir {
     /// # Errors
     /// [`Error::Write`] when the rename fails.
     pub fn commit(mut self) -> Result<()> {
+        let mut reg = registry();
         if self.target.is_dir() {
             let _ = std::fs::remove_dir(&self.target);
         }
@@ -234,6 +240,7 @@ impl PendingDir {
             path: self.target.clone(),
             message: e.to_string(),
         })?;
+        reg.retain(|p| p != &self.tmp);
         self.committed = true;
         Ok(())
     }
@@ -243,6 +250,7 @@ impl Drop for PendingDir {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.tmp);
+            registry().retain(|p| p != &self.tmp);
         }
     }
 }
@@ -286,6 +294,13 @@ mod tests {
         assert!(target.join("a.png").is_file());
         let e = PendingDir::new(&target).unwrap_err().to_string();
         assert!(e.contains("not an empty folder"), "{e}");
+        // A pending folder is registered for the signal handler until committed or dropped.
+        let other = dir.path().join("run/second");
+        let p = PendingDir::new(&other).unwrap();
+        let tmp = p.path().to_path_buf();
+        assert!(registry().contains(&tmp));
+        drop(p);
+        assert!(!registry().contains(&tmp) && !tmp.exists());
     }
 
     #[test]
