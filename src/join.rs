@@ -1,20 +1,21 @@
 //! The spatial join of points to zones through an R-tree (`rstar`): candidates by
-//! bounding box, then an exact polygon test.
+//! bounding box, then an exact polygon test on each candidate's own edge index.
 //!
 //! # Runtime
-//! Building is O(z log z) for z zones; a query is O(log z + k·v) for k candidate zones
-//! of v vertices, so joining n points costs about n log z, not n × z.
+//! Building is O(V log V) for V vertices in all; a query is O(log z + k·log v) for k
+//! candidate zones of v vertices, so joining n points costs about n log V, not n × z × v:
+//! a million detections in a zone of a million vertices take seconds.
 
-use geo::{Intersects, MultiPolygon, Point};
 use rstar::primitives::{GeomWithData, Rectangle};
 use rstar::RTree;
 
 use crate::items::Zone;
+use crate::ring_index::RingIndex;
 
 /// Zones indexed for point queries.
 pub struct ZoneIndex {
     tree: RTree<GeomWithData<Rectangle<[f64; 2]>, usize>>,
-    shapes: Vec<MultiPolygon<f64>>,
+    shapes: Vec<RingIndex>,
 }
 
 impl ZoneIndex {
@@ -31,18 +32,17 @@ impl ZoneIndex {
             .collect();
         ZoneIndex {
             tree: RTree::bulk_load(boxes),
-            shapes: zones.iter().map(Zone::to_geo).collect(),
+            shapes: zones.iter().map(|z| RingIndex::new(&z.polygons)).collect(),
         }
     }
 
     /// Indices of the zones a point lies in or on the boundary of, ascending.
     pub fn zones_at(&self, x: f64, y: f64) -> Vec<usize> {
-        let p = Point::new(x, y);
         let mut hits: Vec<usize> = self
             .tree
             .locate_all_at_point(&[x, y])
             .map(|g| g.data)
-            .filter(|&i| self.shapes[i].intersects(&p))
+            .filter(|&i| self.shapes[i].contains(x, y))
             .collect();
         hits.sort_unstable();
         hits
@@ -53,6 +53,7 @@ impl ZoneIndex {
 mod tests {
     use super::*;
     use crate::items::grid_zones;
+    use geo::{Intersects, Point};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

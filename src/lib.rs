@@ -28,9 +28,11 @@ pub mod items;
 pub mod join;
 pub mod model;
 pub mod report;
+pub mod ring_index;
 pub mod sim;
 pub mod survey;
 pub mod terrain;
 pub mod units;
+pub mod validity;
 
 pub use error::{Error, Result};

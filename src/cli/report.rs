@@ -12,6 +12,7 @@ use clearsight::io::targets::check_targets;
 use clearsight::io::vector::spatial_ref;
 use clearsight::items::{grid_zones, Item, Zone};
 use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
+use clearsight::report::map::MAX_MARKERS;
 use clearsight::survey::field_qa::field_qa;
 use clearsight::survey::matching::MatchParams;
 use clearsight::survey::qa::QaParams;
@@ -160,6 +161,13 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
     warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
+    let markers = inputs.detections.len() + inputs.truth.as_ref().map_or(0, Vec::len);
+    if markers > MAX_MARKERS {
+        warnings.push(format!(
+            "the map draws an evenly spaced {} of {markers} markers so that it stays readable; every detection is in detections.geojson and counted in the figures",
+            markers.div_ceil(markers.div_ceil(MAX_MARKERS))
+        ));
+    }
     let qa = match &inputs.truth {
         Some(t) => {
             if a.window == 0 {

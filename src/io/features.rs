@@ -8,7 +8,6 @@
 use std::path::Path;
 
 use gdal::spatial_ref::SpatialRef;
-use geo::Validation;
 use geojson::{GeoJson, Geometry, Value as Geo};
 use serde_json::{Map, Value};
 
@@ -183,11 +182,10 @@ pub fn zones_from_geojson(
             name: name.clone(),
             polygons,
         };
-        let g = zone.to_geo();
-        if let Err(e) = g.check_validation() {
+        if let Err(e) = crate::validity::check_zone(&zone) {
             return Err(verr(path, at(&format!("is not a valid polygon ({e}); repair it, e.g. QGIS Vector ▸ Geometry Tools ▸ Fix Geometries"))));
         }
-        if geo::Area::unsigned_area(&g) == 0.0 {
+        if geo::Area::unsigned_area(&zone.to_geo()) == 0.0 {
             notes.warnings.push(format!(
                 "{}: {}",
                 path.display(),

@@ -41,7 +41,13 @@ pub struct MapSpec<'a> {
     pub width_px: f64,
 }
 
-/// Renders the map as an inline SVG element.
+/// The most markers drawn; beyond it, an evenly spaced subset is drawn and the map says so
+/// (every item is still in the report's tables and GeoJSON).
+pub const MAX_MARKERS: usize = 20_000;
+
+/// Renders the map as an inline SVG element. Ring vertices less than half a screen pixel
+/// from the last one drawn are skipped, so a zone of a million vertices draws as a few
+/// thousand; at most [`MAX_MARKERS`] markers are drawn.
 pub fn map_svg(spec: &MapSpec) -> String {
     let (xmin, ymin, xmax, ymax) = spec.extent;
     let w = spec.width_px;
@@ -66,14 +72,15 @@ pub fn map_svg(spec: &MapSpec) -> String {
     for z in &spec.zones {
         let mut d = String::new();
         for ring in z.polygons.iter().flatten() {
-            for (i, p) in ring.iter().enumerate() {
-                let _ = write!(
-                    d,
-                    "{}{},{} ",
-                    if i == 0 { "M" } else { "L" },
-                    n2(sx(p.0)),
-                    n2(sy(p.1))
-                );
+            let mut last: Option<(f64, f64)> = None;
+            for p in ring {
+                let q = (sx(p.0), sy(p.1));
+                if last.is_some_and(|l| (l.0 - q.0).abs() < 0.5 && (l.1 - q.1).abs() < 0.5) {
+                    continue;
+                }
+                let m = if last.is_none() { "M" } else { "L" };
+                let _ = write!(d, "{m}{},{} ", n2(q.0), n2(q.1));
+                last = Some(q);
             }
             d.push_str("Z ");
         }
@@ -88,7 +95,8 @@ pub fn map_svg(spec: &MapSpec) -> String {
             esc(&z.label)
         );
     }
-    for it in &spec.items {
+    let step = spec.items.len().div_ceil(MAX_MARKERS).max(1);
+    for it in spec.items.iter().step_by(step) {
         let t = esc(&it.tooltip);
         match it.footprint {
             Footprint::Box {
@@ -120,6 +128,14 @@ pub fn map_svg(spec: &MapSpec) -> String {
                 );
             }
         }
+    }
+    if step > 1 {
+        let _ = write!(
+            s,
+            r#"<text class="note" x="8" y="{}">every {step}th of {} markers drawn</text>"#,
+            n2(h - 8.0),
+            spec.items.len()
+        );
     }
     s.push_str("</svg>");
     s
