@@ -32,6 +32,7 @@ pub mod ring_index;
 pub mod sim;
 pub mod survey;
 pub mod terrain;
+pub mod text;
 pub mod units;
 pub mod validity;
 

@@ -73,7 +73,7 @@ pub fn items_from_geojson(
         let n = i + 1;
         let props = f.properties.clone().unwrap_or_default();
         let id = feature_id(f, &props).unwrap_or_else(|| n.to_string());
-        let at = |what: &str| format!("feature {n} (id {id}): {what}");
+        let at = |what: &str| format!("feature {n} (id {}): {what}", short(&id));
         let geom = f
             .geometry
             .as_ref()
@@ -96,7 +96,12 @@ pub fn items_from_geojson(
                     )),
                 ))
             }
-            Some(Err(v)) => return Err(verr(path, at(&format!("score '{v}' is not a number")))),
+            Some(Err(v)) => {
+                return Err(verr(
+                    path,
+                    at(&format!("score '{}' is not a number", short(&v))),
+                ))
+            }
             None => {
                 no_score += 1;
                 None
@@ -199,12 +204,7 @@ pub fn zones_from_geojson(
 }
 
 fn short(s: &str) -> String {
-    let t: String = s.chars().take(80).collect();
-    if t.len() < s.len() {
-        format!("{t}…")
-    } else {
-        t
-    }
+    crate::text::short(s, 80)
 }
 
 fn read_text(path: &Path) -> Result<String> {

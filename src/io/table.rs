@@ -71,7 +71,7 @@ pub fn items_from_csv(
                 path,
                 format!(
                     "needs columns x,y (points) or xmin,ymin,xmax,ymax (boxes); the header has: {}",
-                    headers.join(",")
+                    crate::text::short(&headers.join(","), 200)
                 ),
             ))
         }
@@ -109,7 +109,10 @@ pub fn items_from_csv(
                 .ok_or_else(|| {
                     verr(
                         path,
-                        format!("row {row}, column {name}: '{t}' is not a finite number"),
+                        format!(
+                            "row {row}, column {name}: '{}' is not a finite number",
+                            crate::text::short(t, 80)
+                        ),
                     )
                 })
         };
@@ -150,7 +153,10 @@ pub fn items_from_csv(
                 _ => {
                     return Err(verr(
                         path,
-                        format!("row {row}, column score: '{t}' is not a number in 0–1"),
+                        format!(
+                            "row {row}, column score: '{}' is not a number in 0–1",
+                            crate::text::short(t, 80)
+                        ),
                     ))
                 }
             },

@@ -22,12 +22,7 @@ pub fn spatial_ref(definition: &str, what: &str) -> Result<SpatialRef> {
 }
 
 fn short(s: &str) -> String {
-    let t: String = s.chars().take(60).collect();
-    if t.len() < s.len() {
-        format!("{t}…")
-    } else {
-        t
-    }
+    crate::text::short(s, 60)
 }
 
 /// WGS84 longitude/latitude (RFC 7946).

@@ -181,6 +181,8 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     }
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
     bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
+    // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
+    let html = clearsight::text::visible(&html);
     bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
     bundle.commit()
 }

@@ -1,0 +1,45 @@
+//! Text from input files shown to people: in the HTML report, the map and messages on the
+//! terminal. Control characters (which can rewrite a terminal line or hide text) and
+//! bidirectional overrides (which can make `gnp.exe` read as `exe.png`) are shown as
+//! U+FFFD; right-to-left letters themselves are kept. Data files (GeoJSON, JSON) keep
+//! the text as given, escaped by their own rules.
+
+/// Whether `c` is a control or bidirectional-formatting character that should not reach
+/// a reader's screen as is (newline and tab excepted).
+pub fn is_hidden(c: char) -> bool {
+    (c.is_control() && c != '\n' && c != '\t')
+        || ('\u{202A}'..='\u{202E}').contains(&c)
+        || ('\u{2066}'..='\u{2069}').contains(&c)
+}
+
+/// `s` with every [`is_hidden`] character replaced by U+FFFD.
+pub fn visible(s: &str) -> String {
+    s.chars()
+        .map(|c| if is_hidden(c) { '\u{FFFD}' } else { c })
+        .collect()
+}
+
+/// [`visible`], cut to `max` characters with an ellipsis: for names inside messages.
+pub fn short(s: &str, max: usize) -> String {
+    let mut t = visible(&s.chars().take(max).collect::<String>());
+    if s.chars().nth(max).is_some() {
+        t.push('…');
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn controls_and_overrides_are_shown_not_obeyed() {
+        assert_eq!(
+            visible("a\u{1b}[31mb\u{202E}c\n\td"),
+            "a\u{FFFD}[31mb\u{FFFD}c\n\td"
+        );
+        assert_eq!(visible("אב عربي"), "אב عربي");
+        assert_eq!(short("abcdef", 3), "abc…");
+        assert_eq!(short("abc", 3), "abc");
+    }
+}
