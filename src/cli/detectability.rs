@@ -54,9 +54,14 @@ pub struct TerrainArgs {
     /// Least share of a cell's pixels that must be valid (0–1).
     #[arg(long = "min-valid", default_value_t = 0.5)]
     pub min_valid: f64,
-    /// Cell rows per processing strip (memory vs. overhead; results do not depend on it).
-    #[arg(long = "strip-cells", value_name = "N")]
-    pub strip_cells: Option<usize>,
+    /// Cells per side of a processing tile (memory vs. overhead; results do not depend on
+    /// it). Default: about 1024 pixels.
+    #[arg(long = "tile-cells", alias = "strip-cells", value_name = "N")]
+    pub tile_cells: Option<usize>,
+    /// Use the exact truncated Gaussian kernel (cost grows with σ) instead of Deriche's
+    /// recursive one (constant cost; Hv within a fraction of a millimetre of it).
+    #[arg(long = "exact-gaussian")]
+    pub exact_gaussian: bool,
 }
 
 impl TerrainArgs {
@@ -68,6 +73,7 @@ impl TerrainArgs {
             quantile: self.quantile,
             min_valid_frac: self.min_valid,
             classes,
+            exact_gaussian: self.exact_gaussian,
         }
     }
 }
@@ -87,8 +93,8 @@ pub struct Job {
     pub params: DetectabilityParams,
     /// Detector description.
     pub detector: String,
-    /// Strip height in cell rows (None: about 1024 pixel rows).
-    pub strip_cells: Option<usize>,
+    /// Tile side in cells (None: about 1024 pixels).
+    pub tile_cells: Option<usize>,
 }
 
 /// Builds the object classes from `--model` and `--object-height`.
@@ -147,7 +153,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         vegetation_height: a.vegetation_height,
         params: a.terrain.params(model.classes),
         detector: model.detector,
-        strip_cells: a.terrain.strip_cells,
+        tile_cells: a.terrain.tile_cells,
     };
     let plan = execute(&job, quiet)?;
     if !quiet {
@@ -208,11 +214,11 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Plan> {
         cells: GeoTiffWriter::create(&job.output, &spec)?,
         veg,
     };
-    let strip = job
-        .strip_cells
-        .unwrap_or_else(|| (1024 / plan.rule.block_px).max(1));
-    let pb = crate::clearsight_cli::progress::bar(grid.height as u64, "DSM rows", quiet);
-    let stats = terrain::run(&mut reader, &mut writer, &plan, strip, &mut |done, _| {
+    let tile = job.tile_cells.unwrap_or_else(|| plan.default_tile_cells());
+    let side = tile.max(1) * plan.rule.block_px;
+    let n_tiles = grid.width.div_ceil(side) * grid.height.div_ceil(side);
+    let pb = crate::clearsight_cli::progress::bar(n_tiles as u64, "DSM tiles", quiet);
+    let stats = terrain::run(&mut reader, &mut writer, &plan, tile, &mut |done, _| {
         pb.set_position(done as u64)
     })?;
     pb.finish_and_clear();
@@ -240,7 +246,7 @@ fn cell_spec(job: &Job, plan: &Plan, grid: &clearsight::grid::Grid) -> RasterSpe
         ("SOURCE_BAND".into(), job.band.to_string()),
         ("SIGMA_M".into(), p.sigma_m.to_string()),
         ("SIGMA_PX".into(), plan.kernel.sigma_px.to_string()),
-        ("GAUSSIAN".into(), "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into()),
+        ("GAUSSIAN".into(), plan.gaussian_label()),
         ("CELL_M".into(), p.cell_m.to_string()),
         ("CELL_PX".into(), plan.rule.block_px.to_string()),
         ("QUANTILE".into(), p.quantile.to_string()),

@@ -219,7 +219,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 vegetation_height: None,
                 params: a.terrain.params(model.classes.clone()),
                 detector: model.detector.clone(),
-                strip_cells: a.terrain.strip_cells,
+                tile_cells: a.terrain.tile_cells,
             };
             execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;

@@ -161,34 +161,60 @@ fn read_err(path: &Path, band: usize, e: gdal::errors::GdalError) -> Error {
     }
 }
 
-impl RowSource for DsmReader {
-    fn size(&self) -> (usize, usize) {
-        (self.grid.width, self.grid.height)
-    }
-
-    fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>> {
-        let w = self.grid.width;
+impl DsmReader {
+    /// Reads a window as `T` and turns it into metres, NaN for nodata.
+    fn read_as<T: Copy + gdal::raster::GdalType + Into<f64>>(
+        &self,
+        rows: (usize, usize),
+        cols: (usize, usize),
+    ) -> Result<Vec<f32>> {
         let band = self
             .ds
             .rasterband(self.band)
             .map_err(|e| read_err(&self.path, self.band, e))?;
+        let (w, h) = (cols.1 - cols.0, rows.1 - rows.0);
         let buf = band
-            .read_as::<f64>((0, lo as isize), (w, hi - lo), (w, hi - lo), None)
+            .read_as::<T>((cols.0 as isize, rows.0 as isize), (w, h), (w, h), None)
             .map_err(|e| read_err(&self.path, self.band, e))?;
         let (_, data) = buf.into_shape_and_vec();
         let (nodata, scale, offset) = (self.nodata, self.scale, self.offset);
-        let values = data
+        Ok(data
             .into_iter()
             .map(|v| {
+                let v: f64 = v.into();
                 if !v.is_finite() || nodata.is_some_and(|n| v == n) {
                     f32::NAN
                 } else {
                     (v * scale + offset) as f32
                 }
             })
-            .collect();
-        Ok(Array2::from_shape_vec((hi - lo, w), values)
-            .expect("GDAL returned the requested window"))
+            .collect())
+    }
+}
+
+impl RowSource for DsmReader {
+    fn size(&self) -> (usize, usize) {
+        (self.grid.width, self.grid.height)
+    }
+
+    fn read_window(&mut self, rows: (usize, usize), cols: (usize, usize)) -> Result<Array2<f32>> {
+        use gdal::raster::GdalDataType as T;
+        let band_type = self
+            .ds
+            .rasterband(self.band)
+            .map_err(|e| read_err(&self.path, self.band, e))?
+            .band_type();
+        // Types whose every value is exact in f32 are read as f32 (half the memory
+        // traffic); the rest as f64, as before. Either way the value compared with the
+        // nodata value and scaled is the stored one, exactly.
+        let values = match band_type {
+            T::UInt8 | T::UInt16 | T::Int16 | T::Float32 => self.read_as::<f32>(rows, cols)?,
+            _ => self.read_as::<f64>(rows, cols)?,
+        };
+        Ok(
+            Array2::from_shape_vec((rows.1 - rows.0, cols.1 - cols.0), values)
+                .expect("GDAL returned the requested window"),
+        )
     }
 }
 
@@ -266,6 +292,21 @@ impl GeoTiffWriter {
     /// # Errors
     /// [`Error::Write`].
     pub fn write_rows(&mut self, band: usize, row0: usize, data: ArrayView2<f32>) -> Result<()> {
+        self.write_window(band, row0, 0, data)
+    }
+
+    /// Writes a block with its top-left pixel at (`row0`, `col0`) of band `band`
+    /// (0-based); NaN becomes nodata.
+    ///
+    /// # Errors
+    /// [`Error::Write`].
+    pub fn write_window(
+        &mut self,
+        band: usize,
+        row0: usize,
+        col0: usize,
+        data: ArrayView2<f32>,
+    ) -> Result<()> {
         let target = self.pending.target().to_path_buf();
         let werr = |e: gdal::errors::GdalError| Error::Write {
             path: target.clone(),
@@ -278,7 +319,8 @@ impl GeoTiffWriter {
             .collect();
         let mut buf = Buffer::new((w, h), values);
         let mut b = self.ds.rasterband(band + 1).map_err(werr)?;
-        b.write((0, row0 as isize), (w, h), &mut buf).map_err(werr)
+        b.write((col0 as isize, row0 as isize), (w, h), &mut buf)
+            .map_err(werr)
     }
 
     /// Flushes, closes and renames the file onto its target.
@@ -304,16 +346,25 @@ pub struct DetectabilityWriter {
 }
 
 impl CellSink for DetectabilityWriter {
-    fn write_cells(&mut self, cell_row0: usize, bands: &[Array2<f32>]) -> Result<()> {
+    fn write_cells(
+        &mut self,
+        cell_row0: usize,
+        cell_col0: usize,
+        bands: &[Array2<f32>],
+    ) -> Result<()> {
         for (i, b) in bands.iter().enumerate() {
-            self.cells.write_rows(i, cell_row0, b.view())?;
+            self.cells.write_window(i, cell_row0, cell_col0, b.view())?;
         }
         Ok(())
     }
 
-    fn write_veg(&mut self, row0: usize, veg: ArrayView2<f32>) -> Result<()> {
+    fn wants_veg(&self) -> bool {
+        self.veg.is_some()
+    }
+
+    fn write_veg(&mut self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Result<()> {
         match &mut self.veg {
-            Some(w) => w.write_rows(0, row0, veg),
+            Some(w) => w.write_window(0, row0, col0, veg),
             None => Ok(()),
         }
     }

@@ -10,11 +10,16 @@
 //! for each output pixel is computed in the same order whatever the strip, so any strip
 //! decomposition gives bit-identical output.
 //!
+//! This is the reference path (`--exact-gaussian`); the default is the recursive filter of
+//! [`super::fast_gaussian`], and σ below [`super::FAST_MIN_SIGMA_PX`] always uses this one.
+//!
 //! # Runtime
 //! O(radius) per pixel and pass, two separable passes, rows in parallel.
 
 use ndarray::{Array2, ArrayView2};
 use rayon::prelude::*;
+
+use super::window::DsmWindow;
 
 /// A truncated, normalised 1-D Gaussian kernel.
 #[derive(Debug, Clone, PartialEq)]
@@ -81,23 +86,42 @@ pub fn highpass_rows(
     out_hi: usize,
     kernel: &GaussianKernel,
 ) -> Array2<f32> {
-    let width = src.ncols();
+    let win = DsmWindow {
+        data: src,
+        row0: src_lo,
+        col0: 0,
+        height,
+        width: src.ncols(),
+    };
+    highpass_window(&win, (out_lo, out_hi), (0, src.ncols()), kernel)
+}
+
+/// High-passes the block `rows × cols` (raster indices) of `win`, which must hold
+/// [`rows_needed`] of both. Returns `veg`, NaN where the DSM is nodata. Each output
+/// is summed in the same order whatever the window, so any tiling gives identical bits.
+pub fn highpass_window(
+    win: &DsmWindow,
+    rows: (usize, usize),
+    cols: (usize, usize),
+    kernel: &GaussianKernel,
+) -> Array2<f32> {
     let radius = kernel.radius() as isize;
-    let n_out = out_hi - out_lo;
-    let mut out = Array2::<f32>::from_elem((n_out, width), f32::NAN);
+    let src_w = win.data.ncols();
+    let (n_out, tw) = (rows.1 - rows.0, cols.1 - cols.0);
+    let mut out = Array2::<f32>::from_elem((n_out, tw), f32::NAN);
     out.axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .enumerate()
         .for_each_init(
-            || (vec![0.0f64; width], vec![0.0f64; width]),
+            || (vec![0.0f64; src_w], vec![0.0f64; src_w]),
             |(col_v, col_m), (j, mut out_row)| {
-                let r = (out_lo + j) as isize;
+                let r = (rows.0 + j) as isize;
                 col_v.iter_mut().for_each(|v| *v = 0.0);
                 col_m.iter_mut().for_each(|v| *v = 0.0);
                 // Vertical pass: weighted sum of the rows around r.
                 for (t, &w) in kernel.weights.iter().enumerate() {
-                    let y = reflect_index(r + t as isize - radius, height) - src_lo;
-                    let row = src.row(y);
+                    let y = reflect_index(r + t as isize - radius, win.height) - win.row0;
+                    let row = win.data.row(y);
                     for ((sv, sm), &v) in col_v.iter_mut().zip(col_m.iter_mut()).zip(row.iter()) {
                         if !v.is_nan() {
                             *sv += w * v as f64;
@@ -106,19 +130,20 @@ pub fn highpass_rows(
                     }
                 }
                 // Horizontal pass on the column sums, then the high-pass.
-                let centre = src.row(r as usize - src_lo);
-                for x in 0..width {
-                    let v = centre[x];
+                let centre = win.data.row(r as usize - win.row0);
+                for (i, o) in out_row.iter_mut().enumerate() {
+                    let x = cols.0 + i;
+                    let v = centre[x - win.col0];
                     if v.is_nan() {
                         continue;
                     }
                     let (mut sv, mut sm) = (0.0f64, 0.0f64);
                     for (t, &w) in kernel.weights.iter().enumerate() {
-                        let xx = reflect_index(x as isize + t as isize - radius, width);
-                        sv += w * col_v[xx];
-                        sm += w * col_m[xx];
+                        let xx = reflect_index(x as isize + t as isize - radius, win.width);
+                        sv += w * col_v[xx - win.col0];
+                        sm += w * col_m[xx - win.col0];
                     }
-                    out_row[x] = (v as f64 - sv / sm) as f32;
+                    *o = (v as f64 - sv / sm) as f32;
                 }
             },
         );

@@ -1,20 +1,33 @@
 //! From a DSM to detectability: vegetation height by Gaussian high-pass, per-cell Hv and
 //! foliar cover, and detectability through each class's recall curve (paper §2.3, Eq. 5).
 //!
-//! The algorithms here never touch files: a [`RowSource`] supplies DSM rows and a
-//! [`CellSink`] takes the results, strip by strip, so memory depends on the strip and
-//! the raster's width, never on its height.
+//! The algorithms here never touch files: a [`RowSource`] supplies windows of the DSM
+//! and a [`CellSink`] takes the results, tile by tile (see [`pipeline`]), so memory
+//! depends on the tile, never on the raster's size.
 
 pub mod cells;
+pub mod fast_gaussian;
 pub mod gaussian;
+pub mod pipeline;
+pub mod window;
 
 use ndarray::{s, Array2, ArrayView2};
 
 use crate::error::{Error, Result};
 use crate::model::ObjectClass;
 use crate::units::cm_label;
-use cells::{cell_row, CellRule};
-use gaussian::{highpass_rows, rows_needed, GaussianKernel};
+use cells::CellRule;
+use fast_gaussian::RecursiveGaussian;
+use gaussian::{highpass_window, rows_needed, GaussianKernel};
+pub use pipeline::{run, RunStats};
+use window::DsmWindow;
+
+/// Below this σ (pixels) the exact kernel is used whatever is asked: it is cheap there
+/// (at most 65 taps) and exact.
+pub const FAST_MIN_SIGMA_PX: f64 = 8.0;
+
+/// Pixels a processing tile aims at per side; tiles are whole cells.
+const TILE_TARGET_PX: usize = 1024;
 
 /// Parameters of a detectability run, in metres (validated by [`DetectabilityParams::plan`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -30,6 +43,9 @@ pub struct DetectabilityParams {
     /// Object classes: each gives a height and a recall curve, i.e. one Fcover and one
     /// detectability band.
     pub classes: Vec<ObjectClass>,
+    /// Use the exact truncated Gaussian kernel (O(σ) per pixel) instead of the recursive
+    /// one (O(1), see [`fast_gaussian`] for its error bound). Default false.
+    pub exact_gaussian: bool,
 }
 
 impl Default for DetectabilityParams {
@@ -40,6 +56,7 @@ impl Default for DetectabilityParams {
             quantile: 0.99,
             min_valid_frac: 0.5,
             classes: crate::model::RecallModel::paper_at_heights(&[0.02, 0.04, 0.06, 0.08]).classes,
+            exact_gaussian: false,
         }
     }
 }
@@ -47,8 +64,11 @@ impl Default for DetectabilityParams {
 /// Parameters turned into pixel units for one raster.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    /// The high-pass kernel.
+    /// The exact high-pass kernel (the reference; used when `fast` is `None`).
     pub kernel: GaussianKernel,
+    /// The recursive Gaussian used for the high-pass, unless the exact kernel was asked
+    /// for or σ is below [`FAST_MIN_SIGMA_PX`].
+    pub fast: Option<RecursiveGaussian>,
     /// How cells are summarised.
     pub rule: CellRule,
     /// The classes, in band order.
@@ -109,8 +129,12 @@ impl DetectabilityParams {
             }
         }
         let block_px = (self.cell_m / pixel_m).round() as usize;
+        let sigma_px = self.sigma_m / pixel_m;
+        let period = block_px * (TILE_TARGET_PX / block_px).max(1);
         Ok(Plan {
-            kernel: GaussianKernel::new(self.sigma_m / pixel_m),
+            kernel: GaussianKernel::new(sigma_px),
+            fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX)
+                .then(|| RecursiveGaussian::new(sigma_px, period)),
             rule: CellRule {
                 block_px,
                 quantile: self.quantile,
@@ -134,105 +158,90 @@ impl Plan {
         }
         names
     }
+
+    /// Tile side in cells when none is given: about 1024 pixels.
+    pub fn default_tile_cells(&self) -> usize {
+        (TILE_TARGET_PX / self.rule.block_px).max(1)
+    }
+
+    /// Raster indices `(lo, hi)` along an axis `n` long that outputs `out_lo..out_hi`
+    /// depend on (the halo, borders reflected).
+    pub fn span(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
+        match &self.fast {
+            Some(c) => c.span(out_lo, out_hi, n),
+            None => rows_needed(out_lo, out_hi, self.kernel.radius(), n),
+        }
+    }
+
+    /// `veg = DSM − G_σ(DSM)` over the block `rows × cols` of `win` (which holds
+    /// [`Plan::span`] of both), NaN where the DSM is nodata.
+    pub fn highpass(
+        &self,
+        win: &DsmWindow,
+        rows: (usize, usize),
+        cols: (usize, usize),
+    ) -> Array2<f32> {
+        match &self.fast {
+            Some(c) => fast_gaussian::highpass_tile(win, rows, cols, c),
+            None => highpass_window(win, rows, cols, &self.kernel),
+        }
+    }
+
+    /// A short description of the smoothing, for output metadata.
+    pub fn gaussian_label(&self) -> String {
+        match &self.fast {
+            Some(g) => format!(
+                "normalized convolution, Deriche 4th-order recursive Gaussian restarted every {} px with {} px warm-up, reflect borders",
+                g.period, g.warmup
+            ),
+            None => "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into(),
+        }
+    }
 }
 
-/// Supplies DSM rows over the full width, NaN for nodata.
+/// Supplies windows of the DSM, NaN for nodata.
 pub trait RowSource {
     /// Raster width and height in pixels.
     fn size(&self) -> (usize, usize);
-    /// Rows `lo..hi`.
+    /// Rows `rows.0..rows.1` of columns `cols.0..cols.1`.
     ///
     /// # Errors
     /// Whatever reading fails with.
-    fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>>;
+    fn read_window(&mut self, rows: (usize, usize), cols: (usize, usize)) -> Result<Array2<f32>>;
+    /// Rows `lo..hi` over the full width.
+    ///
+    /// # Errors
+    /// Whatever reading fails with.
+    fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>> {
+        let width = self.size().0;
+        self.read_window((lo, hi), (0, width))
+    }
 }
 
-/// Takes results strip by strip.
+/// Takes results tile by tile, in any order.
 pub trait CellSink {
-    /// Cell rows starting at `cell_row0`; `bands[i]` is band `i` (see [`Plan::band_names`]),
-    /// NaN for nodata.
+    /// A block of cells with its top-left cell at (`cell_row0`, `cell_col0`); `bands[i]`
+    /// is band `i` (see [`Plan::band_names`]), NaN for nodata.
     ///
     /// # Errors
     /// Whatever writing fails with.
-    fn write_cells(&mut self, cell_row0: usize, bands: &[Array2<f32>]) -> Result<()>;
-    /// Full-resolution vegetation height rows starting at `row0` (optional output).
+    fn write_cells(
+        &mut self,
+        cell_row0: usize,
+        cell_col0: usize,
+        bands: &[Array2<f32>],
+    ) -> Result<()>;
+    /// Whether [`CellSink::write_veg`] wants the full-resolution vegetation height.
+    fn wants_veg(&self) -> bool {
+        false
+    }
+    /// Full-resolution vegetation height with its top-left pixel at (`row0`, `col0`).
     ///
     /// # Errors
     /// Whatever writing fails with.
-    fn write_veg(&mut self, _row0: usize, _veg: ArrayView2<f32>) -> Result<()> {
+    fn write_veg(&mut self, _row0: usize, _col0: usize, _veg: ArrayView2<f32>) -> Result<()> {
         Ok(())
     }
-}
-
-/// What a run saw.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct RunStats {
-    /// Cells with a value.
-    pub valid_cells: usize,
-    /// All cells.
-    pub cells: usize,
-}
-
-/// Runs the whole pipeline, `strip_cells` cell rows at a time. `progress(done, total)`
-/// is told how many pixel rows are done.
-///
-/// # Errors
-/// Source and sink errors.
-pub fn run(
-    source: &mut dyn RowSource,
-    sink: &mut dyn CellSink,
-    plan: &Plan,
-    strip_cells: usize,
-    progress: &mut dyn FnMut(usize, usize),
-) -> Result<RunStats> {
-    let (width, height) = source.size();
-    let b = plan.rule.block_px;
-    let strip_px = strip_cells.max(1) * b;
-    let n_cells_x = width.div_ceil(b);
-    let mut stats = RunStats::default();
-    let mut lo = 0;
-    while lo < height {
-        let hi = (lo + strip_px).min(height);
-        let (a, z) = rows_needed(lo, hi, plan.kernel.radius(), height);
-        let src = source.read_rows(a, z)?;
-        let veg = highpass_rows(src.view(), a, height, lo, hi, &plan.kernel);
-        drop(src);
-        sink.write_veg(lo, veg.view())?;
-        let n_rows = (hi - lo).div_ceil(b);
-        let n_bands = 1 + 2 * plan.classes.len();
-        let mut bands = vec![Array2::<f32>::from_elem((n_rows, n_cells_x), f32::NAN); n_bands];
-        for r in 0..n_rows {
-            let rows = veg.slice(s![r * b..((r + 1) * b).min(hi - lo), ..]);
-            let cr = cell_row(rows, &plan.rule);
-            stats.cells += n_cells_x;
-            stats.valid_cells += cr.hv_m.iter().filter(|v| !v.is_nan()).count();
-            bands[0]
-                .row_mut(r)
-                .assign(&ndarray::ArrayView1::from(&cr.hv_m));
-            for (k, class) in plan.classes.iter().enumerate() {
-                let cover = &cr.fcover_pct[k];
-                bands[1 + 2 * k]
-                    .row_mut(r)
-                    .assign(&ndarray::ArrayView1::from(cover));
-                let det = cover.iter().map(|&f| {
-                    if f.is_nan() {
-                        f32::NAN
-                    } else {
-                        class.curve.recall(f as f64) as f32
-                    }
-                });
-                bands[2 + 2 * k]
-                    .row_mut(r)
-                    .iter_mut()
-                    .zip(det)
-                    .for_each(|(o, d)| *o = d);
-            }
-        }
-        sink.write_cells(lo / b, &bands)?;
-        progress(hi, height);
-        lo = hi;
-    }
-    Ok(stats)
 }
 
 /// An in-memory [`RowSource`] (tests, small rasters).
@@ -242,8 +251,8 @@ impl RowSource for ArraySource {
     fn size(&self) -> (usize, usize) {
         (self.0.ncols(), self.0.nrows())
     }
-    fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>> {
-        Ok(self.0.slice(s![lo..hi, ..]).to_owned())
+    fn read_window(&mut self, rows: (usize, usize), cols: (usize, usize)) -> Result<Array2<f32>> {
+        Ok(self.0.slice(s![rows.0..rows.1, cols.0..cols.1]).to_owned())
     }
 }
 
@@ -255,16 +264,26 @@ pub struct ArraySink {
 }
 
 impl CellSink for ArraySink {
-    fn write_cells(&mut self, _cell_row0: usize, bands: &[Array2<f32>]) -> Result<()> {
-        if self.bands.is_empty() {
-            self.bands = bands.to_vec();
-        } else {
-            for (acc, b) in self.bands.iter_mut().zip(bands) {
-                let mut joined = Array2::zeros((acc.nrows() + b.nrows(), acc.ncols()));
-                joined.slice_mut(s![..acc.nrows(), ..]).assign(acc);
-                joined.slice_mut(s![acc.nrows().., ..]).assign(b);
-                *acc = joined;
+    fn write_cells(
+        &mut self,
+        cell_row0: usize,
+        cell_col0: usize,
+        bands: &[Array2<f32>],
+    ) -> Result<()> {
+        if self.bands.len() < bands.len() {
+            self.bands.resize(bands.len(), Array2::zeros((0, 0)));
+        }
+        for (acc, b) in self.bands.iter_mut().zip(bands) {
+            let (h, w) = (cell_row0 + b.nrows(), cell_col0 + b.ncols());
+            if acc.nrows() < h || acc.ncols() < w {
+                let mut grown =
+                    Array2::from_elem((h.max(acc.nrows()), w.max(acc.ncols())), f32::NAN);
+                grown
+                    .slice_mut(s![..acc.nrows(), ..acc.ncols()])
+                    .assign(acc);
+                *acc = grown;
             }
+            acc.slice_mut(s![cell_row0..h, cell_col0..w]).assign(b);
         }
         Ok(())
     }

@@ -1,0 +1,267 @@
+//! The whole pipeline over a raster, in 2-D tiles of whole cells.
+//!
+//! Each tile is read with its halo ([`super::Plan::span`]), high-passed, summarised into
+//! cells and handed to the sink. The caller's thread reads tiles (sources need not be
+//! thread-safe) while rayon's workers compute the ones already read; at most a few
+//! tiles are in flight, so memory depends on the tile side and never on the raster.
+//! Tiles go down one column of tiles before the next, so the halo rows shared by
+//! consecutive tiles are still in the reader's block cache. Every output pixel and cell
+//! is computed the same way whatever the tiling, so results are bit-identical for any
+//! tile size.
+//!
+//! # Runtime
+//! The high-pass's cost per pixel times `(t + 2h)² / t²` for tiles of side `t` and halo
+//! `h`, plus one selection per cell; reading overlaps computing.
+
+use std::sync::mpsc;
+
+use ndarray::{s, Array2, ArrayView1};
+
+use super::cells::cell_row;
+use super::window::DsmWindow;
+use super::{CellSink, Plan, RowSource};
+use crate::error::Result;
+
+/// What a run saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunStats {
+    /// Cells with a value.
+    pub valid_cells: usize,
+    /// All cells.
+    pub cells: usize,
+}
+
+/// One tile's output block, raster pixel indices.
+#[derive(Debug, Clone, Copy)]
+struct Tile {
+    rows: (usize, usize),
+    cols: (usize, usize),
+}
+
+/// What a tile produced.
+struct TileResult {
+    tile: Tile,
+    bands: Vec<Array2<f32>>,
+    veg: Option<Array2<f32>>,
+    stats: RunStats,
+}
+
+/// Tiles of `side` pixels covering `width × height`, one column of tiles after another.
+fn layout(width: usize, height: usize, side: usize) -> Vec<Tile> {
+    let mut tiles = Vec::new();
+    for x in (0..width).step_by(side) {
+        for y in (0..height).step_by(side) {
+            tiles.push(Tile {
+                rows: (y, (y + side).min(height)),
+                cols: (x, (x + side).min(width)),
+            });
+        }
+    }
+    tiles
+}
+
+/// Runs the whole pipeline in square tiles of `tile_cells` cells a side.
+/// `progress(done, total)` is told how many tiles are done.
+///
+/// # Errors
+/// Source and sink errors.
+pub fn run(
+    source: &mut dyn RowSource,
+    sink: &mut dyn CellSink,
+    plan: &Plan,
+    tile_cells: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunStats> {
+    let (width, height) = source.size();
+    let tiles = layout(width, height, tile_cells.max(1) * plan.rule.block_px);
+    let total = tiles.len();
+    let max_in_flight = rayon::current_num_threads() + 1;
+    let wants_veg = sink.wants_veg();
+    let (tx, rx) = mpsc::channel::<std::thread::Result<TileResult>>();
+    let mut stats = RunStats::default();
+    let mut done = 0;
+    let mut deliver = |r: std::thread::Result<TileResult>, sink: &mut dyn CellSink| -> Result<()> {
+        let r = r.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let b = plan.rule.block_px;
+        sink.write_cells(r.tile.rows.0 / b, r.tile.cols.0 / b, &r.bands)?;
+        if let Some(veg) = &r.veg {
+            sink.write_veg(r.tile.rows.0, r.tile.cols.0, veg.view())?;
+        }
+        stats.cells += r.stats.cells;
+        stats.valid_cells += r.stats.valid_cells;
+        done += 1;
+        progress(done, total);
+        Ok(())
+    };
+    rayon::in_place_scope(|scope| -> Result<()> {
+        let mut in_flight = 0;
+        for &tile in &tiles {
+            let span_r = plan.span(tile.rows.0, tile.rows.1, height);
+            let span_c = plan.span(tile.cols.0, tile.cols.1, width);
+            let data = source.read_window(span_r, span_c)?;
+            while in_flight >= max_in_flight {
+                deliver(rx.recv().expect("a tile in flight"), sink)?;
+                in_flight -= 1;
+            }
+            let tx = tx.clone();
+            scope.spawn(move |_| {
+                let win = DsmWindow {
+                    data: data.view(),
+                    row0: span_r.0,
+                    col0: span_c.0,
+                    height,
+                    width,
+                };
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    compute_tile(plan, &win, tile, wants_veg)
+                }));
+                let _ = tx.send(r);
+            });
+            in_flight += 1;
+        }
+        for _ in 0..in_flight {
+            deliver(rx.recv().expect("a tile in flight"), sink)?;
+        }
+        Ok(())
+    })?;
+    Ok(stats)
+}
+
+/// High-pass and cell statistics of one tile.
+fn compute_tile(plan: &Plan, win: &DsmWindow, tile: Tile, wants_veg: bool) -> TileResult {
+    let veg = plan.highpass(win, tile.rows, tile.cols);
+    let b = plan.rule.block_px;
+    let (n_rows, n_cols) = (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b));
+    let n_bands = 1 + 2 * plan.classes.len();
+    let mut bands = vec![Array2::<f32>::from_elem((n_rows, n_cols), f32::NAN); n_bands];
+    let mut stats = RunStats::default();
+    for r in 0..n_rows {
+        let rows = veg.slice(s![r * b..((r + 1) * b).min(veg.nrows()), ..]);
+        let cr = cell_row(rows, &plan.rule);
+        stats.cells += n_cols;
+        stats.valid_cells += cr.hv_m.iter().filter(|v| !v.is_nan()).count();
+        bands[0].row_mut(r).assign(&ArrayView1::from(&cr.hv_m));
+        for (k, class) in plan.classes.iter().enumerate() {
+            let cover = &cr.fcover_pct[k];
+            bands[1 + 2 * k].row_mut(r).assign(&ArrayView1::from(cover));
+            let det = cover.iter().map(|&f| {
+                if f.is_nan() {
+                    f32::NAN
+                } else {
+                    class.curve.recall(f as f64) as f32
+                }
+            });
+            bands[2 + 2 * k]
+                .row_mut(r)
+                .iter_mut()
+                .zip(det)
+                .for_each(|(o, d)| *o = d);
+        }
+    }
+    TileResult {
+        tile,
+        bands,
+        veg: wants_veg.then_some(veg),
+        stats,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::{ArraySink, ArraySource, DetectabilityParams};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Terrain with grass-like noise, a tall patch and nodata holes.
+    fn dsm(h: usize, w: usize) -> Array2<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            if (x / 3 + 2 * y) % 31 == 0 || rng.random::<f64>() < 0.02 {
+                return f32::NAN;
+            }
+            let patch = if (20..45).contains(&x) && (30..70).contains(&y) {
+                0.2
+            } else {
+                0.0
+            };
+            (150.0 + 0.002 * (x + 2 * y) as f64 + patch + rng.random::<f64>() * 0.08) as f32
+        })
+    }
+
+    fn run_with(input: &Array2<f32>, params: &DetectabilityParams, tile: usize) -> ArraySink {
+        let plan = params.plan(0.01).unwrap();
+        let mut sink = ArraySink::default();
+        run(
+            &mut ArraySource(input.clone()),
+            &mut sink,
+            &plan,
+            tile,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        sink
+    }
+
+    fn fast_params() -> DetectabilityParams {
+        DetectabilityParams {
+            sigma_m: 0.1,
+            cell_m: 0.1,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn tile_size_does_not_change_fast_results() {
+        let params = fast_params();
+        assert!(params.plan(0.01).unwrap().fast.is_some());
+        let input = dsm(97, 83);
+        let whole = run_with(&input, &params, 1000);
+        assert_eq!(whole.bands[0].dim(), (10, 9));
+        for tile in [1, 3, 7, 64] {
+            let got = run_with(&input, &params, tile);
+            for (a, b) in got.bands.iter().zip(&whole.bands) {
+                assert!(
+                    a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "tile {tile}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn fast_path_is_within_tolerance_of_the_exact_one() {
+        // Cells of 2500 px, so that one pixel crossing a height is 0.04 points of cover.
+        let input = dsm(200, 150);
+        let params = DetectabilityParams {
+            cell_m: 0.5,
+            ..fast_params()
+        };
+        let fast = run_with(&input, &params, 1000);
+        let exact_params = DetectabilityParams {
+            exact_gaussian: true,
+            ..params
+        };
+        assert!(exact_params.plan(0.01).unwrap().fast.is_none());
+        let exact = run_with(&input, &exact_params, 1000);
+        let worst = |band: usize| {
+            fast.bands[band]
+                .iter()
+                .zip(&exact.bands[band])
+                .map(|(p, q)| {
+                    assert_eq!(p.is_nan(), q.is_nan());
+                    if p.is_nan() {
+                        0.0
+                    } else {
+                        (p - q).abs()
+                    }
+                })
+                .fold(0.0f32, f32::max)
+        };
+        assert!(worst(0) <= 1e-3, "Hv differs by {} m", worst(0));
+        for k in 0..4 {
+            let f = worst(1 + 2 * k);
+            assert!(f <= 0.2, "Fcover band {k} differs by {f} points");
+        }
+    }
+}
