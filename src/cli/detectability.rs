@@ -55,7 +55,7 @@ pub struct TerrainArgs {
     #[arg(long = "min-valid", default_value_t = 0.5)]
     pub min_valid: f64,
     /// Cells per side of a processing tile (memory vs. overhead; results do not depend on
-    /// it). Default: about 1024 pixels.
+    /// it). Default: about 1024 pixels, or 16σ when that is more.
     #[arg(long = "tile-cells", alias = "strip-cells", value_name = "N")]
     pub tile_cells: Option<usize>,
     /// Use the exact truncated Gaussian kernel (cost grows with σ) instead of Deriche's
@@ -93,7 +93,7 @@ pub struct Job {
     pub params: DetectabilityParams,
     /// Detector description.
     pub detector: String,
-    /// Tile side in cells (None: about 1024 pixels).
+    /// Tile side in cells (None: [`Plan::default_tile_cells`]).
     pub tile_cells: Option<usize>,
 }
 

@@ -11,6 +11,7 @@ pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.
 pub fn init_gdal() {
-    // 64 MB is ample for strip-wise reading; GDAL's default is 5 % of RAM.
-    let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "64");
+    // Tiles go down one column of tiles at a time, so the cache only has to hold the
+    // halo rows two consecutive tiles share (a few MB); GDAL's default is 5 % of RAM.
+    let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "32");
 }

@@ -42,6 +42,11 @@ use ndarray::Array2;
 use super::gaussian::reflect_index;
 use super::window::DsmWindow;
 
+thread_local! {
+    /// Per-thread buffers for the horizontal pass's output (values, mask).
+    static H_BUFFERS: std::cell::RefCell<(Vec<f64>, Vec<f64>)> = Default::default();
+}
+
 /// Columns filtered together in the vertical pass.
 const LANES: usize = 16;
 
@@ -234,29 +239,42 @@ pub fn highpass_tile(
         .map(|x| reflect_index(x, win.width) - win.col0)
         .collect();
     let n_ext = (ey.1 - ey.0) as usize;
-    // Horizontal pass, one extended row at a time: (value·mask, mask) lanes.
-    let mut hv = vec![0.0f64; n_ext * tw];
-    let mut hm = vec![0.0f64; n_ext * tw];
-    let mut buf = Vec::with_capacity(col_idx.len());
-    let mut out = vec![[0.0f64; 2]; tw];
-    for (j, y) in (ey.0..ey.1).enumerate() {
-        let row = win.data.row(reflect_index(y, win.height) - win.row0);
-        buf.clear();
-        buf.extend(col_idx.iter().map(|&i| {
-            let v = row[i];
-            if v.is_nan() {
-                [0.0, 0.0]
-            } else {
-                [v as f64, 1.0]
+    // The horizontal pass's output is the largest buffer: kept per thread so that each
+    // tile does not fault in fresh pages.
+    H_BUFFERS.with(|cell| {
+        let (hv, hm) = &mut *cell.borrow_mut();
+        hv.resize(n_ext * tw, 0.0);
+        hm.resize(n_ext * tw, 0.0);
+        let mut buf = Vec::with_capacity(col_idx.len());
+        let mut out = vec![[0.0f64; 2]; tw];
+        // Horizontal pass, one extended row at a time: (value·mask, mask) lanes.
+        for (j, y) in (ey.0..ey.1).enumerate() {
+            let row = win.data.row(reflect_index(y, win.height) - win.row0);
+            buf.clear();
+            buf.extend(col_idx.iter().map(|&i| {
+                let v = row[i];
+                if v.is_nan() {
+                    [0.0, 0.0]
+                } else {
+                    [v as f64, 1.0]
+                }
+            }));
+            g.filter::<2>(&buf, ex.0, &mut out, cols.0, cols.1, win.width);
+            for (x, p) in out.iter().enumerate() {
+                hv[j * tw + x] = p[0];
+                hm[j * tw + x] = p[1];
             }
-        }));
-        g.filter::<2>(&buf, ex.0, &mut out, cols.0, cols.1, win.width);
-        for (x, p) in out.iter().enumerate() {
-            hv[j * tw + x] = p[0];
-            hm[j * tw + x] = p[1];
         }
-    }
-    vertical_and_divide(win, rows, cols, g, ey.0, &hv, &hm)
+        vertical_and_divide(
+            win,
+            rows,
+            cols,
+            g,
+            ey.0,
+            &hv[..n_ext * tw],
+            &hm[..n_ext * tw],
+        )
+    })
 }
 
 /// The vertical pass over `LANES` columns at a time, then `veg = DSM − V/M`.

@@ -26,8 +26,15 @@ use window::DsmWindow;
 /// (at most 65 taps) and exact.
 pub const FAST_MIN_SIGMA_PX: f64 = 8.0;
 
-/// Pixels a processing tile aims at per side; tiles are whole cells.
+/// Pixels a processing tile aims at per side, at least; tiles are whole cells.
 const TILE_TARGET_PX: usize = 1024;
+
+/// Whole cells of `block_px` making a tile side of about [`TILE_TARGET_PX`], or four
+/// halos (`radius`) when that is more, so that the halo's share of the work does not
+/// grow with σ.
+fn tile_cells_for(block_px: usize, radius: usize) -> usize {
+    (TILE_TARGET_PX.max(4 * radius) / block_px).max(1)
+}
 
 /// Parameters of a detectability run, in metres (validated by [`DetectabilityParams::plan`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -130,9 +137,10 @@ impl DetectabilityParams {
         }
         let block_px = (self.cell_m / pixel_m).round() as usize;
         let sigma_px = self.sigma_m / pixel_m;
-        let period = block_px * (TILE_TARGET_PX / block_px).max(1);
+        let kernel = GaussianKernel::new(sigma_px);
+        let period = block_px * tile_cells_for(block_px, kernel.radius());
         Ok(Plan {
-            kernel: GaussianKernel::new(sigma_px),
+            kernel,
             fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX)
                 .then(|| RecursiveGaussian::new(sigma_px, period)),
             rule: CellRule {
@@ -159,9 +167,10 @@ impl Plan {
         names
     }
 
-    /// Tile side in cells when none is given: about 1024 pixels.
+    /// Tile side in cells when none is given: about 1024 pixels, or four times the
+    /// halo when that is more (the fast filter's restart period is this side).
     pub fn default_tile_cells(&self) -> usize {
-        (TILE_TARGET_PX / self.rule.block_px).max(1)
+        tile_cells_for(self.rule.block_px, self.kernel.radius())
     }
 
     /// Raster indices `(lo, hi)` along an axis `n` long that outputs `out_lo..out_hi`
