@@ -216,6 +216,14 @@ impl RowSource for DsmReader {
                 .expect("GDAL returned the requested window"),
         )
     }
+
+    fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
+        // A dataset handle of its own per thread: GDAL handles are not thread-safe,
+        // separate handles to one file are.
+        DsmReader::open(&self.path, self.band)
+            .ok()
+            .map(|r| Box::new(r) as Box<dyn RowSource + Send>)
+    }
 }
 
 /// What a new GeoTIFF holds besides pixels.

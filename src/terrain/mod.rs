@@ -225,6 +225,11 @@ pub trait RowSource {
         let width = self.size().0;
         self.read_window((lo, hi), (0, width))
     }
+    /// Another reader of the same raster that another thread may use, if the source can
+    /// make one (so that tiles are read in parallel). Default: none.
+    fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
+        None
+    }
 }
 
 /// Takes results tile by tile, in any order.
@@ -262,6 +267,9 @@ impl RowSource for ArraySource {
     }
     fn read_window(&mut self, rows: (usize, usize), cols: (usize, usize)) -> Result<Array2<f32>> {
         Ok(self.0.slice(s![rows.0..rows.1, cols.0..cols.1]).to_owned())
+    }
+    fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
+        Some(Box::new(ArraySource(self.0.clone())))
     }
 }
 

@@ -1,9 +1,11 @@
 //! The whole pipeline over a raster, in 2-D tiles of whole cells.
 //!
 //! Each tile is read with its halo ([`super::Plan::span`]), high-passed, summarised into
-//! cells and handed to the sink. The caller's thread reads tiles (sources need not be
-//! thread-safe) while rayon's workers compute the ones already read; at most a few
-//! tiles are in flight, so memory depends on the tile side and never on the raster.
+//! cells and handed to the sink. When the source can be reopened
+//! ([`RowSource::reopen`]), rayon's workers read and compute tiles with a reader each;
+//! otherwise the caller's thread reads while the workers compute the tiles already read.
+//! At most a few tiles are in flight, so memory depends on the tile side and never on
+//! the raster.
 //! Tiles go down one column of tiles before the next, so the halo rows shared by
 //! consecutive tiles are still in the reader's block cache. Every output pixel and cell
 //! is computed the same way whatever the tiling, so results are bit-identical for any
@@ -13,7 +15,7 @@
 //! The high-pass's cost per pixel times `(t + 2h)² / t²` for tiles of side `t` and halo
 //! `h`, plus one selection per cell; reading overlaps computing.
 
-use std::sync::mpsc;
+use std::sync::{mpsc, Mutex};
 
 use ndarray::{s, Array2, ArrayView1};
 
@@ -77,43 +79,58 @@ pub fn run(
     let total = tiles.len();
     let max_in_flight = rayon::current_num_threads() + 1;
     let wants_veg = sink.wants_veg();
-    let (tx, rx) = mpsc::channel::<std::thread::Result<TileResult>>();
+    let (tx, rx) = mpsc::channel::<std::thread::Result<Result<TileResult>>>();
     let mut stats = RunStats::default();
     let mut done = 0;
-    let mut deliver = |r: std::thread::Result<TileResult>, sink: &mut dyn CellSink| -> Result<()> {
-        let r = r.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        let b = plan.rule.block_px;
-        sink.write_cells(r.tile.rows.0 / b, r.tile.cols.0 / b, &r.bands)?;
-        if let Some(veg) = &r.veg {
-            sink.write_veg(r.tile.rows.0, r.tile.cols.0, veg.view())?;
-        }
-        stats.cells += r.stats.cells;
-        stats.valid_cells += r.stats.valid_cells;
-        done += 1;
-        progress(done, total);
-        Ok(())
-    };
+    let mut deliver =
+        |r: std::thread::Result<Result<TileResult>>, sink: &mut dyn CellSink| -> Result<()> {
+            let r = r.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
+            let b = plan.rule.block_px;
+            sink.write_cells(r.tile.rows.0 / b, r.tile.cols.0 / b, &r.bands)?;
+            if let Some(veg) = &r.veg {
+                sink.write_veg(r.tile.rows.0, r.tile.cols.0, veg.view())?;
+            }
+            stats.cells += r.stats.cells;
+            stats.valid_cells += r.stats.valid_cells;
+            done += 1;
+            progress(done, total);
+            Ok(())
+        };
+    // One reader per task that can run at once, when the source can be reopened: then
+    // the workers read (and decode) in parallel; otherwise the caller's thread reads.
+    let readers: Mutex<Vec<Box<dyn RowSource + Send>>> =
+        Mutex::new((0..max_in_flight).map_while(|_| source.reopen()).collect());
+    let parallel_reads = readers.lock().expect("reader pool").len() == max_in_flight;
     rayon::in_place_scope(|scope| -> Result<()> {
         let mut in_flight = 0;
         for &tile in &tiles {
-            let span_r = plan.span(tile.rows.0, tile.rows.1, height);
-            let span_c = plan.span(tile.cols.0, tile.cols.1, width);
-            let data = source.read_window(span_r, span_c)?;
+            let span = (
+                plan.span(tile.rows.0, tile.rows.1, height),
+                plan.span(tile.cols.0, tile.cols.1, width),
+            );
+            let data = match parallel_reads {
+                true => None,
+                false => Some(source.read_window(span.0, span.1)?),
+            };
             while in_flight >= max_in_flight {
                 deliver(rx.recv().expect("a tile in flight"), sink)?;
                 in_flight -= 1;
             }
-            let tx = tx.clone();
+            let (tx, readers) = (tx.clone(), &readers);
             scope.spawn(move |_| {
-                let win = DsmWindow {
-                    data: data.view(),
-                    row0: span_r.0,
-                    col0: span_c.0,
-                    height,
-                    width,
-                };
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    compute_tile(plan, &win, tile, wants_veg)
+                    let data = match data {
+                        Some(d) => d,
+                        None => read_pooled(readers, span)?,
+                    };
+                    let win = DsmWindow {
+                        data: data.view(),
+                        row0: span.0 .0,
+                        col0: span.1 .0,
+                        height,
+                        width,
+                    };
+                    Ok(compute_tile(plan, &win, tile, wants_veg))
                 }));
                 let _ = tx.send(r);
             });
@@ -125,6 +142,21 @@ pub fn run(
         Ok(())
     })?;
     Ok(stats)
+}
+
+/// Reads a window with a reader taken from the pool (one per task in flight).
+fn read_pooled(
+    readers: &Mutex<Vec<Box<dyn RowSource + Send>>>,
+    (rows, cols): ((usize, usize), (usize, usize)),
+) -> Result<Array2<f32>> {
+    let mut reader = readers
+        .lock()
+        .expect("reader pool")
+        .pop()
+        .expect("one reader per task in flight");
+    let data = reader.read_window(rows, cols);
+    readers.lock().expect("reader pool").push(reader);
+    data
 }
 
 /// High-pass and cell statistics of one tile.
@@ -226,6 +258,37 @@ mod tests {
                     "tile {tile}"
                 );
             }
+        }
+    }
+
+    /// A source that cannot be reopened: the caller's thread reads.
+    struct OneReader(ArraySource);
+
+    impl RowSource for OneReader {
+        fn size(&self) -> (usize, usize) {
+            self.0.size()
+        }
+        fn read_window(
+            &mut self,
+            rows: (usize, usize),
+            cols: (usize, usize),
+        ) -> Result<Array2<f32>> {
+            self.0.read_window(rows, cols)
+        }
+    }
+
+    #[test]
+    fn reading_on_the_callers_thread_gives_the_same_bits() {
+        let input = dsm(97, 83);
+        let params = fast_params();
+        let plan = params.plan(0.01).unwrap();
+        let pooled = run_with(&input, &params, 3);
+        let mut sink = ArraySink::default();
+        let mut source = OneReader(ArraySource(input));
+        assert!(source.reopen().is_none());
+        run(&mut source, &mut sink, &plan, 3, &mut |_, _| {}).unwrap();
+        for (a, b) in sink.bands.iter().zip(&pooled.bands) {
+            assert!(a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()));
         }
     }
 
