@@ -133,7 +133,7 @@ fn collection() -> impl Strategy<Value = String> {
 }
 
 proptest! {
-    #![proptest_config(config(64))]
+    #![proptest_config(config(256))]
 
     #[test]
     fn geojson_items_and_zones_never_panic(text in collection()) {
@@ -261,6 +261,30 @@ proptest! {
                 .map(|(i, _)| i).collect();
             prop_assert_eq!(idx.zones_at(x, y), brute, "({}, {})", x, y);
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(config(12))]
+
+    /// Above 2000 vertices validity is a sweep, not geo's O(v²) test: both must agree.
+    #[test]
+    fn large_zone_validity_agrees_with_geo(
+        radii in prop::collection::vec(1.0f64..10.0, 2001..2400),
+        swap in prop::option::of((0usize..2000, 0usize..2000)),
+    ) {
+        let n = radii.len();
+        let mut ring: Vec<(f64, f64)> = radii.iter().enumerate().map(|(k, r)| {
+            let a = k as f64 / n as f64 * std::f64::consts::TAU;
+            (r * a.cos(), r * a.sin())
+        }).collect();
+        if let Some((i, j)) = swap {
+            ring.swap(i, j);
+        }
+        ring.push(ring[0]);
+        let z = Zone { id: "z".into(), name: "z".into(), polygons: vec![vec![ring]] };
+        use geo::Validation;
+        prop_assert_eq!(clearsight::validity::check_zone(&z).is_ok(), z.to_geo().is_valid());
     }
 }
 
