@@ -136,6 +136,18 @@ fn interrupted_runs_leave_earlier_outputs_intact_and_no_partial_file() {
     let args = ["detectability", s(&dsm), "-o", s(&det), "--force", "-q"];
     assert_eq!(interrupt(&args, &out, "-TERM"), Some(143));
     assert_eq!(digests(&out), before);
+
+    // report --dsm: interrupted while it computes its detectability raster.
+    let rep = dir.path().join("rep");
+    let args = report_args(s(&rep), &[]);
+    assert!(run_env(&args, &[]).status.success());
+    let before = digests(&rep);
+    let mut again = report_args(s(&rep), &["--force"]);
+    let i = again.iter().position(|a| a == "--dsm").unwrap();
+    again[i + 1] = s(&dsm).to_string();
+    let refs: Vec<&str> = again.iter().map(String::as_str).collect();
+    assert_eq!(interrupt(&refs, &rep, "-INT"), Some(130));
+    assert_eq!(digests(&rep), before);
 }
 
 #[test]
