@@ -266,9 +266,9 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
         return Err(Error::NoValidData {
             path: job.dsm.clone(),
             what: format!(
-                "no cell has {:.0} % valid pixels (nodata value {:?}); a sparse LiDAR raster needs its gaps filled first (e.g. `gdal_fillnodata.py`) or a lower --min-valid (e.g. 0.1)",
+                "no cell has {:.0} % valid pixels (nodata value: {}); a sparse LiDAR raster needs its gaps filled first (e.g. `gdal_fillnodata.py`) or a lower --min-valid (e.g. 0.1)",
                 job.params.min_valid_frac * 100.0,
-                reader.nodata()
+                reader.nodata().map_or("none declared".to_string(), |v| v.to_string())
             ),
         }
         .into());
