@@ -16,11 +16,14 @@
 //!    upper bound and the clearance priority; with ground truth, detection matching,
 //!    field recall against prediction and calibration (paper §3.2, §4.5).
 //! 4. [`sim`]: a deterministic synthetic survey site for tests and demonstrations.
+//! 5. [`calibrate`]: a detector's own recall curve: synthetic grass occlusion over
+//!    images of the object (§2.2) and the sigmoid fitted to detection outcomes (§3.1).
 //!
 //! The command-line tool `clearsight` wraps these; see the README.
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod calibrate;
 pub mod error;
 pub mod grid;
 pub mod io;

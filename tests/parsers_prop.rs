@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use clearsight::io::features::{items_from_geojson, zones_from_geojson, ReadOptions};
-use clearsight::io::table::items_from_csv;
+use clearsight::io::items_csv::items_from_csv;
 use clearsight::items::{grid_zones, Zone};
 use clearsight::join::ZoneIndex;
 use clearsight::model::RecallModel;

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use clearsight::io::features::ReadOptions;
-use clearsight::io::table::items_from_csv;
+use clearsight::io::items_csv::items_from_csv;
 use gdal::spatial_ref::SpatialRef;
 use libfuzzer_sys::fuzz_target;
 

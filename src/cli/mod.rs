@@ -3,7 +3,9 @@
 //! library's parameter types before any work starts.
 
 pub mod bundle;
+pub mod calibrate;
 pub mod detectability;
+pub mod occlude;
 pub mod progress;
 pub mod report;
 pub mod simulate;
@@ -35,6 +37,10 @@ pub enum Command {
     Report(Box<report::Args>),
     /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
     Simulate(simulate::Args),
+    /// Grow synthetic grass over images of an object: occluded images, labels, occlusion.csv.
+    Occlude(occlude::Args),
+    /// Fit a recall curve to detector results on occluded images; write a model file.
+    Calibrate(calibrate::Args),
     /// Re-hash the files a manifest.json lists and say which differ or are missing.
     Verify(verify::Args),
 }
@@ -53,5 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report(a) => report::run(*a, how),
         Command::Simulate(a) => simulate::run(a, how),
         Command::Verify(a) => verify::run(a, how),
+        Command::Occlude(a) => occlude::run(a, how.quiet),
+        Command::Calibrate(a) => calibrate::run(a, how),
     }
 }

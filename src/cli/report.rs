@@ -127,7 +127,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let inputs = read_inputs(&a, quiet)?;
-    let layers_owned = class_layers(&a, &inputs)?;
+    let (layers_owned, band_notes) = class_layers(&a, &inputs)?;
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -162,6 +162,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
+    warnings.extend(band_notes);
     warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
     let markers = inputs.detections.len() + inputs.truth.as_ref().map_or(0, Vec::len);
     if markers > MAX_MARKERS {
@@ -263,7 +264,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 vegetation_height: None,
                 params: a.terrain.params(model.classes.clone()),
                 detector: model.detector.clone(),
-                strip_cells: a.terrain.strip_cells,
+                tile_cells: a.terrain.tile_cells,
             };
             let (_, files) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;

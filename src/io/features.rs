@@ -51,7 +51,7 @@ fn is_csv(path: &Path) -> bool {
 /// [`Error::Vector`] naming the file, the feature and the field; [`Error::Crs`].
 pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNotes)> {
     if is_csv(path) {
-        return crate::io::table::read_items_csv(path, opts);
+        return crate::io::items_csv::read_items_csv(path, opts);
     }
     items_from_geojson(&read_text(path)?, path, opts)
 }

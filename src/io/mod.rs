@@ -1,18 +1,22 @@
-//! Everything that touches files: GDAL rasters, vector files, atomic output.
+//! Everything that touches files: GDAL rasters, vector files, images, CSV tables,
+//! atomic output.
 //!
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
 pub mod features;
+pub mod images;
+pub mod items_csv;
 pub mod manifest;
+pub mod outcomes;
 pub mod provenance;
 pub mod raster;
-pub mod table;
 pub mod targets;
 pub mod vector;
 
 /// Caps GDAL's block cache so memory stays flat whatever the raster size.
 pub fn init_gdal() {
-    // 64 MB is ample for strip-wise reading; GDAL's default is 5 % of RAM.
-    let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "64");
+    // Tiles go down one column of tiles at a time, so the cache only has to hold the
+    // halo rows two consecutive tiles share (a few MB); GDAL's default is 5 % of RAM.
+    let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "32");
 }

@@ -42,10 +42,10 @@ pub(super) fn model_from_bands(bands: &[BandData]) -> Option<RecallModel> {
 }
 
 /// For each model class: (class, detectability band index, fcover band index).
-pub(super) fn class_layers(
-    a: &Args,
-    inp: &Inputs,
-) -> anyhow::Result<Vec<(ObjectClass, usize, Option<usize>)>> {
+pub(super) type ClassBands = Vec<(ObjectClass, usize, Option<usize>)>;
+
+/// The bands of each model class, and a note for classes the raster lacks.
+pub(super) fn class_layers(a: &Args, inp: &Inputs) -> anyhow::Result<(ClassBands, Vec<String>)> {
     let raster = a
         .detectability
         .clone()
@@ -77,7 +77,7 @@ pub(super) fn class_layers(
             .class(&inp.model.default_class)
             .cloned()
             .unwrap_or_else(|| inp.model.classes[0].clone());
-        return Ok(vec![(reference, n - 1, None)]);
+        return Ok((vec![(reference, n - 1, None)], vec![]));
     }
     let find = |prefix: &str, c: &ObjectClass| {
         let by_class = inp.bands.iter().position(|b| {
@@ -106,11 +106,14 @@ pub(super) fn class_layers(
             names.join(", ")
         );
     }
-    if !missing.is_empty() {
-        eprintln!(
-            "warning: no detectability band for {}; their detections use the reference class",
+    let notes = if missing.is_empty() {
+        vec![]
+    } else {
+        vec![format!(
+            "{} has no detectability band for {}; detections of those classes use the reference class",
+            raster.display(),
             missing.join(", ")
-        );
-    }
-    Ok(out)
+        )]
+    };
+    Ok((out, notes))
 }
