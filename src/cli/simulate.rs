@@ -15,7 +15,8 @@ use clearsight::sim::{noise, on_footprint, Site, MINE_TYPES};
 use clearsight::units::Length;
 use ndarray::Array2;
 use rayon::prelude::*;
-use serde_json::{json, Map, Value};
+use clearsight::report::geojson::obj;
+use serde_json::json;
 
 use super::bundle::{Bundle, How};
 
@@ -148,13 +149,6 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-fn obj(v: Value) -> Map<String, Value> {
-    match v {
-        Value::Object(m) => m,
-        _ => Map::new(),
-    }
 }
 
 fn round(v: f64, digits: i32) -> f64 {

@@ -1,6 +1,7 @@
 //! QA plots as inline SVG (plotters' SVG backend): observed versus predicted rolling
 //! recall (paper Fig. 12) and recall versus foliar cover with the sigmoid (Fig. 8/9).
 
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
 use crate::model::RecallCurve;
@@ -17,14 +18,45 @@ fn fail(e: impl std::fmt::Display) -> String {
     )
 }
 
-/// Observed versus predicted rolling recall, both in percent, with the 1:1 line, the
-/// paper's field fit and this site's fit `(slope, intercept)`.
-pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> String {
+/// Draws one plot on a white SVG canvas of [`SIZE`]; a drawing error becomes a visible note.
+fn svg_plot(
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>>,
+) -> String {
     let mut s = String::new();
     let r = (|| -> Result<(), Box<dyn std::error::Error>> {
         let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut c = ChartBuilder::on(&root)
+        draw(&root)?;
+        root.present()?;
+        Ok(())
+    })();
+    match r {
+        Ok(()) => s,
+        Err(e) => fail(e),
+    }
+}
+
+/// The legend box both plots use.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    c: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    c.configure_series_labels()
+        .position(at)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
+/// Observed versus predicted rolling recall, both in percent, with the 1:1 line, the
+/// paper's field fit and this site's fit `(slope, intercept)`.
+pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> String {
+    svg_plot(|root| {
+        let mut c = ChartBuilder::on(root)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(48)
@@ -58,18 +90,8 @@ pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> Str
                 .label(format!("this site: y = {a:.2}x + {b:.2}"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()?;
-        Ok(())
-    })();
-    match r {
-        Ok(()) => s,
-        Err(e) => fail(e),
-    }
+        legend(&mut c, SeriesLabelPosition::UpperLeft)
+    })
 }
 
 /// Recall versus foliar cover: each truth item at its cover (found at 100 %, missed at
@@ -80,11 +102,8 @@ pub fn recall_vs_cover_svg(
     bins: &[(f64, f64, usize)],
     curve: &RecallCurve,
 ) -> String {
-    let mut s = String::new();
-    let r = (|| -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut c = ChartBuilder::on(&root)
+    svg_plot(|root| {
+        let mut c = ChartBuilder::on(root)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(48)
@@ -112,18 +131,8 @@ pub fn recall_vs_cover_svg(
         }))?
         .label("observed recall per bin (area ∝ count)")
         .legend(|(x, y)| Circle::new((x + 9, y), 4, RED.filled()));
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()?;
-        root.present()?;
-        Ok(())
-    })();
-    match r {
-        Ok(()) => s,
-        Err(e) => fail(e),
-    }
+        legend(&mut c, SeriesLabelPosition::UpperRight)
+    })
 }
 
 #[cfg(test)]
