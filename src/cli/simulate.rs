@@ -11,11 +11,11 @@ use clearsight::io::vector::{
     feature, point, polygon, spatial_ref, stage_feature_collection, wgs84, Reprojector,
 };
 use clearsight::model::RecallCurve;
+use clearsight::report::geojson::obj;
 use clearsight::sim::{noise, on_footprint, Site, MINE_TYPES};
 use clearsight::units::Length;
 use ndarray::Array2;
 use rayon::prelude::*;
-use clearsight::report::geojson::obj;
 use serde_json::json;
 
 use super::bundle::{Bundle, How};
