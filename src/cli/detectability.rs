@@ -59,8 +59,9 @@ pub struct TerrainArgs {
     /// Least share of a cell's pixels that must be valid (0–1).
     #[arg(long = "min-valid", default_value_t = 0.5)]
     pub min_valid: f64,
-    /// Cells per side of a processing tile (memory vs. overhead; results do not depend on
-    /// it). Default: about 1024 pixels, or 16σ when that is more.
+    /// Cells across a processing strip (or tile, with --exact-gaussian): memory vs.
+    /// overhead; results do not depend on it. Default: about 2048 pixels, or 20σ when
+    /// that is more.
     #[arg(long = "tile-cells", alias = "strip-cells", value_name = "N")]
     pub tile_cells: Option<usize>,
     /// Use the exact truncated Gaussian kernel (cost grows with σ) instead of Deriche's
@@ -261,8 +262,7 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
         veg,
     };
     let tile = job.tile_cells.unwrap_or_else(|| plan.default_tile_cells());
-    let side = tile.max(1) * plan.rule.block_px;
-    let n_tiles = grid.width.div_ceil(side) * grid.height.div_ceil(side);
+    let n_tiles = plan.tile_count(grid.width, grid.height, tile);
     let pb = crate::clearsight_cli::progress::bar(n_tiles as u64, "DSM tiles", quiet);
     let stats = terrain::run(&mut reader, &mut writer, &plan, tile, &mut |done, _| {
         pb.set_position(done as u64)

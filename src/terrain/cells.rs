@@ -62,7 +62,11 @@ pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
             buf.clear();
             let x1 = ((c + 1) * b).min(veg.ncols());
             for row in veg.rows() {
-                buf.extend(row.iter().take(x1).skip(c * b).filter(|v| !v.is_nan()));
+                let part = row.slice(ndarray::s![c * b..x1]);
+                match part.as_slice() {
+                    Some(p) => buf.extend(p.iter().filter(|v| !v.is_nan())),
+                    None => buf.extend(part.iter().filter(|v| !v.is_nan())),
+                }
             }
             let nodata = (f32::NAN, vec![f32::NAN; rule.heights_m.len()]);
             if buf.len() < need {

@@ -9,14 +9,18 @@
 //! `t ≥ 0`) and `w[n] = z·(x[n+1] + w[n+1])` backward (`t ≥ 1`), a fixed number of
 //! operations per pixel whatever σ (Getreuer 2013, "A survey of Gaussian convolution
 //! algorithms", IPOL, compares it with box cascades and finds it far more accurate).
-//! The normalized convolution filters the masked values and the validity mask with the
-//! same recursions and divides, as the exact path does; the filters' gain cancels in the
-//! division. Borders are reflected as scipy's `reflect` mode: the recursions run over
-//! the reflected extension of the raster.
+//! The normalized convolution divides the filtered masked values `V` by the filtered
+//! validity mask, as the exact path does; the filters' gain cancels in the division.
+//! The mask's filter is computed as `O − N`: `O = ox(x)·oy(y)` is the filter of a raster
+//! of ones (two 1-D responses), `N` the filter of the nodata indicator. The filter of
+//! zeros is exactly zero, so wherever no nodata is within reach `N` is not computed at
+//! all: on a DSM without gaps only the values are filtered. Borders are reflected as
+//! scipy's `reflect` mode: the recursions run over the reflected extension of the raster.
 //!
 //! # Tile independence
-//! The recursions restart from a zero state in fixed blocks of `P` pixels (the plan's
-//! period, never the tile's): for the block `a..e` the forward one starts at `a − W`,
+//! The recursions restart from a zero state in fixed blocks of `P` pixels per axis (the
+//! plan's periods across and down, never the tile's or strip's): for the block `a..e` the
+//! forward one starts at `a − W`,
 //! the backward one at `e + W`, `W = ⌊4σ + 0.5⌋` (the exact kernel's radius). Each
 //! output is then computed by the same operations in the same order whatever tile asked
 //! for it, so any tiling gives bit-identical results; a tile whose edges are not
@@ -35,19 +39,21 @@
 //!
 //! # Runtime
 //! O(1) per pixel and axis (two complex poles each way, about 40 flops), independent
-//! of σ, plus `2W/P` for the block restarts; memory O(tile area).
+//! of σ, plus `W/P` for the block restarts; rows are filtered [`ROW_LANES`] at a time
+//! and columns 16 at a time, one per SIMD lane. Memory O(tile area).
 
-use ndarray::Array2;
+use std::borrow::Cow;
+
+use ndarray::{s, Array2, ArrayView2};
+use rayon::prelude::*;
 
 use super::gaussian::reflect_index;
 use super::window::DsmWindow;
 
-thread_local! {
-    /// Per-thread buffers for the horizontal pass's output (values, mask).
-    static H_BUFFERS: std::cell::RefCell<(Vec<f64>, Vec<f64>)> = Default::default();
-}
+/// Rows filtered together in the horizontal pass, one per lane.
+pub const ROW_LANES: usize = 8;
 
-/// Columns filtered together in the vertical pass.
+/// Columns filtered together in the vertical pass, one per lane.
 const LANES: usize = 16;
 
 /// Deriche's coefficients: `(Re A, Im A, b, ω)` of each pole pair.
@@ -123,7 +129,7 @@ impl RecursiveGaussian {
     }
 
     /// Restart blocks `(a, e)` covering outputs `lo..hi` of an axis `n` long.
-    fn blocks(&self, lo: usize, hi: usize, n: usize) -> Vec<(isize, isize)> {
+    pub(crate) fn blocks(&self, lo: usize, hi: usize, n: usize) -> Vec<(isize, isize)> {
         let p = self.period;
         let first = lo / p * p;
         (first..hi)
@@ -133,7 +139,7 @@ impl RecursiveGaussian {
     }
 
     /// Extended (pre-reflection) positions `(lo, hi)` the blocks of `lo..hi` read.
-    fn extent(&self, lo: usize, hi: usize, n: usize) -> (isize, isize) {
+    pub(crate) fn extent(&self, lo: usize, hi: usize, n: usize) -> (isize, isize) {
         let b = self.blocks(lo, hi, n);
         let w = self.warmup as isize;
         (b[0].0 - w, b[b.len() - 1].1 + w + 1)
@@ -222,105 +228,227 @@ impl RecursiveGaussian {
     }
 }
 
+/// The separable filter: one recursion per axis, each restarted with its own period
+/// (the strip width across, the block of rows down).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FastGaussian {
+    /// Along rows: restarts every `x.period` columns.
+    pub x: RecursiveGaussian,
+    /// Down columns: restarts every `y.period` rows.
+    pub y: RecursiveGaussian,
+}
+
+impl FastGaussian {
+    /// The filter for `sigma_px`, restarted every `period_x` columns and `period_y` rows.
+    pub fn new(sigma_px: f64, period_x: usize, period_y: usize) -> Self {
+        FastGaussian {
+            x: RecursiveGaussian::new(sigma_px, period_x),
+            y: RecursiveGaussian::new(sigma_px, period_y),
+        }
+    }
+
+    /// The same filter and period on both axes.
+    pub fn square(sigma_px: f64, period: usize) -> Self {
+        FastGaussian::new(sigma_px, period, period)
+    }
+
+    /// A bound on `‖a − g‖₁` between the 2-D kernel and the exact truncated Gaussian:
+    /// the mean of the two axes' [`RecursiveGaussian::kernel_l1_error`], each of which
+    /// counts both axes at its own period.
+    pub fn kernel_l1_error(&self) -> f64 {
+        0.5 * (self.x.kernel_l1_error() + self.y.kernel_l1_error())
+    }
+}
+
+/// Horizontal pass over the rows of `data`, whose first column is raster column `col0`
+/// and which holds [`RecursiveGaussian::span`] of `cols` (raster `width` wide).
+///
+/// Row `r` of `data` gets its filtered values (nodata counted as 0) in
+/// `hv[r·w..(r+1)·w]`, `w = cols.1 − cols.0`, and `hn[r]` the filtered nodata indicator,
+/// or `None` when the row has no nodata within reach (the filter of zeros is exactly 0).
+/// Rows are filtered [`ROW_LANES`] at a time, each lane on its own: any grouping of
+/// rows gives the same bits.
+pub fn horizontal(
+    g: &RecursiveGaussian,
+    data: ArrayView2<f32>,
+    col0: usize,
+    width: usize,
+    cols: (usize, usize),
+    hv: &mut [f64],
+    hn: &mut [Option<Box<[f64]>>],
+) {
+    let tw = cols.1 - cols.0;
+    let ex = g.extent(cols.0, cols.1, width);
+    let col_idx: Vec<usize> = (ex.0..ex.1)
+        .map(|x| reflect_index(x, width) - col0)
+        .collect();
+    let mut vals = vec![[0.0f64; ROW_LANES]; col_idx.len()];
+    let mut nodata = vec![[0.0f64; ROW_LANES]; col_idx.len()];
+    let mut out = vec![[0.0f64; ROW_LANES]; tw];
+    for r0 in (0..data.nrows()).step_by(ROW_LANES) {
+        let lanes = ROW_LANES.min(data.nrows() - r0);
+        let mut dirty = [false; ROW_LANES];
+        for l in 0..ROW_LANES {
+            if l >= lanes {
+                vals.iter_mut().for_each(|v| v[l] = 0.0);
+                nodata.iter_mut().for_each(|v| v[l] = 0.0);
+                continue;
+            }
+            let row = data.row(r0 + l);
+            let row = row
+                .as_slice()
+                .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
+            for ((v, n), &i) in vals.iter_mut().zip(nodata.iter_mut()).zip(&col_idx) {
+                let d = row[i];
+                let bad = d.is_nan();
+                v[l] = if bad { 0.0 } else { d as f64 };
+                n[l] = if bad { 1.0 } else { 0.0 };
+                dirty[l] |= bad;
+            }
+        }
+        g.filter::<ROW_LANES>(&vals, ex.0, &mut out, cols.0, cols.1, width);
+        for l in 0..lanes {
+            let dst = &mut hv[(r0 + l) * tw..(r0 + l + 1) * tw];
+            dst.iter_mut().zip(&out).for_each(|(d, o)| *d = o[l]);
+        }
+        if dirty.iter().any(|&d| d) {
+            g.filter::<ROW_LANES>(&nodata, ex.0, &mut out, cols.0, cols.1, width);
+        }
+        for l in 0..lanes {
+            hn[r0 + l] = dirty[l].then(|| out.iter().map(|o| o[l]).collect());
+        }
+    }
+}
+
+/// The filter's response to a line of ones at outputs `lo..hi` of an axis `n` long.
+pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> Vec<f64> {
+    let (e0, e1) = g.extent(lo, hi, n);
+    let ones = vec![[1.0f64; 1]; (e1 - e0) as usize];
+    let mut out = vec![[0.0f64; 1]; hi - lo];
+    g.filter::<1>(&ones, e0, &mut out, lo, hi, n);
+    out.into_iter().map(|[v]| v).collect()
+}
+
+/// The vertical pass over the horizontal results (`hv`, `hn` of [`horizontal`], rows
+/// from raster row `row0`, `tw` columns, holding [`RecursiveGaussian::span`] of `rows`
+/// in a raster `height` tall), then `veg = DSM − V / (O − N)` for output rows `rows`.
+///
+/// `dsm` holds the DSM at the output block, `ox` the horizontal [`ones_response`] of its
+/// columns. `O = ox · oy` is the filter of a raster of ones, so `O − N` is the filter of
+/// the validity mask; where no nodata is within reach `N` is exactly 0 and the mask
+/// needs no filtering. Column groups run in parallel.
+#[allow(clippy::too_many_arguments)]
+pub fn vertical(
+    g: &RecursiveGaussian,
+    rows: (usize, usize),
+    height: usize,
+    row0: usize,
+    hv: &[f64],
+    hn: &[Option<Box<[f64]>>],
+    dsm: ArrayView2<f32>,
+    ox: &[f64],
+) -> Array2<f32> {
+    let (th, tw) = dsm.dim();
+    let ey = g.extent(rows.0, rows.1, height);
+    let idx: Vec<usize> = (ey.0..ey.1)
+        .map(|y| reflect_index(y, height) - row0)
+        .collect();
+    let oy = ones_response(g, rows.0, rows.1, height);
+    let dirty = idx.iter().any(|&i| hn[i].is_some());
+    let groups: Vec<Vec<f32>> = (0..tw.div_ceil(LANES))
+        .into_par_iter()
+        .map(|gi| {
+            let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
+            let mut v = vec![[0.0f64; LANES]; th];
+            let buf = gather(&idx, x0, lanes, |i| Some(&hv[i * tw..(i + 1) * tw]));
+            g.filter::<LANES>(&buf, ey.0, &mut v, rows.0, rows.1, height);
+            let mut n = vec![[0.0f64; LANES]; if dirty { th } else { 0 }];
+            if dirty {
+                let buf = gather(&idx, x0, lanes, |i| hn[i].as_deref());
+                g.filter::<LANES>(&buf, ey.0, &mut n, rows.0, rows.1, height);
+            }
+            let mut out = vec![f32::NAN; th * lanes];
+            let ox = &ox[x0..x0 + lanes];
+            for (j, o) in out.chunks_exact_mut(lanes).enumerate() {
+                let d_row = dsm.slice(s![j, x0..x0 + lanes]);
+                let zeros = [0.0; LANES];
+                let n_row = n.get(j).unwrap_or(&zeros);
+                let (v_row, oy) = (&v[j], oy[j]);
+                for i in 0..lanes {
+                    let d = d_row[i];
+                    let mask = ox[i] * oy - n_row[i];
+                    let veg = (d as f64 - v_row[i] / mask) as f32;
+                    o[i] = if d.is_nan() { f32::NAN } else { veg };
+                }
+            }
+            out
+        })
+        .collect();
+    let mut veg = vec![f32::NAN; th * tw];
+    veg.par_chunks_mut(tw.max(1))
+        .enumerate()
+        .for_each(|(j, row)| {
+            for (gi, out) in groups.iter().enumerate() {
+                let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
+                row[x0..x0 + lanes].copy_from_slice(&out[j * lanes..(j + 1) * lanes]);
+            }
+        });
+    Array2::from_shape_vec((th, tw), veg).expect("th × tw values")
+}
+
+/// Columns `x0..x0 + lanes` of the rows `idx` (`None`: zeros), one lane per column.
+fn gather<'a>(
+    idx: &[usize],
+    x0: usize,
+    lanes: usize,
+    row: impl Fn(usize) -> Option<&'a [f64]>,
+) -> Vec<[f64; LANES]> {
+    idx.iter()
+        .map(|&i| {
+            let mut l = [0.0; LANES];
+            match row(i) {
+                Some(r) if lanes == LANES => {
+                    l = r[x0..x0 + LANES].try_into().expect("LANES values");
+                }
+                Some(r) => l[..lanes].copy_from_slice(&r[x0..x0 + lanes]),
+                None => {}
+            }
+            l
+        })
+        .collect()
+}
+
+/// Rows per task of the horizontal pass in [`highpass_tile`].
+const ROWS_PER_TASK: usize = 64;
+
 /// High-passes the output block `rows × cols` (raster indices) of `win`, which must hold
 /// [`RecursiveGaussian::span`] of both. Returns `veg`, NaN where the DSM is nodata.
+/// The strip pipeline computes every pixel by the same operations.
 pub fn highpass_tile(
     win: &DsmWindow,
     rows: (usize, usize),
     cols: (usize, usize),
-    g: &RecursiveGaussian,
+    f: &FastGaussian,
 ) -> Array2<f32> {
-    let (ey, ex) = (
-        g.extent(rows.0, rows.1, win.height),
-        g.extent(cols.0, cols.1, win.width),
-    );
+    let sy = f.y.span(rows.0, rows.1, win.height);
+    let data = win.data.slice(s![sy.0 - win.row0..sy.1 - win.row0, ..]);
     let tw = cols.1 - cols.0;
-    let col_idx: Vec<usize> = (ex.0..ex.1)
-        .map(|x| reflect_index(x, win.width) - win.col0)
-        .collect();
-    let n_ext = (ey.1 - ey.0) as usize;
-    // The horizontal pass's output is the largest buffer: kept per thread so that each
-    // tile does not fault in fresh pages.
-    H_BUFFERS.with(|cell| {
-        let (hv, hm) = &mut *cell.borrow_mut();
-        hv.resize(n_ext * tw, 0.0);
-        hm.resize(n_ext * tw, 0.0);
-        let mut buf = Vec::with_capacity(col_idx.len());
-        let mut out = vec![[0.0f64; 2]; tw];
-        // Horizontal pass, one extended row at a time: (value·mask, mask) lanes.
-        for (j, y) in (ey.0..ey.1).enumerate() {
-            let row = win.data.row(reflect_index(y, win.height) - win.row0);
-            buf.clear();
-            buf.extend(col_idx.iter().map(|&i| {
-                let v = row[i];
-                if v.is_nan() {
-                    [0.0, 0.0]
-                } else {
-                    [v as f64, 1.0]
-                }
-            }));
-            g.filter::<2>(&buf, ex.0, &mut out, cols.0, cols.1, win.width);
-            for (x, p) in out.iter().enumerate() {
-                hv[j * tw + x] = p[0];
-                hm[j * tw + x] = p[1];
-            }
-        }
-        vertical_and_divide(
-            win,
-            rows,
-            cols,
-            g,
-            ey.0,
-            &hv[..n_ext * tw],
-            &hm[..n_ext * tw],
-        )
-    })
-}
-
-/// The vertical pass over `LANES` columns at a time, then `veg = DSM − V/M`.
-fn vertical_and_divide(
-    win: &DsmWindow,
-    rows: (usize, usize),
-    cols: (usize, usize),
-    g: &RecursiveGaussian,
-    y_ext0: isize,
-    hv: &[f64],
-    hm: &[f64],
-) -> Array2<f32> {
-    let (th, tw) = (rows.1 - rows.0, cols.1 - cols.0);
-    let mut veg = Array2::<f32>::from_elem((th, tw), f32::NAN);
-    let mut buf = Vec::new();
-    let mut vals = vec![[0.0f64; LANES]; th];
-    let mut masks = vec![[0.0f64; LANES]; th];
-    for x0 in (0..tw).step_by(LANES) {
-        let lanes = LANES.min(tw - x0);
-        for (h, out) in [(hv, &mut vals), (hm, &mut masks)] {
-            gather_columns(h, tw, x0, lanes, &mut buf);
-            g.filter::<LANES>(&buf, y_ext0, out, rows.0, rows.1, win.height);
-        }
-        for (j, (m, v)) in masks.iter().zip(&vals).enumerate() {
-            let y = rows.0 + j - win.row0;
-            for i in 0..lanes {
-                let d = win.data[[y, cols.0 + x0 + i - win.col0]];
-                if !d.is_nan() {
-                    veg[[j, x0 + i]] = (d as f64 - v[i] / m[i]) as f32;
-                }
-            }
-        }
-    }
-    veg
-}
-
-/// Copies columns `x0..x0 + lanes` of `h` (rows of `tw` values) into `buf`, zero-padded.
-fn gather_columns(h: &[f64], tw: usize, x0: usize, lanes: usize, buf: &mut Vec<[f64; LANES]>) {
-    buf.clear();
-    buf.extend(h.chunks_exact(tw).map(|row| {
-        let mut l = [0.0; LANES];
-        for (o, v) in l.iter_mut().zip(&row[x0..x0 + lanes]) {
-            *o = *v;
-        }
-        l
-    }));
+    let mut hv = vec![0.0f64; data.nrows() * tw];
+    let mut hn: Vec<Option<Box<[f64]>>> = vec![None; data.nrows()];
+    hv.par_chunks_mut(ROWS_PER_TASK * tw)
+        .zip(hn.par_chunks_mut(ROWS_PER_TASK))
+        .enumerate()
+        .for_each(|(t, (hv, hn))| {
+            let r0 = t * ROWS_PER_TASK;
+            let part = data.slice(s![r0..r0 + hn.len(), ..]);
+            horizontal(&f.x, part, win.col0, win.width, cols, hv, hn);
+        });
+    let ox = ones_response(&f.x, cols.0, cols.1, win.width);
+    let dsm = win.data.slice(s![
+        rows.0 - win.row0..rows.1 - win.row0,
+        cols.0 - win.col0..cols.1 - win.col0
+    ]);
+    vertical(&f.y, rows, win.height, sy.0, &hv, &hn, dsm, &ox)
 }
 
 #[cfg(test)]

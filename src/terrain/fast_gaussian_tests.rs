@@ -112,14 +112,14 @@ fn filter_matches_its_kernel() {
 fn tiles_give_identical_bits() {
     let (h, w, sigma) = (83, 71, 9.0);
     let dsm = surface(h, w, 9, true);
-    let c = RecursiveGaussian::new(sigma, 24);
+    let c = FastGaussian::new(sigma, 24, 30);
     let full = highpass_tile(&whole(&dsm), (0, h), (0, w), &c);
     for (th, tw) in [(24, 24), (10, 17), (5, 71), (83, 3), (48, 36)] {
         for y0 in (0..h).step_by(th) {
             for x0 in (0..w).step_by(tw) {
                 let rows = (y0, (y0 + th).min(h));
                 let cols = (x0, (x0 + tw).min(w));
-                let (ry, rx) = (c.span(rows.0, rows.1, h), c.span(cols.0, cols.1, w));
+                let (ry, rx) = (c.y.span(rows.0, rows.1, h), c.x.span(cols.0, cols.1, w));
                 let win = DsmWindow {
                     data: dsm.slice(s![ry.0..ry.1, rx.0..rx.1]),
                     row0: ry.0,
@@ -148,7 +148,7 @@ fn within_the_bound_of_the_exact_kernel() {
         (30, 70, 12.0, true),
     ] {
         let dsm = surface(h, w, 3, holes);
-        let c = RecursiveGaussian::new(sigma, 40);
+        let c = FastGaussian::square(sigma, 40);
         let got = highpass_tile(&whole(&dsm), (0, h), (0, w), &c);
         let (want, share) = direct(&dsm, sigma);
         let valid: Vec<f64> = dsm
@@ -185,7 +185,7 @@ fn flat_surface_has_no_vegetation() {
         &whole(&dsm),
         (0, 40),
         (0, 40),
-        &RecursiveGaussian::new(9.0, 16),
+        &FastGaussian::square(9.0, 16),
     );
     assert!(veg.iter().all(|v| v.abs() < 1e-5));
 }

@@ -9,6 +9,7 @@ pub mod cells;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pipeline;
+pub mod strips;
 pub mod window;
 
 use ndarray::{s, Array2, ArrayView2};
@@ -17,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::model::ObjectClass;
 use crate::units::cm_label;
 use cells::CellRule;
-use fast_gaussian::RecursiveGaussian;
+use fast_gaussian::FastGaussian;
 use gaussian::{highpass_window, rows_needed, GaussianKernel};
 pub use pipeline::{run, RunStats};
 use window::DsmWindow;
@@ -26,14 +27,24 @@ use window::DsmWindow;
 /// (at most 65 taps) and exact.
 pub const FAST_MIN_SIGMA_PX: f64 = 8.0;
 
-/// Pixels a processing tile aims at per side, at least; tiles are whole cells.
-const TILE_TARGET_PX: usize = 1024;
+/// Pixels a strip (or tile) aims at across, and a block of rows down, at least; both
+/// are whole cells.
+const TILE_TARGET_PX: usize = 2048;
 
-/// Whole cells of `block_px` making a tile side of about [`TILE_TARGET_PX`], or four
+/// Whole cells of `block_px` making a tile side of about [`TILE_TARGET_PX`], or five
 /// halos (`radius`) when that is more, so that the halo's share of the work does not
 /// grow with σ.
 fn tile_cells_for(block_px: usize, radius: usize) -> usize {
-    (TILE_TARGET_PX.max(4 * radius) / block_px).max(1)
+    (TILE_TARGET_PX.max(5 * radius) / block_px).max(1)
+}
+
+/// Rows a block of the fast path aims at, at least.
+const BLOCK_TARGET_PX: usize = 1024;
+
+/// Whole cells of `block_px` in a block of rows of the fast path: about
+/// [`BLOCK_TARGET_PX`] rows, or four halos when that is more.
+fn block_cells_for(block_px: usize, radius: usize) -> usize {
+    (BLOCK_TARGET_PX.max(4 * radius) / block_px).max(1)
 }
 
 /// Parameters of a detectability run, in metres (validated by [`DetectabilityParams::plan`]).
@@ -75,7 +86,7 @@ pub struct Plan {
     pub kernel: GaussianKernel,
     /// The recursive Gaussian used for the high-pass, unless the exact kernel was asked
     /// for or σ is below [`FAST_MIN_SIGMA_PX`].
-    pub fast: Option<RecursiveGaussian>,
+    pub fast: Option<FastGaussian>,
     /// How cells are summarised.
     pub rule: CellRule,
     /// The classes, in band order.
@@ -138,11 +149,12 @@ impl DetectabilityParams {
         let block_px = (self.cell_m / pixel_m).round() as usize;
         let sigma_px = self.sigma_m / pixel_m;
         let kernel = GaussianKernel::new(sigma_px);
-        let period = block_px * tile_cells_for(block_px, kernel.radius());
+        let period_x = block_px * tile_cells_for(block_px, kernel.radius());
+        let period_y = block_px * block_cells_for(block_px, kernel.radius());
         Ok(Plan {
             kernel,
             fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX)
-                .then(|| RecursiveGaussian::new(sigma_px, period)),
+                .then(|| FastGaussian::new(sigma_px, period_x, period_y)),
             rule: CellRule {
                 block_px,
                 quantile: self.quantile,
@@ -167,23 +179,43 @@ impl Plan {
         names
     }
 
-    /// Tile side in cells when none is given: about 1024 pixels, or four times the
-    /// halo when that is more (the fast filter's restart period is this side).
+    /// Tile (or strip) side in cells when none is given: about 2048 pixels, or five
+    /// times the halo when that is more (the fast filter's restart period across).
     pub fn default_tile_cells(&self) -> usize {
         tile_cells_for(self.rule.block_px, self.kernel.radius())
     }
 
-    /// Raster indices `(lo, hi)` along an axis `n` long that outputs `out_lo..out_hi`
+    /// How many pieces [`run`] hands to the sink (and to its progress callback) for a
+    /// raster `width × height` and tiles of `tile_cells` cells a side.
+    pub fn tile_count(&self, width: usize, height: usize, tile_cells: usize) -> usize {
+        let side = tile_cells.max(1) * self.rule.block_px;
+        let down = match &self.fast {
+            Some(f) => height.div_ceil(f.y.period),
+            None => height.div_ceil(side),
+        };
+        width.div_ceil(side) * down
+    }
+
+    /// Raster rows `(lo, hi)` of a raster `n` tall that output rows `out_lo..out_hi`
     /// depend on (the halo, borders reflected).
-    pub fn span(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
+    pub fn span_rows(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
         match &self.fast {
-            Some(c) => c.span(out_lo, out_hi, n),
+            Some(f) => f.y.span(out_lo, out_hi, n),
+            None => rows_needed(out_lo, out_hi, self.kernel.radius(), n),
+        }
+    }
+
+    /// Raster columns `(lo, hi)` of a raster `n` wide that output columns
+    /// `out_lo..out_hi` depend on (the halo, borders reflected).
+    pub fn span_cols(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
+        match &self.fast {
+            Some(f) => f.x.span(out_lo, out_hi, n),
             None => rows_needed(out_lo, out_hi, self.kernel.radius(), n),
         }
     }
 
     /// `veg = DSM − G_σ(DSM)` over the block `rows × cols` of `win` (which holds
-    /// [`Plan::span`] of both), NaN where the DSM is nodata.
+    /// [`Plan::span_rows`] and [`Plan::span_cols`] of them), NaN where the DSM is nodata.
     pub fn highpass(
         &self,
         win: &DsmWindow,
@@ -199,9 +231,9 @@ impl Plan {
     /// A short description of the smoothing, for output metadata.
     pub fn gaussian_label(&self) -> String {
         match &self.fast {
-            Some(g) => format!(
-                "normalized convolution, Deriche 4th-order recursive Gaussian restarted every {} px with {} px warm-up, reflect borders",
-                g.period, g.warmup
+            Some(f) => format!(
+                "normalized convolution, Deriche 4th-order recursive Gaussian restarted every {} px across and {} px down with {} px warm-up, reflect borders",
+                f.x.period, f.y.period, f.x.warmup
             ),
             None => "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into(),
         }
@@ -224,6 +256,11 @@ pub trait RowSource {
     fn read_rows(&mut self, lo: usize, hi: usize) -> Result<Array2<f32>> {
         let width = self.size().0;
         self.read_window((lo, hi), (0, width))
+    }
+    /// Rows of the source's storage blocks (reads aligned to them decode each block
+    /// once). Default: 1.
+    fn block_rows(&self) -> usize {
+        1
     }
     /// Another reader of the same raster that another thread may use, if the source can
     /// make one (so that tiles are read in parallel). Default: none.

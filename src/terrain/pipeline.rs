@@ -18,6 +18,7 @@
 use std::sync::{mpsc, Mutex};
 
 use ndarray::{s, Array2, ArrayView1};
+use rayon::prelude::*;
 
 use super::cells::cell_row;
 use super::window::DsmWindow;
@@ -35,17 +36,36 @@ pub struct RunStats {
 
 /// One tile's output block, raster pixel indices.
 #[derive(Debug, Clone, Copy)]
-struct Tile {
-    rows: (usize, usize),
-    cols: (usize, usize),
+pub(super) struct Tile {
+    pub(super) rows: (usize, usize),
+    pub(super) cols: (usize, usize),
 }
 
 /// What a tile produced.
-struct TileResult {
+pub(super) struct TileResult {
     tile: Tile,
     bands: Vec<Array2<f32>>,
     veg: Option<Array2<f32>>,
     stats: RunStats,
+}
+
+impl TileResult {
+    /// Hands the result to the sink and adds its counts to `stats`.
+    pub(super) fn deliver(
+        self,
+        plan: &Plan,
+        sink: &mut dyn CellSink,
+        stats: &mut RunStats,
+    ) -> Result<()> {
+        let b = plan.rule.block_px;
+        sink.write_cells(self.tile.rows.0 / b, self.tile.cols.0 / b, &self.bands)?;
+        if let Some(veg) = &self.veg {
+            sink.write_veg(self.tile.rows.0, self.tile.cols.0, veg.view())?;
+        }
+        stats.cells += self.stats.cells;
+        stats.valid_cells += self.stats.valid_cells;
+        Ok(())
+    }
 }
 
 /// Tiles of `side` pixels covering `width × height`, one column of tiles after another.
@@ -62,12 +82,28 @@ fn layout(width: usize, height: usize, side: usize) -> Vec<Tile> {
     tiles
 }
 
-/// Runs the whole pipeline in square tiles of `tile_cells` cells a side.
-/// `progress(done, total)` is told how many tiles are done.
+/// Runs the whole pipeline: in strips of `tile_cells` cells across with the recursive
+/// Gaussian ([`super::strips`]), in square tiles of `tile_cells` cells a side with the
+/// exact kernel. `progress(done, total)` is told how many pieces are done
+/// ([`Plan::tile_count`]).
 ///
 /// # Errors
 /// Source and sink errors.
 pub fn run(
+    source: &mut dyn RowSource,
+    sink: &mut dyn CellSink,
+    plan: &Plan,
+    tile_cells: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunStats> {
+    match &plan.fast {
+        Some(f) => super::strips::run(source, sink, plan, f, tile_cells, progress),
+        None => run_tiles(source, sink, plan, tile_cells, progress),
+    }
+}
+
+/// The pipeline in square tiles, each read with its halo.
+fn run_tiles(
     source: &mut dyn RowSource,
     sink: &mut dyn CellSink,
     plan: &Plan,
@@ -85,13 +121,7 @@ pub fn run(
     let mut deliver =
         |r: std::thread::Result<Result<TileResult>>, sink: &mut dyn CellSink| -> Result<()> {
             let r = r.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
-            let b = plan.rule.block_px;
-            sink.write_cells(r.tile.rows.0 / b, r.tile.cols.0 / b, &r.bands)?;
-            if let Some(veg) = &r.veg {
-                sink.write_veg(r.tile.rows.0, r.tile.cols.0, veg.view())?;
-            }
-            stats.cells += r.stats.cells;
-            stats.valid_cells += r.stats.valid_cells;
+            r.deliver(plan, sink, &mut stats)?;
             done += 1;
             progress(done, total);
             Ok(())
@@ -105,8 +135,8 @@ pub fn run(
         let mut in_flight = 0;
         for &tile in &tiles {
             let span = (
-                plan.span(tile.rows.0, tile.rows.1, height),
-                plan.span(tile.cols.0, tile.cols.1, width),
+                plan.span_rows(tile.rows.0, tile.rows.1, height),
+                plan.span_cols(tile.cols.0, tile.cols.1, width),
             );
             let data = match parallel_reads {
                 true => None,
@@ -161,15 +191,32 @@ fn read_pooled(
 
 /// High-pass and cell statistics of one tile.
 fn compute_tile(plan: &Plan, win: &DsmWindow, tile: Tile, wants_veg: bool) -> TileResult {
-    let veg = plan.highpass(win, tile.rows, tile.cols);
+    summarise(
+        plan,
+        plan.highpass(win, tile.rows, tile.cols),
+        tile,
+        wants_veg,
+    )
+}
+
+/// Cell statistics of a tile's vegetation height `veg` (the tile's pixels; its top-left
+/// pixel starts a cell), cell rows in parallel.
+pub(super) fn summarise(plan: &Plan, veg: Array2<f32>, tile: Tile, wants_veg: bool) -> TileResult {
     let b = plan.rule.block_px;
     let (n_rows, n_cols) = (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b));
     let n_bands = 1 + 2 * plan.classes.len();
     let mut bands = vec![Array2::<f32>::from_elem((n_rows, n_cols), f32::NAN); n_bands];
     let mut stats = RunStats::default();
-    for r in 0..n_rows {
-        let rows = veg.slice(s![r * b..((r + 1) * b).min(veg.nrows()), ..]);
-        let cr = cell_row(rows, &plan.rule);
+    let cell_rows: Vec<_> = (0..n_rows)
+        .into_par_iter()
+        .map(|r| {
+            cell_row(
+                veg.slice(s![r * b..((r + 1) * b).min(veg.nrows()), ..]),
+                &plan.rule,
+            )
+        })
+        .collect();
+    for (r, cr) in cell_rows.into_iter().enumerate() {
         stats.cells += n_cols;
         stats.valid_cells += cr.hv_m.iter().filter(|v| !v.is_nan()).count();
         bands[0].row_mut(r).assign(&ArrayView1::from(&cr.hv_m));

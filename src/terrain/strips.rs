@@ -1,0 +1,573 @@
+//! The fast path over a whole raster: vertical strips of whole cells, each walked down
+//! in the recursive filter's blocks of rows.
+//!
+//! A strip reads each DSM row of its columns (plus the horizontal halo) once and filters
+//! it horizontally once; the rows a block shares with the next (its halo of `2W` rows)
+//! are kept, not read again. Reads are aligned to the source's storage blocks and spread
+//! over rayon's workers, each with a reader of its own; the horizontal pass, the vertical
+//! pass and the cell statistics run in parallel too. Strips follow one another, so the
+//! memory held is one strip's block of rows with its halo, whatever the raster's size.
+//!
+//! Every pixel is computed by the same operations as [`super::fast_gaussian::highpass_tile`]
+//! on the whole raster, so any strip width gives bit-identical results.
+//!
+//! # Runtime
+//! Per pixel, the filter's constant cost times `(1 + W/t)` across and `(1 + W/P)` down
+//! for strips `t` wide, blocks of `P` rows and warm-up `W`; each DSM pixel is read
+//! `1 + 2W/t` times (the strips' side halos).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Mutex};
+
+use ndarray::{s, Array2, ArrayView2};
+use rayon::prelude::*;
+
+use super::fast_gaussian::{horizontal, ones_response, vertical, FastGaussian};
+use super::pipeline::{summarise, Tile, TileResult};
+use super::{CellSink, Plan, RowSource, RunStats};
+use crate::error::Result;
+
+/// Rows per read-and-filter task, at least (rounded up to the source's blocks).
+const MIN_TASK_ROWS: usize = 64;
+
+/// One strip's rows `lo..hi` of the DSM and of the horizontal pass.
+struct StripRows {
+    /// First raster row held.
+    lo: usize,
+    /// Rows held: `lo..lo + rows`.
+    rows: usize,
+    /// Input columns (the strip with its halo).
+    span: (usize, usize),
+    /// Output columns.
+    cols: (usize, usize),
+    /// DSM, `rows × span width`, NaN for nodata.
+    dsm: Vec<f32>,
+    /// Horizontal pass of the values, `rows × strip width`.
+    hv: Vec<f64>,
+    /// Horizontal pass of the nodata indicator per row (`None`: zero).
+    hn: Vec<Option<Box<[f64]>>>,
+}
+
+/// The allocations of a [`StripRows`], kept for the next strip so that memory stays
+/// flat however many strips a raster has.
+#[derive(Default)]
+struct Buffers {
+    dsm: Vec<f32>,
+    hv: Vec<f64>,
+    hn: Vec<Option<Box<[f64]>>>,
+}
+
+impl StripRows {
+    /// An empty strip in `buffers`, with room for `max_rows` rows.
+    fn new(mut b: Buffers, span: (usize, usize), cols: (usize, usize), max_rows: usize) -> Self {
+        b.dsm.clear();
+        b.hv.clear();
+        b.hn.clear();
+        b.dsm.reserve_exact(max_rows * (span.1 - span.0));
+        b.hv.reserve_exact(max_rows * (cols.1 - cols.0));
+        b.hn.reserve_exact(max_rows);
+        StripRows {
+            lo: 0,
+            rows: 0,
+            span,
+            cols,
+            dsm: b.dsm,
+            hv: b.hv,
+            hn: b.hn,
+        }
+    }
+
+    /// Gives the allocations back.
+    fn into_buffers(self) -> Buffers {
+        Buffers {
+            dsm: self.dsm,
+            hv: self.hv,
+            hn: self.hn,
+        }
+    }
+
+    fn sw(&self) -> usize {
+        self.span.1 - self.span.0
+    }
+
+    fn tw(&self) -> usize {
+        self.cols.1 - self.cols.0
+    }
+
+    /// Drops the rows above `lo` (all of them when `lo` is outside what is held).
+    fn keep_from(&mut self, lo: usize) {
+        if lo < self.lo || lo > self.lo + self.rows {
+            self.dsm.clear();
+            self.hv.clear();
+            self.hn.clear();
+            (self.lo, self.rows) = (lo, 0);
+            return;
+        }
+        let k = lo - self.lo;
+        let (sw, tw) = (self.sw(), self.tw());
+        self.dsm.drain(..k * sw);
+        self.hv.drain(..k * tw);
+        self.hn.drain(..k);
+        (self.lo, self.rows) = (lo, self.rows - k);
+    }
+}
+
+/// Runs the fast pipeline in strips of `strip_cells` cells across, as many strips at
+/// once as rayon has workers (each strip's stages are parallel too, so an idle worker
+/// helps the other strip). The caller's thread writes results as they come.
+///
+/// # Errors
+/// Source and sink errors.
+pub fn run(
+    source: &mut dyn RowSource,
+    sink: &mut dyn CellSink,
+    plan: &Plan,
+    f: &FastGaussian,
+    strip_cells: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunStats> {
+    let (width, height) = source.size();
+    let side = strip_cells.max(1) * plan.rule.block_px;
+    let total = plan.tile_count(width, height, strip_cells);
+    let block_rows = source.block_rows().max(1);
+    let task_rows = MIN_TASK_ROWS.div_ceil(block_rows) * block_rows;
+    let max_in_flight = rayon::current_num_threads().max(1);
+    let wants_veg = sink.wants_veg();
+    let pool = Mutex::new(Vec::new());
+    // Readers for every task that can run at once, plus one: a task always finds one free.
+    let readers: Vec<Mutex<Box<dyn RowSource + Send>>> = (0..max_in_flight + 1)
+        .map_while(|_| source.reopen())
+        .map(Mutex::new)
+        .collect();
+    if readers.len() <= max_in_flight {
+        // The source cannot be shared: one strip at a time, read on this thread.
+        let mut stats = RunStats::default();
+        let mut done = 0;
+        for x in (0..width).step_by(side) {
+            let cols = (x, (x + side).min(width));
+            let mut emit = |r: TileResult| -> Result<()> {
+                r.deliver(plan, sink, &mut stats)?;
+                done += 1;
+                progress(done, total);
+                Ok(())
+            };
+            let geometry = Geometry {
+                cols,
+                size: (width, height),
+                task_rows,
+                wants_veg,
+            };
+            strip(
+                plan,
+                f,
+                &pool,
+                geometry,
+                &mut Reads::Caller(&mut *source),
+                &mut emit,
+            )?;
+        }
+        return Ok(stats);
+    }
+    let (tx, rx) = mpsc::channel::<std::thread::Result<Result<Option<TileResult>>>>();
+    let mut stats = RunStats::default();
+    let mut done = 0;
+    let (readers, pool) = (&readers, &pool);
+    let cancel = AtomicBool::new(false);
+    let cancel = &cancel;
+    rayon::in_place_scope(|scope| -> Result<()> {
+        let mut in_flight = 0;
+        let mut receive = |in_flight: &mut usize| -> Result<()> {
+            let msg = rx.recv().expect("a strip in flight");
+            match msg.unwrap_or_else(|panic| std::panic::resume_unwind(panic))? {
+                Some(r) => {
+                    r.deliver(plan, sink, &mut stats)?;
+                    done += 1;
+                    progress(done, total);
+                }
+                None => *in_flight -= 1,
+            }
+            Ok(())
+        };
+        let mut spawn_all = || -> Result<()> {
+            for x in (0..width).step_by(side) {
+                while in_flight >= max_in_flight {
+                    receive(&mut in_flight)?;
+                }
+                let geometry = Geometry {
+                    cols: (x, (x + side).min(width)),
+                    size: (width, height),
+                    task_rows,
+                    wants_veg,
+                };
+                let tx = tx.clone();
+                scope.spawn(move |_| {
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        let mut emit = |r: TileResult| -> Result<()> {
+                            if tx.send(Ok(Ok(Some(r)))).is_err() {
+                                cancel.store(true, Ordering::Relaxed);
+                            }
+                            Ok(())
+                        };
+                        let mut reads = Reads::Pool(readers, cancel);
+                        strip(plan, f, pool, geometry, &mut reads, &mut emit)
+                    }));
+                    let end = match r {
+                        Ok(Ok(())) => Ok(Ok(None)),
+                        Ok(Err(e)) => Ok(Err(e)),
+                        Err(panic) => Err(panic),
+                    };
+                    let _ = tx.send(end);
+                });
+                in_flight += 1;
+            }
+            while in_flight > 0 {
+                receive(&mut in_flight)?;
+            }
+            Ok(())
+        };
+        let r = spawn_all();
+        // On an error the strips still running stop at their next block (the scope
+        // waits for them).
+        if r.is_err() {
+            cancel.store(true, Ordering::Relaxed);
+        }
+        r
+    })?;
+    Ok(stats)
+}
+
+/// Where a strip lies and what it makes.
+#[derive(Debug, Clone, Copy)]
+struct Geometry {
+    /// Output columns.
+    cols: (usize, usize),
+    /// Raster width and height.
+    size: (usize, usize),
+    /// Rows per read-and-filter task.
+    task_rows: usize,
+    /// Whether to keep the full-resolution vegetation height.
+    wants_veg: bool,
+}
+
+/// Where a strip's rows come from.
+enum Reads<'a> {
+    /// The caller's reader, on the caller's thread.
+    Caller(&'a mut dyn RowSource),
+    /// Readers any worker may take, and the flag that stops the strip.
+    Pool(&'a [Mutex<Box<dyn RowSource + Send>>], &'a AtomicBool),
+}
+
+/// Computes one strip (output columns `cols`) block of rows after block, handing each
+/// block's result to `emit`.
+fn strip(
+    plan: &Plan,
+    f: &FastGaussian,
+    pool: &Mutex<Vec<Buffers>>,
+    geometry: Geometry,
+    reads: &mut Reads,
+    emit: &mut dyn FnMut(TileResult) -> Result<()>,
+) -> Result<()> {
+    let Geometry {
+        cols,
+        size: (width, height),
+        task_rows,
+        wants_veg,
+    } = geometry;
+    let span = f.x.span(cols.0, cols.1, width);
+    let max_rows =
+        f.y.blocks(0, height, height)
+            .iter()
+            .map(|&(a, e)| {
+                let need = f.y.span(a as usize, e as usize, height);
+                need.1 - need.0
+            })
+            .max()
+            .unwrap_or(0);
+    let buffers = pool
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+        .pop()
+        .unwrap_or_default();
+    let mut strip = StripRows::new(buffers, span, cols, max_rows);
+    let ox = ones_response(&f.x, cols.0, cols.1, width);
+    for (a, e) in f.y.blocks(0, height, height) {
+        if let Reads::Pool(_, cancel) = reads {
+            if cancel.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+        }
+        let rows = (a as usize, e as usize);
+        let need = f.y.span(rows.0, rows.1, height);
+        strip.keep_from(need.0);
+        let have = strip.lo + strip.rows;
+        if need.1 > have {
+            extend(&mut strip, (have, need.1), reads, f, width, task_rows)?;
+        }
+        let dsm = ArrayView2::from_shape((strip.rows, strip.sw()), &strip.dsm[..])
+            .expect("the strip holds rows × span values");
+        let out = dsm.slice(s![
+            rows.0 - strip.lo..rows.1 - strip.lo,
+            cols.0 - strip.span.0..cols.1 - strip.span.0
+        ]);
+        let veg = vertical(&f.y, rows, height, strip.lo, &strip.hv, &strip.hn, out, &ox);
+        emit(summarise(plan, veg, Tile { rows, cols }, wants_veg))?;
+    }
+    pool.lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+        .push(strip.into_buffers());
+    Ok(())
+}
+
+/// Reads rows `new.0..new.1` of the strip and filters them horizontally, in tasks of
+/// `task_rows` rows aligned to the source's blocks, in parallel when there are readers.
+#[allow(clippy::too_many_arguments)]
+fn extend(
+    strip: &mut StripRows,
+    new: (usize, usize),
+    reads: &mut Reads,
+    f: &FastGaussian,
+    width: usize,
+    task_rows: usize,
+) -> Result<()> {
+    let (sw, tw) = (strip.sw(), strip.tw());
+    let (span, cols) = (strip.span, strip.cols);
+    let n = new.1 - new.0;
+    let base = strip.rows;
+    strip.dsm.resize((base + n) * sw, f32::NAN);
+    strip.hv.resize((base + n) * tw, 0.0);
+    strip.hn.resize(base + n, None);
+    // Task boundaries on multiples of `task_rows` in raster rows.
+    let mut bounds = vec![new.0];
+    let mut r = (new.0 / task_rows + 1) * task_rows;
+    while r < new.1 {
+        bounds.push(r);
+        r += task_rows;
+    }
+    bounds.push(new.1);
+    let mut tasks = Vec::with_capacity(bounds.len());
+    let (mut dsm, mut hv, mut hn) = (
+        &mut strip.dsm[base * sw..],
+        &mut strip.hv[base * tw..],
+        &mut strip.hn[base..],
+    );
+    for w in bounds.windows(2) {
+        let k = w[1] - w[0];
+        let (d, d_rest) = std::mem::take(&mut dsm).split_at_mut(k * sw);
+        let (v, v_rest) = std::mem::take(&mut hv).split_at_mut(k * tw);
+        let (m, m_rest) = std::mem::take(&mut hn).split_at_mut(k);
+        (dsm, hv, hn) = (d_rest, v_rest, m_rest);
+        tasks.push(((w[0], w[1]), d, v, m));
+    }
+    let copy = |data: Array2<f32>, out: &mut [f32]| match data.as_slice() {
+        Some(d) => out.copy_from_slice(d),
+        None => out.iter_mut().zip(data.iter()).for_each(|(o, &v)| *o = v),
+    };
+    let pool = match reads {
+        Reads::Caller(read) => {
+            for (rows, d, _, _) in &mut tasks {
+                copy(read.read_window(*rows, span)?, d);
+            }
+            None
+        }
+        Reads::Pool(readers, _) => Some(*readers),
+    };
+    tasks
+        .into_par_iter()
+        .try_for_each(|(rows, d, v, m)| -> Result<()> {
+            if let Some(readers) = pool {
+                let mut reader = take_reader(readers);
+                copy(reader.read_window(rows, span)?, d);
+            }
+            let data = ArrayView2::from_shape((rows.1 - rows.0, sw), &*d)
+                .expect("a task holds its rows × span values");
+            horizontal(&f.x, data, span.0, width, cols, v, m);
+            Ok(())
+        })?;
+    strip.rows += n;
+    Ok(())
+}
+
+/// A free reader from the pool (there is one more than tasks can run at once), or the
+/// first one when, unexpectedly, none is free.
+fn take_reader(
+    readers: &[Mutex<Box<dyn RowSource + Send>>],
+) -> std::sync::MutexGuard<'_, Box<dyn RowSource + Send>> {
+    readers
+        .iter()
+        .find_map(|r| r.try_lock().ok())
+        .unwrap_or_else(|| {
+            readers[0]
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner())
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+    use crate::terrain::window::DsmWindow;
+    use crate::terrain::{fast_gaussian::highpass_tile, ArraySource, DetectabilityParams};
+    use ndarray::ArrayView2;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Rough terrain; nodata only in the lower left, so that some blocks of rows and
+    /// strips are clean and others are not.
+    fn dsm(h: usize, w: usize) -> Array2<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        Array2::from_shape_fn((h, w), |(y, x)| {
+            let hole = y > h / 2 && x < w / 3 && (rng.random::<f64>() < 0.05 || (x + y) % 17 == 0);
+            if hole {
+                f32::NAN
+            } else {
+                (310.0 + 0.004 * x as f64 - 0.002 * y as f64 + rng.random::<f64>() * 0.06) as f32
+            }
+        })
+    }
+
+    /// Keeps the full-resolution vegetation height too.
+    #[derive(Default)]
+    struct VegSink {
+        cells: crate::terrain::ArraySink,
+        veg: Option<Array2<f32>>,
+        size: (usize, usize),
+    }
+
+    impl CellSink for VegSink {
+        fn write_cells(&mut self, r: usize, c: usize, bands: &[Array2<f32>]) -> Result<()> {
+            self.cells.write_cells(r, c, bands)
+        }
+        fn wants_veg(&self) -> bool {
+            true
+        }
+        fn write_veg(&mut self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Result<()> {
+            let size = self.size;
+            let all = self
+                .veg
+                .get_or_insert_with(|| Array2::from_elem(size, f32::INFINITY));
+            all.slice_mut(s![row0..row0 + veg.nrows(), col0..col0 + veg.ncols()])
+                .assign(&veg);
+            Ok(())
+        }
+    }
+
+    fn small_plan() -> Plan {
+        let params = DetectabilityParams {
+            sigma_m: 0.09,
+            cell_m: 0.05,
+            ..Default::default()
+        };
+        let mut plan = params.plan(0.01).unwrap();
+        // Short periods (whole cells of 5 px), so that strips and blocks of rows restart
+        // many times over a small raster.
+        plan.fast = Some(FastGaussian::new(9.0, 25, 20));
+        plan
+    }
+
+    #[test]
+    fn any_strip_width_gives_the_whole_rasters_bits() {
+        let (h, w) = (131, 97);
+        let input = dsm(h, w);
+        let plan = small_plan();
+        let f = plan.fast.clone().unwrap();
+        let whole = DsmWindow {
+            data: input.view(),
+            row0: 0,
+            col0: 0,
+            height: h,
+            width: w,
+        };
+        let want = highpass_tile(&whole, (0, h), (0, w), &f);
+        assert!(want.iter().any(|v| v.is_nan()) && want.iter().any(|v| !v.is_nan()));
+        let mut reference: Option<Vec<Array2<f32>>> = None;
+        for strip_cells in [1, 2, 5, 7, 100] {
+            let mut sink = VegSink {
+                size: (h, w),
+                ..Default::default()
+            };
+            let mut ticks = 0;
+            let stats = run(
+                &mut ArraySource(input.clone()),
+                &mut sink,
+                &plan,
+                &f,
+                strip_cells,
+                &mut |done, total| {
+                    ticks += 1;
+                    assert_eq!(done, ticks);
+                    assert_eq!(total, plan.tile_count(w, h, strip_cells));
+                },
+            )
+            .unwrap();
+            assert_eq!(ticks, plan.tile_count(w, h, strip_cells));
+            assert_eq!(stats.cells, h.div_ceil(5) * w.div_ceil(5));
+            let got = sink.veg.unwrap();
+            assert!(
+                got.iter()
+                    .zip(&want)
+                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                "strips of {strip_cells} cells"
+            );
+            match &reference {
+                None => reference = Some(sink.cells.bands),
+                Some(bands) => {
+                    for (a, b) in sink.cells.bands.iter().zip(bands) {
+                        assert!(a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Fails every read that reaches below row `fail_from`.
+    struct Failing {
+        data: Array2<f32>,
+        fail_from: usize,
+        reopen: bool,
+    }
+
+    impl RowSource for Failing {
+        fn size(&self) -> (usize, usize) {
+            (self.data.ncols(), self.data.nrows())
+        }
+        fn read_window(
+            &mut self,
+            rows: (usize, usize),
+            cols: (usize, usize),
+        ) -> Result<Array2<f32>> {
+            if rows.1 > self.fail_from {
+                return Err(Error::parameter("row", rows.1, "test failure"));
+            }
+            Ok(self
+                .data
+                .slice(s![rows.0..rows.1, cols.0..cols.1])
+                .to_owned())
+        }
+        fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
+            self.reopen.then(|| {
+                Box::new(Failing {
+                    data: self.data.clone(),
+                    fail_from: self.fail_from,
+                    reopen: true,
+                }) as Box<dyn RowSource + Send>
+            })
+        }
+    }
+
+    #[test]
+    fn a_failed_read_ends_the_run_with_its_error() {
+        let plan = small_plan();
+        let f = plan.fast.clone().unwrap();
+        for reopen in [true, false] {
+            let mut source = Failing {
+                data: dsm(131, 97),
+                fail_from: 90,
+                reopen,
+            };
+            let mut sink = crate::terrain::ArraySink::default();
+            let err = run(&mut source, &mut sink, &plan, &f, 3, &mut |_, _| {}).unwrap_err();
+            assert!(err.to_string().contains("test failure"), "{err}");
+        }
+    }
+}
