@@ -50,12 +50,24 @@ pub fn quantile_type7(values: &mut [f32], q: f64) -> Option<f64> {
     Some(s_lo + frac * (s_hi - s_lo))
 }
 
+/// The `f32` `t` with `v > t ⇔ (v as f64) > h` for every `f32` `v`: `h` rounded down to
+/// an `f32`. Comparing in `f32` keeps the count of pixels above `h` exact and cheap.
+pub fn above_threshold(h: f64) -> f32 {
+    let t = h as f32;
+    if (t as f64) > h {
+        t.next_down()
+    } else {
+        t
+    }
+}
+
 /// Summarises one row of cells. `veg` holds the cell row's pixel rows (at most
 /// `block_px`, fewer at the bottom edge), full raster width, NaN for nodata.
 pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
     let b = rule.block_px;
     let n_cells = veg.ncols().div_ceil(b);
     let need = (rule.min_valid_frac * (b * b) as f64).ceil().max(1.0) as usize;
+    let thresholds: Vec<f32> = rule.heights_m.iter().map(|&h| above_threshold(h)).collect();
     let per_cell: Vec<(f32, Vec<f32>)> = (0..n_cells)
         .into_par_iter()
         .map_init(Vec::new, |buf: &mut Vec<f32>, c| {
@@ -73,10 +85,9 @@ pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
                 return nodata;
             }
             let n = buf.len() as f64;
-            let cover: Vec<f32> = rule
-                .heights_m
+            let cover: Vec<f32> = thresholds
                 .iter()
-                .map(|&h| (100.0 * buf.iter().filter(|&&v| v as f64 > h).count() as f64 / n) as f32)
+                .map(|&t| (100.0 * buf.iter().filter(|&&v| v > t).count() as f64 / n) as f32)
                 .collect();
             let hv = quantile_type7(buf, rule.quantile).map_or(f32::NAN, |q| q as f32);
             (hv, cover)
@@ -112,6 +123,32 @@ mod tests {
             s[i] + (p - i as f64) * (s[i + 1] - s[i])
         } else {
             s[i]
+        }
+    }
+
+    #[test]
+    fn f32_threshold_counts_as_the_f64_comparison() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for h in [
+            0.02,
+            0.04,
+            0.054,
+            0.061,
+            0.08,
+            0.1,
+            0.25,
+            1.0 / 3.0,
+            -0.0,
+            7.0,
+        ] {
+            let t = above_threshold(h);
+            // Values around h to the last bit, and random ones.
+            let near = h as f32;
+            let mut probes = vec![near, near.next_up(), near.next_down(), t, t.next_up()];
+            probes.extend((0..1000).map(|_| rng.random::<f32>() * 0.3 - 0.05));
+            for v in probes {
+                assert_eq!(v > t, v as f64 > h, "h {h} v {v}");
+            }
         }
     }
 
