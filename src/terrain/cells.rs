@@ -54,10 +54,14 @@ pub fn quantile_type7(values: &mut [f32], q: f64) -> Option<f64> {
 /// an `f32`. Comparing in `f32` keeps the count of pixels above `h` exact and cheap.
 pub fn above_threshold(h: f64) -> f32 {
     let t = h as f32;
-    if (t as f64) > h {
-        t.next_down()
-    } else {
+    if (t as f64) <= h {
         t
+    } else if t > 0.0 {
+        f32::from_bits(t.to_bits() - 1)
+    } else if t == 0.0 {
+        -f32::from_bits(1)
+    } else {
+        f32::from_bits(t.to_bits() + 1)
     }
 }
 
