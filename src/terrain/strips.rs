@@ -467,7 +467,14 @@ mod tests {
 
     #[test]
     fn any_strip_width_gives_the_whole_rasters_bits() {
-        let (h, w) = (131, 97);
+        // Besides an ordinary raster, ones narrower or shorter than the halo (36 px),
+        // where the reflected borders wrap more than once.
+        for (h, w) in [(131, 97), (7, 300), (300, 7), (3, 2)] {
+            same_bits_for_any_strip_width(h, w);
+        }
+    }
+
+    fn same_bits_for_any_strip_width(h: usize, w: usize) {
         let input = dsm(h, w);
         let plan = small_plan();
         let f = plan.fast.clone().unwrap();
@@ -479,7 +486,10 @@ mod tests {
             width: w,
         };
         let want = highpass_tile(&whole, (0, h), (0, w), &f);
-        assert!(want.iter().any(|v| v.is_nan()) && want.iter().any(|v| !v.is_nan()));
+        assert!(want.iter().any(|v| !v.is_nan()));
+        if h > 100 && w > 10 {
+            assert!(want.iter().any(|v| v.is_nan()));
+        }
         let mut reference: Option<Vec<Array2<f32>>> = None;
         for strip_cells in [1, 2, 5, 7, 100] {
             let mut sink = VegSink {
@@ -507,7 +517,7 @@ mod tests {
                 got.iter()
                     .zip(&want)
                     .all(|(p, q)| p.to_bits() == q.to_bits()),
-                "strips of {strip_cells} cells"
+                "{h} × {w}, strips of {strip_cells} cells"
             );
             match &reference {
                 None => reference = Some(sink.cells.bands),
