@@ -1,15 +1,15 @@
-//! The whole pipeline over a raster, in 2-D tiles of whole cells.
+//! The whole pipeline over a raster: [`run`] hands the recursive Gaussian's plans to
+//! [`super::strips`] and runs the exact kernel here, in 2-D tiles of whole cells.
 //!
-//! Each tile is read with its halo ([`super::Plan::span`]), high-passed, summarised into
-//! cells and handed to the sink. When the source can be reopened
-//! ([`RowSource::reopen`]), rayon's workers read and compute tiles with a reader each;
-//! otherwise the caller's thread reads while the workers compute the tiles already read.
-//! At most a few tiles are in flight, so memory depends on the tile side and never on
-//! the raster.
-//! Tiles go down one column of tiles before the next, so the halo rows shared by
-//! consecutive tiles are still in the reader's block cache. Every output pixel and cell
-//! is computed the same way whatever the tiling, so results are bit-identical for any
-//! tile size.
+//! Each tile is read with its halo ([`super::Plan::span_rows`], [`super::Plan::span_cols`]),
+//! high-passed, summarised into cells and handed to the sink. When the source can be
+//! reopened ([`RowSource::reopen`]), rayon's workers read and compute tiles with a reader
+//! each; otherwise the caller's thread reads while the workers compute the tiles already
+//! read. At most a few tiles are in flight, so memory depends on the tile side and never
+//! on the raster. Tiles go down one column of tiles before the next, so the halo rows
+//! shared by consecutive tiles are still in the reader's block cache. Every output pixel
+//! and cell is computed the same way whatever the tiling, so results are bit-identical
+//! for any tile size.
 //!
 //! # Runtime
 //! The high-pass's cost per pixel times `(t + 2h)² / t²` for tiles of side `t` and halo
