@@ -355,7 +355,7 @@ pub fn vertical(
         .collect();
     let oy = ones_response(g, rows.0, rows.1, height);
     let dirty = idx.iter().any(|&i| hn[i].is_some());
-    let groups: Vec<Vec<f32>> = (0..tw.div_ceil(LANES))
+    let groups: Vec<Vec<f64>> = (0..tw.div_ceil(LANES))
         .into_par_iter()
         .map(|gi| {
             let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
@@ -367,30 +367,37 @@ pub fn vertical(
                 let buf = gather(&idx, x0, lanes, |i| hn[i].as_deref());
                 g.filter::<LANES>(&buf, ey.0, &mut n, rows.0, rows.1, height);
             }
-            let mut out = vec![f32::NAN; th * lanes];
+            // The blur V / (O − N), column group by column group.
+            let mut out = vec![0.0f64; th * lanes];
             let ox = &ox[x0..x0 + lanes];
             for (j, o) in out.chunks_exact_mut(lanes).enumerate() {
-                let d_row = dsm.slice(s![j, x0..x0 + lanes]);
                 let zeros = [0.0; LANES];
                 let n_row = n.get(j).unwrap_or(&zeros);
                 let (v_row, oy) = (&v[j], oy[j]);
                 for i in 0..lanes {
-                    let d = d_row[i];
-                    let mask = ox[i] * oy - n_row[i];
-                    let veg = (d as f64 - v_row[i] / mask) as f32;
-                    o[i] = if d.is_nan() { f32::NAN } else { veg };
+                    o[i] = v_row[i] / (ox[i] * oy - n_row[i]);
                 }
             }
             out
         })
         .collect();
+    // veg = DSM − blur, row by row (the DSM is read along its rows).
     let mut veg = vec![f32::NAN; th * tw];
     veg.par_chunks_mut(tw.max(1))
         .enumerate()
         .for_each(|(j, row)| {
-            for (gi, out) in groups.iter().enumerate() {
+            let d_row = dsm.row(j);
+            for (gi, blur) in groups.iter().enumerate() {
                 let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
-                row[x0..x0 + lanes].copy_from_slice(&out[j * lanes..(j + 1) * lanes]);
+                let blur = &blur[j * lanes..(j + 1) * lanes];
+                for (i, (o, b)) in row[x0..x0 + lanes].iter_mut().zip(blur).enumerate() {
+                    let d = d_row[x0 + i];
+                    *o = if d.is_nan() {
+                        f32::NAN
+                    } else {
+                        (d as f64 - b) as f32
+                    };
+                }
             }
         });
     Array2::from_shape_vec((th, tw), veg).expect("th × tw values")
