@@ -229,7 +229,7 @@ impl RecursiveGaussian {
 }
 
 /// The separable filter: one recursion per axis, each restarted with its own period
-/// (the strip width across, the block of rows down).
+/// (the plan's default strip width across, its block of rows down).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FastGaussian {
     /// Along rows: restarts every `x.period` columns.

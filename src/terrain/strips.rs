@@ -5,8 +5,10 @@
 //! it horizontally once; the rows a block shares with the next (its halo of `2W` rows)
 //! are kept, not read again. Reads are aligned to the source's storage blocks and spread
 //! over rayon's workers, each with a reader of its own; the horizontal pass, the vertical
-//! pass and the cell statistics run in parallel too. Strips follow one another, so the
-//! memory held is one strip's block of rows with its halo, whatever the raster's size.
+//! pass and the cell statistics run in parallel too. As many strips run at once as rayon
+//! has workers, and finished blocks wait in a bounded channel for the caller's thread,
+//! so the memory held is that many strips' blocks of rows with their halos (about 50 MB
+//! each at the defaults), whatever the raster's size.
 //!
 //! Every pixel is computed by the same operations as [`super::fast_gaussian::highpass_tile`]
 //! on the whole raster, so any strip width gives bit-identical results.
@@ -131,6 +133,8 @@ pub fn run(
     let total = plan.tile_count(width, height, strip_cells);
     let block_rows = source.block_rows().max(1);
     let task_rows = MIN_TASK_ROWS.div_ceil(block_rows) * block_rows;
+    // Blocks of rows must be whole cells, as [`Plan`] makes them.
+    debug_assert_eq!(f.y.period % plan.rule.block_px, 0);
     let max_in_flight = rayon::current_num_threads().max(1);
     let wants_veg = sink.wants_veg();
     let pool = Mutex::new(Vec::new());
@@ -141,6 +145,7 @@ pub fn run(
         .collect();
     if readers.len() <= max_in_flight {
         // The source cannot be shared: one strip at a time, read on this thread.
+        drop(readers);
         let mut stats = RunStats::default();
         let mut done = 0;
         for x in (0..width).step_by(side) {
@@ -168,72 +173,92 @@ pub fn run(
         }
         return Ok(stats);
     }
-    let (tx, rx) = mpsc::channel::<std::thread::Result<Result<Option<TileResult>>>>();
+    // Results wait for the caller's thread in a bounded channel: when the sink is
+    // slower than the workers, the strips wait instead of piling up blocks.
+    let (tx, rx) = mpsc::sync_channel::<Message>(max_in_flight);
     let mut stats = RunStats::default();
     let mut done = 0;
     let (readers, pool) = (&readers, &pool);
     let cancel = AtomicBool::new(false);
     let cancel = &cancel;
-    rayon::in_place_scope(|scope| -> Result<()> {
+    let outcome = rayon::in_place_scope(|scope| {
         let mut in_flight = 0;
-        let mut receive = |in_flight: &mut usize| -> Result<()> {
-            let msg = rx.recv().expect("a strip in flight");
-            match msg.unwrap_or_else(|panic| std::panic::resume_unwind(panic))? {
-                Some(r) => {
-                    r.deliver(plan, sink, &mut stats)?;
-                    done += 1;
-                    progress(done, total);
+        // The first failure (error or panic); after it, results are dropped and the
+        // strips still running stop at their next block.
+        let mut failure: Option<std::thread::Result<crate::error::Error>> = None;
+        let mut receive = |in_flight: &mut usize, failure: &mut Option<_>| {
+            let msg = rx.recv().expect("a strip in flight holds a sender");
+            let failed = match msg {
+                Message::Block(r) if failure.is_none() => r
+                    .deliver(plan, sink, &mut stats)
+                    .map(|()| {
+                        done += 1;
+                        progress(done, total);
+                    })
+                    .err()
+                    .map(Ok),
+                Message::Block(_) => None,
+                Message::End(r) => {
+                    *in_flight -= 1;
+                    match r {
+                        Ok(Ok(())) => None,
+                        Ok(Err(e)) => Some(Ok(e)),
+                        Err(panic) => Some(Err(panic)),
+                    }
                 }
-                None => *in_flight -= 1,
+            };
+            if let (Some(f), None) = (failed, &failure) {
+                cancel.store(true, Ordering::Relaxed);
+                *failure = Some(f);
             }
-            Ok(())
         };
-        let mut spawn_all = || -> Result<()> {
-            for x in (0..width).step_by(side) {
-                while in_flight >= max_in_flight {
-                    receive(&mut in_flight)?;
-                }
-                let geometry = Geometry {
-                    cols: (x, (x + side).min(width)),
-                    size: (width, height),
-                    task_rows,
-                    wants_veg,
-                };
-                let tx = tx.clone();
-                scope.spawn(move |_| {
-                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        let mut emit = |r: TileResult| -> Result<()> {
-                            if tx.send(Ok(Ok(Some(r)))).is_err() {
-                                cancel.store(true, Ordering::Relaxed);
-                            }
-                            Ok(())
-                        };
-                        let mut reads = Reads::Pool(readers, cancel);
-                        strip(plan, f, pool, geometry, &mut reads, &mut emit)
-                    }));
-                    let end = match r {
-                        Ok(Ok(())) => Ok(Ok(None)),
-                        Ok(Err(e)) => Ok(Err(e)),
-                        Err(panic) => Err(panic),
+        for x in (0..width).step_by(side) {
+            while in_flight >= max_in_flight {
+                receive(&mut in_flight, &mut failure);
+            }
+            if failure.is_some() {
+                break;
+            }
+            let geometry = Geometry {
+                cols: (x, (x + side).min(width)),
+                size: (width, height),
+                task_rows,
+                wants_veg,
+            };
+            let tx = tx.clone();
+            scope.spawn(move |_| {
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let mut emit = |r: TileResult| -> Result<()> {
+                        // The receiver lives until every strip has ended.
+                        let _ = tx.send(Message::Block(r));
+                        Ok(())
                     };
-                    let _ = tx.send(end);
-                });
-                in_flight += 1;
-            }
-            while in_flight > 0 {
-                receive(&mut in_flight)?;
-            }
-            Ok(())
-        };
-        let r = spawn_all();
-        // On an error the strips still running stop at their next block (the scope
-        // waits for them).
-        if r.is_err() {
-            cancel.store(true, Ordering::Relaxed);
+                    let mut reads = Reads::Pool(readers, cancel);
+                    strip(plan, f, pool, geometry, &mut reads, &mut emit)
+                }));
+                let _ = tx.send(Message::End(r));
+            });
+            in_flight += 1;
         }
-        r
-    })?;
-    Ok(stats)
+        // Every strip's end is awaited, so that none waits on a full channel.
+        while in_flight > 0 {
+            receive(&mut in_flight, &mut failure);
+        }
+        failure
+    });
+    match outcome {
+        None => Ok(stats),
+        Some(Ok(e)) => Err(e),
+        Some(Err(panic)) => std::panic::resume_unwind(panic),
+    }
+}
+
+/// What a strip sends to the caller's thread.
+enum Message {
+    /// A block's result.
+    Block(TileResult),
+    /// The strip is done: how it ended.
+    End(std::thread::Result<Result<()>>),
 }
 
 /// Where a strip lies and what it makes.
@@ -491,14 +516,21 @@ mod tests {
             assert!(want.iter().any(|v| v.is_nan()));
         }
         let mut reference: Option<Vec<Array2<f32>>> = None;
-        for strip_cells in [1, 2, 5, 7, 100] {
+        let sources = [(1, true), (7, true), (1, false), (4, false)];
+        for (strip_cells, (block_rows, reopen)) in
+            [1, 2, 5, 7, 100].into_iter().zip(sources.iter().cycle())
+        {
             let mut sink = VegSink {
                 size: (h, w),
                 ..Default::default()
             };
             let mut ticks = 0;
             let stats = run(
-                &mut ArraySource(input.clone()),
+                &mut Blocky {
+                    data: input.clone(),
+                    block_rows: *block_rows,
+                    reopen: *reopen,
+                },
                 &mut sink,
                 &plan,
                 &f,
@@ -517,7 +549,7 @@ mod tests {
                 got.iter()
                     .zip(&want)
                     .all(|(p, q)| p.to_bits() == q.to_bits()),
-                "{h} × {w}, strips of {strip_cells} cells"
+                "{h} × {w}, strips of {strip_cells} cells, blocks of {block_rows} rows, reopen {reopen}"
             );
             match &reference {
                 None => reference = Some(sink.cells.bands),
@@ -527,6 +559,41 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A source with storage blocks of `block_rows` rows, which may refuse to reopen.
+    struct Blocky {
+        data: Array2<f32>,
+        block_rows: usize,
+        reopen: bool,
+    }
+
+    impl RowSource for Blocky {
+        fn size(&self) -> (usize, usize) {
+            (self.data.ncols(), self.data.nrows())
+        }
+        fn read_window(
+            &mut self,
+            rows: (usize, usize),
+            cols: (usize, usize),
+        ) -> Result<Array2<f32>> {
+            Ok(self
+                .data
+                .slice(s![rows.0..rows.1, cols.0..cols.1])
+                .to_owned())
+        }
+        fn block_rows(&self) -> usize {
+            self.block_rows
+        }
+        fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
+            self.reopen.then(|| {
+                Box::new(Blocky {
+                    data: self.data.clone(),
+                    block_rows: self.block_rows,
+                    reopen: true,
+                }) as Box<dyn RowSource + Send>
+            })
         }
     }
 
@@ -563,6 +630,37 @@ mod tests {
                 }) as Box<dyn RowSource + Send>
             })
         }
+    }
+
+    /// Fails on its `fail_at`-th block.
+    struct FailingSink {
+        blocks: usize,
+        fail_at: usize,
+    }
+
+    impl CellSink for FailingSink {
+        fn write_cells(&mut self, _: usize, _: usize, _: &[Array2<f32>]) -> Result<()> {
+            self.blocks += 1;
+            if self.blocks == self.fail_at {
+                return Err(Error::parameter("sink", self.blocks, "test failure"));
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_failed_write_ends_the_run_with_its_error() {
+        let plan = small_plan();
+        let f = plan.fast.clone().unwrap();
+        let mut sink = FailingSink {
+            blocks: 0,
+            fail_at: 3,
+        };
+        let mut source = ArraySource(dsm(131, 97));
+        let err = run(&mut source, &mut sink, &plan, &f, 2, &mut |_, _| {}).unwrap_err();
+        assert!(err.to_string().contains("test failure"), "{err}");
+        // Nothing is written after the failure.
+        assert_eq!(sink.blocks, 3);
     }
 
     #[test]
