@@ -530,6 +530,7 @@ mod tests {
                     data: input.clone(),
                     block_rows: *block_rows,
                     reopen: *reopen,
+                    fail_from: usize::MAX,
                 },
                 &mut sink,
                 &plan,
@@ -562,49 +563,16 @@ mod tests {
         }
     }
 
-    /// A source with storage blocks of `block_rows` rows, which may refuse to reopen.
+    /// A source with storage blocks of `block_rows` rows, which may refuse to reopen and
+    /// fails every read that reaches below row `fail_from`.
     struct Blocky {
         data: Array2<f32>,
         block_rows: usize,
         reopen: bool,
+        fail_from: usize,
     }
 
     impl RowSource for Blocky {
-        fn size(&self) -> (usize, usize) {
-            (self.data.ncols(), self.data.nrows())
-        }
-        fn read_window(
-            &mut self,
-            rows: (usize, usize),
-            cols: (usize, usize),
-        ) -> Result<Array2<f32>> {
-            Ok(self
-                .data
-                .slice(s![rows.0..rows.1, cols.0..cols.1])
-                .to_owned())
-        }
-        fn block_rows(&self) -> usize {
-            self.block_rows
-        }
-        fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
-            self.reopen.then(|| {
-                Box::new(Blocky {
-                    data: self.data.clone(),
-                    block_rows: self.block_rows,
-                    reopen: true,
-                }) as Box<dyn RowSource + Send>
-            })
-        }
-    }
-
-    /// Fails every read that reaches below row `fail_from`.
-    struct Failing {
-        data: Array2<f32>,
-        fail_from: usize,
-        reopen: bool,
-    }
-
-    impl RowSource for Failing {
         fn size(&self) -> (usize, usize) {
             (self.data.ncols(), self.data.nrows())
         }
@@ -621,12 +589,15 @@ mod tests {
                 .slice(s![rows.0..rows.1, cols.0..cols.1])
                 .to_owned())
         }
+        fn block_rows(&self) -> usize {
+            self.block_rows
+        }
         fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
             self.reopen.then(|| {
-                Box::new(Failing {
+                Box::new(Blocky {
                     data: self.data.clone(),
-                    fail_from: self.fail_from,
                     reopen: true,
+                    ..*self
                 }) as Box<dyn RowSource + Send>
             })
         }
@@ -668,10 +639,11 @@ mod tests {
         let plan = small_plan();
         let f = plan.fast.clone().unwrap();
         for reopen in [true, false] {
-            let mut source = Failing {
+            let mut source = Blocky {
                 data: dsm(131, 97),
-                fail_from: 90,
+                block_rows: 1,
                 reopen,
+                fail_from: 90,
             };
             let mut sink = crate::terrain::ArraySink::default();
             let err = run(&mut source, &mut sink, &plan, &f, 3, &mut |_, _| {}).unwrap_err();
