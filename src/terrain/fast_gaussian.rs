@@ -283,26 +283,26 @@ pub fn horizontal(
         .map(|x| reflect_index(x, width) - col0)
         .collect();
     let mut vals = vec![[0.0f64; ROW_LANES]; col_idx.len()];
-    let mut nodata = vec![[0.0f64; ROW_LANES]; col_idx.len()];
+    let mut nodata = Vec::new();
     let mut out = vec![[0.0f64; ROW_LANES]; tw];
+    let row_of = |r: usize| {
+        let row = data.row(r);
+        row.to_slice()
+            .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed)
+    };
     for r0 in (0..data.nrows()).step_by(ROW_LANES) {
         let lanes = ROW_LANES.min(data.nrows() - r0);
         let mut dirty = [false; ROW_LANES];
         for l in 0..ROW_LANES {
             if l >= lanes {
                 vals.iter_mut().for_each(|v| v[l] = 0.0);
-                nodata.iter_mut().for_each(|v| v[l] = 0.0);
                 continue;
             }
-            let row = data.row(r0 + l);
-            let row = row
-                .as_slice()
-                .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
-            for ((v, n), &i) in vals.iter_mut().zip(nodata.iter_mut()).zip(&col_idx) {
+            let row = row_of(r0 + l);
+            for (v, &i) in vals.iter_mut().zip(&col_idx) {
                 let d = row[i];
                 let bad = d.is_nan();
                 v[l] = if bad { 0.0 } else { d as f64 };
-                n[l] = if bad { 1.0 } else { 0.0 };
                 dirty[l] |= bad;
             }
         }
@@ -312,6 +312,15 @@ pub fn horizontal(
             dst.iter_mut().zip(&out).for_each(|(d, o)| *d = o[l]);
         }
         if dirty.iter().any(|&d| d) {
+            // The nodata indicator, gathered only for rows that have nodata in reach.
+            nodata.clear();
+            nodata.resize(col_idx.len(), [0.0f64; ROW_LANES]);
+            for l in (0..lanes).filter(|&l| dirty[l]) {
+                let row = row_of(r0 + l);
+                for (n, &i) in nodata.iter_mut().zip(&col_idx) {
+                    n[l] = if row[i].is_nan() { 1.0 } else { 0.0 };
+                }
+            }
             g.filter::<ROW_LANES>(&nodata, ex.0, &mut out, cols.0, cols.1, width);
         }
         for l in 0..lanes {
