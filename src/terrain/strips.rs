@@ -136,7 +136,24 @@ pub fn run(
     // Blocks of rows must be whole cells, as [`Plan`] makes them.
     debug_assert_eq!(f.y.period % plan.rule.block_px, 0);
     let max_in_flight = rayon::current_num_threads().max(1);
+    // The most rows a block needs with its halo: the room every strip reserves.
+    let max_rows =
+        f.y.blocks(0, height, height)
+            .iter()
+            .map(|&(a, e)| {
+                let need = f.y.span(a as usize, e as usize, height);
+                need.1 - need.0
+            })
+            .max()
+            .unwrap_or(0);
     let wants_veg = sink.wants_veg();
+    let geometry = |x: usize| Geometry {
+        cols: (x, (x + side).min(width)),
+        size: (width, height),
+        task_rows,
+        max_rows,
+        wants_veg,
+    };
     let pool = Mutex::new(Vec::new());
     // Readers for every task that can run at once, plus one: a task always finds one free.
     let readers: Vec<Mutex<Box<dyn RowSource + Send>>> = (0..max_in_flight + 1)
@@ -149,27 +166,14 @@ pub fn run(
         let mut stats = RunStats::default();
         let mut done = 0;
         for x in (0..width).step_by(side) {
-            let cols = (x, (x + side).min(width));
             let mut emit = |r: TileResult| -> Result<()> {
                 r.deliver(plan, sink, &mut stats)?;
                 done += 1;
                 progress(done, total);
                 Ok(())
             };
-            let geometry = Geometry {
-                cols,
-                size: (width, height),
-                task_rows,
-                wants_veg,
-            };
-            strip(
-                plan,
-                f,
-                &pool,
-                geometry,
-                &mut Reads::Caller(&mut *source),
-                &mut emit,
-            )?;
+            let mut reads = Reads::Caller(&mut *source);
+            strip(plan, f, &pool, geometry(x), &mut reads, &mut emit)?;
         }
         return Ok(stats);
     }
@@ -219,12 +223,7 @@ pub fn run(
             if failure.is_some() {
                 break;
             }
-            let geometry = Geometry {
-                cols: (x, (x + side).min(width)),
-                size: (width, height),
-                task_rows,
-                wants_veg,
-            };
+            let geometry = geometry(x);
             let tx = tx.clone();
             scope.spawn(move |_| {
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -270,6 +269,8 @@ struct Geometry {
     size: (usize, usize),
     /// Rows per read-and-filter task.
     task_rows: usize,
+    /// The most rows a block of rows needs with its halo.
+    max_rows: usize,
     /// Whether to keep the full-resolution vegetation height.
     wants_veg: bool,
 }
@@ -296,18 +297,10 @@ fn strip(
         cols,
         size: (width, height),
         task_rows,
+        max_rows,
         wants_veg,
     } = geometry;
     let span = f.x.span(cols.0, cols.1, width);
-    let max_rows =
-        f.y.blocks(0, height, height)
-            .iter()
-            .map(|&(a, e)| {
-                let need = f.y.span(a as usize, e as usize, height);
-                need.1 - need.0
-            })
-            .max()
-            .unwrap_or(0);
     let buffers = pool
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner())
