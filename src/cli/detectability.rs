@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clearsight::grid::Grid;
 use clearsight::io::atomic::PendingFile;
-use clearsight::io::raster::{DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA};
+use clearsight::io::raster::{
+    DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,
+};
 use clearsight::io::targets::check_targets;
 use clearsight::model::{RecallCurve, RecallModel};
 use clearsight::terrain::{self, DetectabilityParams, Plan};
@@ -316,6 +318,7 @@ fn cell_spec(job: &Job, plan: &Plan, grid: &Grid) -> RasterSpec {
         ("CELL_M".into(), p.cell_m.to_string()),
         ("CELL_PX".into(), plan.rule.block_px.to_string()),
         ("CELL_EFFECTIVE_M".into(), effective_cell_m(plan, grid).to_string()),
+        (SOURCE_SIZE_KEY.into(), format!("{} {}", grid.width, grid.height)),
         ("CELL_RULE".into(), "CELL_PX = round(CELL_M / pixel size) pixels from the raster's top-left corner; CELL_EFFECTIVE_M = CELL_PX x pixel size".into()),
         ("QUANTILE".into(), p.quantile.to_string()),
         ("MIN_VALID_FRAC".into(), p.min_valid_frac.to_string()),

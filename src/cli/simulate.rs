@@ -92,6 +92,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         height: n,
         geotransform: [ORIGIN.0, gsd, 0.0, ORIGIN.1, 0.0, -gsd],
         crs_wkt: crs.to_wkt().context("CRS to WKT")?,
+        partial_px: None,
     };
     let mines = site.mines(&RecallCurve::PAPER);
     let detections = site.detections(&mines);

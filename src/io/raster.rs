@@ -99,11 +99,39 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
         height,
         geotransform: gt,
         crs_wkt: wkt,
+        partial_px: None,
     })
 }
 
+/// Whether a band has a mask of its own to honour besides its nodata value: an
+/// internal or external mask (`.msk`), a per-dataset mask or an alpha band. GDAL
+/// derives the mask from the nodata value otherwise, which the readers apply directly.
+fn has_own_mask(band: &gdal::raster::RasterBand) -> bool {
+    band.mask_flags()
+        .is_ok_and(|f| !f.is_all_valid() && !f.is_nodata())
+}
+
+/// Sets to NaN every value whose mask pixel is 0 (masked), reading the band's mask over
+/// the same window.
+fn apply_mask(
+    band: &gdal::raster::RasterBand,
+    origin: (usize, usize),
+    size: (usize, usize),
+    values: &mut [f32],
+) -> gdal::errors::Result<()> {
+    let mask = band.open_mask_band()?;
+    let m = mask.read_as::<u8>((origin.0 as isize, origin.1 as isize), size, size, None)?;
+    for (v, &keep) in values.iter_mut().zip(m.data()) {
+        if keep == 0 {
+            *v = f32::NAN;
+        }
+    }
+    Ok(())
+}
+
 /// A DSM opened for strip-wise reading. Values are metres after the band's scale and
-/// offset; the band's nodata value and non-finite values become NaN.
+/// offset; the band's nodata value, non-finite values and pixels its mask band hides
+/// (internal or external mask, alpha band) become NaN.
 pub struct DsmReader {
     ds: Dataset,
     path: PathBuf,
@@ -112,6 +140,7 @@ pub struct DsmReader {
     nodata: Option<f64>,
     scale: f64,
     offset: f64,
+    masked: bool,
 }
 
 impl DsmReader {
@@ -133,6 +162,7 @@ impl DsmReader {
         let nodata = b.no_data_value();
         let scale = b.scale().unwrap_or(1.0);
         let offset = b.offset().unwrap_or(0.0);
+        let masked = has_own_mask(&b);
         Ok(DsmReader {
             ds,
             path: path.to_path_buf(),
@@ -141,6 +171,7 @@ impl DsmReader {
             nodata,
             scale,
             offset,
+            masked,
         })
     }
 
@@ -180,7 +211,7 @@ impl DsmReader {
             .map_err(|e| read_err(&self.path, self.band, e))?;
         let (_, data) = buf.into_shape_and_vec();
         let (nodata, scale, offset) = (self.nodata, self.scale, self.offset);
-        Ok(data
+        let mut values: Vec<f32> = data
             .into_iter()
             .map(|v| {
                 let v: f64 = v.into();
@@ -190,7 +221,12 @@ impl DsmReader {
                     (v * scale + offset) as f32
                 }
             })
-            .collect())
+            .collect();
+        if self.masked {
+            apply_mask(&band, (cols.0, rows.0), (w, h), &mut values)
+                .map_err(|e| read_err(&self.path, self.band, e))?;
+        }
+        Ok(values)
     }
 }
 
@@ -439,13 +475,35 @@ impl BandData {
     }
 }
 
-/// Reads every band of a (small) raster with descriptions.
+/// The size in pixels of the DSM a cell raster was made from, and the cell side in its
+/// pixels, from clearsight's `SOURCE_SIZE_PX` and `CELL_PX` metadata.
+fn source_size(ds: &Dataset) -> Option<((usize, usize), usize)> {
+    let size = ds.metadata_item(SOURCE_SIZE_KEY, "")?;
+    let mut it = size.split_whitespace().map(str::parse::<usize>);
+    let (Some(Ok(w)), Some(Ok(h)), None) = (it.next(), it.next(), it.next()) else {
+        return None;
+    };
+    let block = ds.metadata_item("CELL_PX", "")?.parse().ok()?;
+    Some(((w, h), block))
+}
+
+/// Metadata key of a cell raster that records its DSM's size in pixels, `"W H"`, so
+/// that partial edge cells are known to be partial ([`Grid::extent_px`]).
+pub const SOURCE_SIZE_KEY: &str = "SOURCE_SIZE_PX";
+
+/// Reads every band of a (small) raster with descriptions. Nodata, NaN and masked
+/// pixels become NaN; a clearsight cell raster's partial edge cells are recorded in its
+/// grid ([`Grid::extent_px`]).
 ///
 /// # Errors
 /// As [`open_raster`] and [`metric_grid`]; [`Error::RasterRead`].
 pub fn read_all_bands(path: &Path) -> Result<Vec<BandData>> {
     let ds = open_raster(path)?;
     let grid = metric_grid(path, &ds)?;
+    let grid = match source_size(&ds) {
+        Some((size, block)) => grid.with_source_size(size, block),
+        None => grid,
+    };
     let (w, h) = ds.raster_size();
     let mut out = Vec::new();
     for i in 1..=ds.raster_count() {
@@ -455,7 +513,7 @@ pub fn read_all_bands(path: &Path) -> Result<Vec<BandData>> {
             .read_as::<f64>((0, 0), (w, h), (w, h), None)
             .map_err(|e| read_err(path, i, e))?;
         let (_, data) = buf.into_shape_and_vec();
-        let values = data
+        let mut values: Vec<f32> = data
             .into_iter()
             .map(|v| {
                 if !v.is_finite() || nodata.is_some_and(|n| v == n) {
@@ -465,6 +523,9 @@ pub fn read_all_bands(path: &Path) -> Result<Vec<BandData>> {
                 }
             })
             .collect();
+        if has_own_mask(&band) {
+            apply_mask(&band, (0, 0), (w, h), &mut values).map_err(|e| read_err(path, i, e))?;
+        }
         out.push(BandData {
             grid: grid.clone(),
             values: Array2::from_shape_vec((h, w), values)

@@ -8,11 +8,12 @@ use crate::grid::Grid;
 
 /// The value of the pixel of `band` (rows × cols, NaN = nodata) that contains the world
 /// point `(x, y)`. `None` when the point lies outside the grid or the band, or the pixel
-/// is nodata (NaN). A point on a pixel edge belongs to the pixel to its right / below.
+/// is nodata (NaN), or the point lies on the unimaged part of a partial edge pixel
+/// ([`Grid::extent_px`]). A point on a pixel edge belongs to the pixel to its right /
+/// below.
 pub fn point_value(grid: &Grid, band: ArrayView2<f32>, x: f64, y: f64) -> Option<f32> {
     let (c, r) = grid.to_pixel(x, y);
-    let inside = |v: f64, n: usize| v.is_finite() && v >= 0.0 && v < n as f64;
-    if !(inside(c, grid.width) && inside(r, grid.height)) {
+    if !grid.holds_px(c, r) {
         return None;
     }
     let v = *band.get((r.floor() as usize, c.floor() as usize))?;
@@ -21,9 +22,9 @@ pub fn point_value(grid: &Grid, band: ArrayView2<f32>, x: f64, y: f64) -> Option
 
 /// The area-weighted mean of `band` over the world box `[xmin, xmax] × [ymin, ymax]`
 /// (corners in either order): each pixel counts with the area of its overlap with the
-/// box; nodata pixels and the part outside the grid take no part. A box of zero width or
-/// height reads the value at its centre ([`point_value`]). `None` when the box touches
-/// no valid pixel or a corner is not finite.
+/// box; nodata pixels and the part outside the data ([`Grid::extent_px`]) take no
+/// part. A box of zero width or height reads the value at its centre ([`point_value`]).
+/// `None` when the box touches no valid pixel or a corner is not finite.
 ///
 /// # Runtime
 /// O(pixels overlapped).
@@ -40,9 +41,10 @@ pub fn box_mean(
     }
     let (ca, ra) = grid.to_pixel(xmin, ymin);
     let (cb, rb) = grid.to_pixel(xmax, ymax);
-    let (c_lo, c_hi) = (ca.min(cb), ca.max(cb));
-    let (r_lo, r_hi) = (ra.min(rb), ra.max(rb));
-    if !(c_hi > c_lo && r_hi > r_lo) {
+    let (ew, eh) = grid.extent_px();
+    let (c_lo, c_hi) = (ca.min(cb), ca.max(cb).min(ew));
+    let (r_lo, r_hi) = (ra.min(rb), ra.max(rb).min(eh));
+    if !(ca.max(cb) > c_lo && ra.max(rb) > r_lo) {
         let cx = (xmin + xmax) / 2.0;
         let cy = (ymin + ymax) / 2.0;
         return point_value(grid, band, cx, cy).map(f64::from);
@@ -81,6 +83,7 @@ mod tests {
             height,
             geotransform: [100.0, 0.5, 0.0, 200.0, 0.0, -0.5],
             crs_wkt: String::new(),
+            partial_px: None,
         }
     }
 

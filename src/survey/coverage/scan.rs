@@ -61,7 +61,9 @@ pub(super) fn oriented_pixel_rings(
     Ok(out)
 }
 
-/// Calls `f(row, col, covered area in pixels)` for every grid pixel the rings cover.
+/// Calls `f(row, col, covered area in pixels)` for every grid pixel the rings cover,
+/// counting only the part of a partial edge pixel that lies on the data
+/// ([`Grid::extent_px`]).
 pub(super) fn for_each_pixel(
     grid: &Grid,
     rings: &[Vec<[f64; 2]>],
@@ -87,13 +89,21 @@ pub(super) fn for_each_pixel(
         return;
     }
     let mut acc = vec![0.0f64; c1 - c0];
+    // The data's extent: partial last cells count only their part over the data.
+    let (ew, eh) = grid.extent_px();
+    let clip_x = ew < grid.width as f64;
     let (mut tmp, mut strip) = (Vec::new(), Vec::new());
     for row in r0..r1 {
         acc.iter_mut().for_each(|a| *a = 0.0);
         let y0 = row as f64;
+        let y1 = (y0 + 1.0).min(eh);
         for ring in rings {
             clip_half_plane(ring, 1, y0, true, &mut tmp);
-            clip_half_plane(&tmp, 1, y0 + 1.0, false, &mut strip);
+            clip_half_plane(&tmp, 1, y1, false, &mut strip);
+            if clip_x {
+                std::mem::swap(&mut tmp, &mut strip);
+                clip_half_plane(&tmp, 0, ew, false, &mut strip);
+            }
             accumulate_columns(&strip, y0, c0, &mut acc);
         }
         for (i, &a) in acc.iter().enumerate() {

@@ -14,6 +14,7 @@ fn unit_grid(width: usize, height: usize) -> Grid {
         height,
         geotransform: [0.0, 1.0, 0.0, height as f64, 0.0, -1.0],
         crs_wkt: String::new(),
+        partial_px: None,
     }
 }
 
@@ -156,6 +157,7 @@ fn random_polygons_against_supersampling() {
         height: 10,
         geotransform: [500_000.0, 0.5, 0.0, 6_000_005.0, 0.0, -0.5],
         crs_wkt: String::new(),
+        partial_px: None,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let n_sub = 64;
@@ -229,5 +231,45 @@ proptest! {
         prop_assert!((cov.in_grid_area_m2 - poly.area_m2()).abs() < 1e-9);
         prop_assert!((cov.area_m2 - poly.area_m2()).abs() < 1e-9);
         prop_assert!(cov.weights.iter().all(|w| w.area_m2 > 0.0 && w.area_m2 <= 1.0));
+    }
+}
+
+/// Issue 10, item 4: on a grid whose last column and row are partial (a DSM that is not
+/// a whole number of cells), each pixel's weight is the zone's area over the part of
+/// the pixel that lies on the data, checked by supersampling.
+#[test]
+fn partial_edge_pixels_weigh_only_their_data() {
+    let mut grid = unit_grid(4, 3);
+    grid.partial_px = Some((3.25, 2.5));
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for _ in 0..20 {
+        let ring = star(&mut rng, 2.0, 1.5, 0.5, 2.5, 9);
+        let parts = [Polygon::new(ring, vec![])];
+        let w = weight_map(&grid, &parts);
+        let n = 200;
+        for row in 0..3 {
+            for col in 0..4 {
+                // Supersample the pixel, counting only points on the data: x < 3.25 and,
+                // rows counted down from the top edge at y = 3, row < 2.5.
+                let mut hits = 0;
+                for j in 0..n {
+                    for i in 0..n {
+                        let px = col as f64 + (i as f64 + 0.5) / n as f64;
+                        let pr = row as f64 + (j as f64 + 0.5) / n as f64;
+                        if px < 3.25 && pr < 2.5 && inside(&parts, px, 3.0 - pr) {
+                            hits += 1;
+                        }
+                    }
+                }
+                let want = hits as f64 / (n * n) as f64;
+                assert!(
+                    (w[(row, col)] - want).abs() < 0.02,
+                    "pixel ({row}, {col}): {} vs {want}",
+                    w[(row, col)]
+                );
+            }
+        }
+        let cov = pixel_coverage(&grid, &parts).unwrap();
+        assert!(cov.in_grid_area_m2 <= 3.25 * 2.5 + 1e-9);
     }
 }
