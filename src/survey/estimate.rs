@@ -5,9 +5,13 @@
 //! Three estimators, each for one zone:
 //! - [`horvitz_thompson`]: from the detectabilities p_i of the n found items,
 //!   `N̂ = Σ 1/p_i`, variance `Σ (1 − p_i)/p_i²`;
-//! - [`per_area`]: from the found count and the zone's mean detectability D̄, `n / D̄`;
+//! - [`per_area_by_class`]: each found item over its own class's mean detectability over
+//!   the zone, `Σ_c n_c / D̄_c` (`n / D̄` for one class);
 //! - [`upper_bound`]: the largest N still consistent at 95 % with finding only n,
 //!   `max N with P(Binomial(N, D̄) ≤ n) ≥ 0.05`.
+//!
+//! A zone's D̄ counts ground that was not imaged (outside the raster, nodata, masked)
+//! as detectability 0: nothing there could have been seen.
 
 use serde::Serialize;
 use statrs::distribution::{Binomial, DiscreteCDF};
@@ -25,11 +29,12 @@ pub const DEFAULT_UPPER_BOUND_CAP: u64 = 10_000_000;
 /// The Horvitz–Thompson estimate of a zone's total from its detections.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct HorvitzThompson {
-    /// Detections whose detectability was usable (finite, ≥ 0); the sums run over these.
+    /// Detections in the sums: every one found.
     pub n_used: usize,
-    /// Detections with a NaN, infinite or negative detectability, left out of the sums.
-    pub n_invalid: usize,
-    /// Detectabilities raised to the floor (they were below it).
+    /// Detections where the map has no value (NaN, infinite or negative: nodata or
+    /// unimaged ground), counted at the floor like any detectability below it.
+    pub n_no_value: usize,
+    /// Detectabilities raised to the floor (they were below it, or had no value).
     pub n_floored: usize,
     /// Detectabilities above 1, lowered to 1.
     pub n_clamped: usize,
@@ -47,10 +52,11 @@ pub struct HorvitzThompson {
 
 /// Horvitz–Thompson over the detectabilities `p` (0–1) of the found items.
 ///
-/// Each p_i below `floor` is raised to it and counted in `n_floored`; above 1 it is set
-/// to 1 (`n_clamped`); NaN, infinite or negative values are counted in `n_invalid` and
-/// left out. `floor` itself is taken in `[MIN_FLOOR, 1]` (NaN gives the default 0.05).
-/// With no usable detection everything is 0.
+/// Every found item counts, so `N̂ ≥ n` always. Each p_i below `floor` is raised to it
+/// and counted in `n_floored`; above 1 it is set to 1 (`n_clamped`); NaN, infinite or
+/// negative values (no detectability there: nodata or unimaged ground) are taken as 0,
+/// hence the floor, and also counted in `n_no_value`. `floor` itself is taken in
+/// `[MIN_FLOOR, 1]` (NaN gives the default 0.05). With no detection everything is 0.
 ///
 /// ```
 /// use clearsight::survey::estimate::horvitz_thompson;
@@ -66,7 +72,7 @@ pub fn horvitz_thompson(p: &[f64], floor: f64) -> HorvitzThompson {
     };
     let mut ht = HorvitzThompson {
         n_used: 0,
-        n_invalid: 0,
+        n_no_value: 0,
         n_floored: 0,
         n_clamped: 0,
         floor,
@@ -75,11 +81,16 @@ pub fn horvitz_thompson(p: &[f64], floor: f64) -> HorvitzThompson {
         variance: 0.0,
         std_error: 0.0,
     };
-    for &raw in p {
-        if !raw.is_finite() || raw < 0.0 {
-            ht.n_invalid += 1;
-            continue;
-        }
+    // Summed in a fixed order, so the figure never depends on the input's order.
+    let mut ordered = p.to_vec();
+    ordered.sort_by(f64::total_cmp);
+    for raw in ordered {
+        let raw = if !raw.is_finite() || raw < 0.0 {
+            ht.n_no_value += 1;
+            0.0
+        } else {
+            raw
+        };
         let pi = if raw < floor {
             ht.n_floored += 1;
             floor
@@ -105,6 +116,59 @@ pub fn per_area(n: usize, d_mean: Option<f64>) -> Option<(f64, f64)> {
     let d = usable_mean(d_mean)?;
     let total = n as f64 / d;
     Some((total, (total - n as f64).max(0.0)))
+}
+
+/// The per-area figures of a zone whose found items may be of several classes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PerArea {
+    /// `Σ_i 1 / D̄_c(i)`: each found item over its own class's mean detectability over
+    /// the zone (`n / D̄` when all are of one class).
+    pub expected_total: f64,
+    /// `expected_total − n` (≥ 0).
+    pub expected_undetected: f64,
+    /// The mean detectability behind the figures: `n / expected_total` when something
+    /// was found (the harmonic mean of the found items' class D̄), else the reference
+    /// class's D̄. The upper bound and P(miss) use it, so all per-area figures agree.
+    pub effective_detectability: f64,
+}
+
+/// Per-area figures from `found_class_means`, the zone's mean detectability (0–1) of
+/// each found item's own class, one entry per found item, and `reference`, the
+/// reference class's D̄ (used when nothing was found).
+///
+/// `None` when a needed D̄ is unknown, NaN or ≤ 0 (a find on a class the zone shows no
+/// detectability for, or nothing found on a zone with nothing imaged): no finite number
+/// is consistent with the evidence then. D̄ above 1 is taken as 1.
+///
+/// ```
+/// use clearsight::survey::estimate::per_area_by_class;
+/// // Two items of a class seen at 0.5 and one of a class seen at 0.25: 2/0.5 + 1/0.25 = 8.
+/// let p = per_area_by_class(&[0.5, 0.5, 0.25], Some(0.9)).unwrap();
+/// assert!((p.expected_total - 8.0).abs() < 1e-12);
+/// assert!((p.effective_detectability - 3.0 / 8.0).abs() < 1e-12);
+/// ```
+pub fn per_area_by_class(found_class_means: &[f64], reference: Option<f64>) -> Option<PerArea> {
+    if found_class_means.is_empty() {
+        let d = usable_mean(reference)?;
+        return Some(PerArea {
+            expected_total: 0.0,
+            expected_undetected: 0.0,
+            effective_detectability: d,
+        });
+    }
+    let mut ordered = Vec::with_capacity(found_class_means.len());
+    for &m in found_class_means {
+        ordered.push(usable_mean(Some(m))?);
+    }
+    // Summed in a fixed order, so the figure never depends on the input's order.
+    ordered.sort_by(f64::total_cmp);
+    let total: f64 = ordered.iter().map(|d| 1.0 / d).sum();
+    let n = ordered.len() as f64;
+    Some(PerArea {
+        expected_total: total,
+        expected_undetected: (total - n).max(0.0),
+        effective_detectability: (n / total).min(1.0),
+    })
 }
 
 /// D̄ as the estimators use it: `None` unless finite and positive, at most 1.
@@ -267,23 +331,27 @@ mod tests {
         // (1 − 0.1) / 0.1² = 90.
         assert!((ht.variance - 90.0).abs() < 1e-9);
         assert!((ht.std_error - 90f64.sqrt()).abs() < 1e-9);
-        assert_eq!((ht.n_floored, ht.n_clamped, ht.n_invalid), (0, 0, 0));
+        assert_eq!((ht.n_floored, ht.n_clamped, ht.n_no_value), (0, 0, 0));
         let (total, missed) = per_area(1, Some(0.1)).unwrap();
         assert!((total - 10.0).abs() < 1e-12 && (missed - 9.0).abs() < 1e-12);
     }
 
     #[test]
     fn floors_clamps_and_invalid_values_are_reported() {
-        // 0.01 floored to 0.05 → 20; 1.3 clamped to 1 → 1; NaN and −0.2 left out.
+        // 0.01 floored to 0.05 → 20; 1.3 clamped to 1 → 1; NaN and −0.2 (no value)
+        // taken as 0, hence floored → 20 each: every found item counts.
         let ht = horvitz_thompson(&[0.01, 1.3, f64::NAN, -0.2], 0.05);
         assert_eq!(
-            (ht.n_used, ht.n_floored, ht.n_clamped, ht.n_invalid),
-            (2, 1, 1, 2)
+            (ht.n_used, ht.n_floored, ht.n_clamped, ht.n_no_value),
+            (4, 3, 1, 2)
         );
-        assert!((ht.expected_total - 21.0).abs() < 1e-12);
-        assert!((ht.expected_undetected - 19.0).abs() < 1e-12);
-        // (1 − 0.05) / 0.05² = 380, plus 0 for p = 1.
-        assert!((ht.variance - 380.0).abs() < 1e-9);
+        assert!((ht.expected_total - 61.0).abs() < 1e-12);
+        assert!((ht.expected_undetected - 57.0).abs() < 1e-12);
+        // 3 × (1 − 0.05) / 0.05² = 1140, plus 0 for p = 1.
+        assert!((ht.variance - 1140.0).abs() < 1e-9);
+        // Issue 10, item 9: a find on a nodata cell never leaves N̂ below the count found.
+        let two = horvitz_thompson(&[0.9, f64::NAN], 0.05);
+        assert!(two.expected_total >= 2.0, "{}", two.expected_total);
         let zero_floor = horvitz_thompson(&[0.0], 0.0);
         assert_eq!(zero_floor.floor, MIN_FLOOR);
         assert!(zero_floor.expected_total.is_finite());
@@ -366,14 +434,55 @@ mod tests {
         }
     }
 
+    #[test]
+    fn per_area_divides_each_find_by_its_own_class() {
+        // Issue 10, item 2: ten 6.1 cm items where that class is seen at 0.96 and the
+        // 2 cm reference at 0.3: 10 / 0.96 ≈ 10.4, not 10 / 0.3 ≈ 33.
+        let p = per_area_by_class(&[0.96; 10], Some(0.3)).unwrap();
+        assert!((p.expected_total - 10.0 / 0.96).abs() < 1e-9);
+        assert!((p.effective_detectability - 0.96).abs() < 1e-12);
+        let ub = upper_bound(10, Some(p.effective_detectability), 0.05, 1000).unwrap();
+        assert_eq!(ub.count, bound_by_walking(10, 0.96, 0.05));
+        assert!(ub.count <= 13, "{}", ub.count);
+        // Nothing found: the reference class's D̄.
+        let none = per_area_by_class(&[], Some(0.3)).unwrap();
+        assert_eq!(
+            (none.expected_total, none.effective_detectability),
+            (0.0, 0.3)
+        );
+        // Unknowable: a find where its class is not seen, or nothing imaged.
+        assert_eq!(per_area_by_class(&[0.5, 0.0], Some(0.9)), None);
+        assert_eq!(per_area_by_class(&[], Some(0.0)), None);
+        // One class: the classic n / D̄.
+        let one = per_area_by_class(&[0.25, 0.25], Some(0.25)).unwrap();
+        assert_eq!(
+            Some((one.expected_total, one.expected_undetected)),
+            per_area(2, Some(0.25))
+        );
+    }
+
     proptest! {
+        #[test]
+        fn per_area_ignores_the_order_of_the_finds(
+            mut d in proptest::collection::vec(0.01f64..1.0, 1..30),
+            seed in 0u64..1000,
+        ) {
+            let a = per_area_by_class(&d, None).unwrap();
+            let n = d.len();
+            d.rotate_left((seed as usize) % n);
+            d.swap(0, (seed as usize / 7) % n);
+            prop_assert_eq!(per_area_by_class(&d, None).unwrap(), a);
+            prop_assert!(a.expected_total >= n as f64 - 1e-9);
+        }
+
         #[test]
         fn estimates_never_fall_below_the_found_count(
             p in proptest::collection::vec(-0.5f64..1.5, 0..40),
             d in 0.001f64..1.0,
         ) {
             let ht = horvitz_thompson(&p, DEFAULT_MIN_DETECTABILITY);
-            prop_assert!(ht.expected_total >= ht.n_used as f64);
+            prop_assert_eq!(ht.n_used, p.len());
+            prop_assert!(ht.expected_total >= p.len() as f64 - 1e-9);
             prop_assert!(ht.expected_undetected >= 0.0 && ht.variance >= 0.0);
             let (total, _) = per_area(p.len(), Some(d)).unwrap();
             prop_assert!(total >= p.len() as f64 - 1e-9);

@@ -11,7 +11,7 @@ use crate::grid::Grid;
 use crate::items::{Footprint, Item, Zone};
 use crate::join::ZoneIndex;
 use crate::model::ObjectClass;
-use crate::survey::coverage::{pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
+use crate::survey::coverage::{area_mean, pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
 use crate::survey::sample::{box_mean, point_value};
 use crate::survey::zone::{
     estimate_zone, priority_order, EstimateParams, RankBy, ZoneEstimate, ZoneInput,
@@ -70,7 +70,7 @@ pub enum Status {
     Used,
     /// Score below `--min-score`.
     BelowMinScore,
-    /// Centre outside the raster.
+    /// Centre outside the raster's data extent.
     OutsideRaster,
 }
 
@@ -83,6 +83,9 @@ pub struct DetectionResult {
     pub status: Status,
     /// The class whose band was sampled.
     pub class_used: String,
+    /// Index of that class in [`Layers::classes`].
+    #[serde(skip)]
+    pub layer: usize,
     /// Whether its own class was in the model.
     pub class_known: bool,
     /// Detectability at the box centre.
@@ -102,7 +105,8 @@ pub struct ZoneLayers {
     pub fcover_pct: Option<ZoneRasterStats>,
     /// Detectability for the reference class, 0–1.
     pub detectability: ZoneRasterStats,
-    /// Mean detectability per class (name → D̄).
+    /// Mean detectability per class over the zone's whole area, unimaged ground
+    /// counted as 0 (name → D̄).
     pub detectability_by_class: BTreeMap<String, Option<f64>>,
 }
 
@@ -134,7 +138,8 @@ pub struct DetectionCounts {
     pub below_min_score: usize,
     /// Outside the raster.
     pub outside_raster: usize,
-    /// Used detections whose centre has no detectability value (nodata cell).
+    /// Used detections whose centre has no detectability value (nodata cell): counted
+    /// as found, at the Horvitz–Thompson floor.
     pub no_detectability: usize,
     /// Unknown class labels → count (sampled on the reference class).
     pub unknown_classes: BTreeMap<String, usize>,
@@ -147,11 +152,11 @@ pub struct SiteAnalysis {
     pub site: ZoneResult,
     /// Zones in priority order.
     pub zones: Vec<ZoneResult>,
-    /// Every detection, in input order.
+    /// Every detection, in the order given (the readers' canonical order).
     pub detections: Vec<DetectionResult>,
     /// Counts.
     pub counts: DetectionCounts,
-    /// Zones left out (no overlap with the raster, or nothing valid under them).
+    /// Zones left out: they do not overlap the raster's data extent at all.
     pub zones_outside: Vec<String>,
 }
 
@@ -188,7 +193,6 @@ fn sample_detections(
     detections: &[Item],
     params: &SiteParams,
 ) -> (Vec<DetectionResult>, DetectionCounts) {
-    let (xmin, ymin, xmax, ymax) = layers.grid.bounds();
     let mut counts = DetectionCounts {
         total: detections.len(),
         ..Default::default()
@@ -204,7 +208,7 @@ fn sample_detections(
                 .or_default() += 1;
         }
         let (cx, cy) = d.footprint.centre();
-        let inside = cx >= xmin && cx < xmax && cy > ymin && cy <= ymax;
+        let inside = layers.grid.holds(cx, cy);
 
         let status = if d.score.is_some_and(|s| s < params.min_score) {
             Status::BelowMinScore
@@ -236,6 +240,7 @@ fn sample_detections(
             item: d.clone(),
             status,
             class_used: layer.class.name.clone(),
+            layer: li,
             class_known: known,
             detectability_centre: centre,
             detectability_box: boxed,
@@ -258,15 +263,17 @@ fn zone_result(
     })?;
     let reference = &layers.classes[layers.reference];
     let det_stats = raster_stats(reference.detectability, &cov);
+    // D̄ per class over the whole zone: unimaged ground is ground where nothing was seen.
+    let class_means: Vec<Option<f64>> = layers
+        .classes
+        .iter()
+        .map(|l| area_mean(l.detectability, &cov))
+        .collect();
     let by_class = layers
         .classes
         .iter()
-        .map(|l| {
-            (
-                l.class.name.clone(),
-                raster_stats(l.detectability, &cov).summary.map(|s| s.mean),
-            )
-        })
+        .zip(&class_means)
+        .map(|(l, m)| (l.class.name.clone(), *m))
         .collect();
     let mut found_by_class = BTreeMap::new();
     for d in dets {
@@ -280,13 +287,18 @@ fn zone_result(
                 .unwrap_or(f64::NAN)
         })
         .collect();
-    let mean = det_stats.summary.map(|s| s.mean);
+    let found_class_mean: Vec<f64> = dets
+        .iter()
+        .map(|d| class_means[d.layer].unwrap_or(0.0))
+        .collect();
     let estimate = estimate_zone(
         &ZoneInput {
             id: &zone.id,
             area_m2: cov.area_m2,
             detection_p: &p,
-            mean_detectability: mean,
+            found_class_mean: &found_class_mean,
+            mean_detectability: class_means[layers.reference],
+            imaged_fraction: det_stats.valid_fraction,
         },
         &params.estimate,
     );
@@ -305,6 +317,17 @@ fn zone_result(
     })
 }
 
+/// Whether a zone touches the raster's data extent at all (by bounding box, then by
+/// area inside it).
+fn overlaps_data(layers: &Layers, zone: &Zone) -> bool {
+    let (a, b, c, d) = layers.grid.bounds();
+    let (za, zb, zc, zd) = zone.bbox();
+    if zc < a || za > c || zd < b || zb > d {
+        return false;
+    }
+    pixel_coverage(layers.grid, &polygons(zone)).is_ok_and(|cov| cov.in_grid_area_m2 > 0.0)
+}
+
 /// Runs the analysis.
 ///
 /// # Errors
@@ -316,10 +339,9 @@ pub fn analyse(
     params: &SiteParams,
 ) -> Result<SiteAnalysis, SiteError> {
     let (mut dets, counts) = sample_detections(layers, detections, params);
-    let (xmin, ymin, xmax, ymax) = layers.grid.bounds();
     let outside = |d: &Item| {
         let (x, y) = d.footprint.centre();
-        !(x >= xmin && x < xmax && y > ymin && y <= ymax)
+        !layers.grid.holds(x, y)
     };
     if !detections.is_empty() && detections.iter().all(outside) {
         return Err(SiteError::AllOutside(detections.len()));
@@ -339,15 +361,15 @@ pub fn analyse(
     let mut results = Vec::with_capacity(zones.len());
     let mut outside = Vec::new();
     for (z, members) in zones.iter().zip(&per_zone) {
-        let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
-        let r = zone_result(layers, z, &ds, params)?;
-        if r.layers.detectability.summary.is_none() {
+        if !overlaps_data(layers, z) {
             outside.push(z.name.clone());
-        } else {
-            results.push(r);
+            continue;
         }
+        let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
+        results.push(zone_result(layers, z, &ds, params)?);
     }
-    if !zones.is_empty() && results.is_empty() {
+    let imaged = |r: &ZoneResult| r.layers.detectability.summary.is_some();
+    if !zones.is_empty() && !results.iter().any(imaged) {
         return Err(SiteError::NoZoneOverlaps(zones.len()));
     }
     let estimates: Vec<ZoneEstimate> = results.iter().map(|r| r.estimate.clone()).collect();
@@ -386,6 +408,7 @@ mod tests {
             height: 2,
             geotransform: [0.0, 1.0, 0.0, 2.0, 0.0, -1.0],
             crs_wkt: String::new(),
+            partial_px: None,
         }
     }
 
@@ -454,10 +477,12 @@ mod tests {
         assert_eq!(a.counts.unknown_classes.get("X"), Some(&1));
         assert_eq!(a.detections[1].detectability_centre, Some(0.7f32 as f64));
         assert_eq!(a.detections[0].zones, vec!["A2".to_string()]);
-        // Right zone A2: D̄ over its 3 valid cells = (0.1 + 0.1 + 0.5) / 3, one found at p = 0.1.
+        // Right zone A2: D̄ over its 4 cells, the nodata one counted as unseen (0):
+        // (0.1 + 0.1 + 0.5 + 0) / 4, one found at p = 0.1.
         let right = a.zones.iter().find(|z| z.id == "A2").unwrap();
-        let d = (0.1f32 as f64 + 0.1f32 as f64 + 0.5f32 as f64) / 3.0;
+        let d = (0.1f32 as f64 + 0.1f32 as f64 + 0.5f32 as f64) / 4.0;
         assert!((right.estimate.mean_detectability.unwrap() - d).abs() < 1e-9);
+        assert_eq!(right.estimate.imaged_fraction, Some(0.75));
         assert!(
             (right.estimate.horvitz_thompson.expected_total - 1.0 / 0.1f32 as f64).abs() < 1e-6
         );

@@ -6,8 +6,8 @@ use std::cmp::Ordering;
 use serde::Serialize;
 
 use crate::survey::estimate::{
-    horvitz_thompson, p_miss, per_area, upper_bound, HorvitzThompson, UpperBound, DEFAULT_ALPHA,
-    DEFAULT_MIN_DETECTABILITY, DEFAULT_UPPER_BOUND_CAP,
+    horvitz_thompson, p_miss, per_area_by_class, upper_bound, HorvitzThompson, UpperBound,
+    DEFAULT_ALPHA, DEFAULT_MIN_DETECTABILITY, DEFAULT_UPPER_BOUND_CAP,
 };
 
 /// Square metres in a hectare.
@@ -41,11 +41,17 @@ pub struct ZoneInput<'a> {
     pub id: &'a str,
     /// The zone's area, m².
     pub area_m2: f64,
-    /// Detectability (0–1) at each found item, one per detection counted in the zone.
+    /// Detectability (0–1) at each found item for its own class, one per detection
+    /// counted in the zone; NaN where the map has no value.
     pub detection_p: &'a [f64],
-    /// The zone's area-weighted mean detectability D̄ (0–1); `None` when unknown (no
-    /// valid pixel under the zone).
+    /// The zone's mean detectability of each found item's own class (0–1, unimaged
+    /// ground counted as 0), in the order of `detection_p`.
+    pub found_class_mean: &'a [f64],
+    /// The zone's area-weighted mean detectability D̄ of the reference class (0–1),
+    /// unimaged ground counted as 0; `None` for a zone of zero area.
     pub mean_detectability: Option<f64>,
+    /// Share of the zone's area with a detectability value (imaged and valid), 0–1.
+    pub imaged_fraction: Option<f64>,
 }
 
 /// Every missed-mine figure of one zone (DOMAIN.md, "What was missed").
@@ -57,18 +63,26 @@ pub struct ZoneEstimate {
     pub area_m2: f64,
     /// Items found: every detection counted in the zone, whatever its detectability.
     pub n_found: usize,
-    /// D̄, the zone's area-weighted mean detectability (0–1); `None` when unknown.
+    /// D̄, the zone's area-weighted mean detectability of the reference class (0–1),
+    /// unimaged ground counted as 0; `None` for a zone of zero area.
     pub mean_detectability: Option<f64>,
+    /// Share of the zone's area that was imaged with a valid detectability, 0–1.
+    pub imaged_fraction: Option<f64>,
+    /// The D̄ the per-area figures, the bound and P(miss) use: the harmonic mean of the
+    /// found items' own-class D̄, or the reference D̄ when nothing was found
+    /// ([`crate::survey::estimate::PerArea`]); `None` when no finite figure exists.
+    pub effective_detectability: Option<f64>,
     /// Per detection: `N̂ = Σ 1/p_i` with its variance, floors and clamps.
     pub horvitz_thompson: HorvitzThompson,
-    /// Per area: `n / D̄`; `None` when D̄ is unknown or 0.
+    /// Per area: `Σ_c n_c / D̄_c`; `None` when a needed D̄ is 0 (nothing imaged).
     pub per_area_expected_total: Option<f64>,
-    /// Per area: `n / D̄ − n`; `None` when D̄ is unknown or 0.
+    /// Per area: `Σ_c n_c / D̄_c − n`; `None` when a needed D̄ is 0.
     pub per_area_expected_undetected: Option<f64>,
-    /// Largest count present still consistent with finding `n_found` at D̄ (95 % by
-    /// default); `None` when D̄ is unknown or 0.
+    /// Largest count present still consistent with finding `n_found` at the effective
+    /// D̄ (95 % by default); `None` when no finite bound exists (nothing imaged).
     pub upper_bound: Option<UpperBound>,
-    /// `1 − D̄`: probability that an item present was missed; `None` when D̄ is unknown.
+    /// `1 − D̄` (effective): probability that an item present was missed; `None` when
+    /// unknown.
     pub p_miss: Option<f64>,
     /// Found items per hectare; `None` for a zone of zero area.
     pub found_per_ha: Option<f64>,
@@ -81,29 +95,38 @@ pub struct ZoneEstimate {
 /// ```
 /// use clearsight::survey::zone::{estimate_zone, EstimateParams, ZoneInput};
 /// let z = estimate_zone(
-///     &ZoneInput { id: "A", area_m2: 10_000.0, detection_p: &[0.1], mean_detectability: Some(0.1) },
+///     &ZoneInput {
+///         id: "A",
+///         area_m2: 10_000.0,
+///         detection_p: &[0.1],
+///         found_class_mean: &[0.1],
+///         mean_detectability: Some(0.1),
+///         imaged_fraction: Some(1.0),
+///     },
 ///     &EstimateParams::default(),
 /// );
 /// assert_eq!(z.per_area_expected_undetected, Some(9.0));
 /// ```
 pub fn estimate_zone(input: &ZoneInput, params: &EstimateParams) -> ZoneEstimate {
     let n = input.detection_p.len();
-    let d = input.mean_detectability;
-    let per_area = per_area(n, d);
+    let per_area = per_area_by_class(input.found_class_mean, input.mean_detectability);
+    let d = per_area.map(|p| p.effective_detectability);
     let hectares =
         (input.area_m2.is_finite() && input.area_m2 > 0.0).then_some(input.area_m2 / M2_PER_HA);
     ZoneEstimate {
         id: input.id.to_string(),
         area_m2: input.area_m2,
         n_found: n,
-        mean_detectability: d,
+        mean_detectability: input.mean_detectability,
+        imaged_fraction: input.imaged_fraction,
+        effective_detectability: d,
         horvitz_thompson: horvitz_thompson(input.detection_p, params.min_detectability),
-        per_area_expected_total: per_area.map(|p| p.0),
-        per_area_expected_undetected: per_area.map(|p| p.1),
+        per_area_expected_total: per_area.map(|p| p.expected_total),
+        per_area_expected_undetected: per_area.map(|p| p.expected_undetected),
         upper_bound: upper_bound(n, d, params.alpha, params.upper_bound_cap),
-        p_miss: p_miss(d),
+        p_miss: p_miss(d).or_else(|| (input.area_m2 > 0.0).then_some(1.0)),
         found_per_ha: hectares.map(|ha| n as f64 / ha),
-        expected_per_ha: hectares.zip(per_area).map(|(ha, p)| p.0 / ha),
+        expected_per_ha: hectares.zip(per_area).map(|(ha, p)| p.expected_total / ha),
     }
 }
 
@@ -122,24 +145,25 @@ pub enum RankBy {
 ///
 /// Zones are ranked by expected undetected (the estimator `by` names) descending, then
 /// by upper bound descending (a capped bound counts as its cap), then by `id`, then by
-/// position in `zones`, so the order is total and deterministic. A missing figure (D̄
-/// unknown or 0) ranks below every known one.
+/// position in `zones`, so the order is total and deterministic. A zone of positive
+/// area without a finite figure (nothing imaged where it matters: no number present is
+/// ruled out) ranks above every finite one; a zone of zero area ranks last.
 ///
 /// # Runtime
 /// O(z log z) for z zones.
 pub fn priority_order(zones: &[ZoneEstimate], by: RankBy) -> Vec<usize> {
+    let unbounded =
+        |z: &ZoneEstimate, v: Option<f64>| v.or_else(|| (z.area_m2 > 0.0).then_some(f64::INFINITY));
     let undetected = |z: &ZoneEstimate| match by {
-        RankBy::PerArea => z.per_area_expected_undetected,
+        RankBy::PerArea => unbounded(z, z.per_area_expected_undetected),
         RankBy::HorvitzThompson => Some(z.horvitz_thompson.expected_undetected),
     };
+    let ub = |z: &ZoneEstimate| unbounded(z, z.upper_bound.map(|u| u.count as f64));
     let mut order: Vec<usize> = (0..zones.len()).collect();
     order.sort_by(|&a, &b| {
         let (za, zb) = (&zones[a], &zones[b]);
         descending(undetected(za), undetected(zb))
-            .then_with(|| {
-                let ub = |z: &ZoneEstimate| z.upper_bound.map(|u| u.count as f64);
-                descending(ub(za), ub(zb))
-            })
+            .then_with(|| descending(ub(za), ub(zb)))
             .then_with(|| za.id.cmp(&zb.id))
             .then_with(|| a.cmp(&b))
     });
@@ -162,11 +186,14 @@ mod tests {
     use super::*;
 
     fn zone(id: &str, p: &[f64], d: Option<f64>) -> ZoneEstimate {
+        let means = vec![d.unwrap_or(0.0); p.len()];
         let input = ZoneInput {
             id,
             area_m2: 5_000.0,
             detection_p: p,
+            found_class_mean: &means,
             mean_detectability: d,
+            imaged_fraction: Some(1.0),
         };
         estimate_zone(&input, &EstimateParams::default())
     }
@@ -197,28 +224,32 @@ mod tests {
                 capped: false
             })
         );
-        let unknown = zone("nodata", &[], None);
-        assert_eq!((unknown.upper_bound, unknown.p_miss), (None, None));
+        // Nothing imaged: no finite bound, and anything present was missed.
+        let unseen = zone("nodata", &[], Some(0.0));
+        assert_eq!((unseen.upper_bound, unseen.p_miss), (None, Some(1.0)));
         let flat = estimate_zone(
             &ZoneInput {
                 id: "line",
                 area_m2: 0.0,
                 detection_p: &[],
-                mean_detectability: Some(0.5),
+                found_class_mean: &[],
+                mean_detectability: None,
+                imaged_fraction: None,
             },
             &EstimateParams::default(),
         );
         assert_eq!((flat.found_per_ha, flat.expected_per_ha), (None, None));
+        assert_eq!(flat.p_miss, None);
     }
 
     #[test]
     fn priority_ranks_by_undetected_then_bound_then_id() {
         let zones = vec![
-            zone("b", &[], Some(0.5)),       // 0 missed, bound 4
-            zone("high", &[0.2], Some(0.2)), // 4 missed
-            zone("unknown", &[0.5], None),   // no per-area figure
-            zone("a", &[], Some(0.5)),       // ties with "b" on both: id decides
-            zone("c", &[], Some(0.1)),       // 0 missed, bound 28
+            zone("b", &[], Some(0.5)),         // 0 missed, bound 4
+            zone("high", &[0.2], Some(0.2)),   // 4 missed
+            zone("unseen", &[0.5], Some(0.0)), // nothing imaged: unbounded
+            zone("a", &[], Some(0.5)),         // ties with "b" on both: id decides
+            zone("c", &[], Some(0.1)),         // 0 missed, bound 28
         ];
         let ids = |o: Vec<usize>| {
             o.into_iter()
@@ -227,12 +258,12 @@ mod tests {
         };
         assert_eq!(
             ids(priority_order(&zones, RankBy::PerArea)),
-            ["high", "c", "a", "b", "unknown"]
+            ["unseen", "high", "c", "a", "b"]
         );
-        // Horvitz–Thompson: "high" 4 missed, "unknown" 1, the empty zones 0.
+        // Horvitz–Thompson: "high" 4 missed, "unseen" 1, the empty zones 0.
         assert_eq!(
             ids(priority_order(&zones, RankBy::HorvitzThompson)),
-            ["high", "unknown", "c", "a", "b"]
+            ["high", "unseen", "c", "a", "b"]
         );
         assert!(priority_order(&[], RankBy::PerArea).is_empty());
     }

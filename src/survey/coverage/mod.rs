@@ -175,6 +175,28 @@ pub fn raster_stats(band: ArrayView2<f32>, coverage: &PixelCoverage) -> ZoneRast
     }
 }
 
+/// The mean of `band` (0–1 detectability, NaN = nodata) over the zone's *whole* area,
+/// every part without a value (outside the grid, nodata, masked) counted as 0: ground
+/// that was not imaged is ground where nothing could be seen (issue 10, item 1).
+/// `None` for a zone of zero area.
+///
+/// # Runtime
+/// O(P) for the P covered pixels.
+pub fn area_mean(band: ArrayView2<f32>, coverage: &PixelCoverage) -> Option<f64> {
+    if coverage.area_m2.is_nan() || coverage.area_m2 <= 0.0 {
+        return None;
+    }
+    let sum: f64 = coverage
+        .weights
+        .iter()
+        .filter_map(|w| {
+            let v = *band.get((w.row, w.col))?;
+            v.is_finite().then_some(v as f64 * w.area_m2)
+        })
+        .sum();
+    Some((sum / coverage.area_m2).clamp(0.0, 1.0))
+}
+
 /// [`pixel_coverage`] then [`raster_stats`]: the zone statistics of one band. To
 /// summarise several bands over one zone, compute the coverage once instead.
 ///
