@@ -82,8 +82,44 @@ pub struct Item {
     pub score: Option<f64>,
     /// Location in the raster's CRS.
     pub footprint: Footprint,
-    /// 1-based position in the input file (for messages).
+    /// 1-based position in the input file, for messages only: never written out, so
+    /// that no output depends on the file's order.
+    #[serde(skip)]
     pub feature: usize,
+}
+
+impl Item {
+    /// A total order on items that depends only on what an item is (its footprint,
+    /// class, score and id), never on where it stood in its file: the readers sort items
+    /// by it, so that every figure, tie-break and output order is the same under any
+    /// permutation of the input (issue 10, item 6). Points come before boxes; then the
+    /// footprint's coordinates (west, south, east, north), the class, the score and the id.
+    pub fn canonical_cmp(&self, other: &Item) -> std::cmp::Ordering {
+        let key = |i: &Item| {
+            let (a, b, c, d) = i.footprint.bbox();
+            (i.footprint.is_box(), [a, b, c, d])
+        };
+        let ((ba, ca), (bb, cb)) = (key(self), key(other));
+        ba.cmp(&bb)
+            .then_with(|| {
+                ca.iter()
+                    .zip(&cb)
+                    .map(|(x, y)| x.total_cmp(y))
+                    .find(|o| o.is_ne())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .then_with(|| self.class.cmp(&other.class))
+            .then_with(|| {
+                let s = |i: &Item| i.score.unwrap_or(f64::NEG_INFINITY);
+                s(self).total_cmp(&s(other))
+            })
+            .then_with(|| self.id.cmp(&other.id))
+    }
+}
+
+/// Sorts items into their canonical order ([`Item::canonical_cmp`]).
+pub fn sort_canonical(items: &mut [Item]) {
+    items.sort_by(Item::canonical_cmp);
 }
 
 /// A named zone: one or more polygons (each an exterior ring and holes), raster CRS.
@@ -130,12 +166,18 @@ pub fn grid_zones(extent: (f64, f64, f64, f64), size_m: f64) -> Vec<Zone> {
     let (xmin, ymin, xmax, ymax) = extent;
     let cols = ((xmax - xmin) / size_m).ceil().max(1.0) as usize;
     let rows = ((ymax - ymin) / size_m).ceil().max(1.0) as usize;
+    // Each grid line is computed once, so neighbours share their edges bit for bit and
+    // half-open membership gives every point of the extent to exactly one zone.
+    let xs: Vec<f64> = (0..=cols)
+        .map(|c| (xmin + c as f64 * size_m).min(xmax))
+        .collect();
+    let ys: Vec<f64> = (0..=rows)
+        .map(|r| (ymax - r as f64 * size_m).max(ymin))
+        .collect();
     let mut zones = Vec::with_capacity(rows * cols);
     for r in 0..rows {
         for c in 0..cols {
-            let x0 = xmin + c as f64 * size_m;
-            let y1 = ymax - r as f64 * size_m;
-            let (x1, y0) = ((x0 + size_m).min(xmax), (y1 - size_m).max(ymin));
+            let (x0, x1, y1, y0) = (xs[c], xs[c + 1], ys[r], ys[r + 1]);
             let name = format!("{}{}", row_label(r), c + 1);
             zones.push(Zone {
                 id: name.clone(),

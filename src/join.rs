@@ -36,7 +36,9 @@ impl ZoneIndex {
         }
     }
 
-    /// Indices of the zones a point lies in or on the boundary of, ascending.
+    /// Indices of the zones a point lies in, ascending; membership is half-open on the
+    /// boundary ([`crate::ring_index`]), so a point on an edge two zones share is in one
+    /// of them.
     pub fn zones_at(&self, x: f64, y: f64) -> Vec<usize> {
         let mut hits: Vec<usize> = self
             .tree
@@ -53,15 +55,18 @@ impl ZoneIndex {
 mod tests {
     use super::*;
     use crate::items::grid_zones;
-    use geo::{Intersects, Point};
+    use geo::{Contains, Point};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// Half-open membership, independently: strict containment of the point moved a
+    /// little east and a very little south.
     fn brute(zones: &[Zone], x: f64, y: f64) -> Vec<usize> {
+        let moved = Point::new(x + 1e-6, y - 1e-12);
         zones
             .iter()
             .enumerate()
-            .filter(|(_, z)| z.to_geo().intersects(&Point::new(x, y)))
+            .filter(|(_, z)| z.to_geo().contains(&moved))
             .map(|(i, _)| i)
             .collect()
     }
@@ -92,6 +97,23 @@ mod tests {
             let x = rng.random_range(-1.0..51.0);
             let y = rng.random_range(-1.0..31.0);
             assert_eq!(idx.zones_at(x, y), brute(&zones, x, y), "({x}, {y})");
+        }
+        // Issue 10, item 5: corners and edges of the 7 m grid are in one grid zone each.
+        let grid = zones.len() - 1;
+        for (x, y) in [
+            (7.0, 23.0),
+            (14.0, 16.0),
+            (7.0, 20.0),
+            (10.0, 23.0),
+            (0.0, 30.0),
+        ] {
+            let hits: Vec<usize> = idx
+                .zones_at(x, y)
+                .into_iter()
+                .filter(|&z| z < grid)
+                .collect();
+            assert_eq!(hits.len(), 1, "({x}, {y}): {hits:?}");
+            assert_eq!(hits, brute(&zones[..grid], x, y));
         }
         let l = zones.len() - 1;
         assert!(

@@ -1,6 +1,13 @@
 //! Point-in-polygon for polygons of any size: the edges in an R-tree, and a ray cast to
-//! the east that looks only at the edges the ray can meet. Points on a boundary count as
-//! inside, as `geo`'s `Intersects` has it; orientation tests use robust predicates.
+//! the east that looks only at the edges the ray can meet; orientation tests use robust
+//! predicates.
+//!
+//! Membership is half-open, so that the zones of a partition (polygons that share
+//! edges) never both claim a point on the edge between them (issue 10, item 5): a point
+//! on a boundary belongs to the polygon that lies east of it, or north of it on an east–
+//! west edge, exactly as the raster's pixels do (`x` in `[left, right)`, `y` in
+//! `(bottom, top]`). For an axis-aligned rectangle that is `xmin ≤ x < xmax` and
+//! `ymin < y ≤ ymax`.
 //!
 //! # Runtime
 //! Building is O(v log v) for v vertices; a query is O(log v + k) for the k edges whose
@@ -43,7 +50,9 @@ impl RingIndex {
         }
     }
 
-    /// Whether (x, y) lies inside or on the boundary of any of the polygons.
+    /// Whether (x, y) lies in any of the polygons, half-open on the boundary (see the
+    /// module docs): of the polygons of a partition, exactly one holds any point inside
+    /// their union.
     pub fn contains(&self, x: f64, y: f64) -> bool {
         if !(x.is_finite() && y.is_finite()) || x > self.xmax {
             return false;
@@ -54,16 +63,10 @@ impl RingIndex {
         for e in self.edges.locate_in_envelope_intersecting(&ray) {
             let (a, b) = (to_coord(e.geom().from), to_coord(e.geom().to));
             let turn = RobustKernel::orient2d(a, b, p);
-            if turn == Orientation::Collinear
-                && a.x.min(b.x) <= x
-                && x <= a.x.max(b.x)
-                && a.y.min(b.y) <= y
-                && y <= a.y.max(b.y)
-            {
-                return true;
-            }
-            // Half-open rule: an edge counts when it spans y with one end strictly above.
-            if (a.y > y) != (b.y > y) {
+            // An edge counts when it spans y, its lower end strictly below y and its
+            // upper end at or above it, and passes strictly east of the point (a point
+            // on the edge itself is not east of it).
+            if (a.y >= y) != (b.y >= y) {
                 let upward = b.y > a.y;
                 let east = if upward {
                     turn == Orientation::CounterClockwise
@@ -104,11 +107,83 @@ mod tests {
         ]);
         assert!(idx.contains(1.0, 1.0));
         assert!(!idx.contains(5.0, 5.0), "in the hole");
-        assert!(idx.contains(4.0, 5.0), "on the hole's edge");
-        assert!(idx.contains(10.0, 10.0), "a corner");
-        assert!(idx.contains(0.0, 5.0) && idx.contains(5.0, 0.0), "edges");
+        // Half-open: west and north edges belong to the polygon, east and south do not
+        // (the hole's east edge is the polygon's west edge there).
+        assert!(
+            !idx.contains(4.0, 5.0),
+            "on the hole's west edge: the hole's"
+        );
+        assert!(idx.contains(6.0, 5.0), "on the hole's east edge");
+        assert!(
+            idx.contains(0.0, 5.0) && idx.contains(5.0, 10.0),
+            "west and north edges"
+        );
+        assert!(
+            !idx.contains(10.0, 5.0) && !idx.contains(5.0, 0.0),
+            "east and south edges"
+        );
+        assert!(idx.contains(0.0, 10.0), "north-west corner");
+        assert!(
+            !idx.contains(10.0, 10.0) && !idx.contains(0.0, 0.0),
+            "other corners"
+        );
         assert!(idx.contains(20.5, 0.5));
         assert!(!idx.contains(15.0, 0.5) && !idx.contains(-1.0, 5.0) && !idx.contains(5.0, 10.5));
         assert!(!idx.contains(f64::NAN, 1.0));
+    }
+
+    /// A partition of the square [0, 12]² into a 3 × 3 grid of squares whose inner
+    /// vertices are moved by up to `jitter`: shared edges are slanted, shared vertices
+    /// identical. Returns the cells and the inner vertices.
+    fn jittered_partition(seed: u64, jitter: f64) -> (Vec<RingIndex>, Vec<(f64, f64)>) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut v = [[(0.0, 0.0); 4]; 4];
+        let mut inner_vertices = Vec::new();
+        for (j, row) in v.iter_mut().enumerate() {
+            for (i, p) in row.iter_mut().enumerate() {
+                let inner = |k: usize| k > 0 && k < 3;
+                let mut shift = || rng.random_range(-1.0..=1.0) * jitter;
+                let dx = if inner(i) { shift() } else { 0.0 };
+                let dy = if inner(j) { shift() } else { 0.0 };
+                *p = (4.0 * i as f64 + dx, 4.0 * j as f64 + dy);
+                if inner(i) && inner(j) {
+                    inner_vertices.push(*p);
+                }
+            }
+        }
+        let mut cells = Vec::new();
+        for j in 0..3 {
+            for i in 0..3 {
+                let ring = vec![v[j][i], v[j][i + 1], v[j + 1][i + 1], v[j + 1][i], v[j][i]];
+                cells.push(RingIndex::new(&[vec![ring]]));
+            }
+        }
+        (cells, inner_vertices)
+    }
+
+    #[test]
+    fn a_partition_claims_every_point_once() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for seed in 0..20 {
+            // Seed 0: an unjittered grid, whose shared edges hold exact grid points.
+            let jitter = if seed == 0 { 0.0 } else { 1.0 };
+            let (cells, vertices) = jittered_partition(seed, jitter);
+            let mut points: Vec<(f64, f64)> = (0..300)
+                .map(|_| (rng.random_range(0.01..11.99), rng.random_range(0.01..11.99)))
+                .collect();
+            points.extend(vertices);
+            if seed == 0 {
+                for k in 1..24 {
+                    let t = k as f64 / 2.0;
+                    points.extend([(4.0, t), (8.0, t), (t, 4.0), (t, 8.0)]);
+                }
+            }
+            for (x, y) in points {
+                let n = cells.iter().filter(|c| c.contains(x, y)).count();
+                assert_eq!(n, 1, "seed {seed}: ({x}, {y}) is in {n} cells");
+            }
+        }
     }
 }

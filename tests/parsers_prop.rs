@@ -12,7 +12,7 @@ use clearsight::join::ZoneIndex;
 use clearsight::model::RecallModel;
 use clearsight::units::parse_length_m;
 use gdal::spatial_ref::SpatialRef;
-use geo::{Intersects, Point};
+use geo::{Contains, Point};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use serde_json::{json, Value};
@@ -252,14 +252,26 @@ proptest! {
             zones.push(star_zone(i, *cx, *cy, *r, *n, *hole));
         }
         let idx = ZoneIndex::new(&zones);
-        // Random points, plus every vertex of the star zones (on their boundary).
-        let vertices = zones.iter().skip(zones.len() - stars.len())
+        let n_grid = zones.len() - stars.len();
+        // Random points, plus every vertex of the star zones and of about 30 grid zones
+        // (on their boundaries, the grid's shared by up to four zones).
+        let step = n_grid.div_ceil(30).max(1);
+        let vertices = zones[..n_grid].iter().step_by(step).chain(&zones[n_grid..])
             .flat_map(|z| z.polygons[0][0].clone());
         for (x, y) in pts.into_iter().chain(vertices) {
+            // Half-open membership is strict containment of the point moved a little
+            // east and a very little south (a symbolic perturbation): geo decides that.
+            let moved = Point::new(x + 1e-6, y - 1e-12);
             let brute: Vec<usize> = zones.iter().enumerate()
-                .filter(|(_, z)| z.to_geo().intersects(&Point::new(x, y)))
+                .filter(|(_, z)| z.to_geo().contains(&moved))
                 .map(|(i, _)| i).collect();
             prop_assert_eq!(idx.zones_at(x, y), brute, "({}, {})", x, y);
+            // The grid is a partition of [0, 40) × (0, 40]: every point there is in
+            // exactly one of its zones.
+            if (0.0..40.0).contains(&x) && y > 0.0 && y <= 40.0 {
+                let grid_hits = idx.zones_at(x, y).iter().filter(|&&z| z < n_grid).count();
+                prop_assert_eq!(grid_hits, 1, "({}, {}) is in {} grid zones", x, y, grid_hits);
+            }
         }
     }
 }

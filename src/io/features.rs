@@ -45,15 +45,20 @@ fn is_csv(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
 }
 
-/// Reads detections or truth items (GeoJSON Points or Polygon boxes, or CSV).
+/// Reads detections or truth items (GeoJSON Points or Polygon boxes, or CSV), in
+/// their canonical order ([`crate::items::sort_canonical`]): nothing downstream depends
+/// on the order of the file's features.
 ///
 /// # Errors
 /// [`Error::Vector`] naming the file, the feature and the field; [`Error::Crs`].
 pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNotes)> {
-    if is_csv(path) {
-        return crate::io::items_csv::read_items_csv(path, opts);
-    }
-    items_from_geojson(&read_text(path)?, path, opts)
+    let (mut items, notes) = if is_csv(path) {
+        crate::io::items_csv::read_items_csv(path, opts)?
+    } else {
+        items_from_geojson(&read_text(path)?, path, opts)?
+    };
+    crate::items::sort_canonical(&mut items);
+    Ok((items, notes))
 }
 
 /// Parses detections or truth items from GeoJSON text; `path` names the source in errors.
@@ -128,9 +133,24 @@ pub fn items_from_geojson(
 /// Reads zones: GeoJSON Polygons or MultiPolygons with a `name`.
 ///
 /// # Errors
-/// [`Error::Vector`] for missing or invalid geometry (self-intersections, too few points).
+/// [`Error::Vector`] for missing or invalid geometry (self-intersections, too few
+/// points) and for two zones with one id. Zones come sorted by id, whatever the
+/// file's order.
 pub fn read_zones(path: &Path, opts: ReadOptions) -> Result<(Vec<Zone>, ReadNotes)> {
-    zones_from_geojson(&read_text(path)?, path, opts)
+    let (mut zones, notes) = zones_from_geojson(&read_text(path)?, path, opts)?;
+    zones.sort_by(|a, b| a.id.cmp(&b.id));
+    if let Some(w) = zones.windows(2).find(|w| w[0].id == w[1].id) {
+        return Err(verr(
+            path,
+            format!(
+                "two zones have the id '{}' ('{}' and '{}'); give every zone a unique 'id' property, or none (zones are then numbered)",
+                short(&w[0].id),
+                short(&w[0].name),
+                short(&w[1].name)
+            ),
+        ));
+    }
+    Ok((zones, notes))
 }
 
 /// Parses zones from GeoJSON text; `path` names the source in errors.
