@@ -50,6 +50,23 @@ impl RecallCurve {
         }
     }
 
+    /// Recall at a cell's foliar cover as stored in a raster: NaN (nodata) stays NaN.
+    /// The detectability bands are written, and recomputed, through this one function.
+    pub fn recall_cell(&self, cover_pct: f32) -> f32 {
+        if cover_pct.is_nan() {
+            f32::NAN
+        } else {
+            self.recall(cover_pct as f64) as f32
+        }
+    }
+
+    /// Whether two curves are the same to the precision a raster's metadata keeps
+    /// (relative 1e-9).
+    pub fn same_as(&self, other: &RecallCurve) -> bool {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
+        close(self.k, other.k) && close(self.x0, other.x0)
+    }
+
     /// Uncertainty due to foliar cover: `Recall(0) − Recall(F)` (paper §2.1).
     pub fn uncertainty(&self, cover_pct: f64) -> f64 {
         self.recall(0.0) - self.recall(cover_pct)

@@ -126,8 +126,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     )?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
-    let inputs = read_inputs(&a, quiet)?;
-    let (layers_owned, band_notes) = class_layers(&a, &inputs)?;
+    let mut inputs = read_inputs(&a, quiet)?;
+    let (layers_owned, band_notes) = class_layers(&a, &inputs.model, &mut inputs.bands)?;
+    let inputs = inputs;
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -190,6 +191,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
                     n_bins: 10,
                 },
             );
+            if q.outside_raster > 0 {
+                warnings.push(format!("{} reference items lie outside the raster and are left out of matching and recall (listed with status outside_raster in truth.geojson)", q.outside_raster));
+            }
             for (class, n) in &q.unknown_classes {
                 warnings.push(format!("{n} reference items of class '{class}', which the model does not know, are predicted with the {reference_name} detectability"));
             }
@@ -359,7 +363,22 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
         w.push(format!("{n} detections of class '{class}', which the model does not know, use the {reference} detectability"));
     }
     if c.no_detectability > 0 {
-        w.push(format!("{} used detections lie on nodata cells: counted as found, left out of the Horvitz–Thompson sum", c.no_detectability));
+        w.push(format!("{} used detections lie on nodata cells: counted as found, at the Horvitz–Thompson floor of {}", c.no_detectability, p.estimate.min_detectability));
+    }
+    let partial: Vec<String> = a
+        .zones
+        .iter()
+        .filter_map(|z| {
+            let f = z.estimate.imaged_fraction?;
+            (f < 0.99).then(|| format!("{} ({:.0} %)", z.name, 100.0 * f))
+        })
+        .collect();
+    if !partial.is_empty() {
+        w.push(format!(
+            "{} zones were not fully imaged; their unimaged ground counts as detectability 0 (imaged share in brackets): {}",
+            partial.len(),
+            partial.join(", ")
+        ));
     }
     let floored = a.site.estimate.horvitz_thompson.n_floored;
     if floored > 0 {
@@ -367,7 +386,7 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
     }
     if !a.zones_outside.is_empty() {
         w.push(format!(
-            "{} zones do not overlap the raster's valid cells and are left out: {}",
+            "{} zones do not overlap the raster at all and are left out: {}",
             a.zones_outside.len(),
             a.zones_outside.join(", ")
         ));

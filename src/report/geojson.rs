@@ -89,6 +89,8 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "n_found": e.n_found,
         "found_by_class": r.found_by_class,
         "mean_detectability": e.mean_detectability,
+        "imaged_fraction": e.imaged_fraction,
+        "effective_detectability": e.effective_detectability,
         "detectability_by_class": r.layers.detectability_by_class,
         "expected_total_per_area": e.per_area_expected_total,
         "expected_undetected_per_area": e.per_area_expected_undetected,
@@ -117,7 +119,8 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
     }))
 }
 
-/// Detection features in input order; `extra(i)` adds properties (e.g. the matched truth id).
+/// Detection features in the order given (the readers' canonical order); `extra(i)` adds
+/// properties (e.g. the matched truth id).
 ///
 /// # Errors
 /// Reprojection failures.

@@ -14,6 +14,8 @@ pub struct ZoneRow {
     pub name: String,
     /// Area, m².
     pub area: String,
+    /// Share of the area imaged with a valid detectability.
+    pub imaged: String,
     /// Found count.
     pub found: String,
     /// Mean detectability.
@@ -107,6 +109,7 @@ pub fn limitations() -> Vec<String> {
         "The recall curve belongs to one detector and one object. The paper's curve is for YOLOv8 trained on PFM-1; other detectors and mine types need their own curve (clearsight calibrate).",
         "Vegetation height comes from the DSM alone, which merges small gaps in vegetation: modelled foliar cover runs about 1.5 × true cover (paper §4.1). Wind, DSM noise and bare-soil roughness add error (Hv ±3.3 cm, Fcover ±2 % in the paper).",
         "Expected totals assume detections are independent and detectability is right where each mine lies. A zone where nothing was found is evidence of absence only in proportion to its detectability: the 95 % upper bound says how many mines could still be there.",
+        "Ground the survey did not image (outside the DSM, nodata, masked) counts as detectability 0: a zone's mean detectability covers its whole area, and the 'imaged' column says how much of it was seen at all.",
     ]
     .iter()
     .map(|s| s.to_string())

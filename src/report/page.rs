@@ -10,6 +10,7 @@ use super::map::{legend_svg, map_svg, MapItem, MapSpec, MapZone};
 use crate::grid::Grid;
 use crate::items::{Item, Zone};
 use crate::model::RecallModel;
+use crate::survey::field_qa::TruthStatus;
 use crate::survey::site::{SiteAnalysis, Status, ZoneResult};
 use crate::survey::zone::RankBy;
 
@@ -62,6 +63,7 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
         rank: z.rank.to_string(),
         name: z.name.clone(),
         area: fmt(Some(e.area_m2), 0),
+        imaged: pct(e.imaged_fraction),
         found: e.n_found.to_string(),
         detectability: pct(e.mean_detectability),
         colour: e
@@ -144,9 +146,10 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
                 polygons: &z.polygons,
                 label: r.rank.to_string(),
                 tooltip: format!(
-                    "#{} {}\nfound {} · detectability {} · expected undetected {} · 95 % bound {}",
+                    "#{} {}\nimaged {} · found {} · detectability {} · expected undetected {} · 95 % bound {}",
                     r.rank,
                     r.name,
+                    pct(r.estimate.imaged_fraction),
                     r.estimate.n_found,
                     pct(r.estimate.mean_detectability),
                     fmt(r.estimate.per_area_expected_undetected, 1),
@@ -235,7 +238,7 @@ pub fn build_page(
         (a.zones.len().to_string(), "zones".into()),
     ];
     let ranking_note = format!(
-        "Ranked by expected undetected mines ({}), then by the 95 % upper bound. D̄ is the zone's area-weighted mean detectability of a {reference}; the Horvitz–Thompson total uses each detection's own class. The upper bound is the largest number present still consistent, at 95 %, with finding only what was found.",
+        "Ranked by expected undetected mines ({}), then by the 95 % upper bound; a zone with nothing imaged ranks first (nothing rules out any number there). D̄ is the zone's area-weighted mean detectability of a {reference}, ground not imaged counted as 0; n/D̄ divides each found item by its own class's D̄, and the Horvitz–Thompson total uses each detection's own detectability. The upper bound is the largest number present still consistent, at 95 %, with finding only what was found.",
         match rank_by {
             RankBy::PerArea => "found ÷ mean detectability, minus found",
             RankBy::HorvitzThompson => "Horvitz–Thompson Σ 1/p − found",
@@ -295,13 +298,14 @@ pub fn qa_view(
     };
     let o = &q.matching.overall;
     let mut classes = vec![{
-        let (a, b, c, d, e, g) = count(o, q.truth.len());
+        let (a, b, c, d, e, g) = count(o, q.truth.len() - q.outside_raster);
         ("all".to_string(), a, b, c, d, e, g)
     }];
     for (name, c) in &q.matching.per_class {
         let n = q
             .truth
             .iter()
+            .filter(|t| t.status == TruthStatus::Used)
             .filter(|t| t.item.class.as_deref().unwrap_or("") == name)
             .count();
         let (a, b, cc, d, e, g) = count(c, n);
@@ -383,9 +387,13 @@ pub fn qa_view(
             )
         })
         .collect();
+    let outside = match q.outside_raster {
+        0 => String::new(),
+        n => format!(" {n} more lie outside the raster and are left out of recall."),
+    };
     let lead = format!(
-        "{} reference items; {} found by a detection scoring at least the threshold. Items are sorted by predicted detectability and averaged over windows of {} (paper Fig. 12). Field recall usually runs below the prediction.",
-        q.truth.len(),
+        "{} reference items on the raster; {} found by a detection scoring at least the threshold.{outside} Items are sorted by predicted detectability and averaged over windows of {} (paper Fig. 12). Field recall usually runs below the prediction.",
+        q.truth.len() - q.outside_raster,
         o.true_positives,
         f.rolling.as_ref().map_or("—".to_string(), |r| r.window.to_string())
     );

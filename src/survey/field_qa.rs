@@ -1,6 +1,10 @@
 //! QA against validated reference items (paper §3.2, Fig. 12): one-to-one matching of
 //! the used detections to truth, each item's predicted detectability for its own class,
 //! and field recall versus prediction.
+//!
+//! A reference item outside the raster's data extent is reported apart and takes no
+//! part in matching, recall or the fit, exactly as detections outside it take no part in
+//! the estimates (issue 10, item 7): the survey could not have found it.
 
 use std::collections::BTreeMap;
 
@@ -12,11 +16,23 @@ use crate::survey::qa::{field_recall, FieldRecallQa, QaItem, QaParams};
 use crate::survey::sample::point_value;
 use crate::survey::site::{Layers, SiteAnalysis, Status};
 
+/// Whether a reference item takes part in QA.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TruthStatus {
+    /// On the raster: matched, counted in recall and the fit.
+    Used,
+    /// Outside the raster's data extent: reported, never matched or counted.
+    OutsideRaster,
+}
+
 /// One reference item with what QA found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TruthResult {
     /// The item as read.
     pub item: Item,
+    /// Used, or outside the raster.
+    pub status: TruthStatus,
     /// The class whose band predicted it.
     pub class_used: String,
     /// Whether its class was in the model.
@@ -51,7 +67,7 @@ pub struct QaResult {
     pub match_params: MatchParams,
     /// Matching counts, per class and overall (indices refer to used detections and truth items).
     pub matching: MatchReport,
-    /// Every reference item, in input order.
+    /// Every reference item, in the order given (the readers' canonical order).
     pub truth: Vec<TruthResult>,
     /// Field recall versus prediction and calibration.
     pub field: FieldRecallQa,
@@ -59,7 +75,9 @@ pub struct QaResult {
     pub cover_bins: Vec<CoverBin>,
     /// Reference items of classes the model does not know → count (predicted with the reference class).
     pub unknown_classes: BTreeMap<String, usize>,
-    /// For each detection of the analysis (input order), the id of the truth item it matched.
+    /// Reference items outside the raster's data extent (not matched, not in recall).
+    pub outside_raster: usize,
+    /// For each detection of the analysis (its order), the id of the truth item it matched.
     pub detection_truth: Vec<Option<String>>,
 }
 
@@ -85,14 +103,32 @@ pub fn field_qa(
             }
         })
         .collect();
-    let items: Vec<TruthItem> = truth
-        .iter()
-        .map(|t| TruthItem {
-            class: t.class.clone().unwrap_or_default(),
-            footprint: t.footprint,
+    let on_raster: Vec<usize> = (0..truth.len())
+        .filter(|&k| {
+            let (x, y) = truth[k].footprint.centre();
+            layers.grid.holds(x, y)
         })
         .collect();
-    let matching = match_detections(&dets, &items, match_params);
+    let items: Vec<TruthItem> = on_raster
+        .iter()
+        .map(|&k| TruthItem {
+            class: truth[k].class.clone().unwrap_or_default(),
+            footprint: truth[k].footprint,
+        })
+        .collect();
+    let mut matching = match_detections(&dets, &items, match_params);
+    // Indices into the items on the raster, back to indices into all the truth.
+    let mut truth_detection = vec![None; truth.len()];
+    for (j, &k) in on_raster.iter().enumerate() {
+        truth_detection[k] = matching.truth_detection[j];
+    }
+    for m in &mut matching.matches {
+        m.truth = on_raster[m.truth];
+    }
+    for t in matching.detection_truth.iter_mut().flatten() {
+        *t = on_raster[*t];
+    }
+    matching.truth_detection = truth_detection;
     let mut unknown_classes = BTreeMap::new();
     let mut results = Vec::with_capacity(truth.len());
     for (k, t) in truth.iter().enumerate() {
@@ -105,8 +141,14 @@ pub fn field_qa(
         let layer = &layers.classes[li];
         let (x, y) = t.footprint.centre();
         let matched = matching.truth_detection[k].map(|d| used[d]);
+        let status = if layers.grid.holds(x, y) {
+            TruthStatus::Used
+        } else {
+            TruthStatus::OutsideRaster
+        };
         results.push(TruthResult {
             item: t.clone(),
+            status,
             class_used: layer.class.name.clone(),
             class_known: known,
             predicted: point_value(layers.grid, layer.detectability, x, y).map(f64::from),
@@ -120,6 +162,7 @@ pub fn field_qa(
     }
     let qa_items: Vec<QaItem> = results
         .iter()
+        .filter(|r| r.status == TruthStatus::Used)
         .map(|r| QaItem {
             predicted: r.predicted.unwrap_or(f64::NAN),
             found: r.found,
@@ -131,6 +174,7 @@ pub fn field_qa(
         detection_truth[i] = matching.detection_truth[j].map(|t| truth[t].id.clone());
     }
     QaResult {
+        outside_raster: truth.len() - on_raster.len(),
         match_params: *match_params,
         matching,
         cover_bins: cover_bins(&results),
@@ -144,7 +188,7 @@ pub fn field_qa(
 /// Observed recall by 10 % bands of cover, for bands holding at least one item.
 fn cover_bins(results: &[TruthResult]) -> Vec<CoverBin> {
     let mut bins = [(0usize, 0usize); 10];
-    for r in results {
+    for r in results.iter().filter(|r| r.status == TruthStatus::Used) {
         if let Some(f) = r.fcover_pct.filter(|f| f.is_finite()) {
             let b = ((f / 10.0).floor() as usize).min(9);
             bins[b].0 += 1;
@@ -179,6 +223,7 @@ mod tests {
             height: 1,
             geotransform: [0.0, 1.0, 0.0, 1.0, 0.0, -1.0],
             crs_wkt: String::new(),
+            partial_px: None,
         };
         let det = ndarray::arr2(&[[0.9f32, 0.2]]);
         let cover = ndarray::arr2(&[[5.0f32, 55.0]]);

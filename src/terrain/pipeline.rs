@@ -223,13 +223,7 @@ pub(super) fn summarise(plan: &Plan, veg: Array2<f32>, tile: Tile, wants_veg: bo
         for (k, class) in plan.classes.iter().enumerate() {
             let cover = &cr.fcover_pct[k];
             bands[1 + 2 * k].row_mut(r).assign(&ArrayView1::from(cover));
-            let det = cover.iter().map(|&f| {
-                if f.is_nan() {
-                    f32::NAN
-                } else {
-                    class.curve.recall(f as f64) as f32
-                }
-            });
+            let det = cover.iter().map(|&f| class.curve.recall_cell(f));
             bands[2 + 2 * k]
                 .row_mut(r)
                 .iter_mut()

@@ -222,6 +222,7 @@ fn truth_features(
     for t in &q.truth {
         let props = json!({
             "id": t.item.id,
+            "status": t.status,
             "class": t.item.class,
             "class_used": t.class_used,
             "class_known": t.class_known,
