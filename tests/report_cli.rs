@@ -147,8 +147,34 @@ fn full_report_on_the_demo_site() {
             (zp["expected_total_ht"].as_f64().unwrap() - ht).abs() < 1e-9,
             "zone {id}"
         );
-        let d = zp["mean_detectability"].as_f64().unwrap();
-        assert!((zp["expected_total_per_area"].as_f64().unwrap() - n / d).abs() < 1e-9);
+        // Per area: each found item over its own class's D̄ over the zone.
+        let by_class = &zp["detectability_by_class"];
+        let per_area: f64 = det_feats
+            .iter()
+            .filter(|d| {
+                d["properties"]["status"] == "used"
+                    && d["properties"]["zones"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .any(|v| v == id)
+            })
+            .map(|d| {
+                1.0 / by_class[d["properties"]["class_used"].as_str().unwrap()]
+                    .as_f64()
+                    .unwrap()
+            })
+            .sum();
+        assert!(
+            (zp["expected_total_per_area"].as_f64().unwrap() - per_area).abs() < 1e-9,
+            "zone {id}"
+        );
+        let d = if n > 0.0 {
+            n / per_area
+        } else {
+            zp["mean_detectability"].as_f64().unwrap()
+        };
+        assert!((zp["effective_detectability"].as_f64().unwrap() - d).abs() < 1e-12);
         // The upper bound is the largest N with P(Bin(N, D) <= n) >= 0.05: check N and N + 1.
         let ub = zp["upper_bound_95"].as_u64().unwrap();
         let cdf = |big: u64| -> f64 { (0..=n as u64).map(|k| binom_pmf(big, k, d)).sum() };
@@ -297,6 +323,7 @@ fn user_strings_are_escaped_and_warnings_listed() {
     // A zone far from the site: listed, not an error.
     let mut far = zones["features"][1].clone();
     far["properties"]["name"] = "Far away".into();
+    far["properties"]["id"] = "Z99".into();
     for p in far["geometry"]["coordinates"][0].as_array_mut().unwrap() {
         p[0] = Value::from(p[0].as_f64().unwrap() + 1.0);
     }
