@@ -25,6 +25,7 @@
 
 pub mod calibrate;
 pub mod error;
+pub mod field;
 pub mod grid;
 pub mod io;
 pub mod items;

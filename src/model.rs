@@ -93,6 +93,11 @@ pub struct RecallModel {
     pub classes: Vec<ObjectClass>,
     /// Class used for detections whose class is not in the model.
     pub default_class: String,
+    /// How the map's predictions translate into field recall, fitted on QA sites'
+    /// truth (`clearsight calibrate --field`); `None`: the map is taken as it is.
+    /// summary.json carries a digest of it, not the whole posterior grid.
+    #[serde(skip)]
+    pub field_calibration: Option<crate::field::FieldCalibration>,
 }
 
 impl Default for RecallModel {
@@ -106,6 +111,7 @@ impl Default for RecallModel {
                 curve: RecallCurve::PAPER,
             }],
             default_class: "PFM-1".to_string(),
+            field_calibration: None,
         }
     }
 }
@@ -164,6 +170,9 @@ struct ModelFile {
     #[serde(default)]
     #[allow(dead_code)]
     provenance: Option<toml::Table>,
+    /// A field calibration written by `clearsight calibrate --field`.
+    #[serde(default)]
+    field_calibration: Option<crate::field::FieldCalibration>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -260,12 +269,17 @@ impl RecallModel {
             Some(d) => d,
             None => classes[0].name.clone(),
         };
+        if let Some(f) = &file.field_calibration {
+            check_calibration(f)
+                .map_err(|problem| invalid("field_calibration".into(), &problem))?;
+        }
         Ok(RecallModel {
             detector: file
                 .detector
                 .unwrap_or_else(|| "unnamed detector".to_string()),
             classes,
             default_class,
+            field_calibration: file.field_calibration,
         })
     }
 
@@ -284,6 +298,7 @@ impl RecallModel {
             detector: RecallModel::default().detector,
             default_class: classes.first().map(|c| c.name.clone()).unwrap_or_default(),
             classes,
+            field_calibration: None,
         }
     }
 
@@ -315,8 +330,71 @@ impl RecallModel {
             out.push_str("\n[provenance]\n");
             out.push_str(&toml::to_string(p).unwrap_or_default());
         }
+        if let Some(f) = &self.field_calibration {
+            #[derive(Serialize)]
+            struct Wrap<'a> {
+                field_calibration: &'a crate::field::FieldCalibration,
+            }
+            out.push('\n');
+            out.push_str(
+                &toml::to_string(&Wrap {
+                    field_calibration: f,
+                })
+                .unwrap_or_default(),
+            );
+        }
         out
     }
+
+    /// The same model without its field calibration: the detector and its curves, which
+    /// two models must share for their figures to be pooled.
+    pub fn base(&self) -> RecallModel {
+        RecallModel {
+            field_calibration: None,
+            ..self.clone()
+        }
+    }
+}
+
+/// Checks that a stored field calibration is usable: coefficients of the form's size,
+/// a τ posterior whose points carry them, weights that sum to 1.
+fn check_calibration(f: &crate::field::FieldCalibration) -> Result<(), String> {
+    let k = f.method.n_params(f.classes.len());
+    if f.coefficients.len() != k {
+        return Err(format!(
+            "has {} coefficients; the {} form needs {k}",
+            f.coefficients.len(),
+            f.method.name()
+        ));
+    }
+    if f.posterior.points.is_empty() {
+        return Err("has an empty posterior grid; refit with clearsight calibrate --field".into());
+    }
+    for (i, p) in f.posterior.points.iter().enumerate() {
+        let ok = p.coefficients.len() == k
+            && p.covariance.len() == k * k
+            && p.tau.is_finite()
+            && p.tau >= 0.0
+            && p.weight.is_finite()
+            && p.weight >= 0.0
+            && p.coefficients
+                .iter()
+                .chain(&p.covariance)
+                .all(|v| v.is_finite());
+        if !ok {
+            return Err(format!(
+                "posterior point {} is malformed; refit with clearsight calibrate --field",
+                i + 1
+            ));
+        }
+    }
+    let total: f64 = f.posterior.points.iter().map(|p| p.weight).sum();
+    if (total - 1.0).abs() > 1e-6 {
+        return Err(format!(
+            "posterior weights sum to {total}, not 1; refit with clearsight calibrate --field"
+        ));
+    }
+    Ok(())
 }
 
 fn toml_str(s: &str) -> String {

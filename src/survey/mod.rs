@@ -14,6 +14,7 @@
 //! - [`qa`]: field recall against predicted detectability (rolling means, linear fit);
 //! - [`calibration`]: reliability bins, Wilson intervals, ECE and Brier score.
 
+pub mod calibrated;
 pub mod calibration;
 pub mod coverage;
 pub mod describe;

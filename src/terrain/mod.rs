@@ -10,6 +10,7 @@ pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pipeline;
 pub mod strips;
+pub mod surroundings;
 pub mod window;
 
 use ndarray::{s, Array2, ArrayView2};

@@ -1,0 +1,283 @@
+//! A fitted field calibration: the chosen form, its coefficients and covariance, the
+//! between-site spread, the cross-validation that chose it, and the τ posterior that
+//! new-site draws come from. It is stored in a model file's `[field_calibration]` table
+//! and read back from it.
+
+use serde::{Deserialize, Serialize};
+
+use super::fit::fit_ml;
+use super::form::{expit, Form};
+use super::likelihood::Data;
+use super::posterior::{Draw, TauPosterior, TAU_PRIOR_SCALE};
+use super::select::{choose, cross_validate, TAU_SEARCH_MAX};
+use super::FieldError;
+
+/// Fewer items than this: the fit is made, with a warning.
+pub const FEW_ITEMS: f64 = 100.0;
+
+/// A form's held-out score, as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SelectionRow {
+    /// Form name.
+    pub form: Form,
+    /// Σ held-out marginal log-likelihood (leave one site out); absent when not scored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out_log_likelihood: Option<f64>,
+    /// Parameters besides τ.
+    pub parameters: usize,
+}
+
+/// One report folder the calibration was fitted on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BundleRef {
+    /// Site name.
+    pub site: String,
+    /// The folder, as given.
+    pub path: String,
+    /// SHA-256 of its manifest.json (which lists every file's digest).
+    pub manifest_sha256: String,
+    /// When the report was made.
+    pub generated: String,
+    /// Reference items used from it.
+    pub items: usize,
+    /// Of them found.
+    pub found: usize,
+}
+
+/// A field calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldCalibration {
+    /// The chosen form.
+    pub method: Form,
+    /// Its formula, with the site effect.
+    pub formula: String,
+    /// Parameter names.
+    pub parameters: Vec<String>,
+    /// Coefficients at the τ posterior's mode.
+    pub coefficients: Vec<f64>,
+    /// Their covariance there (inverse observed information), rows.
+    pub covariance: Vec<Vec<f64>>,
+    /// Posterior mean of the between-site spread τ (logit scale).
+    pub tau: f64,
+    /// Its 95 % posterior interval.
+    pub tau_ci95: [f64; 2],
+    /// The prior on τ, in words.
+    pub tau_prior: String,
+    /// Classes, in the order of class intercepts; other classes take their mean.
+    pub classes: Vec<String>,
+    /// Sites pooled.
+    pub sites: usize,
+    /// Items pooled.
+    pub items: usize,
+    /// Of them found.
+    pub found: usize,
+    /// How the form was chosen.
+    pub selection_method: String,
+    /// Why this form.
+    pub reason: String,
+    /// Every form's score.
+    pub selection: Vec<SelectionRow>,
+    /// What the fit warns of (few items, few sites, absent classes).
+    #[serde(default)]
+    pub warnings: Vec<String>,
+    /// The data it was fitted on.
+    #[serde(default)]
+    pub bundles: Vec<BundleRef>,
+    /// The τ grid posterior behind new-site draws.
+    pub posterior: TauPosterior,
+    /// P(a detection is real | score), when the QA sites had false positives.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<super::precision::Precision>,
+}
+
+/// Fits a field calibration: checks the data, scores the forms by leaving sites out,
+/// and computes the τ posterior of the chosen one. `classes` name the units' class
+/// indices.
+///
+/// # Errors
+/// [`FieldError`]: no data, all outcomes alike, separated outcomes, no fit.
+pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibration, FieldError> {
+    let n = data.items();
+    if data.units.is_empty() || n == 0.0 {
+        return Err(FieldError::Empty);
+    }
+    let found = data.found();
+    if found == 0.0 || found == n {
+        return Err(FieldError::AllSame {
+            found: found == n,
+            n: n as usize,
+        });
+    }
+    if separated(data) {
+        return Err(FieldError::Separated {
+            form: Form::Logistic.name(),
+        });
+    }
+    fit_ml(Form::Logistic, data, TAU_SEARCH_MAX)?;
+    let mut warnings = Vec::new();
+    let mut forms = vec![Form::Identity, Form::Paper, Form::Linear, Form::Logistic];
+    let hv: Vec<f64> = data
+        .units
+        .iter()
+        .map(|u| u.log_hv_ratio)
+        .filter(|h| h.is_finite())
+        .collect();
+    let hv_varies = hv.len() == data.units.len()
+        && hv.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            > hv.iter().cloned().fold(f64::INFINITY, f64::min) + 1e-6;
+    if hv_varies {
+        forms.push(Form::LogisticHv);
+    }
+    let class_counts: Vec<(f64, f64)> = (0..classes.len())
+        .map(|c| {
+            data.units
+                .iter()
+                .filter(|u| u.class == c)
+                .fold((0.0, 0.0), |a, u| (a.0 + u.present, a.1 + u.found))
+        })
+        .collect();
+    let rich = class_counts
+        .iter()
+        .filter(|(n, f)| *n >= 20.0 && *f > 0.0 && f < n)
+        .count();
+    if classes.len() >= 2 && rich == classes.len() {
+        forms.push(Form::LogisticClass);
+        if hv_varies {
+            forms.push(Form::LogisticClassHv);
+        }
+    }
+    for (c, (k, _)) in classes.iter().zip(&class_counts) {
+        if *k == 0.0 {
+            warnings.push(format!("class {c} has no field truth: it is calibrated with the pooled fit of the other classes"));
+        }
+    }
+    let (method, reason, selection, selection_method, posterior) = if data.sites.len() >= 2 {
+        let mut scores = cross_validate(data, &forms);
+        let rows = scores
+            .iter()
+            .map(|s| SelectionRow {
+                form: s.form,
+                held_out_log_likelihood: s.held_out_log_likelihood,
+                parameters: s.parameters,
+            })
+            .collect();
+        // The best form that can also be fitted on all the data.
+        let (form, why, post) = loop {
+            let (form, why) = choose(&scores)?;
+            match posterior(form, data) {
+                Ok(post) => break (form, why, post),
+                Err(e) => {
+                    warnings.push(format!("{} scored best but cannot be fitted on all the data ({e}); the next best form is used", form.name()));
+                    for s in scores.iter_mut().filter(|s| s.form == form) {
+                        s.held_out_log_likelihood = None;
+                    }
+                }
+            }
+        };
+        (form, why, rows, "leave one site out".to_string(), post)
+    } else {
+        warnings.push("one site only: no cross-validation is possible, the logistic recalibration is used, and the spread between sites comes from the prior alone (wide intervals); calibrate on several sites".into());
+        (
+            Form::Logistic,
+            "one site: the logistic recalibration, without cross-validation".into(),
+            vec![],
+            "none (one site)".to_string(),
+            posterior(Form::Logistic, data)?,
+        )
+    };
+    if n < FEW_ITEMS {
+        warnings.push(format!(
+            "only {n} reference items (fewer than {FEW_ITEMS}): the calibration is uncertain and its intervals wide; add items"
+        ));
+    }
+    if (2..5).contains(&data.sites.len()) {
+        warnings.push(format!(
+            "only {} sites: the spread between sites is weakly determined, and its prior widens the intervals",
+            data.sites.len()
+        ));
+    }
+    let mode = posterior.mode().clone();
+    let k = mode.coefficients.len();
+    let (tau_mean, tau_lo, tau_hi) = posterior.tau_summary();
+    Ok(FieldCalibration {
+        method,
+        formula: format!("{} + u_site, u_site ~ N(0, tau^2)", method.formula()),
+        parameters: method.parameter_names(classes),
+        coefficients: mode.coefficients.clone(),
+        covariance: (0..k)
+            .map(|i| mode.covariance[i * k..(i + 1) * k].to_vec())
+            .collect(),
+        tau: tau_mean,
+        tau_ci95: [tau_lo, tau_hi],
+        tau_prior: format!("half-normal, scale {TAU_PRIOR_SCALE} (logit scale)"),
+        classes: classes.to_vec(),
+        sites: data.sites.len(),
+        items: n as usize,
+        found: found as usize,
+        selection_method,
+        reason,
+        selection,
+        warnings,
+        bundles: vec![],
+        posterior,
+        precision: None,
+    })
+}
+
+/// The τ posterior of `form` on `data`, over a grid reaching three times the
+/// maximum-likelihood τ (at least 3).
+fn posterior(form: Form, data: &Data) -> Result<TauPosterior, FieldError> {
+    let ml = fit_ml(form, data, TAU_SEARCH_MAX)?;
+    TauPosterior::new(form, data, (3.0 * ml.tau).max(3.0))
+}
+
+/// Complete separation by the prediction: every unit with a find lies above (or below)
+/// every unit with a miss, so a logistic calibration's slope has no finite maximum.
+fn separated(data: &Data) -> bool {
+    let range = |keep: &dyn Fn(&super::Unit) -> bool| {
+        data.units
+            .iter()
+            .filter(|u| keep(u))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), u| {
+                (lo.min(u.predicted), hi.max(u.predicted))
+            })
+    };
+    let (f_lo, f_hi) = range(&|u| u.found > 0.0);
+    let (m_lo, m_hi) = range(&|u| u.found < u.present);
+    f_lo > m_hi || m_lo > f_hi
+}
+
+impl FieldCalibration {
+    /// `n` seeded draws of (θ, u) for a new site.
+    pub fn draws(&self, n: usize, seed: u64) -> Vec<Draw> {
+        self.posterior.draws(n, seed)
+    }
+
+    /// The class index a class name calibrates with (unknown classes: past the end,
+    /// which the class-intercept form reads as the mean intercept).
+    pub fn class_index(&self, class: &str) -> usize {
+        self.classes
+            .iter()
+            .position(|c| c == class)
+            .unwrap_or(self.classes.len())
+    }
+
+    /// The calibrated probability under one draw.
+    pub fn probability(&self, draw: &Draw, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
+        expit(
+            self.method
+                .eta_at(&draw.theta, predicted, log_hv_ratio, class, None)
+                + draw.u,
+        )
+    }
+
+    /// The calibrated probability at the coefficients' mode, for a site like the
+    /// average one (u = 0).
+    pub fn probability_at_mode(&self, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
+        expit(
+            self.method
+                .eta_at(&self.coefficients, predicted, log_hv_ratio, class, None),
+        )
+    }
+}

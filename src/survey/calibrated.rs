@@ -1,0 +1,389 @@
+//! A zone's figures through a field calibration (issue 11): how many items are there,
+//! with an interval that carries the binomial chance in what was found, the
+//! calibration's parameter uncertainty and the spread between sites.
+//!
+//! For each of the shared draws (θ_b, u_b) of the calibration for a new site
+//! ([`crate::field::posterior`]), every imaged cell's calibrated probability is
+//! `expit(η(θ_b, pred, Hv) + u_b)`, and the zone's calibrated mean `p̄_b` is their
+//! area-weighted mean over the zone's whole area (unimaged ground 0). With n found, a
+//! flat prior on the number present N ≥ n gives `N − n ~ NegativeBinomial(n + 1, p̄_b)`
+//! (DOMAIN.md, "When the map is wrong"); one such N is drawn per draw, and the 2.5 and
+//! 97.5 % points of the draws are the interval. Several classes: p̄_b is the effective
+//! mean of the found items' classes (harmonic, as [`crate::survey::estimate::PerArea`]),
+//! or the reference class's with nothing found.
+//!
+//! The point figure is `E[n] / E[p̄]` over the draws (unbiased when p̄ is right);
+//! `p_remaining = E[1 − p̄^(n+1)]`, the probability that at least one item present was
+//! not found. Draws are seeded, so reruns are byte-identical.
+
+use std::collections::HashMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Gamma, Poisson};
+use serde::Serialize;
+
+use crate::field::posterior::Draw;
+use crate::field::FieldCalibration;
+
+/// Draws per report unless asked otherwise.
+pub const DEFAULT_DRAWS: usize = 2000;
+
+/// Seed of the shared parameter draws.
+pub const DRAW_SEED: u64 = 0x5EED_C1EA;
+
+/// A calibration with its draws for this report's site.
+#[derive(Debug, Clone)]
+pub struct FieldModel<'a> {
+    /// The calibration.
+    pub calibration: &'a FieldCalibration,
+    /// Shared draws of (θ, u).
+    pub draws: Vec<Draw>,
+    /// Shared draws of the precision model's coefficients (empty without one).
+    pub precision: Vec<[f64; 2]>,
+}
+
+impl<'a> FieldModel<'a> {
+    /// `n` seeded draws of `calibration`.
+    pub fn new(calibration: &'a FieldCalibration, n: usize) -> Self {
+        let n = n.max(1);
+        FieldModel {
+            calibration,
+            draws: calibration.draws(n, DRAW_SEED),
+            precision: calibration
+                .precision
+                .as_ref()
+                .map_or(vec![], |p| p.draws(n, DRAW_SEED ^ 0x9E37_79B9)),
+        }
+    }
+
+    /// The calibrated probability at a place, averaged over the draws.
+    pub fn mean_probability(&self, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
+        let total: f64 = self
+            .draws
+            .iter()
+            .map(|d| {
+                self.calibration
+                    .probability(d, predicted, log_hv_ratio, class)
+            })
+            .sum();
+        total / self.draws.len() as f64
+    }
+}
+
+/// The imaged cells of a zone for one class: (share of the zone's area, prediction,
+/// Hv around over Ho), cells with equal prediction and Hv ratio (to 0.01) merged.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ZoneCells {
+    /// Calibration class index.
+    pub class: usize,
+    /// `(area share, predicted, log_hv_ratio)`: see [`crate::field::Unit::log_hv_ratio`].
+    pub cells: Vec<(f64, f64, f64)>,
+}
+
+impl ZoneCells {
+    /// Collects `(area m², predicted, log_hv_ratio)` cells of a zone of `area_m2` into shares.
+    pub fn new(class: usize, area_m2: f64, cells: impl Iterator<Item = (f64, f64, f64)>) -> Self {
+        let mut merged: HashMap<(u64, i64), (f64, f64, f64)> = HashMap::new();
+        for (a, p, h) in cells {
+            if !(p.is_finite() && a > 0.0) {
+                continue;
+            }
+            let hq = if h.is_finite() {
+                (h * 100.0).round()
+            } else {
+                0.0
+            };
+            let e = merged
+                .entry((p.to_bits(), hq as i64))
+                .or_insert((0.0, p, hq / 100.0));
+            e.0 += a / area_m2;
+        }
+        let mut cells: Vec<(f64, f64, f64)> = merged.into_values().collect();
+        // A fixed order, so that sums never depend on the hash map's.
+        cells.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)));
+        ZoneCells { class, cells }
+    }
+
+    /// The zone's calibrated mean probability under one draw.
+    fn mean(&self, model: &FieldModel, draw: &Draw) -> f64 {
+        self.cells
+            .iter()
+            .map(|&(share, p, h)| share * model.calibration.probability(draw, p, h, self.class))
+            .sum::<f64>()
+            .clamp(0.0, 1.0)
+    }
+}
+
+/// A zone's calibrated figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibratedEstimate {
+    /// Calibrated mean detectability of the reference class over the zone, averaged over
+    /// the draws.
+    pub mean_detectability: f64,
+    /// The effective calibrated mean behind the figures (the found items' classes).
+    pub effective_detectability: f64,
+    /// Expected items present: `E[n] / E[p̄]` over the draws (n = 0: 0), n the real
+    /// finds of each draw.
+    pub expected_total: f64,
+    /// Expected items present but not found: `expected_total − E[n]`.
+    pub expected_undetected: f64,
+    /// Expected real finds among the detections (all of them without a precision model).
+    pub expected_real_found: f64,
+    /// 95 % interval for the number present.
+    pub interval_95: [u64; 2],
+    /// P(at least one item present was not found).
+    pub p_remaining: f64,
+    /// Draws behind the figures.
+    pub draws: usize,
+    /// Horvitz–Thompson on the found items' calibrated probabilities (floored).
+    pub horvitz_thompson: Option<crate::survey::estimate::HorvitzThompson>,
+}
+
+/// FNV-1a of a zone id: the seed of its count draws, so that a zone's figures depend on
+/// the zone alone, never on the other zones or their order.
+fn zone_seed(id: &str) -> u64 {
+    id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    }) ^ DRAW_SEED
+}
+
+/// One found item: the cell set of its class and its detector score.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Find {
+    /// Index into the zone's cell sets.
+    pub set: usize,
+    /// The detection's score, if it has one.
+    pub score: Option<f64>,
+}
+
+/// The calibrated figures of a zone with the items `found`, and `reference` the set of
+/// the reference class. With a precision model, each draw first decides which finds are
+/// real (each with its probability under that draw's coefficients), so false positives
+/// never count as items.
+pub fn calibrated_zone(
+    model: &FieldModel,
+    zone_id: &str,
+    sets: &[ZoneCells],
+    reference: usize,
+    found: &[Find],
+) -> CalibratedEstimate {
+    let mut rng = ChaCha8Rng::seed_from_u64(zone_seed(zone_id) ^ 0x5A5A);
+    let mut means = vec![0.0; sets.len()];
+    let mut sum_ref = 0.0;
+    let mut real: Vec<usize> = Vec::with_capacity(found.len());
+    let draws: Vec<(usize, f64)> = model
+        .draws
+        .iter()
+        .enumerate()
+        .map(|(b, d)| {
+            for (m, s) in means.iter_mut().zip(sets) {
+                *m = s.mean(model, d);
+            }
+            sum_ref += means[reference];
+            real.clear();
+            match (&model.calibration.precision, model.precision.get(b)) {
+                (Some(prec), Some(c)) => real.extend(found.iter().filter_map(|f| {
+                    (rng.random::<f64>() < prec.probability(c, f.score)).then_some(f.set)
+                })),
+                _ => real.extend(found.iter().map(|f| f.set)),
+            }
+            let p = if real.is_empty() {
+                means[reference]
+            } else {
+                let inv: f64 = real.iter().map(|&c| 1.0 / means[c].max(1e-12)).sum();
+                (real.len() as f64 / inv).min(1.0)
+            };
+            (real.len(), p)
+        })
+        .collect();
+    let mut e = count_estimate(&draws, zone_seed(zone_id));
+    e.mean_detectability = sum_ref / draws.len().max(1) as f64;
+    e
+}
+
+/// The figures when draw b has `n_b` real finds at probability `p_b` of finding an
+/// item present, `draws[b] = (n_b, p_b)`: one `N − n_b ~ NegativeBinomial(n_b + 1, p_b)`
+/// per draw (a Poisson with a Gamma rate), seeded by `seed`. `mean_detectability` is
+/// left at the mean of the `p_b`.
+pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut totals = Vec::with_capacity(draws.len());
+    let (mut sum_rem, mut sum_p, mut sum_n) = (0.0, 0.0, 0.0);
+    for &(n, pb) in draws {
+        let pb = pb.clamp(1e-12, 1.0);
+        let missed = if pb >= 1.0 {
+            0.0
+        } else {
+            let lambda =
+                Gamma::new((n + 1) as f64, (1.0 - pb) / pb).map_or(0.0, |g| g.sample(&mut rng));
+            if lambda > 0.0 {
+                Poisson::new(lambda).map_or(0.0, |d| d.sample(&mut rng))
+            } else {
+                0.0
+            }
+        };
+        totals.push(n as u64 + missed.min(u64::MAX as f64 / 2.0) as u64);
+        sum_rem += 1.0 - pb.powi(n as i32 + 1);
+        sum_p += pb;
+        sum_n += n as f64;
+    }
+    totals.sort_unstable();
+    let b = totals.len().max(1);
+    let pick = |i: usize| totals.get(i.min(b - 1)).copied().unwrap_or(0);
+    // E[n] / E[p]: over sites like this one, the finds expected of N items are N·E[p].
+    // (The mean of n / p_b would not do: 1/p is convex, so uncertainty in p would
+    // inflate the figure by itself.)
+    let (n_mean, p_mean) = (sum_n / b as f64, sum_p / b as f64);
+    let expected_total = if n_mean > 0.0 { n_mean / p_mean } else { 0.0 };
+    CalibratedEstimate {
+        mean_detectability: p_mean,
+        effective_detectability: p_mean,
+        expected_total,
+        expected_undetected: (expected_total - n_mean).max(0.0),
+        expected_real_found: n_mean,
+        interval_95: [
+            pick((0.025 * b as f64).floor() as usize),
+            pick(((0.975 * b as f64).ceil() as usize).max(1) - 1),
+        ],
+        p_remaining: sum_rem / b as f64,
+        draws: draws.len(),
+        horvitz_thompson: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::calibration::FieldCalibration;
+    use crate::field::posterior::{TauPoint, TauPosterior};
+    use crate::field::Form;
+
+    /// A logistic calibration with fixed coefficients and no uncertainty at all.
+    fn exact(alpha: f64, beta: f64) -> FieldCalibration {
+        FieldCalibration {
+            method: Form::Logistic,
+            formula: String::new(),
+            parameters: vec![],
+            coefficients: vec![alpha, beta],
+            covariance: vec![vec![0.0; 2]; 2],
+            tau: 0.0,
+            tau_ci95: [0.0, 0.0],
+            tau_prior: String::new(),
+            classes: vec!["A".into()],
+            sites: 1,
+            items: 0,
+            found: 0,
+            selection_method: String::new(),
+            reason: String::new(),
+            selection: vec![],
+            warnings: vec![],
+            bundles: vec![],
+            precision: None,
+            posterior: TauPosterior {
+                step: 0.0,
+                points: vec![TauPoint {
+                    tau: 0.0,
+                    weight: 1.0,
+                    coefficients: vec![alpha, beta],
+                    covariance: vec![0.0; 4],
+                }],
+            },
+        }
+    }
+
+    /// The negative-binomial quantile by summing its mass function.
+    fn nb_quantile(r: u64, p: f64, q: f64) -> u64 {
+        let mut cdf = 0.0;
+        let mut pmf = p.powi(r as i32); // k = 0
+        for k in 0..100_000u64 {
+            cdf += pmf;
+            if cdf >= q {
+                return k;
+            }
+            pmf *= (k + r) as f64 / (k + 1) as f64 * (1.0 - p);
+        }
+        u64::MAX
+    }
+
+    #[test]
+    fn without_uncertainty_the_interval_is_the_negative_binomial_one() {
+        let cal = exact(0.0, 1.0); // the map as it is
+        let model = FieldModel::new(&cal, 20_000);
+        // Half the zone at 0.8, a quarter at 0.4, a quarter unimaged: p̄ = 0.5.
+        let sets = [ZoneCells::new(
+            0,
+            4.0,
+            [(2.0, 0.8, 0.0), (1.0, 0.4, 0.0)].into_iter(),
+        )];
+        let four = [Find {
+            set: 0,
+            score: None,
+        }; 4];
+        let e = calibrated_zone(&model, "Z", &sets, 0, &four);
+        assert!((e.mean_detectability - 0.5).abs() < 1e-12);
+        assert!((e.expected_total - 8.0).abs() < 1e-9);
+        assert!((e.p_remaining - (1.0 - 0.5f64.powi(5))).abs() < 1e-12);
+        // N − 4 ~ NB(5, 0.5): its 2.5 / 97.5 % points, to Monte Carlo precision.
+        let (lo, hi) = (
+            4 + nb_quantile(5, 0.5, 0.025),
+            4 + nb_quantile(5, 0.5, 0.975),
+        );
+        assert!(
+            e.interval_95[0].abs_diff(lo) <= 1,
+            "{:?} vs {lo}",
+            e.interval_95
+        );
+        assert!(
+            e.interval_95[1].abs_diff(hi) <= 1,
+            "{:?} vs {hi}",
+            e.interval_95
+        );
+        // Nothing found: the reference class's p̄.
+        let none = calibrated_zone(&model, "Z", &sets, 0, &[]);
+        assert_eq!(none.expected_total, 0.0);
+        assert_eq!(none.interval_95[0], 0);
+        assert!(none.interval_95[1].abs_diff(nb_quantile(1, 0.5, 0.975)) <= 1);
+        // Seeded: the same figures again.
+        assert_eq!(none, calibrated_zone(&model, "Z", &sets, 0, &[]));
+    }
+
+    #[test]
+    fn a_calibration_moves_the_figures() {
+        // Field recall below the map: α < 0 lowers every p.
+        let low = exact(-1.0, 1.0);
+        let m = FieldModel::new(&low, 4000);
+        let sets = [ZoneCells::new(0, 1.0, [(1.0, 0.9, 0.0)].into_iter())];
+        let e = calibrated_zone(
+            &m,
+            "Z",
+            &sets,
+            0,
+            &[Find {
+                set: 0,
+                score: Some(0.9),
+            }; 9],
+        );
+        let p = crate::field::form::expit(-1.0 + crate::field::form::logit(0.9));
+        assert!((e.effective_detectability - p).abs() < 1e-12);
+        assert!((e.expected_total - 9.0 / p).abs() < 1e-9);
+        assert!(e.interval_95[0] >= 9 && e.interval_95[1] > 12);
+    }
+
+    #[test]
+    fn cells_merge_and_order_does_not_matter() {
+        let a = ZoneCells::new(
+            0,
+            2.0,
+            [(0.5, 0.7, 1.5), (0.5, 0.7, 1.504), (1.0, 0.3, 0.0)].into_iter(),
+        );
+        let b = ZoneCells::new(
+            0,
+            2.0,
+            [(1.0, 0.3, 0.0), (0.5, 0.7, 1.504), (0.5, 0.7, 1.5)].into_iter(),
+        );
+        assert_eq!(a, b);
+        assert_eq!(a.cells.len(), 2);
+        assert!((a.cells.iter().map(|c| c.0).sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+}
