@@ -13,11 +13,13 @@ use clearsight::io::vector::spatial_ref;
 use clearsight::items::{grid_zones, Item, Zone};
 use clearsight::model::RecallModel;
 use clearsight::report::map::MAX_MARKERS;
+use clearsight::survey::calibrated::FieldModel;
 use clearsight::survey::field_qa::field_qa;
 use clearsight::survey::matching::MatchParams;
 use clearsight::survey::qa::QaParams;
 use clearsight::survey::site::{analyse, ClassLayer, Layers, SiteAnalysis, SiteParams};
 use clearsight::survey::zone::{EstimateParams, RankBy};
+use clearsight::terrain::surroundings::neighbour_median;
 use clearsight::units::Length;
 
 use super::bundle::How;
@@ -61,9 +63,13 @@ pub struct Args {
     /// Floor on each detection's detectability in the Horvitz–Thompson estimate.
     #[arg(long = "min-detectability", default_value_t = 0.05)]
     pub min_detectability: f64,
-    /// Rank zones by the per-area (n/D̄) or the Horvitz–Thompson expected undetected.
-    #[arg(long = "rank-by", default_value = "per-area", value_parser = ["per-area", "horvitz-thompson"])]
-    pub rank_by: String,
+    /// Rank zones by the calibrated (default with a field-calibrated model), the per-area
+    /// (n/D̄, default otherwise) or the Horvitz–Thompson expected undetected.
+    #[arg(long = "rank-by", value_parser = ["calibrated", "per-area", "horvitz-thompson"])]
+    pub rank_by: Option<String>,
+    /// Draws of the field calibration behind every calibrated interval (seeded).
+    #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
+    pub draws: usize,
     /// Site name for the report.
     #[arg(long)]
     pub site: Option<String>,
@@ -134,6 +140,29 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         .position(|(c, _, _)| c.name == inputs.model.default_class)
         .unwrap_or(0);
     let hv = inputs.bands.iter().find(|b| b.description == "hv_m");
+    if a.draws < 1000 {
+        bail!(
+            "--draws {}: give at least 1000 draws (the default is {})",
+            a.draws,
+            clearsight::survey::calibrated::DEFAULT_DRAWS
+        );
+    }
+    let field = inputs
+        .model
+        .field_calibration
+        .as_ref()
+        .map(|c| FieldModel::new(c, a.draws));
+    if field.is_some()
+        && hv.is_none()
+        && inputs
+            .model
+            .field_calibration
+            .as_ref()
+            .is_some_and(|c| c.method.uses_hv())
+    {
+        bail!("the model's field calibration uses Hv, but the detectability raster has no hv_m band: make the raster with `clearsight detectability`, or give the DSM with --dsm");
+    }
+    let hv_around = hv.map(|b| neighbour_median(b.values.view()));
     let layers = Layers {
         grid: &inputs.grid,
         classes: layers_owned
@@ -146,11 +175,15 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             .collect(),
         reference,
         hv: hv.map(|b| b.values.view()),
+        hv_around: hv_around.as_ref().map(|a| a.view()),
+        field: field.as_ref(),
     };
-    let rank_by = if a.rank_by == "horvitz-thompson" {
-        RankBy::HorvitzThompson
-    } else {
-        RankBy::PerArea
+    let rank_by = match a.rank_by.as_deref() {
+        Some("horvitz-thompson") => RankBy::HorvitzThompson,
+        Some("per-area") => RankBy::PerArea,
+        Some(_) if field.is_none() => bail!("--rank-by calibrated: the model has no field calibration; make one with `clearsight calibrate --field`, or rank by per-area"),
+        _ if field.is_some() => RankBy::Calibrated,
+        _ => RankBy::PerArea,
     };
     let params = SiteParams {
         min_score: a.min_score,
@@ -165,6 +198,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut warnings = inputs.warnings.clone();
     warnings.extend(band_notes);
     warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
+    if let Some(c) = &inputs.model.field_calibration {
+        warnings.extend(c.warnings.iter().map(|w| format!("field calibration: {w}")));
+    }
     let markers = inputs.detections.len() + inputs.truth.as_ref().map_or(0, Vec::len);
     if markers > MAX_MARKERS {
         warnings.push(format!(

@@ -116,6 +116,13 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "fcover_std_pct": fc.map(|d| d.std),
         "fcover_p05_pct": fc.map(|d| d.p05),
         "fcover_p95_pct": fc.map(|d| d.p95),
+        "calibrated_detectability": e.calibrated.as_ref().map(|c| c.mean_detectability),
+        "calibrated_expected_total": e.calibrated.as_ref().map(|c| c.expected_total),
+        "calibrated_expected_undetected": e.calibrated.as_ref().map(|c| c.expected_undetected),
+        "calibrated_interval_95_lo": e.calibrated.as_ref().map(|c| c.interval_95[0]),
+        "calibrated_interval_95_hi": e.calibrated.as_ref().map(|c| c.interval_95[1]),
+        "calibrated_p_remaining": e.calibrated.as_ref().map(|c| c.p_remaining),
+        "ht_mostly_floored": crate::report::page::floors_dominate(ht),
     }))
 }
 
@@ -140,6 +147,7 @@ pub fn detection_features(
             "class_known": d.class_known,
             "detectability_centre": d.detectability_centre,
             "detectability_box": d.detectability_box,
+            "calibrated_detectability": d.calibrated_detectability,
             "zones": d.zones,
         }));
         p.extend(extra(i));

@@ -40,6 +40,14 @@ pub struct ZoneRow {
     pub fcover: String,
     /// Detectability p05–p95.
     pub det_range: String,
+    /// Calibrated mean detectability (with a field calibration).
+    pub cal_detectability: String,
+    /// Calibrated expected total.
+    pub cal_total: String,
+    /// Calibrated 95 % interval for the number present.
+    pub cal_interval: String,
+    /// P(an item present was not found), calibrated.
+    pub cal_remaining: String,
 }
 
 /// The QA section, formatted.
@@ -87,6 +95,10 @@ pub struct ReportPage {
     pub has_truth: bool,
     /// How zones are ranked.
     pub ranking_note: String,
+    /// Whether the figures come through a field calibration.
+    pub calibrated: bool,
+    /// On top of the page: what the figures assume, and the evidence against that.
+    pub trust_note: String,
     /// Zone rows in priority order.
     pub zones: Vec<ZoneRow>,
     /// QA, when truth was given.

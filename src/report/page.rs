@@ -55,11 +55,27 @@ fn upper(z: &ZoneResult) -> String {
     }
 }
 
+/// Whether floored detectabilities make up most of a Horvitz–Thompson total: each
+/// floored find adds `1 / floor` (20 at the default), which then dominates the figure.
+pub fn floors_dominate(ht: &crate::survey::estimate::HorvitzThompson) -> bool {
+    ht.n_floored > 0 && ht.n_floored as f64 / ht.floor > 0.5 * ht.expected_total
+}
+
+/// The calibrated interval as text.
+fn interval(c: &crate::survey::calibrated::CalibratedEstimate) -> String {
+    format!("{}–{}", c.interval_95[0], c.interval_95[1])
+}
+
 fn zone_row(z: &ZoneResult) -> ZoneRow {
     let e = &z.estimate;
     let ht = &e.horvitz_thompson;
     let det = z.layers.detectability.summary;
+    let cal = e.calibrated.as_ref();
     ZoneRow {
+        cal_detectability: pct(cal.map(|c| c.mean_detectability)),
+        cal_total: fmt(cal.map(|c| c.expected_total), 1),
+        cal_interval: cal.map_or("—".into(), interval),
+        cal_remaining: pct(cal.map(|c| c.p_remaining)),
         rank: z.rank.to_string(),
         name: z.name.clone(),
         area: fmt(Some(e.area_m2), 0),
@@ -73,9 +89,14 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
         per_area: fmt(e.per_area_expected_total, 1),
         undetected: fmt(e.per_area_expected_undetected, 1),
         ht: format!(
-            "{} ± {}",
+            "{} ± {}{}",
             fmt(Some(ht.expected_total), 1),
-            fmt(Some(ht.std_error), 1)
+            fmt(Some(ht.std_error), 1),
+            if floors_dominate(ht) {
+                " (mostly floored p)"
+            } else {
+                ""
+            }
         ),
         upper: upper(z),
         p_miss: pct(e.p_miss),
@@ -104,6 +125,28 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
 
 fn lead(a: &SiteAnalysis, reference: &str) -> String {
     let s = &a.site.estimate;
+    if let Some(c) = &s.calibrated {
+        let mut text = format!(
+            "{} detections were used. Through the field calibration, the mean detectability of a {reference} over the site is {} (the map says {}); about {} mines are expected in all, 95 % interval {}, and the probability that at least one was not found is {}.",
+            a.counts.used,
+            pct(Some(c.mean_detectability)),
+            pct(s.mean_detectability),
+            fmt(Some(c.expected_total), 0),
+            interval(c),
+            pct(Some(c.p_remaining)),
+        );
+        if let Some(first) = a.zones.first() {
+            if let Some(fc) = &first.estimate.calibrated {
+                text.push_str(&format!(
+                    " Clear first: {} (expected undetected {}, 95 % interval {} present).",
+                    first.name,
+                    fmt(Some(fc.expected_undetected), 1),
+                    interval(fc)
+                ));
+            }
+        }
+        return text;
+    }
     let mut text = format!(
         "{} detections were used. Mean detectability of a {reference} over the site is {}, so about {} mines would be expected in all (found ÷ detectability), {} of them not detected.",
         a.counts.used,
@@ -145,16 +188,30 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
             Some(MapZone {
                 polygons: &z.polygons,
                 label: r.rank.to_string(),
-                tooltip: format!(
-                    "#{} {}\nimaged {} · found {} · detectability {} · expected undetected {} · 95 % bound {}",
-                    r.rank,
-                    r.name,
-                    pct(r.estimate.imaged_fraction),
-                    r.estimate.n_found,
-                    pct(r.estimate.mean_detectability),
-                    fmt(r.estimate.per_area_expected_undetected, 1),
-                    upper(r)
-                ),
+                tooltip: match &r.estimate.calibrated {
+                    Some(c) => format!(
+                        "#{} {}\nimaged {} · found {} · calibrated detectability {} (map {}) · expected total {} · 95 % interval {} · P(item remains) {}",
+                        r.rank,
+                        r.name,
+                        pct(r.estimate.imaged_fraction),
+                        r.estimate.n_found,
+                        pct(Some(c.mean_detectability)),
+                        pct(r.estimate.mean_detectability),
+                        fmt(Some(c.expected_total), 1),
+                        interval(c),
+                        pct(Some(c.p_remaining)),
+                    ),
+                    None => format!(
+                        "#{} {}\nimaged {} · found {} · detectability {} · expected undetected {} · 95 % bound {}",
+                        r.rank,
+                        r.name,
+                        pct(r.estimate.imaged_fraction),
+                        r.estimate.n_found,
+                        pct(r.estimate.mean_detectability),
+                        fmt(r.estimate.per_area_expected_undetected, 1),
+                        upper(r)
+                    ),
+                },
             })
         })
         .collect();
@@ -216,6 +273,26 @@ pub fn build_page(
     m: &MapInput,
 ) -> ReportPage {
     let s = &a.site.estimate;
+    if let Some(c) = &s.calibrated {
+        let cards = vec![
+            (a.counts.used.to_string(), "detections used".to_string()),
+            (
+                pct(Some(c.mean_detectability)),
+                format!("calibrated mean detectability ({reference})"),
+            ),
+            (
+                fmt(Some(c.expected_undetected), 1),
+                "expected undetected (calibrated)".into(),
+            ),
+            (interval(c), "95 % interval on mines present".into()),
+            (
+                pct(Some(c.p_remaining)),
+                "probability that a mine remains".into(),
+            ),
+            (a.zones.len().to_string(), "zones".into()),
+        ];
+        return page(a, model, reference, rank_by, meta, m, cards);
+    }
     let cards = vec![
         (a.counts.used.to_string(), "detections used".to_string()),
         (
@@ -237,11 +314,25 @@ pub fn build_page(
         (upper(&a.site), "95 % upper bound on mines present".into()),
         (a.zones.len().to_string(), "zones".into()),
     ];
+    page(a, model, reference, rank_by, meta, m, cards)
+}
+
+/// The page around its headline cards.
+fn page(
+    a: &SiteAnalysis,
+    model: &RecallModel,
+    reference: &str,
+    rank_by: RankBy,
+    meta: &PageMeta,
+    m: &MapInput,
+    cards: Vec<(String, String)>,
+) -> ReportPage {
     let ranking_note = format!(
         "Ranked by expected undetected mines ({}), then by the 95 % upper bound; a zone with nothing imaged ranks first (nothing rules out any number there). D̄ is the zone's area-weighted mean detectability of a {reference}, ground not imaged counted as 0; n/D̄ divides each found item by its own class's D̄, and the Horvitz–Thompson total uses each detection's own detectability. The upper bound is the largest number present still consistent, at 95 %, with finding only what was found.",
         match rank_by {
             RankBy::PerArea => "found ÷ mean detectability, minus found",
             RankBy::HorvitzThompson => "Horvitz–Thompson Σ 1/p − found",
+            RankBy::Calibrated => "calibrated: found ÷ calibrated detectability, minus found; ties by the interval's upper end",
         }
     );
     let model_rows = model
@@ -270,6 +361,8 @@ pub fn build_page(
         legend_svg: legend_svg(detectability_css),
         has_truth: !m.truth.is_empty(),
         ranking_note,
+        calibrated: a.site.estimate.calibrated.is_some(),
+        trust_note: trust_note(model, None),
         zones: a.zones.iter().map(zone_row).collect(),
         qa: None,
         provenance: meta.provenance.clone(),
@@ -277,6 +370,55 @@ pub fn build_page(
         model: model_rows,
         limitations: limitations(),
     }
+}
+
+/// What the figures assume, said on top of the page. Without a field calibration: that
+/// the map is right, how far that failed in the pooled field evidence clearsight knows
+/// (the paper's Table 1), and, with this site's truth, how far it failed here. With one:
+/// what it was fitted on.
+pub fn trust_note(model: &RecallModel, qa: Option<&crate::survey::field_qa::QaResult>) -> String {
+    if let Some(c) = &model.field_calibration {
+        return format!(
+            "Figures are calibrated with field truth: {} reference items from {} sites ({} model, chosen by {}), with the spread between sites (τ = {:.2}, 95 % {:.2}–{:.2}) and the fit's uncertainty carried into every interval{}. The map's own figures are shown beside them.",
+            c.items,
+            c.sites,
+            c.method.name(),
+            c.selection_method,
+            c.tau,
+            c.tau_ci95[0],
+            c.tau_ci95[1],
+            match &c.precision {
+                Some(p) => format!("; detections count as finds with the probability that they are real, by score ({} of {} were on the QA sites)", p.real, p.detections),
+                None => String::new(),
+            }
+        );
+    }
+    let (held, of) = crate::field::table1::uncalibrated_bound_held();
+    let mut note = format!(
+        "These figures assume the detectability map is right, and it often is not in the field. In the paper's {of} field environments (Table 1), the 95 % upper bound computed this way held the number of items present in {held} of {of}; field recall ran at about 0.83 × predicted + 7 %."
+    );
+    if let Some(q) = qa {
+        let used: Vec<&crate::survey::field_qa::TruthResult> = q
+            .truth
+            .iter()
+            .filter(|t| t.status == TruthStatus::Used && t.predicted.is_some())
+            .collect();
+        if !used.is_empty() {
+            let predicted: f64 =
+                used.iter().filter_map(|t| t.predicted).sum::<f64>() / used.len() as f64;
+            let found = used.iter().filter(|t| t.found).count() as f64 / used.len() as f64;
+            note.push_str(&format!(
+                " On this site's {} reference items the detector found {} against {} predicted.",
+                used.len(),
+                pct(Some(found)),
+                pct(Some(predicted))
+            ));
+        }
+    }
+    note.push_str(
+        " Calibrate with field truth (clearsight calibrate --field) before relying on them.",
+    );
+    note
 }
 
 /// The QA section from the QA results; `curve` is the reference class's recall curve.
@@ -351,7 +493,7 @@ pub fn qa_view(
             "field recall (matched reference items)".to_string(),
         ),
         (
-            fit.map_or("—".into(), |(a, b)| format!("y = {a:.2}x + {b:.1}")),
+            fit.map_or("—".into(), |(a, b)| super::plots::line_equation(a, b, 2)),
             format!(
                 "fit of observed on predicted (R² {}); paper: y = 0.83x + 7.14",
                 fmt(f.fit_pct.and_then(|l| l.r_squared), 2)
@@ -401,7 +543,12 @@ pub fn qa_view(
         lead,
         classes,
         cards,
-        rolling_svg: rolling_recall_svg(&points, fit),
+        rolling_svg: rolling_recall_svg(
+            &points,
+            fit,
+            "this site",
+            "predicted detectability (rolling mean, %)",
+        ),
         cover_svg: recall_vs_cover_svg(&items, &bins, curve),
         reliability,
     }

@@ -53,8 +53,14 @@ where
 }
 
 /// Observed versus predicted rolling recall, both in percent, with the 1:1 line, the
-/// paper's field fit and this site's fit `(slope, intercept)`.
-pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> String {
+/// paper's field fit and the data's fit `(slope, intercept)`; `who` names the data
+/// ("this site", "pooled") and `x_desc` the probability on the x axis.
+pub fn rolling_recall_svg(
+    points: &[(f64, f64)],
+    fit: Option<(f64, f64)>,
+    who: &str,
+    x_desc: &str,
+) -> String {
     svg_plot(|root| {
         let mut c = ChartBuilder::on(root)
             .margin(12)
@@ -62,7 +68,7 @@ pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> Str
             .y_label_area_size(48)
             .build_cartesian_2d(0f64..100f64, 0f64..100f64)?;
         c.configure_mesh()
-            .x_desc("predicted detectability (rolling mean, %)")
+            .x_desc(x_desc)
             .y_desc("observed recall (rolling mean, %)")
             .light_line_style(WHITE)
             .draw()?;
@@ -83,15 +89,86 @@ pub fn rolling_recall_svg(points: &[(f64, f64)], fit: Option<(f64, f64)>) -> Str
                 .iter()
                 .map(|&(x, y)| Circle::new((x, y), 3, RED.mix(0.6).filled())),
         )?
-        .label("this site (rolling means)")
+        .label(format!("{who} (rolling means)"))
         .legend(|(x, y)| Circle::new((x + 9, y), 3, RED.filled()));
         if let Some((a, b)) = fit {
-            c.draw_series(LineSeries::new(line(a, b), RED.stroke_width(2)))?
-                .label(format!("this site: y = {a:.2}x + {b:.2}"))
+            // The fit is drawn over the data's range only: outside it, it says nothing.
+            let lo = points.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+            let hi = points.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+            let span = (0..=20).map(move |i| {
+                let x = lo + (hi - lo) * i as f64 / 20.0;
+                (x, (a * x + b).clamp(0.0, 100.0))
+            });
+            c.draw_series(LineSeries::new(span, RED.stroke_width(2)))?
+                .label(format!("{who}: {}", line_equation(a, b, 2)))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
         }
         legend(&mut c, SeriesLabelPosition::UpperLeft)
     })
+}
+
+/// A reliability diagram: observed recall against mean predicted probability per bin,
+/// for the map as it is and for the calibrated probabilities, each with the bins'
+/// Wilson 95 % intervals, and the 1:1 line (perfect calibration).
+pub fn reliability_svg(
+    before: &crate::survey::calibration::Calibration,
+    after: &crate::survey::calibration::Calibration,
+) -> String {
+    let points = |c: &crate::survey::calibration::Calibration| -> Vec<(f64, f64, f64, f64, usize)> {
+        c.bins
+            .iter()
+            .filter_map(|b| {
+                let (x, y, w) = (b.mean_predicted?, b.observed_rate?, b.wilson_95?);
+                Some((
+                    100.0 * x,
+                    100.0 * y,
+                    100.0 * w.lower,
+                    100.0 * w.upper,
+                    b.count,
+                ))
+            })
+            .collect()
+    };
+    let (pb, pa) = (points(before), points(after));
+    svg_plot(|root| {
+        let mut c = ChartBuilder::on(root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0f64..100f64, 0f64..100f64)?;
+        c.configure_mesh()
+            .x_desc("probability of detection, mean per bin (%)")
+            .y_desc("observed recall in the bin (%)")
+            .light_line_style(WHITE)
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            [(0.0, 0.0), (100.0, 100.0)],
+            BLACK.mix(0.5),
+        ))?
+        .label("1:1 (calibrated)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        for (pts, colour, name, dx) in [
+            (&pb, RGBColor(150, 80, 40), "the map as it is", -0.6),
+            (&pa, RGBColor(30, 120, 70), "field-calibrated", 0.6),
+        ] {
+            c.draw_series(pts.iter().map(|&(x, _, lo, hi, _)| {
+                PathElement::new(vec![(x + dx, lo), (x + dx, hi)], colour.mix(0.6))
+            }))?;
+            c.draw_series(pts.iter().map(|&(x, y, _, _, n)| {
+                let r = (2.0 + (n as f64).sqrt() * 0.8).min(10.0) as i32;
+                Circle::new((x + dx, y), r, colour.mix(0.8).filled())
+            }))?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, colour.filled()));
+        }
+        legend(&mut c, SeriesLabelPosition::UpperLeft)
+    })
+}
+
+/// `y = a·x ± |b|` with the sign written once: "y = 1.41x − 58.40", not "+ -58.40".
+pub fn line_equation(a: f64, b: f64, decimals: usize) -> String {
+    let sign = if b < 0.0 { '−' } else { '+' };
+    format!("y = {a:.decimals$}x {sign} {:.decimals$}", b.abs())
 }
 
 /// Recall versus foliar cover: each truth item at its cover (found at 100 %, missed at
@@ -141,12 +218,19 @@ mod tests {
 
     #[test]
     fn plots_are_svg_with_their_series() {
-        let svg = rolling_recall_svg(&[(50.0, 40.0), (90.0, 85.0)], Some((0.9, 2.0)));
+        let svg = rolling_recall_svg(
+            &[(50.0, 40.0), (90.0, 85.0)],
+            Some((0.9, 2.0)),
+            "this site",
+            "predicted",
+        );
         assert!(
             svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
             "{svg}"
         );
-        assert!(svg.contains("0.83x + 7.14") && svg.contains("y = 0.90x + 2.00"));
+        assert!(svg.contains("0.83x + 7.14") && svg.contains("this site: y = 0.90x + 2.00"));
+        assert_eq!(line_equation(1.41, -58.4, 2), "y = 1.41x − 58.40");
+        assert_eq!(line_equation(0.5, 0.0, 2), "y = 0.50x + 0.00");
         let svg = recall_vs_cover_svg(
             &[(10.0, true), (70.0, false)],
             &[(10.0, 100.0, 1)],

@@ -41,6 +41,12 @@ pub struct TruthResult {
     pub predicted: Option<f64>,
     /// Foliar cover above its class's height at its location, percent.
     pub fcover_pct: Option<f64>,
+    /// Hv at its location, metres.
+    pub hv_m: Option<f64>,
+    /// The median Hv of the eight cells around its cell, metres: the vegetation it lies
+    /// in, which a field calibration may use besides the prediction (its own cell's Hv
+    /// is raised by the item itself).
+    pub hv_around_m: Option<f64>,
     /// Whether a used detection matched it.
     pub found: bool,
     /// The id of the detection that matched it.
@@ -156,6 +162,14 @@ pub fn field_qa(
                 .fcover
                 .and_then(|b| point_value(layers.grid, b, x, y))
                 .map(f64::from),
+            hv_m: layers
+                .hv
+                .and_then(|b| point_value(layers.grid, b, x, y))
+                .map(f64::from),
+            hv_around_m: layers
+                .hv_around
+                .and_then(|b| point_value(layers.grid, b, x, y))
+                .map(f64::from),
             found: matched.is_some(),
             detection: matched.map(|d| analysis.detections[d].item.id.clone()),
         });
@@ -240,6 +254,8 @@ mod tests {
             }],
             reference: 0,
             hv: None,
+            hv_around: None,
+            field: None,
         };
         let pt = |id: &str, class: &str, x: f64, score: Option<f64>| Item {
             id: id.into(),

@@ -2,6 +2,7 @@
 //! joined to zones through the R-tree, and every zone's estimates and Table 1 statistics,
 //! in clearance-priority order. Pure: bands and items in, figures out.
 
+use crate::field::form::log_hv_ratio;
 use std::collections::BTreeMap;
 
 use ndarray::ArrayView2;
@@ -11,7 +12,9 @@ use crate::grid::Grid;
 use crate::items::{Footprint, Item, Zone};
 use crate::join::ZoneIndex;
 use crate::model::ObjectClass;
+use crate::survey::calibrated::{calibrated_zone, FieldModel, Find, ZoneCells};
 use crate::survey::coverage::{area_mean, pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
+use crate::survey::estimate::horvitz_thompson;
 use crate::survey::sample::{box_mean, point_value};
 use crate::survey::zone::{
     estimate_zone, priority_order, EstimateParams, RankBy, ZoneEstimate, ZoneInput,
@@ -39,6 +42,11 @@ pub struct Layers<'a> {
     pub reference: usize,
     /// Hv in metres, when known.
     pub hv: Option<ArrayView2<'a, f32>>,
+    /// The median Hv of each cell's eight neighbours, metres
+    /// ([`crate::terrain::surroundings`]): what a field calibration reads as Hv.
+    pub hv_around: Option<ArrayView2<'a, f32>>,
+    /// A field calibration with its draws: every figure then also comes calibrated.
+    pub field: Option<&'a FieldModel<'a>>,
 }
 
 impl Layers<'_> {
@@ -92,6 +100,9 @@ pub struct DetectionResult {
     pub detectability_centre: Option<f64>,
     /// Area-weighted detectability over the box footprint.
     pub detectability_box: Option<f64>,
+    /// With a field calibration: the calibrated probability at the box centre for a new
+    /// site, averaged over the calibration's draws (unimaged ground: 0).
+    pub calibrated_detectability: Option<f64>,
     /// Ids of the zones its centre lies in.
     pub zones: Vec<String>,
 }
@@ -236,6 +247,17 @@ fn sample_detections(
         if status == Status::Used && centre.is_none() && boxed.is_none() {
             counts.no_detectability += 1;
         }
+        let calibrated = layers.field.map(|f| match centre.or(boxed) {
+            Some(p) => {
+                let hv = layers
+                    .hv_around
+                    .and_then(|b| point_value(layers.grid, b, cx, cy))
+                    .map_or(f64::NAN, f64::from);
+                let class = f.calibration.class_index(&layer.class.name);
+                f.mean_probability(p, log_hv_ratio(hv, layer.class.height_m), class)
+            }
+            None => 0.0,
+        });
         out.push(DetectionResult {
             item: d.clone(),
             status,
@@ -244,6 +266,7 @@ fn sample_detections(
             class_known: known,
             detectability_centre: centre,
             detectability_box: boxed,
+            calibrated_detectability: calibrated,
             zones: vec![],
         });
     }
@@ -291,7 +314,7 @@ fn zone_result(
         .iter()
         .map(|d| class_means[d.layer].unwrap_or(0.0))
         .collect();
-    let estimate = estimate_zone(
+    let mut estimate = estimate_zone(
         &ZoneInput {
             id: &zone.id,
             area_m2: cov.area_m2,
@@ -302,6 +325,9 @@ fn zone_result(
         },
         &params.estimate,
     );
+    if let Some(field) = layers.field {
+        estimate.calibrated = Some(calibrated(layers, field, zone, &cov, dets, params));
+    }
     Ok(ZoneResult {
         id: zone.id.clone(),
         name: zone.name.clone(),
@@ -315,6 +341,58 @@ fn zone_result(
             detectability_by_class: by_class,
         },
     })
+}
+
+/// A zone's figures through the field calibration: the cells of the reference class
+/// and of every found item's class, each with its calibrated probability per draw.
+fn calibrated(
+    layers: &Layers,
+    field: &FieldModel,
+    zone: &Zone,
+    cov: &crate::survey::coverage::PixelCoverage,
+    dets: &[&DetectionResult],
+    params: &SiteParams,
+) -> crate::survey::calibrated::CalibratedEstimate {
+    let mut needed: Vec<usize> = vec![layers.reference];
+    for d in dets {
+        if !needed.contains(&d.layer) {
+            needed.push(d.layer);
+        }
+    }
+    let sets: Vec<ZoneCells> = needed
+        .iter()
+        .map(|&li| {
+            let layer = &layers.classes[li];
+            let class = field.calibration.class_index(&layer.class.name);
+            let cells = cov.weights.iter().filter_map(|w| {
+                let p = *layer.detectability.get((w.row, w.col))?;
+                let h = layers
+                    .hv_around
+                    .and_then(|b| b.get((w.row, w.col)).copied())
+                    .unwrap_or(f32::NAN);
+                Some((
+                    w.area_m2,
+                    p as f64,
+                    log_hv_ratio(h as f64, layer.class.height_m),
+                ))
+            });
+            ZoneCells::new(class, cov.area_m2, cells)
+        })
+        .collect();
+    let found: Vec<Find> = dets
+        .iter()
+        .map(|d| Find {
+            set: needed.iter().position(|&l| l == d.layer).unwrap_or(0),
+            score: d.item.score,
+        })
+        .collect();
+    let mut e = calibrated_zone(field, &zone.id, &sets, 0, &found);
+    let p: Vec<f64> = dets
+        .iter()
+        .map(|d| d.calibrated_detectability.unwrap_or(0.0))
+        .collect();
+    e.horvitz_thompson = Some(horvitz_thompson(&p, params.estimate.min_detectability));
+    e
 }
 
 /// Whether a zone touches the raster's data extent at all (by bounding box, then by
@@ -451,6 +529,8 @@ mod tests {
             ],
             reference: 0,
             hv: None,
+            hv_around: None,
+            field: None,
         };
         let zones = grid_zones((0.0, 0.0, 4.0, 2.0), 2.0);
         let dets = vec![
@@ -510,6 +590,8 @@ mod tests {
             }],
             reference: 0,
             hv: None,
+            hv_around: None,
+            field: None,
         };
         let params = SiteParams {
             min_score: 0.25,

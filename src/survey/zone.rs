@@ -88,6 +88,8 @@ pub struct ZoneEstimate {
     pub found_per_ha: Option<f64>,
     /// Per-area expected total per hectare; `None` for zero area or unknown D̄.
     pub expected_per_ha: Option<f64>,
+    /// The figures through a field calibration, when the model has one.
+    pub calibrated: Option<crate::survey::calibrated::CalibratedEstimate>,
 }
 
 /// Computes every figure of one zone.
@@ -127,6 +129,7 @@ pub fn estimate_zone(input: &ZoneInput, params: &EstimateParams) -> ZoneEstimate
         p_miss: p_miss(d).or_else(|| (input.area_m2 > 0.0).then_some(1.0)),
         found_per_ha: hectares.map(|ha| n as f64 / ha),
         expected_per_ha: hectares.zip(per_area).map(|(ha, p)| p.expected_total / ha),
+        calibrated: None,
     }
 }
 
@@ -139,6 +142,9 @@ pub enum RankBy {
     PerArea,
     /// `Σ 1/p_i − n` (Horvitz–Thompson): 0 for every zone where nothing was found.
     HorvitzThompson,
+    /// The field-calibrated expected undetected, then the calibrated interval's upper
+    /// end and the probability that an item remains (the default with a calibration).
+    Calibrated,
 }
 
 /// The clearance priority: indices into `zones`, most urgent first.
@@ -157,13 +163,19 @@ pub fn priority_order(zones: &[ZoneEstimate], by: RankBy) -> Vec<usize> {
     let undetected = |z: &ZoneEstimate| match by {
         RankBy::PerArea => unbounded(z, z.per_area_expected_undetected),
         RankBy::HorvitzThompson => Some(z.horvitz_thompson.expected_undetected),
+        RankBy::Calibrated => z.calibrated.as_ref().map(|c| c.expected_undetected),
     };
-    let ub = |z: &ZoneEstimate| unbounded(z, z.upper_bound.map(|u| u.count as f64));
+    let ub = |z: &ZoneEstimate| match (by, &z.calibrated) {
+        (RankBy::Calibrated, Some(c)) => Some(c.interval_95[1] as f64),
+        _ => unbounded(z, z.upper_bound.map(|u| u.count as f64)),
+    };
+    let remaining = |z: &ZoneEstimate| z.calibrated.as_ref().map(|c| c.p_remaining);
     let mut order: Vec<usize> = (0..zones.len()).collect();
     order.sort_by(|&a, &b| {
         let (za, zb) = (&zones[a], &zones[b]);
         descending(undetected(za), undetected(zb))
             .then_with(|| descending(ub(za), ub(zb)))
+            .then_with(|| descending(remaining(za), remaining(zb)))
             .then_with(|| za.id.cmp(&zb.id))
             .then_with(|| a.cmp(&b))
     });

@@ -38,6 +38,7 @@ pub(super) fn model_from_bands(bands: &[BandData]) -> Option<RecallModel> {
         detector: "from the raster's band metadata".into(),
         classes,
         default_class: first,
+        field_calibration: None,
     })
 }
 

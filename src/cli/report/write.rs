@@ -9,7 +9,7 @@ use clearsight::io::atomic::stage;
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{detection_features, footprint_geometry, obj, zone_features};
-use clearsight::report::page::{build_page, pct, qa_view, MapInput, PageMeta};
+use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::survey::field_qa::QaResult;
 use clearsight::survey::site::{Layers, SiteAnalysis, SiteParams};
 use clearsight::units::Length;
@@ -80,6 +80,13 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         "vector_crs": inp.crs_notes.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<Map<String, Value>>(),
         "parameters": params,
         "model": inp.model,
+        "field_calibration": inp.model.field_calibration.as_ref().map(|c| json!({
+            "method": c.method, "formula": c.formula, "parameters": c.parameters,
+            "coefficients": c.coefficients, "covariance": c.covariance,
+            "tau": c.tau, "tau_ci95": c.tau_ci95, "sites": c.sites, "items": c.items,
+            "found": c.found, "selection_method": c.selection_method, "reason": c.reason,
+            "bundles": c.bundles, "warnings": c.warnings, "draws": a.draws,
+        })),
         "reference_class": reference,
         "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size(), "geotransform": inp.grid.geotransform},
         "warnings": warnings,
@@ -156,6 +163,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         &map,
     );
     page.qa = qa.map(|q| qa_view(q, &layers.classes[layers.reference].class.curve));
+    page.trust_note = trust_note(&inp.model, qa);
     let html = page.render().context("rendering the HTML report")?;
 
     let out = |name: &str| a.output.join(name);
@@ -228,6 +236,8 @@ fn truth_features(
             "class_known": t.class_known,
             "predicted_detectability": t.predicted,
             "fcover_pct": t.fcover_pct,
+            "hv_m": t.hv_m,
+            "hv_around_m": t.hv_around_m,
             "found": t.found,
             "detection": t.detection,
         });
