@@ -1,5 +1,6 @@
 //! `clearsight calibrate`: fit a detector's recall curve to its results on occluded
-//! images and write a model file for `detectability --model`.
+//! images and write a model file for `detectability --model`; or, with `--field` or
+//! `--field-table`, calibrate the map against field truth ([`super::calibrate_field`]).
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -26,8 +27,23 @@ pub enum Method {
 pub struct Args {
     /// Detector results (CSV): one row per image with occlusion_pct (0–100) and detected
     /// (0/1); optional score, class, file.
-    #[arg(long)]
-    pub results: PathBuf,
+    #[arg(long, required_unless_present_any = ["field", "field_table"], conflicts_with_all = ["field", "field_table"])]
+    pub results: Option<PathBuf>,
+    /// A report folder made with --truth: field truth to calibrate the map on (repeat for
+    /// every QA site; the folders' manifests are verified first).
+    #[arg(long, value_name = "DIR", conflicts_with = "field_table")]
+    pub field: Vec<PathBuf>,
+    /// Aggregated field results (CSV, one row per site or environment:
+    /// name,predicted,hv_m,found,present), e.g. the paper's Table 1.
+    #[arg(long = "field-table", value_name = "CSV")]
+    pub field_table: Option<PathBuf>,
+    /// The base model a field calibration belongs to (default: the folders' own model, or
+    /// the paper's for a table).
+    #[arg(long, value_name = "TOML")]
+    pub model: Option<PathBuf>,
+    /// Draws behind the held-out check of a field calibration.
+    #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
+    pub draws: usize,
     /// occlusion.csv from `clearsight occlude`: take each image's occlusion from it,
     /// joined on the results' file column by file name.
     #[arg(long)]
@@ -59,15 +75,18 @@ pub struct Args {
 /// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
 /// no output is written.
 pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<()> {
+    let Some(results) = a.results.clone() else {
+        return super::calibrate_field::run(&a, how);
+    };
     let quiet = how.quiet;
-    check_outputs(&a, how.force)?;
+    check_outputs(&a, &results, how.force)?;
     let height_m = match a.height {
         Some(h) if h.metres() > 0.0 => h.metres(),
         Some(h) => anyhow::bail!("--height {h}: give the object's positive height, e.g. 2cm"),
         None => 0.02,
     };
-    let (class, outcomes) = read_outcomes(&a)?;
-    let c = calibrate(&outcomes).with_context(|| format!("{}", a.results.display()))?;
+    let (class, outcomes) = read_outcomes(&a, &results)?;
+    let c = calibrate(&outcomes).with_context(|| format!("{}", results.display()))?;
     let curve = match a.method {
         Method::Mle => c.mle.curve,
         Method::Binned => c.binned.curve,
@@ -75,7 +94,7 @@ pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<(
     let detector = a.detector.clone().unwrap_or_else(|| {
         format!(
             "calibrated by clearsight calibrate from {}",
-            file_name(&a.results)
+            file_name(&results)
         )
     });
     let model = RecallModel {
@@ -86,8 +105,9 @@ pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<(
             curve,
         }],
         default_class: class.clone(),
+        field_calibration: None,
     };
-    let text = model.to_toml(Some(&provenance(&a, &class, &c)?));
+    let text = model.to_toml(Some(&provenance(&a, &results, &class, &c)?));
     RecallModel::from_toml_str(&text, &a.output.display().to_string())
         .context("the model file written would not read back")?;
     let mut outputs = vec![(a.output.clone(), text)];
@@ -95,22 +115,22 @@ pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<(
         let title = format!("Recall curve: {class}, {}", model.detector);
         let sub = format!(
             "{}: {} images, {} detected",
-            file_name(&a.results),
+            file_name(&results),
             c.n,
             c.n_detected
         );
         outputs.push((p.clone(), plot::html(&c, &title, &sub)));
     }
     write_all(&outputs)?;
-    print_report(&a, &class, &c);
+    print_report(&a, &results, &class, &c);
     if a.height.is_none() && !quiet {
         eprintln!("no --height given: the model assumes 2 cm (PFM-1); set --height to your object's height");
     }
     Ok(())
 }
 
-fn check_outputs(a: &Args, force: bool) -> anyhow::Result<()> {
-    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("--results", a.results.as_path())];
+fn check_outputs(a: &Args, results: &Path, force: bool) -> anyhow::Result<()> {
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("--results", results)];
     if let Some(o) = &a.occlusion {
         inputs.push(("--occlusion", o.as_path()));
     }
@@ -123,11 +143,11 @@ fn check_outputs(a: &Args, force: bool) -> anyhow::Result<()> {
 }
 
 /// The class fitted and its outcomes, from the results (joined with --occlusion if given).
-fn read_outcomes(a: &Args) -> anyhow::Result<(String, Vec<Outcome>)> {
-    let rows = read_results(&a.results, a.occlusion.is_some())?;
-    let (class, rows) = pick_class(&a.results, rows, a.class.as_deref())?;
+fn read_outcomes(a: &Args, results: &Path) -> anyhow::Result<(String, Vec<Outcome>)> {
+    let rows = read_results(results, a.occlusion.is_some())?;
+    let (class, rows) = pick_class(results, rows, a.class.as_deref())?;
     let outcomes = match &a.occlusion {
-        Some(occ) => join(&a.results, &rows, &read_occlusion(occ)?, occ)?,
+        Some(occ) => join(results, &rows, &read_occlusion(occ)?, occ)?,
         None => rows
             .iter()
             .map(|r| Outcome {
@@ -141,7 +161,7 @@ fn read_outcomes(a: &Args) -> anyhow::Result<(String, Vec<Outcome>)> {
 
 /// Writes every file to a temporary beside it, then renames them all: on an error
 /// none of the targets is touched.
-fn write_all(outputs: &[(PathBuf, String)]) -> anyhow::Result<()> {
+pub(super) fn write_all(outputs: &[(PathBuf, String)]) -> anyhow::Result<()> {
     let mut pending = Vec::new();
     for (target, body) in outputs {
         let f = PendingFile::new(target)?;
@@ -211,7 +231,12 @@ fn sha256(path: &Path) -> anyhow::Result<String> {
         .collect())
 }
 
-fn provenance(a: &Args, class: &str, c: &Calibration) -> anyhow::Result<toml::Table> {
+fn provenance(
+    a: &Args,
+    results: &Path,
+    class: &str,
+    c: &Calibration,
+) -> anyhow::Result<toml::Table> {
     let mut t = toml::Table::new();
     let mut put = |k: &str, v: toml::Value| {
         t.insert(k.to_string(), v);
@@ -226,8 +251,8 @@ fn provenance(a: &Args, class: &str, c: &Calibration) -> anyhow::Result<toml::Ta
             env!("CARGO_PKG_VERSION")
         )),
     );
-    put("results", s(&a.results.display().to_string()));
-    put("results_sha256", s(&sha256(&a.results)?));
+    put("results", s(&results.display().to_string()));
+    put("results_sha256", s(&sha256(results)?));
     if let Some(o) = &a.occlusion {
         put("occlusion", s(&o.display().to_string()));
         put("occlusion_sha256", s(&sha256(o)?));
@@ -262,19 +287,19 @@ fn provenance(a: &Args, class: &str, c: &Calibration) -> anyhow::Result<toml::Ta
     Ok(t)
 }
 
-fn print_report(a: &Args, class: &str, c: &Calibration) {
+fn print_report(a: &Args, results: &Path, class: &str, c: &Calibration) {
     let (m, b) = (&c.mle, &c.binned);
-    println!(
+    outln!(
         "{}: {} images, {} detected, class {class}",
-        a.results.display(),
+        results.display(),
         c.n,
         c.n_detected
     );
-    println!(
+    outln!(
         "binned least squares (paper): k = {:.6}, X0 = {:.4} %, LSE (sum of squared residuals) = {:.4}, R² = {:.4}, {} bins of 1 %",
         b.curve.k, b.curve.x0, b.sse, b.r2, b.points
     );
-    println!(
+    outln!(
         "maximum likelihood:           k = {:.6} (95 % {:.6} … {:.6}), X0 = {:.4} % (95 % {:.4} … {:.4}), profile likelihood",
         m.curve.k, m.k_ci.lo, m.k_ci.hi, m.curve.x0, m.x0_ci.lo, m.x0_ci.hi
     );
@@ -282,8 +307,8 @@ fn print_report(a: &Args, class: &str, c: &Calibration) {
         Method::Mle => "maximum-likelihood",
         Method::Binned => "binned least-squares",
     };
-    println!("wrote {} ({which} fit)", a.output.display());
+    outln!("wrote {} ({which} fit)", a.output.display());
     if let Some(p) = &a.plot {
-        println!("wrote {}", p.display());
+        outln!("wrote {}", p.display());
     }
 }

@@ -2,8 +2,18 @@
 //! module with an `Args` struct and a `run` function; arguments are validated into the
 //! library's parameter types before any work starts.
 
+/// `println!` for results on stdout that shrugs off a closed pipe (`clearsight … | head`):
+/// the outputs are written by then, and a reader that stopped early is no error.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 pub mod bundle;
 pub mod calibrate;
+pub mod calibrate_field;
 pub mod detectability;
 pub mod occlude;
 pub mod progress;

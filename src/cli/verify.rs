@@ -39,7 +39,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             Status::Unreadable(e) => format!("UNREADABLE {kind} {}: {e}", c.entry.path),
         };
         bad += usize::from(c.status != Status::Ok);
-        println!("{line}");
+        outln!("{line}");
     }
     if !how.quiet {
         for n in &v.unlisted {

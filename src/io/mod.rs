@@ -5,6 +5,8 @@
 
 pub mod atomic;
 pub mod features;
+pub mod field_bundle;
+pub mod field_table;
 pub mod images;
 pub mod items_csv;
 pub mod manifest;

@@ -78,16 +78,19 @@ pub struct ResultRow {
 
 const RESULTS_HINT: &str = "a results table needs columns occlusion_pct (0-100) and detected (0 or 1), optionally score, class and file; or file and detected with --occlusion occlusion.csv";
 
-struct Header {
+/// A table's header, names lowercased.
+pub(crate) struct Header {
     names: Vec<String>,
 }
 
 impl Header {
-    fn find(&self, name: &str) -> Option<usize> {
+    /// The position of a column.
+    pub(crate) fn find(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
     }
 
-    fn require(
+    /// The position of a column that must be there.
+    pub(crate) fn require(
         &self,
         path: &Path,
         column: &'static str,
@@ -102,7 +105,8 @@ impl Header {
     }
 }
 
-fn open(path: &Path) -> Result<(csv::Reader<std::fs::File>, Header), TableError> {
+/// Opens a CSV table and reads its header.
+pub(crate) fn open(path: &Path) -> Result<(csv::Reader<std::fs::File>, Header), TableError> {
     let err = |message: String| TableError::Read {
         path: path.to_path_buf(),
         message,

@@ -1,0 +1,332 @@
+//! `clearsight calibrate --field DIR … | --field-table CSV`: the map calibrated against
+//! field truth, pooled over sites; writes the base model with a `[field_calibration]`
+//! table, and with `--plot` the calibration's page.
+
+use clearsight::field::form::log_hv_ratio;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use clearsight::field::precision::fit_precision;
+use clearsight::field::validate::{leave_one_out, HeldOut};
+use clearsight::field::{fit_calibration, Data, FieldCalibration, Unit};
+use clearsight::io::field_bundle::{read_bundle, FieldBundle};
+use clearsight::io::field_table::read_field_table;
+use clearsight::io::targets::check_targets;
+use clearsight::model::RecallModel;
+use clearsight::report::field_page::{field_page, FieldPageInput, PageItem};
+use clearsight::survey::calibrated::{FieldModel, DRAW_SEED};
+
+use super::calibrate::{write_all, Args};
+use crate::clearsight_cli::bundle::How;
+
+/// The pooled data, ready to fit.
+struct Pooled {
+    base: RecallModel,
+    units: Vec<Unit>,
+    /// Used detections of the QA sites: (score, matched a reference item).
+    detections: Vec<(Option<f64>, bool)>,
+    site_names: Vec<String>,
+    bundles: Vec<clearsight::field::calibration::BundleRef>,
+    notes: Vec<String>,
+    title: String,
+}
+
+/// Runs a field calibration.
+///
+/// # Errors
+/// Unreadable, tampered or truthless folders, mismatched models, a bad table, data no
+/// calibration fits; nothing is written then.
+pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
+    if a.draws < 1000 {
+        bail!("--draws {}: give at least 1000", a.draws);
+    }
+    let mut inputs: Vec<(&str, &Path)> = Vec::new();
+    let owned: Vec<PathBuf> = a
+        .field
+        .iter()
+        .flat_map(|d| ["manifest.json", "summary.json", "truth.geojson"].map(|f| d.join(f)))
+        .collect();
+    inputs.extend(owned.iter().map(|p| ("--field", p.as_path())));
+    inputs.extend(a.field_table.as_deref().map(|p| ("--field-table", p)));
+    inputs.extend(a.model.as_deref().map(|p| ("--model", p)));
+    let outputs: Vec<&Path> = std::iter::once(a.output.as_path())
+        .chain(a.plot.as_deref())
+        .collect();
+    check_targets(&inputs, &outputs, how.force)?;
+    let base = a.model.as_deref().map(RecallModel::from_file).transpose()?;
+    let pooled = match &a.field_table {
+        Some(t) => from_table(t, base)?,
+        None => from_bundles(&a.field, base)?,
+    };
+    let classes: Vec<String> = pooled.base.classes.iter().map(|c| c.name.clone()).collect();
+    let data = Data::new(pooled.units.clone(), classes.len());
+    let mut cal = fit_calibration(&data, &classes).context("fitting the field calibration")?;
+    cal.warnings.extend(pooled.notes.iter().cloned());
+    cal.bundles = pooled.bundles.clone();
+    if !pooled.detections.is_empty() {
+        cal.precision =
+            fit_precision(&pooled.detections).context("fitting the detections' precision")?;
+        if cal.precision.is_none() {
+            cal.warnings.push("every used detection on the QA sites matched a reference item: no false positives are modelled".into());
+        }
+    }
+    let tau_max = cal.posterior.points.last().map_or(3.0, |p| p.tau);
+    let held_out = leave_one_out(&data, cal.method, tau_max, a.draws, DRAW_SEED)
+        .context("leaving each site out in turn")?;
+    let model = RecallModel {
+        field_calibration: Some(cal),
+        ..pooled.base.clone()
+    };
+    let text = model.to_toml(None);
+    RecallModel::from_toml_str(&text, &a.output.display().to_string())
+        .context("the model file written would not read back")?;
+    let cal = model.field_calibration.as_ref().expect("just set");
+    let mut files = vec![(a.output.clone(), text)];
+    if let Some(p) = &a.plot {
+        let page = page(cal, &pooled, &data, &held_out, a.draws)?;
+        files.push((p.clone(), clearsight::text::visible(&page)));
+    }
+    write_all(&files)?;
+    print_summary(a, cal, &pooled, &held_out, how.quiet);
+    Ok(())
+}
+
+/// The units of report folders, after checking that they share one model.
+fn from_bundles(dirs: &[PathBuf], base: Option<RecallModel>) -> anyhow::Result<Pooled> {
+    let mut bundles: Vec<FieldBundle> = Vec::new();
+    for d in dirs {
+        let b = read_bundle(d).with_context(|| format!("--field {}", d.display()))?;
+        if let Some(o) = bundles
+            .iter()
+            .find(|o| o.manifest_sha256 == b.manifest_sha256)
+        {
+            bail!(
+                "--field {} is the same bundle as --field {} (one manifest): give each site once",
+                d.display(),
+                o.path.display()
+            );
+        }
+        if b.items.is_empty() {
+            bail!("--field {}: no reference item on the raster has a predicted detectability; it cannot calibrate anything", d.display());
+        }
+        bundles.push(b);
+    }
+    let base = match base {
+        Some(m) => m.base(),
+        None => bundles[0].model.clone(),
+    };
+    for b in &bundles {
+        if b.model.classes != base.classes || b.model.detector != base.detector {
+            bail!(
+                "--field {}: the report was made with another model ({}: {}) than {} ({}: {}); pool only reports of one detector and one set of classes and curves",
+                b.path.display(),
+                b.model.detector,
+                class_list(&b.model),
+                if bundles[0].path == b.path { "--model" } else { "the first folder" },
+                base.detector,
+                class_list(&base)
+            );
+        }
+    }
+    let mut notes = Vec::new();
+    let mut units = Vec::new();
+    for (s, b) in bundles.iter().enumerate() {
+        if b.without_prediction > 0 {
+            notes.push(format!(
+                "{}: {} reference items on nodata cells have no prediction and are left out",
+                b.site, b.without_prediction
+            ));
+        }
+        for t in &b.items {
+            let Some(class) = base.classes.iter().position(|c| c.name == t.class) else {
+                bail!("--field {}: a reference item is predicted with class '{}', which the model does not have", b.path.display(), t.class);
+            };
+            units.push(Unit {
+                site: s,
+                class,
+                predicted: t.predicted,
+                log_hv_ratio: log_hv_ratio(t.hv_m, base.classes[class].height_m),
+                found: t.found as u8 as f64,
+                present: 1.0,
+            });
+        }
+    }
+    Ok(Pooled {
+        title: bundles
+            .iter()
+            .map(|b| b.site.clone())
+            .collect::<Vec<_>>()
+            .join(", "),
+        site_names: bundles.iter().map(|b| b.site.clone()).collect(),
+        bundles: bundles
+            .iter()
+            .map(|b| clearsight::field::calibration::BundleRef {
+                site: b.site.clone(),
+                path: b.path.display().to_string(),
+                manifest_sha256: b.manifest_sha256.clone(),
+                generated: b.generated.clone(),
+                items: b.items.len(),
+                found: b.items.iter().filter(|t| t.found).count(),
+            })
+            .collect(),
+        detections: bundles
+            .iter()
+            .flat_map(|b| b.detections.iter().copied())
+            .collect(),
+        base,
+        units,
+        notes,
+    })
+}
+
+/// The units of an aggregated field table: one site per row.
+fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> {
+    let rows = read_field_table(path)?;
+    let base = base.map_or_else(RecallModel::default, |m| m.base());
+    let height = base.class(&base.default_class).map_or(0.02, |c| c.height_m);
+    let sha = clearsight::io::provenance::sha256_file(path)?;
+    Ok(Pooled {
+        title: path
+            .file_name()
+            .map_or("field table".into(), |n| n.to_string_lossy().into_owned()),
+        site_names: rows.iter().map(|r| r.name.clone()).collect(),
+        units: rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| Unit {
+                site: i,
+                class: 0,
+                predicted: r.predicted,
+                log_hv_ratio: log_hv_ratio(r.hv_m, height),
+                found: r.found as f64,
+                present: r.present as f64,
+            })
+            .collect(),
+        bundles: rows
+            .iter()
+            .map(|r| clearsight::field::calibration::BundleRef {
+                site: r.name.clone(),
+                path: format!("{} line {}", path.display(), r.line),
+                manifest_sha256: sha.clone(),
+                generated: String::new(),
+                items: r.present as usize,
+                found: r.found as usize,
+            })
+            .collect(),
+        notes: vec![format!(
+            "fitted on aggregated rows of {}: each row's mean prediction stands for all its items, and each row counts as one site; a table says nothing of false positives",
+            path.display()
+        )],
+        detections: vec![],
+        base,
+    })
+}
+
+fn class_list(m: &RecallModel) -> String {
+    m.classes
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {} m k={} x0={}",
+                c.name, c.height_m, c.curve.k, c.curve.x0
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn page(
+    cal: &FieldCalibration,
+    pooled: &Pooled,
+    data: &Data,
+    held_out: &[HeldOut],
+    draws: usize,
+) -> anyhow::Result<String> {
+    let model = FieldModel::new(cal, draws);
+    let items = data
+        .units
+        .iter()
+        .map(|u| PageItem {
+            site: u.site,
+            class: u.class,
+            predicted: u.predicted,
+            calibrated: model.mean_probability(u.predicted, u.log_hv_ratio, u.class),
+            found: u.found as u32,
+            present: u.present as u32,
+        })
+        .collect();
+    Ok(field_page(&FieldPageInput {
+        title: pooled.title.clone(),
+        detector: pooled.base.detector.clone(),
+        calibration: cal,
+        items,
+        site_names: pooled.site_names.clone(),
+        held_out,
+    })?)
+}
+
+fn print_summary(a: &Args, cal: &FieldCalibration, p: &Pooled, held_out: &[HeldOut], quiet: bool) {
+    outln!(
+        "field calibration: {} sites, {} reference items, {} found",
+        cal.sites,
+        cal.items,
+        cal.found
+    );
+    for s in &cal.selection {
+        outln!(
+            "  {:<15} held-out log-likelihood {}",
+            s.form.name(),
+            s.held_out_log_likelihood
+                .map_or("—".into(), |l| format!("{l:.1}"))
+        );
+    }
+    outln!("chosen: {}: {}", cal.method.name(), cal.reason);
+    for (i, name) in cal.parameters.iter().enumerate() {
+        outln!(
+            "  {name} = {:.4} ± {:.4}",
+            cal.coefficients[i],
+            cal.covariance[i][i].max(0.0).sqrt()
+        );
+    }
+    outln!(
+        "  tau = {:.3} (95 % {:.3}–{:.3}), spread between sites on the logit scale",
+        cal.tau,
+        cal.tau_ci95[0],
+        cal.tau_ci95[1]
+    );
+    if let Some(pr) = &cal.precision {
+        outln!(
+            "false positives: {} of {} used detections matched a reference item; P(real) = expit({:.3} + {:.3} (score − 0.5))",
+            pr.real, pr.detections, pr.coefficients[0], pr.coefficients[1]
+        );
+    }
+    if !held_out.is_empty() {
+        outln!("each site left out in turn (calibrated on the others):");
+        for h in held_out {
+            outln!(
+                "  {:<24} found {:>4} of {:>4}: expected {:>7.1}, 95 % {}–{} {}",
+                p.site_names.get(h.site).map_or("?", String::as_str),
+                h.found,
+                h.present,
+                h.expected,
+                h.interval_95[0],
+                h.interval_95[1],
+                if h.covered { "holds" } else { "MISSES" }
+            );
+        }
+        outln!(
+            "  the interval holds the count at {} of {} sites",
+            held_out.iter().filter(|h| h.covered).count(),
+            held_out.len()
+        );
+    }
+    if !quiet {
+        for w in &cal.warnings {
+            eprintln!("warning: {w}");
+        }
+        eprintln!("wrote {}", a.output.display());
+        if let Some(p) = &a.plot {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+}

@@ -1,0 +1,119 @@
+//! Aggregated field results: one row per site or environment with its mean predicted
+//! detectability, mean Hv, and the items found of those present (the paper's Table 1 is
+//! one such table). Header (case-insensitive): `name,predicted,hv_m,found,present`.
+
+use std::path::Path;
+
+use crate::io::outcomes::{open, TableError};
+
+/// One row of a field table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldRow {
+    /// 1-based line in the file.
+    pub line: u64,
+    /// Site or environment name.
+    pub name: String,
+    /// Mean predicted detectability, 0–1.
+    pub predicted: f64,
+    /// Mean Hv, metres.
+    pub hv_m: f64,
+    /// Items found.
+    pub found: u32,
+    /// Items present.
+    pub present: u32,
+}
+
+const HINT: &str = "a field table needs columns name, predicted (mean detectability 0-1), hv_m (mean Hv in metres), found and present (item counts)";
+
+/// Reads a field table.
+///
+/// # Errors
+/// [`TableError`] naming the file, line and column: a missing column, a prediction
+/// outside 0–1, counts that are not whole numbers, more found than present, none
+/// present, a repeated name, or no row at all.
+pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
+    let (mut rdr, header) = open(path)?;
+    let col = |c: &'static str| header.require(path, c, HINT);
+    let (name, pred, hv, found, present) = (
+        col("name")?,
+        col("predicted")?,
+        col("hv_m")?,
+        col("found")?,
+        col("present")?,
+    );
+    let mut rows: Vec<FieldRow> = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| TableError::Read {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        let cell = |i: usize| rec.get(i).unwrap_or("");
+        let bad = |column, value: &str, problem| TableError::Value {
+            path: path.to_path_buf(),
+            line,
+            column,
+            value: value.to_string(),
+            problem,
+        };
+        let predicted = cell(pred)
+            .parse::<f64>()
+            .ok()
+            .filter(|v| (0.0..=1.0).contains(v))
+            .ok_or_else(|| bad("predicted", cell(pred), "is not a detectability: give the mean predicted detectability as a fraction 0-1 (0.97, not 97)"))?;
+        let hv_m = cell(hv)
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && (0.0..10.0).contains(v))
+            .ok_or_else(|| {
+                bad(
+                    "hv_m",
+                    cell(hv),
+                    "is not a vegetation height: give the mean Hv in metres (0.033 for 3.3 cm)",
+                )
+            })?;
+        let count = |i: usize, column| {
+            cell(i)
+                .parse::<u32>()
+                .map_err(|_| bad(column, cell(i), "is not a whole number of items"))
+        };
+        let (f, p) = (count(found, "found")?, count(present, "present")?);
+        if p == 0 {
+            return Err(bad(
+                "present",
+                cell(present),
+                "is 0: a row needs items present",
+            ));
+        }
+        if f > p {
+            return Err(bad("found", cell(found), "is more than present"));
+        }
+        let n = cell(name).to_string();
+        if n.is_empty() {
+            return Err(bad("name", "", "is empty: name the site or environment"));
+        }
+        if rows.iter().any(|r| r.name == n) {
+            return Err(bad(
+                "name",
+                &n,
+                "repeats an earlier row's name: give each row its own",
+            ));
+        }
+        rows.push(FieldRow {
+            line,
+            name: n,
+            predicted,
+            hv_m,
+            found: f,
+            present: p,
+        });
+    }
+    if rows.is_empty() {
+        return Err(TableError::Join {
+            path: path.to_path_buf(),
+            line: 1,
+            message: "the table has no rows".into(),
+        });
+    }
+    Ok(rows)
+}
