@@ -12,7 +12,7 @@ use clearsight::io::vector::{
 };
 use clearsight::model::RecallCurve;
 use clearsight::report::geojson::obj;
-use clearsight::sim::{noise, on_footprint, Site, MINE_TYPES};
+use clearsight::sim::{noise, on_footprint, FieldDetector, Site, MINE_TYPES};
 use clearsight::units::Length;
 use ndarray::Array2;
 use rayon::prelude::*;
@@ -35,6 +35,10 @@ pub struct Args {
     /// EPSG code of the projected (metric) CRS to place the site in.
     #[arg(long, default_value_t = 32636)]
     pub epsg: u32,
+    /// Simulate a field detector that departs from its curve as real ones do: logit p =
+    /// offset + 0.8 · logit(Recall), the offset drawn per site (seed) from [−1.4, 0.2].
+    #[arg(long = "field-departure")]
+    pub field_departure: bool,
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -94,7 +98,12 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         crs_wkt: crs.to_wkt().context("CRS to WKT")?,
         partial_px: None,
     };
-    let mines = site.mines(&RecallCurve::PAPER);
+    let field = if a.field_departure {
+        FieldDetector::for_site(a.seed)
+    } else {
+        FieldDetector::SYNTHETIC
+    };
+    let mines = site.mines_with(&RecallCurve::PAPER, &field);
     let detections = site.detections(&mines);
     let dsm = write_dsm(&site, &grid, &mines, &a, quiet)?;
 
@@ -131,7 +140,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     let mut bundle = Bundle::new(
         a.output.join("manifest.json"),
-        json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg}),
+        json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg, "field_detector": field}),
     );
     bundle.output("dsm", dsm)?;
     for (role, features) in [("truth", &truth), ("detections", &dets), ("zones", &zones)] {

@@ -113,6 +113,47 @@ pub struct Mine {
     pub detected: bool,
 }
 
+/// How the simulated detector finds mines in the field: `logit p = offset + slope ·
+/// logit(Recall(true cover))`. Real detectors depart from their synthetic curve (blur,
+/// light, SfM artefacts: paper Fig. 12, field recall ≈ 0.83 × predicted + 7 %), and by
+/// site; the synthetic detector has offset 0 and slope 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FieldDetector {
+    /// Shift on the logit scale (negative: below the curve).
+    pub offset: f64,
+    /// Slope on the logit scale (below 1: flatter than the curve).
+    pub slope: f64,
+}
+
+impl FieldDetector {
+    /// The detector exactly as its curve says.
+    pub const SYNTHETIC: FieldDetector = FieldDetector {
+        offset: 0.0,
+        slope: 1.0,
+    };
+
+    /// The field detector of the site with this seed: slope 0.8 and an offset drawn
+    /// uniformly from [−1.4, 0.2] (most sites below the curve, a few above; a uniform,
+    /// not a normal, spread between sites).
+    pub fn for_site(seed: u64) -> FieldDetector {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xF1E1_D0FF);
+        FieldDetector {
+            offset: rng.random_range(-1.4..0.2),
+            slope: 0.8,
+        }
+    }
+
+    /// The field probability of detection for a synthetic recall `p`.
+    pub fn probability(&self, p: f64) -> f64 {
+        if *self == FieldDetector::SYNTHETIC {
+            return p;
+        }
+        let p = p.clamp(1e-6, 1.0 - 1e-6);
+        let z = self.offset + self.slope * (p / (1.0 - p)).ln();
+        1.0 / (1.0 + (-z).exp())
+    }
+}
+
 /// A simulated detection box (site coordinates).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Detection {
@@ -256,8 +297,13 @@ impl Site {
     }
 
     /// Places mines (about one per 12 m², at least a few in every environment) and
-    /// simulates the detector with `curve`.
+    /// simulates the detector with `curve`, exactly as the curve says.
     pub fn mines(&self, curve: &RecallCurve) -> Vec<Mine> {
+        self.mines_with(curve, &FieldDetector::SYNTHETIC)
+    }
+
+    /// As [`Site::mines`], with a detector whose field recall departs from its curve.
+    pub fn mines_with(&self, curve: &RecallCurve, field: &FieldDetector) -> Vec<Mine> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x4D49_4E45);
         let target = ((self.size_m * self.size_m) / 12.0).round().max(8.0) as usize;
         let mut mines: Vec<Mine> = Vec::with_capacity(target);
@@ -281,7 +327,7 @@ impl Site {
             let kind = rng.random_range(0..MINE_TYPES.len());
             let angle = rng.random_range(0.0..std::f64::consts::PI);
             let cover = self.local_cover(x, y, MINE_TYPES[kind].height_m);
-            let p = curve.recall(cover);
+            let p = field.probability(curve.recall(cover));
             let detected = rng.random::<f64>() < p;
             mines.push(Mine {
                 id: format!("M{:03}", mines.len() + 1),
@@ -454,6 +500,35 @@ mod tests {
             d.iter().filter(|d| d.mine.is_some()).count(),
             a.iter().filter(|m| m.detected).count()
         );
+    }
+
+    #[test]
+    fn field_detectors_depart_from_the_curve_by_site() {
+        assert_eq!(FieldDetector::SYNTHETIC.probability(0.37), 0.37);
+        let a = FieldDetector::for_site(1);
+        assert_eq!(a, FieldDetector::for_site(1));
+        assert!((-1.4..0.2).contains(&a.offset) && a.slope == 0.8);
+        let offsets: Vec<f64> = (0..200)
+            .map(|s| FieldDetector::for_site(s).offset)
+            .collect();
+        let mean = offsets.iter().sum::<f64>() / 200.0;
+        assert!((mean + 0.6).abs() < 0.1, "{mean}");
+        // By hand: logit 0.9 = 2.1972; −0.6 + 0.8 · 2.1972 = 1.1578 → 0.7609.
+        let d = FieldDetector {
+            offset: -0.6,
+            slope: 0.8,
+        };
+        assert!((d.probability(0.9) - 0.7609).abs() < 1e-4);
+        let site = Site {
+            seed: 4,
+            size_m: 20.0,
+            gsd_m: 0.02,
+        };
+        let m = site.mines_with(&RecallCurve::PAPER, &d);
+        for x in &m {
+            let synthetic = RecallCurve::PAPER.recall(x.true_cover_pct);
+            assert!((x.p_detect - d.probability(synthetic)).abs() < 1e-12);
+        }
     }
 
     #[test]
