@@ -367,6 +367,10 @@ fn check_calibration(f: &crate::field::FieldCalibration) -> Result<(), String> {
             f.method.name()
         ));
     }
+    if f.class_mix.len() != f.classes.len() || f.class_mix.iter().any(|m| !(0.0..=1.0).contains(m))
+    {
+        return Err("class_mix must give a share in 0-1 for every class; refit with clearsight calibrate --field".into());
+    }
     if f.posterior.points.is_empty() {
         return Err("has an empty posterior grid; refit with clearsight calibrate --field".into());
     }

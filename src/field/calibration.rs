@@ -66,6 +66,9 @@ pub struct FieldCalibration {
     pub tau_prior: String,
     /// Classes, in the order of class intercepts; other classes take their mean.
     pub classes: Vec<String>,
+    /// The share of each class among the QA sites' items present: the mix a report's
+    /// calibrated counts assume, since a present item's class is not known.
+    pub class_mix: Vec<f64>,
     /// Sites pooled.
     pub sites: usize,
     /// Items pooled.
@@ -211,6 +214,7 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
         tau: tau_mean,
         tau_ci95: [tau_lo, tau_hi],
         tau_prior: format!("half-normal, scale {TAU_PRIOR_SCALE} (logit scale)"),
+        class_mix: class_counts.iter().map(|(k, _)| k / n).collect(),
         classes: classes.to_vec(),
         sites: data.sites.len(),
         items: n as usize,

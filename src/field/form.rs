@@ -27,12 +27,12 @@ pub enum Form {
     /// Logistic recalibration: `logit p = α + β logit(pred)`.
     Logistic,
     /// With the vegetation around relative to the object: `logit p = α + β logit(pred)
-    /// + γ ln(Hv/Ho)`.
+    /// + γ ln(1 + Hv/Ho)`.
     LogisticHv,
     /// One intercept per class: `logit p = α_c + β logit(pred)`.
     LogisticClass,
     /// One intercept per class, with the vegetation around: `logit p = α_c + β
-    /// logit(pred) + γ ln(Hv/Ho)`.
+    /// logit(pred) + γ ln(1 + Hv/Ho)`.
     LogisticClassHv,
 }
 
@@ -87,9 +87,11 @@ impl Form {
             Form::Paper => "p = 0.83 pred + 0.0714",
             Form::Linear => "p = a + b pred",
             Form::Logistic => "logit p = alpha + beta logit(pred)",
-            Form::LogisticHv => "logit p = alpha + beta logit(pred) + gamma ln(Hv/Ho)",
+            Form::LogisticHv => "logit p = alpha + beta logit(pred) + gamma ln(1 + Hv/Ho)",
             Form::LogisticClass => "logit p = alpha_class + beta logit(pred)",
-            Form::LogisticClassHv => "logit p = alpha_class + beta logit(pred) + gamma ln(Hv/Ho)",
+            Form::LogisticClassHv => {
+                "logit p = alpha_class + beta logit(pred) + gamma ln(1 + Hv/Ho)"
+            }
         }
     }
 
@@ -231,12 +233,13 @@ impl Form {
     }
 }
 
-/// The vegetation around an item relative to the item: `ln((Hv + 1 mm) / Ho)` for Hv
-/// the median Hv of the cells around it, Ho its height (0 where they are equal; −3 on
-/// bare ground around a 2 cm object, +2 in flowers seven times its height). NaN stays
-/// NaN. Every calibration with Hv reads it through this one function.
+/// The vegetation around an item relative to the item: `ln(1 + Hv / Ho)` for Hv the
+/// median Hv of the cells around it, Ho its height. Near 0 on bare ground whatever the
+/// object (where every object is seen alike), about 0.7 where the vegetation is as tall
+/// as the object, growing slowly beyond (2.1 in flowers seven times its height). NaN
+/// stays NaN. Every calibration with Hv reads it through this one function.
 pub fn log_hv_ratio(hv_m: f64, height_m: f64) -> f64 {
-    ((hv_m.max(0.0) + 0.001) / height_m).ln()
+    (hv_m.max(0.0) / height_m).ln_1p()
 }
 
 /// A prediction taken into `[PRED_EPS, 1 − PRED_EPS]` (NaN stays NaN).

@@ -8,11 +8,10 @@
 //! area-weighted mean over the zone's whole area (unimaged ground 0). With n found, a
 //! flat prior on the number present N ≥ n gives `N − n ~ NegativeBinomial(n + 1, p̄_b)`
 //! (DOMAIN.md, "When the map is wrong"); one such N is drawn per draw, and the 2.5 and
-//! 97.5 % points of the draws are the interval. Several classes: p̄_b is the effective
-//! mean of the found items' classes (harmonic, as [`crate::survey::estimate::PerArea`]),
-//! or the reference class's with nothing found.
+//! 97.5 % points of the draws are the interval. Several classes: p̄_b is the mean over
+//! the class mix of the QA sites (see [`calibrated_zone`]).
 //!
-//! The point figure is `E[n] / E[p̄]` over the draws (unbiased when p̄ is right);
+//! The point figure is `E[n] / median p̄` over the draws (see [`count_estimate`]);
 //! `p_remaining = E[1 − p̄^(n+1)]`, the probability that at least one item present was
 //! not found. Draws are seeded, so reruns are byte-identical.
 
@@ -118,12 +117,13 @@ impl ZoneCells {
 /// A zone's calibrated figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CalibratedEstimate {
-    /// Calibrated mean detectability of the reference class over the zone, averaged over
-    /// the draws.
+    /// Calibrated mean detectability of the reference class over the zone: the median
+    /// over the draws.
     pub mean_detectability: f64,
-    /// The effective calibrated mean behind the figures (the found items' classes).
+    /// The calibrated probability of finding an item of the QA sites' class mix present
+    /// in the zone, the median over the draws: the one the figures use.
     pub effective_detectability: f64,
-    /// Expected items present: `E[n] / E[p̄]` over the draws (n = 0: 0), n the real
+    /// Expected items present: `E[n] / median p̄` over the draws (n = 0: 0), n the real
     /// finds of each draw.
     pub expected_total: f64,
     /// Expected items present but not found: `expected_total − E[n]`.
@@ -148,57 +148,50 @@ fn zone_seed(id: &str) -> u64 {
     }) ^ DRAW_SEED
 }
 
-/// One found item: the cell set of its class and its detector score.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Find {
-    /// Index into the zone's cell sets.
-    pub set: usize,
-    /// The detection's score, if it has one.
-    pub score: Option<f64>,
-}
-
-/// The calibrated figures of a zone with the items `found`, and `reference` the set of
-/// the reference class. With a precision model, each draw first decides which finds are
-/// real (each with its probability under that draw's coefficients), so false positives
-/// never count as items.
+/// The calibrated figures of a zone. `sets` hold the zone's cells for each class, `mix`
+/// the share of items of each (the class mix of the QA sites: which class a present
+/// item is, is not known, and a find's label is no safe guide, since one mislabelled
+/// find of a class that is nearly never seen would stand for dozens), `reference` the
+/// set of the reference class, and `scores` the finds' detector scores. Under each draw
+/// the probability of finding an item present is `p̄ = Σ_c mix_c · p̄_c`; with a
+/// precision model, each find is first kept as real with its probability, so false
+/// positives never count as items.
 pub fn calibrated_zone(
     model: &FieldModel,
     zone_id: &str,
     sets: &[ZoneCells],
+    mix: &[f64],
     reference: usize,
-    found: &[Find],
+    scores: &[Option<f64>],
 ) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(zone_seed(zone_id) ^ 0x5A5A);
-    let mut means = vec![0.0; sets.len()];
-    let mut sum_ref = 0.0;
-    let mut real: Vec<usize> = Vec::with_capacity(found.len());
+    let mut refs: Vec<f64> = Vec::with_capacity(model.draws.len());
     let draws: Vec<(usize, f64)> = model
         .draws
         .iter()
         .enumerate()
         .map(|(b, d)| {
-            for (m, s) in means.iter_mut().zip(sets) {
-                *m = s.mean(model, d);
+            let mut p = 0.0;
+            for (k, set) in sets.iter().enumerate() {
+                let m = set.mean(model, d);
+                if k == reference {
+                    refs.push(m);
+                }
+                p += mix.get(k).copied().unwrap_or(0.0) * m;
             }
-            sum_ref += means[reference];
-            real.clear();
-            match (&model.calibration.precision, model.precision.get(b)) {
-                (Some(prec), Some(c)) => real.extend(found.iter().filter_map(|f| {
-                    (rng.random::<f64>() < prec.probability(c, f.score)).then_some(f.set)
-                })),
-                _ => real.extend(found.iter().map(|f| f.set)),
-            }
-            let p = if real.is_empty() {
-                means[reference]
-            } else {
-                let inv: f64 = real.iter().map(|&c| 1.0 / means[c].max(1e-12)).sum();
-                (real.len() as f64 / inv).min(1.0)
+            let real = match (&model.calibration.precision, model.precision.get(b)) {
+                (Some(prec), Some(c)) => scores
+                    .iter()
+                    .filter(|&&s| rng.random::<f64>() < prec.probability(c, s))
+                    .count(),
+                _ => scores.len(),
             };
-            (real.len(), p)
+            (real, p.min(1.0))
         })
         .collect();
     let mut e = count_estimate(&draws, zone_seed(zone_id));
-    e.mean_detectability = sum_ref / draws.len().max(1) as f64;
+    refs.sort_by(f64::total_cmp);
+    e.mean_detectability = refs.get(refs.len() / 2).copied().unwrap_or(0.0);
     e
 }
 
@@ -209,7 +202,7 @@ pub fn calibrated_zone(
 pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut totals = Vec::with_capacity(draws.len());
-    let (mut sum_rem, mut sum_p, mut sum_n) = (0.0, 0.0, 0.0);
+    let (mut sum_rem, mut sum_n) = (0.0, 0.0);
     for &(n, pb) in draws {
         let pb = pb.clamp(1e-12, 1.0);
         let missed = if pb >= 1.0 {
@@ -225,20 +218,24 @@ pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
         };
         totals.push(n as u64 + missed.min(u64::MAX as f64 / 2.0) as u64);
         sum_rem += 1.0 - pb.powi(n as i32 + 1);
-        sum_p += pb;
         sum_n += n as f64;
     }
     totals.sort_unstable();
     let b = totals.len().max(1);
     let pick = |i: usize| totals.get(i.min(b - 1)).copied().unwrap_or(0);
-    // E[n] / E[p]: over sites like this one, the finds expected of N items are N·E[p].
-    // (The mean of n / p_b would not do: 1/p is convex, so uncertainty in p would
-    // inflate the figure by itself.)
-    let (n_mean, p_mean) = (sum_n / b as f64, sum_p / b as f64);
-    let expected_total = if n_mean > 0.0 { n_mean / p_mean } else { 0.0 };
+    // The point figure divides the finds by the median p̄ of the draws. Neither the mean
+    // of n / p_b (1/p is convex: uncertainty in p alone would inflate it) nor n / E[p̄]
+    // (averaging over what is not known pulls a high p̄ towards 0.5) would do: the
+    // median keeps its place under any monotone transform, so it sits where the
+    // calibration's best guess of p̄ does.
+    let mut ps: Vec<f64> = draws.iter().map(|d| d.1.clamp(1e-12, 1.0)).collect();
+    ps.sort_by(f64::total_cmp);
+    let p_median = ps.get(ps.len() / 2).copied().unwrap_or(1.0);
+    let n_mean = sum_n / b as f64;
+    let expected_total = if n_mean > 0.0 { n_mean / p_median } else { 0.0 };
     CalibratedEstimate {
-        mean_detectability: p_mean,
-        effective_detectability: p_mean,
+        mean_detectability: p_median,
+        effective_detectability: p_median,
         expected_total,
         expected_undetected: (expected_total - n_mean).max(0.0),
         expected_real_found: n_mean,
@@ -271,6 +268,7 @@ mod tests {
             tau_ci95: [0.0, 0.0],
             tau_prior: String::new(),
             classes: vec!["A".into()],
+            class_mix: vec![1.0],
             sites: 1,
             items: 0,
             found: 0,
@@ -316,11 +314,7 @@ mod tests {
             4.0,
             [(2.0, 0.8, 0.0), (1.0, 0.4, 0.0)].into_iter(),
         )];
-        let four = [Find {
-            set: 0,
-            score: None,
-        }; 4];
-        let e = calibrated_zone(&model, "Z", &sets, 0, &four);
+        let e = calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[None; 4]);
         assert!((e.mean_detectability - 0.5).abs() < 1e-12);
         assert!((e.expected_total - 8.0).abs() < 1e-9);
         assert!((e.p_remaining - (1.0 - 0.5f64.powi(5))).abs() < 1e-12);
@@ -340,12 +334,12 @@ mod tests {
             e.interval_95
         );
         // Nothing found: the reference class's p̄.
-        let none = calibrated_zone(&model, "Z", &sets, 0, &[]);
+        let none = calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[]);
         assert_eq!(none.expected_total, 0.0);
         assert_eq!(none.interval_95[0], 0);
         assert!(none.interval_95[1].abs_diff(nb_quantile(1, 0.5, 0.975)) <= 1);
         // Seeded: the same figures again.
-        assert_eq!(none, calibrated_zone(&model, "Z", &sets, 0, &[]));
+        assert_eq!(none, calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[]));
     }
 
     #[test]
@@ -354,20 +348,30 @@ mod tests {
         let low = exact(-1.0, 1.0);
         let m = FieldModel::new(&low, 4000);
         let sets = [ZoneCells::new(0, 1.0, [(1.0, 0.9, 0.0)].into_iter())];
-        let e = calibrated_zone(
-            &m,
-            "Z",
-            &sets,
-            0,
-            &[Find {
-                set: 0,
-                score: Some(0.9),
-            }; 9],
-        );
+        let e = calibrated_zone(&m, "Z", &sets, &[1.0], 0, &[Some(0.9); 9]);
         let p = crate::field::form::expit(-1.0 + crate::field::form::logit(0.9));
         assert!((e.effective_detectability - p).abs() < 1e-12);
         assert!((e.expected_total - 9.0 / p).abs() < 1e-9);
         assert!(e.interval_95[0] >= 9 && e.interval_95[1] > 12);
+    }
+
+    #[test]
+    fn classes_count_by_their_mix_not_by_the_finds_labels() {
+        // Two classes, one seen at 0.9, one at 0.1, in equal numbers: an item present is
+        // found with 0.5, whatever the finds were labelled.
+        let cal = exact(0.0, 1.0);
+        let m = FieldModel::new(&cal, 4000);
+        let sets = [
+            ZoneCells::new(0, 1.0, [(1.0, 0.9, 0.0)].into_iter()),
+            ZoneCells::new(1, 1.0, [(1.0, 0.1, 0.0)].into_iter()),
+        ];
+        let e = calibrated_zone(&m, "Z", &sets, &[0.5, 0.5], 1, &[None; 5]);
+        assert!((e.effective_detectability - 0.5).abs() < 1e-12);
+        assert!(
+            (e.mean_detectability - 0.1).abs() < 1e-12,
+            "the reference class's own"
+        );
+        assert!((e.expected_total - 10.0).abs() < 1e-9);
     }
 
     #[test]

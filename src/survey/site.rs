@@ -12,7 +12,7 @@ use crate::grid::Grid;
 use crate::items::{Footprint, Item, Zone};
 use crate::join::ZoneIndex;
 use crate::model::ObjectClass;
-use crate::survey::calibrated::{calibrated_zone, FieldModel, Find, ZoneCells};
+use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells};
 use crate::survey::coverage::{area_mean, pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
 use crate::survey::estimate::horvitz_thompson;
 use crate::survey::sample::{box_mean, point_value};
@@ -343,8 +343,9 @@ fn zone_result(
     })
 }
 
-/// A zone's figures through the field calibration: the cells of the reference class
-/// and of every found item's class, each with its calibrated probability per draw.
+/// A zone's figures through the field calibration: the cells of every class the QA
+/// sites' class mix holds (and of the reference class), each with its calibrated
+/// probability per draw.
 fn calibrated(
     layers: &Layers,
     field: &FieldModel,
@@ -353,17 +354,27 @@ fn calibrated(
     dets: &[&DetectionResult],
     params: &SiteParams,
 ) -> crate::survey::calibrated::CalibratedEstimate {
-    let mut needed: Vec<usize> = vec![layers.reference];
-    for d in dets {
-        if !needed.contains(&d.layer) {
-            needed.push(d.layer);
-        }
-    }
-    let sets: Vec<ZoneCells> = needed
+    let cal = field.calibration;
+    let share = |li: usize| {
+        let c = cal.class_index(&layers.classes[li].class.name);
+        cal.class_mix.get(c).copied().unwrap_or(0.0)
+    };
+    let used: Vec<usize> = (0..layers.classes.len())
+        .filter(|&li| li == layers.reference || share(li) > 0.0)
+        .collect();
+    let total: f64 = used.iter().map(|&li| share(li)).sum();
+    let mix: Vec<f64> = used
+        .iter()
+        .map(|&li| match total > 0.0 {
+            true => share(li) / total,
+            false => (li == layers.reference) as u8 as f64,
+        })
+        .collect();
+    let sets: Vec<ZoneCells> = used
         .iter()
         .map(|&li| {
             let layer = &layers.classes[li];
-            let class = field.calibration.class_index(&layer.class.name);
+            let class = cal.class_index(&layer.class.name);
             let cells = cov.weights.iter().filter_map(|w| {
                 let p = *layer.detectability.get((w.row, w.col))?;
                 let h = layers
@@ -379,14 +390,12 @@ fn calibrated(
             ZoneCells::new(class, cov.area_m2, cells)
         })
         .collect();
-    let found: Vec<Find> = dets
+    let reference = used
         .iter()
-        .map(|d| Find {
-            set: needed.iter().position(|&l| l == d.layer).unwrap_or(0),
-            score: d.item.score,
-        })
-        .collect();
-    let mut e = calibrated_zone(field, &zone.id, &sets, 0, &found);
+        .position(|&li| li == layers.reference)
+        .unwrap_or(0);
+    let scores: Vec<Option<f64>> = dets.iter().map(|d| d.item.score).collect();
+    let mut e = calibrated_zone(field, &zone.id, &sets, &mix, reference, &scores);
     let p: Vec<f64> = dets
         .iter()
         .map(|d| d.calibrated_detectability.unwrap_or(0.0))
