@@ -193,14 +193,7 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
         units: rows
             .iter()
             .enumerate()
-            .map(|(i, r)| Unit {
-                site: i,
-                class: 0,
-                predicted: r.predicted,
-                log_hv_ratio: log_hv_ratio(r.hv_m, height),
-                found: r.found as f64,
-                present: r.present as f64,
-            })
+            .map(|(i, r)| Unit::aggregated(i, r.predicted, r.hv_m, height, r.found, r.present))
             .collect(),
         bundles: rows
             .iter()

@@ -285,3 +285,38 @@ impl FieldCalibration {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::Unit;
+
+    #[test]
+    fn a_class_without_field_truth_is_warned_of_and_the_mix_leaves_it_out() {
+        let units: Vec<Unit> = (0..6)
+            .flat_map(|s| {
+                (0..30).map(move |i| Unit {
+                    site: s,
+                    class: 0,
+                    predicted: 0.3 + 0.02 * i as f64,
+                    log_hv_ratio: 0.1,
+                    found: ((i * 7 + s) % 10 < 7) as u8 as f64,
+                    present: 1.0,
+                })
+            })
+            .collect();
+        let data = Data::new(units, 2);
+        let c = fit_calibration(&data, &["A".into(), "B".into()]).unwrap();
+        assert!(
+            c.warnings
+                .iter()
+                .any(|w| w.contains("class B has no field truth")),
+            "{:?}",
+            c.warnings
+        );
+        assert_eq!(c.class_mix, vec![1.0, 0.0]);
+        assert_eq!(c.class_index("B"), 1);
+        assert_eq!(c.class_index("nowhere"), 2);
+        assert_eq!((c.sites, c.items, c.found), (6, 180, 126));
+    }
+}

@@ -61,6 +61,28 @@ pub struct Unit {
     pub present: f64,
 }
 
+impl Unit {
+    /// An aggregated row: `found` of `present` items of class 0 at site `site`, with the
+    /// row's mean prediction and mean Hv (metres) for objects `height_m` tall.
+    pub fn aggregated(
+        site: usize,
+        predicted: f64,
+        hv_m: f64,
+        height_m: f64,
+        found: u32,
+        present: u32,
+    ) -> Unit {
+        Unit {
+            site,
+            class: 0,
+            predicted,
+            log_hv_ratio: form::log_hv_ratio(hv_m, height_m),
+            found: found as f64,
+            present: present as f64,
+        }
+    }
+}
+
 /// Why no field calibration can be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FieldError {

@@ -3,7 +3,6 @@
 //! the pooled field evidence clearsight knows without a calibration of its own, and
 //! what a report without one cites to say how far uncalibrated figures failed.
 
-use super::form::log_hv_ratio;
 use super::Unit;
 use crate::survey::estimate::upper_bound;
 
@@ -97,14 +96,7 @@ pub fn units() -> Vec<Unit> {
     TABLE1
         .iter()
         .enumerate()
-        .map(|(i, r)| Unit {
-            site: i,
-            class: 0,
-            predicted: r.predicted,
-            log_hv_ratio: log_hv_ratio(r.hv_m, HEIGHT_M),
-            found: r.found as f64,
-            present: r.present as f64,
-        })
+        .map(|(i, r)| Unit::aggregated(i, r.predicted, r.hv_m, HEIGHT_M, r.found, r.present))
         .collect()
 }
 
