@@ -35,10 +35,7 @@ fn utm() -> SpatialRef {
 #[test]
 fn geojson_items_corpus() {
     let t = utm();
-    let opts = ReadOptions {
-        target: &t,
-        override_crs: None,
-    };
+    let opts = ReadOptions::new(&t, "--vector-crs", None, None);
     for (p, b) in corpus("geojson_items") {
         if let Ok(text) = std::str::from_utf8(&b) {
             let _ = items_from_geojson(text, &p, opts);
@@ -49,10 +46,7 @@ fn geojson_items_corpus() {
 #[test]
 fn geojson_zones_corpus() {
     let t = utm();
-    let opts = ReadOptions {
-        target: &t,
-        override_crs: Some("EPSG:32636"),
-    };
+    let opts = ReadOptions::new(&t, "--vector-crs", None, Some("EPSG:32636"));
     for (p, b) in corpus("geojson_zones") {
         if let Ok(text) = std::str::from_utf8(&b) {
             if let Ok((zones, _)) = zones_from_geojson(text, &p, opts) {
@@ -69,10 +63,7 @@ fn geojson_zones_corpus() {
 #[test]
 fn csv_items_corpus() {
     let t = utm();
-    let opts = ReadOptions {
-        target: &t,
-        override_crs: None,
-    };
+    let opts = ReadOptions::new(&t, "--vector-crs", None, None);
     for (p, b) in corpus("csv_items") {
         let _ = items_from_csv(b.as_slice(), &p, opts);
     }

@@ -138,7 +138,7 @@ proptest! {
     #[test]
     fn geojson_items_and_zones_never_panic(text in collection()) {
         let t = utm();
-        let opts = ReadOptions { target: &t, override_crs: None };
+        let opts = ReadOptions::new(&t, "--vector-crs", None, None);
         let path = Path::new("p.geojson");
         if let Ok((items, _)) = items_from_geojson(&text, path, opts) {
             prop_assert!(items.iter().all(|i| i.footprint.is_finite()));
@@ -156,7 +156,7 @@ proptest! {
     #[test]
     fn any_text_as_geojson_never_panics(text in "\\PC{0,200}") {
         let t = utm();
-        let opts = ReadOptions { target: &t, override_crs: Some("EPSG:32636") };
+        let opts = ReadOptions::new(&t, "--vector-crs", None, Some("EPSG:32636"));
         let _ = items_from_geojson(&text, Path::new("p.geojson"), opts);
         let _ = zones_from_geojson(&text, Path::new("p.geojson"), opts);
     }
@@ -177,7 +177,7 @@ proptest! {
             text.push('\n');
         }
         let t = utm();
-        let opts = ReadOptions { target: &t, override_crs: None };
+        let opts = ReadOptions::new(&t, "--vector-crs", None, None);
         if let Ok((items, _)) = items_from_csv(text.as_bytes(), Path::new("p.csv"), opts) {
             prop_assert!(items.iter().all(|i| i.footprint.is_finite()));
         }
@@ -191,7 +191,7 @@ proptest! {
         })).collect();
         let text = json!({"type": "FeatureCollection", "features": features}).to_string();
         let t = utm();
-        let (items, _) = items_from_geojson(&text, Path::new("p.geojson"), ReadOptions { target: &t, override_crs: None }).unwrap();
+        let (items, _) = items_from_geojson(&text, Path::new("p.geojson"), ReadOptions::new(&t, "--vector-crs", None, None)).unwrap();
         prop_assert_eq!(items.len(), pts.len());
         for (i, (_, _, s, _)) in items.iter().zip(&pts) {
             prop_assert_eq!(i.score, Some(*s));

@@ -14,10 +14,7 @@ thread_local! {
 
 fuzz_target!(|data: &[u8]| {
     UTM.with(|utm| {
-        let opts = ReadOptions {
-            target: utm,
-            override_crs: None,
-        };
+        let opts = ReadOptions::new(utm, "--vector-crs", None, None);
         let _ = items_from_csv(data, Path::new("fuzz.csv"), opts);
     });
 });

@@ -16,10 +16,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     UTM.with(|utm| {
-        let opts = ReadOptions {
-            target: utm,
-            override_crs: None,
-        };
+        let opts = ReadOptions::new(utm, "--vector-crs", None, None);
         let _ = items_from_geojson(text, Path::new("fuzz.geojson"), opts);
     });
 });

@@ -19,10 +19,7 @@ fuzz_target!(|data: &[u8]| {
     };
     UTM.with(|utm| {
         // The CRS override keeps coordinates as written, so small numbers stay small.
-        let opts = ReadOptions {
-            target: utm,
-            override_crs: Some("EPSG:32636"),
-        };
+        let opts = ReadOptions::new(utm, "--vector-crs", None, Some("EPSG:32636"));
         if let Ok((zones, _)) = zones_from_geojson(text, Path::new("fuzz.geojson"), opts) {
             let idx = ZoneIndex::new(&zones);
             for z in &zones {

@@ -7,6 +7,7 @@ use anyhow::{bail, Context};
 use clearsight::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::features::{read_items, read_zones, ReadOptions};
+use clearsight::io::ogr::Source;
 use clearsight::io::raster::{read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
 use clearsight::io::vector::spatial_ref;
@@ -73,9 +74,19 @@ pub struct Args {
     /// Site name for the report.
     #[arg(long)]
     pub site: Option<String>,
-    /// CRS of the vector inputs when they are not RFC 7946 WGS84 (e.g. EPSG:32636).
+    /// CRS of every vector input that declares none (CSV, GeoJSON without a `crs`
+    /// member, a Shapefile without .prj), e.g. EPSG:32636; a source's own CRS wins.
     #[arg(long = "vector-crs")]
     pub vector_crs: Option<String>,
+    /// CRS of the detections file when it declares none (overrides --vector-crs for it).
+    #[arg(long = "detections-crs")]
+    pub detections_crs: Option<String>,
+    /// CRS of the zones file when it declares none.
+    #[arg(long = "zones-crs")]
+    pub zones_crs: Option<String>,
+    /// CRS of the truth file when it declares none.
+    #[arg(long = "truth-crs")]
+    pub truth_crs: Option<String>,
     /// Write GeoJSON in the raster's CRS (with a legacy `crs` member) instead of WGS84.
     #[arg(long = "native-crs")]
     pub native_crs: bool,
@@ -289,7 +300,7 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
 }
 
 fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
-    let mut files = vec![("detections".to_string(), a.detections.clone())];
+    let mut files = source_files("detections", &a.detections);
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
     let raster = match (&a.dsm, &a.detectability) {
@@ -327,17 +338,23 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         files.push(("model".into(), m.clone()));
     }
     let srs = spatial_ref(&grid.crs_wkt, &format!("{}: CRS", raster.display()))?;
-    let opts = ReadOptions {
-        target: &srs,
-        override_crs: a.vector_crs.as_deref(),
-    };
-    let (detections, dn) = read_items(&a.detections, opts)?;
+    let vector_crs = a.vector_crs.as_deref();
+    let (dcrs, zcrs, tcrs) = (
+        a.detections_crs.as_deref(),
+        a.zones_crs.as_deref(),
+        a.truth_crs.as_deref(),
+    );
+    let (detections, dn) = read_items(
+        &a.detections,
+        ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs),
+    )?;
     let mut warnings = dn.warnings;
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
     let zones = match &a.zones {
         Some(z) => {
-            files.push(("zones".into(), z.clone()));
-            let (zones, zn) = read_zones(z, opts)?;
+            files.extend(source_files("zones", z));
+            let (zones, zn) =
+                read_zones(z, ReadOptions::new(&srs, "--zones-crs", zcrs, vector_crs))?;
             warnings.extend(zn.warnings);
             crs_notes.push(("zones".into(), zn.crs));
             if zones.is_empty() {
@@ -361,8 +378,9 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     };
     let truth = match &a.truth {
         Some(t) => {
-            files.push(("truth".into(), t.clone()));
-            let (items, tn) = read_items(t, opts)?;
+            files.extend(source_files("truth", t));
+            let (items, tn) =
+                read_items(t, ReadOptions::new(&srs, "--truth-crs", tcrs, vector_crs))?;
             warnings.extend(tn.warnings.into_iter().filter(|w| !w.contains("score")));
             crs_notes.push(("truth".into(), tn.crs));
             Some(items)
@@ -381,6 +399,22 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         crs_notes,
         staged: std::cell::RefCell::new(staged),
     })
+}
+
+/// The files a vector input reads (a Shapefile's sidecars too), with their roles.
+fn source_files(role: &str, arg: &Path) -> Vec<(String, PathBuf)> {
+    Source::parse(arg)
+        .files()
+        .into_iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let r = match (i, f.extension()) {
+                (0, _) | (_, None) => role.to_string(),
+                (_, Some(e)) => format!("{role} (.{})", e.to_string_lossy()),
+            };
+            (r, f)
+        })
+        .collect()
 }
 
 fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<String> {

@@ -1,17 +1,21 @@
-//! Reading detections, ground truth and zones from GeoJSON or CSV, reprojected to the
-//! detectability raster's CRS.
+//! Reading detections, ground truth and zones from GeoJSON, CSV or any OGR source
+//! (GeoPackage, Shapefile, KML, FlatGeobuf, …), reprojected to the detectability
+//! raster's CRS.
 //!
-//! CRS rule: RFC 7946 WGS84 longitude/latitude unless the file's legacy `crs` member
-//! names another, or the caller overrides it (`--vector-crs`). Coordinates that cannot be
-//! WGS84 (|x| > 180 or |y| > 90) under the default are refused with the fix.
+//! CRS rule: the source's own CRS (a GeoJSON legacy `crs` member, an OGR layer's CRS);
+//! for a source without one, the CRS given for it (its per-input flag, else
+//! `--vector-crs`), else for GeoJSON and CSV RFC 7946 WGS84 longitude/latitude.
+//! Coordinates that cannot be WGS84 (|x| > 180 or |y| > 90) under that default are
+//! refused with the fix; a per-input flag that contradicts a source's own CRS is refused.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use gdal::spatial_ref::SpatialRef;
 use geojson::{GeoJson, Geometry, Value as Geo};
 use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
+use crate::io::ogr::{read_source, Source};
 use crate::io::vector::{spatial_ref, wgs84, Reprojector};
 use crate::items::{Footprint, Item, Zone};
 
@@ -20,8 +24,56 @@ use crate::items::{Footprint, Item, Zone};
 pub struct ReadOptions<'a> {
     /// The CRS to reproject into (the raster's).
     pub target: &'a SpatialRef,
-    /// A CRS that overrides the file's (`--vector-crs`).
-    pub override_crs: Option<&'a str>,
+    /// The CRS to take for a file that declares none: a per-input flag
+    /// (`--detections-crs`, …) or `--vector-crs`.
+    pub assumed_crs: Option<AssumedCrs<'a>>,
+    /// The per-input flag that would give this file a CRS (for messages).
+    pub flag: &'a str,
+}
+
+impl<'a> ReadOptions<'a> {
+    /// Options for one input: `flag` its per-input CRS flag and `given` its value, and
+    /// `default` the `--vector-crs` for every input.
+    pub fn new(
+        target: &'a SpatialRef,
+        flag: &'a str,
+        given: Option<&'a str>,
+        default: Option<&'a str>,
+    ) -> Self {
+        let assumed_crs = match (given, default) {
+            (Some(d), _) => Some(AssumedCrs {
+                definition: d,
+                flag,
+                per_input: true,
+            }),
+            (None, Some(d)) => Some(AssumedCrs {
+                definition: d,
+                flag: "--vector-crs",
+                per_input: false,
+            }),
+            (None, None) => None,
+        };
+        ReadOptions {
+            target,
+            assumed_crs,
+            flag,
+        }
+    }
+}
+
+/// The CRS a source declares, if any, with a note saying where it came from.
+pub(crate) type OwnCrs = Option<(SpatialRef, String)>;
+
+/// A CRS given on the command line for files without one.
+#[derive(Clone, Copy, Debug)]
+pub struct AssumedCrs<'a> {
+    /// The definition (`EPSG:32636`, WKT, PROJ).
+    pub definition: &'a str,
+    /// The flag that gave it.
+    pub flag: &'a str,
+    /// Whether it is this input's own flag: then a file that declares another CRS is
+    /// refused, since one of the two is wrong.
+    pub per_input: bool,
 }
 
 /// What was read, besides the items.
@@ -45,9 +97,85 @@ fn is_csv(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
 }
 
-/// Reads detections or truth items (GeoJSON Points or Polygon boxes, or CSV), in
-/// their canonical order ([`crate::items::sort_canonical`]): nothing downstream depends
-/// on the order of the file's features.
+fn is_geojson(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("geojson") || e.eq_ignore_ascii_case("json"))
+}
+
+/// A source's features and its own CRS, if it declares one: GeoJSON through
+/// clearsight's own parser (the legacy `crs` member), anything else (or `FILE:LAYER`)
+/// through OGR.
+fn source_features(arg: &Path) -> Result<(PathBuf, Vec<geojson::Feature>, OwnCrs)> {
+    let src = Source::parse(arg);
+    if src.layer.is_none() && is_geojson(&src.path) {
+        let (features, own) = parse_geojson(&read_text(&src.path)?, &src.path)?;
+        return Ok((src.path, features, own));
+    }
+    let (features, crs) = read_source(&src)?;
+    let label = |s: &SpatialRef| {
+        let name = s.name().unwrap_or_else(|| "unnamed CRS".into());
+        format!("{name} (the source's own CRS)")
+    };
+    let own = crs.map(|s| {
+        let l = label(&s);
+        (s, l)
+    });
+    Ok((src.path, features, own))
+}
+
+/// The CRS to read a source in: its own, or the one assumed for it, or (GeoJSON) RFC
+/// 7946 WGS84. Returns the CRS, a note saying why, and whether its coordinates must be
+/// longitude/latitude (the RFC 7946 default, checked so that projected coordinates in
+/// a file without a `crs` member are caught).
+///
+/// # Errors
+/// [`Error::Crs`] for an unreadable definition; [`Error::Vector`] when the source's own
+/// CRS differs from its per-input flag's, or an OGR source declares none and none is
+/// given.
+pub(crate) fn choose_crs(
+    path: &Path,
+    own: OwnCrs,
+    opts: ReadOptions,
+    rfc7946: bool,
+) -> Result<(SpatialRef, String, bool)> {
+    let assumed = match opts.assumed_crs {
+        Some(a) => Some((spatial_ref(a.definition, a.flag)?, a)),
+        None => None,
+    };
+    match (own, assumed) {
+        (Some((o, _)), Some((a, given))) if given.per_input && o != a => Err(verr(
+            path,
+            format!(
+                "declares its own CRS ({}), which differs from {} {}; fix the file (e.g. `ogr2ogr -a_srs {} out.gpkg {}`) or drop {}",
+                o.name().unwrap_or_default(),
+                given.flag,
+                given.definition,
+                given.definition,
+                path.display(),
+                given.flag
+            ),
+        )),
+        (Some((o, label)), _) => Ok((o, label, false)),
+        (None, Some((a, given))) => Ok((a, format!("{} ({})", given.definition, given.flag), false)),
+        (None, None) if rfc7946 => Ok((
+            wgs84()?,
+            "WGS84 longitude/latitude (RFC 7946 default)".to_string(),
+            true,
+        )),
+        (None, None) => Err(verr(
+            path,
+            format!(
+                "declares no CRS (a Shapefile without its .prj?): give it with {} EPSG:<code> (or --vector-crs for every input)",
+                opts.flag
+            ),
+        )),
+    }
+}
+
+/// Reads detections or truth items (Points or Polygon boxes) from GeoJSON, CSV or any
+/// OGR source (`FILE:LAYER` names a layer), in their canonical order
+/// ([`crate::items::sort_canonical`]): nothing downstream depends on the order of the
+/// file's features.
 ///
 /// # Errors
 /// [`Error::Vector`] naming the file, the feature and the field; [`Error::Crs`].
@@ -55,7 +183,9 @@ pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNote
     let (mut items, notes) = if is_csv(path) {
         crate::io::items_csv::read_items_csv(path, opts)?
     } else {
-        items_from_geojson(&read_text(path)?, path, opts)?
+        let (file, features, own) = source_features(path)?;
+        let rfc7946 = is_geojson(&file);
+        items_from_features(&features, own, &file, opts, rfc7946)?
     };
     crate::items::sort_canonical(&mut items);
     Ok((items, notes))
@@ -70,7 +200,23 @@ pub fn items_from_geojson(
     path: &Path,
     opts: ReadOptions,
 ) -> Result<(Vec<Item>, ReadNotes)> {
-    let (features, crs, mut notes) = parse_geojson(text, path, opts)?;
+    let (features, own) = parse_geojson(text, path)?;
+    items_from_features(&features, own, path, opts, true)
+}
+
+/// Builds items from features in a source whose own CRS is `own`.
+fn items_from_features(
+    features: &[geojson::Feature],
+    own: OwnCrs,
+    path: &Path,
+    opts: ReadOptions,
+    rfc7946: bool,
+) -> Result<(Vec<Item>, ReadNotes)> {
+    let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let mut notes = ReadNotes {
+        crs: label,
+        warnings: vec![],
+    };
     let proj = Reprojector::new(&crs, opts.target)?;
     let mut items = Vec::with_capacity(features.len());
     let mut no_score = 0;
@@ -83,13 +229,7 @@ pub fn items_from_geojson(
             .geometry
             .as_ref()
             .ok_or_else(|| verr(path, at("has no geometry; give a Point or a Polygon box")))?;
-        let footprint = footprint(
-            path,
-            geom,
-            &proj,
-            opts.override_crs.is_none() && is_wgs84(&crs),
-            &at,
-        )?;
+        let footprint = footprint(path, geom, &proj, check_wgs, &at)?;
         let class = text_prop(&props, &["class", "label", "class_name", "name"]);
         let score = match number_prop(&props, &["score", "confidence", "conf"]) {
             Some(Ok(s)) if (0.0..=1.0).contains(&s) => Some(s),
@@ -137,11 +277,13 @@ pub fn items_from_geojson(
 /// points) and for two zones with one id. Zones come sorted by id, whatever the
 /// file's order.
 pub fn read_zones(path: &Path, opts: ReadOptions) -> Result<(Vec<Zone>, ReadNotes)> {
-    let (mut zones, notes) = zones_from_geojson(&read_text(path)?, path, opts)?;
+    let (file, features, own) = source_features(path)?;
+    let rfc7946 = is_geojson(&file);
+    let (mut zones, notes) = zones_from_features(&features, own, &file, opts, rfc7946)?;
     zones.sort_by(|a, b| a.id.cmp(&b.id));
     if let Some(w) = zones.windows(2).find(|w| w[0].id == w[1].id) {
         return Err(verr(
-            path,
+            &file,
             format!(
                 "two zones have the id '{}' ('{}' and '{}'); give every zone a unique 'id' property, or none (zones are then numbered)",
                 short(&w[0].id),
@@ -162,9 +304,24 @@ pub fn zones_from_geojson(
     path: &Path,
     opts: ReadOptions,
 ) -> Result<(Vec<Zone>, ReadNotes)> {
-    let (features, crs, mut notes) = parse_geojson(text, path, opts)?;
+    let (features, own) = parse_geojson(text, path)?;
+    zones_from_features(&features, own, path, opts, true)
+}
+
+/// Builds zones from features in a source whose own CRS is `own`.
+fn zones_from_features(
+    features: &[geojson::Feature],
+    own: OwnCrs,
+    path: &Path,
+    opts: ReadOptions,
+    rfc7946: bool,
+) -> Result<(Vec<Zone>, ReadNotes)> {
+    let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let mut notes = ReadNotes {
+        crs: label,
+        warnings: vec![],
+    };
     let proj = Reprojector::new(&crs, opts.target)?;
-    let check_wgs = opts.override_crs.is_none() && is_wgs84(&crs);
     let mut zones = Vec::with_capacity(features.len());
     for (i, f) in features.iter().enumerate() {
         let n = i + 1;
@@ -236,11 +393,8 @@ fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| verr(path, format!("cannot read as UTF-8 text: {e}")))
 }
 
-fn parse_geojson(
-    text: &str,
-    path: &Path,
-    opts: ReadOptions,
-) -> Result<(Vec<geojson::Feature>, SpatialRef, ReadNotes)> {
+/// The features of GeoJSON text and the CRS its legacy `crs` member names, if any.
+fn parse_geojson(text: &str, path: &Path) -> Result<(Vec<geojson::Feature>, OwnCrs)> {
     let gj: GeoJson = text.parse().map_err(|e| {
         verr(
             path,
@@ -261,33 +415,14 @@ fn parse_geojson(
         .and_then(|c| c.get("properties"))
         .and_then(|p| p.get("name"))
         .and_then(Value::as_str);
-    let (crs, label) = match (opts.override_crs, legacy) {
-        (Some(o), _) => (
-            spatial_ref(o, "--vector-crs")?,
-            format!("{o} (--vector-crs)"),
-        ),
-        (None, Some(name)) => (
+    let own = match legacy {
+        Some(name) => Some((
             spatial_ref(name, &format!("{}: legacy 'crs' member", path.display()))?,
             format!("{name} (the file's legacy 'crs' member)"),
-        ),
-        (None, None) => (
-            wgs84()?,
-            "WGS84 longitude/latitude (RFC 7946 default)".to_string(),
-        ),
+        )),
+        None => None,
     };
-    Ok((
-        features,
-        crs,
-        ReadNotes {
-            crs: label,
-            warnings: vec![],
-        },
-    ))
-}
-
-/// Whether a CRS is geographic WGS84-like (degrees), for the sanity check on coordinates.
-fn is_wgs84(crs: &SpatialRef) -> bool {
-    crs.is_geographic()
+    Ok((features, own))
 }
 
 fn feature_id(f: &geojson::Feature, props: &Map<String, Value>) -> Option<String> {
@@ -299,9 +434,20 @@ fn feature_id(f: &geojson::Feature, props: &Map<String, Value>) -> Option<String
     })
 }
 
+/// A property by name: exactly, else ignoring case (KML writes `Name`, some Shapefiles
+/// `NAME`).
+fn prop<'a>(props: &'a Map<String, Value>, key: &str) -> Option<&'a Value> {
+    props.get(key).or_else(|| {
+        props
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(key))
+            .map(|(_, v)| v)
+    })
+}
+
 /// The first of `keys` present, as text (numbers become text).
 pub(crate) fn text_prop(props: &Map<String, Value>, keys: &[&str]) -> Option<String> {
-    keys.iter().find_map(|k| match props.get(*k) {
+    keys.iter().find_map(|k| match prop(props, k) {
         Some(Value::String(s)) if !s.trim().is_empty() => Some(s.trim().to_string()),
         Some(Value::Number(n)) => Some(n.to_string()),
         _ => None,
@@ -313,7 +459,7 @@ fn number_prop(
     props: &Map<String, Value>,
     keys: &[&str],
 ) -> Option<std::result::Result<f64, String>> {
-    keys.iter().find_map(|k| match props.get(*k) {
+    keys.iter().find_map(|k| match prop(props, k) {
         None | Some(Value::Null) => None,
         Some(Value::Number(n)) => Some(
             n.as_f64()

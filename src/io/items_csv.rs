@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::io::features::{ReadNotes, ReadOptions};
-use crate::io::vector::{spatial_ref, wgs84, Reprojector};
+use crate::io::features::{choose_crs, ReadNotes, ReadOptions};
+use crate::io::vector::Reprojector;
 use crate::items::{Footprint, Item};
 
 fn verr(path: &Path, message: impl Into<String>) -> Error {
@@ -81,17 +81,12 @@ pub fn items_from_csv(
         col(&["class", "label"]),
         col(&["id"]),
     );
-    let (crs, label) = match opts.override_crs {
-        Some(o) => (
-            spatial_ref(o, "--vector-crs")?,
-            format!("{o} (--vector-crs)"),
-        ),
-        None => (
-            wgs84()?,
-            "WGS84 longitude/latitude (default; CSV has no CRS)".to_string(),
-        ),
+    let (crs, label, check_wgs) = choose_crs(path, None, opts, true)?;
+    let label = if check_wgs {
+        "WGS84 longitude/latitude (default; CSV has no CRS)".to_string()
+    } else {
+        label
     };
-    let check_wgs = opts.override_crs.is_none();
     let proj = Reprojector::new(&crs, opts.target)?;
     let mut notes = ReadNotes {
         crs: label,

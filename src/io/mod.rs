@@ -10,6 +10,7 @@ pub mod field_table;
 pub mod images;
 pub mod items_csv;
 pub mod manifest;
+pub mod ogr;
 pub mod outcomes;
 pub mod provenance;
 pub mod raster;
