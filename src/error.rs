@@ -42,15 +42,25 @@ pub enum Error {
         /// CRS name.
         crs: String,
     },
-    /// The raster's CRS units are not metres.
-    #[error("{path}: CRS linear unit is '{unit}' ({metres} m), not metres; reproject to a metric CRS, e.g. with gdalwarp -t_srs EPSG:<UTM zone>")]
-    NonMetricCrs {
+    /// The CRS's scale varies across the raster beyond what one factor can stand for.
+    #[error("{path}: the scale of its CRS '{crs}' varies from {lo:.4} to {hi:.4} ground metres per unit across the raster (directions and corners), more than one correction can stand for; reproject to the site's UTM zone first, e.g. `gdalwarp -t_srs EPSG:32636 -r bilinear in.tif out.tif`")]
+    NonUniformScale {
         /// The file.
         path: PathBuf,
-        /// The unit name.
-        unit: String,
-        /// Metres per unit.
-        metres: f64,
+        /// CRS name.
+        crs: String,
+        /// Smallest scale found.
+        lo: f64,
+        /// Largest scale found.
+        hi: f64,
+    },
+    /// A band's vertical unit is not a length clearsight knows, or contradicts the CRS.
+    #[error("{path}: {problem}")]
+    VerticalUnit {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and the fix.
+        problem: String,
     },
     /// The geotransform is rotated or sheared.
     #[error("{path}: the raster is rotated (geotransform {geotransform:?}); warp it north-up first, e.g. `gdalwarp in.tif out.tif`")]

@@ -24,6 +24,9 @@ pub struct Grid {
     /// last column or row is only partly covered (`None`: every pixel is whole).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub partial_px: Option<(f64, f64)>,
+    /// Ground metres per CRS unit at the site ([`crate::io::ground_scale`]): 1 for a
+    /// metre CRS whose scale there is near 1; 0.3048 for feet; cos φ for Web Mercator.
+    pub metres_per_unit: f64,
 }
 
 impl Grid {
@@ -35,6 +38,7 @@ impl Grid {
             geotransform,
             crs_wkt,
             partial_px: None,
+            metres_per_unit: 1.0,
         }
     }
 
@@ -69,7 +73,12 @@ impl Grid {
         self
     }
 
-    /// Pixel side in CRS units (metres for the grids clearsight accepts).
+    /// Pixel side in ground metres (see [`Grid::metres_per_unit`]).
+    pub fn pixel_size_m(&self) -> f64 {
+        self.geotransform[1] * self.metres_per_unit
+    }
+
+    /// Pixel side in CRS units.
     pub fn pixel_size(&self) -> f64 {
         self.geotransform[1]
     }
@@ -94,6 +103,13 @@ impl Grid {
             self.crs_wkt.clone(),
         )
         .with_source_size((self.width, self.height), block)
+        .with_metres_per_unit(self.metres_per_unit)
+    }
+
+    /// The same grid with its ground metres per CRS unit set.
+    pub fn with_metres_per_unit(mut self, m: f64) -> Self {
+        self.metres_per_unit = m;
+        self
     }
 
     /// World coordinates of a (fractional) pixel position `(col, row)`.

@@ -231,18 +231,35 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
     }
     let mut reader = DsmReader::open(&job.dsm, job.band)?;
     let grid = reader.grid().clone();
+    if !quiet && grid.metres_per_unit != 1.0 {
+        eprintln!(
+            "note: {} is in a CRS of {} ground metres per unit at the site; σ, cells and areas are ground metres",
+            job.dsm.display(),
+            grid.metres_per_unit
+        );
+    }
+    if !quiet
+        && !reader.vertical_unit().starts_with("metre")
+        && !reader.vertical_unit().starts_with("m ")
+    {
+        eprintln!(
+            "note: heights of {} are in {}; converted to metres",
+            job.dsm.display(),
+            reader.vertical_unit()
+        );
+    }
     check_scale(&job.params, &grid)
         .with_context(|| format!("parameters for {}", job.dsm.display()))?;
     let plan = job
         .params
-        .plan(grid.pixel_size())
+        .plan(grid.pixel_size_m())
         .with_context(|| format!("parameters for {}", job.dsm.display()))?;
     let cell_m = effective_cell_m(&plan, &grid);
     if !quiet && (cell_m - job.params.cell_m).abs() > 1e-9 * cell_m {
         eprintln!(
             "note: --cell {} m is not a whole number of {} m pixels; cells are b = round(cell / pixel) = {} px = {cell_m} m",
             job.params.cell_m,
-            grid.pixel_size(),
+            grid.pixel_size_m(),
             plan.rule.block_px
         );
     }
@@ -287,7 +304,7 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
 
 /// Refuses σ or a cell larger than the raster itself (also keeps the kernel's size bounded).
 fn check_scale(p: &DetectabilityParams, grid: &Grid) -> clearsight::Result<()> {
-    let extent_m = grid.width.max(grid.height) as f64 * grid.pixel_size();
+    let extent_m = grid.width.max(grid.height) as f64 * grid.pixel_size_m();
     for (name, v) in [("--sigma", p.sigma_m), ("--cell", p.cell_m)] {
         if v > extent_m {
             return Err(Error::parameter(
@@ -302,7 +319,14 @@ fn check_scale(p: &DetectabilityParams, grid: &Grid) -> clearsight::Result<()> {
 
 /// The cell side actually used: `round(cell / pixel)` pixels, in metres (to 1 nm).
 fn effective_cell_m(plan: &Plan, grid: &Grid) -> f64 {
-    (plan.rule.block_px as f64 * grid.pixel_size() * 1e9).round() / 1e9
+    (plan.rule.block_px as f64 * grid.pixel_size_m() * 1e9).round() / 1e9
+}
+
+/// The DSM's vertical unit as its reader reports it (for the output's metadata).
+fn job_vertical_unit(job: &Job) -> String {
+    DsmReader::open(&job.dsm, job.band)
+        .map(|r| r.vertical_unit().to_string())
+        .unwrap_or_default()
 }
 
 fn cell_spec(job: &Job, plan: &Plan, grid: &Grid) -> RasterSpec {
@@ -319,6 +343,8 @@ fn cell_spec(job: &Job, plan: &Plan, grid: &Grid) -> RasterSpec {
         ("CELL_PX".into(), plan.rule.block_px.to_string()),
         ("CELL_EFFECTIVE_M".into(), effective_cell_m(plan, grid).to_string()),
         (SOURCE_SIZE_KEY.into(), format!("{} {}", grid.width, grid.height)),
+        ("VERTICAL_UNIT".into(), job_vertical_unit(job)),
+        ("GROUND_METRES_PER_UNIT".into(), grid.metres_per_unit.to_string()),
         ("CELL_RULE".into(), "CELL_PX = round(CELL_M / pixel size) pixels from the raster's top-left corner; CELL_EFFECTIVE_M = CELL_PX x pixel size".into()),
         ("QUANTILE".into(), p.quantile.to_string()),
         ("MIN_VALID_FRAC".into(), p.min_valid_frac.to_string()),

@@ -226,6 +226,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             }
             let mp = MatchParams {
                 tolerance_m: a.match_distance.metres(),
+                metres_per_unit: inputs.grid.metres_per_unit,
                 ..Default::default()
             };
             let q = field_qa(
@@ -367,13 +368,13 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         }
         None => {
             let side = a.grid.map_or(10.0, Length::metres);
-            if !(side.is_finite() && side >= grid.pixel_size()) {
+            if !(side.is_finite() && side >= grid.pixel_size_m()) {
                 bail!(
                     "--grid {side} m: give a zone side of at least one cell ({} m)",
-                    grid.pixel_size()
+                    grid.pixel_size_m()
                 );
             }
-            grid_zones(grid.bounds(), side)
+            grid_zones(grid.bounds(), side / grid.metres_per_unit)
         }
     };
     let truth = match &a.truth {

@@ -97,6 +97,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         geotransform: [ORIGIN.0, gsd, 0.0, ORIGIN.1, 0.0, -gsd],
         crs_wkt: crs.to_wkt().context("CRS to WKT")?,
         partial_px: None,
+        metres_per_unit: 1.0,
     };
     let field = if a.field_departure {
         FieldDetector::for_site(a.seed)

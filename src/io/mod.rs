@@ -7,6 +7,7 @@ pub mod atomic;
 pub mod features;
 pub mod field_bundle;
 pub mod field_table;
+pub mod ground_scale;
 pub mod images;
 pub mod items_csv;
 pub mod manifest;

@@ -40,12 +40,14 @@ pub fn open_raster(path: &Path) -> Result<Dataset> {
     Ok(ds)
 }
 
-/// Reads and checks a raster's georeferencing: a geotransform, a projected CRS in
-/// metres, north-up, square pixels.
+/// Reads and checks a raster's georeferencing: a geotransform, a projected CRS, north-up,
+/// square pixels; and measures the ground metres per CRS unit at the site
+/// ([`crate::io::ground_scale`]), so that a CRS in feet or Web Mercator is read in
+/// ground metres.
 ///
 /// # Errors
-/// [`Error::NoGeoreference`], [`Error::NoCrs`], [`Error::GeographicCrs`], [`Error::NonMetricCrs`],
-/// [`Error::Rotated`], [`Error::NonSquarePixels`].
+/// [`Error::NoGeoreference`], [`Error::NoCrs`], [`Error::GeographicCrs`],
+/// [`Error::Rotated`], [`Error::NonSquarePixels`], [`Error::NonUniformScale`].
 pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     let no_geo = |what: &str| Error::NoGeoreference {
         path: path.to_path_buf(),
@@ -71,14 +73,6 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
             crs: name,
         });
     }
-    let metres = srs.linear_units();
-    if (metres - 1.0).abs() > 1e-9 {
-        return Err(Error::NonMetricCrs {
-            path: path.to_path_buf(),
-            unit: srs.linear_units_name().unwrap_or_else(|| "unknown".into()),
-            metres,
-        });
-    }
     if gt[2] != 0.0 || gt[4] != 0.0 {
         return Err(Error::Rotated {
             path: path.to_path_buf(),
@@ -94,13 +88,103 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
         });
     }
     let (width, height) = ds.raster_size();
-    Ok(Grid {
-        width,
-        height,
-        geotransform: gt,
-        crs_wkt: wkt,
-        partial_px: None,
-    })
+    let grid = Grid::new(width, height, gt, wkt);
+    let mut srs = srs;
+    srs.set_axis_mapping_strategy(gdal::spatial_ref::AxisMappingStrategy::TraditionalGisOrder);
+    let scale = crate::io::ground_scale::ground_scale(path, &srs, &grid)?;
+    Ok(grid.with_metres_per_unit(scale.metres_per_unit))
+}
+
+/// Metres per unit of a band's vertical unit name (`m`, `metre`, `ft`, `foot`, `US
+/// survey foot`, `ftUS`, `cm`, `mm`, …, case-insensitive); `None` when unknown.
+pub fn vertical_unit_metres(unit: &str) -> Option<f64> {
+    let u = unit.trim().to_ascii_lowercase().replace(['_', '-'], " ");
+    let us_foot = 1200.0 / 3937.0;
+    match u.as_str() {
+        "m" | "metre" | "meter" | "metres" | "meters" => Some(1.0),
+        "ft" | "foot" | "feet" | "international foot" | "foot (international)" | "intl foot" => {
+            Some(0.3048)
+        }
+        "us survey foot" | "us foot" | "ftus" | "us ft" | "survey foot" | "foot us"
+        | "us survey feet" => Some(us_foot),
+        "cm" | "centimetre" | "centimeter" => Some(0.01),
+        "mm" | "millimetre" | "millimeter" => Some(0.001),
+        _ => None,
+    }
+}
+
+/// The vertical unit of a compound CRS (PROJJSON: the vertical component's axis unit),
+/// as metres per unit and its name; `None` when the CRS has no vertical part.
+fn vertical_crs_unit(srs: &SpatialRef) -> Option<(f64, String)> {
+    if !srs.is_compound() {
+        return None;
+    }
+    let json: serde_json::Value = serde_json::from_str(&srs.to_projjson().ok()?).ok()?;
+    let vertical = json["components"]
+        .as_array()?
+        .iter()
+        .find(|c| c["type"] == "VerticalCRS")?;
+    let unit = &vertical["coordinate_system"]["axis"][0]["unit"];
+    match unit {
+        serde_json::Value::String(name) => Some((vertical_unit_metres(name)?, name.clone())),
+        serde_json::Value::Object(o) => Some((
+            o.get("conversion_factor")?.as_f64()?,
+            o.get("name")?.as_str()?.to_string(),
+        )),
+        _ => None,
+    }
+}
+
+/// The DSM's heights in metres per stored unit: from the band's unit type, else from a
+/// compound CRS's vertical unit, else the horizontal unit when that is a foot (a State
+/// Plane DSM in feet has heights in feet), else metres. A band unit clearsight does not
+/// know, or one that contradicts the vertical CRS, is refused: heights 3.3 × too high
+/// must never pass silently.
+///
+/// # Errors
+/// [`Error::VerticalUnit`] naming the unit and the fix.
+pub fn vertical_metres(path: &Path, band_unit: &str, srs: &SpatialRef) -> Result<(f64, String)> {
+    let verr = |problem: String| Error::VerticalUnit {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let from_band = if band_unit.trim().is_empty() {
+        None
+    } else {
+        Some((
+            vertical_unit_metres(band_unit).ok_or_else(|| {
+                verr(format!(
+                    "the band's unit '{}' is not a length clearsight knows (m, ft, US survey foot, cm, mm); set it, e.g. `gdal_edit.py -units m {}`",
+                    crate::text::short(band_unit, 40),
+                    path.display()
+                ))
+            })?,
+            format!("{} (the band's unit)", band_unit.trim()),
+        ))
+    };
+    let from_crs = vertical_crs_unit(srs).map(|(m, n)| (m, format!("{n} (the vertical CRS)")));
+    match (from_band, from_crs) {
+        (Some(b), Some(c)) if (b.0 - c.0).abs() > 1e-9 * b.0 => Err(verr(format!(
+            "the band's unit says {} but its vertical CRS says {}; fix one, e.g. `gdal_edit.py -units m {}`",
+            b.1, c.1, path.display()
+        ))),
+        (Some(b), _) => Ok(b),
+        (None, Some(c)) => Ok(c),
+        (None, None) => {
+            let lin = srs.linear_units();
+            if (lin - 0.3048).abs() < 1e-6 || (lin - 1200.0 / 3937.0).abs() < 1e-9 {
+                Ok((
+                    lin,
+                    format!(
+                        "{} (no vertical unit given: taken as the horizontal unit)",
+                        srs.linear_units_name().unwrap_or_else(|| "foot".into())
+                    ),
+                ))
+            } else {
+                Ok((1.0, "metre (no vertical unit given)".into()))
+            }
+        }
+    }
 }
 
 /// Whether a band has a mask of its own to honour besides its nodata value: an
@@ -130,8 +214,9 @@ fn apply_mask(
 }
 
 /// A DSM opened for strip-wise reading. Values are metres after the band's scale and
-/// offset; the band's nodata value, non-finite values and pixels its mask band hides
-/// (internal or external mask, alpha band) become NaN.
+/// offset and its vertical unit ([`vertical_metres`]); the band's nodata value,
+/// non-finite values and pixels its mask band hides (internal or external mask, alpha
+/// band) become NaN.
 pub struct DsmReader {
     ds: Dataset,
     path: PathBuf,
@@ -141,6 +226,7 @@ pub struct DsmReader {
     scale: f64,
     offset: f64,
     masked: bool,
+    vertical_unit: String,
 }
 
 impl DsmReader {
@@ -160,8 +246,13 @@ impl DsmReader {
         let grid = metric_grid(path, &ds)?;
         let b = ds.rasterband(band).map_err(|e| read_err(path, band, e))?;
         let nodata = b.no_data_value();
-        let scale = b.scale().unwrap_or(1.0);
-        let offset = b.offset().unwrap_or(0.0);
+        let srs = SpatialRef::from_wkt(&grid.crs_wkt).map_err(|e| Error::Crs {
+            what: path.display().to_string(),
+            message: format!("unreadable CRS: {e}"),
+        })?;
+        let (vertical, vertical_unit) = vertical_metres(path, &b.unit(), &srs)?;
+        let scale = b.scale().unwrap_or(1.0) * vertical;
+        let offset = b.offset().unwrap_or(0.0) * vertical;
         let masked = has_own_mask(&b);
         Ok(DsmReader {
             ds,
@@ -172,6 +263,7 @@ impl DsmReader {
             scale,
             offset,
             masked,
+            vertical_unit,
         })
     }
 
@@ -183,6 +275,11 @@ impl DsmReader {
     /// The declared nodata value, if any.
     pub fn nodata(&self) -> Option<f64> {
         self.nodata
+    }
+
+    /// The unit its heights were read in, and why (they are converted to metres).
+    pub fn vertical_unit(&self) -> &str {
+        &self.vertical_unit
     }
 }
 

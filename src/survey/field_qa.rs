@@ -238,6 +238,7 @@ mod tests {
             geotransform: [0.0, 1.0, 0.0, 1.0, 0.0, -1.0],
             crs_wkt: String::new(),
             partial_px: None,
+            metres_per_unit: 1.0,
         };
         let det = ndarray::arr2(&[[0.9f32, 0.2]]);
         let cover = ndarray::arr2(&[[5.0f32, 55.0]]);

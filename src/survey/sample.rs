@@ -84,6 +84,7 @@ mod tests {
             geotransform: [100.0, 0.5, 0.0, 200.0, 0.0, -0.5],
             crs_wkt: String::new(),
             partial_px: None,
+            metres_per_unit: 1.0,
         }
     }
 

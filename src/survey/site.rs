@@ -496,6 +496,7 @@ mod tests {
             geotransform: [0.0, 1.0, 0.0, 2.0, 0.0, -1.0],
             crs_wkt: String::new(),
             partial_px: None,
+            metres_per_unit: 1.0,
         }
     }
 

@@ -88,7 +88,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             "bundles": c.bundles, "warnings": c.warnings, "draws": a.draws,
         })),
         "reference_class": reference,
-        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size(), "geotransform": inp.grid.geotransform},
+        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size_m(), "ground_metres_per_unit": inp.grid.metres_per_unit, "geotransform": inp.grid.geotransform},
         "warnings": warnings,
         "counts": analysis.counts,
         "site_figures": analysis.site,
@@ -112,7 +112,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             format!("95 % (α = {})", params.estimate.alpha),
         ),
         ("detector".into(), inp.model.detector.clone()),
-        ("cell".into(), format!("{} m", inp.grid.pixel_size())),
+        ("cell".into(), format!("{} m", inp.grid.pixel_size_m())),
     ]
     .into_iter()
     .chain(
@@ -127,7 +127,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         provenance,
         inputs: input_rows,
         warnings: warnings.to_vec(),
-        cell_m: inp.grid.pixel_size(),
+        cell_m: inp.grid.pixel_size_m(),
     };
     let truth_marks = qa
         .map(|q| {

@@ -132,7 +132,7 @@ pub fn pixel_coverage(grid: &Grid, parts: &[Polygon]) -> Result<PixelCoverage, C
     if !ok || g[2] != 0.0 || g[4] != 0.0 {
         return Err(CoverageError::Grid { geotransform: g });
     }
-    let pixel_area_m2 = (g[1] * g[5]).abs();
+    let pixel_area_m2 = (g[1] * g[5]).abs() * grid.metres_per_unit.powi(2);
     let rings = oriented_pixel_rings(grid, parts)?;
     let area_px: f64 = rings.iter().map(|r| ring_area(r)).sum();
     let mut weights = Vec::new();

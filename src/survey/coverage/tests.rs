@@ -15,6 +15,7 @@ fn unit_grid(width: usize, height: usize) -> Grid {
         geotransform: [0.0, 1.0, 0.0, height as f64, 0.0, -1.0],
         crs_wkt: String::new(),
         partial_px: None,
+        metres_per_unit: 1.0,
     }
 }
 
@@ -158,6 +159,7 @@ fn random_polygons_against_supersampling() {
         geotransform: [500_000.0, 0.5, 0.0, 6_000_005.0, 0.0, -0.5],
         crs_wkt: String::new(),
         partial_px: None,
+        metres_per_unit: 1.0,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let n_sub = 64;

@@ -44,6 +44,9 @@ pub struct MatchParams {
     pub tolerance_m: f64,
     /// When true a detection can only match an item of its own class (false).
     pub class_must_agree: bool,
+    /// Ground metres per unit of the coordinates (1 unless the CRS is in feet or Web
+    /// Mercator: [`crate::grid::Grid::metres_per_unit`]).
+    pub metres_per_unit: f64,
 }
 
 impl Default for MatchParams {
@@ -52,6 +55,7 @@ impl Default for MatchParams {
             iou_threshold: 0.5,
             tolerance_m: 0.5,
             class_must_agree: false,
+            metres_per_unit: 1.0,
         }
     }
 }
@@ -149,6 +153,11 @@ pub fn match_detections(
     } else {
         0.0
     };
+    let mpu = if params.metres_per_unit.is_finite() && params.metres_per_unit > 0.0 {
+        params.metres_per_unit
+    } else {
+        1.0
+    };
     let tree: RTree<Indexed> = RTree::bulk_load(
         truth
             .iter()
@@ -169,11 +178,11 @@ pub fn match_detections(
             continue;
         }
         let best = tree
-            .locate_in_envelope_intersecting(&search_window(&det.footprint, tol))
+            .locate_in_envelope_intersecting(&search_window(&det.footprint, tol / mpu))
             .map(|g| g.data)
             .filter(|&ti| truth_detection[ti].is_none())
             .filter(|&ti| !params.class_must_agree || truth[ti].class == det.class)
-            .filter_map(|ti| admit(det, &truth[ti], ti, di, params.iou_threshold, tol))
+            .filter_map(|ti| admit(det, &truth[ti], ti, di, params.iou_threshold, tol, mpu))
             .min_by(|a, b| {
                 b.iou
                     .total_cmp(&a.iou)
@@ -226,6 +235,7 @@ fn admit(
     di: usize,
     iou_min: f64,
     tol: f64,
+    mpu: f64,
 ) -> Option<Match> {
     let (a, b) = (det.footprint, item.footprint);
     let iou = if a.is_box() && b.is_box() {
@@ -234,7 +244,7 @@ fn admit(
         0.0
     };
     let (ca, cb) = (centre(&a), centre(&b));
-    let distance_m = (ca[0] - cb[0]).hypot(ca[1] - cb[1]);
+    let distance_m = (ca[0] - cb[0]).hypot(ca[1] - cb[1]) * mpu;
     let [lo, hi] = a.bounds();
     let covers = a.is_box() && (lo[0]..=hi[0]).contains(&cb[0]) && (lo[1]..=hi[1]).contains(&cb[1]);
     let rule = if a.is_box() && b.is_box() && iou >= iou_min {
