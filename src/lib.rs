@@ -27,6 +27,7 @@ pub mod calibrate;
 pub mod error;
 pub mod field;
 pub mod grid;
+pub mod import;
 pub mod io;
 pub mod items;
 pub mod join;

@@ -15,6 +15,7 @@ pub mod bundle;
 pub mod calibrate;
 pub mod calibrate_field;
 pub mod detectability;
+pub mod import;
 pub mod occlude;
 pub mod progress;
 pub mod report;
@@ -45,6 +46,8 @@ pub enum Command {
     Detectability(detectability::Args),
     /// Detections × detectability → what was missed per zone (HTML, GeoJSON, JSON).
     Report(Box<report::Args>),
+    /// Detector pixel boxes on image tiles (YOLO, COCO) → one georeferenced detections file.
+    Import(import::Args),
     /// Write a deterministic synthetic survey site (DSM, truth, detections, zones).
     Simulate(simulate::Args),
     /// Grow synthetic grass over images of an object: occluded images, labels, occlusion.csv.
@@ -68,6 +71,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Detectability(a) => detectability::run(a, how),
         Command::Report(a) => report::run(*a, how),
         Command::Simulate(a) => simulate::run(a, how),
+        Command::Import(a) => import::run(a, how),
         Command::Verify(a) => verify::run(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),
         Command::Calibrate(a) => calibrate::run(a, how),

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clearsight::grid::Grid;
 use clearsight::io::atomic::PendingFile;
-use clearsight::io::features::{read_items, read_zones, ReadOptions};
+use clearsight::io::detector_output::{detection_features, import_detections};
+use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadOptions};
 use clearsight::io::ogr::Source;
 use clearsight::io::raster::{read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
@@ -25,6 +26,7 @@ use clearsight::units::Length;
 
 use super::bundle::How;
 use super::detectability::{execute, Job, TerrainArgs};
+use super::import::DetectorArgs;
 
 mod layers;
 mod write;
@@ -34,9 +36,13 @@ use write::{write_outputs, Staged};
 /// Arguments of `clearsight report`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Detector output: GeoJSON (Polygon boxes or Points; score/confidence, class/label) or CSV.
-    #[arg(long)]
-    pub detections: PathBuf,
+    /// Detector output: GeoJSON (Polygon boxes or Points; score/confidence, class/label),
+    /// CSV or any OGR source; or pixel boxes on tiles with --yolo / --coco.
+    #[arg(long, required_unless_present_any = ["yolo", "coco"], conflicts_with_all = ["yolo", "coco"])]
+    pub detections: Option<PathBuf>,
+    /// Pixel-space detector outputs on image tiles, imported as `clearsight import` does.
+    #[command(flatten)]
+    pub detector: DetectorArgs,
     /// A detectability raster made earlier (`clearsight detectability`), or any 0–1 raster with --band.
     #[arg(long, required_unless_present = "dsm", conflicts_with = "dsm")]
     pub detectability: Option<PathBuf>,
@@ -115,6 +121,8 @@ struct Inputs {
     warnings: Vec<String>,
     files: Vec<(String, PathBuf)>,
     crs_notes: Vec<(String, String)>,
+    /// What an import of pixel boxes read and merged (with --yolo / --coco).
+    import: Option<clearsight::import::ImportStats>,
     /// Outputs already made (the detectability raster with --dsm), not yet committed.
     staged: std::cell::RefCell<Vec<PendingFile>>,
 }
@@ -291,7 +299,9 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
     fn opt<'a>(role: &'static str, p: &'a Option<PathBuf>) -> Option<(&'static str, &'a Path)> {
         p.as_deref().map(|p| (role, p))
     }
-    std::iter::once(("--detections", a.detections.as_path()))
+    opt("--detections", &a.detections)
+        .into_iter()
+        .chain(a.detector.paths())
         .chain(opt("--detectability", &a.detectability))
         .chain(opt("--dsm", &a.dsm))
         .chain(opt("--zones", &a.zones))
@@ -301,7 +311,12 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
 }
 
 fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
-    let mut files = source_files("detections", &a.detections);
+    let mut files = a
+        .detections
+        .as_ref()
+        .map(|d| source_files("detections", d))
+        .unwrap_or_default();
+    let import_req = a.detector.request()?;
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
     let raster = match (&a.dsm, &a.detectability) {
@@ -345,10 +360,30 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         a.zones_crs.as_deref(),
         a.truth_crs.as_deref(),
     );
-    let (detections, dn) = read_items(
-        &a.detections,
-        ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs),
-    )?;
+    let dopts = ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs);
+    let (detections, dn, import) = match (&a.detections, &import_req) {
+        (Some(d), _) => {
+            let (items, notes) = read_items(d, dopts)?;
+            (items, notes, None)
+        }
+        (None, Some(req)) => {
+            let imported = import_detections(req)?;
+            files.extend(imported.inputs.iter().cloned());
+            let features = detection_features(&imported);
+            let (items, notes) = items_in_crs(
+                &features,
+                imported.crs.clone(),
+                imported.crs_note.clone(),
+                &req.images,
+                dopts,
+            )?;
+            if !quiet {
+                eprintln!("{}", imported.stats.sentence());
+            }
+            (items, notes, Some(imported.stats))
+        }
+        (None, None) => bail!("give --detections FILE, or --yolo / --coco with --images"),
+    };
     let mut warnings = dn.warnings;
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
     let zones = match &a.zones {
@@ -398,6 +433,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         warnings,
         files,
         crs_notes,
+        import,
         staged: std::cell::RefCell::new(staged),
     })
 }

@@ -204,6 +204,24 @@ pub fn items_from_geojson(
     items_from_features(&features, own, path, opts, true)
 }
 
+/// Builds items from features known to be in CRS `crs` (`note` says where it came from),
+/// e.g. boxes imported from a detector's pixel outputs; `path` names the source in
+/// errors. Items come back in their canonical order.
+///
+/// # Errors
+/// As [`read_items`].
+pub fn items_in_crs(
+    features: &[geojson::Feature],
+    crs: SpatialRef,
+    note: String,
+    path: &Path,
+    opts: ReadOptions,
+) -> Result<(Vec<Item>, ReadNotes)> {
+    let (mut items, notes) = items_from_features(features, Some((crs, note)), path, opts, false)?;
+    crate::items::sort_canonical(&mut items);
+    Ok((items, notes))
+}
+
 /// Builds items from features in a source whose own CRS is `own`.
 fn items_from_features(
     features: &[geojson::Feature],

@@ -68,7 +68,15 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     for (role, path) in &inp.files {
         input_rows.push((role.clone(), path.display().to_string(), sha256_file(path)?));
     }
-    let site = a.site.clone().unwrap_or_else(|| site_name(&a.detections));
+    let site = a.site.clone().unwrap_or_else(|| {
+        // The folder of the detections, else of the raster (tiles sit in sub-folders).
+        let named = a
+            .detections
+            .as_deref()
+            .or(a.dsm.as_deref())
+            .or(a.detectability.as_deref());
+        named.map_or_else(|| "survey site".into(), site_name)
+    });
     let reference = layers.classes[layers.reference].class.name.clone();
     let summary = json!({
         "tool": "clearsight",
@@ -77,6 +85,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         "command": command_line(),
         "site": site,
         "inputs": input_rows.iter().map(|(r, p, h)| json!({"role": r, "path": p, "sha256": h})).collect::<Vec<_>>(),
+        "detections_import": inp.import,
         "vector_crs": inp.crs_notes.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<Map<String, Value>>(),
         "parameters": params,
         "model": inp.model,
@@ -119,6 +128,11 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         inp.crs_notes
             .iter()
             .map(|(k, v)| (format!("{k} CRS"), v.clone())),
+    )
+    .chain(
+        inp.import
+            .iter()
+            .map(|s| ("detections imported".to_string(), s.sentence())),
     )
     .collect();
     let meta = PageMeta {

@@ -1,0 +1,154 @@
+//! `clearsight import`: a detector's pixel boxes on image tiles (YOLO labels or COCO
+//! results) to one georeferenced detections file, duplicates at tile seams merged.
+//! `report` takes the same flags ([`DetectorArgs`]) instead of `--detections`.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clearsight::import::DEFAULT_MIN_IOS;
+use clearsight::io::detector_output::{
+    detection_features, import_detections, DetectorFiles, ImportRequest, Imported,
+};
+use clearsight::io::targets::check_targets;
+use clearsight::io::vector::{feature, polygon, wgs84, write_feature_collection, Reprojector};
+use serde_json::Value;
+
+use super::bundle::How;
+
+/// Where a detector's pixel-space outputs are.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DetectorArgs {
+    /// A folder of YOLO label files (`class cx cy w h [conf]` per line, one .txt per image).
+    #[arg(
+        long,
+        value_name = "LABELS_DIR",
+        conflicts_with = "coco",
+        requires = "images"
+    )]
+    pub yolo: Option<PathBuf>,
+    /// YOLO class names: a data.yaml or one name per line (default: data.yaml in or
+    /// above the label folder, or its classes.txt).
+    #[arg(long, value_name = "FILE", requires = "yolo")]
+    pub names: Option<PathBuf>,
+    /// COCO detection results (JSON array of {image_id, category_id, bbox, score}).
+    #[arg(long, value_name = "RESULTS.json", requires_all = ["coco_images", "images"])]
+    pub coco: Option<PathBuf>,
+    /// The COCO instances file naming the results' images and categories.
+    #[arg(long = "coco-images", value_name = "INSTANCES.json", requires = "coco")]
+    pub coco_images: Option<PathBuf>,
+    /// The folder of the image tiles the detector ran on (GeoTIFF, or JPEG/PNG with a
+    /// world file).
+    #[arg(long, value_name = "DIR")]
+    pub images: Option<PathBuf>,
+    /// CRS of tiles that declare none (a world file holds no CRS), e.g. EPSG:32636.
+    #[arg(long = "images-crs")]
+    pub images_crs: Option<String>,
+    /// Merge same-class boxes whose intersection over the smaller box is at least this.
+    #[arg(long = "merge-ios", default_value_t = DEFAULT_MIN_IOS)]
+    pub merge_ios: f64,
+    /// Keep every box (no merging at tile seams).
+    #[arg(long = "no-merge")]
+    pub no_merge: bool,
+}
+
+impl DetectorArgs {
+    /// The import these flags ask for, if any.
+    ///
+    /// # Errors
+    /// A threshold outside (0, 1].
+    pub fn request(&self) -> anyhow::Result<Option<ImportRequest>> {
+        if !(self.merge_ios > 0.0 && self.merge_ios <= 1.0) {
+            bail!(
+                "--merge-ios {}: give an intersection-over-smaller threshold in (0, 1], e.g. 0.5",
+                self.merge_ios
+            );
+        }
+        let files = match (&self.yolo, &self.coco, &self.coco_images) {
+            (Some(l), _, _) => DetectorFiles::Yolo {
+                labels: l.clone(),
+                names: self.names.clone(),
+            },
+            (None, Some(r), Some(i)) => DetectorFiles::Coco {
+                results: r.clone(),
+                instances: i.clone(),
+            },
+            (None, Some(_), None) => bail!("--coco needs --coco-images INSTANCES.json (the file naming its images and categories)"),
+            (None, None, _) => return Ok(None),
+        };
+        let Some(images) = self.images.clone() else {
+            bail!("give --images DIR, the folder of the image tiles the detector ran on");
+        };
+        Ok(Some(ImportRequest {
+            files,
+            images,
+            images_crs: self.images_crs.clone(),
+            min_ios: (!self.no_merge).then_some(self.merge_ios),
+        }))
+    }
+
+    /// The files and folders these flags name (for the never-overwrite-an-input check).
+    pub fn paths(&self) -> Vec<(&'static str, &std::path::Path)> {
+        [
+            ("--yolo", &self.yolo),
+            ("--names", &self.names),
+            ("--coco", &self.coco),
+            ("--coco-images", &self.coco_images),
+            ("--images", &self.images),
+        ]
+        .into_iter()
+        .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
+        .collect()
+    }
+}
+
+/// Arguments of `clearsight import`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The detector's outputs and images.
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Output detections file (GeoJSON, WGS84 longitude/latitude as RFC 7946 asks).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// The imported boxes as RFC 7946 features (WGS84).
+///
+/// # Errors
+/// A reprojection failure.
+pub fn wgs84_features(imported: &Imported) -> anyhow::Result<Vec<Value>> {
+    let to_wgs = Reprojector::new(&imported.crs, &wgs84()?)?;
+    let mut out = Vec::new();
+    for f in detection_features(imported) {
+        let Some(geojson::Geometry {
+            value: geojson::Value::Polygon(rings),
+            ..
+        }) = &f.geometry
+        else {
+            continue;
+        };
+        let ring: Vec<(f64, f64)> = rings[0].iter().map(|p| (p[0], p[1])).collect();
+        let ring = to_wgs.points(&ring)?;
+        out.push(feature(polygon(&[ring]), f.properties.unwrap_or_default()));
+    }
+    Ok(out)
+}
+
+/// Runs `clearsight import`.
+///
+/// # Errors
+/// Bad input (named), I/O failures; nothing half-written.
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let Some(req) = a.detector.request()? else {
+        bail!("give --yolo LABELS_DIR --images DIR, or --coco RESULTS.json --coco-images INSTANCES.json --images DIR");
+    };
+    check_targets(&a.detector.paths(), &[a.output.as_path()], how.force)?;
+    let imported = import_detections(&req)?;
+    let features = wgs84_features(&imported)?;
+    write_feature_collection(&a.output, &features, None)?;
+    if !how.quiet {
+        eprintln!("{}", imported.stats.sentence());
+        eprintln!("wrote {}", a.output.display());
+    }
+    Ok(())
+}

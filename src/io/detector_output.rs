@@ -1,0 +1,550 @@
+//! Reading a detector's pixel-space outputs with the images they refer to, for
+//! [`crate::import`]: YOLO label files (one per image tile) or COCO results, each
+//! image's geotransform and CRS through GDAL (a GeoTIFF, or a JPEG/PNG with a world file
+//! and an `.aux.xml`/`.prj`), and the boxes taken to world coordinates and merged at the
+//! tiles' seams.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use gdal::spatial_ref::SpatialRef;
+use gdal::Dataset;
+use serde_json::{json, Map, Value};
+
+use crate::error::{Error, Result};
+use crate::import::coco::{parse_instances, parse_results};
+use crate::import::merge::{merge_seams, GeoBox, MergedBox};
+use crate::import::yolo::{names_from_lines, names_from_yaml, parse_labels};
+use crate::import::{pixel_box_to_world, ImportStats};
+use crate::io::vector::spatial_ref;
+
+/// Which detector output to read.
+#[derive(Debug, Clone)]
+pub enum DetectorFiles {
+    /// A folder of YOLO label files, and the class names (else `data.yaml` in or above
+    /// the folder, or its `classes.txt`).
+    Yolo {
+        /// The label folder.
+        labels: PathBuf,
+        /// A `data.yaml` or one-name-per-line file.
+        names: Option<PathBuf>,
+    },
+    /// COCO results and the instances file naming their images and categories.
+    Coco {
+        /// The results (a JSON array).
+        results: PathBuf,
+        /// The instances file (`images`, `categories`).
+        instances: PathBuf,
+    },
+}
+
+/// An import to run.
+#[derive(Debug, Clone)]
+pub struct ImportRequest {
+    /// The detector's files.
+    pub files: DetectorFiles,
+    /// The folder of the images the boxes were drawn on.
+    pub images: PathBuf,
+    /// The CRS of images that declare none (`--images-crs`).
+    pub images_crs: Option<String>,
+    /// Merge seam duplicates at this IoS; `None`: keep every box.
+    pub min_ios: Option<f64>,
+}
+
+/// Georeferenced detections.
+#[derive(Debug)]
+pub struct Imported {
+    /// The detections, in the images' CRS, in a canonical order.
+    pub boxes: Vec<MergedBox>,
+    /// The images' CRS.
+    pub crs: SpatialRef,
+    /// Where the CRS came from.
+    pub crs_note: String,
+    /// What was read and merged.
+    pub stats: ImportStats,
+    /// Every file read, with its role (for manifests).
+    pub inputs: Vec<(String, PathBuf)>,
+}
+
+fn err(path: &Path, message: impl Into<String>) -> Error {
+    Error::Vector {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn read_text(path: &Path) -> Result<String> {
+    if !path.exists() {
+        return Err(Error::Missing {
+            path: path.to_path_buf(),
+        });
+    }
+    std::fs::read_to_string(path).map_err(|e| err(path, format!("cannot read as UTF-8 text: {e}")))
+}
+
+const IMAGE_EXTENSIONS: &[&str] = &["tif", "tiff", "jpg", "jpeg", "png", "jp2", "webp"];
+const SIDECARS: &[&str] = &[
+    "tfw", "tifw", "jgw", "jpgw", "pgw", "pngw", "wld", "j2w", "prj",
+];
+
+/// An image's placement.
+struct Tile {
+    width: usize,
+    height: usize,
+    geotransform: [f64; 6],
+    srs: Option<SpatialRef>,
+}
+
+fn open_tile(path: &Path) -> Result<Tile> {
+    let ds = Dataset::open(path).map_err(|e| Error::NotARaster {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let (width, height) = ds.raster_size();
+    let gt = ds.geo_transform().map_err(|_| Error::NoGeoreference {
+        path: path.to_path_buf(),
+        what: "no georeferencing (give the tile as a GeoTIFF, or a world file such as .jgw/.pgw/.wld beside it)".into(),
+    })?;
+    if gt == [0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
+        return Err(Error::NoGeoreference {
+            path: path.to_path_buf(),
+            what: "no georeferencing (give the tile as a GeoTIFF, or a world file such as .jgw/.pgw/.wld beside it)".into(),
+        });
+    }
+    if gt[2] != 0.0 || gt[4] != 0.0 {
+        return Err(Error::Rotated {
+            path: path.to_path_buf(),
+            geotransform: gt,
+        });
+    }
+    Ok(Tile {
+        width,
+        height,
+        geotransform: gt,
+        srs: ds.spatial_ref().ok(),
+    })
+}
+
+/// The images of a folder by file stem.
+fn images_by_stem(dir: &Path) -> Result<BTreeMap<String, PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| {
+        err(
+            dir,
+            format!("cannot list the images folder ({e}); give --images DIR"),
+        )
+    })?;
+    let mut out: BTreeMap<String, PathBuf> = BTreeMap::new();
+    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    paths.sort();
+    for p in paths {
+        let ext = p
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        if !IMAGE_EXTENSIONS.contains(&ext.as_str()) || !p.is_file() {
+            continue;
+        }
+        let stem = p
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        if let Some(other) = out.insert(stem.clone(), p.clone()) {
+            return Err(err(
+                &p,
+                format!(
+                    "two images share the name `{stem}` ({} and {}): keep one per tile",
+                    other.display(),
+                    p.display()
+                ),
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// The image's georeferencing sidecars that exist (world file, .prj, .aux.xml).
+fn sidecars(image: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = SIDECARS
+        .iter()
+        .map(|e| image.with_extension(e))
+        .filter(|p| p.is_file())
+        .collect();
+    let aux = PathBuf::from(format!("{}.aux.xml", image.display()));
+    if aux.is_file() {
+        v.push(aux);
+    }
+    v
+}
+
+/// The images' common CRS: every tile's own must agree; tiles without one take
+/// `--images-crs`; a tile whose own differs from `--images-crs` is refused.
+struct CrsChooser {
+    given: Option<(SpatialRef, String)>,
+    found: Option<(SpatialRef, PathBuf)>,
+    without: Option<PathBuf>,
+}
+
+impl CrsChooser {
+    fn new(given: Option<&str>) -> Result<Self> {
+        let given = match given {
+            Some(d) => Some((spatial_ref(d, "--images-crs")?, d.to_string())),
+            None => None,
+        };
+        Ok(CrsChooser {
+            given,
+            found: None,
+            without: None,
+        })
+    }
+
+    fn see(&mut self, path: &Path, srs: Option<SpatialRef>) -> Result<()> {
+        let Some(s) = srs else {
+            self.without.get_or_insert_with(|| path.to_path_buf());
+            return Ok(());
+        };
+        if let Some((g, d)) = &self.given {
+            if *g != s {
+                return Err(err(path, format!("declares its own CRS ({}), which differs from --images-crs {d}: fix the tile's georeferencing or drop --images-crs", s.name().unwrap_or_default())));
+            }
+        }
+        match &self.found {
+            Some((f, first)) if *f != s => Err(err(
+                path,
+                format!(
+                    "is in CRS {}, but {} is in {}: all tiles of one import must share a CRS",
+                    s.name().unwrap_or_default(),
+                    first.display(),
+                    f.name().unwrap_or_default()
+                ),
+            )),
+            Some(_) => Ok(()),
+            None => {
+                self.found = Some((s, path.to_path_buf()));
+                Ok(())
+            }
+        }
+    }
+
+    fn finish(self, images: &Path) -> Result<(SpatialRef, String)> {
+        match (self.found, self.given, self.without) {
+            (Some((s, first)), _, _) => {
+                let note = format!(
+                    "{} (the tiles' own CRS, e.g. {})",
+                    s.name().unwrap_or_default(),
+                    first.display()
+                );
+                Ok((s, note))
+            }
+            (None, Some((g, d)), _) => Ok((g, format!("{d} (--images-crs)"))),
+            (None, None, Some(p)) => Err(err(&p, "declares no CRS (a world file holds no CRS): give it with --images-crs EPSG:<code>, or add a .prj / .aux.xml beside the image")),
+            (None, None, None) => Err(err(images, "no images found: give the folder of the tiles the detector ran on (GeoTIFF, or JPEG/PNG with world files)")),
+        }
+    }
+}
+
+/// YOLO class names: `--names`, else `data.yaml` in the label folder or its parent,
+/// else the folder's `classes.txt`.
+fn yolo_names(labels: &Path, names: Option<&Path>) -> Result<(Vec<String>, PathBuf)> {
+    let candidates: Vec<PathBuf> = match names {
+        Some(n) => vec![n.to_path_buf()],
+        None => {
+            let mut v = vec![labels.join("data.yaml"), labels.join("data.yml")];
+            if let Some(parent) = labels.parent() {
+                v.push(parent.join("data.yaml"));
+                v.push(parent.join("data.yml"));
+            }
+            v.push(labels.join("classes.txt"));
+            v
+        }
+    };
+    let Some(file) = candidates
+        .into_iter()
+        .find(|p| names.is_some() || p.is_file())
+    else {
+        return Err(err(labels, "no class names: give --names FILE (a YOLO data.yaml, or one class name per line), or put data.yaml in the label folder"));
+    };
+    let text = read_text(&file)?;
+    let is_yaml = file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml"));
+    let list = if is_yaml {
+        names_from_yaml(&text).map_err(|m| err(&file, m))?
+    } else {
+        names_from_lines(&text)
+    };
+    if list.is_empty() {
+        return Err(err(&file, "no class names in it"));
+    }
+    Ok((list, file))
+}
+
+/// Reads YOLO labels into world boxes.
+fn read_yolo(
+    labels: &Path,
+    names: Option<&Path>,
+    images: &BTreeMap<String, PathBuf>,
+    crs: &mut CrsChooser,
+    stats: &mut ImportStats,
+    inputs: &mut Vec<(String, PathBuf)>,
+) -> Result<Vec<GeoBox>> {
+    let (names, names_file) = yolo_names(labels, names)?;
+    inputs.push(("class names".into(), names_file));
+    let entries = std::fs::read_dir(labels).map_err(|e| {
+        err(
+            labels,
+            format!("cannot list the label folder ({e}); give --yolo DIR"),
+        )
+    })?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("txt"))
+                && p.file_name().is_some_and(|n| n != "classes.txt")
+        })
+        .collect();
+    files.sort();
+    let mut out = Vec::new();
+    for f in files {
+        let stem = f
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        let Some(image) = images.get(&stem) else {
+            return Err(err(&f, format!("no image `{stem}.*` in the images folder: give --images the folder of the tiles these labels were made on")));
+        };
+        let boxes = parse_labels(&read_text(&f)?)
+            .map_err(|(line, m)| err(&f, format!("line {line}: {m}")))?;
+        inputs.push(("YOLO labels".into(), f.clone()));
+        if boxes.is_empty() {
+            continue;
+        }
+        stats.images_with_boxes += 1;
+        let tile = open_tile(image)?;
+        crs.see(image, tile.srs)?;
+        let name = image
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        for b in boxes {
+            let class = names.get(b.class).ok_or_else(|| {
+                err(&f, format!("line {}: class {} has no name ({} names known): give the detector's --names", b.line, b.class, names.len()))
+            })?;
+            out.push(GeoBox {
+                bbox: pixel_box_to_world(&tile.geotransform, b.pixels(tile.width, tile.height)),
+                class: class.clone(),
+                score: b.conf,
+                image: name.clone(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Reads COCO results into world boxes.
+fn read_coco(
+    results: &Path,
+    instances: &Path,
+    dir: &Path,
+    crs: &mut CrsChooser,
+    stats: &mut ImportStats,
+    inputs: &mut Vec<(String, PathBuf)>,
+) -> Result<Vec<GeoBox>> {
+    let res = parse_results(&read_text(results)?).map_err(|m| err(results, m))?;
+    let inst = parse_instances(&read_text(instances)?).map_err(|m| err(instances, m))?;
+    inputs.push(("COCO results".into(), results.to_path_buf()));
+    inputs.push(("COCO instances".into(), instances.to_path_buf()));
+    let (by_id, cats) = inst.index().map_err(|m| err(instances, m))?;
+    stats.images = by_id.len();
+    let mut grouped: BTreeMap<_, Vec<_>> = BTreeMap::new();
+    for (k, r) in res.iter().enumerate() {
+        grouped.entry(&r.image_id).or_default().push((k, r));
+    }
+    let mut out = Vec::new();
+    for (id, rs) in grouped {
+        let Some(im) = by_id.get(id) else {
+            return Err(err(
+                results,
+                format!(
+                    "result {}: image_id {id} is not in {}'s images",
+                    rs[0].0 + 1,
+                    instances.display()
+                ),
+            ));
+        };
+        let direct = dir.join(&im.file_name);
+        let path = if direct.is_file() {
+            direct
+        } else {
+            let base = Path::new(&im.file_name).file_name().unwrap_or_default();
+            dir.join(base)
+        };
+        if !path.is_file() {
+            return Err(err(
+                instances,
+                format!(
+                    "image {id}: `{}` is not in the images folder {}",
+                    im.file_name,
+                    dir.display()
+                ),
+            ));
+        }
+        let tile = open_tile(&path)?;
+        if let (Some(w), Some(h)) = (im.width, im.height) {
+            if (w, h) != (tile.width, tile.height) {
+                return Err(err(&path, format!("is {} × {} px but {} says {w} × {h}: the boxes would be mis-scaled; give the images the detector ran on", tile.width, tile.height, instances.display())));
+            }
+        }
+        crs.see(&path, tile.srs)?;
+        inputs.push(("image".into(), path.clone()));
+        inputs.extend(
+            sidecars(&path)
+                .into_iter()
+                .map(|p| ("image georeferencing".into(), p)),
+        );
+        stats.images_with_boxes += 1;
+        let name = path
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        for (k, r) in rs {
+            let class = cats.get(&r.category_id).ok_or_else(|| {
+                err(
+                    results,
+                    format!(
+                        "result {}: category_id {} is not in {}'s categories",
+                        k + 1,
+                        r.category_id,
+                        instances.display()
+                    ),
+                )
+            })?;
+            let [x, y, w, h] = r.bbox;
+            out.push(GeoBox {
+                bbox: pixel_box_to_world(&tile.geotransform, (x, y, x + w, y + h)),
+                class: class.to_string(),
+                score: r.score,
+                image: name.clone(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Runs an import: reads the detector's files and images, maps every box to world
+/// coordinates, merges seam duplicates.
+///
+/// # Errors
+/// Every problem names its file (and line or result), what is wrong and the fix.
+pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
+    if !req.images.is_dir() {
+        return Err(err(
+            &req.images,
+            "is not a folder: give --images the folder of the image tiles the detector ran on",
+        ));
+    }
+    let images = images_by_stem(&req.images)?;
+    let mut crs = CrsChooser::new(req.images_crs.as_deref())?;
+    let mut inputs = Vec::new();
+    let mut stats = ImportStats {
+        min_ios: req.min_ios,
+        ..Default::default()
+    };
+    let boxes = match &req.files {
+        DetectorFiles::Yolo { labels, names } => {
+            if !labels.is_dir() {
+                return Err(err(labels, "is not a folder: give --yolo the folder of YOLO label files (one .txt per image)"));
+            }
+            stats.format = "yolo".into();
+            stats.images = images.len();
+            let b = read_yolo(
+                labels,
+                names.as_deref(),
+                &images,
+                &mut crs,
+                &mut stats,
+                &mut inputs,
+            )?;
+            // The images themselves (and their georeferencing) are inputs too.
+            for p in images.values() {
+                inputs.push(("image".into(), p.clone()));
+                inputs.extend(
+                    sidecars(p)
+                        .into_iter()
+                        .map(|s| ("image georeferencing".into(), s)),
+                );
+            }
+            b
+        }
+        DetectorFiles::Coco { results, instances } => {
+            stats.format = "coco".into();
+            read_coco(
+                results,
+                instances,
+                &req.images,
+                &mut crs,
+                &mut stats,
+                &mut inputs,
+            )?
+        }
+    };
+    let (srs, crs_note) = crs.finish(&req.images)?;
+    stats.boxes = boxes.len();
+    let mut merged = match req.min_ios {
+        Some(t) => merge_seams(&boxes, t),
+        None => merge_seams(&boxes, f64::INFINITY),
+    };
+    merged.sort_by(|a, b| {
+        let k = |m: &MergedBox| [m.bbox.0, m.bbox.1, m.bbox.2, m.bbox.3];
+        k(a).iter()
+            .zip(k(b).iter())
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then_with(|| a.class.cmp(&b.class))
+            .then_with(|| a.score.unwrap_or(-1.0).total_cmp(&b.score.unwrap_or(-1.0)))
+    });
+    stats.merged = merged.iter().map(|m| m.merged).sum();
+    stats.detections = merged.len();
+    for m in &merged {
+        *stats.per_class.entry(m.class.clone()).or_default() += 1;
+    }
+    Ok(Imported {
+        boxes: merged,
+        crs: srs,
+        crs_note,
+        stats,
+        inputs,
+    })
+}
+
+/// The detections as GeoJSON features (Polygon boxes in the images' CRS) with `id`,
+/// `class`, `score`, `images` and `merged` properties.
+pub fn detection_features(imported: &Imported) -> Vec<geojson::Feature> {
+    imported
+        .boxes
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let (a, b, c, d) = m.bbox;
+            let ring = vec![vec![a, b], vec![c, b], vec![c, d], vec![a, d], vec![a, b]];
+            let mut props = Map::new();
+            props.insert("id".into(), json!(format!("D{:04}", i + 1)));
+            props.insert("class".into(), json!(m.class));
+            props.insert("score".into(), m.score.map_or(Value::Null, |s| json!(s)));
+            props.insert("images".into(), json!(m.images.join(";")));
+            props.insert("merged".into(), json!(m.merged));
+            geojson::Feature {
+                bbox: None,
+                geometry: Some(geojson::Geometry::new(geojson::Value::Polygon(vec![ring]))),
+                id: None,
+                properties: Some(props),
+                foreign_members: None,
+            }
+        })
+        .collect()
+}
