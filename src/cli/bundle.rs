@@ -67,10 +67,17 @@ impl Bundle {
 fn relative_name(manifest: &Path, target: &Path) -> String {
     let dir = manifest.parent().unwrap_or(Path::new(""));
     let tdir = target.parent().unwrap_or(Path::new(""));
-    let same = tdir == dir
-        || matches!((tdir.canonicalize(), dir.canonicalize()), (Ok(a), Ok(b)) if a == b);
-    match target.file_name() {
-        Some(n) if same => n.to_string_lossy().into_owned(),
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned());
+    let canon = |p: &Path| p.canonicalize().ok();
+    // A file inside the manifest's folder (or a sub-folder of it) is named relative to it.
+    if let (Some(n), Some(d), Some(t)) = (&name, canon(dir), canon(tdir)) {
+        if let Ok(sub) = t.strip_prefix(&d) {
+            let rel = sub.join(n);
+            return rel.to_string_lossy().replace('\\', "/");
+        }
+    }
+    match name {
+        Some(n) if tdir == dir => n,
         _ => std::path::absolute(target)
             .unwrap_or_else(|_| target.to_path_buf())
             .display()

@@ -20,6 +20,8 @@ use serde_json::json;
 
 use super::bundle::{Bundle, How};
 
+mod imagery;
+
 /// Arguments of `clearsight simulate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -39,6 +41,10 @@ pub struct Args {
     /// offset + 0.8 · logit(Recall), the offset drawn per site (seed) from [−1.4, 0.2].
     #[arg(long = "field-departure")]
     pub field_departure: bool,
+    /// Also write the orthomosaic (ortho.tif) and the overlapping image tiles a detector
+    /// ran on, with the detections as YOLO labels per tile (tiles/).
+    #[arg(long)]
+    pub imagery: bool,
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -65,13 +71,16 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
-    let names = [
+    let mut names = vec![
         "dsm.tif",
         "truth.geojson",
         "detections.geojson",
         "zones.geojson",
         "manifest.json",
     ];
+    if a.imagery {
+        names.extend(["ortho.tif", "tiles/data.yaml"]);
+    }
     let targets: Vec<PathBuf> = names.iter().map(|n| a.output.join(n)).collect();
     check_targets(
         &[],
@@ -141,9 +150,18 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     let mut bundle = Bundle::new(
         a.output.join("manifest.json"),
-        json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg, "field_detector": field}),
+        json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg, "field_detector": field, "imagery": a.imagery}),
     );
     bundle.output("dsm", dsm)?;
+    if a.imagery {
+        bundle.output(
+            "orthomosaic",
+            imagery::write_ortho(&site, &grid, &mines, &a.output)?,
+        )?;
+        for (role, f) in imagery::write_tiles(&site, &grid, &mines, &detections, &a.output)? {
+            bundle.output(&role, f)?;
+        }
+    }
     for (role, features) in [("truth", &truth), ("detections", &dets), ("zones", &zones)] {
         let path = a.output.join(format!("{role}.geojson"));
         bundle.output(role, stage_feature_collection(&path, features, None)?)?;

@@ -4,6 +4,7 @@
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
+pub mod detector_output;
 pub mod features;
 pub mod field_bundle;
 pub mod field_table;
@@ -15,6 +16,7 @@ pub mod ogr;
 pub mod outcomes;
 pub mod provenance;
 pub mod raster;
+pub mod rgb;
 pub mod targets;
 pub mod vector;
 

@@ -7,6 +7,7 @@
 //! Recall(its true local foliar cover above its height), plus a few false positives.
 
 pub mod noise;
+pub mod ortho;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
