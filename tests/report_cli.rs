@@ -281,7 +281,12 @@ fn rerun_gives_identical_outputs_and_native_crs_keeps_utm() {
         o
     };
     let (a, b) = (run("a", &[]), run("b", &[]));
-    for f in ["zones.geojson", "detections.geojson", "truth.geojson"] {
+    for f in [
+        "zones.geojson",
+        "detections.geojson",
+        "truth.geojson",
+        "report.gpkg",
+    ] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),
             std::fs::read(b.join(f)).unwrap(),

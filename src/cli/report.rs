@@ -283,6 +283,7 @@ fn output_names(a: &Args) -> Vec<&'static str> {
         "summary.json",
         "zones.geojson",
         "detections.geojson",
+        "report.gpkg",
     ];
     if a.truth.is_some() {
         v.push("truth.geojson");

@@ -97,6 +97,26 @@ impl PendingFile {
         })
     }
 
+    /// As [`PendingFile::new`], with the temporary path ending in the target's extension,
+    /// for writers that choose their format by it (GDAL's GeoPackage driver).
+    ///
+    /// # Errors
+    /// As [`PendingFile::new`].
+    pub fn new_with_extension(target: &Path) -> Result<Self> {
+        let mut p = PendingFile::new(target)?;
+        if let Some(ext) = target.extension() {
+            let mut reg = registry();
+            reg.retain(|r| r != &p.tmp);
+            let mut name = p.tmp.clone().into_os_string();
+            name.push(".");
+            name.push(ext);
+            p.tmp = PathBuf::from(name);
+            let _ = std::fs::remove_file(&p.tmp);
+            reg.push(p.tmp.clone());
+        }
+        Ok(p)
+    }
+
     /// Where to write now.
     pub fn path(&self) -> &Path {
         &self.tmp

@@ -8,6 +8,7 @@ pub mod detector_output;
 pub mod features;
 pub mod field_bundle;
 pub mod field_table;
+pub mod gpkg;
 pub mod ground_scale;
 pub mod images;
 pub mod items_csv;

@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::Context;
 use askama::Template;
 use clearsight::io::atomic::stage;
+use clearsight::io::gpkg::{stage_geopackage, CoverageLayer, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{detection_features, footprint_geometry, obj, zone_features};
@@ -17,6 +18,9 @@ use serde_json::{json, Map, Value};
 
 use super::{Args, Inputs};
 use crate::clearsight_cli::bundle::Bundle;
+
+/// Zones, detections and truth (when given) as GeoJSON features.
+type FeatureSets = (Vec<Value>, Vec<Value>, Option<Vec<Value>>);
 
 /// What the report is made of.
 pub(super) struct Staged<'a, 'b> {
@@ -50,20 +54,53 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     } else {
         (Reprojector::new(&srs, &wgs84()?)?, None)
     };
-    let project = |pts: &[(f64, f64)]| to_out.points(pts);
-    let zone_feats = zone_features(&analysis.zones, &inp.zones, &project)?;
-    let det_feats = detection_features(&analysis.detections, &project, &|i| {
-        let mut m = Map::new();
-        if let Some(q) = qa {
-            m.insert("matched_truth".into(), json!(q.detection_truth[i]));
-        }
-        m
-    })?;
-    let truth_feats = match qa {
-        Some(q) => Some(truth_features(q, &project)?),
-        None => None,
+    let layers_in = |project: clearsight::report::geojson::Project| -> anyhow::Result<FeatureSets> {
+        let zones = zone_features(&analysis.zones, &inp.zones, project)?;
+        let detections = detection_features(&analysis.detections, project, &|i| {
+            let mut m = Map::new();
+            if let Some(q) = qa {
+                m.insert("matched_truth".into(), json!(q.detection_truth[i]));
+            }
+            m
+        })?;
+        let truth = match qa {
+            Some(q) => Some(truth_features(q, project)?),
+            None => None,
+        };
+        Ok((zones, detections, truth))
     };
     let generated = timestamp();
+    let (zone_feats, det_feats, truth_feats) = layers_in(&|pts| to_out.points(pts))?;
+    // The GeoPackage keeps every layer in the raster's CRS, beside the raster.
+    let native = Reprojector::new(&srs, &srs)?;
+    let (gz, gd, gt) = layers_in(&|pts| native.points(pts))?;
+    let mut vector_layers = vec![
+        VectorLayer {
+            name: "zones",
+            features: &gz,
+        },
+        VectorLayer {
+            name: "detections",
+            features: &gd,
+        },
+    ];
+    if let Some(t) = &gt {
+        vector_layers.push(VectorLayer {
+            name: "truth",
+            features: t,
+        });
+    }
+    let gpkg = stage_geopackage(
+        &a.output.join("report.gpkg"),
+        &srs,
+        Some(CoverageLayer {
+            name: "detectability",
+            values: layers.classes[layers.reference].detectability,
+            grid: &inp.grid,
+        }),
+        &vector_layers,
+        &generated,
+    )?;
     let mut input_rows = Vec::new();
     for (role, path) in &inp.files {
         input_rows.push((role.clone(), path.display().to_string(), sha256_file(path)?));
@@ -201,6 +238,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             stage_feature_collection(&out("truth.geojson"), t, crs)?,
         )?;
     }
+    bundle.output("geopackage", gpkg)?;
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
     bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).

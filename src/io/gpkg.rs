@@ -1,0 +1,250 @@
+//! The report as one GeoPackage (`report.gpkg`): the detectability raster as a gridded
+//! coverage (Float32 tiles) and the zones, detections and truth as vector layers, all
+//! in the raster's CRS, so that QGIS, QField or ArcGIS open a site from one file.
+//!
+//! Vector layers are built from the same GeoJSON features the report writes; each
+//! property becomes a field typed by what its values are across the layer (integers,
+//! reals, text; a nested value as its JSON text).
+
+use std::path::Path;
+
+use gdal::cpl::CslStringList;
+use gdal::raster::Buffer;
+use gdal::spatial_ref::SpatialRef;
+use gdal::vector::{
+    FieldValue, Geometry, LayerAccess, LayerOptions, OGRFieldType, OGRwkbGeometryType,
+};
+use gdal::{Dataset, DatasetOptions, DriverManager, GdalOpenFlags};
+use ndarray::ArrayView2;
+use serde_json::Value;
+
+use crate::error::{Error, Result};
+use crate::grid::Grid;
+use crate::io::atomic::PendingFile;
+use crate::io::raster::NODATA;
+
+/// A vector layer to write: GeoJSON features in the GeoPackage's CRS.
+pub struct VectorLayer<'a> {
+    /// Table name.
+    pub name: &'a str,
+    /// The features.
+    pub features: &'a [Value],
+}
+
+/// The raster layer: one band at the grid's placement, NaN as nodata.
+pub struct CoverageLayer<'a> {
+    /// Table name.
+    pub name: &'a str,
+    /// Values, rows × columns.
+    pub values: ArrayView2<'a, f32>,
+    /// Placement and CRS.
+    pub grid: &'a Grid,
+}
+
+/// The field type a property's values need.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    Null,
+    Integer,
+    Real,
+    Text,
+}
+
+fn kind_of(v: &Value) -> Kind {
+    match v {
+        Value::Null => Kind::Null,
+        Value::Bool(_) => Kind::Integer,
+        Value::Number(n) if n.is_i64() || n.is_u64() => Kind::Integer,
+        Value::Number(_) => Kind::Real,
+        _ => Kind::Text,
+    }
+}
+
+/// Each property's name and field kind, in first-seen order.
+fn schema(features: &[Value]) -> Vec<(String, Kind)> {
+    let mut out: Vec<(String, Kind)> = Vec::new();
+    for f in features {
+        let Some(props) = f["properties"].as_object() else {
+            continue;
+        };
+        for (k, v) in props {
+            let kind = kind_of(v);
+            match out.iter_mut().find(|(n, _)| n == k) {
+                Some((_, have)) => *have = (*have).max(kind),
+                None => out.push((k.clone(), kind)),
+            }
+        }
+    }
+    out
+}
+
+fn field_value(v: &Value, kind: Kind) -> Option<FieldValue> {
+    match (v, kind) {
+        (Value::Null, _) => None,
+        (Value::Bool(b), Kind::Integer) => Some(FieldValue::Integer64Value(i64::from(*b))),
+        (Value::Number(n), Kind::Integer) => n.as_i64().map(FieldValue::Integer64Value),
+        (Value::Number(n), Kind::Real) => n.as_f64().map(FieldValue::RealValue),
+        (Value::Bool(b), Kind::Real) => Some(FieldValue::RealValue(f64::from(u8::from(*b)))),
+        (Value::String(s), _) => Some(FieldValue::StringValue(s.clone())),
+        (other, _) => Some(FieldValue::StringValue(other.to_string())),
+    }
+}
+
+fn geometry_type(features: &[Value]) -> OGRwkbGeometryType::Type {
+    let mut types = features
+        .iter()
+        .filter_map(|f| f["geometry"]["type"].as_str())
+        .collect::<Vec<_>>();
+    types.sort_unstable();
+    types.dedup();
+    match types.as_slice() {
+        ["Point"] => OGRwkbGeometryType::wkbPoint,
+        ["Polygon"] => OGRwkbGeometryType::wkbPolygon,
+        ["MultiPolygon"] => OGRwkbGeometryType::wkbMultiPolygon,
+        _ => OGRwkbGeometryType::wkbUnknown,
+    }
+}
+
+/// Writes the GeoPackage at a temporary path, to be committed with the other outputs.
+/// `timestamp` (RFC 3339) is recorded as every table's last change, so that a rerun
+/// with the same time (`SOURCE_DATE_EPOCH`) writes the same bytes.
+///
+/// # Errors
+/// [`Error::Write`] naming the layer GDAL refused.
+pub fn stage_geopackage(
+    target: &Path,
+    srs: &SpatialRef,
+    coverage: Option<CoverageLayer>,
+    layers: &[VectorLayer],
+    timestamp: &str,
+) -> Result<PendingFile> {
+    let pending = PendingFile::new_with_extension(target)?;
+    let _ = gdal::config::set_config_option("OGR_CURRENT_DATE", timestamp);
+    let werr = |what: &str, e: gdal::errors::GdalError| Error::Write {
+        path: target.to_path_buf(),
+        message: format!("{what}: {e}"),
+    };
+    let driver = DriverManager::get_driver_by_name("GPKG").map_err(|e| werr("GPKG driver", e))?;
+    let mut ds = match coverage {
+        Some(c) => {
+            let mem =
+                DriverManager::get_driver_by_name("MEM").map_err(|e| werr("MEM driver", e))?;
+            let (h, w) = c.values.dim();
+            let mut m = mem
+                .create_with_band_type::<f32, _>("", w, h, 1)
+                .map_err(|e| werr(c.name, e))?;
+            m.set_geo_transform(&c.grid.geotransform)
+                .map_err(|e| werr(c.name, e))?;
+            m.set_spatial_ref(srs).map_err(|e| werr(c.name, e))?;
+            {
+                let mut band = m.rasterband(1).map_err(|e| werr(c.name, e))?;
+                band.set_no_data_value(Some(NODATA))
+                    .map_err(|e| werr(c.name, e))?;
+                let data: Vec<f32> = c
+                    .values
+                    .iter()
+                    .map(|&v| if v.is_nan() { NODATA as f32 } else { v })
+                    .collect();
+                let mut buf = Buffer::new((w, h), data);
+                band.write((0, 0), (w, h), &mut buf)
+                    .map_err(|e| werr(c.name, e))?;
+            }
+            let mut opts = CslStringList::new();
+            opts.set_name_value("RASTER_TABLE", c.name)
+                .map_err(|e| werr(c.name, e))?;
+            opts.set_name_value("TILE_FORMAT", "TIFF")
+                .map_err(|e| werr(c.name, e))?;
+            m.create_copy(&driver, pending.path(), &opts)
+                .map_err(|e| werr(c.name, e))?
+                .close()
+                .map_err(|e| werr(c.name, e))?;
+            Dataset::open_ex(
+                pending.path(),
+                DatasetOptions {
+                    open_flags: GdalOpenFlags::GDAL_OF_UPDATE | GdalOpenFlags::GDAL_OF_VECTOR,
+                    ..Default::default()
+                },
+            )
+            .map_err(|e| werr("reopening for the vector layers", e))?
+        }
+        None => driver
+            .create_vector_only(pending.path())
+            .map_err(|e| werr("creating", e))?,
+    };
+    for l in layers {
+        write_layer(&mut ds, srs, l).map_err(|e| werr(l.name, e))?;
+    }
+    ds.close().map_err(|e| werr("closing", e))?;
+    Ok(pending)
+}
+
+fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::errors::Result<()> {
+    let fields = schema(l.features);
+    let mut txn = ds.start_transaction()?;
+    let layer = txn.create_layer(LayerOptions {
+        name: l.name,
+        srs: Some(srs),
+        ty: geometry_type(l.features),
+        options: None,
+    })?;
+    let defs: Vec<(&str, OGRFieldType::Type)> = fields
+        .iter()
+        .map(|(n, k)| {
+            let t = match k {
+                Kind::Integer => OGRFieldType::OFTInteger64,
+                Kind::Text => OGRFieldType::OFTString,
+                // Never given here: most report properties are figures, and a
+                // programme merges layers across sites, so a Real column lines up.
+                Kind::Null | Kind::Real => OGRFieldType::OFTReal,
+            };
+            (n.as_str(), t)
+        })
+        .collect();
+    layer.create_defn_fields(&defs)?;
+    for f in l.features {
+        let mut feat = gdal::vector::Feature::new(layer.defn())?;
+        if !f["geometry"].is_null() {
+            feat.set_geometry(Geometry::from_geojson(&f["geometry"].to_string())?)?;
+        }
+        if let Some(props) = f["properties"].as_object() {
+            for (i, (name, kind)) in fields.iter().enumerate() {
+                match props.get(name).and_then(|v| field_value(v, *kind)) {
+                    Some(v) => feat.set_field(i, &v)?,
+                    None => feat.set_field_null(i)?,
+                }
+            }
+        }
+        feat.create(&layer)?;
+    }
+    drop(layer);
+    txn.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn field_kinds_widen_across_features() {
+        let f = vec![
+            json!({"properties": {"a": 1, "b": null, "c": "x", "d": {"k": 1}}}),
+            json!({"properties": {"a": 1.5, "b": 2, "c": 3}}),
+        ];
+        let s = schema(&f);
+        assert_eq!(
+            s,
+            vec![
+                ("a".into(), Kind::Real),
+                ("b".into(), Kind::Integer),
+                ("c".into(), Kind::Text),
+                ("d".into(), Kind::Text)
+            ]
+        );
+        assert_eq!(
+            field_value(&json!({"k": 1}), Kind::Text),
+            Some(FieldValue::StringValue("{\"k\":1}".into()))
+        );
+        assert_eq!(field_value(&json!(null), Kind::Real), None);
+    }
+}
