@@ -486,12 +486,50 @@ impl GeoTiffWriter {
     /// [`Error::Write`].
     pub fn close(self) -> Result<PendingFile> {
         let target = self.pending.target().to_path_buf();
+        let (w, h) = self.ds.raster_size();
         self.ds.close().map_err(|e| Error::Write {
-            path: target,
+            path: target.clone(),
             message: format!("{e}; check the folder is writable and the disk has space"),
         })?;
+        if w.max(h) > COG_MIN_SIDE {
+            to_cog(self.pending.path(), &target)?;
+        }
         Ok(self.pending)
     }
+}
+
+/// Rasters with a side longer than this many pixels are written as Cloud-Optimized
+/// GeoTIFFs with overviews, so that GIS and web viewers open them at any zoom without
+/// reading them whole; smaller ones stay plain tiled GeoTIFFs.
+pub const COG_MIN_SIDE: usize = 2048;
+
+/// Rewrites the finished GeoTIFF at `tmp` as a COG (same bands, metadata and nodata;
+/// DEFLATE, 256² tiles, averaged overviews), in place.
+fn to_cog(tmp: &Path, target: &Path) -> Result<()> {
+    let werr = |e: gdal::errors::GdalError| Error::Write {
+        path: target.to_path_buf(),
+        message: format!("writing it as a Cloud-Optimized GeoTIFF: {e}"),
+    };
+    // Staged beside the plain file (and removed on an interrupt like it), then renamed
+    // over it.
+    let cog = PendingFile::new(tmp)?;
+    let src = Dataset::open(tmp).map_err(werr)?;
+    let driver = DriverManager::get_driver_by_name("COG").map_err(werr)?;
+    let mut opts = CslStringList::new();
+    for (k, v) in [
+        ("COMPRESS", "DEFLATE"),
+        ("PREDICTOR", "YES"),
+        ("BLOCKSIZE", "256"),
+        ("RESAMPLING", "AVERAGE"),
+        ("OVERVIEWS", "IGNORE_EXISTING"),
+        ("BIGTIFF", "IF_SAFER"),
+    ] {
+        opts.set_name_value(k, v).map_err(werr)?;
+    }
+    let out = src.create_copy(&driver, cog.path(), &opts).map_err(werr)?;
+    drop(src);
+    out.close().map_err(werr)?;
+    cog.commit()
 }
 
 /// Writes the cell raster and, optionally, the full-resolution vegetation height.
