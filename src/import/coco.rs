@@ -62,7 +62,10 @@ pub struct CocoCategory {
 }
 
 /// An instances file's images and class names, by id.
-pub type CocoIndex<'a> = (BTreeMap<&'a CocoId, &'a CocoImage>, BTreeMap<&'a CocoId, &'a str>);
+pub type CocoIndex<'a> = (
+    BTreeMap<&'a CocoId, &'a CocoImage>,
+    BTreeMap<&'a CocoId, &'a str>,
+);
 
 /// The parts of an instances file the import needs.
 #[derive(Debug, Clone, PartialEq, Deserialize)]

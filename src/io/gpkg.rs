@@ -216,7 +216,6 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
         }
         feat.create(&layer)?;
     }
-    drop(layer);
     txn.commit()
 }
 
