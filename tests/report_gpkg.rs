@@ -122,7 +122,6 @@ fn ogrinfo_reads_the_geopackage_with_the_geojson_counts() {
             "{g:?} vs {w:?}"
         );
     }
-    drop(zl);
 
     // The raster: gdalinfo sees it; its cells are the reference class's detectability.
     let info = tool("gdalinfo", &[gpkg.to_str().unwrap()]);
