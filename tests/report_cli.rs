@@ -591,69 +591,14 @@ fn bad_report_inputs_fail_clearly_without_output() {
 
 /// The Chromium binary.
 fn chromium() -> &'static str {
-    ["chromium", "chromium-browser", "google-chrome"]
-        .into_iter()
-        .find(|c| {
-            std::process::Command::new(c)
-                .arg("--version")
-                .output()
-                .is_ok_and(|o| o.status.success())
-        })
-        .expect(
-            "headless Chromium is needed for this test: run .ci/setup (apt-get install chromium)",
-        )
+    common::chromium::find().expect(
+        "headless Chromium is needed for this test: run .ci/setup (apt-get install chromium)",
+    )
 }
 
-/// Renders `page` in headless Chromium: a screenshot, and the URLs that the page itself
-/// asked for (from Chromium's net log: requests whose site is the file:// page, so the
-/// browser's own background traffic does not count).
+/// Renders `page` at 1200 × 2400 px (see [`common::chromium::render`]).
 fn render(page: &Path, dir: &Path, tag: &str) -> (Vec<u8>, Vec<String>) {
-    let chromium = chromium();
-    let (shot, netlog, profile) = (
-        dir.join(format!("{tag}.png")),
-        dir.join(format!("{tag}-net.json")),
-        dir.join(format!("{tag}-profile")),
-    );
-    let out = std::process::Command::new(chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--window-size=1200,2400",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("--log-net-log={}", netlog.display()))
-        .arg(format!("--screenshot={}", shot.display()))
-        .arg(format!("file://{}", page.display()))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let log = json(&netlog);
-    let start_job = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
-        .as_u64()
-        .unwrap();
-    let urls = log["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|e| e["type"].as_u64() == Some(start_job))
-        .filter(|e| {
-            e["params"]["network_isolation_key"]
-                .as_str()
-                .is_some_and(|k| k.contains("file://"))
-        })
-        .filter_map(|e| e["params"]["url"].as_str().map(String::from))
-        .collect();
-    (std::fs::read(&shot).unwrap(), urls)
+    common::chromium::render(chromium(), page, dir, tag, "1200,2400")
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! GeoTIFFs through GDAL, reading bands back.
 #![allow(dead_code)]
 
+pub mod chromium;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
