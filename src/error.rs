@@ -161,6 +161,26 @@ pub enum Error {
         /// What GDAL said.
         message: String,
     },
+    /// A raster meant to lie under the map is in another CRS than the map.
+    #[error("{path}: its CRS '{found}' is not the map's CRS '{expected}' (that of the detectability raster); reproject it to the map's CRS first, e.g. `gdalwarp -t_srs {target} {path} ortho_same_crs.tif`")]
+    CrsMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Its CRS name.
+        found: String,
+        /// The map's CRS name.
+        expected: String,
+        /// The map's CRS as `gdalwarp -t_srs` takes it (`EPSG:32636`).
+        target: String,
+    },
+    /// An orthomosaic cannot be drawn under the map.
+    #[error("{path}: {problem}")]
+    Ortho {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and the fix.
+        problem: String,
+    },
     /// Plain I/O failure on a path.
     #[error("{path}: {source}")]
     Io {

@@ -12,6 +12,7 @@ pub mod images;
 pub mod items_csv;
 pub mod manifest;
 pub mod ogr;
+pub mod ortho;
 pub mod outcomes;
 pub mod provenance;
 pub mod raster;

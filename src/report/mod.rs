@@ -8,6 +8,7 @@ pub mod geojson;
 pub mod html;
 pub mod image;
 pub mod map;
+pub mod ortho;
 pub mod page;
 pub mod plots;
 pub mod svg;
