@@ -8,12 +8,14 @@ use clearsight::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::features::{read_items, read_zones, ReadOptions};
 use clearsight::io::ogr::Source;
-use clearsight::io::raster::{read_all_bands, BandData};
+use clearsight::io::ortho::check_crs;
+use clearsight::io::raster::{open_raster, read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
 use clearsight::io::vector::spatial_ref;
 use clearsight::items::{grid_zones, Item, Zone};
 use clearsight::model::RecallModel;
 use clearsight::report::map::MAX_MARKERS;
+use clearsight::report::page::MapBackdrop;
 use clearsight::survey::calibrated::FieldModel;
 use clearsight::survey::field_qa::field_qa;
 use clearsight::survey::matching::MatchParams;
@@ -26,8 +28,10 @@ use clearsight::units::Length;
 use super::bundle::How;
 use super::detectability::{execute, Job, TerrainArgs};
 
+mod backdrop;
 mod layers;
 mod write;
+use backdrop::backdrop;
 use layers::{class_layers, model_from_bands};
 use write::{write_outputs, Staged};
 
@@ -96,6 +100,10 @@ pub struct Args {
     /// Greatest centre distance for a detection to match a reference item.
     #[arg(long = "match-distance", default_value = "0.5", value_name = "LENGTH")]
     pub match_distance: Length,
+    /// An orthomosaic (any GDAL raster: RGB(A), grey, 8- or 16-bit) to draw under the
+    /// map, in the map's CRS; only the part under the map is read, at map size.
+    #[arg(long, value_name = "FILE")]
+    pub ortho: Option<PathBuf>,
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -115,6 +123,8 @@ struct Inputs {
     warnings: Vec<String>,
     files: Vec<(String, PathBuf)>,
     crs_notes: Vec<(String, String)>,
+    /// What the map draws under and around the analysis (`--ortho`, the CRS).
+    backdrop: MapBackdrop,
     /// Outputs already made (the detectability raster with --dsm), not yet committed.
     staged: std::cell::RefCell<Vec<PendingFile>>,
 }
@@ -297,6 +307,7 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
         .chain(opt("--zones", &a.zones))
         .chain(opt("--truth", &a.truth))
         .chain(opt("--model", &a.model))
+        .chain(opt("--ortho", &a.ortho))
         .collect()
 }
 
@@ -304,6 +315,10 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let mut files = source_files("detections", &a.detections);
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
+    if let (Some(o), Some(r)) = (&a.ortho, a.dsm.as_ref().or(a.detectability.as_ref())) {
+        // Before the detectability map is computed from --dsm: refuse early.
+        check_crs(o, &open_raster(r)?.projection())?;
+    }
     let raster = match (&a.dsm, &a.detectability) {
         (Some(dsm), _) => {
             files.push(("dsm".into(), dsm.clone()));
@@ -388,6 +403,10 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         }
         None => None,
     };
+    if let Some(o) = &a.ortho {
+        files.push(("ortho".into(), o.clone()));
+    }
+    let backdrop = backdrop(a.ortho.as_deref(), &grid, &srs, &mut warnings)?;
     Ok(Inputs {
         grid,
         bands,
@@ -398,6 +417,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         warnings,
         files,
         crs_notes,
+        backdrop,
         staged: std::cell::RefCell::new(staged),
     })
 }

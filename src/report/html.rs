@@ -89,6 +89,10 @@ pub struct ReportPage {
     pub warnings: Vec<String>,
     /// The map (built with escaping).
     pub map_svg: String,
+    /// Whether an orthomosaic lies under the map (the page then offers a layer control).
+    pub has_ortho: bool,
+    /// What lies under the map; what its ticks, north arrow and scale bar mean.
+    pub map_caption: String,
     /// The colour legend.
     pub legend_svg: String,
     /// Whether truth markers are drawn.

@@ -1,9 +1,15 @@
 //! The report's map: the detectability raster as an embedded PNG with zones, detections
-//! and truth items drawn over it in SVG. Hover details are SVG `<title>` elements, so the
-//! map needs no script.
+//! and truth items drawn over it in SVG, optionally over an orthomosaic, in a frame of
+//! coordinate ticks with a scale bar and north arrow ([`super::frame`]). Hover details
+//! are SVG `<title>` elements, so the map needs no script.
+//!
+//! Layers, bottom to top: orthomosaic (`image.ortho`), detectability (`image.detlayer`,
+//! semi-transparent over an orthomosaic, class `over`), zones, markers, scale bar and
+//! north arrow. The page's CSS hides or fades `.detlayer` from a control next to the map.
 
 use std::fmt::Write;
 
+use super::frame::{furniture_svg, ticks_svg, Frame, MARGIN_PX};
 use super::svg::{esc, n2};
 use crate::items::Footprint;
 
@@ -27,17 +33,36 @@ pub struct MapItem {
     pub tooltip: String,
 }
 
+/// An image under the detectability layer.
+pub struct Underlay<'a> {
+    /// The image as a data URI.
+    pub uri: &'a str,
+    /// World extent `(xmin, ymin, xmax, ymax)` it covers.
+    pub extent: (f64, f64, f64, f64),
+}
+
+/// Width of the map's drawing area in px (the page scales it down to fit).
+pub const MAP_WIDTH_PX: f64 = 1000.0;
+
+/// The most pixels an orthomosaic is read at on its long side (a tall site's map is
+/// taller than [`MAP_WIDTH_PX`]); it is read at map size below that.
+pub const ORTHO_MAX_PX: usize = 1600;
+
 /// What the map shows.
 pub struct MapSpec<'a> {
     /// World extent `(xmin, ymin, xmax, ymax)` of the raster.
     pub extent: (f64, f64, f64, f64),
+    /// Ground metres per world unit (for the scale bar).
+    pub metres_per_unit: f64,
     /// The raster as a data URI.
     pub image_uri: &'a str,
+    /// An orthomosaic to draw under it; the raster is then drawn semi-transparent.
+    pub underlay: Option<Underlay<'a>>,
     /// Zones.
     pub zones: Vec<MapZone<'a>>,
     /// Markers.
     pub items: Vec<MapItem>,
-    /// Width of the SVG in px.
+    /// Width of the drawing area in px (the SVG adds [`MARGIN_PX`] for the ticks).
     pub width_px: f64,
 }
 
@@ -55,16 +80,51 @@ pub fn map_svg(spec: &MapSpec) -> String {
     let h = (ymax - ymin) * scale;
     let sx = |x: f64| (x - xmin) * scale;
     let sy = |y: f64| (ymax - y) * scale;
+    let frame = Frame {
+        extent: spec.extent,
+        scale,
+        metres_per_unit: spec.metres_per_unit,
+    };
+    let (ml, mt, mr, mb) = MARGIN_PX;
     let mut s = String::new();
     let _ = write!(
         s,
         r#"<svg class="map" viewBox="0 0 {w} {h}" width="{w}" height="{h}" xmlns="http://www.w3.org/2000/svg" role="img" aria-label="Detectability map">"#,
-        w = n2(w),
-        h = n2(h)
+        w = n2(w + ml + mr),
+        h = n2(h + mt + mb)
     );
     let _ = write!(
         s,
-        r#"<image href="{}" x="0" y="0" width="{}" height="{}" preserveAspectRatio="none" style="image-rendering:pixelated"/>"#,
+        r#"<defs><clipPath id="mapclip"><rect x="0" y="0" width="{}" height="{}"/></clipPath></defs>"#,
+        n2(w),
+        n2(h)
+    );
+    let _ = write!(
+        s,
+        r#"<g transform="translate({} {})" clip-path="url(#mapclip)">"#,
+        n2(ml),
+        n2(mt)
+    );
+    if let Some(u) = &spec.underlay {
+        let (a, b, c, d) = u.extent;
+        let _ = write!(
+            s,
+            r#"<image class="ortho" href="{}" x="{}" y="{}" width="{}" height="{}" preserveAspectRatio="none"/>"#,
+            u.uri,
+            n2(sx(a)),
+            n2(sy(d)),
+            n2((c - a) * scale),
+            n2((d - b) * scale)
+        );
+    }
+    let _ = write!(
+        s,
+        r#"<image class="{}" href="{}" x="0" y="0" width="{}" height="{}" preserveAspectRatio="none" style="image-rendering:pixelated"/>"#,
+        if spec.underlay.is_some() {
+            "detlayer over"
+        } else {
+            "detlayer"
+        },
         spec.image_uri,
         n2(w),
         n2(h)
@@ -132,11 +192,14 @@ pub fn map_svg(spec: &MapSpec) -> String {
     if step > 1 {
         let _ = write!(
             s,
-            r#"<text class="note" x="8" y="{}">every {step}th of {} markers drawn</text>"#,
-            n2(h - 8.0),
+            r#"<text class="note" x="8" y="18">every {step}th of {} markers drawn</text>"#,
             spec.items.len()
         );
     }
+    s.push_str(&furniture_svg(&frame));
+    s.push_str("</g>");
+    // The frame and ticks last, so the frame line is drawn over the imagery's edge.
+    s.push_str(&ticks_svg(&frame));
     s.push_str("</svg>");
     s
 }
@@ -209,7 +272,9 @@ mod tests {
         ]]];
         let spec = MapSpec {
             extent: (0.0, 0.0, 10.0, 5.0),
+            metres_per_unit: 1.0,
             image_uri: "data:image/png;base64,AA",
+            underlay: None,
             zones: vec![MapZone {
                 polygons: &ring,
                 label: "1".into(),
@@ -223,7 +288,15 @@ mod tests {
             width_px: 200.0,
         };
         let svg = map_svg(&spec);
-        assert!(svg.contains(r#"viewBox="0 0 200.00 100.00""#));
+        // 200 × 100 px drawing area, plus the tick margins.
+        assert!(svg.contains(r#"viewBox="0 0 238.00 134.00""#), "{svg}");
+        assert!(svg.contains(r#"<g transform="translate(26.00 8.00)""#));
+        assert!(svg.contains(r#"class="detlayer""#) && !svg.contains("ortho"));
+        assert!(
+            svg.contains(">2 m</text>"),
+            "scale bar: a quarter of 10 m → 2 m"
+        );
+        assert!(svg.contains(r#"class="north""#));
         assert!(svg.contains("&lt;script&gt;") && !svg.contains("<script>"));
         assert!(
             svg.contains(r#"cx="100.00" cy="0.00""#),

@@ -6,7 +6,7 @@ use ndarray::ArrayView2;
 
 use super::html::{limitations, ReportPage, ZoneRow};
 use super::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
-use super::map::{legend_svg, map_svg, MapItem, MapSpec, MapZone};
+use super::map::{legend_svg, map_svg, MapItem, MapSpec, MapZone, Underlay, MAP_WIDTH_PX};
 use crate::grid::Grid;
 use crate::items::{Item, Zone};
 use crate::model::RecallModel;
@@ -165,6 +165,55 @@ fn lead(a: &SiteAnalysis, reference: &str) -> String {
     text
 }
 
+/// An orthomosaic ready to draw under the map.
+#[derive(Debug, Clone)]
+pub struct OrthoLayer {
+    /// The image as a data URI ([`super::ortho::OrthoImage::data_uri`]).
+    pub uri: String,
+    /// World extent `(xmin, ymin, xmax, ymax)` it covers.
+    pub extent: (f64, f64, f64, f64),
+    /// Its file name, for the caption.
+    pub file: String,
+}
+
+/// What the map shows besides the analysis: an orthomosaic under it, and the name and
+/// unit of its CRS for the caption of the coordinate ticks.
+#[derive(Debug, Clone, Default)]
+pub struct MapBackdrop {
+    /// The orthomosaic, with `--ortho`.
+    pub ortho: Option<OrthoLayer>,
+    /// The CRS's name, e.g. `WGS 84 / UTM zone 36N`.
+    pub crs: String,
+    /// Its linear unit, e.g. `metre`.
+    pub units: String,
+}
+
+impl MapBackdrop {
+    /// The caption under the map: what lies under it, what the ticks, arrow and bar mean.
+    pub fn caption(&self) -> String {
+        let under = match &self.ortho {
+            Some(o) => format!(
+                "Under it, the orthomosaic {}; the detectability layer is drawn semi-transparent over it (hide or fade it with the control above the map). ",
+                o.file
+            ),
+            None => String::new(),
+        };
+        let crs = if self.crs.is_empty() {
+            "the map's CRS".to_string()
+        } else {
+            self.crs.clone()
+        };
+        let units = match self.units.as_str() {
+            "" => "CRS units".to_string(),
+            u if u.ends_with("foot") => format!("{}feet", u.trim_end_matches("foot")),
+            u => format!("{u}s"),
+        };
+        format!(
+            "{under}Ticks: eastings along the bottom and northings along the left edge, in {units} of {crs}. North is up (the raster is north-up: grid north of its CRS); the scale bar is in ground metres."
+        )
+    }
+}
+
 /// The map's layers: zones, detections and truth (with hover text), raster extent.
 pub struct MapInput<'a> {
     /// The reference class's detectability band.
@@ -175,6 +224,8 @@ pub struct MapInput<'a> {
     pub zones: &'a [Zone],
     /// Truth items with found flags and tooltips.
     pub truth: Vec<(Item, bool, String)>,
+    /// Orthomosaic and CRS.
+    pub backdrop: &'a MapBackdrop,
 }
 
 fn map(a: &SiteAnalysis, m: &MapInput) -> String {
@@ -256,10 +307,15 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
     );
     map_svg(&MapSpec {
         extent: m.grid.bounds(),
+        metres_per_unit: m.grid.metres_per_unit,
         image_uri: &uri,
+        underlay: m.backdrop.ortho.as_ref().map(|o| Underlay {
+            uri: &o.uri,
+            extent: o.extent,
+        }),
         zones,
         items,
-        width_px: 1000.0,
+        width_px: MAP_WIDTH_PX,
     })
 }
 
@@ -358,6 +414,8 @@ fn page(
         cards,
         warnings: meta.warnings.clone(),
         map_svg: map(a, m),
+        has_ortho: m.backdrop.ortho.is_some(),
+        map_caption: m.backdrop.caption(),
         legend_svg: legend_svg(detectability_css),
         has_truth: !m.truth.is_empty(),
         ranking_note,

@@ -153,6 +153,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         grid: &inp.grid,
         zones: &inp.zones,
         truth: truth_marks,
+        backdrop: &inp.backdrop,
     };
     let mut page = build_page(
         analysis,
