@@ -3,10 +3,12 @@
 //! Rendering only: figures arrive computed; nothing here reads input files.
 
 pub mod field_page;
+pub mod frame;
 pub mod geojson;
 pub mod html;
 pub mod image;
 pub mod map;
+pub mod ortho;
 pub mod page;
 pub mod plots;
 pub mod svg;
