@@ -26,19 +26,15 @@
 pub mod calibrate;
 pub mod error;
 pub mod field;
-pub mod grid;
+pub mod geometry;
 pub mod import;
 pub mod io;
-pub mod items;
-pub mod join;
 pub mod model;
 pub mod report;
-pub mod ring_index;
 pub mod sim;
 pub mod survey;
 pub mod terrain;
 pub mod text;
 pub mod units;
-pub mod validity;
 
 pub use error::{Error, Result};

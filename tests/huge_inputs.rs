@@ -6,9 +6,9 @@ mod common;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use clearsight::items::Zone;
-use clearsight::join::ZoneIndex;
-use clearsight::validity::check_zone;
+use clearsight::geometry::items::Zone;
+use clearsight::geometry::join::ZoneIndex;
+use clearsight::geometry::validity::check_zone;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

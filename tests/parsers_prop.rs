@@ -7,8 +7,8 @@ use std::path::Path;
 
 use clearsight::io::features::{items_from_geojson, zones_from_geojson, ReadOptions};
 use clearsight::io::items_csv::items_from_csv;
-use clearsight::items::{grid_zones, Zone};
-use clearsight::join::ZoneIndex;
+use clearsight::geometry::items::{grid_zones, Zone};
+use clearsight::geometry::join::ZoneIndex;
 use clearsight::model::RecallModel;
 use clearsight::units::parse_length_m;
 use gdal::spatial_ref::SpatialRef;
@@ -296,7 +296,7 @@ proptest! {
         ring.push(ring[0]);
         let z = Zone { id: "z".into(), name: "z".into(), polygons: vec![vec![ring]] };
         use geo::Validation;
-        prop_assert_eq!(clearsight::validity::check_zone(&z).is_ok(), z.to_geo().is_valid());
+        prop_assert_eq!(clearsight::geometry::validity::check_zone(&z).is_ok(), z.to_geo().is_valid());
     }
 }
 

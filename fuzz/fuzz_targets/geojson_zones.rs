@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use clearsight::io::features::{zones_from_geojson, ReadOptions};
-use clearsight::join::ZoneIndex;
+use clearsight::geometry::join::ZoneIndex;
 use gdal::spatial_ref::SpatialRef;
 use libfuzzer_sys::fuzz_target;
 

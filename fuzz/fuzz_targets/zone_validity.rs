@@ -5,8 +5,8 @@
 //! never laxer: what it accepts, geo accepts.
 #![no_main]
 
-use clearsight::items::Zone;
-use clearsight::validity::{check_zone, SMALL_ZONE_VERTICES};
+use clearsight::geometry::items::Zone;
+use clearsight::geometry::validity::{check_zone, SMALL_ZONE_VERTICES};
 use geo::Validation;
 use libfuzzer_sys::fuzz_target;
 

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clearsight::grid::Grid;
+use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::raster::{
     DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use clearsight::grid::Grid;
+use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::detector_output::{detection_features, import_detections};
 use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadOptions};
@@ -13,7 +13,7 @@ use clearsight::io::ortho::check_crs;
 use clearsight::io::raster::{open_raster, read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
 use clearsight::io::vector::spatial_ref;
-use clearsight::items::{grid_zones, Item, Zone};
+use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::model::RecallModel;
 use clearsight::report::map::MAX_MARKERS;
 use clearsight::report::page::MapBackdrop;

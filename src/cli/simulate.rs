@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clearsight::grid::Grid;
+use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::raster::{GeoTiffWriter, RasterSpec};
 use clearsight::io::targets::check_targets;

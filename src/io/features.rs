@@ -17,7 +17,7 @@ use serde_json::{Map, Value};
 use crate::error::{Error, Result};
 use crate::io::ogr::{read_source, Source};
 use crate::io::vector::{spatial_ref, wgs84, Reprojector};
-use crate::items::{Footprint, Item, Zone};
+use crate::geometry::items::{Footprint, Item, Zone};
 
 /// How to read a vector file.
 #[derive(Clone, Copy)]
@@ -174,7 +174,7 @@ pub(crate) fn choose_crs(
 
 /// Reads detections or truth items (Points or Polygon boxes) from GeoJSON, CSV or any
 /// OGR source (`FILE:LAYER` names a layer), in their canonical order
-/// ([`crate::items::sort_canonical`]): nothing downstream depends on the order of the
+/// ([`crate::geometry::items::sort_canonical`]): nothing downstream depends on the order of the
 /// file's features.
 ///
 /// # Errors
@@ -187,7 +187,7 @@ pub fn read_items(path: &Path, opts: ReadOptions) -> Result<(Vec<Item>, ReadNote
         let rfc7946 = is_geojson(&file);
         items_from_features(&features, own, &file, opts, rfc7946)?
     };
-    crate::items::sort_canonical(&mut items);
+    crate::geometry::items::sort_canonical(&mut items);
     Ok((items, notes))
 }
 
@@ -218,7 +218,7 @@ pub fn items_in_crs(
     opts: ReadOptions,
 ) -> Result<(Vec<Item>, ReadNotes)> {
     let (mut items, notes) = items_from_features(features, Some((crs, note)), path, opts, false)?;
-    crate::items::sort_canonical(&mut items);
+    crate::geometry::items::sort_canonical(&mut items);
     Ok((items, notes))
 }
 
@@ -382,7 +382,7 @@ fn zones_from_features(
             name: name.clone(),
             polygons,
         };
-        if let Err(e) = crate::validity::check_zone(&zone) {
+        if let Err(e) = crate::geometry::validity::check_zone(&zone) {
             return Err(verr(path, at(&format!("is not a valid polygon ({e}); repair it, e.g. QGIS Vector ▸ Geometry Tools ▸ Fix Geometries"))));
         }
         if geo::Area::unsigned_area(&zone.to_geo()) == 0.0 {

@@ -19,7 +19,7 @@ use ndarray::ArrayView2;
 use serde_json::Value;
 
 use crate::error::{Error, Result};
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::raster::NODATA;
 

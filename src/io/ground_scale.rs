@@ -19,7 +19,7 @@
 use gdal::spatial_ref::{CoordTransform, SpatialRef};
 
 use crate::error::{Error, Result};
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 
 /// A metre-based CRS within this relative distance of scale 1 is taken as ground metres.
 pub const NEAR_ONE: f64 = 0.005;

@@ -14,7 +14,7 @@ use gdal::spatial_ref::{AxisMappingStrategy, SpatialRef};
 use gdal::Dataset;
 
 use crate::error::{Error, Result};
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use crate::io::raster::open_raster;
 use crate::report::ortho::{stretch_to_u8, OrthoImage};
 

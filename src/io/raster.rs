@@ -10,7 +10,7 @@ use gdal::{Dataset, DriverManager, Metadata};
 use ndarray::{Array2, ArrayView2};
 
 use crate::error::{Error, Result};
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::terrain::{CellSink, RowSource};
 

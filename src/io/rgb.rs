@@ -9,7 +9,7 @@ use gdal::raster::Buffer;
 use gdal::{Dataset, DriverManager};
 
 use crate::error::{Error, Result};
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use crate::io::atomic::{stage, PendingFile};
 
 /// A 3-band Byte GeoTIFF being written strip by strip (tiled 256², JPEG-compressed in

@@ -11,7 +11,7 @@ use std::fmt::Write;
 
 use super::frame::{furniture_svg, ticks_svg, Frame, MARGIN_PX};
 use super::svg::{esc, n2};
-use crate::items::Footprint;
+use crate::geometry::items::Footprint;
 
 /// A zone outline to draw.
 pub struct MapZone<'a> {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::items::Item;
+use crate::geometry::items::Item;
 use crate::survey::matching::{match_detections, Detection, MatchParams, MatchReport, TruthItem};
 use crate::survey::qa::{field_recall, FieldRecallQa, QaItem, QaParams};
 use crate::survey::sample::point_value;
@@ -224,8 +224,8 @@ fn cover_bins(results: &[TruthResult]) -> Vec<CoverBin> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid;
-    use crate::items::{grid_zones, Footprint};
+    use crate::geometry::grid::Grid;
+    use crate::geometry::items::{grid_zones, Footprint};
     use crate::model::{ObjectClass, RecallCurve};
     use crate::survey::site::{analyse, ClassLayer, SiteParams};
     use crate::survey::zone::{EstimateParams, RankBy};

@@ -4,7 +4,7 @@
 
 use ndarray::ArrayView2;
 
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 
 /// The value of the pixel of `band` (rows × cols, NaN = nodata) that contains the world
 /// point `(x, y)`. `None` when the point lies outside the grid or the band, or the pixel

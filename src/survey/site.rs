@@ -8,9 +8,9 @@ use std::collections::BTreeMap;
 use ndarray::ArrayView2;
 use serde::Serialize;
 
-use crate::grid::Grid;
-use crate::items::{Footprint, Item, Zone};
-use crate::join::ZoneIndex;
+use crate::geometry::grid::Grid;
+use crate::geometry::items::{Footprint, Item, Zone};
+use crate::geometry::join::ZoneIndex;
 use crate::model::ObjectClass;
 use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells};
 use crate::survey::coverage::{area_mean, pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
@@ -485,7 +485,7 @@ pub fn analyse(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::items::grid_zones;
+    use crate::geometry::items::grid_zones;
     use crate::model::RecallCurve;
     use ndarray::Array2;
 

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use clearsight::grid::Grid;
+use clearsight::geometry::grid::Grid;
 use clearsight::io::ortho::read_ortho;
 use clearsight::report::map::{MAP_WIDTH_PX, ORTHO_MAX_PX};
 use clearsight::report::page::{MapBackdrop, OrthoLayer};

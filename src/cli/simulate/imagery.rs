@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use clearsight::grid::Grid;
+use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::{stage, PendingFile};
 use clearsight::io::rgb::{stage_jpeg_tile, RgbTiffWriter};
 use clearsight::sim::ortho::ortho_rgb;

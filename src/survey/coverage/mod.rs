@@ -14,7 +14,7 @@
 use ndarray::ArrayView2;
 use serde::Serialize;
 
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use crate::survey::describe::{describe_weighted, Summary};
 
 mod scan;

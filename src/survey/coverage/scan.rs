@@ -1,7 +1,7 @@
 //! The raster scan behind [`super::pixel_coverage`]: rings in pixel coordinates,
 //! clipped to each pixel row (Sutherland–Hodgman) and integrated across the columns.
 
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 
 use super::{CoverageError, Polygon};
 

@@ -1,7 +1,7 @@
 //! Tests of the pixel coverage against hand-computed areas and supersampling.
 
 use super::*;
-use crate::grid::Grid;
+use crate::geometry::grid::Grid;
 use ndarray::Array2;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};

@@ -13,7 +13,7 @@ use rstar::primitives::{GeomWithData, Rectangle};
 use rstar::{RTree, AABB};
 use serde::Serialize;
 
-pub use crate::items::Footprint;
+pub use crate::geometry::items::Footprint;
 
 /// One detector output.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -45,7 +45,7 @@ pub struct MatchParams {
     /// When true a detection can only match an item of its own class (false).
     pub class_must_agree: bool,
     /// Ground metres per unit of the coordinates (1 unless the CRS is in feet or Web
-    /// Mercator: [`crate::grid::Grid::metres_per_unit`]).
+    /// Mercator: [`crate::geometry::grid::Grid::metres_per_unit`]).
     pub metres_per_unit: f64,
 }
 

@@ -9,8 +9,8 @@
 use rstar::primitives::{GeomWithData, Rectangle};
 use rstar::RTree;
 
-use crate::items::Zone;
-use crate::ring_index::RingIndex;
+use crate::geometry::items::Zone;
+use crate::geometry::ring_index::RingIndex;
 
 /// Zones indexed for point queries.
 pub struct ZoneIndex {
@@ -37,7 +37,7 @@ impl ZoneIndex {
     }
 
     /// Indices of the zones a point lies in, ascending; membership is half-open on the
-    /// boundary ([`crate::ring_index`]), so a point on an edge two zones share is in one
+    /// boundary ([`crate::geometry::ring_index`]), so a point on an edge two zones share is in one
     /// of them.
     pub fn zones_at(&self, x: f64, y: f64) -> Vec<usize> {
         let mut hits: Vec<usize> = self
@@ -54,7 +54,7 @@ impl ZoneIndex {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::items::grid_zones;
+    use crate::geometry::items::grid_zones;
     use geo::{Contains, Point};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;

@@ -11,8 +11,8 @@
 use geo::line_intersection::{line_intersection, LineIntersection};
 use geo::{Coord, Line, Validation};
 
-use crate::items::Zone;
-use crate::ring_index::RingIndex;
+use crate::geometry::items::Zone;
+use crate::geometry::ring_index::RingIndex;
 
 /// Zones with at most this many vertices are checked by `geo`'s `Validation`.
 pub const SMALL_ZONE_VERTICES: usize = 2_000;
