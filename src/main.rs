@@ -19,6 +19,12 @@ fn main() -> ExitCode {
 
 /// On SIGINT or SIGTERM: delete every temporary output (earlier outputs stay as they
 /// were) and exit with 128 + the signal's number (130, 143), as shells do.
+///
+/// The exit is `_exit`, not `std::process::exit`: the latter runs the C library's
+/// `atexit` handlers and static destructors (GDAL's among them) while worker threads may
+/// still be inside GDAL, which can crash the process so that it dies of a signal
+/// instead of exiting with 130/143. Nothing needs flushing: the outputs are removed and
+/// stderr is unbuffered.
 fn remove_partial_files_on_signal() {
     use signal_hook::consts::{SIGINT, SIGTERM};
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
@@ -28,7 +34,7 @@ fn remove_partial_files_on_signal() {
         if let Some(sig) = signals.forever().next() {
             clearsight::io::atomic::remove_pending_files();
             eprintln!("clearsight: interrupted; no output was changed");
-            std::process::exit(128 + sig);
+            signal_hook::low_level::exit(128 + sig);
         }
     });
 }
