@@ -257,6 +257,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
         "detectability.tif",
         "detections.geojson",
         "manifest.json",
+        "report.gpkg",
         "report.html",
         "summary.json",
         "truth.geojson",
@@ -329,7 +330,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
     assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
     let v = clearsight(&["verify", s(&out), "--inputs"]);
     assert!(v.status.success());
-    assert_eq!(String::from_utf8_lossy(&v.stdout).lines().count(), 6 + 4);
+    assert_eq!(String::from_utf8_lossy(&v.stdout).lines().count(), 7 + 4);
     let mut z = std::fs::read(out.join("zones.geojson")).unwrap();
     z[10] ^= 1;
     std::fs::write(out.join("zones.geojson"), z).unwrap();
@@ -349,7 +350,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
             .any(|l| l.starts_with("MISSING  output summary.json")),
         "{stdout}"
     );
-    assert!(String::from_utf8_lossy(&v.stderr).contains("2 of 6 files"));
+    assert!(String::from_utf8_lossy(&v.stderr).contains("2 of 7 files"));
     let err = fails(&["verify", s(dir.path())]);
     assert!(err.contains("manifest"), "{err}");
 }
