@@ -14,6 +14,14 @@ pub enum Error {
         /// What GDAL said.
         message: String,
     },
+    /// A signing key or signature that cannot be used, or a signature that fails.
+    #[error("{path}: {message}")]
+    Signature {
+        /// The key, signature or manifest at fault.
+        path: PathBuf,
+        /// What is wrong and the fix.
+        message: String,
+    },
     /// The file does not exist.
     #[error("{path}: no such file")]
     Missing {

@@ -57,8 +57,24 @@ impl Bundle {
     /// # Errors
     /// When a file cannot be written or renamed; then no output has changed, except in
     /// the unlikely case of a rename failing midway.
-    pub fn commit(mut self) -> anyhow::Result<()> {
-        let m = stage(&self.path, self.manifest.to_json().as_bytes())?;
+    pub fn commit(self) -> anyhow::Result<()> {
+        self.commit_signed(None)
+    }
+
+    /// As [`Bundle::commit`], with the manifest signed (`--sign KEY`): the signature is
+    /// staged with the other files and committed with them.
+    ///
+    /// # Errors
+    /// As [`Bundle::commit`]; a bad key.
+    pub fn commit_signed(mut self, sign: Option<&super::sign::SignArgs>) -> anyhow::Result<()> {
+        let json = self.manifest.to_json();
+        if let Some(s) = sign {
+            if let Some(sig) = super::sign::stage_bundle_signature(s, &self.path, json.as_bytes())?
+            {
+                self.files.push(sig);
+            }
+        }
+        let m = stage(&self.path, json.as_bytes())?;
         self.files.push(m);
         Ok(commit_all(self.files)?)
     }

@@ -19,6 +19,7 @@ pub mod import;
 pub mod occlude;
 pub mod progress;
 pub mod report;
+pub mod sign;
 pub mod simulate;
 pub mod verify;
 
@@ -54,6 +55,10 @@ pub enum Command {
     Occlude(occlude::Args),
     /// Fit a recall curve to detector results on occluded images; write a model file.
     Calibrate(calibrate::Args),
+    /// Make an Ed25519 key pair for signing evidence (KEY and KEY.pub, minisign format).
+    Keygen(sign::KeygenArgs),
+    /// Sign a bundle's manifest.json (manifest.json.minisig, verifiable with minisign).
+    Sign(sign::SignCmdArgs),
     /// Re-hash the files a manifest.json lists and say which differ or are missing.
     Verify(verify::Args),
 }
@@ -73,6 +78,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(a, how),
         Command::Import(a) => import::run(a, how),
         Command::Verify(a) => verify::run(a, how),
+        Command::Keygen(a) => sign::keygen(a, how),
+        Command::Sign(a) => sign::sign(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),
         Command::Calibrate(a) => calibrate::run(a, how),
     }

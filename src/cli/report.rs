@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clearsight::geometry::grid::Grid;
+use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::detector_output::{detection_features, import_detections};
 use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadOptions};
@@ -13,7 +14,6 @@ use clearsight::io::ortho::check_crs;
 use clearsight::io::raster::{open_raster, read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
 use clearsight::io::vector::spatial_ref;
-use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::model::RecallModel;
 use clearsight::report::map::MAX_MARKERS;
 use clearsight::report::page::MapBackdrop;
@@ -29,6 +29,7 @@ use clearsight::units::Length;
 use super::bundle::How;
 use super::detectability::{execute, Job, TerrainArgs};
 use super::import::DetectorArgs;
+use super::sign::SignArgs;
 
 mod backdrop;
 mod layers;
@@ -116,6 +117,9 @@ pub struct Args {
     /// Detectability parameters for --dsm.
     #[command(flatten)]
     pub terrain: TerrainArgs,
+    /// Signing the bundle.
+    #[command(flatten)]
+    pub signing: SignArgs,
 }
 
 /// Everything read from the inputs.
@@ -152,6 +156,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             a.min_detectability
         );
     }
+    a.signing.key()?;
     let outputs = output_names(&a);
     let targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
     check_targets(
@@ -302,6 +307,9 @@ fn output_names(a: &Args) -> Vec<&'static str> {
         v.push("detectability.tif");
     }
     v.push("manifest.json");
+    if a.signing.sign.is_some() {
+        v.push("manifest.json.minisig");
+    }
     v
 }
 
@@ -318,6 +326,7 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
         .chain(opt("--zones", &a.zones))
         .chain(opt("--truth", &a.truth))
         .chain(opt("--model", &a.model))
+        .chain(opt("--sign", &a.signing.sign))
         .chain(opt("--ortho", &a.ortho))
         .collect()
 }

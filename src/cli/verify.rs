@@ -14,6 +14,9 @@ pub struct Args {
     /// Also re-hash the inputs, at the paths the manifest gives (relative to the current folder).
     #[arg(long)]
     pub inputs: bool,
+    /// Also check manifest.json.minisig against this minisign public key (KEY.pub).
+    #[arg(long, value_name = "KEY.pub")]
+    pub pubkey: Option<PathBuf>,
 }
 
 /// Runs `clearsight verify`: one line per file on stdout; fails when any differs.
@@ -21,6 +24,20 @@ pub struct Args {
 /// # Errors
 /// An unreadable manifest, or any file missing or changed.
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let signed = match &a.pubkey {
+        Some(pk) => {
+            let manifest = clearsight::io::signing::manifest_path(&a.target);
+            let s = clearsight::io::signing::verify_signature(&manifest, pk)?;
+            outln!(
+                "ok       signature of {} by key {} ({})",
+                manifest.display(),
+                s.key_id,
+                s.trusted_comment
+            );
+            Some(s)
+        }
+        None => None,
+    };
     let v = verify(&a.target, a.inputs)?;
     let mut bad = 0;
     for c in &v.checks {
@@ -61,6 +78,12 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             v.manifest.version,
             v.manifest.created
         );
+        if let Some(s) = &signed {
+            eprintln!(
+                "signature verified: key {}, {}",
+                s.key_id, s.trusted_comment
+            );
+        }
     }
     Ok(())
 }

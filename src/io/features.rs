@@ -15,9 +15,9 @@ use geojson::{GeoJson, Geometry, Value as Geo};
 use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
+use crate::geometry::items::{Footprint, Item, Zone};
 use crate::io::ogr::{read_source, Source};
 use crate::io::vector::{spatial_ref, wgs84, Reprojector};
-use crate::geometry::items::{Footprint, Item, Zone};
 
 /// How to read a vector file.
 #[derive(Clone, Copy)]

@@ -5,9 +5,9 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::geometry::items::{Footprint, Item};
 use crate::io::features::{choose_crs, ReadNotes, ReadOptions};
 use crate::io::vector::Reprojector;
-use crate::geometry::items::{Footprint, Item};
 
 fn verr(path: &Path, message: impl Into<String>) -> Error {
     Error::Vector {

@@ -19,6 +19,7 @@ pub mod outcomes;
 pub mod provenance;
 pub mod raster;
 pub mod rgb;
+pub mod signing;
 pub mod targets;
 pub mod vector;
 

@@ -5,8 +5,8 @@
 use serde_json::{json, Map, Value};
 
 use crate::error::Result;
-use crate::io::vector::{feature, point, polygon};
 use crate::geometry::items::{Footprint, Zone};
+use crate::io::vector::{feature, point, polygon};
 use crate::survey::site::{DetectionResult, ZoneResult};
 
 /// Projects a list of points (raster CRS → output CRS).

@@ -245,7 +245,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
     let html = clearsight::text::visible(&html);
     bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
-    bundle.commit()
+    bundle.commit_signed(Some(&a.signing))
 }
 
 fn manifest_parameters(a: &Args, params: &SiteParams) -> Value {
