@@ -20,6 +20,7 @@ pub struct Bundle {
     manifest: Manifest,
     path: PathBuf,
     files: Vec<PendingFile>,
+    bag: Option<(PathBuf, clearsight::io::bagit::BagInfo)>,
 }
 
 impl Bundle {
@@ -29,7 +30,14 @@ impl Bundle {
             manifest: Manifest::new(parameters),
             path: manifest_path,
             files: vec![],
+            bag: None,
         }
+    }
+
+    /// Makes the bundle a BagIt bag rooted at `root` (its files under `root/data/`): the
+    /// tag files are staged and committed with the outputs.
+    pub fn as_bag(&mut self, root: PathBuf, info: clearsight::io::bagit::BagInfo) {
+        self.bag = Some((root, info));
     }
 
     /// Records an input.
@@ -76,6 +84,19 @@ impl Bundle {
         }
         let m = stage(&self.path, json.as_bytes())?;
         self.files.push(m);
+        if let Some((root, info)) = &self.bag {
+            let data = root.join("data");
+            let payload: Vec<(String, PathBuf)> = self
+                .files
+                .iter()
+                .map(|f| {
+                    let rel = relative_name(&data.join("x"), f.target());
+                    (rel, f.path().to_path_buf())
+                })
+                .collect();
+            let tags = clearsight::io::bagit::stage_bag_tags(root, &payload, info)?;
+            self.files.extend(tags);
+        }
         Ok(commit_all(self.files)?)
     }
 }

@@ -120,6 +120,13 @@ pub struct Args {
     /// Signing the bundle.
     #[command(flatten)]
     pub signing: SignArgs,
+    /// Write the output folder as a BagIt bag (RFC 8493): the outputs under data/, with
+    /// bagit.txt, bag-info.txt and SHA-256 manifests, for archives.
+    #[arg(long)]
+    pub bagit: bool,
+    /// The bag's root with --bagit (the outputs then go to its data/).
+    #[arg(skip)]
+    pub bag_root: Option<PathBuf>,
 }
 
 /// Everything read from the inputs.
@@ -145,8 +152,12 @@ struct Inputs {
 ///
 /// # Errors
 /// Bad input (named), I/O failures; nothing half-written.
-pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let quiet = how.quiet;
+    if a.bagit {
+        a.bag_root = Some(a.output.clone());
+        a.output = a.output.join("data");
+    }
     if !(0.0..=1.0).contains(&a.min_score) {
         bail!("--min-score {}: give a score threshold in 0–1", a.min_score);
     }
@@ -158,7 +169,14 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     a.signing.key()?;
     let outputs = output_names(&a);
-    let targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
+    let mut targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
+    if let Some(root) = &a.bag_root {
+        targets.extend(
+            clearsight::io::bagit::TAG_FILES
+                .iter()
+                .map(|n| root.join(n)),
+        );
+    }
     check_targets(
         &input_files(&a),
         &targets.iter().map(PathBuf::as_path).collect::<Vec<_>>(),

@@ -211,6 +211,21 @@ fn check(entry: &FileEntry, location: PathBuf, input: bool) -> Check {
     }
 }
 
+/// Where a bundle's manifest is: `target` itself, or `target/manifest.json`, or in a
+/// BagIt bag (`--bagit`) `target/data/manifest.json`.
+pub fn manifest_path(target: &Path) -> PathBuf {
+    if !target.is_dir() {
+        return target.to_path_buf();
+    }
+    let direct = target.join("manifest.json");
+    let bagged = target.join("data/manifest.json");
+    if !direct.exists() && bagged.exists() && target.join("bagit.txt").exists() {
+        bagged
+    } else {
+        direct
+    }
+}
+
 /// Re-hashes the outputs a manifest lists (and its inputs, when `inputs` is true; their
 /// paths are taken as given, relative to the current folder).
 ///
@@ -219,11 +234,7 @@ fn check(entry: &FileEntry, location: PathBuf, input: bool) -> Check {
 /// # Errors
 /// As [`Manifest::read`].
 pub fn verify(target: &Path, inputs: bool) -> Result<Verification> {
-    let path = if target.is_dir() {
-        target.join("manifest.json")
-    } else {
-        target.to_path_buf()
-    };
+    let path = manifest_path(target);
     let manifest = Manifest::read(&path)?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),

@@ -4,6 +4,7 @@
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
+pub mod bagit;
 pub mod detector_output;
 pub mod features;
 pub mod field_bundle;

@@ -26,13 +26,10 @@ fn kerr(path: &Path, message: impl std::fmt::Display) -> Error {
     }
 }
 
-/// Where a bundle's manifest is: `target` itself, or `target/manifest.json`.
+/// Where a bundle's manifest is: `target` itself, or `target/manifest.json`, or in a
+/// BagIt bag `target/data/manifest.json`.
 pub fn manifest_path(target: &Path) -> PathBuf {
-    if target.is_dir() {
-        target.join("manifest.json")
-    } else {
-        target.to_path_buf()
-    }
+    crate::io::manifest::manifest_path(target)
 }
 
 /// The signature file of a manifest.

@@ -245,6 +245,16 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
     let html = clearsight::text::visible(&html);
     bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
+    if let Some(root) = &a.bag_root {
+        bundle.as_bag(
+            root.clone(),
+            clearsight::io::bagit::BagInfo {
+                site: meta.site.clone(),
+                created: meta.generated.clone(),
+                description: "clearsight evidence report: detectability, missed-mine estimates per zone, GIS layers, manifest".into(),
+            },
+        );
+    }
     bundle.commit_signed(Some(&a.signing))
 }
 
