@@ -124,6 +124,9 @@ pub struct Args {
     /// bagit.txt, bag-info.txt and SHA-256 manifests, for archives.
     #[arg(long)]
     pub bagit: bool,
+    /// Also print the report to report.pdf (A4) with headless Chromium.
+    #[arg(long)]
+    pub pdf: bool,
     /// The bag's root with --bagit (the outputs then go to its data/).
     #[arg(skip)]
     pub bag_root: Option<PathBuf>,
@@ -168,6 +171,9 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         );
     }
     a.signing.key()?;
+    if a.pdf {
+        clearsight::io::pdf::find_chromium(&a.output.join("report.pdf"))?;
+    }
     let outputs = output_names(&a);
     let mut targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
     if let Some(root) = &a.bag_root {
@@ -323,6 +329,9 @@ fn output_names(a: &Args) -> Vec<&'static str> {
     }
     if a.dsm.is_some() {
         v.push("detectability.tif");
+    }
+    if a.pdf {
+        v.push("report.pdf");
     }
     v.push("manifest.json");
     if a.signing.sign.is_some() {

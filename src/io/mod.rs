@@ -17,6 +17,7 @@ pub mod manifest;
 pub mod ogr;
 pub mod ortho;
 pub mod outcomes;
+pub mod pdf;
 pub mod provenance;
 pub mod raster;
 pub mod rgb;

@@ -245,6 +245,13 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
     let html = clearsight::text::visible(&html);
     bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
+    if a.pdf {
+        let target = out("report.pdf");
+        let chromium = clearsight::io::pdf::find_chromium(&target)?;
+        let pending = clearsight::io::atomic::PendingFile::new(&target)?;
+        clearsight::io::pdf::print_pdf(&chromium, html.as_bytes(), pending.path(), &target)?;
+        bundle.output("report (PDF)", pending)?;
+    }
     if let Some(root) = &a.bag_root {
         bundle.as_bag(
             root.clone(),
