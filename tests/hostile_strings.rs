@@ -112,6 +112,7 @@ fn payloads_are_escaped_everywhere_and_never_become_paths() {
         [
             "detections.geojson",
             "manifest.json",
+            "report.gpkg",
             "report.html",
             "summary.json",
             "truth.geojson",

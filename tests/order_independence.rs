@@ -147,6 +147,11 @@ proptest! {
         prop_assert_eq!(outputs.len(), ref_outputs.len());
         for ((name, bytes), (ref_name, ref_bytes)) in outputs.iter().zip(ref_outputs) {
             prop_assert_eq!(name, ref_name);
+            if name.ends_with(".gpkg") {
+                // Binary, and free of the inputs' digests: byte for byte.
+                prop_assert!(bytes == ref_bytes, "{} differs", name);
+                continue;
+            }
             // The input files' digests are the one thing that must differ.
             let mut text = String::from_utf8_lossy(bytes).into_owned();
             for (a, b) in mine.iter().zip(ref_digests) {

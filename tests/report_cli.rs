@@ -91,6 +91,7 @@ fn full_report_on_the_demo_site() {
         [
             "detections.geojson",
             "manifest.json",
+            "report.gpkg",
             "report.html",
             "summary.json",
             "truth.geojson",

@@ -85,9 +85,15 @@ fn field_value(v: &Value, kind: Kind) -> Option<FieldValue> {
         (Value::Number(n), Kind::Integer) => n.as_i64().map(FieldValue::Integer64Value),
         (Value::Number(n), Kind::Real) => n.as_f64().map(FieldValue::RealValue),
         (Value::Bool(b), Kind::Real) => Some(FieldValue::RealValue(f64::from(u8::from(*b)))),
-        (Value::String(s), _) => Some(FieldValue::StringValue(s.clone())),
-        (other, _) => Some(FieldValue::StringValue(other.to_string())),
+        (Value::String(s), _) => Some(FieldValue::StringValue(c_text(s))),
+        (other, _) => Some(FieldValue::StringValue(c_text(&other.to_string()))),
     }
+}
+
+/// Text as GDAL's C strings can hold it: a NUL (which GDAL would read as the end) becomes
+/// U+FFFD, as the HTML report shows it.
+fn c_text(s: &str) -> String {
+    s.replace('\0', "\u{FFFD}")
 }
 
 fn geometry_type(features: &[Value]) -> OGRwkbGeometryType::Type {
@@ -187,9 +193,11 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
         ty: geometry_type(l.features),
         options: None,
     })?;
+    let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n)).collect();
     let defs: Vec<(&str, OGRFieldType::Type)> = fields
         .iter()
-        .map(|(n, k)| {
+        .zip(&names)
+        .map(|((_, k), n)| {
             let t = match k {
                 Kind::Integer => OGRFieldType::OFTInteger64,
                 Kind::Text => OGRFieldType::OFTString,
@@ -245,5 +253,9 @@ mod tests {
             Some(FieldValue::StringValue("{\"k\":1}".into()))
         );
         assert_eq!(field_value(&json!(null), Kind::Real), None);
+        assert_eq!(
+            field_value(&json!("a\u{0}b"), Kind::Text),
+            Some(FieldValue::StringValue("a\u{FFFD}b".into()))
+        );
     }
 }
