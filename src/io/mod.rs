@@ -25,8 +25,26 @@ pub mod signing;
 pub mod targets;
 pub mod vector;
 
-/// Caps GDAL's block cache so memory stays flat whatever the raster size.
+/// Caps GDAL's block cache so memory stays flat whatever the raster size, and routes
+/// GDAL's messages through clearsight's: a GDAL failure comes back from the call that
+/// met it as clearsight's error, with GDAL's text as its cause, so it is not also printed
+/// as GDAL's own `ERROR 1: …` line; a warning is printed once, as
+/// `clearsight: GDAL warning: …`. `CLEARSIGHT_GDAL_MESSAGES=1` prints every message.
 pub fn init_gdal() {
+    let all = std::env::var_os("CLEARSIGHT_GDAL_MESSAGES").is_some_and(|v| v == "1");
+    let seen = std::sync::Mutex::new(std::collections::BTreeSet::<String>::new());
+    gdal::config::set_error_handler(move |class, number, message| {
+        use gdal::errors::CplErrType;
+        let text = message.trim();
+        if all {
+            eprintln!("clearsight: GDAL {class:?} {number}: {text}");
+        } else if class == CplErrType::Warning {
+            let mut seen = seen.lock().unwrap_or_else(|e| e.into_inner());
+            if seen.insert(text.to_string()) {
+                eprintln!("clearsight: GDAL warning: {text}");
+            }
+        }
+    });
     // Tiles go down one column of tiles at a time, so the cache only has to hold the
     // halo rows two consecutive tiles share (a few MB); GDAL's default is 5 % of RAM.
     let _ = gdal::config::set_config_option("GDAL_CACHEMAX", "32");
