@@ -33,40 +33,12 @@ fn bagit_validate(dir: &Path) -> Option<(bool, String)> {
 #[test]
 fn a_bagit_report_validates_with_bagit_py_and_a_changed_byte_does_not() {
     let tmp = tempfile::tempdir().unwrap();
-    let site = tmp.path().join("site");
-    ok(&[
-        "simulate",
-        "--seed",
-        "6",
-        "--size-m",
-        "8",
-        "--gsd",
-        "0.02",
-        "-q",
-        "-o",
-        site.to_str().unwrap(),
-    ]);
+    let site = small_site(tmp.path(), 6, 8, "0.02");
     let key = tmp.path().join("k");
     ok(&["keygen", "-q", "-o", key.to_str().unwrap()]);
     let bag = tmp.path().join("bag");
-    let f = |n: &str| site.join(n).to_string_lossy().into_owned();
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        &f("dsm.tif"),
-        "--detections",
-        &f("detections.geojson"),
-        "--zones",
-        &f("zones.geojson"),
-        "--site",
-        "Site 6",
-        "--bagit",
-        "--sign",
-        key.to_str().unwrap(),
-        "-o",
-        bag.to_str().unwrap(),
-    ]);
+    let k = key.to_str().unwrap();
+    report_site(&site, &bag, &["--site", "Site 6", "--bagit", "--sign", k]);
     assert_eq!(
         listing(&bag),
         [

@@ -43,35 +43,13 @@ fn ogr_count(gpkg: &Path, layer: &str) -> usize {
 #[test]
 fn ogrinfo_reads_the_geopackage_with_the_geojson_counts() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = tmp.path().join("site");
-    ok(&[
-        "simulate",
-        "--seed",
-        "3",
-        "--size-m",
-        "16",
-        "--gsd",
-        "0.0125",
-        "-q",
-        "-o",
-        s.to_str().unwrap(),
-    ]);
+    let s = small_site(tmp.path(), 3, 16, "0.0125");
     let out = tmp.path().join("r");
-    let f = |n: &str| s.join(n).to_string_lossy().into_owned();
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        &f("dsm.tif"),
-        "--detections",
-        &f("detections.geojson"),
-        "--zones",
-        &f("zones.geojson"),
-        "--truth",
-        &f("truth.geojson"),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    report_site(
+        &s,
+        &out,
+        &["--truth", s.join("truth.geojson").to_str().unwrap()],
+    );
     let gpkg = out.join("report.gpkg");
     let layers = tool("ogrinfo", &["-q", gpkg.to_str().unwrap()]);
     for name in ["zones", "detections", "truth"] {

@@ -23,34 +23,9 @@ fn the_pdf_is_an_a4_print_of_the_report_and_in_the_manifest() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let site = tmp.path().join("site");
-    ok(&[
-        "simulate",
-        "--seed",
-        "8",
-        "--size-m",
-        "8",
-        "--gsd",
-        "0.02",
-        "-q",
-        "-o",
-        site.to_str().unwrap(),
-    ]);
+    let site = small_site(tmp.path(), 8, 8, "0.02");
     let out = tmp.path().join("rep");
-    let f = |n: &str| site.join(n).to_string_lossy().into_owned();
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        &f("dsm.tif"),
-        "--detections",
-        &f("detections.geojson"),
-        "--zones",
-        &f("zones.geojson"),
-        "--pdf",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    report_site(&site, &out, &["--pdf"]);
     let pdf = std::fs::read(out.join("report.pdf")).unwrap();
     assert!(pdf.starts_with(b"%PDF-"), "a PDF");
     let text = String::from_utf8_lossy(&pdf);

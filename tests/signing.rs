@@ -35,37 +35,10 @@ fn minisign_verifies_what_clearsight_signs_and_tampering_is_caught() {
         let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode, 0o600, "the secret key is readable by its owner only");
     }
-    let site = tmp.path().join("site");
-    ok(&[
-        "simulate",
-        "--seed",
-        "4",
-        "--size-m",
-        "10",
-        "--gsd",
-        "0.02",
-        "-q",
-        "-o",
-        site.to_str().unwrap(),
-    ]);
+    let site = small_site(tmp.path(), 4, 10, "0.02");
     let out = tmp.path().join("rep");
-    let f = |n: &str| site.join(n).to_string_lossy().into_owned();
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        &f("dsm.tif"),
-        "--detections",
-        &f("detections.geojson"),
-        "--zones",
-        &f("zones.geojson"),
-        "--sign",
-        key.to_str().unwrap(),
-        "--signer",
-        "QA lead Amina",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let k = key.to_str().unwrap();
+    report_site(&site, &out, &["--sign", k, "--signer", "QA lead Amina"]);
     assert!(out.join("manifest.json.minisig").is_file());
     let (good, text) = minisign_verify(&out, &pubkey);
     assert!(good, "{text}");
@@ -134,19 +107,7 @@ fn sign_refuses_a_bundle_that_does_not_verify_and_a_missing_key() {
     let tmp = tempfile::tempdir().unwrap();
     let key = tmp.path().join("k");
     ok(&["keygen", "-o", key.to_str().unwrap(), "-q"]);
-    let site = tmp.path().join("site");
-    ok(&[
-        "simulate",
-        "--seed",
-        "2",
-        "--size-m",
-        "6",
-        "--gsd",
-        "0.02",
-        "-q",
-        "-o",
-        site.to_str().unwrap(),
-    ]);
+    let site = small_site(tmp.path(), 2, 6, "0.02");
     // A simulate bundle verifies: sign it, minisign agrees.
     ok(&[
         "sign",

@@ -104,3 +104,42 @@ pub fn listing(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// Simulates a site (`seed`, side `size_m` metres, pixel `gsd`) in `dir/site`.
+pub fn small_site(dir: &Path, seed: u32, size_m: u32, gsd: &str) -> PathBuf {
+    let site = dir.join("site");
+    ok(&[
+        "simulate",
+        "--seed",
+        &seed.to_string(),
+        "--size-m",
+        &size_m.to_string(),
+        "--gsd",
+        gsd,
+        "-q",
+        "-o",
+        site.to_str().unwrap(),
+    ]);
+    site
+}
+
+/// Runs `report` on a simulated site (its DSM, detections and zones, plus `extra`)
+/// into `out`, and asserts success.
+pub fn report_site(site: &Path, out: &Path, extra: &[&str]) -> Output {
+    let f = |n: &str| site.join(n).to_string_lossy().into_owned();
+    let (dsm, det, zones) = (f("dsm.tif"), f("detections.geojson"), f("zones.geojson"));
+    let mut args = vec![
+        "report",
+        "-q",
+        "--dsm",
+        &dsm,
+        "--detections",
+        &det,
+        "--zones",
+        &zones,
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    ok(&args)
+}
