@@ -30,6 +30,17 @@ def digests(folder: Path) -> dict:
     return out
 
 
+def catches(pid: int, sig: int) -> bool:
+    """Whether the process has a handler for `sig` (its SigCgt mask in /proc)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
 def load(n: int) -> list:
     """n busy processes (a CPU load like a shared machine's)."""
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
@@ -48,12 +59,12 @@ def main() -> int:
     rng = random.Random(a.seed)
     work = Path(tempfile.mkdtemp(prefix="clearsight-interrupts-"))
     site = work / "site"
-    subprocess.run([cs, "-q", "simulate", "--seed", "3", "--size-m", "20", "--gsd", "0.01",
+    subprocess.run([cs, "-q", "simulate", "--seed", "3", "--size-m", "12", "--gsd", "0.01",
                     "--imagery", "-o", str(site)], check=True)
     f = lambda n: str(site / n)
     commands = {
         "simulate": (work / "sim", lambda o: [cs, "-q", "--force", "simulate", "--seed", "4",
-                                              "--size-m", "20", "--gsd", "0.01", "--imagery",
+                                              "--size-m", "12", "--gsd", "0.01", "--imagery",
                                               "-o", str(o)]),
         "detectability": (work / "det", lambda o: [cs, "-q", "--force", "detectability",
                                                    f("dsm.tif"), "--vegetation-height",
@@ -74,7 +85,7 @@ def main() -> int:
     before = {name: digests(out) for name, (out, _) in commands.items()}
     busy = load(a.load)
     failures = []
-    table = {name: {"130": 0, "143": 0, "finished": 0, "other": 0} for name in commands}
+    table = {name: {"130": 0, "143": 0, "finished": 0, "early": 0, "other": 0} for name in commands}
     try:
         for i in range(a.runs):
             name = rng.choice(sorted(commands))
@@ -83,6 +94,10 @@ def main() -> int:
             delay = rng.uniform(0.0, 1.1 * full[name])
             p = subprocess.Popen(cmd(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             time.sleep(delay)
+            # Before main() installs its handler (the dynamic loader is still mapping
+            # GDAL's libraries) the signal's default action ends the process: nothing
+            # has been opened or written yet. Counted apart; the file checks still apply.
+            early = p.poll() is None and not catches(p.pid, sig)
             p.send_signal(sig)
             _, err = p.communicate()
             code = p.returncode
@@ -93,6 +108,8 @@ def main() -> int:
                 before[name] = now  # a finished run may replace the outputs (same bytes)
             elif code == 128 + sig:
                 table[name][str(code)] += 1
+            elif early and code == -sig:
+                table[name]["early"] += 1
             else:
                 table[name]["other"] += 1
                 failures.append(f"run {i}: {name} {sig.name} at {delay:.2f} s: exit {code}: "
@@ -108,10 +125,10 @@ def main() -> int:
             b.kill()
     print(f"{a.runs} interrupts (seed {a.seed}, {a.load} busy processes), uninterrupted run times: "
           + ", ".join(f"{k} {v:.1f} s" for k, v in full.items()))
-    print("| command | exit 130 (SIGINT) | exit 143 (SIGTERM) | finished first | other |")
-    print("|---|---:|---:|---:|---:|")
+    print("| command | exit 130 (SIGINT) | exit 143 (SIGTERM) | finished first | before main (killed, nothing written) | other |")
+    print("|---|---:|---:|---:|---:|---:|")
     for name, t in table.items():
-        print(f"| {name} | {t['130']} | {t['143']} | {t['finished']} | {t['other']} |")
+        print(f"| {name} | {t['130']} | {t['143']} | {t['finished']} | {t['early']} | {t['other']} |")
     for fl in failures:
         print("FAIL", fl)
     print("all interrupts clean" if not failures else f"{len(failures)} failures")

@@ -24,10 +24,13 @@ fn remove_with_sidecars(tmp: &Path) {
         return;
     }
     let _ = std::fs::remove_file(tmp);
-    // GDAL may leave sidecars (e.g. .aux.xml) next to the temporary file.
-    let mut aux = tmp.to_path_buf().into_os_string();
-    aux.push(".aux.xml");
-    let _ = std::fs::remove_file(aux);
+    // GDAL may leave sidecars next to the temporary file: its .aux.xml, and SQLite's
+    // journals of a GeoPackage interrupted mid-transaction.
+    for suffix in [".aux.xml", "-journal", "-wal", "-shm"] {
+        let mut side = tmp.to_path_buf().into_os_string();
+        side.push(suffix);
+        let _ = std::fs::remove_file(side);
+    }
 }
 
 /// Deletes every temporary file not yet committed, and keeps the registry locked so no
