@@ -72,6 +72,26 @@ fn a_bagit_report_validates_with_bagit_py_and_a_changed_byte_does_not() {
         "every payload file is listed"
     );
 
+    // `sign` on a bag is refused (its tag manifests would not cover the signature), and
+    // a rerun into a bag holding a file this run would not write is refused.
+    let e = fails(&["sign", bag.to_str().unwrap(), "--key", k, "--force"]);
+    assert!(e.contains("BagIt"), "{e}");
+    std::fs::write(bag.join("data/old-truth.geojson"), "{}").unwrap();
+    let e = fails(&[
+        "report",
+        "-q",
+        "--force",
+        "--dsm",
+        site.join("dsm.tif").to_str().unwrap(),
+        "--detections",
+        site.join("detections.geojson").to_str().unwrap(),
+        "--bagit",
+        "-o",
+        bag.to_str().unwrap(),
+    ]);
+    assert!(e.contains("old-truth.geojson"), "{e}");
+    std::fs::remove_file(bag.join("data/old-truth.geojson")).unwrap();
+
     // clearsight's own checks read the bag's data/.
     ok(&[
         "verify",

@@ -366,6 +366,39 @@ fn bad_tiles_and_labels_are_refused_by_name() {
     let e = run(&["--yolo", nameless.to_str().unwrap(), "--images", i]);
     assert!(e.contains("--names"), "{e}");
 
+    // An empty survey (every label file empty) is a result: zero detections.
+    let empty = tmp.path().join("empty_labels");
+    std::fs::create_dir(&empty).unwrap();
+    std::fs::copy(tiles.join("data.yaml"), empty.join("data.yaml")).unwrap();
+    std::fs::write(empty.join("tile_r00_c00.txt"), "").unwrap();
+    let zero = tmp.path().join("zero.geojson");
+    ok(&[
+        "import",
+        "-q",
+        "--yolo",
+        empty.to_str().unwrap(),
+        "--images",
+        i,
+        "-o",
+        zero.to_str().unwrap(),
+    ]);
+    assert_eq!(centres(&zero).len(), 0);
+
+    // One tile without its CRS beside others with one: refused, not guessed.
+    let one = std::fs::read_dir(&images)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().ends_with(".aux.xml"))
+        .unwrap();
+    let kept = std::fs::read(&one).unwrap();
+    std::fs::remove_file(&one).unwrap();
+    let e = run(&["--yolo", l, "--images", i]);
+    assert!(
+        e.contains("declares no CRS") && e.contains("--images-crs"),
+        "{e}"
+    );
+    std::fs::write(&one, kept).unwrap();
+
     // Tiles that lost their CRS (the .aux.xml): the world file holds none.
     for e in std::fs::read_dir(&images).unwrap() {
         let p = e.unwrap().path();

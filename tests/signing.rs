@@ -149,6 +149,20 @@ fn sign_refuses_a_bundle_that_does_not_verify_and_a_missing_key() {
     ]);
     assert!(e.contains("keygen"), "{e}");
     assert!(!tmp.path().join("r").exists());
+    // A public key given to --sign is named before any work.
+    let e = fails(&[
+        "report",
+        "--detections",
+        site.join("detections.geojson").to_str().unwrap(),
+        "--dsm",
+        site.join("dsm.tif").to_str().unwrap(),
+        "--sign",
+        tmp.path().join("k.pub").to_str().unwrap(),
+        "-o",
+        tmp.path().join("r2").to_str().unwrap(),
+    ]);
+    assert!(e.contains("public key"), "{e}");
+    assert!(!tmp.path().join("r2").exists());
     // keygen does not overwrite a key.
     let e = fails(&["keygen", "-o", key.to_str().unwrap()]);
     assert!(e.contains("exists") || e.contains("--force"), "{e}");

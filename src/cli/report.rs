@@ -176,6 +176,24 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     }
     let outputs = output_names(&a);
     let mut targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
+    if a.bag_root.is_some() && a.output.is_dir() {
+        // A file of an earlier bag that this run does not write would stay in data/,
+        // outside the new manifests: the bag would not validate.
+        let stale: Vec<String> = std::fs::read_dir(&a.output)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| !outputs.iter().any(|o| o == n))
+            .collect();
+        if !stale.is_empty() {
+            bail!(
+                "{}: holds files this report would not rewrite ({}); give --bagit a new folder, or remove them, so that the bag lists exactly its payload",
+                a.output.display(),
+                stale.join(", ")
+            );
+        }
+    }
     if let Some(root) = &a.bag_root {
         targets.extend(
             clearsight::io::bagit::TAG_FILES

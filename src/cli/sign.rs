@@ -46,7 +46,10 @@ impl SignArgs {
                 k.display(),
                 k.display()
             ),
-            Some(k) => Ok(Some(k.as_path())),
+            Some(k) => {
+                clearsight::io::signing::check_secret(k)?;
+                Ok(Some(k.as_path()))
+            }
             None => Ok(None),
         }
     }
@@ -99,6 +102,12 @@ pub struct SignCmdArgs {
 /// A bundle that does not verify, a bad key, I/O failures.
 pub fn sign(a: SignCmdArgs, how: How) -> anyhow::Result<()> {
     let manifest = manifest_path(&a.target);
+    if a.target.join("bagit.txt").is_file() {
+        anyhow::bail!(
+            "{}: a BagIt bag, whose tag manifests would no longer cover a signature added now; sign when the bag is made (`report --bagit --sign KEY`)",
+            a.target.display()
+        );
+    }
     let v = clearsight::io::manifest::verify(&manifest, false)?;
     let bad: Vec<&str> = v
         .checks

@@ -8,7 +8,9 @@
 //! (IoS), is at least the threshold. IoS rather than IoU because a box cut by a tile's
 //! edge is a small part of the whole box seen in the next tile: its IoU is small, its
 //! IoS is 1. The merged detection keeps the best score and the union of the boxes (the
-//! whole object, whichever tile saw it whole). Candidates come from an R-tree.
+//! whole object, whichever tile saw it whole). Only boxes from different images merge:
+//! two boxes in one tile are the detector's own call (two mines close together), not
+//! a seam's duplicate. Candidates come from an R-tree.
 
 use rstar::{RTree, RTreeObject, AABB};
 
@@ -113,7 +115,10 @@ pub fn merge_seams(boxes: &[GeoBox], min_ios: f64) -> Vec<MergedBox> {
             .locate_in_envelope_intersecting(&AABB::from_corners([a, b], [c, d]))
             .map(|o| o.0)
             .filter(|&j| {
-                !taken[j] && boxes[j].class == g.class && ios(g.bbox, boxes[j].bbox) >= min_ios
+                !taken[j]
+                    && boxes[j].image != g.image
+                    && boxes[j].class == g.class
+                    && ios(g.bbox, boxes[j].bbox) >= min_ios
             })
             .collect();
         group.sort_unstable();
@@ -185,6 +190,15 @@ mod tests {
     }
 
     #[test]
+    fn two_boxes_of_one_tile_are_never_merged() {
+        let a = gb((0.0, 0.0, 1.0, 1.0), "x", 0.9, "t1");
+        let b = gb((0.2, 0.2, 0.4, 0.4), "x", 0.8, "t1"); // inside a: IoS 1
+        assert_eq!(merge_seams(&[a.clone(), b.clone()], 0.5).len(), 2);
+        let c = gb((0.2, 0.2, 0.4, 0.4), "x", 0.8, "t2");
+        assert_eq!(merge_seams(&[a, c], 0.5).len(), 1);
+    }
+
+    #[test]
     fn below_the_threshold_two_boxes_stay_two() {
         let a = gb((0.0, 0.0, 1.0, 1.0), "x", 0.9, "a");
         let b = gb((0.6, 0.0, 1.6, 1.0), "x", 0.8, "b"); // IoS 0.4
@@ -225,6 +239,7 @@ mod tests {
             let mut n = 0;
             for j in 0..boxes.len() {
                 if !taken[j]
+                    && boxes[j].image != boxes[i].image
                     && boxes[j].class == boxes[i].class
                     && ios(boxes[i].bbox, boxes[j].bbox) >= 0.5
                 {

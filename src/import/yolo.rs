@@ -82,6 +82,10 @@ pub fn parse_labels(text: &str) -> Result<Vec<YoloBox>, (usize, String)> {
         if w <= 0.0 || h <= 0.0 {
             return Err((line, "a box of no width or height".into()));
         }
+        let edges = [cx - 0.5 * w, cy - 0.5 * h, cx + 0.5 * w, cy + 0.5 * h];
+        if edges.iter().any(|e| !(-SLACK..=1.0 + SLACK).contains(e)) {
+            return Err((line, format!("the box reaches outside the image (edges {:.4}, {:.4}, {:.4}, {:.4} of 0–1): not a box on this image", edges[0], edges[1], edges[2], edges[3])));
+        }
         let conf = (fields.len() == 6).then_some(conf);
         if conf.is_some_and(|c| !(0.0..=1.0).contains(&c)) {
             return Err((line, format!("confidence {conf:?} is outside 0–1")));
@@ -191,6 +195,11 @@ mod tests {
             .unwrap_err()
             .1
             .contains("not a number"));
+        assert!(parse_labels("0 0.95 0.5 1.0 0.1")
+            .unwrap_err()
+            .1
+            .contains("outside the image"));
+        assert!(parse_labels("0 0.95 0.5 0.1 0.1").is_ok());
     }
 
     #[test]

@@ -26,7 +26,7 @@ fn remove_with_sidecars(tmp: &Path) {
     let _ = std::fs::remove_file(tmp);
     // GDAL may leave sidecars next to the temporary file: its .aux.xml, and SQLite's
     // journals of a GeoPackage interrupted mid-transaction.
-    for suffix in [".aux.xml", "-journal", "-wal", "-shm"] {
+    for suffix in [".aux.xml", "-journal", "-wal", "-shm", ".ovr.tmp", ".ovr"] {
         let mut side = tmp.to_path_buf().into_os_string();
         side.push(suffix);
         let _ = std::fs::remove_file(side);

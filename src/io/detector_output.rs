@@ -228,6 +228,7 @@ impl CrsChooser {
 
     fn finish(self, images: &Path) -> Result<(SpatialRef, String)> {
         match (self.found, self.given, self.without) {
+            (Some((s, first)), None, Some(p)) => Err(err(&p, format!("declares no CRS, while {} is in {}: give --images-crs EPSG:<code> for the tiles without one (or add their .aux.xml / .prj), so that no tile takes another's CRS by chance", first.display(), s.name().unwrap_or_default()))),
             (Some((s, first)), _, _) => {
                 let note = format!(
                     "{} (the tiles' own CRS, e.g. {})",
@@ -424,6 +425,10 @@ fn read_coco(
                 )
             })?;
             let [x, y, w, h] = r.bbox;
+            let (tw, th) = (tile.width as f64, tile.height as f64);
+            if x < -1.0 || y < -1.0 || x + w > tw + 1.0 || y + h > th + 1.0 {
+                return Err(err(results, format!("result {}: bbox {:?} reaches outside image {id} ({} × {} px): COCO boxes are [x, y, width, height] in the image's pixels", k + 1, r.bbox, tile.width, tile.height)));
+            }
             out.push(GeoBox {
                 bbox: pixel_box_to_world(&tile.geotransform, (x, y, x + w, y + h)),
                 class: class.to_string(),
@@ -492,6 +497,12 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
             )?
         }
     };
+    if boxes.is_empty() {
+        // No box: the CRS still comes from the images (an empty survey is a result).
+        if let Some(p) = images.values().next() {
+            crs.see(p, open_tile(p)?.srs)?;
+        }
+    }
     let (srs, crs_note) = crs.finish(&req.images)?;
     stats.boxes = boxes.len();
     let mut merged = match req.min_ios {

@@ -261,7 +261,7 @@ pub fn verify(target: &Path, inputs: bool) -> Result<Verification> {
         .filter(|e| e.path().is_file())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|n| Some(n) != own.as_ref() && !manifest.outputs.iter().any(|o| &o.path == n))
-        .filter(|n| !n.ends_with(".manifest.json"))
+        .filter(|n| !n.ends_with(".manifest.json") && !n.ends_with(".minisig"))
         .collect();
     unlisted.sort();
     Ok(Verification {

@@ -93,6 +93,24 @@ fn read_secret(key: &Path) -> Result<SecretKey> {
     })
 }
 
+/// Checks that `key` is a usable secret key (before any work that would end in signing).
+///
+/// # Errors
+/// A missing file, a public key given for the secret one, or a password-protected key.
+pub fn check_secret(key: &Path) -> Result<()> {
+    let text = read_text(key, "the secret key")?;
+    if PublicKeyBox::from_string(&text)
+        .and_then(PublicKeyBox::into_public_key)
+        .is_ok()
+    {
+        return Err(kerr(
+            key,
+            "is a public key; sign with the secret key (the file without .pub)",
+        ));
+    }
+    read_secret(key).map(|_| ())
+}
+
 /// Reads a public key file (`KEY.pub`, as `minisign -G` or `clearsight keygen` write).
 ///
 /// # Errors
