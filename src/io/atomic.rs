@@ -33,9 +33,64 @@ fn remove_with_sidecars(tmp: &Path) {
     }
 }
 
+/// Child processes writing pending outputs (Chromium printing the PDF): killed by
+/// [`remove_pending_files`], so none writes after the cleanup.
+static CHILDREN: Mutex<Vec<std::process::Child>> = Mutex::new(Vec::new());
+
+fn children() -> MutexGuard<'static, Vec<std::process::Child>> {
+    CHILDREN.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `cmd` to completion (stdout discarded), returning its status and stderr; while
+/// it runs it is registered, so that an interrupt kills it before removing the files.
+///
+/// # Errors
+/// When it cannot be started or waited for.
+pub fn run_tracked(
+    cmd: &mut std::process::Command,
+) -> std::io::Result<(std::process::ExitStatus, String)> {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn()?;
+    let mut err = child.stderr.take();
+    let id = child.id();
+    children().push(child);
+    let mut text = String::new();
+    if let Some(e) = err.as_mut() {
+        let _ = e.read_to_string(&mut text);
+    }
+    let child = {
+        let mut c = children();
+        c.iter()
+            .position(|c| c.id() == id)
+            .map(|i| c.swap_remove(i))
+    };
+    match child {
+        Some(mut c) => Ok((c.wait()?, text)),
+        None => Err(std::io::Error::other("the process was stopped")),
+    }
+}
+
+/// Registers a temporary file or folder that is not a [`PendingFile`] (a scratch
+/// folder), so that an interrupt removes it.
+pub fn register_temporary(path: &Path) {
+    registry().push(path.to_path_buf());
+}
+
+/// Removes a temporary registered with [`register_temporary`], and forgets it.
+pub fn remove_temporary(path: &Path) {
+    remove_with_sidecars(path);
+    registry().retain(|p| p != path);
+}
+
 /// Deletes every temporary file not yet committed, and keeps the registry locked so no
-/// commit can follow: for a signal handler that exits right after.
+/// commit can follow: for a signal handler that exits right after. Registered child
+/// processes are killed first.
 pub fn remove_pending_files() {
+    for c in children().iter_mut() {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
     let mut reg = registry();
     for tmp in reg.drain(..) {
         remove_with_sidecars(&tmp);

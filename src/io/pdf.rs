@@ -50,11 +50,12 @@ pub fn print_pdf(chromium: &Path, html: &[u8], pdf: &Path, target: &Path) -> Res
     };
     let scratch = std::env::temp_dir().join(format!("clearsight-print-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&scratch);
+    crate::io::atomic::register_temporary(&scratch);
     std::fs::create_dir_all(&scratch).map_err(|e| werr(format!("{}: {e}", scratch.display())))?;
     let page = scratch.join("report.html");
     std::fs::write(&page, html).map_err(|e| werr(format!("{}: {e}", page.display())))?;
     let result = run_chromium(chromium, &scratch, &page, pdf, &werr);
-    let _ = std::fs::remove_dir_all(&scratch);
+    crate::io::atomic::remove_temporary(&scratch);
     result
 }
 
@@ -68,33 +69,30 @@ fn run_chromium(
     let profile = scratch.join("profile");
     let html_abs = page.to_path_buf();
     let pdf_abs = std::path::absolute(pdf).map_err(|e| werr(e.to_string()))?;
-    let out = Command::new(chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--no-pdf-header-footer",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("--print-to-pdf={}", pdf_abs.display()))
-        .arg(format!("file://{}", html_abs.display()))
-        .output();
-    let out = out.map_err(|e| werr(format!("cannot run {}: {e}", chromium.display())))?;
+    let mut cmd = Command::new(chromium);
+    cmd.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-pdf-header-footer",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()))
+    .arg(format!("--print-to-pdf={}", pdf_abs.display()))
+    .arg(format!("file://{}", html_abs.display()));
+    // Tracked: an interrupt kills Chromium before it removes the pending PDF.
+    let (status, stderr) = crate::io::atomic::run_tracked(&mut cmd)
+        .map_err(|e| werr(format!("cannot run {}: {e}", chromium.display())))?;
     let written = std::fs::metadata(pdf).map(|m| m.len()).unwrap_or(0);
-    if !out.status.success() || written == 0 {
+    if !status.success() || written == 0 {
         return Err(werr(format!(
-            "{} did not print the report ({}): {}",
+            "{} did not print the report ({status}): {}",
             chromium.display(),
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
+            stderr.lines().last().unwrap_or("")
         )));
     }
     Ok(())

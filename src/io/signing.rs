@@ -50,17 +50,36 @@ pub fn stage_keypair(key: &Path) -> Result<(PendingFile, PendingFile, String)> {
         .into_string();
     let pk = kp.pk.to_box().map_err(|e| kerr(key, e))?.into_string();
     let id = key_id(&kp.pk);
-    let secret = stage(key, sk.as_bytes())?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(secret.path(), std::fs::Permissions::from_mode(0o600));
-    }
+    let secret = stage_private(key, sk.as_bytes())?;
     let public = stage(
         &PathBuf::from(format!("{}.pub", key.display())),
         pk.as_bytes(),
     )?;
     Ok((secret, public, id))
+}
+
+/// Stages `bytes` for `target` in a file readable by its owner only from the moment it
+/// exists (mode 600 on Unix), for a secret key.
+fn stage_private(target: &Path, bytes: &[u8]) -> Result<PendingFile> {
+    use std::io::Write;
+    let pending = PendingFile::new(target)?;
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        opts.mode(0o600);
+    }
+    let write = || -> std::io::Result<()> {
+        let mut f = opts.open(pending.path())?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    };
+    write().map_err(|e| Error::Write {
+        path: target.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(pending)
 }
 
 /// A public key's id, as minisign prints it.
