@@ -89,10 +89,7 @@ impl Bundle {
             let payload: Vec<(String, PathBuf)> = self
                 .files
                 .iter()
-                .map(|f| {
-                    let rel = relative_name(&data.join("x"), f.target());
-                    (rel, f.path().to_path_buf())
-                })
+                .map(|f| (relative_to(&data, f.target()), f.path().to_path_buf()))
                 .collect();
             let tags = clearsight::io::bagit::stage_bag_tags(root, &payload, info)?;
             self.files.extend(tags);
@@ -101,8 +98,13 @@ impl Bundle {
     }
 }
 
+/// `target` named relative to the manifest's folder (see [`relative_to`]).
 fn relative_name(manifest: &Path, target: &Path) -> String {
-    let dir = manifest.parent().unwrap_or(Path::new(""));
+    relative_to(manifest.parent().unwrap_or(Path::new("")), target)
+}
+
+/// `target` relative to `dir` when it lies in it or below, else its absolute path.
+fn relative_to(dir: &Path, target: &Path) -> String {
     let tdir = target.parent().unwrap_or(Path::new(""));
     let name = target.file_name().map(|n| n.to_string_lossy().into_owned());
     let canon = |p: &Path| p.canonicalize().ok();

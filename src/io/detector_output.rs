@@ -16,6 +16,7 @@ use crate::import::coco::{parse_instances, parse_results};
 use crate::import::merge::{merge_seams, GeoBox, MergedBox};
 use crate::import::yolo::{names_from_lines, names_from_yaml, parse_labels};
 use crate::import::{pixel_box_to_world, ImportStats};
+use crate::io::features::read_text;
 use crate::io::vector::spatial_ref;
 
 /// Which detector output to read.
@@ -71,15 +72,6 @@ fn err(path: &Path, message: impl Into<String>) -> Error {
         path: path.to_path_buf(),
         message: message.into(),
     }
-}
-
-fn read_text(path: &Path) -> Result<String> {
-    if !path.exists() {
-        return Err(Error::Missing {
-            path: path.to_path_buf(),
-        });
-    }
-    std::fs::read_to_string(path).map_err(|e| err(path, format!("cannot read as UTF-8 text: {e}")))
 }
 
 const IMAGE_EXTENSIONS: &[&str] = &["tif", "tiff", "jpg", "jpeg", "png", "jp2", "webp"];
@@ -161,6 +153,17 @@ fn images_by_stem(dir: &Path) -> Result<BTreeMap<String, PathBuf>> {
         }
     }
     Ok(out)
+}
+
+/// An image and its georeferencing sidecars, as recorded inputs.
+fn image_inputs(image: &Path) -> Vec<(String, PathBuf)> {
+    std::iter::once(("image".to_string(), image.to_path_buf()))
+        .chain(
+            sidecars(image)
+                .into_iter()
+                .map(|p| ("image georeferencing".to_string(), p)),
+        )
+        .collect()
 }
 
 /// The image's georeferencing sidecars that exist (world file, .prj, .aux.xml).
@@ -400,12 +403,7 @@ fn read_coco(
             }
         }
         crs.see(&path, tile.srs)?;
-        inputs.push(("image".into(), path.clone()));
-        inputs.extend(
-            sidecars(&path)
-                .into_iter()
-                .map(|p| ("image georeferencing".into(), p)),
-        );
+        inputs.extend(image_inputs(&path));
         stats.images_with_boxes += 1;
         let name = path
             .file_name()
@@ -476,12 +474,7 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
             )?;
             // The images themselves (and their georeferencing) are inputs too.
             for p in images.values() {
-                inputs.push(("image".into(), p.clone()));
-                inputs.extend(
-                    sidecars(p)
-                        .into_iter()
-                        .map(|s| ("image georeferencing".into(), s)),
-                );
+                inputs.extend(image_inputs(p));
             }
             b
         }

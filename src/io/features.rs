@@ -402,7 +402,8 @@ fn short(s: &str) -> String {
     crate::text::short(s, 80)
 }
 
-fn read_text(path: &Path) -> Result<String> {
+/// A text input (UTF-8), or [`Error::Missing`] / [`Error::Vector`] naming the file.
+pub(crate) fn read_text(path: &Path) -> Result<String> {
     if !path.exists() {
         return Err(Error::Missing {
             path: path.to_path_buf(),

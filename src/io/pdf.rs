@@ -11,6 +11,18 @@ use crate::error::{Error, Result};
 
 const CANDIDATES: [&str; 3] = ["chromium", "chromium-browser", "google-chrome"];
 
+/// Flags for a quiet, offline, throwaway headless browser.
+pub const HEADLESS_FLAGS: [&str; 8] = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+];
+
 /// The Chromium executable to print with.
 ///
 /// # Errors
@@ -70,20 +82,11 @@ fn run_chromium(
     let html_abs = page.to_path_buf();
     let pdf_abs = std::path::absolute(pdf).map_err(|e| werr(e.to_string()))?;
     let mut cmd = Command::new(chromium);
-    cmd.args([
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-pdf-header-footer",
-    ])
-    .arg(format!("--user-data-dir={}", profile.display()))
-    .arg(format!("--print-to-pdf={}", pdf_abs.display()))
-    .arg(format!("file://{}", html_abs.display()));
+    cmd.args(HEADLESS_FLAGS)
+        .arg("--no-pdf-header-footer")
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--print-to-pdf={}", pdf_abs.display()))
+        .arg(format!("file://{}", html_abs.display()));
     // Tracked: an interrupt kills Chromium before it removes the pending PDF.
     let (status, stderr) = crate::io::atomic::run_tracked(&mut cmd)
         .map_err(|e| werr(format!("cannot run {}: {e}", chromium.display())))?;

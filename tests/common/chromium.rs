@@ -17,17 +17,8 @@ pub fn find() -> Option<&'static str> {
         })
 }
 
-/// Flags for a quiet, offline, throwaway browser.
-pub const FLAGS: [&str; 8] = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-];
+/// Flags for a quiet, offline, throwaway browser (the ones `--pdf` prints with).
+pub const FLAGS: [&str; 8] = clearsight::io::pdf::HEADLESS_FLAGS;
 
 /// Renders `page` in headless Chromium at `window` ("W,H"): a screenshot, and the URLs
 /// that the page itself asked for (from Chromium's net log: requests whose site is the
