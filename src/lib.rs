@@ -35,6 +35,7 @@ pub mod sim;
 pub mod survey;
 pub mod terrain;
 pub mod text;
+pub mod timings;
 pub mod units;
 
 pub use error::{Error, Result};

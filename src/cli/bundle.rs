@@ -48,6 +48,20 @@ impl Bundle {
         Ok(self.manifest.add_input(role, path)?)
     }
 
+    /// Adds an input file, its SHA-256 taken from (or computed in) `hashes`.
+    ///
+    /// # Errors
+    /// When the file cannot be read.
+    pub fn input_from(
+        &mut self,
+        role: &str,
+        path: &Path,
+        hashes: &mut clearsight::io::provenance::Prehash,
+    ) -> anyhow::Result<()> {
+        let sha = hashes.sha256(path)?;
+        Ok(self.manifest.add_input_hashed(role, path, sha)?)
+    }
+
     /// Adds a staged output, named relative to the manifest's folder when it is inside
     /// it, else by its absolute path.
     ///

@@ -11,7 +11,6 @@ use clearsight::io::atomic::PendingFile;
 use clearsight::io::outcomes::{join, read_occlusion, read_results, ResultRow};
 use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
 use clearsight::units::Length;
-use sha2::{Digest, Sha256};
 
 /// Which fit goes into the model file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -224,11 +223,7 @@ fn pick_class(
 }
 
 fn sha256(path: &Path) -> anyhow::Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    Ok(Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(clearsight::io::provenance::sha256_file(path)?)
 }
 
 fn provenance(

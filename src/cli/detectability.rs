@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::PendingFile;
+use clearsight::io::provenance::Prehash;
 use clearsight::io::raster::{
     DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,
 };
@@ -44,6 +45,10 @@ pub struct Args {
     /// DSM band to read.
     #[arg(long, default_value_t = 1)]
     pub band: usize,
+    /// Print, on stderr, the thread time of each stage (decode, blur, quantile, cover
+    /// counts, write, hash) in seconds and nanoseconds per DSM pixel.
+    #[arg(long)]
+    pub timings: bool,
 }
 
 /// The detectability method's parameters (shared by `detectability` and `report --dsm`).
@@ -173,6 +178,8 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut outputs = job.outputs();
     outputs.push(&manifest);
     check_targets(&inputs, &outputs, how.force)?;
+    let started = std::time::Instant::now();
+    let mut hashes = Prehash::start(inputs.iter().map(|(_, p)| p.to_path_buf()).collect());
     let (plan, files) = execute(&job, how.quiet)?;
     let mut bundle = Bundle::new(
         manifest.clone(),
@@ -183,9 +190,10 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         }),
     );
     for (role, path) in &inputs {
-        bundle.input(
+        bundle.input_from(
             role.trim_start_matches("the ").trim_start_matches("--"),
             path,
+            &mut hashes,
         )?;
     }
     let mut files = files.into_iter();
@@ -194,6 +202,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         bundle.output("vegetation_height", f)?;
     }
     bundle.commit()?;
+    if a.timings {
+        print_timings(&job.dsm, job.band, started.elapsed())?;
+    }
     if !how.quiet {
         eprintln!(
             "wrote {} ({} bands: {}) and {}",
@@ -202,6 +213,22 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             plan.band_names().join(", "),
             manifest.display()
         );
+    }
+    Ok(())
+}
+
+/// The `--timings` table: each stage's thread time over the DSM's pixels.
+fn print_timings(dsm: &Path, band: usize, wall: std::time::Duration) -> anyhow::Result<()> {
+    let grid = DsmReader::open(dsm, band)?.grid().clone();
+    let (w, h) = (grid.width, grid.height);
+    let px = (w * h).max(1) as f64;
+    eprintln!(
+        "stage          thread-s   ns/px  ({w} × {h} px, {:.3} s wall)",
+        wall.as_secs_f64()
+    );
+    for (stage, d) in clearsight::timings::totals() {
+        let s = d.as_secs_f64();
+        eprintln!("{:<13} {s:>9.3} {:>7.1}", stage.name(), s * 1e9 / px);
     }
     Ok(())
 }

@@ -60,6 +60,10 @@ pub struct Manifest {
 }
 
 fn entry(role: &str, recorded: String, file: &Path) -> Result<FileEntry> {
+    entry_hashed(role, recorded, file, sha256_file(file)?)
+}
+
+fn entry_hashed(role: &str, recorded: String, file: &Path, sha256: String) -> Result<FileEntry> {
     let bytes = std::fs::metadata(file)
         .map_err(|source| Error::Io {
             path: file.to_path_buf(),
@@ -70,7 +74,7 @@ fn entry(role: &str, recorded: String, file: &Path) -> Result<FileEntry> {
         role: role.to_string(),
         path: recorded,
         bytes,
-        sha256: sha256_file(file)?,
+        sha256,
     })
 }
 
@@ -95,6 +99,17 @@ impl Manifest {
     /// [`Error::Io`] when it cannot be read.
     pub fn add_input(&mut self, role: &str, path: &Path) -> Result<()> {
         let e = entry(role, path.display().to_string(), path)?;
+        self.inputs.push(e);
+        Ok(())
+    }
+
+    /// Records an input file whose SHA-256 was computed already (see
+    /// [`crate::io::provenance::Prehash`]).
+    ///
+    /// # Errors
+    /// [`Error::Io`] when its size cannot be read.
+    pub fn add_input_hashed(&mut self, role: &str, path: &Path, sha256: String) -> Result<()> {
+        let e = entry_hashed(role, path.display().to_string(), path, sha256)?;
         self.inputs.push(e);
         Ok(())
     }

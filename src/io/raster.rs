@@ -272,6 +272,14 @@ impl DsmReader {
         &self.grid
     }
 
+    /// The band's storage block, `(columns, rows)`.
+    pub fn block_size(&self) -> (usize, usize) {
+        self.ds.rasterband(self.band).map_or((1, 1), |b| {
+            let (w, h) = b.block_size();
+            (w.max(1), h.max(1))
+        })
+    }
+
     /// The declared nodata value, if any.
     pub fn nodata(&self) -> Option<f64> {
         self.nodata
@@ -350,6 +358,48 @@ impl RowSource for DsmReader {
             Array2::from_shape_vec((rows.1 - rows.0, cols.1 - cols.0), values)
                 .expect("GDAL returned the requested window"),
         )
+    }
+
+    fn read_window_into(
+        &mut self,
+        rows: (usize, usize),
+        cols: (usize, usize),
+        out: &mut [f32],
+    ) -> Result<()> {
+        let band = self
+            .ds
+            .rasterband(self.band)
+            .map_err(|e| read_err(&self.path, self.band, e))?;
+        let exact_f32 = band.band_type() == gdal::raster::GdalDataType::Float32
+            && self.scale == 1.0
+            && self.offset == 0.0;
+        if !exact_f32 {
+            let data = self.read_window(rows, cols)?;
+            out.iter_mut().zip(data.iter()).for_each(|(o, &v)| *o = v);
+            return Ok(());
+        }
+        // Float32 in metres: read straight into the caller's buffer and mark nodata in
+        // place (the same values `read_window` gives, without its copies).
+        let (w, h) = (cols.1 - cols.0, rows.1 - rows.0);
+        band.read_into_slice::<f32>(
+            (cols.0 as isize, rows.0 as isize),
+            (w, h),
+            (w, h),
+            out,
+            None,
+        )
+        .map_err(|e| read_err(&self.path, self.band, e))?;
+        let nodata = self.nodata;
+        for v in out.iter_mut() {
+            if !v.is_finite() || nodata.is_some_and(|n| *v as f64 == n) {
+                *v = f32::NAN;
+            }
+        }
+        if self.masked {
+            apply_mask(&band, (cols.0, rows.0), (w, h), out)
+                .map_err(|e| read_err(&self.path, self.band, e))?;
+        }
+        Ok(())
     }
 
     fn block_rows(&self) -> usize {

@@ -9,6 +9,8 @@
 use ndarray::ArrayView2;
 use rayon::prelude::*;
 
+use crate::timings::{time, Stage};
+
 /// How cells are summarised.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellRule {
@@ -75,25 +77,32 @@ pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
     let per_cell: Vec<(f32, Vec<f32>)> = (0..n_cells)
         .into_par_iter()
         .map_init(Vec::new, |buf: &mut Vec<f32>, c| {
-            buf.clear();
             let x1 = ((c + 1) * b).min(veg.ncols());
-            for row in veg.rows() {
-                let part = row.slice(ndarray::s![c * b..x1]);
-                match part.as_slice() {
-                    Some(p) => buf.extend(p.iter().filter(|v| !v.is_nan())),
-                    None => buf.extend(part.iter().filter(|v| !v.is_nan())),
+            // The cell's valid pixels (counted with the quantile, which needs them).
+            time(Stage::Quantile, || {
+                buf.clear();
+                for row in veg.rows() {
+                    let part = row.slice(ndarray::s![c * b..x1]);
+                    match part.as_slice() {
+                        Some(p) => buf.extend(p.iter().filter(|v| !v.is_nan())),
+                        None => buf.extend(part.iter().filter(|v| !v.is_nan())),
+                    }
                 }
-            }
+            });
             let nodata = (f32::NAN, vec![f32::NAN; rule.heights_m.len()]);
             if buf.len() < need {
                 return nodata;
             }
             let n = buf.len() as f64;
-            let cover: Vec<f32> = thresholds
-                .iter()
-                .map(|&t| (100.0 * buf.iter().filter(|&&v| v > t).count() as f64 / n) as f32)
-                .collect();
-            let hv = quantile_type7(buf, rule.quantile).map_or(f32::NAN, |q| q as f32);
+            let cover: Vec<f32> = time(Stage::Cover, || {
+                thresholds
+                    .iter()
+                    .map(|&t| (100.0 * buf.iter().filter(|&&v| v > t).count() as f64 / n) as f32)
+                    .collect()
+            });
+            let hv = time(Stage::Quantile, || {
+                quantile_type7(buf, rule.quantile).map_or(f32::NAN, |q| q as f32)
+            });
             (hv, cover)
         })
         .collect();

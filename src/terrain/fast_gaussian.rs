@@ -43,18 +43,18 @@
 //! and columns 16 at a time, one per SIMD lane. Memory O(tile area).
 
 use std::borrow::Cow;
+use std::cell::RefCell;
 
-use ndarray::{s, Array2, ArrayView2};
+use ndarray::{s, Array2, ArrayView2, Axis};
 use rayon::prelude::*;
 
+use super::chunked::{RowsByChunk, CHUNK};
 use super::gaussian::reflect_index;
 use super::window::DsmWindow;
+use crate::timings::{time, Stage};
 
 /// Rows filtered together in the horizontal pass, one per lane.
 pub const ROW_LANES: usize = 8;
-
-/// Columns filtered together in the vertical pass, one per lane.
-const LANES: usize = 16;
 
 /// Deriche's coefficients: `(Re A, Im A, b, ω)` of each pole pair.
 const DERICHE: [(f64, f64, f64, f64); 2] = [
@@ -160,7 +160,6 @@ impl RecursiveGaussian {
 
     /// Filters `inp` (extended positions from `in0`, `L` lanes each) into `out`
     /// (positions `lo..hi`), block by block.
-    #[allow(clippy::too_many_arguments)]
     fn filter<const L: usize>(
         &self,
         inp: &[[f64; L]],
@@ -170,61 +169,200 @@ impl RecursiveGaussian {
         hi: usize,
         n: usize,
     ) {
-        let w = self.warmup as isize;
-        let (lo_i, hi_i) = (lo as isize, hi as isize);
-        for (a, e) in self.blocks(lo, hi, n) {
-            let (o0, o1) = (a.max(lo_i), e.min(hi_i));
-            let mut s = [[(0.0f64, 0.0f64); L]; 2];
-            for pos in a - w..e {
-                let x = &inp[(pos - in0) as usize];
-                let y = self.step(&mut s, x);
-                if pos >= o0 && pos < o1 {
-                    out[(pos - lo_i) as usize] = y;
+        filter_lanes::<L>(self, inp, in0, out, (lo, hi), n);
+    }
+}
+
+/// [`RecursiveGaussian::filter`], compiled for the best vector instructions the CPU has
+/// (chosen once at run time). Only adds and multiplies, never fused, so every CPU
+/// computes the same bits.
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn filter_lanes<const L: usize>(
+    g: &RecursiveGaussian,
+    inp: &[[f64; L]],
+    in0: isize,
+    out: &mut [[f64; L]],
+    (lo, hi): (usize, usize),
+    n: usize,
+) {
+    let w = g.warmup as isize;
+    let (lo_i, hi_i) = (lo as isize, hi as isize);
+    let (poles, weights) = (g.poles, g.weights);
+    for (a, e) in g.blocks(lo, hi, n) {
+        let (o0, o1) = (a.max(lo_i), e.min(hi_i));
+        // Forward: s ← x + z·s, y = Σ_p Re(A_p s_p); the state is kept as separate real
+        // and imaginary lanes so that each lane operation is one vector instruction.
+        let (mut sr, mut si) = ([[0.0f64; L]; 2], [[0.0f64; L]; 2]);
+        let forward = |x: &[f64; L], sr: &mut [[f64; L]; 2], si: &mut [[f64; L]; 2]| {
+            let mut y = [0.0f64; L];
+            for p in 0..2 {
+                let ((zr, zi), (ar, ai)) = (poles[p], weights[p]);
+                for l in 0..L {
+                    let (r, i) = (sr[p][l], si[p][l]);
+                    let (nr, ni) = (x[l] + zr * r - zi * i, zr * i + zi * r);
+                    sr[p][l] = nr;
+                    si[p][l] = ni;
+                    y[l] += ar * nr - ai * ni;
                 }
             }
-            let mut s = [[(0.0f64, 0.0f64); L]; 2];
-            for pos in (a..e + w).rev() {
-                let x = &inp[(pos + 1 - in0) as usize];
-                let y = self.step_back(&mut s, x);
-                if pos >= o0 && pos < o1 {
-                    let o = &mut out[(pos - lo_i) as usize];
-                    for l in 0..L {
-                        o[l] += y[l];
+            y
+        };
+        // Warm-up: the state only (the outputs are not kept).
+        for pos in a - w..o0 {
+            advance::<L>(&inp[(pos - in0) as usize], poles, &mut sr, &mut si);
+        }
+        for pos in o0..o1 {
+            out[(pos - lo_i) as usize] = forward(&inp[(pos - in0) as usize], &mut sr, &mut si);
+        }
+        // Backward: s ← z·(x + s), added to the forward half.
+        let (mut sr, mut si) = ([[0.0f64; L]; 2], [[0.0f64; L]; 2]);
+        let backward = |x: &[f64; L], sr: &mut [[f64; L]; 2], si: &mut [[f64; L]; 2]| {
+            let mut y = [0.0f64; L];
+            for p in 0..2 {
+                let ((zr, zi), (ar, ai)) = (poles[p], weights[p]);
+                for l in 0..L {
+                    let (tr, ti) = (x[l] + sr[p][l], si[p][l]);
+                    let (nr, ni) = (zr * tr - zi * ti, zr * ti + zi * tr);
+                    sr[p][l] = nr;
+                    si[p][l] = ni;
+                    y[l] += ar * nr - ai * ni;
+                }
+            }
+            y
+        };
+        for pos in (o1..e + w).rev() {
+            retreat::<L>(&inp[(pos + 1 - in0) as usize], poles, &mut sr, &mut si);
+        }
+        for pos in (o0..o1).rev() {
+            let y = backward(&inp[(pos + 1 - in0) as usize], &mut sr, &mut si);
+            let o = &mut out[(pos - lo_i) as usize];
+            for l in 0..L {
+                o[l] += y[l];
+            }
+        }
+    }
+}
+
+/// The forward state update alone, `s ← x + z·s` (no output).
+#[inline(always)]
+fn advance<const L: usize>(
+    x: &[f64; L],
+    poles: [(f64, f64); 2],
+    sr: &mut [[f64; L]; 2],
+    si: &mut [[f64; L]; 2],
+) {
+    for p in 0..2 {
+        let (zr, zi) = poles[p];
+        for l in 0..L {
+            let (r, i) = (sr[p][l], si[p][l]);
+            (sr[p][l], si[p][l]) = (x[l] + zr * r - zi * i, zr * i + zi * r);
+        }
+    }
+}
+
+/// The backward state update alone, `s ← z·(x + s)` (no output).
+#[inline(always)]
+fn retreat<const L: usize>(
+    x: &[f64; L],
+    poles: [(f64, f64); 2],
+    sr: &mut [[f64; L]; 2],
+    si: &mut [[f64; L]; 2],
+) {
+    for p in 0..2 {
+        let (zr, zi) = poles[p];
+        for l in 0..L {
+            let (tr, ti) = (x[l] + sr[p][l], si[p][l]);
+            (sr[p][l], si[p][l]) = (zr * tr - zi * ti, zr * ti + zi * tr);
+        }
+    }
+}
+
+/// Filters down the columns of a block of rows, `c` columns at once and one row at a
+/// time, so that every read is along a row. `rows[k]` is the input at extended
+/// position `in0 + k` (`None`: zeros); `out` gets rows `lo..hi`, `c` values each. The
+/// same operations in the same order as [`filter_lanes`] on each column.
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn filter_columns(
+    g: &RecursiveGaussian,
+    rows: &[Option<&[f64]>],
+    in0: isize,
+    c: usize,
+    out: &mut [f64],
+    (lo, hi): (usize, usize),
+    n: usize,
+) {
+    let w = g.warmup as isize;
+    let (lo_i, hi_i) = (lo as isize, hi as isize);
+    let zeros = vec![0.0f64; c];
+    let row = |pos: isize| rows[(pos - in0) as usize].unwrap_or(&zeros);
+    // State: real and imaginary parts per pole, `c` columns each; and one row of the
+    // backward half.
+    let mut st = vec![0.0f64; 4 * c];
+    let mut back = vec![0.0f64; c];
+    for (a, e) in g.blocks(lo, hi, n) {
+        let (o0, o1) = (a.max(lo_i), e.min(hi_i));
+        st.fill(0.0);
+        for pos in a - w..o1 {
+            let x = &row(pos)[..c];
+            let mut y = (pos >= o0).then(|| {
+                let y = &mut out[(pos - lo_i) as usize * c..][..c];
+                y.fill(0.0);
+                y
+            });
+            let (s0, s1) = st.split_at_mut(2 * c);
+            for (p, s) in [s0, s1].into_iter().enumerate() {
+                let ((zr, zi), (ar, ai)) = (g.poles[p], g.weights[p]);
+                let (sr, si) = s.split_at_mut(c);
+                let lanes = x.iter().zip(sr.iter_mut().zip(si.iter_mut()));
+                match y.as_deref_mut() {
+                    Some(y) => {
+                        for ((x, (r, i)), y) in lanes.zip(y.iter_mut()) {
+                            let (nr, ni) = (x + zr * *r - zi * *i, zr * *i + zi * *r);
+                            (*r, *i) = (nr, ni);
+                            *y += ar * nr - ai * ni;
+                        }
+                    }
+                    None => {
+                        for (x, (r, i)) in lanes {
+                            (*r, *i) = (x + zr * *r - zi * *i, zr * *i + zi * *r);
+                        }
                     }
                 }
             }
         }
-    }
-
-    /// Forward step: `s ← x + z·s`; returns `Σ_p Re(A_p s_p)`.
-    #[inline(always)]
-    fn step<const L: usize>(&self, s: &mut [[(f64, f64); L]; 2], x: &[f64; L]) -> [f64; L] {
-        let mut y = [0.0; L];
-        for (sp, (&(zr, zi), &(ar, ai))) in s.iter_mut().zip(self.poles.iter().zip(&self.weights)) {
-            for l in 0..L {
-                let (sr, si) = sp[l];
-                let (nr, ni) = (x[l] + zr * sr - zi * si, zr * si + zi * sr);
-                sp[l] = (nr, ni);
-                y[l] += ar * nr - ai * ni;
+        st.fill(0.0);
+        for pos in (o0..e + w).rev() {
+            let x = &row(pos + 1)[..c];
+            let keep = pos < o1;
+            if keep {
+                back.fill(0.0);
+            }
+            let (s0, s1) = st.split_at_mut(2 * c);
+            for (p, s) in [s0, s1].into_iter().enumerate() {
+                let ((zr, zi), (ar, ai)) = (g.poles[p], g.weights[p]);
+                let (sr, si) = s.split_at_mut(c);
+                let lanes = x.iter().zip(sr.iter_mut().zip(si.iter_mut()));
+                if keep {
+                    for ((x, (r, i)), b) in lanes.zip(back.iter_mut()) {
+                        let (tr, ti) = (x + *r, *i);
+                        let (nr, ni) = (zr * tr - zi * ti, zr * ti + zi * tr);
+                        (*r, *i) = (nr, ni);
+                        *b += ar * nr - ai * ni;
+                    }
+                } else {
+                    for (x, (r, i)) in lanes {
+                        let (tr, ti) = (x + *r, *i);
+                        (*r, *i) = (zr * tr - zi * ti, zr * ti + zi * tr);
+                    }
+                }
+            }
+            if keep {
+                let y = &mut out[(pos - lo_i) as usize * c..][..c];
+                y.iter_mut().zip(&back).for_each(|(o, b)| *o += b);
             }
         }
-        y
-    }
-
-    /// Backward step: `s ← z·(x + s)`; returns `Σ_p Re(A_p s_p)`.
-    #[inline(always)]
-    fn step_back<const L: usize>(&self, s: &mut [[(f64, f64); L]; 2], x: &[f64; L]) -> [f64; L] {
-        let mut y = [0.0; L];
-        for (sp, (&(zr, zi), &(ar, ai))) in s.iter_mut().zip(self.poles.iter().zip(&self.weights)) {
-            for l in 0..L {
-                let (sr, si) = sp[l];
-                let (tr, ti) = (x[l] + sr, si);
-                let (nr, ni) = (zr * tr - zi * ti, zr * ti + zi * tr);
-                sp[l] = (nr, ni);
-                y[l] += ar * nr - ai * ni;
-            }
-        }
-        y
     }
 }
 
@@ -263,71 +401,98 @@ impl FastGaussian {
 /// Horizontal pass over the rows of `data`, whose first column is raster column `col0`
 /// and which holds [`RecursiveGaussian::span`] of `cols` (raster `width` wide).
 ///
-/// Row `r` of `data` gets its filtered values (nodata counted as 0) in
-/// `hv[r·w..(r+1)·w]`, `w = cols.1 − cols.0`, and `hn[r]` the filtered nodata indicator,
-/// or `None` when the row has no nodata within reach (the filter of zeros is exactly 0).
-/// Rows are filtered [`ROW_LANES`] at a time, each lane on its own: any grouping of
-/// rows gives the same bits.
+/// Row `r` of `data` gets its filtered values (nodata counted as 0) in row `r` of each
+/// chunk of `hv` (one [`RowsByChunk`] task's rows, [`CHUNK`] columns each), and its
+/// filtered nodata indicator in `hn` with `dirty[r]` set, or only `dirty[r]` cleared when
+/// the row has no nodata within reach (the filter of zeros is exactly 0). Rows are
+/// filtered [`ROW_LANES`] at a time, each lane on its own: any grouping of rows gives
+/// the same bits.
+#[allow(clippy::too_many_arguments)]
 pub fn horizontal(
     g: &RecursiveGaussian,
     data: ArrayView2<f32>,
     col0: usize,
     width: usize,
     cols: (usize, usize),
-    hv: &mut [f64],
-    hn: &mut [Option<Box<[f64]>>],
+    hv: &mut [&mut [f64]],
+    hn: &mut [&mut [f64]],
+    dirty_rows: &mut [bool],
 ) {
     let tw = cols.1 - cols.0;
     let ex = g.extent(cols.0, cols.1, width);
     let col_idx: Vec<usize> = (ex.0..ex.1)
         .map(|x| reflect_index(x, width) - col0)
         .collect();
-    let mut vals = vec![[0.0f64; ROW_LANES]; col_idx.len()];
-    let mut nodata = Vec::new();
-    let mut out = vec![[0.0f64; ROW_LANES]; tw];
-    let row_of = |r: usize| {
-        let row = data.row(r);
-        row.to_slice()
-            .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed)
-    };
-    for r0 in (0..data.nrows()).step_by(ROW_LANES) {
-        let lanes = ROW_LANES.min(data.nrows() - r0);
-        let mut dirty = [false; ROW_LANES];
-        for l in 0..ROW_LANES {
-            if l >= lanes {
-                vals.iter_mut().for_each(|v| v[l] = 0.0);
-                continue;
-            }
-            let row = row_of(r0 + l);
-            for (v, &i) in vals.iter_mut().zip(&col_idx) {
-                let d = row[i];
-                let bad = d.is_nan();
-                v[l] = if bad { 0.0 } else { d as f64 };
-                dirty[l] |= bad;
-            }
-        }
-        g.filter::<ROW_LANES>(&vals, ex.0, &mut out, cols.0, cols.1, width);
-        for l in 0..lanes {
-            let dst = &mut hv[(r0 + l) * tw..(r0 + l + 1) * tw];
-            dst.iter_mut().zip(&out).for_each(|(d, o)| *d = o[l]);
-        }
-        if dirty.iter().any(|&d| d) {
-            // The nodata indicator, gathered only for rows that have nodata in reach.
-            nodata.clear();
-            nodata.resize(col_idx.len(), [0.0f64; ROW_LANES]);
-            for l in (0..lanes).filter(|&l| dirty[l]) {
-                let row = row_of(r0 + l);
-                for (n, &i) in nodata.iter_mut().zip(&col_idx) {
-                    n[l] = if row[i].is_nan() { 1.0 } else { 0.0 };
+    LANE_SCRATCH.with_borrow_mut(|(vals, nodata, out)| {
+        vals.resize(col_idx.len(), [0.0; ROW_LANES]);
+        nodata.resize(col_idx.len(), [0.0; ROW_LANES]);
+        out.resize(tw, [0.0; ROW_LANES]);
+        for r0 in (0..data.nrows()).step_by(ROW_LANES) {
+            let lanes = ROW_LANES.min(data.nrows() - r0);
+            let mut dirty = [false; ROW_LANES];
+            // Values (nodata as 0) and the nodata indicator, one lane per row.
+            for l in 0..ROW_LANES {
+                if l >= lanes {
+                    vals.iter_mut().for_each(|v| v[l] = 0.0);
+                    nodata.iter_mut().for_each(|v| v[l] = 0.0);
+                    continue;
                 }
+                let row = data.row(r0 + l);
+                let row = row
+                    .to_slice()
+                    .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
+                let mut bad_any = false;
+                for ((v, n), &i) in vals.iter_mut().zip(nodata.iter_mut()).zip(&col_idx) {
+                    let d = row[i];
+                    let bad = d.is_nan();
+                    v[l] = if bad { 0.0 } else { d as f64 };
+                    n[l] = if bad { 1.0 } else { 0.0 };
+                    bad_any |= bad;
+                }
+                dirty[l] = bad_any;
             }
-            g.filter::<ROW_LANES>(&nodata, ex.0, &mut out, cols.0, cols.1, width);
+            g.filter::<ROW_LANES>(vals, ex.0, out, cols.0, cols.1, width);
+            scatter(out, r0, lanes, |_| true, hv);
+            if dirty.iter().any(|&d| d) {
+                g.filter::<ROW_LANES>(nodata, ex.0, out, cols.0, cols.1, width);
+                scatter(out, r0, lanes, |l| dirty[l], hn);
+            }
+            dirty_rows[r0..r0 + lanes].copy_from_slice(&dirty[..lanes]);
         }
-        for l in 0..lanes {
-            hn[r0 + l] = dirty[l].then(|| out.iter().map(|o| o[l]).collect());
+    });
+}
+
+/// Writes lanes `0..lanes` of `out` (one per row, from row `r0`) into the chunks' rows,
+/// the lanes `keep` accepts.
+fn scatter(
+    out: &[[f64; ROW_LANES]],
+    r0: usize,
+    lanes: usize,
+    keep: impl Fn(usize) -> bool,
+    chunks: &mut [&mut [f64]],
+) {
+    for (k, chunk) in chunks.iter_mut().enumerate() {
+        let part = &out[k * CHUNK..((k + 1) * CHUNK).min(out.len())];
+        for l in (0..lanes).filter(|&l| keep(l)) {
+            let dst = &mut chunk[(r0 + l) * CHUNK..][..part.len()];
+            dst.iter_mut().zip(part).for_each(|(d, o)| *d = o[l]);
         }
     }
 }
+
+thread_local! {
+    /// The horizontal pass's lane buffers, kept per thread between calls.
+    static LANE_SCRATCH: RefCell<LaneBuffers> = RefCell::default();
+    /// The vertical pass's chunk buffers, kept per thread between calls.
+    static CHUNK_SCRATCH: RefCell<(Vec<f64>, Vec<f64>)> = RefCell::default();
+}
+
+/// Values, nodata indicators and outputs of the horizontal pass, one lane per row.
+type LaneBuffers = (
+    Vec<[f64; ROW_LANES]>,
+    Vec<[f64; ROW_LANES]>,
+    Vec<[f64; ROW_LANES]>,
+);
 
 /// The filter's response to a line of ones at outputs `lo..hi` of an axis `n` long.
 pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> Vec<f64> {
@@ -338,22 +503,20 @@ pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> V
     out.into_iter().map(|[v]| v).collect()
 }
 
-/// The vertical pass over the horizontal results (`hv`, `hn` of [`horizontal`], rows
-/// from raster row `row0`, `tw` columns, holding [`RecursiveGaussian::span`] of `rows`
-/// in a raster `height` tall), then `veg = DSM − V / (O − N)` for output rows `rows`.
+/// The vertical pass over the horizontal results (`h`, rows from raster row `row0`,
+/// holding [`RecursiveGaussian::span`] of `rows` in a raster `height` tall), then
+/// `veg = DSM − V / (O − N)` for output rows `rows`.
 ///
 /// `dsm` holds the DSM at the output block, `ox` the horizontal [`ones_response`] of its
 /// columns. `O = ox · oy` is the filter of a raster of ones, so `O − N` is the filter of
 /// the validity mask; where no nodata is within reach `N` is exactly 0 and the mask
-/// needs no filtering. Column groups run in parallel.
-#[allow(clippy::too_many_arguments)]
+/// needs no filtering. Chunks of columns run in parallel.
 pub fn vertical(
     g: &RecursiveGaussian,
     rows: (usize, usize),
     height: usize,
     row0: usize,
-    hv: &[f64],
-    hn: &[Option<Box<[f64]>>],
+    h: &RowsByChunk,
     dsm: ArrayView2<f32>,
     ox: &[f64],
 ) -> Array2<f32> {
@@ -363,75 +526,55 @@ pub fn vertical(
         .map(|y| reflect_index(y, height) - row0)
         .collect();
     let oy = ones_response(g, rows.0, rows.1, height);
-    let dirty = idx.iter().any(|&i| hn[i].is_some());
-    let groups: Vec<Vec<f64>> = (0..tw.div_ceil(LANES))
+    let dirty = idx.iter().any(|&i| h.dirty[i]);
+    let mut veg = Array2::from_elem((th, tw), f32::NAN);
+    veg.axis_chunks_iter_mut(Axis(1), CHUNK)
         .into_par_iter()
-        .map(|gi| {
-            let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
-            let mut v = vec![[0.0f64; LANES]; th];
-            let buf = gather(&idx, x0, lanes, |i| Some(&hv[i * tw..(i + 1) * tw]));
-            g.filter::<LANES>(&buf, ey.0, &mut v, rows.0, rows.1, height);
-            let mut n = vec![[0.0f64; LANES]; if dirty { th } else { 0 }];
-            if dirty {
-                let buf = gather(&idx, x0, lanes, |i| hn[i].as_deref());
-                g.filter::<LANES>(&buf, ey.0, &mut n, rows.0, rows.1, height);
-            }
-            // The blur V / (O − N), column group by column group.
-            let mut out = vec![0.0f64; th * lanes];
-            let ox = &ox[x0..x0 + lanes];
-            for (j, o) in out.chunks_exact_mut(lanes).enumerate() {
-                let zeros = [0.0; LANES];
-                let n_row = n.get(j).unwrap_or(&zeros);
-                let (v_row, oy) = (&v[j], oy[j]);
-                for i in 0..lanes {
-                    o[i] = v_row[i] / (ox[i] * oy - n_row[i]);
-                }
-            }
-            out
-        })
-        .collect();
-    // veg = DSM − blur, row by row (the DSM is read along its rows).
-    let mut veg = vec![f32::NAN; th * tw];
-    veg.par_chunks_mut(tw.max(1))
         .enumerate()
-        .for_each(|(j, row)| {
-            let d_row = dsm.row(j);
-            for (gi, blur) in groups.iter().enumerate() {
-                let (x0, lanes) = (gi * LANES, LANES.min(tw - gi * LANES));
-                let blur = &blur[j * lanes..(j + 1) * lanes];
-                for (i, (o, b)) in row[x0..x0 + lanes].iter_mut().zip(blur).enumerate() {
-                    let d = d_row[x0 + i];
-                    *o = if d.is_nan() {
-                        f32::NAN
-                    } else {
-                        (d as f64 - b) as f32
-                    };
-                }
-            }
+        .for_each(|(k, mut veg)| {
+            time(Stage::BlurColumns, || {
+                CHUNK_SCRATCH.with_borrow_mut(|(v, n)| {
+                    let (x0, c) = (k * CHUNK, veg.ncols());
+                    let values: Vec<_> = idx.iter().map(|&i| Some(h.value_row(k, i))).collect();
+                    v.resize(th * c, 0.0);
+                    filter_columns(g, &values, ey.0, c, v, rows, height);
+                    if dirty {
+                        let nodata: Vec<_> = idx.iter().map(|&i| h.nodata_row(k, i)).collect();
+                        n.resize(th * c, 0.0);
+                        filter_columns(g, &nodata, ey.0, c, n, rows, height);
+                    }
+                    // veg = DSM − V / (O − N), O = ox · oy.
+                    let ox = &ox[x0..x0 + c];
+                    for (j, mut out) in veg.rows_mut().into_iter().enumerate() {
+                        let v = &v[j * c..(j + 1) * c];
+                        let d = dsm.row(j);
+                        let d = d.slice(s![x0..x0 + c]);
+                        let d = d
+                            .to_slice()
+                            .map_or_else(|| Cow::Owned(d.to_vec()), Cow::Borrowed);
+                        let oy = oy[j];
+                        let mut put = |i: usize, blur: f64| {
+                            out[i] = if d[i].is_nan() {
+                                f32::NAN
+                            } else {
+                                (d[i] as f64 - blur) as f32
+                            };
+                        };
+                        if dirty {
+                            let n = &n[j * c..(j + 1) * c];
+                            for i in 0..c {
+                                put(i, v[i] / (ox[i] * oy - n[i]));
+                            }
+                        } else {
+                            for i in 0..c {
+                                put(i, v[i] / (ox[i] * oy - 0.0));
+                            }
+                        }
+                    }
+                })
+            })
         });
-    Array2::from_shape_vec((th, tw), veg).expect("th × tw values")
-}
-
-/// Columns `x0..x0 + lanes` of the rows `idx` (`None`: zeros), one lane per column.
-fn gather<'a>(
-    idx: &[usize],
-    x0: usize,
-    lanes: usize,
-    row: impl Fn(usize) -> Option<&'a [f64]>,
-) -> Vec<[f64; LANES]> {
-    idx.iter()
-        .map(|&i| {
-            let mut l = [0.0; LANES];
-            match row(i) {
-                Some(r) if lanes == LANES => {
-                    l = r[x0..x0 + LANES].try_into().expect("LANES values");
-                }
-                Some(r) => l[..lanes].copy_from_slice(&r[x0..x0 + lanes]),
-                None => {}
-            }
-            l
-        })
-        .collect()
+    veg
 }
 
 /// Rows per task of the horizontal pass in [`highpass_tile`].
@@ -448,23 +591,28 @@ pub fn highpass_tile(
 ) -> Array2<f32> {
     let sy = f.y.span(rows.0, rows.1, win.height);
     let data = win.data.slice(s![sy.0 - win.row0..sy.1 - win.row0, ..]);
-    let tw = cols.1 - cols.0;
-    let mut hv = vec![0.0f64; data.nrows() * tw];
-    let mut hn: Vec<Option<Box<[f64]>>> = vec![None; data.nrows()];
-    hv.par_chunks_mut(ROWS_PER_TASK * tw)
-        .zip(hn.par_chunks_mut(ROWS_PER_TASK))
+    let mut h = RowsByChunk::default();
+    h.reset(data.nrows(), cols.1 - cols.0);
+    let bounds: Vec<usize> = (ROWS_PER_TASK..data.nrows())
+        .step_by(ROWS_PER_TASK)
+        .chain([data.nrows()])
+        .collect();
+    h.append(&bounds)
+        .into_par_iter()
         .enumerate()
-        .for_each(|(t, (hv, hn))| {
+        .for_each(|(t, (mut hv, mut hn, dirty))| {
             let r0 = t * ROWS_PER_TASK;
-            let part = data.slice(s![r0..r0 + hn.len(), ..]);
-            horizontal(&f.x, part, win.col0, win.width, cols, hv, hn);
+            let part = data.slice(s![r0..r0 + dirty.len(), ..]);
+            horizontal(
+                &f.x, part, win.col0, win.width, cols, &mut hv, &mut hn, dirty,
+            );
         });
     let ox = ones_response(&f.x, cols.0, cols.1, win.width);
     let dsm = win.data.slice(s![
         rows.0 - win.row0..rows.1 - win.row0,
         cols.0 - win.col0..cols.1 - win.col0
     ]);
-    vertical(&f.y, rows, win.height, sy.0, &hv, &hn, dsm, &ox)
+    vertical(&f.y, rows, win.height, sy.0, &h, dsm, &ox)
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! depends on the tile, never on the raster's size.
 
 pub mod cells;
+pub mod chunked;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pipeline;
@@ -250,6 +251,24 @@ pub trait RowSource {
     /// # Errors
     /// Whatever reading fails with.
     fn read_window(&mut self, rows: (usize, usize), cols: (usize, usize)) -> Result<Array2<f32>>;
+    /// As [`RowSource::read_window`], into `out` (row-major, `rows × cols` values).
+    /// Default: reads a window and copies it.
+    ///
+    /// # Errors
+    /// Whatever reading fails with.
+    fn read_window_into(
+        &mut self,
+        rows: (usize, usize),
+        cols: (usize, usize),
+        out: &mut [f32],
+    ) -> Result<()> {
+        let data = self.read_window(rows, cols)?;
+        match data.as_slice() {
+            Some(d) => out.copy_from_slice(d),
+            None => out.iter_mut().zip(data.iter()).for_each(|(o, &v)| *o = v),
+        }
+        Ok(())
+    }
     /// Rows `lo..hi` over the full width.
     ///
     /// # Errors

@@ -21,13 +21,15 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Mutex};
 
-use ndarray::{s, Array2, ArrayView2};
+use ndarray::{s, ArrayView2};
 use rayon::prelude::*;
 
+use super::chunked::RowsByChunk;
 use super::fast_gaussian::{horizontal, ones_response, vertical, FastGaussian};
 use super::pipeline::{summarise, Tile, TileResult};
 use super::{CellSink, Plan, RowSource, RunStats};
 use crate::error::Result;
+use crate::timings::{time, Stage};
 
 /// Rows per read-and-filter task, at least (rounded up to the source's blocks).
 const MIN_TASK_ROWS: usize = 64;
@@ -36,18 +38,14 @@ const MIN_TASK_ROWS: usize = 64;
 struct StripRows {
     /// First raster row held.
     lo: usize,
-    /// Rows held: `lo..lo + rows`.
-    rows: usize,
     /// Input columns (the strip with its halo).
     span: (usize, usize),
     /// Output columns.
     cols: (usize, usize),
     /// DSM, `rows × span width`, NaN for nodata.
     dsm: Vec<f32>,
-    /// Horizontal pass of the values, `rows × strip width`.
-    hv: Vec<f64>,
-    /// Horizontal pass of the nodata indicator per row (`None`: zero).
-    hn: Vec<Option<Box<[f64]>>>,
+    /// Horizontal pass of the values and of the nodata indicator, by column chunk.
+    h: RowsByChunk,
 }
 
 /// The allocations of a [`StripRows`], kept for the next strip so that memory stays
@@ -55,27 +53,21 @@ struct StripRows {
 #[derive(Default)]
 struct Buffers {
     dsm: Vec<f32>,
-    hv: Vec<f64>,
-    hn: Vec<Option<Box<[f64]>>>,
+    h: RowsByChunk,
 }
 
 impl StripRows {
     /// An empty strip in `buffers`, with room for `max_rows` rows.
     fn new(mut b: Buffers, span: (usize, usize), cols: (usize, usize), max_rows: usize) -> Self {
         b.dsm.clear();
-        b.hv.clear();
-        b.hn.clear();
         b.dsm.reserve_exact(max_rows * (span.1 - span.0));
-        b.hv.reserve_exact(max_rows * (cols.1 - cols.0));
-        b.hn.reserve_exact(max_rows);
+        b.h.reset(max_rows, cols.1 - cols.0);
         StripRows {
             lo: 0,
-            rows: 0,
             span,
             cols,
             dsm: b.dsm,
-            hv: b.hv,
-            hn: b.hn,
+            h: b.h,
         }
     }
 
@@ -83,34 +75,32 @@ impl StripRows {
     fn into_buffers(self) -> Buffers {
         Buffers {
             dsm: self.dsm,
-            hv: self.hv,
-            hn: self.hn,
+            h: self.h,
         }
+    }
+
+    /// Rows held: `lo..lo + rows`.
+    fn rows(&self) -> usize {
+        self.h.rows
     }
 
     fn sw(&self) -> usize {
         self.span.1 - self.span.0
     }
 
-    fn tw(&self) -> usize {
-        self.cols.1 - self.cols.0
-    }
-
     /// Drops the rows above `lo` (all of them when `lo` is outside what is held).
     fn keep_from(&mut self, lo: usize) {
-        if lo < self.lo || lo > self.lo + self.rows {
+        if lo < self.lo || lo > self.lo + self.rows() {
             self.dsm.clear();
-            self.hv.clear();
-            self.hn.clear();
-            (self.lo, self.rows) = (lo, 0);
+            self.h.rows = 0;
+            self.lo = lo;
             return;
         }
         let k = lo - self.lo;
-        let (sw, tw) = (self.sw(), self.tw());
+        let sw = self.sw();
         self.dsm.drain(..k * sw);
-        self.hv.drain(..k * tw);
-        self.hn.drain(..k);
-        (self.lo, self.rows) = (lo, self.rows - k);
+        self.h.drop_front(k);
+        self.lo = lo;
     }
 }
 
@@ -167,7 +157,7 @@ pub fn run(
         let mut done = 0;
         for x in (0..width).step_by(side) {
             let mut emit = |r: TileResult| -> Result<()> {
-                r.deliver(plan, sink, &mut stats)?;
+                time(Stage::Write, || r.deliver(plan, sink, &mut stats))?;
                 done += 1;
                 progress(done, total);
                 Ok(())
@@ -193,14 +183,15 @@ pub fn run(
         let mut receive = |in_flight: &mut usize, failure: &mut Option<_>| {
             let msg = rx.recv().expect("a strip in flight holds a sender");
             let failed = match msg {
-                Message::Block(r) if failure.is_none() => r
-                    .deliver(plan, sink, &mut stats)
-                    .map(|()| {
-                        done += 1;
-                        progress(done, total);
-                    })
-                    .err()
-                    .map(Ok),
+                Message::Block(r) if failure.is_none() => {
+                    time(Stage::Write, || r.deliver(plan, sink, &mut stats))
+                        .map(|()| {
+                            done += 1;
+                            progress(done, total);
+                        })
+                        .err()
+                        .map(Ok)
+                }
                 Message::Block(_) => None,
                 Message::End(r) => {
                     *in_flight -= 1;
@@ -317,17 +308,17 @@ fn strip(
         let rows = (a as usize, e as usize);
         let need = f.y.span(rows.0, rows.1, height);
         strip.keep_from(need.0);
-        let have = strip.lo + strip.rows;
+        let have = strip.lo + strip.rows();
         if need.1 > have {
             extend(&mut strip, (have, need.1), reads, f, width, task_rows)?;
         }
-        let dsm = ArrayView2::from_shape((strip.rows, strip.sw()), &strip.dsm[..])
+        let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
             .expect("the strip holds rows × span values");
         let out = dsm.slice(s![
             rows.0 - strip.lo..rows.1 - strip.lo,
             cols.0 - strip.span.0..cols.1 - strip.span.0
         ]);
-        let veg = vertical(&f.y, rows, height, strip.lo, &strip.hv, &strip.hn, out, &ox);
+        let veg = vertical(&f.y, rows, height, strip.lo, &strip.h, out, &ox);
         emit(summarise(plan, veg, Tile { rows, cols }, wants_veg))?;
     }
     pool.lock()
@@ -347,43 +338,32 @@ fn extend(
     width: usize,
     task_rows: usize,
 ) -> Result<()> {
-    let (sw, tw) = (strip.sw(), strip.tw());
+    let sw = strip.sw();
     let (span, cols) = (strip.span, strip.cols);
     let n = new.1 - new.0;
-    let base = strip.rows;
+    let base = strip.rows();
     strip.dsm.resize((base + n) * sw, f32::NAN);
-    strip.hv.resize((base + n) * tw, 0.0);
-    strip.hn.resize(base + n, None);
     // Task boundaries on multiples of `task_rows` in raster rows.
-    let mut bounds = vec![new.0];
+    let mut bounds = vec![];
     let mut r = (new.0 / task_rows + 1) * task_rows;
     while r < new.1 {
-        bounds.push(r);
+        bounds.push(r - new.0);
         r += task_rows;
     }
-    bounds.push(new.1);
+    bounds.push(n);
     let mut tasks = Vec::with_capacity(bounds.len());
-    let (mut dsm, mut hv, mut hn) = (
-        &mut strip.dsm[base * sw..],
-        &mut strip.hv[base * tw..],
-        &mut strip.hn[base..],
-    );
-    for w in bounds.windows(2) {
-        let k = w[1] - w[0];
-        let (d, d_rest) = std::mem::take(&mut dsm).split_at_mut(k * sw);
-        let (v, v_rest) = std::mem::take(&mut hv).split_at_mut(k * tw);
-        let (m, m_rest) = std::mem::take(&mut hn).split_at_mut(k);
-        (dsm, hv, hn) = (d_rest, v_rest, m_rest);
-        tasks.push(((w[0], w[1]), d, v, m));
+    let mut dsm = &mut strip.dsm[base * sw..];
+    let mut lo = 0;
+    for (&hi, h) in bounds.iter().zip(strip.h.append(&bounds)) {
+        let (d, d_rest) = std::mem::take(&mut dsm).split_at_mut((hi - lo) * sw);
+        dsm = d_rest;
+        tasks.push(((new.0 + lo, new.0 + hi), d, h));
+        lo = hi;
     }
-    let copy = |data: Array2<f32>, out: &mut [f32]| match data.as_slice() {
-        Some(d) => out.copy_from_slice(d),
-        None => out.iter_mut().zip(data.iter()).for_each(|(o, &v)| *o = v),
-    };
     let pool = match reads {
         Reads::Caller(read) => {
-            for (rows, d, _, _) in &mut tasks {
-                copy(read.read_window(*rows, span)?, d);
+            for (rows, d, _) in &mut tasks {
+                time(Stage::Decode, || read.read_window_into(*rows, span, d))?;
             }
             None
         }
@@ -391,17 +371,18 @@ fn extend(
     };
     tasks
         .into_par_iter()
-        .try_for_each(|(rows, d, v, m)| -> Result<()> {
+        .try_for_each(|(rows, d, (mut hv, mut hn, dirty))| -> Result<()> {
             if let Some(readers) = pool {
                 let mut reader = take_reader(readers);
-                copy(reader.read_window(rows, span)?, d);
+                time(Stage::Decode, || reader.read_window_into(rows, span, d))?;
             }
             let data = ArrayView2::from_shape((rows.1 - rows.0, sw), &*d)
                 .expect("a task holds its rows × span values");
-            horizontal(&f.x, data, span.0, width, cols, v, m);
+            time(Stage::BlurRows, || {
+                horizontal(&f.x, data, span.0, width, cols, &mut hv, &mut hn, dirty)
+            });
             Ok(())
         })?;
-    strip.rows += n;
     Ok(())
 }
 
@@ -426,7 +407,7 @@ mod tests {
     use crate::error::Error;
     use crate::terrain::window::DsmWindow;
     use crate::terrain::{fast_gaussian::highpass_tile, ArraySource, DetectabilityParams};
-    use ndarray::ArrayView2;
+    use ndarray::{Array2, ArrayView2};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

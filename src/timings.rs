@@ -1,0 +1,97 @@
+//! Thread time spent in each stage of a detectability run, summed over threads, for
+//! `clearsight detectability --timings` and the benchmark.
+//!
+//! The counters are process-wide and always on: a stage is timed once per task (a read,
+//! a block's filter pass, a cell), never per pixel, so the clock costs nothing measurable.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// A stage of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// GDAL reading and decoding the DSM, and turning it into metres with NaN for nodata.
+    Decode,
+    /// The high-pass along rows: the Gaussian's horizontal pass.
+    BlurRows,
+    /// The high-pass down columns: the vertical pass and `DSM − blur`.
+    BlurColumns,
+    /// Hv: the quantile of each cell.
+    Quantile,
+    /// Fcover: the counts above each object height, and detectability.
+    Cover,
+    /// Handing results to the output rasters (GDAL encoding and writing them).
+    Write,
+    /// SHA-256 of the inputs and outputs for the manifest.
+    Hash,
+}
+
+impl Stage {
+    /// Every stage, in pipeline order.
+    pub const ALL: [Stage; 7] = [
+        Stage::Decode,
+        Stage::BlurRows,
+        Stage::BlurColumns,
+        Stage::Quantile,
+        Stage::Cover,
+        Stage::Write,
+        Stage::Hash,
+    ];
+
+    /// The stage's name, lowercase.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Decode => "decode",
+            Stage::BlurRows => "blur rows",
+            Stage::BlurColumns => "blur columns",
+            Stage::Quantile => "quantile",
+            Stage::Cover => "cover counts",
+            Stage::Write => "write",
+            Stage::Hash => "hash",
+        }
+    }
+}
+
+static NANOS: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
+
+/// Runs `f`, adding its duration to `stage`.
+pub fn time<T>(stage: Stage, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let out = f();
+    add(stage, t.elapsed());
+    out
+}
+
+/// Adds `d` to `stage`.
+pub fn add(stage: Stage, d: Duration) {
+    let nanos = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
+    NANOS[stage as usize].fetch_add(nanos, Ordering::Relaxed);
+}
+
+/// The thread time of every stage so far.
+pub fn totals() -> Vec<(Stage, Duration)> {
+    Stage::ALL
+        .iter()
+        .map(|&s| {
+            (
+                s,
+                Duration::from_nanos(NANOS[s as usize].load(Ordering::Relaxed)),
+            )
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_timed_stage_grows_by_at_least_its_duration() {
+        let before = totals()[Stage::Write as usize].1;
+        time(Stage::Write, || {
+            std::thread::sleep(Duration::from_millis(5))
+        });
+        let after = totals()[Stage::Write as usize].1;
+        assert!(after - before >= Duration::from_millis(5));
+    }
+}
