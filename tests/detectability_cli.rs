@@ -373,3 +373,52 @@ fn simulator_is_deterministic() {
         assert!((29.0..36.0).contains(&lon), "WGS84 longitude, got {lon}");
     }
 }
+
+/// `--timings` prints every stage once, with thread seconds and ns per DSM pixel that
+/// agree, and time in the stages every run goes through.
+#[test]
+fn timings_name_every_stage_with_consistent_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let site = small_site(dir.path(), 5, 12, "0.01");
+    let out = dir.path().join("det.tif");
+    let run = ok(&[
+        "-q",
+        "detectability",
+        site.join("dsm.tif").to_str().unwrap(),
+        "--object-height",
+        "4cm",
+        "--timings",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    let px = 1200.0 * 1200.0;
+    assert!(err.contains("(1200 × 1200 px"), "{err}");
+    for stage in [
+        "decode",
+        "blur rows",
+        "blur columns",
+        "quantile",
+        "cover counts",
+        "write",
+        "hash",
+    ] {
+        let lines: Vec<&str> = err
+            .lines()
+            .filter(|l| l.starts_with(stage) && l[stage.len()..].starts_with("  "))
+            .collect();
+        assert_eq!(lines.len(), 1, "{stage}: {err}");
+        let nums: Vec<f64> = lines[0][stage.len()..]
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let (secs, ns) = (nums[0], nums[1]);
+        assert!(
+            (secs * 1e9 / px - ns).abs() <= 0.05 + 5e5 / px,
+            "{stage}: {secs} s vs {ns} ns/px"
+        );
+        if ["decode", "blur rows", "blur columns", "quantile", "hash"].contains(&stage) {
+            assert!(secs > 0.0, "{stage} took no time: {err}");
+        }
+    }
+}

@@ -267,3 +267,61 @@ fn rotated_and_non_square_real_rasters_are_refused() {
         assert!(listing(dir.path()).is_empty());
     }
 }
+
+/// The reader's direct path (`read_window_into`, straight into the caller's buffer for
+/// Float32 in metres) gives `read_window`'s bits on every real raster it opens, and both
+/// agree with an independent read through GDAL (nodata, NaN and infinities as NaN).
+#[test]
+fn the_direct_read_gives_the_copying_reads_bits() {
+    use clearsight::io::raster::DsmReader;
+    use clearsight::terrain::RowSource;
+    clearsight::io::init_gdal();
+    let mut f32_seen = 0;
+    for name in [
+        "chmdemo_f64_sentinel.tif",
+        "chmtest_f32_nan_crop.tif",
+        "kootenay_chm_f64_sentinel.tif",
+        "kootenay_chm_u16_cm.tif",
+        "mixedconifer_dsm_0p3.tif",
+        "pycrown_chm_f32_nodata0.tif",
+        "pycrown_dsm_f32.tif",
+        "pycrown_dsm_i16_dm.tif",
+    ] {
+        let path = data(name);
+        let mut reader = DsmReader::open(&path, 1).unwrap();
+        let (w, h) = reader.size();
+        let band_type = Dataset::open(&path)
+            .unwrap()
+            .rasterband(1)
+            .unwrap()
+            .band_type();
+        f32_seen += usize::from(band_type == gdal::raster::GdalDataType::Float32);
+        let (want, ..) = input_values(&path);
+        // The whole raster, and a window off the origin that ends inside it.
+        for (rows, cols) in [((0, h), (0, w)), ((h / 3, h - 1), (w / 4, w / 2 + 1))] {
+            let copied = reader.read_window(rows, cols).unwrap();
+            let mut direct = vec![0.0f32; (rows.1 - rows.0) * (cols.1 - cols.0)];
+            reader.read_window_into(rows, cols, &mut direct).unwrap();
+            let same = copied
+                .iter()
+                .zip(&direct)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{name}: rows {rows:?} cols {cols:?}");
+            for (k, v) in direct.iter().enumerate() {
+                let (y, x) = (
+                    rows.0 + k / (cols.1 - cols.0),
+                    cols.0 + k % (cols.1 - cols.0),
+                );
+                let g = want[y * w + x];
+                assert!(
+                    (v.is_nan() && g.is_nan()) || (*v as f64 - g).abs() <= 1e-6 * g.abs().max(1.0),
+                    "{name} ({x}, {y}): {v} vs GDAL's {g}"
+                );
+            }
+        }
+    }
+    assert!(
+        f32_seen >= 3,
+        "the Float32 path was exercised on {f32_seen} rasters"
+    );
+}

@@ -5,23 +5,25 @@
 //! spread over all cores (one dataset handle per thread), and does nothing else: the
 //! least time any reader of the file can take here.
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clearsight::io::raster::DsmReader;
 use clearsight::terrain::RowSource;
 
 fn main() -> anyhow::Result<()> {
-    let mut args = std::env::args_os().skip(1);
-    let path = args
-        .next()
-        .ok_or_else(|| anyhow::anyhow!("usage: read_floor DSM [--parallel]"))?;
-    let parallel = args.next().is_some_and(|a| a == "--parallel");
-    let path = std::path::Path::new(&path);
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let parallel = args.iter().any(|a| a == "--parallel");
+    args.retain(|a| a != "--parallel");
+    let paths: Vec<PathBuf> = args.into_iter().map(PathBuf::from).collect();
+    if paths.is_empty() || (!parallel && paths.len() > 1) {
+        anyhow::bail!("usage: read_floor DSM | read_floor --parallel DSM [DSM …]");
+    }
     clearsight::io::init_gdal();
     let (valid, sum) = if parallel {
-        parallel_blocks(path)?
+        parallel_blocks(&paths)?
     } else {
-        strips(path)?
+        strips(&paths[0])?
     };
     println!(
         "{valid} valid pixels, mean {:.4}",
@@ -43,36 +45,61 @@ fn strips(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
     let (width, height) = reader.size();
     let (mut valid, mut sum) = (0, 0.0);
     for lo in (0..height).step_by(256) {
-        let (n, s) = tally(&reader.read_window((lo, (lo + 256).min(height)), (0, width))?);
+        let rows = (lo, (lo + 256).min(height));
+        let (n, s) = tally(&read(&mut reader, rows, (0, width))?);
         valid += n;
         sum += s;
     }
     Ok((valid, sum))
 }
 
-/// Every storage block once, taken in turn by one thread per core.
-fn parallel_blocks(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
-    let first = DsmReader::open(path, 1)?;
-    let (width, height) = first.size();
-    let (bw, bh) = first.block_size();
-    let (nx, ny) = (width.div_ceil(bw), height.div_ceil(bh));
+/// Every storage block of every file once, taken in turn by one thread per core.
+fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
+    // Per file: its size and read window. Windows are the storage block, or 512 px when
+    // the format reports smaller blocks (a VRT reports 128 px whatever its sources'
+    // tiles): each source tile is then decoded once, not once per small block.
+    let mut layout = vec![];
+    for p in paths {
+        let r = DsmReader::open(p, 1)?;
+        let (width, height) = r.size();
+        let (bw, bh) = r.block_size();
+        let (bw, bh) = (bw.max(512).min(width), bh.max(512).min(height));
+        layout.push((
+            width,
+            height,
+            bw,
+            bh,
+            width.div_ceil(bw),
+            height.div_ceil(bh),
+        ));
+    }
+    let total: usize = layout.iter().map(|l| l.4 * l.5).sum();
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let results: Vec<anyhow::Result<(usize, f64)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(|| -> anyhow::Result<(usize, f64)> {
-                    let mut reader = DsmReader::open(path, 1)?;
+                    let mut readers = vec![];
+                    for p in paths {
+                        readers.push(DsmReader::open(p, 1)?);
+                    }
                     let (mut valid, mut sum) = (0, 0.0);
                     loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        if i >= nx * ny {
+                        let mut i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= total {
                             return Ok((valid, sum));
                         }
+                        let mut f = 0;
+                        while i >= layout[f].4 * layout[f].5 {
+                            i -= layout[f].4 * layout[f].5;
+                            f += 1;
+                        }
+                        let (width, height, bw, bh, nx, _) = layout[f];
                         let (bx, by) = (i % nx, i / nx);
                         let rows = (by * bh, ((by + 1) * bh).min(height));
                         let cols = (bx * bw, ((bx + 1) * bw).min(width));
-                        let (n, s) = tally(&reader.read_window(rows, cols)?);
+                        let (n, s) = tally(&read(&mut readers[f], rows, cols)?);
                         valid += n;
                         sum += s;
                     }
@@ -88,4 +115,16 @@ fn parallel_blocks(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
         let (a, b) = r?;
         Ok((n + a, s + b))
     })
+}
+
+/// A window read as clearsight reads it, straight into a buffer.
+fn read(
+    reader: &mut DsmReader,
+    rows: (usize, usize),
+    cols: (usize, usize),
+) -> anyhow::Result<ndarray::Array2<f32>> {
+    let mut out = ndarray::Array2::from_elem((rows.1 - rows.0, cols.1 - cols.0), f32::NAN);
+    let buf = out.as_slice_mut().expect("a new array is contiguous");
+    reader.read_window_into(rows, cols, buf)?;
+    Ok(out)
 }

@@ -39,8 +39,11 @@
 //!
 //! # Runtime
 //! O(1) per pixel and axis (two complex poles each way, about 40 flops), independent
-//! of σ, plus `W/P` for the block restarts; rows are filtered [`ROW_LANES`] at a time
-//! and columns 16 at a time, one per SIMD lane. Memory O(tile area).
+//! of σ, plus `W/P` for the block restarts; rows are filtered [`ROW_LANES`] at a time,
+//! one per SIMD lane, and columns a chunk of [`CHUNK`] at a time, one row of the chunk
+//! after the other (see [`super::chunked`]). The loops are compiled for AVX2 and NEON
+//! too, chosen at run time; adds and multiplies are never fused, so every CPU computes
+//! the same bits. Memory O(tile area).
 
 use std::borrow::Cow;
 use std::cell::RefCell;
@@ -296,71 +299,70 @@ fn filter_columns(
     let w = g.warmup as isize;
     let (lo_i, hi_i) = (lo as isize, hi as isize);
     let zeros = vec![0.0f64; c];
-    let row = |pos: isize| rows[(pos - in0) as usize].unwrap_or(&zeros);
-    // State: real and imaginary parts per pole, `c` columns each; and one row of the
-    // backward half.
+    let row = |pos: isize| &rows[(pos - in0) as usize].unwrap_or(&zeros)[..c];
+    let [(z0r, z0i), (z1r, z1i)] = g.poles;
+    let [(a0r, a0i), (a1r, a1i)] = g.weights;
+    // State: real and imaginary parts of both poles, `c` columns each, updated together
+    // so that each row is read and written once per step.
     let mut st = vec![0.0f64; 4 * c];
-    let mut back = vec![0.0f64; c];
     for (a, e) in g.blocks(lo, hi, n) {
         let (o0, o1) = (a.max(lo_i), e.min(hi_i));
         st.fill(0.0);
+        let (r0, rest) = st.split_at_mut(c);
+        let (i0, rest) = rest.split_at_mut(c);
+        let (r1, i1) = rest.split_at_mut(c);
+        // Forward: s ← x + z·s per pole; y = Σ_p Re(A_p s_p).
         for pos in a - w..o1 {
-            let x = &row(pos)[..c];
-            let mut y = (pos >= o0).then(|| {
-                let y = &mut out[(pos - lo_i) as usize * c..][..c];
-                y.fill(0.0);
-                y
-            });
-            let (s0, s1) = st.split_at_mut(2 * c);
-            for (p, s) in [s0, s1].into_iter().enumerate() {
-                let ((zr, zi), (ar, ai)) = (g.poles[p], g.weights[p]);
-                let (sr, si) = s.split_at_mut(c);
-                let lanes = x.iter().zip(sr.iter_mut().zip(si.iter_mut()));
-                match y.as_deref_mut() {
-                    Some(y) => {
-                        for ((x, (r, i)), y) in lanes.zip(y.iter_mut()) {
-                            let (nr, ni) = (x + zr * *r - zi * *i, zr * *i + zi * *r);
-                            (*r, *i) = (nr, ni);
-                            *y += ar * nr - ai * ni;
-                        }
-                    }
-                    None => {
-                        for (x, (r, i)) in lanes {
-                            (*r, *i) = (x + zr * *r - zi * *i, zr * *i + zi * *r);
-                        }
-                    }
+            let x = row(pos);
+            if pos < o0 {
+                for l in 0..c {
+                    let (p, q) = (r0[l], i0[l]);
+                    (r0[l], i0[l]) = (x[l] + z0r * p - z0i * q, z0r * q + z0i * p);
+                    let (p, q) = (r1[l], i1[l]);
+                    (r1[l], i1[l]) = (x[l] + z1r * p - z1i * q, z1r * q + z1i * p);
                 }
+                continue;
+            }
+            let y = &mut out[(pos - lo_i) as usize * c..][..c];
+            for l in 0..c {
+                let (p, q) = (r0[l], i0[l]);
+                let (nr0, ni0) = (x[l] + z0r * p - z0i * q, z0r * q + z0i * p);
+                let (p, q) = (r1[l], i1[l]);
+                let (nr1, ni1) = (x[l] + z1r * p - z1i * q, z1r * q + z1i * p);
+                (r0[l], i0[l], r1[l], i1[l]) = (nr0, ni0, nr1, ni1);
+                let mut acc = 0.0;
+                acc += a0r * nr0 - a0i * ni0;
+                acc += a1r * nr1 - a1i * ni1;
+                y[l] = acc;
             }
         }
-        st.fill(0.0);
+        // Backward: s ← z·(x + s) per pole, added to the forward half.
+        r0.fill(0.0);
+        i0.fill(0.0);
+        r1.fill(0.0);
+        i1.fill(0.0);
         for pos in (o0..e + w).rev() {
-            let x = &row(pos + 1)[..c];
-            let keep = pos < o1;
-            if keep {
-                back.fill(0.0);
-            }
-            let (s0, s1) = st.split_at_mut(2 * c);
-            for (p, s) in [s0, s1].into_iter().enumerate() {
-                let ((zr, zi), (ar, ai)) = (g.poles[p], g.weights[p]);
-                let (sr, si) = s.split_at_mut(c);
-                let lanes = x.iter().zip(sr.iter_mut().zip(si.iter_mut()));
-                if keep {
-                    for ((x, (r, i)), b) in lanes.zip(back.iter_mut()) {
-                        let (tr, ti) = (x + *r, *i);
-                        let (nr, ni) = (zr * tr - zi * ti, zr * ti + zi * tr);
-                        (*r, *i) = (nr, ni);
-                        *b += ar * nr - ai * ni;
-                    }
-                } else {
-                    for (x, (r, i)) in lanes {
-                        let (tr, ti) = (x + *r, *i);
-                        (*r, *i) = (zr * tr - zi * ti, zr * ti + zi * tr);
-                    }
+            let x = row(pos + 1);
+            if pos >= o1 {
+                for l in 0..c {
+                    let (p, q) = (x[l] + r0[l], i0[l]);
+                    (r0[l], i0[l]) = (z0r * p - z0i * q, z0r * q + z0i * p);
+                    let (p, q) = (x[l] + r1[l], i1[l]);
+                    (r1[l], i1[l]) = (z1r * p - z1i * q, z1r * q + z1i * p);
                 }
+                continue;
             }
-            if keep {
-                let y = &mut out[(pos - lo_i) as usize * c..][..c];
-                y.iter_mut().zip(&back).for_each(|(o, b)| *o += b);
+            let y = &mut out[(pos - lo_i) as usize * c..][..c];
+            for l in 0..c {
+                let (p, q) = (x[l] + r0[l], i0[l]);
+                let (nr0, ni0) = (z0r * p - z0i * q, z0r * q + z0i * p);
+                let (p, q) = (x[l] + r1[l], i1[l]);
+                let (nr1, ni1) = (z1r * p - z1i * q, z1r * q + z1i * p);
+                (r0[l], i0[l], r1[l], i1[l]) = (nr0, ni0, nr1, ni1);
+                let mut acc = 0.0;
+                acc += a0r * nr0 - a0i * ni0;
+                acc += a1r * nr1 - a1i * ni1;
+                y[l] += acc;
             }
         }
     }

@@ -40,8 +40,9 @@ fn tile_cells_for(block_px: usize, radius: usize) -> usize {
     (TILE_TARGET_PX.max(5 * radius) / block_px).max(1)
 }
 
-/// Rows a block of the fast path aims at, at least.
-const BLOCK_TARGET_PX: usize = 1024;
+/// Rows a block of the fast path aims at, at least: with its halos of `W` rows above
+/// and below, 800 rows at σ = 50 px keep two strips in flight under 100 MB.
+const BLOCK_TARGET_PX: usize = 800;
 
 /// Whole cells of `block_px` in a block of rows of the fast path: about
 /// [`BLOCK_TARGET_PX`] rows, or four halos when that is more.

@@ -7,8 +7,11 @@
 //! over rayon's workers, each with a reader of its own; the horizontal pass, the vertical
 //! pass and the cell statistics run in parallel too. As many strips run at once as rayon
 //! has workers, and finished blocks wait in a bounded channel for the caller's thread,
-//! so the memory held is that many strips' blocks of rows with their halos (about 50 MB
-//! each at the defaults), whatever the raster's size.
+//! so the memory held is that many strips' blocks of rows with their halos (about 45 MB
+//! each at the defaults: the DSM in f32, the horizontal pass and its nodata indicator in
+//! f64), whatever the raster's size. Reads are of at least [`MIN_TASK_ROWS`] rows, so
+//! that a DSM tiled in 512² blocks (or a VRT of such tiles, which reports 128² blocks)
+//! has each block row decoded by one read.
 //!
 //! Every pixel is computed by the same operations as [`super::fast_gaussian::highpass_tile`]
 //! on the whole raster, so any strip width gives bit-identical results.
@@ -31,8 +34,9 @@ use super::{CellSink, Plan, RowSource, RunStats};
 use crate::error::Result;
 use crate::timings::{time, Stage};
 
-/// Rows per read-and-filter task, at least (rounded up to the source's blocks).
-const MIN_TASK_ROWS: usize = 64;
+/// Rows per read-and-filter task, at least (rounded up to the source's blocks): the
+/// usual tile height of survey DSMs.
+const MIN_TASK_ROWS: usize = 512;
 
 /// One strip's rows `lo..hi` of the DSM and of the horizontal pass.
 struct StripRows {
