@@ -3,9 +3,12 @@
 //!
 //! A strip reads each DSM row of its columns (plus the horizontal halo) once and filters
 //! it horizontally once; the rows a block shares with the next (its halo of `2W` rows)
-//! are kept, not read again. Reads are aligned to the source's storage blocks and spread
-//! over rayon's workers, each with a reader of its own; the horizontal pass, the vertical
-//! pass and the cell statistics run in parallel too. As many strips run at once as rayon
+//! are kept, not read again. Reads are aligned to the source's storage blocks, and each
+//! strip reads through one reader of its own from top to bottom, so that the block rows
+//! a read leaves half used are still in that reader's block cache for the next one
+//! (separate GDAL handles do not share their caches: spreading one strip's reads over
+//! several decoded such block rows twice). The horizontal pass, the vertical pass and
+//! the cell statistics run in parallel. As many strips run at once as rayon
 //! has workers, and finished blocks wait in a bounded channel for the caller's thread,
 //! so the memory held is that many strips' blocks of rows with their halos (about 45 MB
 //! each at the defaults: the DSM in f32, the horizontal pass and its nodata indicator in
@@ -303,18 +306,28 @@ fn strip(
         .unwrap_or_default();
     let mut strip = StripRows::new(buffers, span, cols, max_rows);
     let ox = ones_response(&f.x, cols.0, cols.1, width);
+    // The strip reads through one reader from start to end, so that the block rows a
+    // read leaves half used are still in that reader's block cache for the next read
+    // (readers do not share their caches).
+    let (mut guard, cancel) = match reads {
+        Reads::Pool(readers, cancel) => (Some(take_reader(readers)), Some(*cancel)),
+        Reads::Caller(_) => (None, None),
+    };
+    let read: &mut dyn RowSource = match (&mut guard, reads) {
+        (Some(reader), _) => &mut ***reader,
+        (None, Reads::Caller(read)) => &mut **read,
+        (None, Reads::Pool(..)) => unreachable!("a pooled strip holds a reader"),
+    };
     for (a, e) in f.y.blocks(0, height, height) {
-        if let Reads::Pool(_, cancel) = reads {
-            if cancel.load(Ordering::Relaxed) {
-                return Ok(());
-            }
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Ok(());
         }
         let rows = (a as usize, e as usize);
         let need = f.y.span(rows.0, rows.1, height);
         strip.keep_from(need.0);
         let have = strip.lo + strip.rows();
         if need.1 > have {
-            extend(&mut strip, (have, need.1), reads, f, width, task_rows)?;
+            extend(&mut strip, (have, need.1), read, f, width, task_rows)?;
         }
         let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
             .expect("the strip holds rows × span values");
@@ -331,13 +344,12 @@ fn strip(
     Ok(())
 }
 
-/// Reads rows `new.0..new.1` of the strip and filters them horizontally, in tasks of
-/// `task_rows` rows aligned to the source's blocks, in parallel when there are readers.
-#[allow(clippy::too_many_arguments)]
+/// Reads rows `new.0..new.1` of the strip, in reads of `task_rows` rows aligned to the
+/// source's blocks, and filters them horizontally in parallel.
 fn extend(
     strip: &mut StripRows,
     new: (usize, usize),
-    reads: &mut Reads,
+    read: &mut dyn RowSource,
     f: &FastGaussian,
     width: usize,
     task_rows: usize,
@@ -364,22 +376,12 @@ fn extend(
         tasks.push(((new.0 + lo, new.0 + hi), d, h));
         lo = hi;
     }
-    let pool = match reads {
-        Reads::Caller(read) => {
-            for (rows, d, _) in &mut tasks {
-                time(Stage::Decode, || read.read_window_into(*rows, span, d))?;
-            }
-            None
-        }
-        Reads::Pool(readers, _) => Some(*readers),
-    };
+    for (rows, d, _) in &mut tasks {
+        time(Stage::Decode, || read.read_window_into(*rows, span, d))?;
+    }
     tasks
         .into_par_iter()
         .try_for_each(|(rows, d, (mut hv, mut hn, dirty))| -> Result<()> {
-            if let Some(readers) = pool {
-                let mut reader = take_reader(readers);
-                time(Stage::Decode, || reader.read_window_into(rows, span, d))?;
-            }
             let data = ArrayView2::from_shape((rows.1 - rows.0, sw), &*d)
                 .expect("a task holds its rows × span values");
             time(Stage::BlurRows, || {
