@@ -34,7 +34,8 @@ pub struct CellRow {
 }
 
 /// The quantile `q` of `values` by linear interpolation between order statistics
-/// (Hyndman–Fan type 7, numpy's default). Reorders `values`; `None` when empty.
+/// (Hyndman–Fan type 7, numpy's default), in `f32::total_cmp` order. Reorders
+/// `values`; `None` when empty.
 pub fn quantile_type7(values: &mut [f32], q: f64) -> Option<f64> {
     let n = values.len();
     if n == 0 {
@@ -132,7 +133,7 @@ mod tests {
         s.sort_by(f64::total_cmp);
         let p = q * (s.len() - 1) as f64;
         let i = p.floor() as usize;
-        if i + 1 < s.len() {
+        if i + 1 < s.len() && p > i as f64 {
             s[i] + (p - i as f64) * (s[i + 1] - s[i])
         } else {
             s[i]
@@ -168,13 +169,24 @@ mod tests {
     #[test]
     fn quantile_against_sort() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        for n in [1, 2, 3, 10, 101, 2500] {
-            let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>() * 0.3 - 0.05).collect();
-            for q in [0.0, 0.5, 0.9, 0.99, 1.0] {
+        for n in [1, 2, 3, 10, 17, 101, 2500, 40_000] {
+            let mut v: Vec<f32> = (0..n).map(|_| rng.random::<f32>() * 0.3 - 0.05).collect();
+            // Ties, and both zeros (total order: −0 before +0).
+            if n > 10 {
+                v[1] = v[0];
+                v[2] = -0.0;
+                v[3] = 0.0;
+            }
+            for q in [0.0, 0.5, 0.9, 0.94, 0.95, 0.99, 0.999, 1.0] {
                 let mut w = v.clone();
                 let got = quantile_type7(&mut w, q).unwrap();
                 let want = sorted_quantile(&v, q);
-                assert!((got - want).abs() < 1e-9, "n={n} q={q}: {got} vs {want}");
+                // The same order statistics and the same arithmetic: the same bits.
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "n={n} q={q}: {got} vs {want}"
+                );
             }
         }
         assert_eq!(quantile_type7(&mut [], 0.5), None);
