@@ -12,7 +12,7 @@
 //! has workers, and finished blocks wait in a bounded channel for the caller's thread,
 //! so the memory held is that many strips' blocks of rows with their halos (about 45 MB
 //! each at the defaults: the DSM in f32, the horizontal pass and its nodata indicator in
-//! f64), whatever the raster's size. Reads are of at least [`MIN_TASK_ROWS`] rows, so
+//! f64), whatever the raster's size. Reads are of at least 512 rows, so
 //! that a DSM tiled in 512² blocks (or a VRT of such tiles, which reports 128² blocks)
 //! has each block row decoded by one read.
 //!
