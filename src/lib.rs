@@ -30,6 +30,7 @@ pub mod geometry;
 pub mod import;
 pub mod io;
 pub mod model;
+pub mod programme;
 pub mod report;
 pub mod sim;
 pub mod survey;

@@ -17,6 +17,7 @@ pub mod calibrate_field;
 pub mod detectability;
 pub mod import;
 pub mod occlude;
+pub mod programme;
 pub mod progress;
 pub mod report;
 pub mod sign;
@@ -61,6 +62,8 @@ pub enum Command {
     Sign(sign::SignCmdArgs),
     /// Re-hash the files a manifest.json lists and say which differ or are missing.
     Verify(verify::Args),
+    /// Many report folders → one programme view: sites compared, zones ranked together.
+    Programme(programme::Args),
 }
 
 /// Runs the parsed command.
@@ -78,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(a, how),
         Command::Import(a) => import::run(a, how),
         Command::Verify(a) => verify::run(a, how),
+        Command::Programme(a) => programme::run(a, how),
         Command::Keygen(a) => sign::keygen(a, how),
         Command::Sign(a) => sign::sign(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),

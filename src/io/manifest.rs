@@ -249,6 +249,15 @@ pub fn manifest_path(target: &Path) -> PathBuf {
 /// # Errors
 /// As [`Manifest::read`].
 pub fn verify(target: &Path, inputs: bool) -> Result<Verification> {
+    verify_inputs_at(target, inputs.then_some(Path::new("")))
+}
+
+/// As [`verify`], the inputs (when `inputs_base` is given) looked for relative to
+/// `inputs_base`: the folder the run that wrote the manifest worked in.
+///
+/// # Errors
+/// As [`Manifest::read`].
+pub fn verify_inputs_at(target: &Path, inputs_base: Option<&Path>) -> Result<Verification> {
     let path = manifest_path(target);
     let manifest = Manifest::read(&path)?;
     let dir = match path.parent() {
@@ -260,12 +269,12 @@ pub fn verify(target: &Path, inputs: bool) -> Result<Verification> {
         .iter()
         .map(|e| check(e, dir.join(&e.path), false))
         .collect();
-    if inputs {
+    if let Some(base) = inputs_base {
         checks.extend(
             manifest
                 .inputs
                 .iter()
-                .map(|e| check(e, PathBuf::from(&e.path), true)),
+                .map(|e| check(e, base.join(&e.path), true)),
         );
     }
     let own = path.file_name().map(|n| n.to_string_lossy().into_owned());

@@ -22,6 +22,7 @@ pub mod provenance;
 pub mod raster;
 pub mod rgb;
 pub mod signing;
+pub mod site_folder;
 pub mod targets;
 pub mod vector;
 

@@ -11,4 +11,6 @@ pub mod map;
 pub mod ortho;
 pub mod page;
 pub mod plots;
+pub mod programme_map;
+pub mod programme_page;
 pub mod svg;

@@ -1,0 +1,351 @@
+//! Formats a [`Programme`] into the programme page.
+
+use askama::Template;
+
+use clearsight::report::page::{fmt, pct};
+use clearsight::report::plots::rolling_recall_svg;
+use clearsight::report::programme_map::{programme_map_svg, MapSite, MapZone};
+use clearsight::report::programme_page::{ProgrammePage, RecallRow, SiteRow, ZoneRow};
+
+use super::{Args, Programme};
+use clearsight::programme::zones::ZoneFigures;
+
+/// Colour of zones without a finite figure (nothing imaged where it matters).
+const UNBOUNDED: &str = "#3d0008";
+
+/// The colour scale's top: the largest finite remaining-per-ha figure (at least 1).
+fn scale_top(p: &Programme) -> f64 {
+    p.sites
+        .iter()
+        .flat_map(|s| &s.folder.zones)
+        .filter_map(|z| z.figures.remaining_per_ha())
+        .fold(1.0, f64::max)
+}
+
+fn colour(z: &ZoneFigures, top: f64) -> String {
+    if z.unbounded() {
+        return UNBOUNDED.into();
+    }
+    let v = z.remaining_per_ha().unwrap_or(0.0) / top;
+    let c = colorous::YELLOW_ORANGE_RED.eval_continuous(v.clamp(0.0, 1.0));
+    format!("#{:02x}{:02x}{:02x}", c.r, c.g, c.b)
+}
+
+fn remaining_text(z: &ZoneFigures) -> String {
+    if z.unbounded() {
+        "unbounded (not imaged)".into()
+    } else {
+        fmt(z.remaining_per_ha(), 1)
+    }
+}
+
+fn interval_text(z: &ZoneFigures) -> String {
+    match z.interval_per_ha() {
+        Some((lo, Some(hi))) => format!("{lo:.1} – {hi:.1}"),
+        Some((lo, None)) => format!("{lo:.1} – no bound"),
+        None => "—".into(),
+    }
+}
+
+fn rings(geometry: &serde_json::Value) -> Vec<Vec<Vec<(f64, f64)>>> {
+    let ring = |r: &serde_json::Value| -> Vec<(f64, f64)> {
+        r.as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?)))
+            .collect()
+    };
+    let polygon = |p: &serde_json::Value| -> Vec<Vec<(f64, f64)>> {
+        p.as_array().into_iter().flatten().map(ring).collect()
+    };
+    match geometry["type"].as_str() {
+        Some("Polygon") => vec![polygon(&geometry["coordinates"])],
+        Some("MultiPolygon") => geometry["coordinates"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(polygon)
+            .collect(),
+        _ => vec![],
+    }
+}
+
+/// The page's HTML.
+///
+/// # Errors
+/// Template rendering.
+pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
+    let top = scale_top(p);
+    let mut top_rank = vec![None; p.sites.len()];
+    for (rank, &(si, _)) in p.order.iter().enumerate() {
+        top_rank[si].get_or_insert(rank + 1);
+    }
+    let zones: Vec<ZoneRow> = p
+        .order
+        .iter()
+        .take(a.zones_listed)
+        .enumerate()
+        .map(|(rank, &(si, zi))| {
+            let s = &p.sites[si];
+            let z = &s.folder.zones[zi].figures;
+            ZoneRow {
+                rank: (rank + 1).to_string(),
+                site: s.key.clone(),
+                link: s.link.clone(),
+                zone: z.name.clone(),
+                area_ha: fmt(Some(z.area_m2 / 1e4), 3),
+                found: z.n_found.to_string(),
+                detectability: pct(z.mean_detectability),
+                remaining_per_ha: remaining_text(z),
+                interval_per_ha: interval_text(z),
+                colour: colour(z, top),
+                estimator: z.estimator.label().into(),
+            }
+        })
+        .collect();
+    let zones_note = if p.order.len() > zones.len() {
+        format!(
+            "The {} most urgent of {} zones are listed; every zone, with every figure, is in zones.geojson and zones.gpkg (--zones-listed shows more).",
+            zones.len(),
+            p.order.len()
+        )
+    } else {
+        String::new()
+    };
+    let recall_of = |i: usize| {
+        p.with_truth
+            .iter()
+            .position(|&k| k == i)
+            .and_then(|k| p.recall.sites[k].as_ref())
+    };
+    let sites: Vec<SiteRow> = p
+        .sites
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let f = &s.folder;
+            let r = recall_of(i);
+            SiteRow {
+                number: (i + 1).to_string(),
+                name: s.key.clone(),
+                link: s.link.clone(),
+                created: f.manifest.created.clone(),
+                zones: f.zones.len().to_string(),
+                area_ha: fmt(f.totals.area_m2.map(|m| m / 1e4), 3),
+                found: f.totals.n_found.map_or("—".into(), |n| n.to_string()),
+                detectability: pct(f.totals.mean_detectability),
+                remaining: fmt(f.totals.remaining, 1),
+                top_zone_rank: top_rank[i].map_or("—".into(), |r: usize| r.to_string()),
+                recall: r.map_or("—".into(), |r| {
+                    format!(
+                        "{:.0} % / {:.0} %",
+                        100.0 * r.recall,
+                        100.0 * r.mean_predicted
+                    )
+                }),
+                recall_low: r.is_some_and(|r| r.below_prediction),
+                detector: f.detector.clone(),
+                warnings: f.warnings.len().to_string(),
+            }
+        })
+        .collect();
+    let map_sites: Vec<MapSite> = p
+        .sites
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let urgent = p
+                .order
+                .iter()
+                .find(|(si, _)| *si == i)
+                .map(|&(_, zi)| &s.folder.zones[zi].figures);
+            MapSite {
+                label: (i + 1).to_string(),
+                tooltip: format!(
+                    "{}: {} zones; most urgent zone ranks {}",
+                    s.key,
+                    s.folder.zones.len(),
+                    top_rank[i].map_or("—".into(), |r: usize| r.to_string())
+                ),
+                colour: urgent.map_or("#999999".into(), |z| colour(z, top)),
+                zones: s
+                    .folder
+                    .zones
+                    .iter()
+                    .map(|z| MapZone {
+                        polygons: rings(&z.geometry),
+                        colour: colour(&z.figures, top),
+                        tooltip: format!(
+                            "{} · {}: {} remaining per ha (95 % {})",
+                            s.key,
+                            z.figures.name,
+                            remaining_text(&z.figures),
+                            interval_text(&z.figures)
+                        ),
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let key = vec![
+        (colour(&dummy(0.0), top), "0 / ha".to_string()),
+        (
+            colour(&dummy(top / 2.0), top),
+            format!("{:.1} / ha", top / 2.0),
+        ),
+        (colour(&dummy(top), top), format!("{top:.1} / ha")),
+        (UNBOUNDED.to_string(), "not imaged: no bound".to_string()),
+    ];
+    let area: f64 = p.sites.iter().filter_map(|s| s.folder.totals.area_m2).sum();
+    let found: u64 = p.sites.iter().filter_map(|s| s.folder.totals.n_found).sum();
+    let remaining: f64 = p
+        .sites
+        .iter()
+        .filter_map(|s| s.folder.totals.remaining)
+        .sum();
+    let first: Vec<String> = p
+        .order
+        .iter()
+        .take(3)
+        .map(|&(si, zi)| {
+            let s = &p.sites[si];
+            let z = &s.folder.zones[zi].figures;
+            format!("{} at {} ({}/ha)", z.name, s.key, remaining_text(z))
+        })
+        .collect();
+    let pooled = p.recall.pooled.as_ref();
+    let recall_lead = match pooled {
+        Some(r) => format!(
+            "Over the {} sites with reference items ({} items), the detector found {:.1} % (95 % {:.1}–{:.1} %) where the map predicted {:.1} % on average. The rolling curve below pools every item of every site (windows of {}), as the paper pools its nine minefields (observed = 0.83 × predicted + 7.14 %).",
+            p.with_truth.len(),
+            r.n_items,
+            100.0 * r.recall,
+            100.0 * r.recall_95.lower,
+            100.0 * r.recall_95.upper,
+            100.0 * r.mean_predicted,
+            a.window
+        ),
+        None => "No site has reference items (truth): field recall cannot be compared with the prediction. Until it is, read every remaining-items figure as a lower bound.".into(),
+    };
+    let recall_svg = p
+        .recall
+        .qa
+        .rolling
+        .as_ref()
+        .map(|r| {
+            let pts: Vec<(f64, f64)> = r
+                .predicted_pct
+                .iter()
+                .copied()
+                .zip(r.observed_pct.iter().copied())
+                .collect();
+            rolling_recall_svg(
+                &pts,
+                p.recall.qa.fit_pct.map(|f| (f.slope, f.intercept)),
+                "pooled",
+                "predicted detectability (rolling mean, %)",
+            )
+        })
+        .unwrap_or_default();
+    let recall_rows: Vec<RecallRow> = p
+        .with_truth
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &i)| {
+            let r = p.recall.sites[k].as_ref()?;
+            Some(RecallRow {
+                site: p.sites[i].key.clone(),
+                items: r.n_items.to_string(),
+                found: r.n_found.to_string(),
+                observed: format!(
+                    "{:.1} % ({:.1}–{:.1} %)",
+                    100.0 * r.recall,
+                    100.0 * r.recall_95.lower,
+                    100.0 * r.recall_95.upper
+                ),
+                predicted: format!("{:.1} %", 100.0 * r.mean_predicted),
+                verdict: if r.below_prediction {
+                    "below prediction: figures likely too low".into()
+                } else if r.above_prediction {
+                    "above prediction".into()
+                } else {
+                    "consistent with prediction".into()
+                },
+                low: r.below_prediction,
+            })
+        })
+        .collect();
+    let mut cards = vec![
+        (p.sites.len().to_string(), "sites".to_string()),
+        (p.order.len().to_string(), "zones".to_string()),
+        (
+            format!("{:.2}", area / 1e4),
+            "hectares in zones".to_string(),
+        ),
+        (found.to_string(), "detections".to_string()),
+        (
+            format!("{remaining:.0}"),
+            "items probably remaining (sum of the sites' figures)".to_string(),
+        ),
+    ];
+    if let Some(r) = pooled {
+        cards.push((
+            format!(
+                "{:.0} % / {:.0} %",
+                100.0 * r.recall,
+                100.0 * r.mean_predicted
+            ),
+            "pooled field recall / predicted".to_string(),
+        ));
+    }
+    let page = ProgrammePage {
+        title: a.title.clone(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        generated: p.generated.clone(),
+        lead: format!(
+            "{} sites, {} zones over {:.2} ha, {} detections. Send teams first to {}.",
+            p.sites.len(),
+            p.order.len(),
+            area / 1e4,
+            found,
+            if first.is_empty() { "—".to_string() } else { first.join("; then ") }
+        ),
+        cards,
+        warnings: p.warnings.clone(),
+        sites,
+        map_svg: programme_map_svg(&map_sites),
+        key,
+        zones,
+        zones_note,
+        ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare: the site's field-calibrated estimate when its model has a field calibration, else the map's per-area n/D̄ − n. The 95 % interval is the calibrated interval for the items present less the expected real finds, or, uncalibrated, from 0 to the one-sided 95 % upper bound less the finds. A zone whose ground was not imaged has no bound and ranks first. Ties go to the higher upper end.".into(),
+        recall_lead,
+        recall_svg,
+        recall_rows,
+        excluded: p.excluded.clone(),
+        manifests: p
+            .sites
+            .iter()
+            .map(|s| {
+                (
+                    s.key.clone(),
+                    s.folder.manifest_path.display().to_string(),
+                    s.folder.manifest_sha256.clone(),
+                )
+            })
+            .collect(),
+    };
+    Ok(page.render()?)
+}
+
+/// A zone with only a per-hectare figure, for the colour key.
+fn dummy(per_ha: f64) -> ZoneFigures {
+    ZoneFigures {
+        name: String::new(),
+        area_m2: 10_000.0,
+        n_found: 0,
+        mean_detectability: None,
+        estimator: clearsight::programme::zones::Estimator::PerArea,
+        remaining: Some(per_ha),
+        interval: (0.0, None),
+    }
+}

@@ -1,0 +1,314 @@
+//! A finished report folder as a programme reads it: its manifest verified first (a
+//! changed file refuses the folder), then summary.json's site figures and QA items and
+//! zones.geojson's zones, reprojected to WGS84 when the report kept its own CRS.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{Map, Value};
+
+use crate::io::manifest::{manifest_path, verify, Manifest, Status};
+use crate::io::provenance::sha256_file;
+use crate::io::vector::{spatial_ref, wgs84, Reprojector};
+use crate::programme::zones::ZoneFigures;
+use crate::survey::qa::QaItem;
+
+/// Why a folder cannot join a programme.
+#[derive(Debug, thiserror::Error)]
+pub enum FolderError {
+    /// No report's manifest and summary.
+    #[error("{dir}: not a report folder ({why}); give folders `clearsight report` wrote")]
+    NotAReport {
+        /// The folder as given.
+        dir: PathBuf,
+        /// What is missing.
+        why: String,
+    },
+    /// Files differ from the manifest: the bundle changed after it was written.
+    #[error("{dir}: {files} differ from its manifest or are missing, so its figures cannot be trusted; re-run its report, or leave it out with --exclude-failing")]
+    Tampered {
+        /// The folder as given.
+        dir: PathBuf,
+        /// The files, with what is wrong.
+        files: String,
+    },
+    /// A file of the bundle cannot be read as a report's.
+    #[error("{dir}: {file}: {problem}")]
+    Unreadable {
+        /// The folder as given.
+        dir: PathBuf,
+        /// The file.
+        file: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// One zone of a site: its figures, its WGS84 geometry and every property its report
+/// wrote.
+#[derive(Debug, Clone)]
+pub struct SiteZone {
+    /// The figures a programme ranks by.
+    pub figures: ZoneFigures,
+    /// GeoJSON geometry, WGS84 longitude/latitude.
+    pub geometry: Value,
+    /// The report's properties of the zone.
+    pub properties: Map<String, Value>,
+}
+
+/// The whole-site figures of a report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SiteTotals {
+    /// Area of the site's zones' union, m² (the report's "whole site").
+    pub area_m2: Option<f64>,
+    /// Detections counted.
+    pub n_found: Option<u64>,
+    /// Mean detectability of the reference class.
+    pub mean_detectability: Option<f64>,
+    /// Expected items remaining over the site (calibrated when the model has a field
+    /// calibration, else per area).
+    pub remaining: Option<f64>,
+}
+
+/// A verified report folder.
+#[derive(Debug, Clone)]
+pub struct SiteFolder {
+    /// The folder as given.
+    pub given: PathBuf,
+    /// The folder holding the manifest and the outputs (`data/` of a bag).
+    pub dir: PathBuf,
+    /// Its manifest.
+    pub manifest: Manifest,
+    /// The manifest's path.
+    pub manifest_path: PathBuf,
+    /// SHA-256 of the manifest file: the whole bundle's fingerprint.
+    pub manifest_sha256: String,
+    /// The site's name in its report (the folder's name when the report gave none).
+    pub site: String,
+    /// The recall model the report used, as its summary records it.
+    pub model: Value,
+    /// The model's detector description.
+    pub detector: String,
+    /// Whole-site figures.
+    pub totals: SiteTotals,
+    /// Every zone.
+    pub zones: Vec<SiteZone>,
+    /// The truth items QA scored (`None`: the report had no truth).
+    pub qa: Option<Vec<QaItem>>,
+    /// The report's own warnings.
+    pub warnings: Vec<String>,
+}
+
+/// The report folders among `paths`: each path that holds a manifest, and for a folder
+/// without one (a `clearsight batch` output), its sub-folders that do, sorted by name.
+/// A path that is neither is kept, so that reading it names what is wrong.
+pub fn report_folders(paths: &[PathBuf]) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for p in paths {
+        if !p.is_dir() || manifest_path(p).is_file() {
+            out.push(p.clone());
+            continue;
+        }
+        let mut subs: Vec<PathBuf> = std::fs::read_dir(p)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|s| {
+                s.is_dir()
+                    && !s
+                        .file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+                    && manifest_path(s).is_file()
+            })
+            .collect();
+        subs.sort();
+        if subs.is_empty() {
+            out.push(p.clone());
+        } else {
+            out.extend(subs);
+        }
+    }
+    out
+}
+
+/// Reads and verifies one report folder.
+///
+/// # Errors
+/// [`FolderError`]: not a report, changed after it was written, or unreadable.
+pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
+    let not_report = |why: &str| FolderError::NotAReport {
+        dir: given.to_path_buf(),
+        why: why.to_string(),
+    };
+    let mpath = manifest_path(given);
+    if !mpath.is_file() {
+        return Err(not_report("no manifest.json"));
+    }
+    let v = verify(given, false).map_err(|e| FolderError::Unreadable {
+        dir: given.to_path_buf(),
+        file: "manifest.json".into(),
+        problem: e.to_string(),
+    })?;
+    for needed in ["summary.json", "zones.geojson"] {
+        if !v.manifest.outputs.iter().any(|o| o.path == needed) {
+            return Err(not_report(&format!("its manifest lists no {needed}")));
+        }
+    }
+    let bad: Vec<String> = v
+        .checks
+        .iter()
+        .filter(|c| c.status != Status::Ok)
+        .map(|c| {
+            let what = match &c.status {
+                Status::Missing => "missing",
+                Status::Differs { .. } => "changed",
+                _ => "unreadable",
+            };
+            format!("{} ({what})", c.entry.path)
+        })
+        .collect();
+    if !bad.is_empty() {
+        return Err(FolderError::Tampered {
+            dir: given.to_path_buf(),
+            files: bad.join(", "),
+        });
+    }
+    let dir = mpath
+        .parent()
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let unreadable = |file: &str, problem: String| FolderError::Unreadable {
+        dir: given.to_path_buf(),
+        file: file.to_string(),
+        problem,
+    };
+    let read_json = |name: &str| -> Result<Value, FolderError> {
+        let bytes = std::fs::read(dir.join(name)).map_err(|e| unreadable(name, e.to_string()))?;
+        serde_json::from_slice(&bytes).map_err(|e| unreadable(name, format!("not JSON: {e}")))
+    };
+    let summary = read_json("summary.json")?;
+    if summary["tool"] != "clearsight" || !summary["zones"].is_array() {
+        return Err(not_report("summary.json is not a report's summary"));
+    }
+    let zones =
+        site_zones(&read_json("zones.geojson")?).map_err(|p| unreadable("zones.geojson", p))?;
+    let manifest_sha256 =
+        sha256_file(&mpath).map_err(|e| unreadable("manifest.json", e.to_string()))?;
+    let folder_name = given.file_name().map_or_else(
+        || given.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let site = summary["site"]
+        .as_str()
+        .filter(|s| !s.trim().is_empty())
+        .map_or(folder_name, str::to_string);
+    let est = &summary["site_figures"]["estimate"];
+    let remaining = est["calibrated"]["expected_undetected"]
+        .as_f64()
+        .or_else(|| est["per_area_expected_undetected"].as_f64());
+    let totals = SiteTotals {
+        area_m2: est["area_m2"].as_f64(),
+        n_found: est["n_found"].as_u64(),
+        mean_detectability: est["mean_detectability"].as_f64(),
+        remaining,
+    };
+    let qa = qa_items(&summary).map_err(|p| unreadable("summary.json", p))?;
+    Ok(SiteFolder {
+        given: given.to_path_buf(),
+        dir,
+        manifest: v.manifest,
+        manifest_path: mpath,
+        manifest_sha256,
+        site,
+        detector: summary["model"]["detector"]
+            .as_str()
+            .unwrap_or("unnamed detector")
+            .to_string(),
+        model: summary["model"].clone(),
+        totals,
+        zones,
+        qa,
+        warnings: summary["warnings"]
+            .as_array()
+            .map(|w| {
+                w.iter()
+                    .filter_map(|s| s.as_str().map(str::to_string))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    })
+}
+
+/// The truth items a report's QA used (status `used`, with a prediction).
+fn qa_items(summary: &Value) -> Result<Option<Vec<QaItem>>, String> {
+    let qa = &summary["qa"];
+    if qa.is_null() {
+        return Ok(None);
+    }
+    let Some(truth) = qa["truth"].as_array() else {
+        return Err("qa.truth: missing".into());
+    };
+    let mut items = Vec::with_capacity(truth.len());
+    for (i, t) in truth.iter().enumerate() {
+        if t["status"] != "used" {
+            continue;
+        }
+        let Some(found) = t["found"].as_bool() else {
+            return Err(format!("qa.truth[{i}].found: expected true or false"));
+        };
+        if let Some(predicted) = t["predicted"].as_f64() {
+            items.push(QaItem { predicted, found });
+        }
+    }
+    Ok(Some(items))
+}
+
+/// The zones of a report's zones.geojson, in WGS84.
+fn site_zones(fc: &Value) -> Result<Vec<SiteZone>, String> {
+    let Some(features) = fc["features"].as_array() else {
+        return Err("no features array: not a FeatureCollection".into());
+    };
+    let reproject = match fc["crs"]["properties"]["name"].as_str() {
+        None => None,
+        Some(name) => {
+            let from = spatial_ref(name, "zones.geojson crs").map_err(|e| e.to_string())?;
+            let to = wgs84().map_err(|e| e.to_string())?;
+            Some(Reprojector::new(&from, &to).map_err(|e| e.to_string())?)
+        }
+    };
+    let mut out = Vec::with_capacity(features.len());
+    for (i, f) in features.iter().enumerate() {
+        let Some(props) = f["properties"].as_object() else {
+            return Err(format!("feature {i}: no properties"));
+        };
+        let figures =
+            ZoneFigures::from_properties(props).map_err(|e| format!("feature {i}: {e}"))?;
+        let mut geometry = f["geometry"].clone();
+        if let Some(r) = &reproject {
+            reproject_coordinates(&mut geometry["coordinates"], r)
+                .map_err(|e| format!("feature {i}: {e}"))?;
+        }
+        out.push(SiteZone {
+            figures,
+            geometry,
+            properties: props.clone(),
+        });
+    }
+    Ok(out)
+}
+
+/// Reprojects every `[x, y]` position in nested GeoJSON coordinate arrays.
+fn reproject_coordinates(c: &mut Value, r: &Reprojector) -> crate::error::Result<()> {
+    let Some(arr) = c.as_array_mut() else {
+        return Ok(());
+    };
+    if arr.len() >= 2 && arr[0].is_number() {
+        let (Some(x), Some(y)) = (arr[0].as_f64(), arr[1].as_f64()) else {
+            return Ok(());
+        };
+        let p = r.points(&[(x, y)])?[0];
+        arr[0] = Value::from(p.0);
+        arr[1] = Value::from(p.1);
+        return Ok(());
+    }
+    arr.iter_mut().try_for_each(|v| reproject_coordinates(v, r))
+}
