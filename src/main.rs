@@ -12,7 +12,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("clearsight: error: {e:#}");
-            ExitCode::from(1)
+            // A batch's exit status is the number of its sites that failed.
+            match e.downcast_ref::<clearsight_cli::batch::SitesFailed>() {
+                Some(f) => ExitCode::from(f.failed.clamp(1, 125) as u8),
+                None => ExitCode::from(1),
+            }
         }
     }
 }

@@ -11,6 +11,7 @@ macro_rules! outln {
     }};
 }
 
+pub mod batch;
 pub mod bundle;
 pub mod calibrate;
 pub mod calibrate_field;
@@ -64,6 +65,8 @@ pub enum Command {
     Verify(verify::Args),
     /// Many report folders → one programme view: sites compared, zones ranked together.
     Programme(programme::Args),
+    /// Run the report of every site in a CSV into OUT/<site>/: resumable, --jobs, --shard I/N.
+    Batch(batch::Args),
 }
 
 /// Runs the parsed command.
@@ -82,6 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Import(a) => import::run(a, how),
         Command::Verify(a) => verify::run(a, how),
         Command::Programme(a) => programme::run(a, how),
+        Command::Batch(a) => batch::run(a, how),
         Command::Keygen(a) => sign::keygen(a, how),
         Command::Sign(a) => sign::sign(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),

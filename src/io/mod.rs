@@ -5,6 +5,7 @@
 
 pub mod atomic;
 pub mod bagit;
+pub mod child_runs;
 pub mod detector_output;
 pub mod features;
 pub mod field_bundle;
@@ -23,6 +24,7 @@ pub mod raster;
 pub mod rgb;
 pub mod signing;
 pub mod site_folder;
+pub mod sites_csv;
 pub mod targets;
 pub mod vector;
 

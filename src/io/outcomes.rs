@@ -84,6 +84,11 @@ pub(crate) struct Header {
 }
 
 impl Header {
+    /// The column names, lowercased, in file order.
+    pub(crate) fn names(&self) -> &[String] {
+        &self.names
+    }
+
     /// The position of a column.
     pub(crate) fn find(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)

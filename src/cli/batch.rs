@@ -1,0 +1,432 @@
+//! `clearsight batch`: a programme's sites from one CSV, each site's report run into
+//! `OUT/<site>/` as its own `clearsight report` process. Resumable (a site whose outputs
+//! and inputs still verify against its manifest, made with the same options, is
+//! skipped), parallel (`--jobs`), and split over machines with `--shard I/N` for a
+//! Slurm job array, a Kubernetes indexed Job or GNU parallel. A failing site is
+//! reported and the others go on; the exit status is the number that failed.
+//!
+//! The batch's own records live in `OUT/.batch/`: `plan.json` (the site list and shard
+//! count every shard must agree on), `sites/<site>.json` (the options each site was
+//! last made with), `logs/<site>.log` (each run's messages) and
+//! `status-<I>-of-<N>.json` (what this shard did).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use serde_json::{json, Value};
+
+use clearsight::io::atomic::write_atomic;
+use clearsight::io::child_runs;
+use clearsight::io::manifest::verify_inputs_at;
+use clearsight::io::sites_csv::{read_sites, shard_of, SiteRow};
+
+use super::bundle::How;
+
+/// Arguments of `clearsight batch`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The site list: CSV with columns name, dsm (or detectability), detections, and
+    /// optionally zones, truth, orthomosaic, model; paths relative to the CSV's folder.
+    #[arg(value_name = "SITES.csv")]
+    pub sites: PathBuf,
+    /// Output folder: one report folder per site, `OUT/<name>/`.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Sites run at once (each report also uses every core for its own work).
+    #[arg(long, short = 'j', default_value_t = 1)]
+    pub jobs: usize,
+    /// Run only shard I of N (1-based): the sites in rows I, I+N, I+2N, … e.g.
+    /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// Options passed to every site's `clearsight report`, after `--` (e.g. `-- --grid 10m
+    /// --sign team.key`); their paths are relative to the CSV's folder, as the CSV's are.
+    #[arg(last = true, value_name = "REPORT OPTIONS")]
+    pub report_args: Vec<String>,
+}
+
+/// One shard of N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based index.
+    pub index: usize,
+    /// Shard count.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("'{s}': give the shard as I/N with 1 ≤ I ≤ N, e.g. 2/8");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse::<usize>().map_err(|_| bad())?,
+            n.trim().parse::<usize>().map_err(|_| bad())?,
+        );
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// The report options the CSV's columns set, which `-- …` may not repeat.
+const FROM_CSV: [&str; 13] = [
+    "--dsm",
+    "--detectability",
+    "--detections",
+    "--zones",
+    "--truth",
+    "--ortho",
+    "--model",
+    "--site",
+    "--output",
+    "-o",
+    "--yolo",
+    "--coco",
+    "--images",
+];
+
+/// What happened to one site.
+#[derive(Debug, Clone, PartialEq)]
+enum Outcome {
+    Done(f64),
+    Skipped,
+    Failed(String),
+}
+
+/// Sites that failed: the exit status is their number (capped at 125).
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} of {total} sites failed (listed above; their logs are in {logs})")]
+pub struct SitesFailed {
+    /// Sites that failed.
+    pub failed: usize,
+    /// Sites this run was given.
+    pub total: usize,
+    /// Where the logs are.
+    pub logs: String,
+}
+
+/// Runs `clearsight batch`.
+///
+/// # Errors
+/// A bad site list, options, output folder or shard plan (nothing runs then), or
+/// [`SitesFailed`] after every site was tried.
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    if a.jobs == 0 {
+        bail!("--jobs 0: give the number of sites to run at once, e.g. 2");
+    }
+    for arg in &a.report_args {
+        let name = arg.split('=').next().unwrap_or(arg);
+        if FROM_CSV.contains(&name) {
+            bail!("-- {arg}: each site's {name} comes from the site list (or the batch); leave it out of the report options");
+        }
+    }
+    let rows = read_sites(&a.sites)?;
+    let base = match a.sites.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let out = std::path::absolute(&a.output)
+        .with_context(|| format!("-o {}: cannot resolve", a.output.display()))?;
+    let shard = a.shard.unwrap_or(Shard { index: 1, count: 1 });
+    let batch_dir = out.join(".batch");
+    for d in ["sites", "logs"] {
+        std::fs::create_dir_all(batch_dir.join(d))
+            .with_context(|| format!("cannot create {}", batch_dir.join(d).display()))?;
+    }
+    check_plan(&batch_dir, &rows, shard)?;
+    let mine: Vec<&SiteRow> = rows
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| shard_of(*i, shard.count) == shard.index)
+        .map(|(_, r)| r)
+        .collect();
+    let exe = std::env::current_exe().context("cannot find the clearsight executable")?;
+    let ctx = SiteRun {
+        exe,
+        base,
+        out: out.clone(),
+        batch_dir: batch_dir.clone(),
+        report_args: a.report_args.clone(),
+        force: how.force,
+        threads: (a.jobs > 1 && std::env::var_os("RAYON_NUM_THREADS").is_none()).then(|| {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            (cores / a.jobs).max(1)
+        }),
+    };
+    let next = AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; mine.len()]);
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.min(mine.len().max(1)) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= mine.len() || child_runs::stopping() {
+                    break;
+                }
+                let outcome = run_site(&ctx, mine[i]);
+                if child_runs::stopping() {
+                    // Interrupted: the signal handler ends the process once every
+                    // site's run has stopped; nothing more is reported or recorded.
+                    break;
+                }
+                let k = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                report_line(mine[i], &outcome, k, mine.len(), &ctx);
+                results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(outcome);
+            });
+        }
+    });
+    while child_runs::stopping() {
+        // The signal handler exits the process with 130/143 once the sites' runs have
+        // stopped: the batch must not finish first with another status.
+        std::thread::park();
+    }
+    let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let count = |f: fn(&Outcome) -> bool| results.iter().flatten().filter(|o| f(o)).count();
+    let (done, skipped, failed) = (
+        count(|o| matches!(o, Outcome::Done(_))),
+        count(|o| matches!(o, Outcome::Skipped)),
+        count(|o| matches!(o, Outcome::Failed(_))),
+    );
+    write_status(&batch_dir, shard, &mine, &results)?;
+    if !how.quiet {
+        eprintln!(
+            "{} sites{}: {done} run, {skipped} skipped (outputs verify), {failed} failed",
+            mine.len(),
+            if shard.count > 1 {
+                format!(" of shard {}/{}", shard.index, shard.count)
+            } else {
+                String::new()
+            }
+        );
+    }
+    if failed > 0 {
+        return Err(SitesFailed {
+            failed,
+            total: mine.len(),
+            logs: batch_dir.join("logs").display().to_string(),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// What every site's run needs.
+struct SiteRun {
+    exe: PathBuf,
+    base: PathBuf,
+    out: PathBuf,
+    batch_dir: PathBuf,
+    report_args: Vec<String>,
+    force: bool,
+    threads: Option<usize>,
+}
+
+/// Checks this run against the plan the batch's first run recorded, or records it:
+/// shards of different counts, or of a changed site list, would run sites twice or
+/// never.
+fn check_plan(batch_dir: &Path, rows: &[SiteRow], shard: Shard) -> anyhow::Result<()> {
+    let path = batch_dir.join("plan.json");
+    let names: Vec<&str> = rows.iter().map(|r| r.name.as_str()).collect();
+    let plan = json!({"shards": shard.count, "sites": names});
+    let text = serde_json::to_string_pretty(&plan)? + "\n";
+    if shard.count > 1 {
+        // The first shard to start records the plan; the others must agree with it.
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            Ok(mut f) => {
+                use std::io::Write;
+                f.write_all(text.as_bytes())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                return Ok(());
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => bail!("cannot write {}: {e}", path.display()),
+        }
+    }
+    if let Ok(bytes) = std::fs::read(&path) {
+        let old: Value = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{}: not JSON; remove it", path.display()))?;
+        let old_n = old["shards"].as_u64().unwrap_or(1) as usize;
+        if shard.count > 1 || old_n > 1 {
+            if old_n != shard.count {
+                bail!(
+                    "{}: this output is split into {old_n} shards; --shard {}/{} would overlap them and run sites twice. Give --shard I/{old_n}, or a new -o folder (or remove {} once no shard runs)",
+                    path.display(),
+                    shard.index,
+                    shard.count,
+                    path.display()
+                );
+            }
+            if old["sites"] != plan["sites"] {
+                bail!(
+                    "{}: the site list changed since the other shards started, so shards would overlap; finish with the list they used, or start a new -o folder (or remove {} once no shard runs)",
+                    path.display(),
+                    path.display()
+                );
+            }
+            return Ok(());
+        }
+    }
+    write_atomic(&path, text.as_bytes())?;
+    Ok(())
+}
+
+/// The report's command line for a site (after `clearsight -q`).
+fn site_args(ctx: &SiteRun, row: &SiteRow) -> Vec<String> {
+    let mut v = vec!["report".to_string()];
+    for (col, path) in &row.files {
+        let opt = match *col {
+            "orthomosaic" => "--ortho",
+            "dsm" => "--dsm",
+            "detectability" => "--detectability",
+            "detections" => "--detections",
+            "zones" => "--zones",
+            "truth" => "--truth",
+            _ => "--model",
+        };
+        v.push(opt.into());
+        v.push(path.clone());
+    }
+    v.push("--site".into());
+    v.push(row.name.clone());
+    v.push("-o".into());
+    v.push(ctx.out.join(&row.name).display().to_string());
+    v.extend(ctx.report_args.iter().cloned());
+    v
+}
+
+fn run_site(ctx: &SiteRun, row: &SiteRow) -> Outcome {
+    if let Some(p) = row.problem(&ctx.base) {
+        return Outcome::Failed(format!("line {}: {p}", row.line));
+    }
+    let args = site_args(ctx, row);
+    let record_path = ctx
+        .batch_dir
+        .join("sites")
+        .join(format!("{}.json", row.name));
+    let record = json!({"clearsight": env!("CARGO_PKG_VERSION"), "args": args});
+    let previous: Option<Value> = std::fs::read(&record_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let site_dir = ctx.out.join(&row.name);
+    if previous.as_ref() == Some(&record)
+        && verify_inputs_at(&site_dir, Some(&ctx.base)).is_ok_and(|v| v.is_intact())
+    {
+        return Outcome::Skipped;
+    }
+    let log_path = ctx.batch_dir.join("logs").join(format!("{}.log", row.name));
+    let log = match std::fs::File::create(&log_path) {
+        Ok(f) => f,
+        Err(e) => return Outcome::Failed(format!("cannot write {}: {e}", log_path.display())),
+    };
+    let mut cmd = Command::new(&ctx.exe);
+    cmd.arg("-q");
+    // The batch made this folder before: its outputs are the batch's to replace.
+    if ctx.force || previous.is_some() {
+        cmd.arg("--force");
+    }
+    cmd.args(&args)
+        .current_dir(&ctx.base)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log);
+    if let Some(t) = ctx.threads {
+        cmd.env("RAYON_NUM_THREADS", t.to_string());
+    }
+    let start = Instant::now();
+    let mut child = match child_runs::spawn(&mut cmd) {
+        Ok(Some(c)) => c,
+        Ok(None) => return Outcome::Failed("not started: the batch was interrupted".into()),
+        Err(e) => return Outcome::Failed(format!("cannot start {}: {e}", ctx.exe.display())),
+    };
+    let status = child.wait();
+    child_runs::finished(child.id());
+    match status {
+        Ok(s) if s.success() => {
+            let text = serde_json::to_string_pretty(&record).unwrap_or_default() + "\n";
+            match write_atomic(&record_path, text.as_bytes()) {
+                Ok(()) => Outcome::Done(start.elapsed().as_secs_f64()),
+                Err(e) => Outcome::Failed(e.to_string()),
+            }
+        }
+        Ok(s) => Outcome::Failed(format!(
+            "{} ({}; log: {})",
+            last_error(&log_path),
+            s.code()
+                .map_or_else(|| "ended by a signal".to_string(), |c| format!("exit {c}")),
+            log_path.display()
+        )),
+        Err(e) => Outcome::Failed(format!("cannot wait for its report: {e}")),
+    }
+}
+
+/// The last error line of a site's log.
+fn last_error(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    text.lines()
+        .rev()
+        .find(|l| l.contains("error:"))
+        .or_else(|| text.lines().rev().find(|l| !l.trim().is_empty()))
+        .map_or_else(
+            || "its report failed without a message".to_string(),
+            |l| l.trim_start_matches("clearsight: error: ").to_string(),
+        )
+}
+
+fn report_line(row: &SiteRow, o: &Outcome, k: usize, n: usize, ctx: &SiteRun) {
+    let dir = ctx.out.join(&row.name);
+    match o {
+        Outcome::Done(s) => outln!(
+            "done     [{k}/{n}] {} in {s:.1} s: {}",
+            row.name,
+            dir.display()
+        ),
+        Outcome::Skipped => outln!(
+            "skipped  [{k}/{n}] {}: its outputs and inputs verify",
+            row.name
+        ),
+        Outcome::Failed(why) => outln!("FAILED   [{k}/{n}] {}: {why}", row.name),
+    }
+}
+
+fn write_status(
+    batch_dir: &Path,
+    shard: Shard,
+    mine: &[&SiteRow],
+    results: &[Option<Outcome>],
+) -> anyhow::Result<()> {
+    let sites: Vec<Value> = mine
+        .iter()
+        .zip(results)
+        .map(|(r, o)| {
+            let (status, detail) = match o {
+                Some(Outcome::Done(s)) => ("done", json!(s)),
+                Some(Outcome::Skipped) => ("skipped", Value::Null),
+                Some(Outcome::Failed(w)) => ("failed", json!(w)),
+                None => ("not run", Value::Null),
+            };
+            json!({"site": r.name, "line": r.line, "status": status, "detail": detail})
+        })
+        .collect();
+    let status = json!({
+        "shard": shard.index,
+        "shards": shard.count,
+        "finished": clearsight::io::provenance::timestamp(),
+        "sites": sites,
+    });
+    let path = batch_dir.join(format!("status-{}-of-{}.json", shard.index, shard.count));
+    write_atomic(
+        &path,
+        (serde_json::to_string_pretty(&status)? + "\n").as_bytes(),
+    )?;
+    Ok(())
+}
