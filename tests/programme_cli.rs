@@ -1,0 +1,540 @@
+//! `clearsight batch` and `clearsight programme` end to end on simulated sites: every
+//! site run once, resumed, sharded and interrupted; the programme's ranking and pooled
+//! recall checked against each site's own files; tampered, mixed and foreign folders
+//! refused.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{clearsight, fails, ok};
+use gdal::vector::LayerAccess;
+use serde_json::Value;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+        .unwrap()
+}
+
+/// Simulates sites `sim1…simN` (20 m, 2 cm) in `dir`, a detector that departs from its
+/// curve as field detectors do.
+fn simulate(dir: &Path, n: u32) {
+    for seed in 1..=n {
+        ok(&[
+            "simulate",
+            "-q",
+            "--seed",
+            &seed.to_string(),
+            "--size-m",
+            "20",
+            "--gsd",
+            "0.02",
+            "--field-departure",
+            "-o",
+            s(&dir.join(format!("sim{seed}"))),
+        ]);
+    }
+}
+
+/// A site list of `names` over `sim1…`, with truth on every site.
+fn site_list(dir: &Path, names: &[&str]) -> PathBuf {
+    let mut text = String::from("name,dsm,detections,zones,truth\n");
+    for (i, n) in names.iter().enumerate() {
+        let sim = format!("sim{}", i + 1);
+        text.push_str(&format!(
+            "{n},{sim}/dsm.tif,{sim}/detections.geojson,{sim}/zones.geojson,{sim}/truth.geojson\n"
+        ));
+    }
+    let p = dir.join("sites.csv");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(args: &[&str]) -> (Option<i32>, String, String) {
+    let o = clearsight(args);
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Every file under `dir`, recursively, relative names.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().display().to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn batch_runs_every_site_resumes_and_reports_the_failing_one() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), 3);
+    let csv = site_list(dir.path(), &["alpha", "beta", "gamma"]);
+    let mut text = std::fs::read_to_string(&csv).unwrap();
+    text.push_str("delta,sim9/dsm.tif,sim1/detections.geojson,,\n");
+    std::fs::write(&csv, text).unwrap();
+    let out = dir.path().join("out");
+    let (code, stdout, stderr) = run(&["batch", s(&csv), "-o", s(&out), "--jobs", "2"]);
+    assert_eq!(
+        code,
+        Some(1),
+        "one site failed: exit status 1\n{stdout}\n{stderr}"
+    );
+    assert!(
+        stdout.contains("FAILED")
+            && stdout.contains("delta: line 5: column dsm: no such file sim9/dsm.tif"),
+        "{stdout}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    for site in ["alpha", "beta", "gamma"] {
+        ok(&["verify", s(&out.join(site))]);
+    }
+    assert!(
+        !out.join("delta").exists(),
+        "a failed site leaves no folder"
+    );
+
+    // The batch's report is the report: same figures as running it by hand.
+    let by_hand = dir.path().join("by-hand");
+    let sim = dir.path().join("sim2");
+    ok(&[
+        "report",
+        "-q",
+        "--dsm",
+        s(&sim.join("dsm.tif")),
+        "--detections",
+        s(&sim.join("detections.geojson")),
+        "--zones",
+        s(&sim.join("zones.geojson")),
+        "--truth",
+        s(&sim.join("truth.geojson")),
+        "--site",
+        "beta",
+        "-o",
+        s(&by_hand),
+    ]);
+    assert_eq!(
+        json(&out.join("beta/summary.json"))["zones"],
+        json(&by_hand.join("summary.json"))["zones"]
+    );
+
+    // Resumed: nothing to do for the sites that verify.
+    let (code, stdout, _) = run(&["batch", s(&csv), "-o", s(&out)]);
+    assert_eq!(code, Some(1));
+    assert_eq!(stdout.matches("skipped").count(), 3, "{stdout}");
+    // A changed input re-runs its site only.
+    let truth = dir.path().join("sim2/truth.geojson");
+    let mut t = std::fs::read(&truth).unwrap();
+    t.extend_from_slice(b"\n");
+    std::fs::write(&truth, t).unwrap();
+    let (_, stdout, _) = run(&["batch", s(&csv), "-o", s(&out)]);
+    assert!(
+        stdout.contains("done     [") && stdout.contains("beta in"),
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches("skipped").count(), 2, "{stdout}");
+    // Other report options re-run every site, which the batch may replace.
+    let (_, stdout, _) = run(&["batch", s(&csv), "-o", s(&out), "--", "--min-score", "0.3"]);
+    assert_eq!(stdout.matches("done     [").count(), 3, "{stdout}");
+    assert_eq!(
+        json(&out.join("alpha/summary.json"))["parameters"]["min_score"],
+        0.3
+    );
+    let status = json(&out.join(".batch/status-1-of-1.json"));
+    assert_eq!(status["sites"].as_array().unwrap().len(), 4);
+    assert_eq!(status["sites"][3]["status"], "failed");
+}
+
+#[test]
+fn shards_run_each_site_once_and_refuse_to_overlap() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), 3);
+    let csv = site_list(dir.path(), &["a", "b", "c"]);
+    let out = dir.path().join("out");
+    let mut seen: Vec<String> = Vec::new();
+    for shard in ["1/2", "2/2"] {
+        ok(&["batch", s(&csv), "-o", s(&out), "--shard", shard]);
+        let status = json(&out.join(format!(".batch/status-{}-of-2.json", &shard[..1])));
+        for site in status["sites"].as_array().unwrap() {
+            assert_eq!(site["status"], "done");
+            seen.push(site["site"].as_str().unwrap().to_string());
+        }
+    }
+    seen.sort();
+    assert_eq!(seen, ["a", "b", "c"], "each site in exactly one shard");
+    let before = tree(&out);
+    let err = fails(&["batch", s(&csv), "-o", s(&out), "--shard", "1/3"]);
+    assert!(
+        err.contains("split into 2 shards") && err.contains("overlap"),
+        "{err}"
+    );
+    // A changed site list would move sites between shards.
+    let csv2 = site_list(dir.path(), &["a", "x", "c"]);
+    let err = fails(&["batch", s(&csv2), "-o", s(&out), "--shard", "2/2"]);
+    assert!(err.contains("site list changed"), "{err}");
+    assert_eq!(tree(&out), before, "a refused shard writes nothing");
+    for bad in ["0/2", "3/2", "2", "a/b"] {
+        let (code, _, err) = run(&["batch", s(&csv), "-o", s(&out), "--shard", bad]);
+        assert_ne!(code, Some(0), "--shard {bad}");
+        assert!(err.contains("1 ≤ I ≤ N"), "{bad}: {err}");
+    }
+}
+
+#[test]
+fn bad_site_lists_and_options_are_refused_before_any_site_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let csv = dir.path().join("sites.csv");
+    std::fs::write(
+        &csv,
+        "name,dsm,detections\nnorth,a.tif,a.geojson\nNorth,b.tif,b.geojson\n",
+    )
+    .unwrap();
+    let err = fails(&["batch", s(&csv), "-o", s(&out)]);
+    assert!(err.contains("line 3") && err.contains("repeats"), "{err}");
+    std::fs::write(&csv, "name,dsm,detections\nup/down,a.tif,a.geojson\n").unwrap();
+    let err = fails(&["batch", s(&csv), "-o", s(&out)]);
+    assert!(
+        err.contains("column 'name'") && err.contains("path separator"),
+        "{err}"
+    );
+    std::fs::write(
+        &csv,
+        "name,dsm,detections,weather\nn,a.tif,a.geojson,rain\n",
+    )
+    .unwrap();
+    let err = fails(&["batch", s(&csv), "-o", s(&out)]);
+    assert!(err.contains("unknown column 'weather'"), "{err}");
+    std::fs::write(&csv, "name,dsm,detections\nn,a.tif,a.geojson\n").unwrap();
+    let err = fails(&["batch", s(&csv), "-o", s(&out), "--", "--dsm=x.tif"]);
+    assert!(err.contains("comes from the site list"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    let err = fails(&["batch", s(&dir.path().join("none.csv")), "-o", s(&out)]);
+    assert!(err.contains("none.csv"), "{err}");
+}
+
+#[test]
+fn an_interrupted_batch_stops_its_sites_and_leaves_no_partial_file() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), 2);
+    let csv = site_list(dir.path(), &["a", "b"]);
+    let out = dir.path().join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_clearsight"))
+        .args(["batch", s(&csv), "-o", s(&out), "--jobs", "2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until a site's report has a temporary output: the batch is mid-site.
+    let start = Instant::now();
+    while !tree(&out).iter().any(|n| n.contains(".partial-")) {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no temporary file appeared"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "finished too early");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(143),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let left = tree(&out);
+    assert!(!left.iter().any(|n| n.contains(".partial-")), "{left:?}");
+    // No site's process outlives the batch: nothing appears afterwards.
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(tree(&out), left);
+    // And the batch resumes to completion.
+    ok(&["batch", s(&csv), "-o", s(&out)]);
+    ok(&["verify", s(&out.join("b"))]);
+}
+
+/// Three report folders from `sim1…sim3` (truth on each), by batch.
+fn three_reports(dir: &Path) -> PathBuf {
+    simulate(dir, 3);
+    let csv = site_list(dir, &["north", "east", "south"]);
+    let out = dir.join("reports");
+    ok(&["batch", s(&csv), "-o", s(&out)]);
+    out
+}
+
+/// Expected remaining per ha from a zone's report properties, independently of the
+/// programme's reader (none of these sites is calibrated).
+fn per_ha(p: &Value) -> f64 {
+    match p["expected_undetected_per_area"].as_f64() {
+        Some(u) => u.max(0.0) / (p["area_m2"].as_f64().unwrap() / 1e4),
+        None => f64::INFINITY,
+    }
+}
+
+#[test]
+fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
+    let dir = tempfile::tempdir().unwrap();
+    let reports = three_reports(dir.path());
+    let out = dir.path().join("programme");
+    let sites: Vec<PathBuf> = ["north", "east", "south"]
+        .iter()
+        .map(|n| reports.join(n))
+        .collect();
+    let mut args = vec![
+        "programme",
+        "-q",
+        "-o",
+        s(&out),
+        "--title",
+        "Test <programme>",
+    ];
+    args.extend(sites.iter().map(|p| s(p)));
+    ok(&args);
+    ok(&["verify", s(&out)]);
+    let summary = json(&out.join("summary.json"));
+    let zones = summary["zones"].as_array().unwrap();
+
+    // Every zone of every site, in descending remaining per ha.
+    let mut expected: Vec<(String, String, f64)> = Vec::new();
+    for (site, dir) in ["north", "east", "south"].iter().zip(&sites) {
+        for f in json(&dir.join("zones.geojson"))["features"]
+            .as_array()
+            .unwrap()
+        {
+            let p = &f["properties"];
+            expected.push((
+                site.to_string(),
+                p["name"].as_str().unwrap().into(),
+                per_ha(p),
+            ));
+        }
+    }
+    assert_eq!(zones.len(), expected.len());
+    let got: Vec<(String, String, f64)> = zones
+        .iter()
+        .map(|z| {
+            let e = expected
+                .iter()
+                .find(|e| e.0 == z["site"] && e.1 == z["zone"])
+                .unwrap_or_else(|| panic!("unknown zone {z}"));
+            e.clone()
+        })
+        .collect();
+    for w in got.windows(2) {
+        assert!(w[0].2 >= w[1].2, "not in descending order: {w:?}");
+    }
+    for (rank, z) in zones.iter().enumerate() {
+        assert_eq!(z["programme_rank"], rank + 1);
+        let e = &got[rank];
+        if e.2.is_finite() {
+            assert!((z["remaining_per_ha"].as_f64().unwrap() - e.2).abs() <= 1e-9 * e.2.max(1.0));
+            assert!(z["remaining_per_ha_hi"].as_f64().unwrap() >= e.2 - 1e-9);
+        }
+    }
+
+    // Pooled recall: every used truth item with a prediction, counted directly.
+    let (mut n, mut found) = (0, 0);
+    for dir in &sites {
+        for t in json(&dir.join("summary.json"))["qa"]["truth"]
+            .as_array()
+            .unwrap()
+        {
+            if t["status"] == "used" && t["predicted"].is_number() {
+                n += 1;
+                found += usize::from(t["found"] == true);
+            }
+        }
+    }
+    let pooled = &summary["pooled_field_recall"]["pooled"];
+    assert_eq!(pooled["n_items"], n);
+    assert_eq!(pooled["n_found"], found);
+    assert!((pooled["recall"].as_f64().unwrap() - found as f64 / n as f64).abs() < 1e-12);
+
+    // The GeoPackage holds every zone in WGS84.
+    let ds = gdal::Dataset::open(out.join("zones.gpkg")).unwrap();
+    let layer = ds.layer_by_name("zones").unwrap();
+    assert_eq!(layer.feature_count() as usize, zones.len());
+    assert_eq!(layer.spatial_ref().unwrap().auth_code().unwrap(), 4326);
+
+    // The page links each site's report, and escapes the title.
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("Test &#60;programme&#62;") || html.contains("Test &lt;programme&gt;"));
+    for site in ["north", "east", "south"] {
+        let link = format!("../reports/{site}/report.html");
+        assert!(html.contains(&format!("href=\"{link}\"")), "{link}");
+        assert!(out.join(&link).is_file());
+    }
+
+    // The same programme whatever order the folders come in, or given as the batch's folder.
+    let again = dir.path().join("again");
+    let mut args = vec!["programme", "-q", "-o", s(&again)];
+    args.extend(sites.iter().rev().map(|p| s(p)));
+    ok(&args);
+    let rank = |v: &Value| -> Vec<(Value, Value)> {
+        v["zones"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|z| (z["site"].clone(), z["zone"].clone()))
+            .collect()
+    };
+    assert_eq!(rank(&json(&again.join("summary.json"))), rank(&summary));
+    let whole = dir.path().join("whole");
+    ok(&["programme", "-q", "-o", s(&whole), s(&reports)]);
+    assert_eq!(rank(&json(&whole.join("summary.json"))), rank(&summary));
+
+    // In a browser: the zone table shows every zone, and nothing is fetched.
+    let chromium = common::chromium::find().expect(
+        "headless Chromium is needed for this test: run .ci/setup (apt-get install chromium)",
+    );
+    let dom = common::chromium::dump_dom(
+        chromium,
+        &out.join("index.html"),
+        dir.path(),
+        "dom",
+        "1200,2000",
+    );
+    let table = &dom[dom.find("id=\"zones\"").unwrap()..dom.find("id=\"map\"").unwrap()];
+    assert_eq!(
+        table.matches("<tr>").count(),
+        zones.len() + 1,
+        "header and one row per zone"
+    );
+    let (png, urls) = common::chromium::render(
+        chromium,
+        &out.join("index.html"),
+        dir.path(),
+        "shot",
+        "1200,2400",
+    );
+    assert!(png.starts_with(b"\x89PNG"));
+    let external: Vec<&String> = urls
+        .iter()
+        .filter(|u| !u.starts_with("file://") && !u.starts_with("data:"))
+        .collect();
+    assert!(external.is_empty(), "requests left the page: {external:?}");
+}
+
+#[test]
+fn programme_refuses_tampered_mixed_and_foreign_folders() {
+    let dir = tempfile::tempdir().unwrap();
+    let reports = three_reports(dir.path());
+    let out = dir.path().join("programme");
+
+    // A figure edited after the report was written.
+    let summary = reports.join("east/summary.json");
+    let text = std::fs::read_to_string(&summary).unwrap();
+    std::fs::write(
+        &summary,
+        text.replacen("\"n_found\": ", "\"n_found\": 1", 1),
+    )
+    .unwrap();
+    let err = fails(&["programme", "-o", s(&out), s(&reports)]);
+    assert!(
+        err.contains("east") && err.contains("summary.json (changed)"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written");
+    ok(&[
+        "programme",
+        "-q",
+        "--exclude-failing",
+        "-o",
+        s(&out),
+        s(&reports),
+    ]);
+    let p = json(&out.join("summary.json"));
+    assert_eq!(p["sites"].as_array().unwrap().len(), 2);
+    assert!(p["excluded"][0]["folder"]
+        .as_str()
+        .unwrap()
+        .ends_with("east"));
+    assert!(std::fs::read_to_string(out.join("index.html"))
+        .unwrap()
+        .contains("Left out"));
+    std::fs::write(&summary, text).unwrap();
+
+    // Another recall model on one site.
+    let sim = dir.path().join("sim3");
+    let model = common::root().join("samples/recall-model.toml");
+    let other = dir.path().join("other-model");
+    ok(&[
+        "report",
+        "-q",
+        "--dsm",
+        s(&sim.join("dsm.tif")),
+        "--detections",
+        s(&sim.join("detections.geojson")),
+        "--zones",
+        s(&sim.join("zones.geojson")),
+        "--model",
+        s(&model),
+        "-o",
+        s(&other),
+    ]);
+    let mixed = dir.path().join("mixed");
+    let err = fails(&[
+        "programme",
+        "-o",
+        s(&mixed),
+        s(&reports.join("north")),
+        s(&other),
+    ]);
+    assert!(
+        err.contains("different recall models") && err.contains("--allow-mixed-models"),
+        "{err}"
+    );
+    ok(&[
+        "programme",
+        "-q",
+        "--allow-mixed-models",
+        "-o",
+        s(&mixed),
+        s(&reports.join("north")),
+        s(&other),
+    ]);
+    let w = json(&mixed.join("summary.json"))["warnings"].to_string();
+    assert!(w.contains("different recall models"), "{w}");
+
+    // A folder that is not a report, one given twice, and the output inside a site.
+    let err = fails(&[
+        "programme",
+        "-o",
+        s(&dir.path().join("p2")),
+        s(&dir.path().join("sim1")),
+    ]);
+    assert!(err.contains("not a report folder"), "{err}");
+    let north = reports.join("north");
+    let err = fails(&[
+        "programme",
+        "-o",
+        s(&dir.path().join("p3")),
+        s(&north),
+        s(&north),
+    ]);
+    assert!(err.contains("same folder"), "{err}");
+    let err = fails(&["programme", "-o", s(&north), s(&north)]);
+    assert!(err.contains("its own folder"), "{err}");
+}
