@@ -23,9 +23,11 @@ from pathlib import Path
 
 
 def digests(folder: Path) -> dict:
+    """SHA-256 of every output under `folder` (a batch's own records in .batch/, its logs
+    and status, are not outputs)."""
     out = {}
     for p in sorted(folder.rglob("*")):
-        if p.is_file():
+        if p.is_file() and ".batch" not in p.relative_to(folder).parts:
             out[str(p.relative_to(folder))] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out
 
@@ -74,11 +76,28 @@ def main() -> int:
                                             f("tiles/images"), "--ortho", f("ortho.tif"),
                                             "--zones", f("zones.geojson"), "--truth",
                                             f("truth.geojson"), "--bagit", "-o", str(o)]),
+        # Two sites; the batch's records are removed before each run (see `fresh`) so
+        # that every run reports its sites again rather than skipping them.
+        "batch": (work / "batch", lambda o: [cs, "-q", "--force", "batch", str(work / "sites.csv"),
+                                             "--jobs", "2", "-o", str(o)]),
+        "programme": (work / "prog", lambda o: [cs, "-q", "--force", "programme",
+                                                str(work / "batch"), "-o", str(o)]),
     }
+    (work / "sites.csv").write_text(
+        "name,dsm,detections,zones,truth\n"
+        "a,site/dsm.tif,site/detections.geojson,site/zones.geojson,site/truth.geojson\n"
+        "b,site/dsm.tif,site/detections.geojson,,site/truth.geojson\n")
+
+    def fresh(name: str, out: Path) -> None:
+        if name == "batch":
+            for r in (out / ".batch" / "sites").glob("*.json"):
+                r.unlink()
+
     # Earlier outputs, and how long each command takes when left alone.
     full = {}
     for name, (out, cmd) in commands.items():
         out.mkdir(parents=True, exist_ok=True)
+        fresh(name, out)
         t = time.monotonic()
         subprocess.run(cmd(out), check=True)
         full[name] = time.monotonic() - t
@@ -92,6 +111,7 @@ def main() -> int:
             out, cmd = commands[name]
             sig = rng.choice([signal.SIGINT, signal.SIGTERM])
             delay = rng.uniform(0.0, 1.1 * full[name])
+            fresh(name, out)
             p = subprocess.Popen(cmd(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             time.sleep(delay)
             # Before main() installs its handler (the dynamic loader is still mapping

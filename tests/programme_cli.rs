@@ -170,8 +170,23 @@ fn shards_run_each_site_once_and_refuse_to_overlap() {
     let csv = site_list(dir.path(), &["a", "b", "c"]);
     let out = dir.path().join("out");
     let mut seen: Vec<String> = Vec::new();
+    // Both shards at once, as a job array starts them.
+    let shards: Vec<std::process::Child> = ["1/2", "2/2"]
+        .iter()
+        .map(|shard| {
+            Command::new(env!("CARGO_BIN_EXE_clearsight"))
+                .args(["-q", "batch", s(&csv), "-o", s(&out), "--shard", shard])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for c in shards {
+        let o = c.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
     for shard in ["1/2", "2/2"] {
-        ok(&["batch", s(&csv), "-o", s(&out), "--shard", shard]);
         let status = json(&out.join(format!(".batch/status-{}-of-2.json", &shard[..1])));
         for site in status["sites"].as_array().unwrap() {
             assert_eq!(site["status"], "done");
@@ -401,9 +416,35 @@ fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
             .collect()
     };
     assert_eq!(rank(&json(&again.join("summary.json"))), rank(&summary));
+    // Given as the batch's folder, and signed: the standard minisign tool verifies it.
     let whole = dir.path().join("whole");
-    ok(&["programme", "-q", "-o", s(&whole), s(&reports)]);
+    let key = dir.path().join("team.key");
+    ok(&["keygen", "-q", "-o", s(&key)]);
+    ok(&[
+        "programme",
+        "-q",
+        "--sign",
+        s(&key),
+        "-o",
+        s(&whole),
+        s(&reports),
+    ]);
     assert_eq!(rank(&json(&whole.join("summary.json"))), rank(&summary));
+    ok(&["verify", s(&whole), "--pubkey", &format!("{}.pub", s(&key))]);
+    let minisign = Command::new("minisign")
+        .args([
+            "-Vm",
+            s(&whole.join("manifest.json")),
+            "-p",
+            &format!("{}.pub", s(&key)),
+        ])
+        .output()
+        .expect("minisign is needed for this test: run .ci/setup (apt-get install minisign)");
+    assert!(
+        minisign.status.success(),
+        "{}",
+        String::from_utf8_lossy(&minisign.stderr)
+    );
 
     // In a browser: the zone table shows every zone, and nothing is fetched.
     let chromium = common::chromium::find().expect(
@@ -537,4 +578,17 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
     assert!(err.contains("same folder"), "{err}");
     let err = fails(&["programme", "-o", s(&north), s(&north)]);
     assert!(err.contains("its own folder"), "{err}");
+    // A programme is not a site: not when given, nor inside the batch's folder it pools.
+    let inside = reports.join("programme");
+    ok(&["programme", "-q", "-o", s(&inside), s(&reports)]);
+    ok(&["programme", "-q", "--force", "-o", s(&inside), s(&reports)]);
+    assert_eq!(
+        json(&inside.join("summary.json"))["sites"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    let err = fails(&["programme", "-o", s(&dir.path().join("p4")), s(&inside)]);
+    assert!(err.contains("not a report's summary"), "{err}");
 }

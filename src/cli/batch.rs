@@ -236,18 +236,15 @@ fn check_plan(batch_dir: &Path, rows: &[SiteRow], shard: Shard) -> anyhow::Resul
     let plan = json!({"shards": shard.count, "sites": names});
     let text = serde_json::to_string_pretty(&plan)? + "\n";
     if shard.count > 1 {
-        // The first shard to start records the plan; the others must agree with it.
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&path)
-        {
-            Ok(mut f) => {
-                use std::io::Write;
-                f.write_all(text.as_bytes())
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-                return Ok(());
-            }
+        // The first shard to start records the plan, whole: written aside, then linked
+        // into place, which fails when another shard was first. The others must agree.
+        let aside = batch_dir.join(format!(".plan-{}.json", std::process::id()));
+        std::fs::write(&aside, &text)
+            .with_context(|| format!("cannot write {}", aside.display()))?;
+        let linked = std::fs::hard_link(&aside, &path);
+        let _ = std::fs::remove_file(&aside);
+        match linked {
+            Ok(()) => return Ok(()),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
             Err(e) => bail!("cannot write {}: {e}", path.display()),
         }

@@ -100,7 +100,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         bail!("--window 0: give the number of reference items per rolling window, e.g. 30");
     }
     a.signing.key()?;
-    let folders = report_folders(&a.dirs);
+    let mut folders = report_folders(&a.dirs);
+    // A programme written inside a batch's folder is not one of its sites.
+    folders.retain(|f| a.dirs.contains(f) || !same_file(f, &a.output));
     for (i, f) in folders.iter().enumerate() {
         if let Some(g) = folders[..i].iter().find(|g| same_file(g, f)) {
             bail!(
@@ -264,14 +266,24 @@ fn assemble(
     for f in &folders {
         *count.entry(f.site.as_str()).or_default() += 1;
     }
+    // Sites sharing a name are told apart by their folder's name (its path if that too
+    // is shared).
+    let folder_name = |f: &SiteFolder| {
+        f.given.file_name().map_or_else(
+            || f.given.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    let mut named: BTreeMap<String, usize> = BTreeMap::new();
+    for f in &folders {
+        *named.entry(folder_name(f)).or_default() += 1;
+    }
     let keys: Vec<String> = folders
         .iter()
-        .map(|f| {
-            if count[f.site.as_str()] > 1 {
-                format!("{} ({})", f.site, f.given.display())
-            } else {
-                f.site.clone()
-            }
+        .map(|f| match (count[f.site.as_str()], named[&folder_name(f)]) {
+            (1, _) => f.site.clone(),
+            (_, 1) => format!("{} ({})", f.site, folder_name(f)),
+            _ => format!("{} ({})", f.site, f.given.display()),
         })
         .collect();
     let sites: Vec<Site> = folders
@@ -327,19 +339,34 @@ fn assemble(
     if estimators.contains(&Estimator::Calibrated) && estimators.contains(&Estimator::PerArea) {
         warnings.push("some zones' figures are field-calibrated and others are the map's own per-area figures: the uncalibrated ones are likely too low where field recall runs below prediction".into());
     }
-    for (k, &i) in with_truth.iter().enumerate() {
-        if let Some(r) = &recall.sites[k] {
-            if r.below_prediction {
-                warnings.push(format!(
-                    "{}: field recall {:.0} % (95 % {:.0}–{:.0} %) is below the predicted {:.0} %: its remaining-items figures are likely too low; calibrate the model with this site's truth (`clearsight calibrate --field`)",
-                    sites[i].key,
-                    100.0 * r.recall,
-                    100.0 * r.recall_95.lower,
-                    100.0 * r.recall_95.upper,
-                    100.0 * r.mean_predicted
-                ));
+    let low: Vec<String> = with_truth
+        .iter()
+        .zip(&recall.sites)
+        .filter_map(|(&i, r)| {
+            let r = r.as_ref().filter(|r| r.below_prediction)?;
+            Some(format!(
+                "{} ({:.0} %, 95 % {:.0}–{:.0} %, against {:.0} %)",
+                sites[i].key,
+                100.0 * r.recall,
+                100.0 * r.recall_95.lower,
+                100.0 * r.recall_95.upper,
+                100.0 * r.mean_predicted
+            ))
+        })
+        .collect();
+    if !low.is_empty() {
+        let shown = low.len().min(10);
+        warnings.push(format!(
+            "{} of {} sites with truth found fewer reference items than the map predicted, beyond chance: {}{}. Their remaining-items figures are likely too low; calibrate the model with their truth (`clearsight calibrate --field`)",
+            low.len(),
+            with_truth.len(),
+            low[..shown].join("; "),
+            if low.len() > shown {
+                format!("; and {} more (the field recall table lists them)", low.len() - shown)
+            } else {
+                String::new()
             }
-        }
+        ));
     }
     Ok(Programme {
         sites,

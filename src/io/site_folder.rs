@@ -186,7 +186,10 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
         serde_json::from_slice(&bytes).map_err(|e| unreadable(name, format!("not JSON: {e}")))
     };
     let summary = read_json("summary.json")?;
-    if summary["tool"] != "clearsight" || !summary["zones"].is_array() {
+    if summary["tool"] != "clearsight"
+        || !summary["zones"].is_array()
+        || !summary["site_figures"].is_object()
+    {
         return Err(not_report("summary.json is not a report's summary"));
     }
     let zones =

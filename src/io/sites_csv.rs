@@ -6,7 +6,7 @@
 //! A site's name becomes its output folder, so names must be usable as one folder name
 //! and distinct (also when case is ignored, for case-insensitive file systems).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::io::outcomes::{open, TableError};
 
@@ -171,16 +171,11 @@ pub fn shard_of(index: usize, n: usize) -> usize {
     index % n + 1
 }
 
-/// Resolves a path of the list against its folder.
-pub fn resolve(base: &Path, p: &str) -> PathBuf {
-    base.join(p)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn write(dir: &Path, text: &str) -> PathBuf {
+    fn write(dir: &Path, text: &str) -> std::path::PathBuf {
         let p = dir.join("sites.csv");
         std::fs::write(&p, text).unwrap();
         p
