@@ -14,7 +14,7 @@ use serde_json::{json, Map, Value};
 use clearsight::io::gpkg::{stage_geopackage, VectorLayer};
 use clearsight::io::provenance::timestamp;
 use clearsight::io::site_folder::{read_site_folder, report_folders, FolderError, SiteFolder};
-use clearsight::io::targets::{check_targets, same_file};
+use clearsight::io::targets::{check_targets, file_id, same_file};
 use clearsight::io::vector::{stage_feature_collection, wgs84};
 use clearsight::programme::pool::{pooled_recall, PooledRecall, SiteItems};
 use clearsight::programme::zones::{clearance_order, Estimator, ZoneFigures};
@@ -103,8 +103,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut folders = report_folders(&a.dirs);
     // A programme written inside a batch's folder is not one of its sites.
     folders.retain(|f| a.dirs.contains(f) || !same_file(f, &a.output));
-    for (i, f) in folders.iter().enumerate() {
-        if let Some(g) = folders[..i].iter().find(|g| same_file(g, f)) {
+    let mut seen: std::collections::HashMap<(u64, u64), &PathBuf> = Default::default();
+    for f in &folders {
+        if let Some(g) = file_id(f).and_then(|id| seen.insert(id, f)) {
             bail!(
                 "{} and {} are the same folder: give each report folder once",
                 g.display(),

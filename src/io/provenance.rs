@@ -26,7 +26,10 @@ fn sha256_file_now(path: &Path) -> Result<String> {
     };
     let mut f = std::fs::File::open(path).map_err(io)?;
     let mut h = Context::new(&SHA256);
-    let mut buf = vec![0u8; 1 << 20];
+    // No bigger than the file: a manifest of many small files would otherwise zero a
+    // MiB for each.
+    let len = f.metadata().map_or(1 << 20, |m| m.len() + 1);
+    let mut buf = vec![0u8; len.clamp(4096, 1 << 20) as usize];
     loop {
         let n = f.read(&mut buf).map_err(io)?;
         if n == 0 {

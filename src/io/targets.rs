@@ -5,6 +5,13 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+/// The identity of an existing file or folder (device and inode), whatever path names
+/// it; `None` when it does not exist.
+pub fn file_id(p: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+}
+
 /// Whether two paths name the same existing file (same device and inode: symbolic and
 /// hard links count).
 pub fn same_file(a: &Path, b: &Path) -> bool {
