@@ -517,8 +517,56 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
         .contains("Left out"));
     std::fs::write(&summary, text).unwrap();
 
-    // Another recall model on one site.
+    // A report kept in its own CRS (--native-crs): its zones come back in WGS84, where
+    // the WGS84 report of the same site has them.
     let sim = dir.path().join("sim3");
+    let native = dir.path().join("native");
+    ok(&[
+        "report",
+        "-q",
+        "--native-crs",
+        "--dsm",
+        s(&sim.join("dsm.tif")),
+        "--detections",
+        s(&sim.join("detections.geojson")),
+        "--zones",
+        s(&sim.join("zones.geojson")),
+        "--truth",
+        s(&sim.join("truth.geojson")),
+        "--site",
+        "south",
+        "-o",
+        s(&native),
+    ]);
+    assert!(json(&native.join("zones.geojson"))["crs"].is_object());
+    let pn = dir.path().join("p-native");
+    ok(&["programme", "-q", "-o", s(&pn), s(&native)]);
+    let pw = dir.path().join("p-wgs84");
+    ok(&["programme", "-q", "-o", s(&pw), s(&reports.join("south"))]);
+    let coords = |p: &Path| -> Vec<f64> {
+        let fc = json(&p.join("zones.geojson"));
+        let mut v = Vec::new();
+        fn walk(c: &Value, v: &mut Vec<f64>) {
+            match c {
+                Value::Number(n) => v.push(n.as_f64().unwrap()),
+                Value::Array(a) => a.iter().for_each(|x| walk(x, v)),
+                _ => {}
+            }
+        }
+        for f in fc["features"].as_array().unwrap() {
+            walk(&f["geometry"]["coordinates"], &mut v);
+        }
+        v
+    };
+    let (a, b) = (coords(&pn), coords(&pw));
+    assert_eq!(a.len(), b.len());
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9),
+        "native vs WGS84 zones differ"
+    );
+    assert!(b.iter().all(|v| v.abs() <= 180.0), "longitude/latitude");
+
+    // Another recall model on one site.
     let model = common::root().join("samples/recall-model.toml");
     let other = dir.path().join("other-model");
     ok(&[
