@@ -49,8 +49,12 @@ pub fn zone_features(
     project: Project,
 ) -> Result<Vec<Value>> {
     let mut out = Vec::with_capacity(results.len());
+    // By id in a map: a linear search per result is quadratic in the zones (10⁴ zones
+    // made it a seventh of a report's time).
+    let by_id: std::collections::HashMap<&str, &Zone> =
+        zones.iter().rev().map(|z| (z.id.as_str(), z)).collect();
     for r in results {
-        let Some(z) = zones.iter().find(|z| z.id == r.id) else {
+        let Some(z) = by_id.get(r.id.as_str()) else {
             continue;
         };
         let mut polys = Vec::new();

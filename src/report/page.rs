@@ -231,11 +231,13 @@ pub struct MapInput<'a> {
 fn map(a: &SiteAnalysis, m: &MapInput) -> String {
     let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
     let uri = data_uri(&png);
+    let by_id: std::collections::HashMap<&str, &Zone> =
+        m.zones.iter().rev().map(|z| (z.id.as_str(), z)).collect();
     let zones = a
         .zones
         .iter()
         .filter_map(|r| {
-            let z = m.zones.iter().find(|z| z.id == r.id)?;
+            let z = by_id.get(r.id.as_str())?;
             Some(MapZone {
                 polygons: &z.polygons,
                 label: r.rank.to_string(),
