@@ -136,8 +136,16 @@ fn batch_runs_every_site_resumes_and_reports_the_failing_one() {
         json(&by_hand.join("summary.json"))["zones"]
     );
 
-    // Resumed: nothing to do for the sites that verify.
-    let (code, stdout, _) = run(&["batch", s(&csv), "-o", s(&out)]);
+    // A programme over the batch names the site that failed instead of leaving it out.
+    let err = fails(&["programme", "-o", s(&dir.path().join("p")), s(&out)]);
+    assert!(
+        err.contains("delta") && err.contains("no manifest.json"),
+        "{err}"
+    );
+
+    // Resumed: nothing to do for the sites that verify, however OUT is spelled.
+    let out_again = dir.path().join(".").join("out");
+    let (code, stdout, _) = run(&["batch", s(&csv), "-o", s(&out_again)]);
     assert_eq!(code, Some(1));
     assert_eq!(stdout.matches("skipped").count(), 3, "{stdout}");
     // A changed input re-runs its site only.
@@ -195,6 +203,15 @@ fn shards_run_each_site_once_and_refuse_to_overlap() {
     }
     seen.sort();
     assert_eq!(seen, ["a", "b", "c"], "each site in exactly one shard");
+    // An appended row keeps every earlier row in its shard: accepted.
+    let mut text = std::fs::read_to_string(&csv).unwrap();
+    text.push_str("d,sim1/dsm.tif,sim1/detections.geojson,,\n");
+    std::fs::write(&csv, text).unwrap();
+    ok(&["batch", "-q", s(&csv), "-o", s(&out), "--shard", "2/2"]);
+    assert!(
+        out.join("d/manifest.json").is_file(),
+        "row 4 falls to shard 2"
+    );
     let before = tree(&out);
     let err = fails(&["batch", s(&csv), "-o", s(&out), "--shard", "1/3"]);
     assert!(
@@ -202,7 +219,7 @@ fn shards_run_each_site_once_and_refuse_to_overlap() {
         "{err}"
     );
     // A changed site list would move sites between shards.
-    let csv2 = site_list(dir.path(), &["a", "x", "c"]);
+    let csv2 = site_list(dir.path(), &["a", "x", "c", "d"]);
     let err = fails(&["batch", s(&csv2), "-o", s(&out), "--shard", "2/2"]);
     assert!(err.contains("site list changed"), "{err}");
     assert_eq!(tree(&out), before, "a refused shard writes nothing");
@@ -623,9 +640,36 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
         s(&north),
         s(&north),
     ]);
-    assert!(err.contains("same folder"), "{err}");
+    assert!(err.contains("same report"), "{err}");
     let err = fails(&["programme", "-o", s(&north), s(&north)]);
     assert!(err.contains("its own folder"), "{err}");
+    let err = fails(&["programme", "-o", s(&north), s(&reports.join("east"))]);
+    assert!(
+        err.contains("a site's manifest") || err.contains("exists"),
+        "{err}"
+    );
+    // A bag and its data/ folder are one bundle.
+    let bag = dir.path().join("bag");
+    ok(&[
+        "report",
+        "-q",
+        "--bagit",
+        "--dsm",
+        s(&sim.join("dsm.tif")),
+        "--detections",
+        s(&sim.join("detections.geojson")),
+        "-o",
+        s(&bag),
+    ]);
+    let err = fails(&[
+        "programme",
+        "-o",
+        s(&dir.path().join("p5")),
+        s(&bag),
+        s(&bag.join("data")),
+    ]);
+    assert!(err.contains("same report"), "{err}");
+    ok(&["programme", "-q", "-o", s(&dir.path().join("p6")), s(&bag)]);
     // A programme is not a site: not when given, nor inside the batch's folder it pools.
     let inside = reports.join("programme");
     ok(&["programme", "-q", "-o", s(&inside), s(&reports)]);

@@ -75,7 +75,11 @@ impl std::str::FromStr for Shard {
 }
 
 /// The report options the CSV's columns set, which `-- …` may not repeat.
-const FROM_CSV: [&str; 13] = [
+const FROM_CSV: [&str; 17] = [
+    "--coco-images",
+    "--names",
+    "--images-crs",
+    "--band",
     "--dsm",
     "--detectability",
     "--detections",
@@ -122,6 +126,12 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     for arg in &a.report_args {
         let name = arg.split('=').next().unwrap_or(arg);
+        // `-ox` is `-o x` to the parser.
+        let name = if name.starts_with("-o") && !name.starts_with("--") {
+            "-o"
+        } else {
+            name
+        };
         if FROM_CSV.contains(&name) {
             bail!("-- {arg}: each site's {name} comes from the site list (or the batch); leave it out of the report options");
         }
@@ -263,6 +273,15 @@ fn check_plan(batch_dir: &Path, rows: &[SiteRow], shard: Shard) -> anyhow::Resul
                     path.display()
                 );
             }
+            let appended = old["sites"].as_array().is_some_and(|o| {
+                o.len() <= names.len() && o.iter().zip(&names).all(|(a, b)| a == b)
+            });
+            if appended && old_n == shard.count {
+                // Round robin keeps every earlier row in its shard: the new rows are
+                // simply more work for the shards they fall to.
+                write_atomic(&path, text.as_bytes())?;
+                return Ok(());
+            }
             if old["sites"] != plan["sites"] {
                 bail!(
                     "{}: the site list changed since the other shards started, so shards would overlap; finish with the list they used, or start a new -o folder (or remove {} once no shard runs)",
@@ -310,13 +329,22 @@ fn run_site(ctx: &SiteRun, row: &SiteRow) -> Outcome {
         .batch_dir
         .join("sites")
         .join(format!("{}.json", row.name));
-    let record = json!({"clearsight": env!("CARGO_PKG_VERSION"), "args": args});
+    // The output folder is left out: OUT spelled another way, or mounted elsewhere on
+    // another node, is the same site.
+    let recorded: Vec<&String> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, a)| *a != "-o" && !(*i > 0 && args[*i - 1] == "-o"))
+        .map(|(_, a)| a)
+        .collect();
+    let record = json!({"clearsight": env!("CARGO_PKG_VERSION"), "args": recorded});
     let previous: Option<Value> = std::fs::read(&record_path)
         .ok()
         .and_then(|b| serde_json::from_slice(&b).ok());
     let site_dir = ctx.out.join(&row.name);
     if previous.as_ref() == Some(&record)
         && verify_inputs_at(&site_dir, Some(&ctx.base)).is_ok_and(|v| v.is_intact())
+        && extras_present(&site_dir, &ctx.report_args)
     {
         return Outcome::Skipped;
     }
@@ -364,6 +392,23 @@ fn run_site(ctx: &SiteRun, row: &SiteRow) -> Outcome {
         )),
         Err(e) => Outcome::Failed(format!("cannot wait for its report: {e}")),
     }
+}
+
+/// Whether what the report options add beside the manifest is there: the signature
+/// with `--sign`, the bag's tag files with `--bagit` (the manifest does not list them).
+fn extras_present(site_dir: &Path, report_args: &[String]) -> bool {
+    let has = |o: &str| {
+        report_args
+            .iter()
+            .any(|a| a == o || a.starts_with(&format!("{o}=")))
+    };
+    let manifest = clearsight::io::manifest::manifest_path(site_dir);
+    let signed = !has("--sign") || manifest.with_file_name("manifest.json.minisig").is_file();
+    let bagged = !has("--bagit")
+        || clearsight::io::bagit::TAG_FILES
+            .iter()
+            .all(|t| site_dir.join(t).is_file());
+    signed && bagged
 }
 
 /// The last error line of a site's log.

@@ -103,11 +103,13 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut folders = report_folders(&a.dirs);
     // A programme written inside a batch's folder is not one of its sites.
     folders.retain(|f| a.dirs.contains(f) || !same_file(f, &a.output));
+    // The same bundle given twice (a bag and its data/ folder, say) would count twice.
     let mut seen: std::collections::HashMap<(u64, u64), &PathBuf> = Default::default();
     for f in &folders {
-        if let Some(g) = file_id(f).and_then(|id| seen.insert(id, f)) {
+        let bundle = clearsight::io::manifest::manifest_path(f);
+        if let Some(g) = file_id(&bundle).and_then(|id| seen.insert(id, f)) {
             bail!(
-                "{} and {} are the same folder: give each report folder once",
+                "{} and {} are the same report: give each report folder once",
                 g.display(),
                 f.display()
             );
@@ -232,6 +234,26 @@ fn model_warnings(sites: &[SiteFolder], allow: bool) -> anyhow::Result<Vec<Strin
             "{text}; their figures are ranked together as --allow-mixed-models asked, but do not compare like for like"
         ));
     }
+    let mut by_sha: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    for s in sites {
+        by_sha
+            .entry(s.manifest_sha256.as_str())
+            .or_default()
+            .push(s.given.display().to_string());
+    }
+    let copies: Vec<String> = by_sha
+        .values()
+        .filter(|v| v.len() > 1)
+        .map(|v| v.join(" = "))
+        .collect();
+    if !copies.is_empty() {
+        warnings.push(format!(
+            "{} bundles are given more than once, as copies with the same manifest ({}{}): their zones and reference items count once per copy",
+            copies.len(),
+            copies[..copies.len().min(3)].join("; "),
+            if copies.len() > 3 { "; …" } else { "" }
+        ));
+    }
     let mut versions: Vec<&str> = sites.iter().map(|s| s.manifest.version.as_str()).collect();
     versions.sort_unstable();
     versions.dedup();
@@ -292,7 +314,7 @@ fn assemble(
         .zip(keys)
         .map(|(folder, key)| {
             let rel_dir = relative(&folder.dir, &a.output);
-            let link = format!("{rel_dir}/report.html");
+            let link = clearsight::report::svg::url_path(&format!("{rel_dir}/report.html"));
             Site {
                 folder,
                 key,
@@ -339,6 +361,19 @@ fn assemble(
     };
     if estimators.contains(&Estimator::Calibrated) && estimators.contains(&Estimator::PerArea) {
         warnings.push("some zones' figures are field-calibrated and others are the map's own per-area figures: the uncalibrated ones are likely too low where field recall runs below prediction".into());
+    }
+    let half_seen: Vec<String> = tagged
+        .iter()
+        .filter(|(_, z)| z.imaged_fraction.is_some_and(|f| f < 0.5))
+        .map(|(i, z)| format!("{} · {}", sites[*i].key, z.name))
+        .collect();
+    if !half_seen.is_empty() {
+        warnings.push(format!(
+            "{} zones were imaged less than half ({}{}): their figures describe what was seen; where nothing was found there, read the upper end",
+            half_seen.len(),
+            half_seen[..half_seen.len().min(5)].join(", "),
+            if half_seen.len() > 5 { ", …" } else { "" }
+        ));
     }
     let low: Vec<String> = with_truth
         .iter()

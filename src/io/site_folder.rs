@@ -84,7 +84,8 @@ pub struct SiteFolder {
     pub manifest_sha256: String,
     /// The site's name in its report (the folder's name when the report gave none).
     pub site: String,
-    /// The recall model the report used, as its summary records it.
+    /// The recall model the report used and its field calibration, as its summary
+    /// records them: two sites compare like for like only when these are equal.
     pub model: Value,
     /// The model's detector description.
     pub detector: String,
@@ -98,14 +99,20 @@ pub struct SiteFolder {
     pub warnings: Vec<String>,
 }
 
-/// The report folders among `paths`: each path that holds a manifest, and for a folder
-/// without one (a `clearsight batch` output), its sub-folders that do, sorted by name.
-/// A path that is neither is kept, so that reading it names what is wrong.
+/// The report folders among `paths`: each path that holds a manifest; for a
+/// `clearsight batch` output, the folder of every site its plan lists (a site that
+/// failed or never ran is kept, so that reading it names what is missing); and for
+/// another folder without a manifest, its sub-folders that hold a report, sorted by
+/// name. A path that is none of these is kept, so that reading it names what is wrong.
 pub fn report_folders(paths: &[PathBuf]) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for p in paths {
         if !p.is_dir() || manifest_path(p).is_file() {
             out.push(p.clone());
+            continue;
+        }
+        if let Some(sites) = batch_sites(p) {
+            out.extend(sites.iter().map(|n| p.join(n)));
             continue;
         }
         let mut subs: Vec<PathBuf> = std::fs::read_dir(p)
@@ -114,11 +121,13 @@ pub fn report_folders(paths: &[PathBuf]) -> Vec<PathBuf> {
             .flatten()
             .map(|e| e.path())
             .filter(|s| {
+                let m = manifest_path(s);
                 s.is_dir()
                     && !s
                         .file_name()
                         .is_some_and(|n| n.to_string_lossy().starts_with('.'))
-                    && manifest_path(s).is_file()
+                    && m.is_file()
+                    && m.with_file_name("report.html").is_file()
             })
             .collect();
         subs.sort();
@@ -129,6 +138,17 @@ pub fn report_folders(paths: &[PathBuf]) -> Vec<PathBuf> {
         }
     }
     out
+}
+
+/// The site names of a batch output's plan (`.batch/plan.json`), when it has one.
+fn batch_sites(dir: &Path) -> Option<Vec<String>> {
+    let plan: Value =
+        serde_json::from_slice(&std::fs::read(dir.join(".batch/plan.json")).ok()?).ok()?;
+    plan["sites"]
+        .as_array()?
+        .iter()
+        .map(|n| n.as_str().map(str::to_string))
+        .collect()
 }
 
 /// Reads and verifies one report folder.
@@ -226,7 +246,10 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
             .as_str()
             .unwrap_or("unnamed detector")
             .to_string(),
-        model: summary["model"].clone(),
+        model: serde_json::json!({
+            "model": summary["model"],
+            "field_calibration": summary["field_calibration"],
+        }),
         totals,
         zones,
         qa,

@@ -63,7 +63,10 @@ impl SiteRow {
         }
         self.files.iter().find_map(|(c, p)| {
             let at = base.join(p);
-            (!at.exists()).then(|| {
+            if at.is_dir() {
+                return Some(format!("column {c}: {p} is a folder; give a file"));
+            }
+            (!at.is_file()).then(|| {
                 format!(
                     "column {c}: no such file {p} (looked for {}; paths are relative to the CSV's folder)",
                     at.display()
@@ -105,6 +108,20 @@ pub fn read_sites(path: &Path) -> Result<Vec<SiteRow>, TableError> {
         return Err(TableError::Read {
             path: path.to_path_buf(),
             message: format!("unknown column '{unknown}'; {HINT}"),
+        });
+    }
+    let names = header.names();
+    if let Some((i, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(TableError::Read {
+            path: path.to_path_buf(),
+            message: format!(
+                "column '{n}' appears twice (column {}); give each column once",
+                i + 1
+            ),
         });
     }
     let name_col = header.require(path, "name", HINT)?;
@@ -220,6 +237,11 @@ mod tests {
             .unwrap_err();
             assert!(e.to_string().contains("column 'name'"), "{bad}: {e}");
         }
+        let e = read_sites(&write(dir.path(), "name,dsm,dsm,detections\nx,a,b,c\n")).unwrap_err();
+        assert!(e.to_string().contains("'dsm' appears twice"), "{e}");
+        let rows = read_sites(&write(dir.path(), "name,dsm,detections\nx,.,a\n")).unwrap();
+        let p = rows[0].problem(dir.path()).unwrap();
+        assert!(p.contains("is a folder"), "{p}");
         let e = read_sites(&write(dir.path(), "name,dsm,detections\n")).unwrap_err();
         assert!(e.to_string().contains("no site rows"), "{e}");
     }

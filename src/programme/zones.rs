@@ -48,6 +48,8 @@ pub struct ZoneFigures {
     pub n_found: u64,
     /// Mean detectability of the reference class (0–1), when known.
     pub mean_detectability: Option<f64>,
+    /// Share of the zone imaged with a valid detectability (0–1), when known.
+    pub imaged_fraction: Option<f64>,
     /// Which estimate the figures are.
     pub estimator: Estimator,
     /// Expected items present but not found; `None` when no finite figure exists
@@ -118,6 +120,7 @@ impl ZoneFigures {
             });
         }
         let mean_detectability = number(p, "mean_detectability")?;
+        let imaged_fraction = number(p, "imaged_fraction")?;
         let cal = number(p, "calibrated_expected_undetected")?;
         let (estimator, remaining, interval) = match cal {
             Some(undetected) => {
@@ -146,6 +149,7 @@ impl ZoneFigures {
             area_m2,
             n_found: n_found as u64,
             mean_detectability,
+            imaged_fraction,
             estimator,
             remaining,
             interval,

@@ -54,6 +54,8 @@ pub struct ZoneRow {
     pub found: String,
     /// Mean detectability.
     pub detectability: String,
+    /// Share imaged.
+    pub imaged: String,
     /// Expected remaining items per ha.
     pub remaining_per_ha: String,
     /// 95 % interval per ha.

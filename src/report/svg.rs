@@ -17,6 +17,20 @@ pub fn esc(s: &str) -> String {
     out
 }
 
+/// A relative file path as a URL path: every byte but the unreserved ones and `/`
+/// percent-encoded, so that a folder named `s#1?x` or `50%` links to itself.
+pub fn url_path(path: &str) -> String {
+    let mut out = String::with_capacity(path.len());
+    for b in path.bytes() {
+        if b.is_ascii_alphanumeric() || b"-._~/".contains(&b) {
+            out.push(b as char);
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
+}
+
 /// A coordinate with two decimals (enough at screen scale, and stable across runs).
 pub fn n2(v: f64) -> String {
     format!("{v:.2}")
@@ -34,5 +48,13 @@ mod tests {
         );
         assert_eq!(esc("a\"b'c&d"), "a&quot;b&#39;c&amp;d");
         assert_eq!(esc("x\u{0}y"), "x\u{FFFD}y");
+    }
+
+    #[test]
+    fn url_paths_keep_slashes_and_encode_the_rest() {
+        assert_eq!(
+            url_path("../a b/s#1?x/50%/é"),
+            "../a%20b/s%231%3Fx/50%25/%C3%A9"
+        );
     }
 }
