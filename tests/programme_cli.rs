@@ -115,22 +115,8 @@ fn batch_runs_every_site_resumes_and_reports_the_failing_one() {
     // The batch's report is the report: same figures as running it by hand.
     let by_hand = dir.path().join("by-hand");
     let sim = dir.path().join("sim2");
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        s(&sim.join("dsm.tif")),
-        "--detections",
-        s(&sim.join("detections.geojson")),
-        "--zones",
-        s(&sim.join("zones.geojson")),
-        "--truth",
-        s(&sim.join("truth.geojson")),
-        "--site",
-        "beta",
-        "-o",
-        s(&by_hand),
-    ]);
+    let truth = sim.join("truth.geojson");
+    common::report_site(&sim, &by_hand, &["--truth", s(&truth), "--site", "beta"]);
     assert_eq!(
         json(&out.join("beta/summary.json"))["zones"],
         json(&by_hand.join("summary.json"))["zones"]
@@ -538,23 +524,12 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
     // the WGS84 report of the same site has them.
     let sim = dir.path().join("sim3");
     let native = dir.path().join("native");
-    ok(&[
-        "report",
-        "-q",
-        "--native-crs",
-        "--dsm",
-        s(&sim.join("dsm.tif")),
-        "--detections",
-        s(&sim.join("detections.geojson")),
-        "--zones",
-        s(&sim.join("zones.geojson")),
-        "--truth",
-        s(&sim.join("truth.geojson")),
-        "--site",
-        "south",
-        "-o",
-        s(&native),
-    ]);
+    let truth = sim.join("truth.geojson");
+    common::report_site(
+        &sim,
+        &native,
+        &["--native-crs", "--truth", s(&truth), "--site", "south"],
+    );
     assert!(json(&native.join("zones.geojson"))["crs"].is_object());
     let pn = dir.path().join("p-native");
     ok(&["programme", "-q", "-o", s(&pn), s(&native)]);
@@ -586,20 +561,7 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
     // Another recall model on one site.
     let model = common::root().join("samples/recall-model.toml");
     let other = dir.path().join("other-model");
-    ok(&[
-        "report",
-        "-q",
-        "--dsm",
-        s(&sim.join("dsm.tif")),
-        "--detections",
-        s(&sim.join("detections.geojson")),
-        "--zones",
-        s(&sim.join("zones.geojson")),
-        "--model",
-        s(&model),
-        "-o",
-        s(&other),
-    ]);
+    common::report_site(&sim, &other, &["--model", s(&model)]);
     let mixed = dir.path().join("mixed");
     let err = fails(&[
         "programme",
@@ -650,17 +612,7 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
     );
     // A bag and its data/ folder are one bundle.
     let bag = dir.path().join("bag");
-    ok(&[
-        "report",
-        "-q",
-        "--bagit",
-        "--dsm",
-        s(&sim.join("dsm.tif")),
-        "--detections",
-        s(&sim.join("detections.geojson")),
-        "-o",
-        s(&bag),
-    ]);
+    common::report_site(&sim, &bag, &["--bagit"]);
     let err = fails(&[
         "programme",
         "-o",
