@@ -107,7 +107,7 @@ pub struct ProgrammePage {
     pub map_svg: String,
     /// The colour key, (colour, label).
     pub key: Vec<(String, String)>,
-    /// Zones in clearance order (the first [`ProgrammePage::zones_shown`]).
+    /// Zones in clearance order (the most urgent, as many as `--zones-listed` asks).
     pub zones: Vec<ZoneRow>,
     /// A sentence when not every zone is listed.
     pub zones_note: String,
