@@ -90,6 +90,14 @@ pub(crate) struct Programme {
     pub(crate) generated: String,
 }
 
+impl Programme {
+    /// Site `i`'s field recall, when it has truth items with a prediction.
+    pub(crate) fn recall_of(&self, i: usize) -> Option<&clearsight::programme::pool::SiteRecall> {
+        let k = self.with_truth.iter().position(|&k| k == i)?;
+        self.recall.sites[k].as_ref()
+    }
+}
+
 /// Runs `clearsight programme`.
 ///
 /// # Errors
@@ -164,14 +172,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     let excluded: Vec<(String, String)> = failed
         .iter()
-        .map(|e| {
-            let dir = match e {
-                FolderError::NotAReport { dir, .. }
-                | FolderError::Tampered { dir, .. }
-                | FolderError::Unreadable { dir, .. } => dir.display().to_string(),
-            };
-            (dir, e.to_string())
-        })
+        .map(|e| (e.dir().display().to_string(), e.to_string()))
         .collect();
     let mut warnings = model_warnings(&ok, a.allow_mixed_models)?;
     for (dir, why) in &excluded {
@@ -197,6 +198,15 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The first `k` of `items` joined by `sep`, then how many more there are.
+fn some_of(items: &[String], k: usize, sep: &str) -> String {
+    let shown = items[..items.len().min(k)].join(sep);
+    match items.len().saturating_sub(k) {
+        0 => shown,
+        more => format!("{shown}{sep}and {more} more"),
+    }
+}
+
 /// Refuses (or, when allowed, warns about) sites whose reports used different models.
 fn model_warnings(sites: &[SiteFolder], allow: bool) -> anyhow::Result<Vec<String>> {
     let mut models: BTreeMap<String, Vec<&SiteFolder>> = BTreeMap::new();
@@ -208,17 +218,12 @@ fn model_warnings(sites: &[SiteFolder], allow: bool) -> anyhow::Result<Vec<Strin
         let groups: Vec<String> = models
             .values()
             .map(|g| {
-                let names: Vec<&str> = g.iter().take(5).map(|s| s.site.as_str()).collect();
-                let more = if g.len() > 5 {
-                    format!(" and {} more", g.len() - 5)
-                } else {
-                    String::new()
-                };
+                let names: Vec<String> = g.iter().map(|s| s.site.clone()).collect();
                 format!(
-                    "'{}' ({} sites: {}{more})",
+                    "'{}' ({} sites: {})",
                     g[0].detector,
                     g.len(),
-                    names.join(", ")
+                    some_of(&names, 5, ", ")
                 )
             })
             .collect();
@@ -248,10 +253,9 @@ fn model_warnings(sites: &[SiteFolder], allow: bool) -> anyhow::Result<Vec<Strin
         .collect();
     if !copies.is_empty() {
         warnings.push(format!(
-            "{} bundles are given more than once, as copies with the same manifest ({}{}): their zones and reference items count once per copy",
+            "{} bundles are given more than once, as copies with the same manifest ({}): their zones and reference items count once per copy",
             copies.len(),
-            copies[..copies.len().min(3)].join("; "),
-            if copies.len() > 3 { "; …" } else { "" }
+            some_of(&copies, 3, "; ")
         ));
     }
     let mut versions: Vec<&str> = sites.iter().map(|s| s.manifest.version.as_str()).collect();
@@ -354,12 +358,8 @@ fn assemble(
             n_bins: 10,
         },
     );
-    let estimators: Vec<Estimator> = {
-        let mut e: Vec<Estimator> = tagged.iter().map(|(_, z)| z.estimator).collect();
-        e.dedup();
-        e
-    };
-    if estimators.contains(&Estimator::Calibrated) && estimators.contains(&Estimator::PerArea) {
+    let uses = |e: Estimator| tagged.iter().any(|(_, z)| z.estimator == e);
+    if uses(Estimator::Calibrated) && uses(Estimator::PerArea) {
         warnings.push("some zones' figures are field-calibrated and others are the map's own per-area figures: the uncalibrated ones are likely too low where field recall runs below prediction".into());
     }
     let half_seen: Vec<String> = tagged
@@ -369,10 +369,9 @@ fn assemble(
         .collect();
     if !half_seen.is_empty() {
         warnings.push(format!(
-            "{} zones were imaged less than half ({}{}): their figures describe what was seen; where nothing was found there, read the upper end",
+            "{} zones were imaged less than half ({}): their figures describe what was seen; where nothing was found there, read the upper end",
             half_seen.len(),
-            half_seen[..half_seen.len().min(5)].join(", "),
-            if half_seen.len() > 5 { ", …" } else { "" }
+            some_of(&half_seen, 5, ", ")
         ));
     }
     let low: Vec<String> = with_truth
@@ -391,17 +390,11 @@ fn assemble(
         })
         .collect();
     if !low.is_empty() {
-        let shown = low.len().min(10);
         warnings.push(format!(
-            "{} of {} sites with truth found fewer reference items than the map predicted, beyond chance: {}{}. Their remaining-items figures are likely too low; calibrate the model with their truth (`clearsight calibrate --field`)",
+            "{} of {} sites with truth found fewer reference items than the map predicted, beyond chance (the field recall table lists them): {}. Their remaining-items figures are likely too low; calibrate the model with their truth (`clearsight calibrate --field`)",
             low.len(),
             with_truth.len(),
-            low[..shown].join("; "),
-            if low.len() > shown {
-                format!("; and {} more (the field recall table lists them)", low.len() - shown)
-            } else {
-                String::new()
-            }
+            some_of(&low, 10, "; ")
         ));
     }
     Ok(Programme {
@@ -450,12 +443,6 @@ pub(crate) fn zone_features(p: &Programme) -> Vec<Value> {
 }
 
 fn summary_json(p: &Programme, features: &[Value]) -> Value {
-    let recall_of = |i: usize| -> Value {
-        p.with_truth
-            .iter()
-            .position(|&k| k == i)
-            .map_or(Value::Null, |k| json!(p.recall.sites[k]))
-    };
     let sites: Vec<Value> = p
         .sites
         .iter()
@@ -474,7 +461,7 @@ fn summary_json(p: &Programme, features: &[Value]) -> Value {
                 "n_found": f.totals.n_found,
                 "mean_detectability": f.totals.mean_detectability,
                 "expected_remaining": f.totals.remaining,
-                "field_recall": recall_of(i),
+                "field_recall": p.recall_of(i),
                 "warnings": f.warnings,
             })
         })

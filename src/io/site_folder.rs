@@ -43,6 +43,17 @@ pub enum FolderError {
     },
 }
 
+impl FolderError {
+    /// The folder as given.
+    pub fn dir(&self) -> &Path {
+        match self {
+            FolderError::NotAReport { dir, .. }
+            | FolderError::Tampered { dir, .. }
+            | FolderError::Unreadable { dir, .. } => dir,
+        }
+    }
+}
+
 /// One zone of a site: its figures, its WGS84 geometry and every property its report
 /// wrote.
 #[derive(Debug, Clone)]
@@ -322,19 +333,31 @@ fn site_zones(fc: &Value) -> Result<Vec<SiteZone>, String> {
     Ok(out)
 }
 
-/// Reprojects every `[x, y]` position in nested GeoJSON coordinate arrays.
+/// Reprojects every `[x, y]` position in nested GeoJSON coordinate arrays, in one call.
 fn reproject_coordinates(c: &mut Value, r: &Reprojector) -> crate::error::Result<()> {
-    let Some(arr) = c.as_array_mut() else {
-        return Ok(());
-    };
-    if arr.len() >= 2 && arr[0].is_number() {
-        let (Some(x), Some(y)) = (arr[0].as_f64(), arr[1].as_f64()) else {
-            return Ok(());
-        };
-        let p = r.points(&[(x, y)])?[0];
-        arr[0] = Value::from(p.0);
-        arr[1] = Value::from(p.1);
-        return Ok(());
+    fn positions<'a>(c: &'a mut Value, out: &mut Vec<&'a mut Vec<Value>>) {
+        if let Some(arr) = c.as_array_mut() {
+            if arr.len() >= 2 && arr[0].is_number() && arr[1].is_number() {
+                out.push(arr);
+            } else {
+                arr.iter_mut().for_each(|v| positions(v, out));
+            }
+        }
     }
-    arr.iter_mut().try_for_each(|v| reproject_coordinates(v, r))
+    let mut at = Vec::new();
+    positions(c, &mut at);
+    let pts: Vec<(f64, f64)> = at
+        .iter()
+        .map(|p| {
+            (
+                p[0].as_f64().unwrap_or(f64::NAN),
+                p[1].as_f64().unwrap_or(f64::NAN),
+            )
+        })
+        .collect();
+    for (p, q) in at.into_iter().zip(r.points(&pts)?) {
+        p[0] = Value::from(q.0);
+        p[1] = Value::from(q.1);
+    }
+    Ok(())
 }

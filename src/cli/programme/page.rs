@@ -22,13 +22,17 @@ fn scale_top(p: &Programme) -> f64 {
         .fold(1.0, f64::max)
 }
 
+/// The colour of `per_ha` remaining items on a scale up to `top`.
+fn ramp(per_ha: f64, top: f64) -> String {
+    let c = colorous::YELLOW_ORANGE_RED.eval_continuous((per_ha / top).clamp(0.0, 1.0));
+    format!("#{:02x}{:02x}{:02x}", c.r, c.g, c.b)
+}
+
 fn colour(z: &ZoneFigures, top: f64) -> String {
     if z.unbounded() {
         return UNBOUNDED.into();
     }
-    let v = z.remaining_per_ha().unwrap_or(0.0) / top;
-    let c = colorous::YELLOW_ORANGE_RED.eval_continuous(v.clamp(0.0, 1.0));
-    format!("#{:02x}{:02x}{:02x}", c.r, c.g, c.b)
+    ramp(z.remaining_per_ha().unwrap_or(0.0), top)
 }
 
 fn remaining_text(z: &ZoneFigures) -> String {
@@ -76,10 +80,12 @@ fn rings(geometry: &serde_json::Value) -> Vec<Vec<Vec<(f64, f64)>>> {
 /// Template rendering.
 pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
     let top = scale_top(p);
-    let mut top_rank = vec![None; p.sites.len()];
-    for (rank, &(si, _)) in p.order.iter().enumerate() {
-        top_rank[si].get_or_insert(rank + 1);
+    // Each site's most urgent zone: its first place in the clearance order.
+    let mut first = vec![None; p.sites.len()];
+    for (k, &(si, _)) in p.order.iter().enumerate() {
+        first[si].get_or_insert(k);
     }
+    let top_rank: Vec<Option<usize>> = first.iter().map(|k| k.map(|k| k + 1)).collect();
     let zones: Vec<ZoneRow> = p
         .order
         .iter()
@@ -113,19 +119,13 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
     } else {
         String::new()
     };
-    let recall_of = |i: usize| {
-        p.with_truth
-            .iter()
-            .position(|&k| k == i)
-            .and_then(|k| p.recall.sites[k].as_ref())
-    };
     let sites: Vec<SiteRow> = p
         .sites
         .iter()
         .enumerate()
         .map(|(i, s)| {
             let f = &s.folder;
-            let r = recall_of(i);
+            let r = p.recall_of(i);
             SiteRow {
                 number: (i + 1).to_string(),
                 name: s.key.clone(),
@@ -155,11 +155,7 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            let urgent = p
-                .order
-                .iter()
-                .find(|(si, _)| *si == i)
-                .map(|&(_, zi)| &s.folder.zones[zi].figures);
+            let urgent = first[i].map(|k| &s.folder.zones[p.order[k].1].figures);
             MapSite {
                 label: (i + 1).to_string(),
                 tooltip: format!(
@@ -189,12 +185,9 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
         })
         .collect();
     let key = vec![
-        (colour(&dummy(0.0), top), "0 / ha".to_string()),
-        (
-            colour(&dummy(top / 2.0), top),
-            format!("{:.1} / ha", top / 2.0),
-        ),
-        (colour(&dummy(top), top), format!("{top:.1} / ha")),
+        (ramp(0.0, top), "0 / ha".to_string()),
+        (ramp(top / 2.0, top), format!("{:.1} / ha", top / 2.0)),
+        (ramp(top, top), format!("{top:.1} / ha")),
         (UNBOUNDED.to_string(), "not imaged: no bound".to_string()),
     ];
     let area: f64 = p.sites.iter().filter_map(|s| s.folder.totals.area_m2).sum();
@@ -336,18 +329,4 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
             .collect(),
     };
     Ok(page.render()?)
-}
-
-/// A zone with only a per-hectare figure, for the colour key.
-fn dummy(per_ha: f64) -> ZoneFigures {
-    ZoneFigures {
-        name: String::new(),
-        area_m2: 10_000.0,
-        n_found: 0,
-        mean_detectability: None,
-        imaged_fraction: None,
-        estimator: clearsight::programme::zones::Estimator::PerArea,
-        remaining: Some(per_ha),
-        interval: (0.0, None),
-    }
 }
