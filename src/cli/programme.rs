@@ -249,7 +249,7 @@ fn model_warnings(sites: &[SiteFolder], allow: bool) -> anyhow::Result<Vec<Strin
     let copies: Vec<String> = by_sha
         .values()
         .filter(|v| v.len() > 1)
-        .map(|v| v.join(" = "))
+        .map(|v| some_of(v, 3, ", "))
         .collect();
     if !copies.is_empty() {
         warnings.push(format!(
