@@ -26,6 +26,7 @@
 pub mod calibrate;
 pub mod error;
 pub mod field;
+pub mod forecast;
 pub mod geometry;
 pub mod import;
 pub mod io;

@@ -16,6 +16,7 @@ pub mod bundle;
 pub mod calibrate;
 pub mod calibrate_field;
 pub mod detectability;
+pub mod forecast;
 pub mod import;
 pub mod occlude;
 pub mod programme;
@@ -63,6 +64,8 @@ pub enum Command {
     Sign(sign::SignCmdArgs),
     /// Re-hash the files a manifest.json lists and say which differ or are missing.
     Verify(verify::Args),
+    /// DSM + growth rate → detectability per zone and day: when and where to fly.
+    Forecast(Box<forecast::Args>),
     /// Many report folders → one programme view: sites compared, zones ranked together.
     Programme(programme::Args),
     /// Run the report of every site in a CSV into OUT/<site>/: resumable, --jobs, --shard I/N.
@@ -85,6 +88,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Import(a) => import::run(a, how),
         Command::Verify(a) => verify::run(a, how),
         Command::Programme(a) => programme::run(a, how),
+        Command::Forecast(a) => forecast::run(*a, how),
         Command::Batch(a) => batch::run(a, how),
         Command::Keygen(a) => sign::keygen(a, how),
         Command::Sign(a) => sign::sign(a, how),

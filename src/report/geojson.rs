@@ -57,23 +57,30 @@ pub fn zone_features(
         let Some(z) = by_id.get(r.id.as_str()) else {
             continue;
         };
-        let mut polys = Vec::new();
-        for p in &z.polygons {
-            let rings: Result<Vec<Vec<(f64, f64)>>> = p.iter().map(|ring| project(ring)).collect();
-            polys.push(rings?);
-        }
-        let coords: Vec<Vec<Vec<[f64; 2]>>> = polys
-            .iter()
-            .map(|p| {
-                p.iter()
-                    .map(|r| r.iter().map(|q| [q.0, q.1]).collect())
-                    .collect()
-            })
-            .collect();
-        let geometry = json!({"type": "MultiPolygon", "coordinates": coords});
-        out.push(feature(geometry, zone_properties(r)));
+        out.push(feature(zone_geometry(z, project)?, zone_properties(r)));
     }
     Ok(out)
+}
+
+/// A zone's polygons as a GeoJSON MultiPolygon, each vertex through `project`.
+///
+/// # Errors
+/// Reprojection failures.
+pub fn zone_geometry(z: &Zone, project: Project) -> Result<Value> {
+    let mut polys = Vec::new();
+    for p in &z.polygons {
+        let rings: Result<Vec<Vec<(f64, f64)>>> = p.iter().map(|ring| project(ring)).collect();
+        polys.push(rings?);
+    }
+    let coords: Vec<Vec<Vec<[f64; 2]>>> = polys
+        .iter()
+        .map(|p| {
+            p.iter()
+                .map(|r| r.iter().map(|q| [q.0, q.1]).collect())
+                .collect()
+        })
+        .collect();
+    Ok(json!({"type": "MultiPolygon", "coordinates": coords}))
 }
 
 /// Every figure of a zone, flat, for GIS users.

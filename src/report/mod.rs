@@ -3,6 +3,7 @@
 //! Rendering only: figures arrive computed; nothing here reads input files.
 
 pub mod field_page;
+pub mod forecast_page;
 pub mod frame;
 pub mod geojson;
 pub mod html;

@@ -107,6 +107,99 @@ pub fn rolling_recall_svg(
     })
 }
 
+/// One line of the forecast plot: mean detectability (0–1) against day.
+#[derive(Debug, Clone)]
+pub struct ForecastLine {
+    /// Legend label (empty: not in the legend).
+    pub label: String,
+    /// `(day, detectability 0–1)`.
+    pub points: Vec<(f64, f64)>,
+    /// Drawn thick and black (the site).
+    pub emphasis: bool,
+    /// Drawn dashed (after the cut).
+    pub dashed: bool,
+}
+
+/// Mean detectability (percent) against day from today, one line per zone, with the
+/// flying threshold and today marked.
+pub fn forecast_svg(lines: &[ForecastLine], threshold: f64, horizon_days: u32) -> String {
+    let palette = [
+        BLUE,
+        RED,
+        GREEN,
+        MAGENTA,
+        CYAN,
+        RGBColor(230, 140, 0),
+        RGBColor(120, 70, 160),
+        RGBColor(90, 90, 90),
+    ];
+    svg_plot(|root| {
+        let hi = (horizon_days.max(1)) as f64;
+        let lo = -0.04 * hi;
+        let mut c = ChartBuilder::on(root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(48)
+            .build_cartesian_2d(lo..hi * 1.02, 0f64..100f64)?;
+        c.configure_mesh()
+            .x_desc("days from today")
+            .y_desc("mean detectability (%)")
+            .light_line_style(WHITE)
+            .draw()?;
+        let t = threshold * 100.0;
+        c.draw_series(LineSeries::new(
+            vec![(lo, t), (hi * 1.02, t)],
+            RED.mix(0.7).stroke_width(1),
+        ))?
+        .label(format!("fly above {t:.0} %"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.mix(0.7)));
+        c.draw_series(LineSeries::new(
+            vec![(0.0, 0.0), (0.0, 100.0)],
+            BLACK.mix(0.35),
+        ))?;
+        c.draw_series(std::iter::once(Text::new(
+            "today",
+            (hi * 0.01, 4.0),
+            ("sans-serif", 12).into_font(),
+        )))?;
+        let mut coloured = 0;
+        for line in lines {
+            let colour = match (line.emphasis, line.label.is_empty()) {
+                (true, _) => BLACK,
+                (false, false) => {
+                    coloured += 1;
+                    palette[(coloured - 1) % palette.len()]
+                }
+                (false, true) => RGBColor(150, 150, 150),
+            };
+            let width = if line.emphasis {
+                3
+            } else {
+                1 + (!line.label.is_empty()) as u32
+            };
+            let style = colour
+                .mix(if line.label.is_empty() && !line.emphasis {
+                    0.5
+                } else {
+                    1.0
+                })
+                .stroke_width(width);
+            let pts: Vec<(f64, f64)> = line.points.iter().map(|&(d, v)| (d, v * 100.0)).collect();
+            let series = if line.dashed {
+                c.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+            } else {
+                c.draw_series(LineSeries::new(pts, style))?
+            };
+            if !line.label.is_empty() {
+                series
+                    .label(line.label.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
+            }
+        }
+        legend(&mut c, SeriesLabelPosition::LowerRight)
+    })
+}
+
 /// A reliability diagram: observed recall against mean predicted probability per bin,
 /// for the map as it is and for the calibrated probabilities, each with the bins'
 /// Wilson 95 % intervals, and the 1:1 line (perfect calibration).

@@ -190,7 +190,8 @@ pub enum SiteError {
     },
 }
 
-fn polygons(z: &Zone) -> Vec<Polygon> {
+/// A zone's polygons as the coverage code takes them.
+pub fn polygons(z: &Zone) -> Vec<Polygon> {
     let ring = |r: &Vec<(f64, f64)>| r.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>();
     z.polygons
         .iter()

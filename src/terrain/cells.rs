@@ -68,28 +68,38 @@ pub fn above_threshold(h: f64) -> f32 {
     }
 }
 
+/// Least number of valid pixels a cell needs: `min_valid_frac · b²`, at least one.
+pub fn min_valid_pixels(rule: &CellRule) -> usize {
+    let b = rule.block_px;
+    (rule.min_valid_frac * (b * b) as f64).ceil().max(1.0) as usize
+}
+
+/// The valid (not NaN) pixels of columns `cols.0..cols.1` of `veg`, row by row, into
+/// `buf` (cleared first).
+pub fn valid_pixels(veg: ArrayView2<f32>, cols: (usize, usize), buf: &mut Vec<f32>) {
+    buf.clear();
+    for row in veg.rows() {
+        let part = row.slice(ndarray::s![cols.0..cols.1]);
+        match part.as_slice() {
+            Some(p) => buf.extend(p.iter().filter(|v| !v.is_nan())),
+            None => buf.extend(part.iter().filter(|v| !v.is_nan())),
+        }
+    }
+}
+
 /// Summarises one row of cells. `veg` holds the cell row's pixel rows (at most
 /// `block_px`, fewer at the bottom edge), full raster width, NaN for nodata.
 pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
     let b = rule.block_px;
     let n_cells = veg.ncols().div_ceil(b);
-    let need = (rule.min_valid_frac * (b * b) as f64).ceil().max(1.0) as usize;
+    let need = min_valid_pixels(rule);
     let thresholds: Vec<f32> = rule.heights_m.iter().map(|&h| above_threshold(h)).collect();
     let per_cell: Vec<(f32, Vec<f32>)> = (0..n_cells)
         .into_par_iter()
         .map_init(Vec::new, |buf: &mut Vec<f32>, c| {
             let x1 = ((c + 1) * b).min(veg.ncols());
             // The cell's valid pixels (counted with the quantile, which needs them).
-            time(Stage::Quantile, || {
-                buf.clear();
-                for row in veg.rows() {
-                    let part = row.slice(ndarray::s![c * b..x1]);
-                    match part.as_slice() {
-                        Some(p) => buf.extend(p.iter().filter(|v| !v.is_nan())),
-                        None => buf.extend(part.iter().filter(|v| !v.is_nan())),
-                    }
-                }
-            });
+            time(Stage::Quantile, || valid_pixels(veg, (c * b, x1), buf));
             let nodata = (f32::NAN, vec![f32::NAN; rule.heights_m.len()]);
             if buf.len() < need {
                 return nodata;

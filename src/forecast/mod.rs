@@ -1,0 +1,14 @@
+//! When and where to fly: detectability forecasts as vegetation grows (paper §5).
+//!
+//! A growth rate turns each future date into a threshold on today's vegetation height
+//! ([`growth`]), so one pass over the DSM gives every date's foliar cover ([`counts`],
+//! [`plan`]). Zone means stream in as the cells do ([`zones`]). Two surveys of one site
+//! measure the rate per zone ([`rates`]) once their misregistration is checked
+//! ([`registration`]).
+
+pub mod counts;
+pub mod growth;
+pub mod plan;
+pub mod rates;
+pub mod registration;
+pub mod zones;
