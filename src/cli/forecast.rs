@@ -268,8 +268,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
                     .and_then(|d| d.between)
                     .unwrap_or(1.0),
                 vegetated_above_m: a.vegetated_above.metres(),
+                reference: &model.classes[reference],
             },
-            &weights,
+            &parts,
             &zones,
             how.quiet,
             &mut warnings,

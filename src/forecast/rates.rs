@@ -1,8 +1,12 @@
-//! Growth rates measured from two surveys of one site: the change of Hv (the cells'
-//! 99th percentile of vegetation height) per day, per zone, over the cells that were
-//! vegetated at the first survey. Under additive growth every vegetated pixel gains
-//! `r·t`, so a vegetated cell's Hv gains the same; bare cells, which do not grow, are left
-//! out so that they do not dilute the rate.
+//! Growth rates measured from two surveys of one site, per zone.
+//!
+//! The rate used is the one with which the forecast, made from the first survey,
+//! reproduces the second survey's mean detectability of the reference class after the
+//! days between them ([`fit_rate`]): it is fitted to what the forecast predicts, so the
+//! growth of the DSM's vegetation is measured as the high-pass sees it (a tuft grown
+//! among grown tufts gains less above its smoothed surroundings than it grew).
+//! The change of Hv (the cells' 99th percentile of vegetation height) over the cells
+//! vegetated at the first survey is reported beside it ([`measured_rates`]).
 
 use ndarray::ArrayView2;
 use serde::Serialize;
@@ -78,12 +82,93 @@ pub fn measured_rates(
     )
 }
 
+/// What the two surveys say of one zone's additive growth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "fit", rename_all = "snake_case")]
+pub enum RateFit {
+    /// The rate, metres per day, with which the first survey's forecast reaches the
+    /// second's mean detectability.
+    Fitted {
+        /// Metres per day.
+        m_per_day: f64,
+    },
+    /// Detectability did not fall (or rose: vegetation cut or grazed): no growth.
+    NoLoss,
+    /// Detectability fell below what any growth within the fitted range gives: at least
+    /// this rate.
+    AtLeast {
+        /// Metres per day.
+        m_per_day: f64,
+    },
+    /// The zone's detectability does not depend on growth (no vegetation near the
+    /// object's height), or a survey did not image it.
+    Undetermined,
+}
+
+/// Fits a zone's rate: `forecast[k]` is the mean detectability the first survey's
+/// forecast gives after growth `k · step_m` (non-increasing in `k`), `later` the second
+/// survey's, `days` apart. Between two steps the rate is interpolated linearly.
+pub fn fit_rate(forecast: &[Option<f64>], later: Option<f64>, step_m: f64, days: f64) -> RateFit {
+    let (Some(later), Some(Some(first))) = (later, forecast.first()) else {
+        return RateFit::Undetermined;
+    };
+    let last = forecast.iter().rev().find_map(|v| *v).unwrap_or(*first);
+    // A change smaller than this (probability) is no change.
+    const FLAT: f64 = 1e-4;
+    if first - last < FLAT {
+        return RateFit::Undetermined;
+    }
+    if later >= *first {
+        return RateFit::NoLoss;
+    }
+    let rate = |k: f64| k * step_m / days;
+    let mut prev = (0usize, *first);
+    for (k, v) in forecast.iter().enumerate().skip(1) {
+        let Some(v) = *v else { continue };
+        if v <= later {
+            let span = prev.1 - v;
+            let frac = if span > 0.0 {
+                (prev.1 - later) / span
+            } else {
+                1.0
+            };
+            let k = prev.0 as f64 + frac * (k - prev.0) as f64;
+            return RateFit::Fitted { m_per_day: rate(k) };
+        }
+        prev = (k, v);
+    }
+    RateFit::AtLeast {
+        m_per_day: rate((forecast.len() - 1) as f64),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::geometry::grid::Grid;
     use crate::survey::coverage::Polygon;
     use ndarray::Array2;
+
+    #[test]
+    fn fitted_rates_invert_the_forecast() {
+        // D̄ falls by 0.01 per 1 mm step: 0.9, 0.89, … 0.80.
+        let f: Vec<Option<f64>> = (0..=10).map(|k| Some(0.9 - 0.01 * k as f64)).collect();
+        match fit_rate(&f, Some(0.855), 0.001, 10.0) {
+            RateFit::Fitted { m_per_day } => assert!((m_per_day - 0.00045).abs() < 1e-9),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(fit_rate(&f, Some(0.95), 0.001, 10.0), RateFit::NoLoss);
+        assert_eq!(
+            fit_rate(&f, Some(0.5), 0.001, 10.0),
+            RateFit::AtLeast { m_per_day: 0.001 }
+        );
+        let flat = vec![Some(0.99); 11];
+        assert_eq!(
+            fit_rate(&flat, Some(0.5), 0.001, 10.0),
+            RateFit::Undetermined
+        );
+        assert_eq!(fit_rate(&f, None, 0.001, 10.0), RateFit::Undetermined);
+    }
 
     #[test]
     fn rates_are_the_hv_change_of_vegetated_cells() {

@@ -9,7 +9,6 @@ use anyhow::{bail, Context};
 use askama::Template;
 use clearsight::forecast::growth::Growth;
 use clearsight::forecast::plan::ForecastPlan;
-use clearsight::forecast::rates::MeasuredRate;
 use clearsight::forecast::zones::{first_day_below, ZoneSums, ZoneWeights};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
@@ -112,7 +111,7 @@ struct ZoneForecast {
     imaged_fraction: Option<f64>,
     growth: Growth,
     #[serde(skip_serializing_if = "Option::is_none")]
-    measured_growth: Option<MeasuredRate>,
+    measured_growth: Option<super::two_dates::ZoneMeasure>,
     #[serde(flatten)]
     grown: ScenarioResult,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -513,9 +512,7 @@ fn page(
     ];
     if let Some(m) = &f.growth.measured {
         cards.push((
-            m.site
-                .m_per_day
-                .map_or("–".into(), |r| format!("{:.2} cm/day", r * 100.0)),
+            format!("{:.3} cm/day", m.site_m_per_day * 100.0),
             format!("growth measured over {} days", m.between_days),
         ));
         cards.push((
@@ -631,7 +628,7 @@ fn page(
     }
     if let Some(m) = &f.growth.measured {
         method.push(format!(
-            "Growth was measured per zone as the change of Hv (each cell's 99th percentile of vegetation height) between {} and this survey, {} days apart, over the cells vegetated at the first; zones without such cells use the site's rate, and falling vegetation counts as no growth. The two Hv maps were cross-correlated to check their registration{}.",
+            "Growth was measured per zone between {} and this survey, {} days apart, as the rate with which the forecast from the first survey reproduces the second survey's mean detectability of the reference class; zones where growth cannot change it use the site's rate, and detectability that did not fall counts as no growth. The change of Hv (each cell's 99th percentile of vegetation height) is in summary.json beside it. The two Hv maps were cross-correlated to check the surveys' registration{}.",
             m.earlier,
             m.between_days,
             m.shift_m.map_or(" (it could not be measured)".to_string(), |(x, y)| format!(": {x:.2} m east, {y:.2} m south"))

@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use anyhow::Context;
+
 use clearsight::forecast::plan::ForecastPlan;
 use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
 use clearsight::geometry::grid::Grid;
@@ -33,7 +35,9 @@ pub struct ForecastSink<'a> {
     zone_group: &'a [usize],
     bands: Vec<usize>,
     sums: ZoneSums,
-    writer: GeoTiffWriter,
+    writer: Option<GeoTiffWriter>,
+    /// Hv per cell, when asked for ([`ForecastSink::counting`]).
+    hv: Option<Array2<f32>>,
 }
 
 impl<'a> ForecastSink<'a> {
@@ -110,8 +114,29 @@ impl<'a> ForecastSink<'a> {
             zone_group,
             bands,
             sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
-            writer,
+            writer: Some(writer),
+            hv: None,
         })
+    }
+
+    /// A sink that writes no raster: it gathers the zone sums and Hv per cell of
+    /// `cells` (for measuring growth between two surveys).
+    pub fn counting(
+        plan: &'a ForecastPlan,
+        rule: &'a CellRule,
+        cells: &Grid,
+        weights: &'a ZoneWeights,
+    ) -> Self {
+        ForecastSink {
+            plan,
+            rule,
+            weights,
+            zone_group: &[],
+            bands: vec![],
+            sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
+            writer: None,
+            hv: Some(Array2::from_elem((cells.height, cells.width), f32::NAN)),
+        }
     }
 
     /// Closes the raster (left at its temporary path) and hands back the zone sums.
@@ -119,12 +144,27 @@ impl<'a> ForecastSink<'a> {
     /// # Errors
     /// When the raster cannot be written.
     pub fn finish(self) -> anyhow::Result<(PendingFile, ZoneSums)> {
-        Ok((self.writer.close()?, self.sums))
+        let writer = self.writer.context("a sink made by create")?;
+        Ok((writer.close()?, self.sums))
+    }
+
+    /// The zone sums and Hv of a [`ForecastSink::counting`] sink.
+    pub fn into_counts(self) -> (ZoneSums, Option<Array2<f32>>) {
+        (self.sums, self.hv)
     }
 }
 
 impl CellSink for ForecastSink<'_> {
-    fn write_cells(&mut self, _: usize, _: usize, _: &[Array2<f32>]) -> clearsight::Result<()> {
+    fn write_cells(
+        &mut self,
+        row0: usize,
+        col0: usize,
+        bands: &[Array2<f32>],
+    ) -> clearsight::Result<()> {
+        if let (Some(hv), Some(b)) = (&mut self.hv, bands.first()) {
+            hv.slice_mut(ndarray::s![row0..row0 + b.nrows(), col0..col0 + b.ncols()])
+                .assign(b);
+        }
         Ok(())
     }
 
@@ -156,7 +196,9 @@ impl CellSink for ForecastSink<'_> {
             self.sums.add(self.weights.of(r0 + r, c0 + c), det);
         }
         for (k, block) in blocks.iter().enumerate() {
-            self.writer.write_window(k, r0, c0, block.view())?;
+            if let Some(w) = &mut self.writer {
+                w.write_window(k, r0, c0, block.view())?;
+            }
         }
         Ok(())
     }

@@ -4,18 +4,24 @@
 
 use std::path::Path;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
 use clearsight::forecast::growth::{Growth, MAX_ADDITIVE_M_PER_DAY};
-use clearsight::forecast::rates::{measured_rates, MeasuredRate};
+use clearsight::forecast::plan::ForecastPlan;
+use clearsight::forecast::rates::{fit_rate, measured_rates, MeasuredRate, RateFit};
 use clearsight::forecast::registration::{misregistration, Shift};
-use clearsight::forecast::zones::ZoneWeights;
+use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
 use clearsight::io::raster::DsmReader;
 use clearsight::io::vector::spatial_ref;
-use clearsight::terrain::{self, CellSink, DetectabilityParams};
-use ndarray::{s, Array2};
+use clearsight::model::ObjectClass;
+use clearsight::survey::coverage::Polygon;
+use clearsight::terrain::{self, DetectabilityParams};
+use ndarray::Array2;
 use serde::Serialize;
+
+use super::outputs::first_few;
+use super::sink::ForecastSink;
 
 /// Where the forecast's growth comes from.
 #[derive(Debug, Clone, Serialize)]
@@ -30,6 +36,19 @@ pub struct GrowthSource {
     pub measured: Option<Measured>,
 }
 
+/// What two surveys measured of one zone.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ZoneMeasure {
+    /// The rate fitted to the change of mean detectability.
+    pub fit: RateFit,
+    /// Mean detectability of the reference class at the first survey.
+    pub detectability_earlier: Option<f64>,
+    /// The same at the second survey.
+    pub detectability_later: Option<f64>,
+    /// The change of Hv over the cells vegetated at the first survey.
+    pub hv_change: MeasuredRate,
+}
+
 /// What two surveys measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Measured {
@@ -42,10 +61,12 @@ pub struct Measured {
     pub shift_m: Option<(f64, f64)>,
     /// The cross-correlation's result, in cells.
     pub registration: Option<Shift>,
-    /// Each zone's rate.
-    pub zones: Vec<MeasuredRate>,
-    /// The site's rate.
-    pub site: MeasuredRate,
+    /// Each zone's measurement.
+    pub zones: Vec<ZoneMeasure>,
+    /// The site's.
+    pub site: ZoneMeasure,
+    /// The site's rate used, metres per day.
+    pub site_m_per_day: f64,
 }
 
 impl GrowthSource {
@@ -74,47 +95,46 @@ pub struct Surveys<'a> {
     pub between_days: f64,
     /// Bare-ground height, metres.
     pub vegetated_above_m: f64,
+    /// The reference class (its detectability is what the rate is fitted to).
+    pub reference: &'a ObjectClass,
 }
 
-/// Collects Hv (band 0) of a run into one array.
-struct HvSink(Array2<f32>);
-
-impl CellSink for HvSink {
-    fn write_cells(
-        &mut self,
-        row0: usize,
-        col0: usize,
-        bands: &[Array2<f32>],
-    ) -> clearsight::Result<()> {
-        let b = &bands[0];
-        self.0
-            .slice_mut(s![row0..row0 + b.nrows(), col0..col0 + b.ncols()])
-            .assign(b);
-        Ok(())
-    }
+/// One counting pass over a DSM: its pixel and cell grids, the zones' weights on its
+/// cells, their sums for `plan`'s entries, and Hv per cell.
+struct Pass {
+    dsm_grid: Grid,
+    cells: Grid,
+    weights: ZoneWeights,
+    sums: ZoneSums,
+    hv: Array2<f32>,
 }
 
-/// Hv per cell of a DSM, with its pixel and cell grids.
-fn hv_map(
+fn count_pass(
     dsm: &Path,
     band: usize,
     params: &DetectabilityParams,
-) -> anyhow::Result<(Grid, Grid, Array2<f32>)> {
+    plan: &ForecastPlan,
+    parts: &[Vec<Polygon>],
+) -> anyhow::Result<Pass> {
     let mut reader = DsmReader::open(dsm, band)?;
-    let grid = reader.grid().clone();
-    let plan = params
-        .plan(grid.pixel_size_m())
+    let dsm_grid = reader.grid().clone();
+    let tplan = params
+        .plan(dsm_grid.pixel_size_m())
         .map_err(|e| anyhow::anyhow!("{}: {e}", dsm.display()))?;
-    let cells = grid.coarsen(plan.rule.block_px);
-    let mut sink = HvSink(Array2::from_elem((cells.height, cells.width), f32::NAN));
-    terrain::run(
-        &mut reader,
-        &mut sink,
-        &plan,
-        plan.default_tile_cells(),
-        &mut |_, _| {},
-    )?;
-    Ok((grid, cells, sink.0))
+    let cells = dsm_grid.coarsen(tplan.rule.block_px);
+    let weights =
+        ZoneWeights::new(&cells, parts).map_err(|(z, e)| anyhow::anyhow!("zone {}: {e}", z + 1))?;
+    let mut sink = ForecastSink::counting(plan, &tplan.rule, &cells, &weights);
+    let tile = tplan.default_tile_cells();
+    terrain::run(&mut reader, &mut sink, &tplan, tile, &mut |_, _| {})?;
+    let (sums, hv) = sink.into_counts();
+    Ok(Pass {
+        hv: hv.context("Hv of a counting pass")?,
+        dsm_grid,
+        sums,
+        cells,
+        weights,
+    })
 }
 
 /// The earlier Hv moved onto the later cell grid: the two grids must share their CRS
@@ -159,13 +179,19 @@ fn on_later_grid(
     Ok(out)
 }
 
-/// Measures each zone's growth from the two surveys.
+/// Steps of growth the first survey's forecast is counted at, to fit the rate.
+const FIT_STEPS: u32 = 400;
+
+/// Measures each zone's growth from the two surveys: the rate with which the first
+/// survey's forecast of the reference class reaches the second survey's mean
+/// detectability ([`fit_rate`]). `parts` are the zones' polygons, the site last.
 ///
 /// # Errors
-/// Surveys of other sites, CRS or grids; misregistration beyond a cell.
+/// Surveys of other sites, CRS or grids; misregistration beyond a cell; a reference
+/// class whose detectability growth cannot change.
 pub fn measure(
     s: &Surveys,
-    weights: &ZoneWeights,
+    parts: &[Vec<Polygon>],
     zones: &[Zone],
     quiet: bool,
     warnings: &mut Vec<String>,
@@ -177,12 +203,35 @@ pub fn measure(
             s.later.display()
         );
     }
-    let (_, eg, ehv) = hv_map(s.earlier, s.band, s.params)?;
-    let (later_dsm, lg, lhv) = hv_map(s.later, s.band, s.params)?;
-    let earlier = on_later_grid(s, (&eg, &ehv), &lg, &later_dsm)?;
-    let both = earlier
+    let class = s.reference.clone();
+    let (h, v0) = (class.height_m, s.vegetated_above_m);
+    let span = (h - v0).min(MAX_ADDITIVE_M_PER_DAY * s.between_days);
+    if span <= 0.0 {
+        bail!(
+            "the reference class {} is {} m high, not above --vegetated-above {v0} m: growth cannot change its detectability, so the surveys cannot measure it; give --growth, or a lower --vegetated-above",
+            class.name,
+            h
+        );
+    }
+    let step = span / FIT_STEPS as f64;
+    let none = Growth::Additive { m_per_day: 0.0 };
+    let today = ForecastPlan::new(vec![class.clone()], 0, &[], vec![none], v0, None);
+    let stepped = ForecastPlan::new(
+        vec![class],
+        0,
+        &[FIT_STEPS],
+        vec![Growth::Additive { m_per_day: step }],
+        v0,
+        None,
+    );
+    let earlier = count_pass(s.earlier, s.band, s.params, &stepped, parts)?;
+    let later = count_pass(s.later, s.band, s.params, &today, parts)?;
+    let lg = &later.cells;
+    let ehv = on_later_grid(s, (&earlier.cells, &earlier.hv), lg, &later.dsm_grid)?;
+    let lhv = &later.hv;
+    let both = ehv
         .iter()
-        .zip(&lhv)
+        .zip(lhv)
         .filter(|(a, b)| a.is_finite() && b.is_finite())
         .count();
     let later_valid = lhv.iter().filter(|v| v.is_finite()).count();
@@ -200,7 +249,7 @@ pub fn measure(
         ));
     }
     let cell = lg.pixel_size_m();
-    let registration = misregistration(earlier.view(), lhv.view(), 3);
+    let registration = misregistration(ehv.view(), lhv.view(), 3);
     match &registration {
         Some(r) if r.magnitude_cells() > 1.0 => bail!(
             "the surveys are misregistered: {} is shifted {:.2} m east and {:.2} m south of --earlier {} (more than one {cell} m cell; correlation {:.2}); co-register them first, e.g. on ground control points",
@@ -217,58 +266,83 @@ pub fn measure(
         Some(_) => {}
         None => warnings.push("misregistration could not be checked: the two Hv maps have too few cells in common or no variation".into()),
     }
-    let (rates, site) = measured_rates(
-        earlier.view(),
+    let (hv_rates, hv_site) = measured_rates(
+        ehv.view(),
         lhv.view(),
-        weights,
+        &later.weights,
         s.between_days,
-        s.vegetated_above_m,
+        v0,
         cell * cell,
     );
-    let rate = |m: &MeasuredRate| {
-        m.m_per_day
-            .unwrap_or(0.0)
-            .clamp(0.0, MAX_ADDITIVE_M_PER_DAY)
+    let measure_zone = |z: usize, hv_change: MeasuredRate| {
+        let e = earlier.sums.means(z, earlier.weights.areas_m2[z]).means;
+        let l = later.sums.means(z, later.weights.areas_m2[z]).means[0];
+        ZoneMeasure {
+            fit: fit_rate(&e, l, step, s.between_days),
+            detectability_earlier: e[0],
+            detectability_later: l,
+            hv_change,
+        }
     };
-    let Some(site_rate) = site.m_per_day else {
-        bail!(
-            "no cell is vegetated (Hv above --vegetated-above {} m) in --earlier {} and valid in both: there is no growth to measure; give --growth instead",
-            s.vegetated_above_m,
-            s.earlier.display()
-        );
+    let site = measure_zone(zones.len(), hv_site);
+    let measures: Vec<ZoneMeasure> = (0..zones.len())
+        .map(|z| measure_zone(z, hv_rates[z]))
+        .collect();
+    let site_rate = match site.fit {
+        RateFit::Fitted { m_per_day } | RateFit::AtLeast { m_per_day } => m_per_day,
+        RateFit::NoLoss => 0.0,
+        RateFit::Undetermined => bail!(
+            "the site's detectability of {} does not change with growth in either survey (no vegetation near the object's height, or no valid cell in common): the surveys cannot measure a rate; give --growth",
+            s.reference.name
+        ),
     };
     let mut groups = vec![Growth::Additive {
-        m_per_day: rate(&site),
+        m_per_day: site_rate,
     }];
     let mut zone_group = Vec::with_capacity(zones.len());
-    let (mut fell, mut fast) = (Vec::new(), Vec::new());
-    for (z, zone) in zones.iter().enumerate() {
-        let m = &rates[z];
-        match m.m_per_day {
+    let (mut fell, mut beyond, mut undetermined) = (Vec::new(), Vec::new(), Vec::new());
+    for (zone, m) in zones.iter().zip(&measures) {
+        let rate = match m.fit {
+            RateFit::Fitted { m_per_day } => Some(m_per_day),
+            RateFit::AtLeast { m_per_day } => {
+                beyond.push(zone.name.clone());
+                Some(m_per_day)
+            }
+            RateFit::NoLoss => {
+                fell.push(zone.name.clone());
+                Some(0.0)
+            }
+            RateFit::Undetermined => {
+                undetermined.push(zone.name.clone());
+                None
+            }
+        };
+        match rate {
             Some(r) => {
-                if r < 0.0 {
-                    fell.push(zone.name.clone());
-                }
-                if r > MAX_ADDITIVE_M_PER_DAY {
-                    fast.push(zone.name.clone());
-                }
-                groups.push(Growth::Additive { m_per_day: rate(m) });
+                groups.push(Growth::Additive { m_per_day: r });
                 zone_group.push(groups.len() - 1);
             }
             None => zone_group.push(0),
         }
     }
-    if site_rate < 0.0 || !fell.is_empty() {
+    if !fell.is_empty() {
         warnings.push(format!(
-            "vegetation fell between the surveys (cut or grazed?) in {}; those zones are forecast with no growth",
-            super::outputs::first_few(&fell, if site_rate < 0.0 { "the site" } else { "" })
+            "detectability did not fall between the surveys (vegetation cut, grazed or not growing) in {}; those zones are forecast with no growth",
+            first_few(&fell, "")
         ));
     }
-    if !fast.is_empty() {
+    if !beyond.is_empty() {
         warnings.push(format!(
-            "a measured rate above {} cm/day in {} was capped: check the surveys' registration and dates",
-            MAX_ADDITIVE_M_PER_DAY * 100.0,
-            super::outputs::first_few(&fast, "")
+            "detectability fell further than growth of {:.2} cm/day explains in {}: their rate is a lower bound, check the surveys' dates and registration",
+            span / s.between_days * 100.0,
+            first_few(&beyond, "")
+        ));
+    }
+    if !undetermined.is_empty() {
+        warnings.push(format!(
+            "growth does not change the detectability of {} in {} (no vegetation near its height there); they are forecast at the site's rate",
+            s.reference.name,
+            first_few(&undetermined, "")
         ));
     }
     let name = |p: &Path| {
@@ -289,8 +363,9 @@ pub fn measure(
             between_days: s.between_days,
             shift_m: registration.map(|r| (r.dx_cells * cell, r.dy_cells * cell)),
             registration,
-            zones: rates,
+            zones: measures,
             site,
+            site_m_per_day: site_rate,
         }),
     })
 }
