@@ -82,6 +82,10 @@ def main() -> int:
                                              "--jobs", "2", "-o", str(o)]),
         "programme": (work / "prog", lambda o: [cs, "-q", "--force", "programme",
                                                 str(work / "batch"), "-o", str(o)]),
+        "forecast": (work / "fc", lambda o: [cs, "-q", "--force", "forecast", f("dsm.tif"),
+                                             "--growth", "0.3cm/day", "--days", "7,14,30",
+                                             "--cut-to", "3cm", "--zones", f("zones.geojson"),
+                                             "-o", str(o)]),
     }
     (work / "sites.csv").write_text(
         "name,dsm,detections,zones,truth\n"

@@ -14,6 +14,9 @@ pub mod strips;
 pub mod surroundings;
 pub mod window;
 
+use std::any::Any;
+use std::sync::Arc;
+
 use ndarray::{s, Array2, ArrayView2};
 
 use crate::error::{Error, Result};
@@ -94,6 +97,29 @@ pub struct Plan {
     pub rule: CellRule,
     /// The classes, in band order.
     pub classes: Vec<ObjectClass>,
+    /// The sink's own work on each tile's vegetation height ([`CellSink::work`]), set
+    /// by [`run`].
+    pub work: Option<SharedWork>,
+}
+
+/// Work a sink wants done on every tile's vegetation height on the worker thread that
+/// computed the tile, in parallel with the other tiles (the caller's thread, which
+/// writes the results, would otherwise do it alone). Its result goes to
+/// [`CellSink::write_work`].
+pub trait TileWork: Send + Sync {
+    /// The work on the tile whose top-left pixel is (`row0`, `col0`) (it starts a
+    /// cell).
+    fn run(&self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Box<dyn Any + Send>;
+}
+
+/// A [`TileWork`] shared by the workers.
+#[derive(Clone)]
+pub struct SharedWork(pub Arc<dyn TileWork>);
+
+impl std::fmt::Debug for SharedWork {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SharedWork")
+    }
 }
 
 impl DetectabilityParams {
@@ -165,6 +191,7 @@ impl DetectabilityParams {
                 heights_m: self.classes.iter().map(|c| c.height_m).collect(),
             },
             classes: self.classes.clone(),
+            work: None,
         })
     }
 }
@@ -314,6 +341,22 @@ pub trait CellSink {
     fn write_veg(&mut self, _row0: usize, _col0: usize, _veg: ArrayView2<f32>) -> Result<()> {
         Ok(())
     }
+    /// Work to do on every tile's vegetation height on the workers. Default: none.
+    fn work(&self) -> Option<SharedWork> {
+        None
+    }
+    /// The result of [`CellSink::work`] for the tile at (`row0`, `col0`).
+    ///
+    /// # Errors
+    /// Whatever writing fails with.
+    fn write_work(
+        &mut self,
+        _row0: usize,
+        _col0: usize,
+        _result: Box<dyn Any + Send>,
+    ) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// An in-memory [`RowSource`] (tests, small rasters).
@@ -418,6 +461,70 @@ mod tests {
                     "strip {strip}"
                 );
             }
+        }
+    }
+
+    /// Work done on the workers reaches the sink once per tile, with the tile's own
+    /// vegetation height: the same as the sink sees through `write_veg`.
+    #[test]
+    fn tile_work_sees_every_tile_once() {
+        struct Sums;
+        impl TileWork for Sums {
+            fn run(&self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Box<dyn Any + Send> {
+                let s: f64 = veg.iter().filter(|v| !v.is_nan()).map(|&v| v as f64).sum();
+                Box::new((row0, col0, veg.dim(), s))
+            }
+        }
+        #[derive(Default)]
+        struct Both {
+            veg: Vec<(usize, usize, (usize, usize), f64)>,
+            work: Vec<(usize, usize, (usize, usize), f64)>,
+        }
+        impl CellSink for Both {
+            fn write_cells(&mut self, _: usize, _: usize, _: &[Array2<f32>]) -> Result<()> {
+                Ok(())
+            }
+            fn wants_veg(&self) -> bool {
+                true
+            }
+            fn write_veg(&mut self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Result<()> {
+                let s: f64 = veg.iter().filter(|v| !v.is_nan()).map(|&v| v as f64).sum();
+                self.veg.push((row0, col0, veg.dim(), s));
+                Ok(())
+            }
+            fn work(&self) -> Option<SharedWork> {
+                Some(SharedWork(Arc::new(Sums)))
+            }
+            fn write_work(&mut self, _: usize, _: usize, r: Box<dyn Any + Send>) -> Result<()> {
+                self.work.push(*r.downcast().expect("the work's result"));
+                Ok(())
+            }
+        }
+        let params = DetectabilityParams {
+            sigma_m: 0.05,
+            cell_m: 0.1,
+            ..Default::default()
+        };
+        for exact in [false, true] {
+            let plan = DetectabilityParams {
+                exact_gaussian: exact,
+                ..params.clone()
+            }
+            .plan(0.01)
+            .unwrap();
+            let mut sink = Both::default();
+            run(
+                &mut ArraySource(dsm(95, 143)),
+                &mut sink,
+                &plan,
+                2,
+                &mut |_, _| {},
+            )
+            .unwrap();
+            assert!(sink.work.len() > 4, "{} tiles", sink.work.len());
+            sink.veg.sort_by_key(|t| (t.0, t.1));
+            sink.work.sort_by_key(|t| (t.0, t.1));
+            assert_eq!(sink.veg, sink.work, "exact {exact}");
         }
     }
 

@@ -46,6 +46,7 @@ pub(super) struct TileResult {
     tile: Tile,
     bands: Vec<Array2<f32>>,
     veg: Option<Array2<f32>>,
+    work: Option<Box<dyn std::any::Any + Send>>,
     stats: RunStats,
 }
 
@@ -61,6 +62,9 @@ impl TileResult {
         sink.write_cells(self.tile.rows.0 / b, self.tile.cols.0 / b, &self.bands)?;
         if let Some(veg) = &self.veg {
             sink.write_veg(self.tile.rows.0, self.tile.cols.0, veg.view())?;
+        }
+        if let Some(work) = self.work {
+            sink.write_work(self.tile.rows.0, self.tile.cols.0, work)?;
         }
         stats.cells += self.stats.cells;
         stats.valid_cells += self.stats.valid_cells;
@@ -96,6 +100,17 @@ pub fn run(
     tile_cells: usize,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunStats> {
+    let with_work;
+    let plan = match sink.work() {
+        Some(work) => {
+            with_work = Plan {
+                work: Some(work),
+                ..plan.clone()
+            };
+            &with_work
+        }
+        None => plan,
+    };
     match &plan.fast {
         Some(f) => super::strips::run(source, sink, plan, f, tile_cells, progress),
         None => run_tiles(source, sink, plan, tile_cells, progress),
@@ -231,10 +246,15 @@ pub(super) fn summarise(plan: &Plan, veg: Array2<f32>, tile: Tile, wants_veg: bo
                 .for_each(|(o, d)| *o = d);
         }
     }
+    let work = plan
+        .work
+        .as_ref()
+        .map(|w| w.0.run(tile.rows.0, tile.cols.0, veg.view()));
     TileResult {
         tile,
         bands,
         veg: wants_veg.then_some(veg),
+        work,
         stats,
     }
 }

@@ -1,8 +1,11 @@
-//! The forecast's [`CellSink`]: takes the vegetation height tile by tile, counts every
-//! entry's cover per cell ([`ForecastPlan::tile_cells`]), writes the raster's bands and
-//! adds the cells to their zones' sums.
+//! The forecast's [`CellSink`]: each tile's vegetation height is counted on the worker
+//! that computed it ([`ForecastWork`], every entry's cover per cell through
+//! [`ForecastPlan::tile_cells`]); the caller's thread writes the raster's bands and adds
+//! the cells to their zones' sums.
 
+use std::any::Any;
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::Context;
 
@@ -12,7 +15,7 @@ use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::PendingFile;
 use clearsight::io::raster::{GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY};
 use clearsight::terrain::cells::CellRule;
-use clearsight::terrain::{CellSink, DetectabilityParams};
+use clearsight::terrain::{CellSink, DetectabilityParams, SharedWork, TileWork};
 use ndarray::{Array2, ArrayView2};
 
 /// What the raster's metadata records.
@@ -29,10 +32,9 @@ pub struct Metadata<'a> {
 
 /// Writes forecast.tif and gathers the zone sums.
 pub struct ForecastSink<'a> {
-    plan: &'a ForecastPlan,
     rule: &'a CellRule,
     weights: &'a ZoneWeights,
-    zone_group: &'a [usize],
+    work: Arc<ForecastWork>,
     bands: Vec<usize>,
     sums: ZoneSums,
     writer: Option<GeoTiffWriter>,
@@ -108,10 +110,9 @@ impl<'a> ForecastSink<'a> {
             },
         )?;
         Ok(ForecastSink {
-            plan,
             rule,
             weights,
-            zone_group,
+            work: ForecastWork::new(plan, rule, cells, weights, zone_group),
             bands,
             sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
             writer: Some(writer),
@@ -128,10 +129,9 @@ impl<'a> ForecastSink<'a> {
         weights: &'a ZoneWeights,
     ) -> Self {
         ForecastSink {
-            plan,
             rule,
             weights,
-            zone_group: &[],
+            work: ForecastWork::new(plan, rule, cells, weights, &[]),
             bands: vec![],
             sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
             writer: None,
@@ -168,38 +168,93 @@ impl CellSink for ForecastSink<'_> {
         Ok(())
     }
 
-    fn wants_veg(&self) -> bool {
-        true
+    fn work(&self) -> Option<SharedWork> {
+        Some(SharedWork(self.work.clone()))
     }
 
-    fn write_veg(
+    fn write_work(
         &mut self,
         row0: usize,
         col0: usize,
-        veg: ArrayView2<f32>,
+        result: Box<dyn Any + Send>,
     ) -> clearsight::Result<()> {
+        let Ok(cells) = result.downcast::<TileCells>() else {
+            return Ok(());
+        };
         let b = self.rule.block_px;
         let (r0, c0) = (row0 / b, col0 / b);
-        let (weights, groups) = (self.weights, self.zone_group);
-        let group = move |r: usize, c: usize| {
-            weights
-                .main_zone(r0 + r, c0 + c, groups.len())
-                .map_or(0, |z| groups[z])
-        };
-        let cells = self.plan.tile_cells(veg, self.rule, &group);
-        let shape = (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b));
-        let mut blocks = vec![Array2::from_elem(shape, f32::NAN); self.bands.len()];
-        for (r, c, det) in &cells {
+        let mut blocks = vec![Array2::from_elem(cells.shape, f32::NAN); self.bands.len()];
+        for (r, c, det) in &cells.cells {
             for (block, &e) in blocks.iter_mut().zip(&self.bands) {
                 block[[*r, *c]] = det[e];
             }
             self.sums.add(self.weights.of(r0 + r, c0 + c), det);
         }
-        for (k, block) in blocks.iter().enumerate() {
-            if let Some(w) = &mut self.writer {
+        if let Some(w) = &mut self.writer {
+            for (k, block) in blocks.iter().enumerate() {
                 w.write_window(k, r0, c0, block.view())?;
             }
         }
         Ok(())
+    }
+}
+
+/// One tile's cells: its shape in cells and, per cell, its detectability per entry.
+struct TileCells {
+    shape: (usize, usize),
+    cells: Vec<(usize, usize, Vec<f32>)>,
+}
+
+/// The counting done on the workers: what it needs, owned.
+pub struct ForecastWork {
+    plan: ForecastPlan,
+    rule: CellRule,
+    /// Cell columns of the grid.
+    width: usize,
+    /// The growth group of each cell (row-major); empty: all in group 0.
+    groups: Vec<u32>,
+}
+
+impl ForecastWork {
+    /// Each cell in the group of the zone holding most of it (`zone_group`), else 0.
+    fn new(
+        plan: &ForecastPlan,
+        rule: &CellRule,
+        cells: &Grid,
+        weights: &ZoneWeights,
+        zone_group: &[usize],
+    ) -> Arc<Self> {
+        let groups = match zone_group.is_empty() {
+            true => vec![],
+            false => (0..cells.height * cells.width)
+                .map(|i| {
+                    weights
+                        .main_zone(i / cells.width, i % cells.width, zone_group.len())
+                        .map_or(0, |z| zone_group[z] as u32)
+                })
+                .collect(),
+        };
+        Arc::new(ForecastWork {
+            plan: plan.clone(),
+            rule: rule.clone(),
+            width: cells.width,
+            groups,
+        })
+    }
+}
+
+impl TileWork for ForecastWork {
+    fn run(&self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Box<dyn Any + Send> {
+        let b = self.rule.block_px;
+        let (r0, c0) = (row0 / b, col0 / b);
+        let group = |r: usize, c: usize| {
+            self.groups
+                .get((r0 + r) * self.width + c0 + c)
+                .map_or(0, |&g| g as usize)
+        };
+        Box::new(TileCells {
+            shape: (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b)),
+            cells: self.plan.tile_cells(veg, &self.rule, &group),
+        })
     }
 }
