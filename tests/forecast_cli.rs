@@ -309,27 +309,21 @@ fn bad_inputs_are_refused_with_the_fix_and_nothing_written() {
     assert!(e.contains("--growth") && e.contains("--earlier"), "{e}");
     let e = run(&["--growth", "1cm/day", "--days", "7", "--threshold", "80"]);
     assert!(e.contains("between 0 and 1"), "{e}");
-    let e = run(&[
-        "--earlier",
-        dsm.to_str().unwrap(),
-        "--earlier-date",
-        "2026-06-01",
-        "--date",
-        "2026-05-01",
-        "--days",
-        "7",
-    ]);
+    let two = |earlier: &str, from: &str, to: &str| {
+        run(&[
+            "--earlier",
+            earlier,
+            "--earlier-date",
+            from,
+            "--date",
+            to,
+            "--days",
+            "7",
+        ])
+    };
+    let e = two(dsm.to_str().unwrap(), "2026-06-01", "2026-05-01");
     assert!(e.contains("not before --date"), "{e}");
-    let e = run(&[
-        "--earlier",
-        dsm.to_str().unwrap(),
-        "--earlier-date",
-        "2026-05-01",
-        "--date",
-        "2026-05-11",
-        "--days",
-        "7",
-    ]);
+    let e = two(dsm.to_str().unwrap(), "2026-05-01", "2026-05-11");
     assert!(e.contains("same file as the DSM"), "{e}");
     let e = run(&["--growth", "1cm/day", "--days", "7", "--date", "14/05/2026"]);
     assert!(e.contains("YYYY-MM-DD"), "{e}");
@@ -349,16 +343,7 @@ fn bad_inputs_are_refused_with_the_fix_and_nothing_written() {
         Some(&wkt),
         None,
     );
-    let e = run(&[
-        "--earlier",
-        s(&other),
-        "--earlier-date",
-        "2026-05-01",
-        "--date",
-        "2026-05-11",
-        "--days",
-        "7",
-    ]);
+    let e = two(s(&other), "2026-05-01", "2026-05-11");
     assert!(e.contains("not in the CRS"), "{e}");
 }
 
