@@ -236,6 +236,13 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         }
     }
 
+    let mut warnings = Vec::new();
+    if model.field_calibration.is_some() {
+        warnings.push(format!(
+            "{} carries a field calibration; the forecast's figures are the map's own, not calibrated: the report's calibrated detectability of today may be lower",
+            a.model.as_deref().map_or("the model".into(), |m| m.display().to_string())
+        ));
+    }
     let reader = DsmReader::open(&a.dsm, a.band)?;
     let grid = reader.grid().clone();
     let params = a.terrain.params(model.classes.clone());
@@ -244,7 +251,6 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         .with_context(|| format!("parameters for {}", a.dsm.display()))?;
     let cells = grid.coarsen(tplan.rule.block_px);
     let srs = spatial_ref(&grid.crs_wkt, &format!("{}: CRS", a.dsm.display()))?;
-    let mut warnings = Vec::new();
     let zones = read_zone_list(&a, &srs, &grid, &mut warnings)?;
     // The whole raster is the last zone: the site's own series.
     let (x0, y0, x1, y1) = cells.bounds();
