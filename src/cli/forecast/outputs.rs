@@ -379,6 +379,9 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
     bundle.output("page", stage(&out("forecast.html"), html.as_bytes())?)?;
     bundle.commit_signed(Some(&a.signing))?;
     if !f.how.quiet {
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
         eprintln!(
             "wrote {} (forecast.html, forecast.tif, summary.json, zones.geojson, manifest.json)",
             a.output.display()
