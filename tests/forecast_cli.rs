@@ -234,6 +234,66 @@ fn two_surveys_measure_growth_that_a_third_confirms() {
     eprintln!("worst |forecast − third survey| {worst:.4}");
     assert!(worst <= 0.03, "worst zone differs by {worst:.4}");
     assert_eq!(sum["date"], "2026-05-11");
+
+    // A zone's figures are its own whatever zones surround it: a small zone inside a
+    // large one, off the cell grid, forecast with and without the large one.
+    let ring = |x0: f64, y0: f64, x1: f64, y1: f64| {
+        serde_json::json!([[
+            [X0 + x0, Y0 + y0],
+            [X0 + x1, Y0 + y0],
+            [X0 + x1, Y0 + y1],
+            [X0 + x0, Y0 + y1],
+            [X0 + x0, Y0 + y0]
+        ]])
+    };
+    let zone = |name: &str, r: Value| serde_json::json!({"type": "Feature", "properties": {"name": name}, "geometry": {"type": "Polygon", "coordinates": r}});
+    let small = zone("small", ring(7.13, 7.07, 9.61, 9.38));
+    let large = zone("large", ring(0.0, 0.0, 12.0, 12.0));
+    let small_series = |zones: Vec<Value>, tag: &str| {
+        let file = p(&format!("{tag}.geojson"));
+        let fc = serde_json::json!({"type": "FeatureCollection", "features": zones});
+        std::fs::write(&file, fc.to_string()).unwrap();
+        let out = p(tag);
+        let mut args = vec!["forecast", s(&d10), "--earlier", s(&d0)];
+        args.extend(["--earlier-date", "2026-05-01", "--date", "2026-05-11"]);
+        args.extend([
+            "--days",
+            "10",
+            "--zones",
+            s(&file),
+            "--zones-crs",
+            "EPSG:32636",
+        ]);
+        args.extend(["-q", "-o", s(&out)]);
+        args.extend(heights.iter().map(String::as_str));
+        ok(&args);
+        let sum = summary(&out);
+        let z = sum["zones"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|z| z["name"] == "small")
+            .unwrap()
+            .clone();
+        (z["series"].clone(), z["growth"].clone(), sum)
+    };
+    let (alone, rate_alone, _) = small_series(vec![small.clone()], "alone");
+    let (inside, rate_inside, both) = small_series(vec![large, small], "inside");
+    assert_eq!(rate_alone, rate_inside);
+    let large_rate = &both["zones"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|z| z["name"] == "large")
+        .unwrap()["growth"];
+    assert_ne!(
+        large_rate, &rate_inside,
+        "the test needs two different rates"
+    );
+    assert_eq!(
+        alone, inside,
+        "the small zone's series changed with its neighbour"
+    );
 }
 
 /// A later survey shifted by more than a cell is refused, naming the shift; nothing is
@@ -327,6 +387,21 @@ fn bad_inputs_are_refused_with_the_fix_and_nothing_written() {
     assert!(e.contains("same file as the DSM"), "{e}");
     let e = run(&["--growth", "1cm/day", "--days", "7", "--date", "14/05/2026"]);
     assert!(e.contains("YYYY-MM-DD"), "{e}");
+    let e = run(&["--growth", "1cm/day", "--days", "3", "--date", "9999-12-31"]);
+    assert!(e.contains("between 1900 and 2999"), "{e}");
+    let e = run(&["--growth", "1cm/day", "--days", "3", "--grid", "5cm"]);
+    assert!(e.contains("at least one cell"), "{e}");
+    // The same site at another pixel size: its vegetation height is not comparable.
+    let coarse = dir.path().join("coarse.tif");
+    let status = std::process::Command::new("gdalwarp")
+        .args(["-q", "-tr", "0.1", "0.1", "-r", "average"])
+        .arg(&dsm)
+        .arg(&coarse)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let e = two(s(&coarse), "2026-05-01", "2026-05-11");
+    assert!(e.contains("its pixels") && e.contains("gdalwarp"), "{e}");
     // An earlier survey in another CRS: another site, or a reprojection to do first.
     let other = dir.path().join("other.tif");
     let wkt = gdal::spatial_ref::SpatialRef::from_epsg(32635)

@@ -105,6 +105,9 @@ pub struct Args {
     pub signing: SignArgs,
 }
 
+/// Most zones a forecast takes (each holds a sum per class, scenario and day).
+const MAX_ZONES: usize = 20_000;
+
 /// A day of `--days`: a whole number of days from today.
 fn parse_day(s: &str) -> Result<u32, String> {
     let t = s.trim();
@@ -209,7 +212,17 @@ fn check_args(a: &Args) -> anyhow::Result<Checked> {
 /// # Errors
 /// Bad input or parameters, I/O failures, outputs that exist (without `--force`).
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
-    let checked = check_args(&a)?;
+    let existed = a.output.exists();
+    let result = forecast(&a, how);
+    if result.is_err() && !existed {
+        // Only an empty folder is removed: one this run made and wrote nothing into.
+        let _ = std::fs::remove_dir(&a.output);
+    }
+    result
+}
+
+fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
+    let checked = check_args(a)?;
     a.signing.key()?;
     let model = classes(a.model.as_deref(), &a.object_heights)?;
     let reference = model
@@ -217,7 +230,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         .iter()
         .position(|c| c.name == model.default_class)
         .unwrap_or(0);
-    let targets: Vec<PathBuf> = output_names(&a).iter().map(|n| a.output.join(n)).collect();
+    let targets: Vec<PathBuf> = output_names(a).iter().map(|n| a.output.join(n)).collect();
     let mut inputs = vec![("the DSM", a.dsm.as_path())];
     inputs.extend(a.earlier.as_deref().map(|p| ("--earlier", p)));
     inputs.extend(a.zones.as_deref().map(|p| ("--zones", p)));
@@ -251,7 +264,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         .with_context(|| format!("parameters for {}", a.dsm.display()))?;
     let cells = grid.coarsen(tplan.rule.block_px);
     let srs = spatial_ref(&grid.crs_wkt, &format!("{}: CRS", a.dsm.display()))?;
-    let zones = read_zone_list(&a, &srs, &grid, &mut warnings)?;
+    let zones = read_zone_list(a, &srs, &grid, &mut warnings)?;
     // The whole raster is the last zone: the site's own series.
     let (x0, y0, x1, y1) = cells.bounds();
     let mut parts: Vec<Vec<Polygon>> = zones.iter().map(polygons).collect();
@@ -293,6 +306,11 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     );
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
+    let map_days = outputs::map_days(&plan.days, a.map_day);
+    let keep: Vec<usize> = map_days
+        .iter()
+        .filter_map(|&d| plan.entry(0, reference, d))
+        .collect();
     let mut sink = sink::ForecastSink::create(
         &a.output.join("forecast.tif"),
         &plan,
@@ -305,6 +323,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             growth: &growth_src.label,
             params: &params,
             source_px: (grid.width, grid.height),
+            keep: &keep,
         },
     )?;
     let tile = a
@@ -325,9 +344,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             a.terrain.min_valid * 100.0
         );
     }
-    let (tif, sums): (_, ZoneSums) = sink.finish()?;
+    let (tif, sums, maps): (_, ZoneSums, _) = sink.finish()?;
     outputs::write(outputs::Forecast {
-        args: &a,
+        args: a,
         how,
         plan: &plan,
         cells: &cells,
@@ -337,6 +356,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         growth: &growth_src,
         dates: checked.dates.as_ref(),
         tif,
+        maps: map_days.into_iter().zip(maps).collect(),
         warnings,
         detector: &model.detector,
         reference_name: &model.classes[reference].name,
@@ -363,15 +383,26 @@ fn read_zone_list(
                     z.display()
                 );
             }
+            if zones.len() > MAX_ZONES {
+                bail!(
+                    "{}: {} zones; a forecast takes at most {MAX_ZONES}: merge them or forecast parts of the site",
+                    z.display(),
+                    zones.len()
+                );
+            }
             Ok(zones)
         }
         None => {
             let side = a.grid.map_or(10.0, Length::metres);
-            if !(side.is_finite() && side >= grid.pixel_size_m()) {
-                bail!(
-                    "--grid {side} m: give a zone side of at least one pixel ({} m)",
-                    grid.pixel_size_m()
-                );
+            let cell = a.terrain.cell.metres().max(grid.pixel_size_m());
+            if !(side.is_finite() && side >= cell) {
+                bail!("--grid {side} m: give a zone side of at least one cell ({cell} m), e.g. --grid 10m");
+            }
+            let (x0, y0, x1, y1) = grid.bounds();
+            let n = ((x1 - x0) * grid.metres_per_unit / side).ceil()
+                * ((y1 - y0) * grid.metres_per_unit / side).ceil();
+            if n > MAX_ZONES as f64 {
+                bail!("--grid {side} m makes {n:.0} zones over this DSM; at most {MAX_ZONES}: give a larger side");
             }
             Ok(grid_zones(grid.bounds(), side / grid.metres_per_unit))
         }

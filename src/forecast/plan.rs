@@ -139,15 +139,17 @@ impl ForecastPlan {
 
     /// Detectability of every entry for every cell of a tile of vegetation height
     /// (`veg`, its top-left pixel starting a cell), cell rows in parallel: for each
-    /// cell, row by row, `(cell row, cell column, detectability per entry)` with NaN
-    /// for a cell without enough valid pixels. `group(cell_row, cell_col)` gives the
-    /// group of a cell (tile-relative indices).
+    /// cell, row by row, `(cell row, cell column, detectability per entry per group)`
+    /// with NaN for a cell without enough valid pixels. `groups(cell_row, cell_col)`
+    /// gives the groups a cell is counted for (tile-relative indices; a cell on the
+    /// border of zones of different rates is counted at each), in the order of the
+    /// result.
     pub fn tile_cells(
         &self,
         veg: ArrayView2<f32>,
         rule: &CellRule,
-        group: &(dyn Fn(usize, usize) -> usize + Sync),
-    ) -> Vec<(usize, usize, Vec<f32>)> {
+        groups: &(dyn Fn(usize, usize) -> Vec<usize> + Sync),
+    ) -> Vec<(usize, usize, Vec<Vec<f32>>)> {
         let b = rule.block_px;
         let need = min_valid_pixels(rule);
         let (rows, cols) = (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b));
@@ -160,22 +162,27 @@ impl ForecastPlan {
                     let (r, c) = (i / cols, i % cols);
                     let rows_px = veg.slice(ndarray::s![r * b..((r + 1) * b).min(veg.nrows()), ..]);
                     valid_pixels(rows_px, (c * b, ((c + 1) * b).min(veg.ncols())), buf);
+                    let gs = groups(r, c);
                     if buf.len() < need {
-                        return (r, c, vec![f32::NAN; n]);
+                        return (r, c, vec![vec![f32::NAN; n]; gs.len()]);
                     }
-                    let g = group(r, c).min(self.thresholds.len() - 1);
-                    self.thresholds[g].count_above(buf, hist, counts);
                     let total = buf.len() as f64;
-                    let det = self
-                        .entries
+                    let dets = gs
                         .iter()
-                        .zip(counts.iter())
-                        .map(|(e, &k)| {
-                            let cover = (100.0 * k as f64 / total) as f32;
-                            self.classes[e.class].curve.recall_cell(cover)
+                        .map(|&g| {
+                            let g = g.min(self.thresholds.len() - 1);
+                            self.thresholds[g].count_above(buf, hist, counts);
+                            self.entries
+                                .iter()
+                                .zip(counts.iter())
+                                .map(|(e, &k)| {
+                                    let cover = (100.0 * k as f64 / total) as f32;
+                                    self.classes[e.class].curve.recall_cell(cover)
+                                })
+                                .collect()
                         })
                         .collect();
-                    (r, c, det)
+                    (r, c, dets)
                 },
             )
             .collect()
@@ -241,10 +248,12 @@ mod tests {
             min_valid_frac: 0.5,
             heights_m: p.classes.iter().map(|c| c.height_m).collect(),
         };
-        let cells = p.tile_cells(veg.view(), &rule, &|_, _| 0);
+        let cells = p.tile_cells(veg.view(), &rule, &|_, _| vec![0]);
         assert_eq!(cells.len(), 2 * 5);
         let growth = p.groups[0];
-        for (r, c, det) in &cells {
+        for (r, c, dets) in &cells {
+            assert_eq!(dets.len(), 1);
+            let det = &dets[0];
             let today = cell_row(veg.slice(ndarray::s![r * 5..(r + 1) * 5, ..]), &rule);
             for k in 0..2 {
                 let want = p.classes[k].curve.recall_cell(today.fcover_pct[k][*c]);

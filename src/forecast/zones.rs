@@ -123,6 +123,11 @@ impl ZoneSums {
         }
     }
 
+    /// Adds a cell's values (NaN: no value) to zone `z` alone, for `area_m2` of it.
+    pub fn add_to(&mut self, z: usize, area_m2: f64, values: &[f32]) {
+        self.add(&[(z as u32, area_m2)], values);
+    }
+
     /// Zone `z`'s means; `area_m2` is its whole area (for the imaged share).
     pub fn means(&self, z: usize, area_m2: f64) -> ZoneMeans {
         let imaged = self.imaged_m2[z];

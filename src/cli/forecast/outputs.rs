@@ -50,6 +50,10 @@ pub fn parse_date(flag: &str, text: &str) -> anyhow::Result<i64> {
     let Some(time) = parsed else {
         bail!("{flag} '{t}': give a date as YYYY-MM-DD, e.g. 2026-05-14");
     };
+    let year: i32 = t[..4].parse().unwrap_or(0);
+    if !(1900..=2999).contains(&year) {
+        bail!("{flag} '{t}': give a survey date between 1900 and 2999, as YYYY-MM-DD");
+    }
     let secs = match time.duration_since(UNIX_EPOCH) {
         Ok(d) => d.as_secs() as i64,
         Err(e) => -(e.duration().as_secs() as i64),
@@ -140,6 +144,8 @@ pub struct Forecast<'a> {
     pub dates: Option<&'a Dates>,
     /// forecast.tif, closed at its temporary path.
     pub tif: PendingFile,
+    /// The days the page maps, with the reference class's band of each.
+    pub maps: Vec<(u32, ndarray::Array2<f32>)>,
     /// Warnings so far.
     pub warnings: Vec<String>,
     /// The detector's description.
@@ -390,35 +396,22 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The reference class's band of `day` in the raster, read back for the page's map.
-fn day_band(f: &Forecast, day: u32) -> anyhow::Result<ndarray::Array2<f32>> {
-    let p = f.plan;
-    let e = p
-        .entry(0, p.reference, day)
-        .context("a day of the forecast")?;
-    let band = p
-        .raster_entries()
-        .iter()
-        .position(|&i| i == e)
-        .context("a band of the raster")?;
-    let ds = gdal::Dataset::open(f.tif.path())
-        .with_context(|| format!("reading back {}", f.tif.target().display()))?;
-    let rb = ds.rasterband(band + 1)?;
-    let (w, h) = ds.raster_size();
-    let nodata = rb.no_data_value();
-    let buf = rb.read_as::<f32>((0, 0), (w, h), (w, h), None)?;
-    let (_, data) = buf.into_shape_and_vec();
-    let data = data
-        .into_iter()
-        .map(|v| {
-            if Some(v as f64) == nodata {
-                f32::NAN
-            } else {
-                v
-            }
-        })
+/// Most maps on the page (each is an embedded image).
+const MAX_MAPS: usize = 12;
+
+/// The days the page maps: every day asked for, or, beyond [`MAX_MAPS`], that many
+/// spread evenly from today to the horizon, with `map_day` among them.
+pub fn map_days(days: &[u32], map_day: Option<u32>) -> Vec<u32> {
+    if days.len() <= MAX_MAPS {
+        return days.to_vec();
+    }
+    let mut v: Vec<u32> = (0..MAX_MAPS - 1)
+        .map(|i| days[i * (days.len() - 1) / (MAX_MAPS - 2)])
         .collect();
-    Ok(ndarray::Array2::from_shape_vec((h, w), data)?)
+    v.extend(map_day);
+    v.sort_unstable();
+    v.dedup();
+    v
 }
 
 fn pct(v: Option<f64>) -> String {
@@ -565,8 +558,8 @@ fn page(
     let by_id: std::collections::HashMap<&str, &ZoneForecast> =
         zones.iter().map(|z| (z.id.as_str(), z)).collect();
     let mut maps = Vec::new();
-    for &day in &p.days {
-        let band = day_band(f, day)?;
+    for (day, band) in &f.maps {
+        let day = *day;
         let png = png_bytes(band.view(), detectability_rgba).context("encoding the map")?;
         let uri = data_uri(&png);
         let spec = MapSpec {

@@ -28,16 +28,21 @@ pub struct Metadata<'a> {
     pub params: &'a DetectabilityParams,
     /// The DSM's size in pixels (partial edge cells).
     pub source_px: (usize, usize),
+    /// Entries whose bands are also kept in memory (the page's maps).
+    pub keep: &'a [usize],
 }
 
 /// Writes forecast.tif and gathers the zone sums.
 pub struct ForecastSink<'a> {
     rule: &'a CellRule,
     weights: &'a ZoneWeights,
+    zone_group: &'a [usize],
     work: Arc<ForecastWork>,
     bands: Vec<usize>,
     sums: ZoneSums,
     writer: Option<GeoTiffWriter>,
+    /// The bands kept in memory for the page's maps: (index in `bands`, the band).
+    kept: Vec<(usize, Array2<f32>)>,
     /// Hv per cell, when asked for ([`ForecastSink::counting`]).
     hv: Option<Array2<f32>>,
 }
@@ -112,7 +117,14 @@ impl<'a> ForecastSink<'a> {
         Ok(ForecastSink {
             rule,
             weights,
+            zone_group,
             work: ForecastWork::new(plan, rule, cells, weights, zone_group),
+            kept: meta
+                .keep
+                .iter()
+                .filter_map(|e| bands.iter().position(|b| b == e))
+                .map(|k| (k, Array2::from_elem((cells.height, cells.width), f32::NAN)))
+                .collect(),
             bands,
             sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
             writer: Some(writer),
@@ -131,21 +143,25 @@ impl<'a> ForecastSink<'a> {
         ForecastSink {
             rule,
             weights,
+            zone_group: &[],
             work: ForecastWork::new(plan, rule, cells, weights, &[]),
             bands: vec![],
             sums: ZoneSums::new(weights.areas_m2.len(), plan.entries.len()),
             writer: None,
+            kept: vec![],
             hv: Some(Array2::from_elem((cells.height, cells.width), f32::NAN)),
         }
     }
 
-    /// Closes the raster (left at its temporary path) and hands back the zone sums.
+    /// Closes the raster (left at its temporary path) and hands back the zone sums and
+    /// the kept bands, in the order of [`Metadata::keep`].
     ///
     /// # Errors
     /// When the raster cannot be written.
-    pub fn finish(self) -> anyhow::Result<(PendingFile, ZoneSums)> {
+    pub fn finish(self) -> anyhow::Result<(PendingFile, ZoneSums, Vec<Array2<f32>>)> {
         let writer = self.writer.context("a sink made by create")?;
-        Ok((writer.close()?, self.sums))
+        let kept = self.kept.into_iter().map(|(_, b)| b).collect();
+        Ok((writer.close()?, self.sums, kept))
     }
 
     /// The zone sums and Hv of a [`ForecastSink::counting`] sink.
@@ -184,11 +200,26 @@ impl CellSink for ForecastSink<'_> {
         let b = self.rule.block_px;
         let (r0, c0) = (row0 / b, col0 / b);
         let mut blocks = vec![Array2::from_elem(cells.shape, f32::NAN); self.bands.len()];
-        for (r, c, det) in &cells.cells {
+        let n_zones = self.zone_group.len();
+        for (r, c, dets) in &cells.cells {
+            // The main zone's rate (first) for the raster and the site; each zone its own.
             for (block, &e) in blocks.iter_mut().zip(&self.bands) {
-                block[[*r, *c]] = det[e];
+                block[[*r, *c]] = dets[0][e];
             }
-            self.sums.add(self.weights.of(r0 + r, c0 + c), det);
+            let groups = self.work.groups_of(r0 + r, c0 + c);
+            for &(z, area) in self.weights.of(r0 + r, c0 + c) {
+                let z = z as usize;
+                let k = match z < n_zones {
+                    true => groups.iter().position(|&g| g == self.zone_group[z] as u32),
+                    false => None,
+                };
+                self.sums.add_to(z, area, &dets[k.unwrap_or(0)]);
+            }
+        }
+        let (h, w) = cells.shape;
+        for (k, band) in &mut self.kept {
+            band.slice_mut(ndarray::s![r0..r0 + h, c0..c0 + w])
+                .assign(&blocks[*k]);
         }
         if let Some(w) = &mut self.writer {
             for (k, block) in blocks.iter().enumerate() {
@@ -199,10 +230,11 @@ impl CellSink for ForecastSink<'_> {
     }
 }
 
-/// One tile's cells: its shape in cells and, per cell, its detectability per entry.
+/// One tile's cells: its shape in cells and, per cell, its detectability per entry for
+/// each of its groups ([`ForecastWork::groups_of`]).
 struct TileCells {
     shape: (usize, usize),
-    cells: Vec<(usize, usize, Vec<f32>)>,
+    cells: Vec<(usize, usize, Vec<Vec<f32>>)>,
 }
 
 /// The counting done on the workers: what it needs, owned.
@@ -211,12 +243,15 @@ pub struct ForecastWork {
     rule: CellRule,
     /// Cell columns of the grid.
     width: usize,
-    /// The growth group of each cell (row-major); empty: all in group 0.
+    /// The growth groups of each cell (row-major, `offsets` into `groups`): the group of
+    /// the zone holding most of it first (0 outside every zone), then those of the other
+    /// zones it touches. Empty: every cell in group 0 alone.
+    offsets: Vec<u32>,
     groups: Vec<u32>,
 }
 
 impl ForecastWork {
-    /// Each cell in the group of the zone holding most of it (`zone_group`), else 0.
+    /// The groups of each cell, from the zones touching it and their `zone_group`.
     fn new(
         plan: &ForecastPlan,
         rule: &CellRule,
@@ -224,22 +259,42 @@ impl ForecastWork {
         weights: &ZoneWeights,
         zone_group: &[usize],
     ) -> Arc<Self> {
-        let groups = match zone_group.is_empty() {
-            true => vec![],
-            false => (0..cells.height * cells.width)
-                .map(|i| {
-                    weights
-                        .main_zone(i / cells.width, i % cells.width, zone_group.len())
-                        .map_or(0, |z| zone_group[z] as u32)
-                })
-                .collect(),
-        };
+        let (mut offsets, mut groups) = (vec![], vec![]);
+        if !zone_group.is_empty() {
+            offsets.push(0);
+            for i in 0..cells.height * cells.width {
+                let (r, c) = (i / cells.width, i % cells.width);
+                let main = weights
+                    .main_zone(r, c, zone_group.len())
+                    .map_or(0, |z| zone_group[z] as u32);
+                let start = groups.len();
+                groups.push(main);
+                for &(z, _) in weights.of(r, c) {
+                    if let Some(&g) = zone_group.get(z as usize) {
+                        if !groups[start..].contains(&(g as u32)) {
+                            groups.push(g as u32);
+                        }
+                    }
+                }
+                offsets.push(groups.len() as u32);
+            }
+        }
         Arc::new(ForecastWork {
             plan: plan.clone(),
             rule: rule.clone(),
             width: cells.width,
+            offsets,
             groups,
         })
+    }
+
+    /// The groups cell (`row`, `col`) is counted for, the main one first.
+    fn groups_of(&self, row: usize, col: usize) -> &[u32] {
+        let i = row * self.width + col;
+        match self.offsets.get(i..i + 2) {
+            Some(&[a, b]) => &self.groups[a as usize..b as usize],
+            _ => &[0],
+        }
     }
 }
 
@@ -247,14 +302,15 @@ impl TileWork for ForecastWork {
     fn run(&self, row0: usize, col0: usize, veg: ArrayView2<f32>) -> Box<dyn Any + Send> {
         let b = self.rule.block_px;
         let (r0, c0) = (row0 / b, col0 / b);
-        let group = |r: usize, c: usize| {
-            self.groups
-                .get((r0 + r) * self.width + c0 + c)
-                .map_or(0, |&g| g as usize)
+        let groups = |r: usize, c: usize| {
+            self.groups_of(r0 + r, c0 + c)
+                .iter()
+                .map(|&g| g as usize)
+                .collect()
         };
         Box::new(TileCells {
             shape: (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b)),
-            cells: self.plan.tile_cells(veg, &self.rule, &group),
+            cells: self.plan.tile_cells(veg, &self.rule, &groups),
         })
     }
 }

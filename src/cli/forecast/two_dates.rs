@@ -143,7 +143,7 @@ fn on_later_grid(
     s: &Surveys,
     (eg, hv): (&Grid, &Array2<f32>),
     lg: &Grid,
-    later_dsm: &Grid,
+    (earlier_dsm, later_dsm): (&Grid, &Grid),
 ) -> anyhow::Result<Array2<f32>> {
     let (e, l) = (s.earlier.display(), s.later.display());
     let se = spatial_ref(&eg.crs_wkt, &format!("{e}: CRS"))?;
@@ -158,6 +158,10 @@ fn on_later_grid(
         let px = later_dsm.pixel_size();
         format!("gdalwarp -te {a} {b} {c} {d} -tr {px} {px} -r bilinear {e} earlier_on_later.tif")
     };
+    let (pe, pl) = (earlier_dsm.geotransform, later_dsm.geotransform);
+    if !(same(pe[1], pl[1]) && same(pe[5], pl[5])) {
+        bail!("--earlier {e}: its pixels ({} m) are not those of {l} ({} m), and vegetation height depends on the pixel size (a coarser DSM smooths the canopy); resample it onto the later survey's pixel grid first, e.g. {fix}", pe[1].abs(), pl[1].abs());
+    }
     if !(same(ge[1], gl[1]) && same(ge[5], gl[5])) || ge[2] != 0.0 || ge[4] != 0.0 {
         bail!("--earlier {e}: its cells ({} m) are not those of {l} ({} m); resample it onto the later survey's pixel grid first, e.g. {fix}", ge[1].abs(), gl[1].abs());
     }
@@ -178,6 +182,9 @@ fn on_later_grid(
     });
     Ok(out)
 }
+
+/// Shifts searched for misregistration, cells each way.
+const MAX_SHIFT_CELLS: usize = 3;
 
 /// Steps of growth the first survey's forecast is counted at, to fit the rate.
 const FIT_STEPS: u32 = 400;
@@ -227,7 +234,12 @@ pub fn measure(
     let earlier = count_pass(s.earlier, s.band, s.params, &stepped, parts)?;
     let later = count_pass(s.later, s.band, s.params, &today, parts)?;
     let lg = &later.cells;
-    let ehv = on_later_grid(s, (&earlier.cells, &earlier.hv), lg, &later.dsm_grid)?;
+    let ehv = on_later_grid(
+        s,
+        (&earlier.cells, &earlier.hv),
+        lg,
+        (&earlier.dsm_grid, &later.dsm_grid),
+    )?;
     let lhv = &later.hv;
     let both = ehv
         .iter()
@@ -249,11 +261,13 @@ pub fn measure(
         ));
     }
     let cell = lg.pixel_size_m();
-    let registration = misregistration(ehv.view(), lhv.view(), 3);
+    let registration = misregistration(ehv.view(), lhv.view(), MAX_SHIFT_CELLS);
     match &registration {
         Some(r) if r.magnitude_cells() > 1.0 => bail!(
-            "the surveys are misregistered: {} is shifted {:.2} m east and {:.2} m south of --earlier {} (more than one {cell} m cell; correlation {:.2}); co-register them first, e.g. on ground control points",
+            "the surveys are misregistered: {} is shifted {}{:.2} m east and {:.2} m south of --earlier {} (more than one {cell} m cell; correlation {:.2}); co-register them first, e.g. on ground control points",
             s.later.display(),
+            // At the edge of the search, the shift may be larger still.
+            if r.dx_cells.abs().max(r.dy_cells.abs()) >= MAX_SHIFT_CELLS as f64 - 0.5 { "at least " } else { "" },
             r.dx_cells * cell,
             r.dy_cells * cell,
             s.earlier.display(),
