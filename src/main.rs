@@ -1,4 +1,5 @@
-//! The `clearsight` command: parses arguments and dispatches to one module per subcommand.
+//! `clearsight-core`, the program behind the `clearsight` launcher (src/launcher.rs):
+//! parses arguments and dispatches to one module per subcommand.
 
 use std::process::ExitCode;
 
@@ -6,6 +7,14 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     remove_partial_files_on_signal();
+    // The `clearsight` launcher blocked SIGINT and SIGTERM before this program was
+    // loaded (src/launcher.rs); with the handler installed they can arrive. One that
+    // came meanwhile is delivered now.
+    let mut set = nix::sys::signal::SigSet::empty();
+    set.add(nix::sys::signal::Signal::SIGINT);
+    set.add(nix::sys::signal::Signal::SIGTERM);
+    let _ =
+        nix::sys::signal::sigprocmask(nix::sys::signal::SigmaskHow::SIG_UNBLOCK, Some(&set), None);
     let cli = clearsight_cli::Cli::parse();
     clearsight::io::init_gdal();
     match clearsight_cli::run(cli) {
@@ -37,7 +46,13 @@ fn remove_partial_files_on_signal() {
     std::thread::spawn(move || {
         if let Some(sig) = signals.forever().next() {
             clearsight::io::atomic::remove_pending_files();
-            eprintln!("clearsight: interrupted; no output was changed");
+            // Not eprintln!: it panics when stderr is a closed pipe (a terminal or a
+            // parent that died with the signal), and this thread must reach the exit.
+            use std::io::Write as _;
+            let _ = writeln!(
+                std::io::stderr(),
+                "clearsight: interrupted; no output was changed"
+            );
             signal_hook::low_level::exit(128 + sig);
         }
     });
