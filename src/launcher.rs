@@ -27,7 +27,7 @@ fn main() -> ExitCode {
             .arg0("clearsight")
             .exec()
             .to_string(),
-        _ => "it is not installed beside this program (cargo install installs both)".into(),
+        _ => "it is not beside this program: `cargo build --release` builds both, `cargo install --path .` installs both".into(),
     };
     // Still here: the core could not be run. Signals act as usual again.
     let _ = sigprocmask(SigmaskHow::SIG_UNBLOCK, Some(&set), None);
