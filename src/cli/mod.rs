@@ -68,7 +68,7 @@ pub enum Command {
     Forecast(Box<forecast::Args>),
     /// Many report folders → one programme view: sites compared, zones ranked together.
     Programme(programme::Args),
-    /// Run the report of every site in a CSV into OUT/<site>/: resumable, --jobs, --shard I/N.
+    /// Run the report of every site in a CSV into OUT/SITE/: resumable, --jobs, --shard I/N.
     Batch(batch::Args),
 }
 
