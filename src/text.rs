@@ -28,6 +28,16 @@ pub fn short(s: &str, max: usize) -> String {
     t
 }
 
+/// The first `k` of `items` joined by `sep`, then how many more there are
+/// ("a, b, c, and 4 more"): a warning names a few and counts the rest.
+pub fn some_of(items: &[String], k: usize, sep: &str) -> String {
+    let shown = items[..items.len().min(k)].join(sep);
+    match items.len().saturating_sub(k) {
+        0 => shown,
+        more => format!("{shown}{sep}and {more} more"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

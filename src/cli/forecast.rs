@@ -14,7 +14,7 @@ use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
 use clearsight::geometry::items::{grid_zones, Zone};
 use clearsight::io::features::{read_zones, ReadOptions};
 use clearsight::io::raster::DsmReader;
-use clearsight::io::targets::check_targets;
+use clearsight::io::targets::{check_targets, same_file};
 use clearsight::io::vector::spatial_ref;
 use clearsight::survey::coverage::Polygon;
 use clearsight::survey::site::polygons;
@@ -140,8 +140,6 @@ fn output_names(a: &Args) -> Vec<&'static str> {
 
 /// Everything checked before the DSM is read.
 struct Checked {
-    /// Days asked for, increasing.
-    days: Vec<u32>,
     /// Days between the two surveys and the later one's date, with --earlier.
     dates: Option<outputs::Dates>,
 }
@@ -172,9 +170,8 @@ fn check_args(a: &Args) -> anyhow::Result<Checked> {
             bail!("--cut-to {}: give a height of 0 to 2 m, e.g. 5cm", c);
         }
     }
-    let days: Vec<u32> = a.days.clone();
     if let Some(m) = a.map_day {
-        if m != 0 && !days.contains(&m) {
+        if m != 0 && !a.days.contains(&m) {
             bail!("--map-day {m}: not one of --days (or 0, today)");
         }
     }
@@ -204,7 +201,7 @@ fn check_args(a: &Args) -> anyhow::Result<Checked> {
             between: None,
         }),
     };
-    Ok(Checked { days, dates })
+    Ok(Checked { dates })
 }
 
 /// Runs `clearsight forecast`.
@@ -238,15 +235,11 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
     inputs.extend(a.signing.sign.as_deref().map(|p| ("--sign", p)));
     let target_refs: Vec<&std::path::Path> = targets.iter().map(PathBuf::as_path).collect();
     check_targets(&inputs, &target_refs, how.force)?;
-    if let Some(e) = &a.earlier {
-        if clearsight::io::targets::file_id(e).is_some()
-            && clearsight::io::targets::file_id(e) == clearsight::io::targets::file_id(&a.dsm)
-        {
-            bail!(
-                "--earlier {} is the same file as the DSM: give the survey of an earlier date",
-                e.display()
-            );
-        }
+    if let Some(e) = a.earlier.as_deref().filter(|e| same_file(e, &a.dsm)) {
+        bail!(
+            "--earlier {} is the same file as the DSM: give the survey of an earlier date",
+            e.display()
+        );
     }
 
     let mut warnings = Vec::new();
@@ -299,7 +292,7 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
     let plan = ForecastPlan::new(
         model.classes.clone(),
         reference,
-        &checked.days,
+        &a.days,
         growth_src.groups.clone(),
         a.vegetated_above.metres(),
         a.cut_to.map(Length::metres),

@@ -19,6 +19,7 @@ use clearsight::io::vector::{stage_feature_collection, wgs84};
 use clearsight::programme::pool::{pooled_recall, PooledRecall, SiteItems};
 use clearsight::programme::zones::{clearance_order, Estimator, ZoneFigures};
 use clearsight::survey::qa::QaParams;
+use clearsight::text::some_of;
 
 use super::bundle::{Bundle, How};
 use super::sign::SignArgs;
@@ -196,15 +197,6 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         eprintln!("open {}", a.output.join("index.html").display());
     }
     Ok(())
-}
-
-/// The first `k` of `items` joined by `sep`, then how many more there are.
-fn some_of(items: &[String], k: usize, sep: &str) -> String {
-    let shown = items[..items.len().min(k)].join(sep);
-    match items.len().saturating_sub(k) {
-        0 => shown,
-        more => format!("{shown}{sep}and {more} more"),
-    }
 }
 
 /// Refuses (or, when allowed, warns about) sites whose reports used different models.

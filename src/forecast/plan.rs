@@ -115,9 +115,10 @@ impl ForecastPlan {
 
     /// Index of the entry for (scenario, class, day), if it is computed.
     pub fn entry(&self, scenario: usize, class: usize, day: u32) -> Option<usize> {
+        // Entries are made in (scenario, class, day) order.
         self.entries
-            .iter()
-            .position(|e| e.scenario == scenario && e.class == class && e.day == day)
+            .binary_search_by_key(&(scenario, class, day), |e| (e.scenario, e.class, e.day))
+            .ok()
     }
 
     /// Indices of the entries that are raster bands, in band order.

@@ -20,6 +20,7 @@ use clearsight::report::geojson::zone_geometry;
 use clearsight::report::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
 use clearsight::report::map::{legend_svg, map_svg, MapSpec, MapZone, MAP_WIDTH_PX};
 use clearsight::report::plots::{forecast_svg, ForecastLine};
+use clearsight::text::some_of;
 use clearsight::units::cm_label;
 use serde::Serialize;
 use serde_json::{json, Map};
@@ -69,19 +70,6 @@ pub fn date_label(day: i64) -> String {
         UNIX_EPOCH - Duration::from_secs(day.unsigned_abs() * 86_400)
     };
     humantime::format_rfc3339_seconds(t).to_string()[..10].to_string()
-}
-
-/// "a, b, c and 4 more", with `lead` first when not empty.
-pub fn first_few(names: &[String], lead: &str) -> String {
-    let mut all: Vec<&str> = Vec::new();
-    if !lead.is_empty() {
-        all.push(lead);
-    }
-    all.extend(names.iter().map(String::as_str));
-    match all.len() {
-        0..=3 => all.join(", "),
-        n => format!("{} and {} more", all[..3].join(", "), n - 3),
-    }
 }
 
 /// One day of a series.
@@ -253,7 +241,7 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
         warnings.push(format!(
             "{} of the zones do not overlap the DSM's valid cells and have no forecast: {}",
             outside.len(),
-            first_few(&names, "")
+            some_of(&names, 3, ", ")
         ));
     }
     if zones.is_empty() {
@@ -268,7 +256,7 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
         warnings.push(format!(
             "{} zones are less than half imaged; their figures are for the imaged part only: {}",
             partly.len(),
-            first_few(&partly, "")
+            some_of(&partly, 3, ", ")
         ));
     }
     // Most urgent first: the soonest flying day, then the lowest detectability at the

@@ -17,10 +17,10 @@ use clearsight::io::vector::spatial_ref;
 use clearsight::model::ObjectClass;
 use clearsight::survey::coverage::Polygon;
 use clearsight::terrain::{self, DetectabilityParams};
+use clearsight::text::some_of;
 use ndarray::Array2;
 use serde::Serialize;
 
-use super::outputs::first_few;
 use super::sink::ForecastSink;
 
 /// Where the forecast's growth comes from.
@@ -342,21 +342,21 @@ pub fn measure(
     if !fell.is_empty() {
         warnings.push(format!(
             "detectability did not fall between the surveys (vegetation cut, grazed or not growing) in {}; those zones are forecast with no growth",
-            first_few(&fell, "")
+            some_of(&fell, 3, ", ")
         ));
     }
     if !beyond.is_empty() {
         warnings.push(format!(
             "detectability fell further than growth of {:.2} cm/day explains in {}: their rate is a lower bound, check the surveys' dates and registration",
             span / s.between_days * 100.0,
-            first_few(&beyond, "")
+            some_of(&beyond, 3, ", ")
         ));
     }
     if !undetermined.is_empty() {
         warnings.push(format!(
             "growth does not change the detectability of {} in {} (no vegetation near its height there); they are forecast at the site's rate",
             s.reference.name,
-            first_few(&undetermined, "")
+            some_of(&undetermined, 3, ", ")
         ));
     }
     let name = |p: &Path| {
