@@ -20,16 +20,16 @@ pub struct RowsByChunk {
     /// Columns.
     pub width: usize,
     /// Filtered values: chunk `k`, row `r`, column `c` at `(k·cap + r)·CHUNK + c`.
-    pub values: Vec<f64>,
+    pub values: Vec<f32>,
     /// Filtered nodata indicators, laid out as `values`; meaningful only in rows marked
     /// in `dirty` (the others are exactly zero and are not written).
-    pub nodata: Vec<f64>,
+    pub nodata: Vec<f32>,
     /// Per row: whether nodata lies within the filter's reach.
     pub dirty: Vec<bool>,
 }
 
 /// One task's rows of every chunk: values, nodata indicators and dirty flags.
-pub type TaskRows<'a> = (Vec<&'a mut [f64]>, Vec<&'a mut [f64]>, &'a mut [bool]);
+pub type TaskRows<'a> = (Vec<&'a mut [f32]>, Vec<&'a mut [f32]>, &'a mut [bool]);
 
 impl RowsByChunk {
     /// Empty, with room for `cap` rows of `width` columns (reusing `self`'s allocations).
@@ -53,13 +53,13 @@ impl RowsByChunk {
     }
 
     /// Row `r` of chunk `k`'s values.
-    pub fn value_row(&self, k: usize, r: usize) -> &[f64] {
+    pub fn value_row(&self, k: usize, r: usize) -> &[f32] {
         let at = (k * self.cap + r) * CHUNK;
         &self.values[at..at + self.chunk_width(k)]
     }
 
     /// Row `r` of chunk `k`'s nodata indicators, `None` when the row is clean (zeros).
-    pub fn nodata_row(&self, k: usize, r: usize) -> Option<&[f64]> {
+    pub fn nodata_row(&self, k: usize, r: usize) -> Option<&[f32]> {
         let at = (k * self.cap + r) * CHUNK;
         self.dirty[r].then(|| &self.nodata[at..at + self.chunk_width(k)])
     }
@@ -131,8 +131,8 @@ mod tests {
                     for r in 0..hi - lo {
                         for c in 0..CHUNK {
                             let col = k * CHUNK + c;
-                            v[r * CHUNK + c] = ((row0 + r) * 1000 + col) as f64;
-                            n[r * CHUNK + c] = -(((row0 + r) * 1000 + col) as f64);
+                            v[r * CHUNK + c] = ((row0 + r) * 1000 + col) as f32;
+                            n[r * CHUNK + c] = -(((row0 + r) * 1000 + col) as f32);
                         }
                     }
                 }
@@ -148,8 +148,8 @@ mod tests {
         assert_eq!(h.rows, 5);
         for r in 0..5 {
             for k in 0..h.chunks() {
-                let want: Vec<f64> = (0..h.chunk_width(k))
-                    .map(|c| (((r + 4) * 1000) + k * CHUNK + c) as f64)
+                let want: Vec<f32> = (0..h.chunk_width(k))
+                    .map(|c| (((r + 4) * 1000) + k * CHUNK + c) as f32)
                     .collect();
                 assert_eq!(h.value_row(k, r), &want[..]);
                 match h.nodata_row(k, r) {

@@ -34,16 +34,22 @@
 //! to one, so where the window is fully valid the blurred DSM, and hence the vegetation
 //! height, differs by at most `δ/2 · (max − min of the DSM in the window)`; where a share
 //! `G` of the exact kernel's weight falls on valid pixels, by at most `δ/G` times that
-//! range. On the benchmark DSM (σ = 50 px) Hv differs from the exact path by well under
-//! 1 mm and Fcover by under 0.2 points, which the benchmark and the tests check.
+//! range. The filter computes in `f32` on heights relative to the raster's reference
+//! elevation ([`FastGaussian::reference_m`]), so rounding adds errors at the scale of
+//! the relief, not of the altitude (a simulation of one pass at σ = 50 px put them at
+//! about 2 × 10⁻⁴ mm per metre of relief, against 0.16 mm at 300 m without the
+//! reference). On the benchmark DSMs (σ = 50 px) Hv differs from the exact path by well
+//! under 1 mm and Fcover by under 0.2 points, which the benchmark and the tests (a site
+//! at 1800 m among them) check.
 //!
 //! # Runtime
 //! O(1) per pixel and axis (two complex poles each way, about 40 flops), independent
 //! of σ, plus `W/P` for the block restarts; rows are filtered [`ROW_LANES`] at a time,
-//! one per SIMD lane, and columns a chunk of [`CHUNK`] at a time, one row of the chunk
-//! after the other (see [`super::chunked`]). The loops are compiled for AVX2 and NEON
-//! too, chosen at run time; adds and multiplies are never fused, so every CPU computes
-//! the same bits. Memory O(tile area).
+//! one per SIMD lane (two AVX2 registers of `f32`, so that two chains of each pole's
+//! recursion hide each other's latency), and columns a chunk of [`CHUNK`] at a time, one
+//! row of the chunk after the other (see [`super::chunked`]). The loops are compiled for
+//! AVX2 and NEON too, chosen at run time; adds and multiplies are never fused, so every
+//! CPU computes the same bits. Memory O(tile area).
 
 use std::borrow::Cow;
 use std::cell::RefCell;
@@ -57,7 +63,7 @@ use super::window::DsmWindow;
 use crate::timings::{time, Stage};
 
 /// Rows filtered together in the horizontal pass, one per lane.
-pub const ROW_LANES: usize = 8;
+pub const ROW_LANES: usize = 16;
 
 /// Deriche's coefficients: `(Re A, Im A, b, ω)` of each pole pair.
 const DERICHE: [(f64, f64, f64, f64); 2] = [
@@ -131,6 +137,16 @@ impl RecursiveGaussian {
         2.0 * (l1 + tail)
     }
 
+    /// The poles in the filter's arithmetic, `f32`.
+    fn poles32(&self) -> [(f32, f32); 2] {
+        self.poles.map(|(r, i)| (r as f32, i as f32))
+    }
+
+    /// The weights in the filter's arithmetic, `f32`.
+    fn weights32(&self) -> [(f32, f32); 2] {
+        self.weights.map(|(r, i)| (r as f32, i as f32))
+    }
+
     /// Restart blocks `(a, e)` covering outputs `lo..hi` of an axis `n` long.
     pub(crate) fn blocks(&self, lo: usize, hi: usize, n: usize) -> Vec<(isize, isize)> {
         let p = self.period;
@@ -165,9 +181,9 @@ impl RecursiveGaussian {
     /// (positions `lo..hi`), block by block.
     fn filter<const L: usize>(
         &self,
-        inp: &[[f64; L]],
+        inp: &[[f32; L]],
         in0: isize,
-        out: &mut [[f64; L]],
+        out: &mut [[f32; L]],
         lo: usize,
         hi: usize,
         n: usize,
@@ -183,22 +199,22 @@ impl RecursiveGaussian {
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn filter_lanes<const L: usize>(
     g: &RecursiveGaussian,
-    inp: &[[f64; L]],
+    inp: &[[f32; L]],
     in0: isize,
-    out: &mut [[f64; L]],
+    out: &mut [[f32; L]],
     (lo, hi): (usize, usize),
     n: usize,
 ) {
     let w = g.warmup as isize;
     let (lo_i, hi_i) = (lo as isize, hi as isize);
-    let (poles, weights) = (g.poles, g.weights);
+    let (poles, weights) = (g.poles32(), g.weights32());
     for (a, e) in g.blocks(lo, hi, n) {
         let (o0, o1) = (a.max(lo_i), e.min(hi_i));
         // Forward: s ← x + z·s, y = Σ_p Re(A_p s_p); the state is kept as separate real
         // and imaginary lanes so that each lane operation is one vector instruction.
-        let (mut sr, mut si) = ([[0.0f64; L]; 2], [[0.0f64; L]; 2]);
-        let forward = |x: &[f64; L], sr: &mut [[f64; L]; 2], si: &mut [[f64; L]; 2]| {
-            let mut y = [0.0f64; L];
+        let (mut sr, mut si) = ([[0.0f32; L]; 2], [[0.0f32; L]; 2]);
+        let forward = |x: &[f32; L], sr: &mut [[f32; L]; 2], si: &mut [[f32; L]; 2]| {
+            let mut y = [0.0f32; L];
             for p in 0..2 {
                 let ((zr, zi), (ar, ai)) = (poles[p], weights[p]);
                 for l in 0..L {
@@ -219,9 +235,9 @@ fn filter_lanes<const L: usize>(
             out[(pos - lo_i) as usize] = forward(&inp[(pos - in0) as usize], &mut sr, &mut si);
         }
         // Backward: s ← z·(x + s), added to the forward half.
-        let (mut sr, mut si) = ([[0.0f64; L]; 2], [[0.0f64; L]; 2]);
-        let backward = |x: &[f64; L], sr: &mut [[f64; L]; 2], si: &mut [[f64; L]; 2]| {
-            let mut y = [0.0f64; L];
+        let (mut sr, mut si) = ([[0.0f32; L]; 2], [[0.0f32; L]; 2]);
+        let backward = |x: &[f32; L], sr: &mut [[f32; L]; 2], si: &mut [[f32; L]; 2]| {
+            let mut y = [0.0f32; L];
             for p in 0..2 {
                 let ((zr, zi), (ar, ai)) = (poles[p], weights[p]);
                 for l in 0..L {
@@ -250,10 +266,10 @@ fn filter_lanes<const L: usize>(
 /// The forward state update alone, `s ← x + z·s` (no output).
 #[inline(always)]
 fn advance<const L: usize>(
-    x: &[f64; L],
-    poles: [(f64, f64); 2],
-    sr: &mut [[f64; L]; 2],
-    si: &mut [[f64; L]; 2],
+    x: &[f32; L],
+    poles: [(f32, f32); 2],
+    sr: &mut [[f32; L]; 2],
+    si: &mut [[f32; L]; 2],
 ) {
     for p in 0..2 {
         let (zr, zi) = poles[p];
@@ -267,10 +283,10 @@ fn advance<const L: usize>(
 /// The backward state update alone, `s ← z·(x + s)` (no output).
 #[inline(always)]
 fn retreat<const L: usize>(
-    x: &[f64; L],
-    poles: [(f64, f64); 2],
-    sr: &mut [[f64; L]; 2],
-    si: &mut [[f64; L]; 2],
+    x: &[f32; L],
+    poles: [(f32, f32); 2],
+    sr: &mut [[f32; L]; 2],
+    si: &mut [[f32; L]; 2],
 ) {
     for p in 0..2 {
         let (zr, zi) = poles[p];
@@ -289,22 +305,22 @@ fn retreat<const L: usize>(
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn filter_columns(
     g: &RecursiveGaussian,
-    rows: &[Option<&[f64]>],
+    rows: &[Option<&[f32]>],
     in0: isize,
     c: usize,
-    out: &mut [f64],
+    out: &mut [f32],
     (lo, hi): (usize, usize),
     n: usize,
 ) {
     let w = g.warmup as isize;
     let (lo_i, hi_i) = (lo as isize, hi as isize);
-    let zeros = vec![0.0f64; c];
+    let zeros = vec![0.0f32; c];
     let row = |pos: isize| &rows[(pos - in0) as usize].unwrap_or(&zeros)[..c];
-    let [(z0r, z0i), (z1r, z1i)] = g.poles;
-    let [(a0r, a0i), (a1r, a1i)] = g.weights;
+    let [(z0r, z0i), (z1r, z1i)] = g.poles32();
+    let [(a0r, a0i), (a1r, a1i)] = g.weights32();
     // State: real and imaginary parts of both poles, `c` columns each, updated together
     // so that each row is read and written once per step.
-    let mut st = vec![0.0f64; 4 * c];
+    let mut st = vec![0.0f32; 4 * c];
     for (a, e) in g.blocks(lo, hi, n) {
         let (o0, o1) = (a.max(lo_i), e.min(hi_i));
         st.fill(0.0);
@@ -369,27 +385,51 @@ fn filter_columns(
 }
 
 /// The separable filter: one recursion per axis, each restarted with its own period
-/// (the plan's default strip width across, its block of rows down).
+/// (the plan's default strip width across, its block of rows down), on heights relative
+/// to a reference elevation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FastGaussian {
     /// Along rows: restarts every `x.period` columns.
     pub x: RecursiveGaussian,
     /// Down columns: restarts every `y.period` rows.
     pub y: RecursiveGaussian,
+    /// Elevation subtracted before filtering, metres, a whole number: the filter's `f32`
+    /// arithmetic then works on the relief, not on the altitude. The high-pass does not
+    /// depend on it but for rounding; the strip pipeline sets it from the raster
+    /// ([`super::reference::reference_elevation`]), the same whatever the tiling.
+    pub reference_m: f64,
 }
 
 impl FastGaussian {
-    /// The filter for `sigma_px`, restarted every `period_x` columns and `period_y` rows.
+    /// The filter for `sigma_px`, restarted every `period_x` columns and `period_y` rows,
+    /// with a reference elevation of 0.
     pub fn new(sigma_px: f64, period_x: usize, period_y: usize) -> Self {
         FastGaussian {
             x: RecursiveGaussian::new(sigma_px, period_x),
             y: RecursiveGaussian::new(sigma_px, period_y),
+            reference_m: 0.0,
         }
     }
 
     /// The same filter and period on both axes.
     pub fn square(sigma_px: f64, period: usize) -> Self {
         FastGaussian::new(sigma_px, period, period)
+    }
+
+    /// The same filter with the reference elevation `metres` (rounded to whole metres,
+    /// which `f32` holds exactly).
+    pub fn with_reference(mut self, metres: f64) -> Self {
+        self.reference_m = if metres.is_finite() {
+            metres.round()
+        } else {
+            0.0
+        };
+        self
+    }
+
+    /// The reference elevation as the filter's arithmetic uses it.
+    fn reference32(&self) -> f32 {
+        self.reference_m as f32
     }
 
     /// A bound on `‖a − g‖₁` between the 2-D kernel and the exact truncated Gaussian:
@@ -403,59 +443,67 @@ impl FastGaussian {
 /// Horizontal pass over the rows of `data`, whose first column is raster column `col0`
 /// and which holds [`RecursiveGaussian::span`] of `cols` (raster `width` wide).
 ///
-/// Row `r` of `data` gets its filtered values (nodata counted as 0) in row `r` of each
-/// chunk of `hv` (one [`RowsByChunk`] task's rows, [`CHUNK`] columns each), and its
-/// filtered nodata indicator in `hn` with `dirty[r]` set, or only `dirty[r]` cleared when
-/// the row has no nodata within reach (the filter of zeros is exactly 0). Rows are
-/// filtered [`ROW_LANES`] at a time, each lane on its own: any grouping of rows gives
-/// the same bits.
+/// Row `r` of `data` gets its filtered values (relative to the reference elevation,
+/// nodata counted as 0) in row `r` of each chunk of `hv` (one [`RowsByChunk`] task's
+/// rows, [`CHUNK`] columns each), and its filtered nodata indicator in `hn` with
+/// `dirty[r]` set, or only `dirty[r]` cleared when the row has no nodata within reach
+/// (the filter of zeros is exactly 0). Rows are filtered [`ROW_LANES`] at a time, each
+/// lane on its own: any grouping of rows gives the same bits.
 #[allow(clippy::too_many_arguments)]
 pub fn horizontal(
-    g: &RecursiveGaussian,
+    f: &FastGaussian,
     data: ArrayView2<f32>,
     col0: usize,
     width: usize,
     cols: (usize, usize),
-    hv: &mut [&mut [f64]],
-    hn: &mut [&mut [f64]],
+    hv: &mut [&mut [f32]],
+    hn: &mut [&mut [f32]],
     dirty_rows: &mut [bool],
 ) {
+    let g = &f.x;
+    let reference = f.reference32();
     let tw = cols.1 - cols.0;
     let ex = g.extent(cols.0, cols.1, width);
     let col_idx: Vec<usize> = (ex.0..ex.1)
         .map(|x| reflect_index(x, width) - col0)
         .collect();
+    let spare = vec![reference; data.ncols()];
+    // Away from the raster's borders the extent reads consecutive columns.
+    let contiguous = col_idx
+        .windows(2)
+        .all(|w| w[1] == w[0] + 1)
+        .then(|| col_idx.first().copied())
+        .flatten();
     LANE_SCRATCH.with_borrow_mut(|(vals, nodata, out)| {
         vals.resize(col_idx.len(), [0.0; ROW_LANES]);
         nodata.resize(col_idx.len(), [0.0; ROW_LANES]);
         out.resize(tw, [0.0; ROW_LANES]);
         for r0 in (0..data.nrows()).step_by(ROW_LANES) {
             let lanes = ROW_LANES.min(data.nrows() - r0);
-            let mut dirty = [false; ROW_LANES];
-            // Values (nodata as 0) and the nodata indicator, one lane per row.
-            for l in 0..ROW_LANES {
-                if l >= lanes {
-                    vals.iter_mut().for_each(|v| v[l] = 0.0);
-                    nodata.iter_mut().for_each(|v| v[l] = 0.0);
-                    continue;
+            // The lanes' rows; lanes past the last row read a row of the reference
+            // elevation (filtered, never kept).
+            let rows: Vec<Cow<[f32]>> = (0..ROW_LANES)
+                .map(|l| match (l < lanes).then(|| data.row(r0 + l)) {
+                    Some(row) => row
+                        .to_slice()
+                        .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed),
+                    None => Cow::Borrowed(&spare[..]),
+                })
+                .collect();
+            let rows: [&[f32]; ROW_LANES] = std::array::from_fn(|l| &rows[l][..]);
+            // Values (relative to the reference, nodata as 0) and the nodata
+            // indicator, one lane per row.
+            let dirty: [bool; ROW_LANES] = std::array::from_fn(|l| {
+                let row = rows[l];
+                match contiguous {
+                    Some(i0) => row[i0..i0 + col_idx.len()].iter().any(|d| d.is_nan()),
+                    None => col_idx.iter().any(|&i| row[i].is_nan()),
                 }
-                let row = data.row(r0 + l);
-                let row = row
-                    .to_slice()
-                    .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
-                let mut bad_any = false;
-                for ((v, n), &i) in vals.iter_mut().zip(nodata.iter_mut()).zip(&col_idx) {
-                    let d = row[i];
-                    let bad = d.is_nan();
-                    v[l] = if bad { 0.0 } else { d as f64 };
-                    n[l] = if bad { 1.0 } else { 0.0 };
-                    bad_any |= bad;
-                }
-                dirty[l] = bad_any;
-            }
+            });
+            gather(&rows, &col_idx, contiguous, reference, vals, nodata);
             g.filter::<ROW_LANES>(vals, ex.0, out, cols.0, cols.1, width);
             scatter(out, r0, lanes, |_| true, hv);
-            if dirty.iter().any(|&d| d) {
+            if dirty[..lanes].iter().any(|&d| d) {
                 g.filter::<ROW_LANES>(nodata, ex.0, out, cols.0, cols.1, width);
                 scatter(out, r0, lanes, |l| dirty[l], hn);
             }
@@ -464,14 +512,56 @@ pub fn horizontal(
     });
 }
 
+/// Lanes of pixels: `vals[k][l]` is `rows[l][col_idx[k]] − reference` (0 for nodata) and
+/// `nodata[k][l]` its nodata indicator. When `col_idx` runs through consecutive columns
+/// from `contiguous`, it is read in squares of [`ROW_LANES`] columns, whose lanes stay
+/// in the first-level cache while each row fills its own.
+fn gather(
+    rows: &[&[f32]; ROW_LANES],
+    col_idx: &[usize],
+    contiguous: Option<usize>,
+    reference: f32,
+    vals: &mut [[f32; ROW_LANES]],
+    nodata: &mut [[f32; ROW_LANES]],
+) {
+    let put = |d: f32, v: &mut f32, n: &mut f32| {
+        let bad = d.is_nan();
+        *v = if bad { 0.0 } else { d - reference };
+        *n = if bad { 1.0 } else { 0.0 };
+    };
+    let Some(i0) = contiguous else {
+        for ((v, n), &i) in vals.iter_mut().zip(nodata.iter_mut()).zip(col_idx) {
+            for l in 0..ROW_LANES {
+                put(rows[l][i], &mut v[l], &mut n[l]);
+            }
+        }
+        return;
+    };
+    let len = col_idx.len();
+    let squares = vals
+        .chunks_mut(ROW_LANES)
+        .zip(nodata.chunks_mut(ROW_LANES))
+        .enumerate();
+    for (k, (v, n)) in squares {
+        let at = i0 + k * ROW_LANES;
+        let m = v.len().min(len - k * ROW_LANES);
+        for l in 0..ROW_LANES {
+            let src = &rows[l][at..at + m];
+            for ((&d, v), n) in src.iter().zip(v.iter_mut()).zip(n.iter_mut()) {
+                put(d, &mut v[l], &mut n[l]);
+            }
+        }
+    }
+}
+
 /// Writes lanes `0..lanes` of `out` (one per row, from row `r0`) into the chunks' rows,
 /// the lanes `keep` accepts.
 fn scatter(
-    out: &[[f64; ROW_LANES]],
+    out: &[[f32; ROW_LANES]],
     r0: usize,
     lanes: usize,
     keep: impl Fn(usize) -> bool,
-    chunks: &mut [&mut [f64]],
+    chunks: &mut [&mut [f32]],
 ) {
     for (k, chunk) in chunks.iter_mut().enumerate() {
         let part = &out[k * CHUNK..((k + 1) * CHUNK).min(out.len())];
@@ -486,42 +576,45 @@ thread_local! {
     /// The horizontal pass's lane buffers, kept per thread between calls.
     static LANE_SCRATCH: RefCell<LaneBuffers> = RefCell::default();
     /// The vertical pass's chunk buffers, kept per thread between calls.
-    static CHUNK_SCRATCH: RefCell<(Vec<f64>, Vec<f64>)> = RefCell::default();
+    static CHUNK_SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = RefCell::default();
 }
 
 /// Values, nodata indicators and outputs of the horizontal pass, one lane per row.
 type LaneBuffers = (
-    Vec<[f64; ROW_LANES]>,
-    Vec<[f64; ROW_LANES]>,
-    Vec<[f64; ROW_LANES]>,
+    Vec<[f32; ROW_LANES]>,
+    Vec<[f32; ROW_LANES]>,
+    Vec<[f32; ROW_LANES]>,
 );
 
 /// The filter's response to a line of ones at outputs `lo..hi` of an axis `n` long.
-pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> Vec<f64> {
+pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> Vec<f32> {
     let (e0, e1) = g.extent(lo, hi, n);
-    let ones = vec![[1.0f64; 1]; (e1 - e0) as usize];
-    let mut out = vec![[0.0f64; 1]; hi - lo];
+    let ones = vec![[1.0f32; 1]; (e1 - e0) as usize];
+    let mut out = vec![[0.0f32; 1]; hi - lo];
     g.filter::<1>(&ones, e0, &mut out, lo, hi, n);
     out.into_iter().map(|[v]| v).collect()
 }
 
 /// The vertical pass over the horizontal results (`h`, rows from raster row `row0`,
 /// holding [`RecursiveGaussian::span`] of `rows` in a raster `height` tall), then
-/// `veg = DSM − V / (O − N)` for output rows `rows`.
+/// `veg = DSM − V / (O − N)` for output rows `rows` (`DSM` and `V` relative to the
+/// reference elevation).
 ///
 /// `dsm` holds the DSM at the output block, `ox` the horizontal [`ones_response`] of its
 /// columns. `O = ox · oy` is the filter of a raster of ones, so `O − N` is the filter of
 /// the validity mask; where no nodata is within reach `N` is exactly 0 and the mask
 /// needs no filtering. Chunks of columns run in parallel.
 pub fn vertical(
-    g: &RecursiveGaussian,
+    f: &FastGaussian,
     rows: (usize, usize),
     height: usize,
     row0: usize,
     h: &RowsByChunk,
     dsm: ArrayView2<f32>,
-    ox: &[f64],
+    ox: &[f32],
 ) -> Array2<f32> {
+    let g = &f.y;
+    let reference = f.reference32();
     let (th, tw) = dsm.dim();
     let ey = g.extent(rows.0, rows.1, height);
     let idx: Vec<usize> = (ey.0..ey.1)
@@ -545,9 +638,10 @@ pub fn vertical(
                         n.resize(th * c, 0.0);
                         filter_columns(g, &nodata, ey.0, c, n, rows, height);
                     }
-                    // veg = DSM − V / (O − N), O = ox · oy.
+                    // veg = DSM − V / (O − N), O = ox · oy, all relative to the reference.
                     let ox = &ox[x0..x0 + c];
                     for (j, mut out) in veg.rows_mut().into_iter().enumerate() {
+                        let out = out.as_slice_mut().expect("a chunk's rows are contiguous");
                         let v = &v[j * c..(j + 1) * c];
                         let d = dsm.row(j);
                         let d = d.slice(s![x0..x0 + c]);
@@ -555,22 +649,21 @@ pub fn vertical(
                             .to_slice()
                             .map_or_else(|| Cow::Owned(d.to_vec()), Cow::Borrowed);
                         let oy = oy[j];
-                        let mut put = |i: usize, blur: f64| {
-                            out[i] = if d[i].is_nan() {
+                        let put = |(((o, &d), &v), &ox): (((&mut f32, &f32), &f32), &f32),
+                                   n: f32| {
+                            let blur = v / (ox * oy - n);
+                            *o = if d.is_nan() {
                                 f32::NAN
                             } else {
-                                (d[i] as f64 - blur) as f32
+                                (d - reference) - blur
                             };
                         };
+                        let cells = out.iter_mut().zip(&d[..]).zip(v).zip(ox);
                         if dirty {
                             let n = &n[j * c..(j + 1) * c];
-                            for i in 0..c {
-                                put(i, v[i] / (ox[i] * oy - n[i]));
-                            }
+                            cells.zip(n).for_each(|(x, &n)| put(x, n));
                         } else {
-                            for i in 0..c {
-                                put(i, v[i] / (ox[i] * oy - 0.0));
-                            }
+                            cells.for_each(|x| put(x, 0.0));
                         }
                     }
                 })
@@ -583,8 +676,9 @@ pub fn vertical(
 const ROWS_PER_TASK: usize = 64;
 
 /// High-passes the output block `rows × cols` (raster indices) of `win`, which must hold
-/// [`RecursiveGaussian::span`] of both. Returns `veg`, NaN where the DSM is nodata.
-/// The strip pipeline computes every pixel by the same operations.
+/// [`RecursiveGaussian::span`] of both, at `f`'s reference elevation. Returns `veg`, NaN
+/// where the DSM is nodata. The strip pipeline computes every pixel by the same
+/// operations.
 pub fn highpass_tile(
     win: &DsmWindow,
     rows: (usize, usize),
@@ -605,16 +699,14 @@ pub fn highpass_tile(
         .for_each(|(t, (mut hv, mut hn, dirty))| {
             let r0 = t * ROWS_PER_TASK;
             let part = data.slice(s![r0..r0 + dirty.len(), ..]);
-            horizontal(
-                &f.x, part, win.col0, win.width, cols, &mut hv, &mut hn, dirty,
-            );
+            horizontal(f, part, win.col0, win.width, cols, &mut hv, &mut hn, dirty);
         });
     let ox = ones_response(&f.x, cols.0, cols.1, win.width);
     let dsm = win.data.slice(s![
         rows.0 - win.row0..rows.1 - win.row0,
         cols.0 - win.col0..cols.1 - win.col0
     ]);
-    vertical(&f.y, rows, win.height, sy.0, &h, dsm, &ox)
+    vertical(f, rows, win.height, sy.0, &h, dsm, &ox)
 }
 
 #[cfg(test)]

@@ -3,6 +3,8 @@
 
 use super::*;
 use crate::terrain::gaussian::GaussianKernel;
+use crate::terrain::reference::reference_elevation;
+use crate::terrain::ArraySource;
 use ndarray::{s, Array2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -39,8 +41,14 @@ fn direct(dsm: &Array2<f32>, sigma_px: f64) -> (Array2<f64>, Array2<f64>) {
     (veg, share)
 }
 
-/// A rough surface: slope, bumps of a few σ and grass-like noise, with nodata holes.
+/// A rough surface at 180 m: slope, bumps of a few σ and grass-like noise, with nodata
+/// holes.
 fn surface(h: usize, w: usize, seed: u64, holes: bool) -> Array2<f32> {
+    surface_at(180.0, h, w, seed, holes)
+}
+
+/// [`surface`] at an altitude of `base` metres.
+fn surface_at(base: f64, h: usize, w: usize, seed: u64, holes: bool) -> Array2<f32> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     Array2::from_shape_fn((h, w), |(y, x)| {
         let hole = holes && ((x / 5 + y / 7) % 9 == 0 || rng.random::<f64>() < 0.03);
@@ -48,7 +56,7 @@ fn surface(h: usize, w: usize, seed: u64, holes: bool) -> Array2<f32> {
             f32::NAN
         } else {
             let (fx, fy) = (x as f64, y as f64);
-            (180.0
+            (base
                 + 0.002 * fx
                 + 0.003 * fy
                 + 0.05 * (fx / 9.0).sin() * (fy / 13.0).cos()
@@ -88,15 +96,29 @@ fn filter_matches_its_kernel() {
     let n = 40usize;
     let (lo, hi) = (5usize, 33usize);
     let (e0, e1) = g.extent(lo, hi, n);
-    let inp: Vec<[f64; 1]> = (e0..e1).map(|_| [rng.random::<f64>()]).collect();
+    let inp: Vec<[f32; 1]> = (e0..e1).map(|_| [rng.random::<f32>()]).collect();
     let mut out = vec![[0.0; 1]; hi - lo];
     g.filter(&inp, e0, &mut out, lo, hi, n);
     let h = g.half_kernel(200);
+    // f32 rounding, inputs in 0..1: each of a pole's few operations per step rounds by
+    // at most ε times the state, which is at most 1/(1 − |z|); the recursion carries
+    // each error on, damped by |z| per step, so the state is off by at most
+    // 4ε/(1 − |z|)², and the output (|A| times it, forward and backward) by twice that.
+    let eps = f64::from(f32::EPSILON);
+    let tolerance: f64 = g
+        .poles
+        .iter()
+        .zip(&g.weights)
+        .map(|(&(zr, zi), &(ar, ai))| {
+            let z = zr.hypot(zi);
+            2.0 * ar.hypot(ai) * 4.0 * eps / (1.0 - z).powi(2)
+        })
+        .sum();
     for (y, o) in (lo..hi).zip(&out) {
         // Block start and end bound each half of the kernel.
         let a = y / 10 * 10;
         let e = (a + 10).min(n);
-        let at = |p: isize| inp[(p - e0) as usize][0];
+        let at = |p: isize| f64::from(inp[(p - e0) as usize][0]);
         let yi = y as isize;
         let back: f64 = (0..=y - a + g.warmup)
             .map(|t| h[t] * at(yi - t as isize))
@@ -104,7 +126,8 @@ fn filter_matches_its_kernel() {
         let fwd: f64 = (1..=e + g.warmup - y)
             .map(|t| h[t] * at(yi + t as isize))
             .sum();
-        assert!((o[0] - back - fwd).abs() < 1e-9, "y {y}");
+        let err = (f64::from(o[0]) - back - fwd).abs();
+        assert!(err < tolerance, "y {y}: {err} over {tolerance}");
     }
 }
 
@@ -142,13 +165,18 @@ fn tiles_give_identical_bits() {
 
 #[test]
 fn within_the_bound_of_the_exact_kernel() {
-    for (h, w, sigma, holes) in [
-        (60, 50, 8.0, false),
-        (64, 45, 10.0, true),
-        (30, 70, 12.0, true),
+    // The last case is a site at 1800 m: the f32 filter works on heights relative to the
+    // reference elevation the pipeline takes from the raster, so the altitude costs
+    // nothing.
+    for (base, h, w, sigma, holes) in [
+        (180.0, 60, 50, 8.0, false),
+        (180.0, 64, 45, 10.0, true),
+        (180.0, 30, 70, 12.0, true),
+        (1800.0, 64, 45, 10.0, true),
     ] {
-        let dsm = surface(h, w, 3, holes);
-        let c = FastGaussian::square(sigma, 40);
+        let dsm = surface_at(base, h, w, 3, holes);
+        let reference = reference_elevation(&mut ArraySource(dsm.clone())).unwrap();
+        let c = FastGaussian::square(sigma, 40).with_reference(reference);
         let got = highpass_tile(&whole(&dsm), (0, h), (0, w), &c);
         let (want, share) = direct(&dsm, sigma);
         let valid: Vec<f64> = dsm
@@ -185,7 +213,7 @@ fn flat_surface_has_no_vegetation() {
         &whole(&dsm),
         (0, 40),
         (0, 40),
-        &FastGaussian::square(9.0, 16),
+        &FastGaussian::square(9.0, 16).with_reference(100.0),
     );
     assert!(veg.iter().all(|v| v.abs() < 1e-5));
 }

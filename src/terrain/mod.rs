@@ -10,6 +10,7 @@ pub mod chunked;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pipeline;
+pub mod reference;
 pub mod strips;
 pub mod surroundings;
 pub mod window;

@@ -10,14 +10,15 @@
 //! several decoded such block rows twice). The horizontal pass, the vertical pass and
 //! the cell statistics run in parallel. As many strips run at once as rayon
 //! has workers, and finished blocks wait in a bounded channel for the caller's thread,
-//! so the memory held is that many strips' blocks of rows with their halos (about 45 MB
-//! each at the defaults: the DSM in f32, the horizontal pass and its nodata indicator in
-//! f64), whatever the raster's size. Reads are of at least 512 rows, so
+//! so the memory held is that many strips' blocks of rows with their halos (about 30 MB
+//! each at the defaults: the DSM, the horizontal pass and its nodata indicator, all in
+//! f32), whatever the raster's size. Reads are of at least 512 rows, so
 //! that a DSM tiled in 512² blocks (or a VRT of such tiles, which reports 128² blocks)
 //! has each block row decoded by one read.
 //!
 //! Every pixel is computed by the same operations as [`super::fast_gaussian::highpass_tile`]
-//! on the whole raster, so any strip width gives bit-identical results.
+//! on the whole raster at the raster's [`super::reference::reference_elevation`], so any
+//! strip width gives bit-identical results.
 //!
 //! # Runtime
 //! Per pixel, the filter's constant cost times `(1 + W/t)` across and `(1 + W/P)` down
@@ -126,6 +127,9 @@ pub fn run(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunStats> {
     let (width, height) = source.size();
+    let f = &f
+        .clone()
+        .with_reference(super::reference::reference_elevation(source)?);
     let side = strip_cells.max(1) * plan.rule.block_px;
     let total = plan.tile_count(width, height, strip_cells);
     let block_rows = source.block_rows().max(1);
@@ -335,7 +339,7 @@ fn strip(
             rows.0 - strip.lo..rows.1 - strip.lo,
             cols.0 - strip.span.0..cols.1 - strip.span.0
         ]);
-        let veg = vertical(&f.y, rows, height, strip.lo, &strip.h, out, &ox);
+        let veg = vertical(f, rows, height, strip.lo, &strip.h, out, &ox);
         emit(summarise(plan, veg, Tile { rows, cols }, wants_veg))?;
     }
     pool.lock()
@@ -385,7 +389,7 @@ fn extend(
             let data = ArrayView2::from_shape((rows.1 - rows.0, sw), &*d)
                 .expect("a task holds its rows × span values");
             time(Stage::BlurRows, || {
-                horizontal(&f.x, data, span.0, width, cols, &mut hv, &mut hn, dirty)
+                horizontal(f, data, span.0, width, cols, &mut hv, &mut hn, dirty)
             });
             Ok(())
         })?;
@@ -482,7 +486,13 @@ mod tests {
     fn same_bits_for_any_strip_width(h: usize, w: usize) {
         let input = dsm(h, w);
         let plan = small_plan();
-        let f = plan.fast.clone().unwrap();
+        // The whole raster at the reference elevation the pipeline takes (the terrain
+        // lies about 310 m high).
+        let reference =
+            crate::terrain::reference::reference_elevation(&mut ArraySource(input.clone()))
+                .unwrap();
+        assert!((300.0..=320.0).contains(&reference), "{reference}");
+        let f = plan.fast.clone().unwrap().with_reference(reference);
         let whole = DsmWindow {
             data: input.view(),
             row0: 0,
