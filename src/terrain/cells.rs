@@ -6,6 +6,8 @@
 //! `min_valid_frac · b²` of its pixels are valid (so a partial edge cell must still hold
 //! that share of a full cell).
 
+use std::borrow::Cow;
+
 use ndarray::ArrayView2;
 use rayon::prelude::*;
 
@@ -37,20 +39,11 @@ pub struct CellRow {
 /// (Hyndman–Fan type 7, numpy's default), in `f32::total_cmp` order. Reorders
 /// `values`; `None` when empty.
 pub fn quantile_type7(values: &mut [f32], q: f64) -> Option<f64> {
-    let n = values.len();
-    if n == 0 {
+    if values.is_empty() {
         return None;
     }
-    let pos = q.clamp(0.0, 1.0) * (n - 1) as f64;
-    let lo = pos.floor() as usize;
-    let frac = pos - lo as f64;
-    let (_, &mut below, above) = values.select_nth_unstable_by(lo, f32::total_cmp);
-    let s_lo = below as f64;
-    if frac == 0.0 || above.is_empty() {
-        return Some(s_lo);
-    }
-    let s_hi = above.iter().copied().fold(f32::INFINITY, f32::min) as f64;
-    Some(s_lo + frac * (s_hi - s_lo))
+    let (lo, frac) = type7_rank(values.len(), q);
+    Some(order_statistics(values, lo, frac))
 }
 
 /// The `f32` `t` with `v > t ⇔ (v as f64) > h` for every `f32` `v`: `h` rounded down to
@@ -97,22 +90,21 @@ pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
     let per_cell: Vec<(f32, Vec<f32>)> = (0..n_cells)
         .into_par_iter()
         .map_init(Vec::new, |buf: &mut Vec<f32>, c| {
-            let x1 = ((c + 1) * b).min(veg.ncols());
-            // The cell's valid pixels (counted with the quantile, which needs them).
-            time(Stage::Quantile, || valid_pixels(veg, (c * b, x1), buf));
+            let cell = veg.slice(ndarray::s![.., c * b..((c + 1) * b).min(veg.ncols())]);
+            // Valid pixels and those above each height, counted along the rows (NaN
+            // is above nothing).
+            let (valid, above) = time(Stage::Cover, || counts_above(cell, &thresholds));
             let nodata = (f32::NAN, vec![f32::NAN; rule.heights_m.len()]);
-            if buf.len() < need {
+            if valid < need {
                 return nodata;
             }
-            let n = buf.len() as f64;
-            let cover: Vec<f32> = time(Stage::Cover, || {
-                thresholds
-                    .iter()
-                    .map(|&t| (100.0 * buf.iter().filter(|&&v| v > t).count() as f64 / n) as f32)
-                    .collect()
-            });
+            let n = valid as f64;
+            let cover = above
+                .iter()
+                .map(|&k| (100.0 * k as f64 / n) as f32)
+                .collect();
             let hv = time(Stage::Quantile, || {
-                quantile_type7(buf, rule.quantile).map_or(f32::NAN, |q| q as f32)
+                cell_quantile(cell, valid, rule.quantile, buf).map_or(f32::NAN, |q| q as f32)
             });
             (hv, cover)
         })
@@ -128,6 +120,90 @@ pub fn cell_row(veg: ArrayView2<f32>, rule: &CellRule) -> CellRow {
         }
     }
     out
+}
+
+/// The valid pixels of `cell` and, per threshold, those above it.
+fn counts_above(cell: ArrayView2<f32>, thresholds: &[f32]) -> (usize, Vec<usize>) {
+    let mut valid = 0;
+    let mut above = vec![0; thresholds.len()];
+    for row in cell.rows() {
+        let row = row
+            .to_slice()
+            .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
+        // Folds of 0/1 rather than filters, so that the loops vectorise.
+        valid += row.iter().fold(0u32, |a, v| a + u32::from(!v.is_nan())) as usize;
+        for (k, &t) in above.iter_mut().zip(thresholds) {
+            *k += row.iter().fold(0u32, |a, &v| a + u32::from(v > t)) as usize;
+        }
+    }
+    (valid, above)
+}
+
+/// Every how many pixels of a row [`cell_quantile`] samples.
+const SAMPLE_STEP: usize = 8;
+
+/// [`quantile_type7`] of the `valid` valid pixels of `cell`, without ordering them all.
+///
+/// The type-7 quantile needs the order statistics at ranks `lo` and `lo + 1`. A sample
+/// of every [`SAMPLE_STEP`]th pixel gives a height `t` that, with a margin, has more
+/// than the `valid − lo` pixels the ranks need at or above it; only the pixels at or
+/// above `t` are then copied and ordered. They are the top ones in the total order, so
+/// the two order statistics, and hence the result, are those of all the pixels, bit for
+/// bit. When the sample's `t` leaves too few, all valid pixels are ordered.
+fn cell_quantile(cell: ArrayView2<f32>, valid: usize, q: f64, buf: &mut Vec<f32>) -> Option<f64> {
+    if valid == 0 {
+        return None;
+    }
+    let (lo, frac) = type7_rank(valid, q);
+    let wanted = valid - lo;
+    let rows = || {
+        cell.rows().into_iter().map(|row| {
+            row.to_slice()
+                .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed)
+        })
+    };
+    buf.clear();
+    for row in rows() {
+        buf.extend(row.iter().step_by(SAMPLE_STEP).filter(|v| !v.is_nan()));
+    }
+    let m = buf.len();
+    // The sample's expected count above the quantile, plus a wide margin.
+    let expect = wanted as f64 * m as f64 / valid as f64;
+    let keep = (2.0 * expect + 4.0 * expect.sqrt() + 16.0).ceil() as usize;
+    if keep < m {
+        let (_, &mut t, _) = buf.select_nth_unstable_by(m - keep, f32::total_cmp);
+        buf.clear();
+        for row in rows() {
+            // `v >= t` is false for NaN, and takes −0 with +0 (next to each other in
+            // the total order), so the pixels kept are still the top ones.
+            buf.extend(row.iter().filter(|&&v| v >= t));
+        }
+        if buf.len() >= wanted {
+            let skipped = valid - buf.len();
+            return Some(order_statistics(buf, lo - skipped, frac));
+        }
+    }
+    valid_pixels(cell, (0, cell.ncols()), buf);
+    Some(order_statistics(buf, lo, frac))
+}
+
+/// The type-7 position `q · (n − 1)` as its whole part and fraction.
+fn type7_rank(n: usize, q: f64) -> (usize, f64) {
+    let pos = q.clamp(0.0, 1.0) * (n - 1) as f64;
+    let lo = pos.floor() as usize;
+    (lo, pos - lo as f64)
+}
+
+/// `s_lo + frac · (s_hi − s_lo)` for the order statistics at ranks `lo` and `lo + 1` of
+/// `values` (reordered), in `f32::total_cmp` order.
+fn order_statistics(values: &mut [f32], lo: usize, frac: f64) -> f64 {
+    let (_, &mut below, above) = values.select_nth_unstable_by(lo, f32::total_cmp);
+    let s_lo = below as f64;
+    if frac == 0.0 || above.is_empty() {
+        return s_lo;
+    }
+    let s_hi = above.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+    s_lo + frac * (s_hi - s_lo)
 }
 
 #[cfg(test)]
@@ -266,5 +342,42 @@ mod tests {
         assert_eq!(row.fcover_pct[0][1], 25.0);
         assert_eq!(row.hv_m[2], 0.05); // partial: 2 valid = 50 % of a full cell
         assert_eq!(row.fcover_pct[0][2], 50.0);
+    }
+
+    #[test]
+    fn sampled_quantile_gives_the_full_orders_bits() {
+        // Cells of every shape the sample may mislead: smooth, tied, bimodal (a few tall
+        // stems the sample misses), mostly nodata, and tiny; every quantile.
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for (h, w, kind) in [
+            (200, 200, 0),
+            (200, 200, 1),
+            (200, 200, 2),
+            (200, 200, 3),
+            (37, 23, 0),
+            (5, 5, 2),
+            (1, 3, 0),
+        ] {
+            let veg = Array2::from_shape_fn((h, w), |(y, x)| match kind {
+                0 => rng.random::<f32>() * 0.4 - 0.05,
+                1 => (rng.random::<f32>() * 8.0).floor() / 100.0,
+                // Tall stems at columns the sample skips.
+                2 if x % SAMPLE_STEP == 3 && y % 3 == 0 => 0.3 + rng.random::<f32>(),
+                2 => rng.random::<f32>() * 0.02,
+                _ if rng.random::<f64>() < 0.8 => f32::NAN,
+                _ => rng.random::<f32>() * 0.4,
+            });
+            let mut all: Vec<f32> = veg.iter().copied().filter(|v| !v.is_nan()).collect();
+            let mut buf = Vec::new();
+            for q in [0.0, 0.5, 0.9, 0.95, 0.99, 0.999, 1.0] {
+                let want = quantile_type7(&mut all, q);
+                let got = cell_quantile(veg.view(), all.len(), q, &mut buf);
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    want.map(f64::to_bits),
+                    "{h}×{w} kind {kind} q {q}"
+                );
+            }
+        }
     }
 }
