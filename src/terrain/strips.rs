@@ -8,8 +8,9 @@
 //! a read leaves half used are still in that reader's block cache for the next one
 //! (separate GDAL handles do not share their caches: spreading one strip's reads over
 //! several decoded such block rows twice). The horizontal pass, the vertical pass and
-//! the cell statistics run in parallel. As many strips run at once as rayon
-//! has workers, and finished blocks wait in a bounded channel for the caller's thread,
+//! the cell statistics run in parallel on rayon's workers. As many strips run at once
+//! as rayon has workers, each on a thread of its own that reads while the workers
+//! compute, and finished blocks wait in a bounded channel for the caller's thread,
 //! so the memory held is that many strips' blocks of rows with their halos (about 30 MB
 //! each at the defaults: the DSM, the horizontal pass and its nodata indicator, all in
 //! f32), whatever the raster's size. Reads are of at least 512 rows, so
@@ -113,8 +114,9 @@ impl StripRows {
 }
 
 /// Runs the fast pipeline in strips of `strip_cells` cells across, as many strips at
-/// once as rayon has workers (each strip's stages are parallel too, so an idle worker
-/// helps the other strip). The caller's thread writes results as they come.
+/// once as rayon has workers, each read on a thread of its own (each strip's stages are
+/// parallel on the workers, so an idle worker helps the other strip). The caller's
+/// thread writes results as they come.
 ///
 /// # Errors
 /// Source and sink errors.
@@ -186,13 +188,45 @@ pub fn run(
     let (readers, pool) = (&readers, &pool);
     let cancel = AtomicBool::new(false);
     let cancel = &cancel;
-    let outcome = rayon::in_place_scope(|scope| {
-        let mut in_flight = 0;
+    // Strips run on threads of their own, which take the next strip when one ends; their
+    // stages' parallel work goes to rayon's workers. (Spawned as rayon jobs, a strip
+    // could be taken up by a worker waiting inside another strip's parallel stage, and
+    // that strip then waited for the whole of the other: on a mosaic, one core idled
+    // for stretches of seconds.)
+    let strips: Vec<usize> = (0..width).step_by(side).collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let (next, strips) = (&next, &strips);
+    let outcome = std::thread::scope(|scope| {
+        for _ in 0..max_in_flight.min(strips.len()) {
+            let tx = tx.clone();
+            scope.spawn(move || loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= strips.len() || cancel.load(Ordering::Relaxed) {
+                    break;
+                }
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let mut emit = |r: TileResult| -> Result<()> {
+                        // The receiver lives until every strip thread has ended.
+                        let _ = tx.send(Message::Block(r));
+                        Ok(())
+                    };
+                    let mut reads = Reads::Pool(readers, cancel);
+                    strip(plan, f, pool, geometry(strips[i]), &mut reads, &mut emit)
+                }));
+                let failed = !matches!(r, Ok(Ok(())));
+                let _ = tx.send(Message::End(r));
+                if failed {
+                    break;
+                }
+            });
+        }
+        drop(tx);
         // The first failure (error or panic); after it, results are dropped and the
-        // strips still running stop at their next block.
+        // strips still running stop at their next block. Every message is received, so
+        // that no strip waits on a full channel; the channel closes when every strip
+        // thread has ended.
         let mut failure: Option<std::thread::Result<crate::error::Error>> = None;
-        let mut receive = |in_flight: &mut usize, failure: &mut Option<_>| {
-            let msg = rx.recv().expect("a strip in flight holds a sender");
+        for msg in rx.iter() {
             let failed = match msg {
                 Message::Block(r) if failure.is_none() => {
                     time(Stage::Write, || r.deliver(plan, sink, &mut stats))
@@ -204,46 +238,16 @@ pub fn run(
                         .map(Ok)
                 }
                 Message::Block(_) => None,
-                Message::End(r) => {
-                    *in_flight -= 1;
-                    match r {
-                        Ok(Ok(())) => None,
-                        Ok(Err(e)) => Some(Ok(e)),
-                        Err(panic) => Some(Err(panic)),
-                    }
-                }
+                Message::End(r) => match r {
+                    Ok(Ok(())) => None,
+                    Ok(Err(e)) => Some(Ok(e)),
+                    Err(panic) => Some(Err(panic)),
+                },
             };
             if let (Some(f), None) = (failed, &failure) {
                 cancel.store(true, Ordering::Relaxed);
-                *failure = Some(f);
+                failure = Some(f);
             }
-        };
-        for x in (0..width).step_by(side) {
-            while in_flight >= max_in_flight {
-                receive(&mut in_flight, &mut failure);
-            }
-            if failure.is_some() {
-                break;
-            }
-            let geometry = geometry(x);
-            let tx = tx.clone();
-            scope.spawn(move |_| {
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    let mut emit = |r: TileResult| -> Result<()> {
-                        // The receiver lives until every strip has ended.
-                        let _ = tx.send(Message::Block(r));
-                        Ok(())
-                    };
-                    let mut reads = Reads::Pool(readers, cancel);
-                    strip(plan, f, pool, geometry, &mut reads, &mut emit)
-                }));
-                let _ = tx.send(Message::End(r));
-            });
-            in_flight += 1;
-        }
-        // Every strip's end is awaited, so that none waits on a full channel.
-        while in_flight > 0 {
-            receive(&mut in_flight, &mut failure);
         }
         failure
     });
