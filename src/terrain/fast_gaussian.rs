@@ -496,7 +496,7 @@ pub fn horizontal(
             let dirty: [bool; ROW_LANES] = std::array::from_fn(|l| {
                 let row = rows[l];
                 match contiguous {
-                    Some(i0) => row[i0..i0 + col_idx.len()].iter().any(|d| d.is_nan()),
+                    Some(i0) => has_nan(&row[i0..i0 + col_idx.len()]),
                     None => col_idx.iter().any(|&i| row[i].is_nan()),
                 }
             });
@@ -622,6 +622,7 @@ pub fn vertical(
         .collect();
     let oy = ones_response(g, rows.0, rows.1, height);
     let dirty = idx.iter().any(|&i| h.dirty[i]);
+    let zeros = [0.0f32; CHUNK];
     let mut veg = Array2::from_elem((th, tw), f32::NAN);
     veg.axis_chunks_iter_mut(Axis(1), CHUNK)
         .into_par_iter()
@@ -649,27 +650,41 @@ pub fn vertical(
                             .to_slice()
                             .map_or_else(|| Cow::Owned(d.to_vec()), Cow::Borrowed);
                         let oy = oy[j];
-                        let put = |(((o, &d), &v), &ox): (((&mut f32, &f32), &f32), &f32),
-                                   n: f32| {
-                            let blur = v / (ox * oy - n);
-                            *o = if d.is_nan() {
-                                f32::NAN
-                            } else {
-                                (d - reference) - blur
-                            };
-                        };
-                        let cells = out.iter_mut().zip(&d[..]).zip(v).zip(ox);
-                        if dirty {
-                            let n = &n[j * c..(j + 1) * c];
-                            cells.zip(n).for_each(|(x, &n)| put(x, n));
+                        let n = if dirty {
+                            &n[j * c..(j + 1) * c]
                         } else {
-                            cells.for_each(|x| put(x, 0.0));
-                        }
+                            &zeros[..c]
+                        };
+                        combine(out, &d, v, ox, n, oy, reference);
                     }
                 })
             })
         });
     veg
+}
+
+/// `out = (d − reference) − v / (ox · oy − n)`, NaN where `d` is: one row of a chunk
+/// of [`vertical`]'s output (all slices as long as `out`).
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn combine(out: &mut [f32], d: &[f32], v: &[f32], ox: &[f32], n: &[f32], oy: f32, reference: f32) {
+    let c = out.len();
+    let (d, v, ox, n) = (&d[..c], &v[..c], &ox[..c], &n[..c]);
+    for i in 0..c {
+        let blur = v[i] / (ox[i] * oy - n[i]);
+        out[i] = if d[i].is_nan() {
+            f32::NAN
+        } else {
+            (d[i] - reference) - blur
+        };
+    }
+}
+
+/// Whether `row` holds a NaN (a fold rather than `any`, so that it vectorises).
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn has_nan(row: &[f32]) -> bool {
+    row.iter().fold(false, |a, d| a | d.is_nan())
 }
 
 /// Rows per task of the horizontal pass in [`highpass_tile`].
