@@ -420,6 +420,23 @@ fn bad_inputs_are_refused_with_the_fix_and_nothing_written() {
     );
     let e = two(s(&other), "2026-05-01", "2026-05-11");
     assert!(e.contains("not in the CRS"), "{e}");
+    // The same grid with no valid height: nothing to measure growth on.
+    let empty = dir.path().join("empty.tif");
+    let src = gdal::Dataset::open(&dsm).unwrap();
+    let (w, h) = src.raster_size();
+    let wkt = src.spatial_ref().unwrap().to_wkt().unwrap();
+    let gt = src.geo_transform().unwrap();
+    write_f32(
+        &empty,
+        w,
+        h,
+        vec![-9999.0; w * h],
+        Some(gt),
+        Some(&wkt),
+        Some(-9999.0),
+    );
+    let e = two(s(&empty), "2026-05-01", "2026-05-11");
+    assert!(e.contains("no valid cell in common"), "{e}");
 }
 
 /// The page renders in a real browser, with no request leaving it, and shows the
