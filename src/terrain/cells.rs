@@ -6,11 +6,10 @@
 //! `min_valid_frac · b²` of its pixels are valid (so a partial edge cell must still hold
 //! that share of a full cell).
 
-use std::borrow::Cow;
-
 use ndarray::ArrayView2;
 use rayon::prelude::*;
 
+use super::window::row_slice;
 use crate::timings::{time, Stage};
 
 /// How cells are summarised.
@@ -127,9 +126,7 @@ fn counts_above(cell: ArrayView2<f32>, thresholds: &[f32]) -> (usize, Vec<usize>
     let mut valid = 0;
     let mut above = vec![0; thresholds.len()];
     for row in cell.rows() {
-        let row = row
-            .to_slice()
-            .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed);
+        let row = row_slice(row);
         // Folds of 0/1 rather than filters, so that the loops vectorise.
         valid += row.iter().fold(0u32, |a, v| a + u32::from(!v.is_nan())) as usize;
         for (k, &t) in above.iter_mut().zip(thresholds) {
@@ -156,12 +153,7 @@ fn cell_quantile(cell: ArrayView2<f32>, valid: usize, q: f64, buf: &mut Vec<f32>
     }
     let (lo, frac) = type7_rank(valid, q);
     let wanted = valid - lo;
-    let rows = || {
-        cell.rows().into_iter().map(|row| {
-            row.to_slice()
-                .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed)
-        })
-    };
+    let rows = || cell.rows().into_iter().map(row_slice);
     buf.clear();
     for row in rows() {
         buf.extend(row.iter().step_by(SAMPLE_STEP).filter(|v| !v.is_nan()));

@@ -59,7 +59,7 @@ use rayon::prelude::*;
 
 use super::chunked::{RowsByChunk, CHUNK};
 use super::gaussian::reflect_index;
-use super::window::DsmWindow;
+use super::window::{row_slice, DsmWindow};
 use crate::timings::{time, Stage};
 
 /// Rows filtered together in the horizontal pass, one per lane.
@@ -484,9 +484,7 @@ pub fn horizontal(
             // elevation (filtered, never kept).
             let rows: Vec<Cow<[f32]>> = (0..ROW_LANES)
                 .map(|l| match (l < lanes).then(|| data.row(r0 + l)) {
-                    Some(row) => row
-                        .to_slice()
-                        .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed),
+                    Some(row) => row_slice(row),
                     None => Cow::Borrowed(&spare[..]),
                 })
                 .collect();
@@ -644,11 +642,7 @@ pub fn vertical(
                     for (j, mut out) in veg.rows_mut().into_iter().enumerate() {
                         let out = out.as_slice_mut().expect("a chunk's rows are contiguous");
                         let v = &v[j * c..(j + 1) * c];
-                        let d = dsm.row(j);
-                        let d = d.slice(s![x0..x0 + c]);
-                        let d = d
-                            .to_slice()
-                            .map_or_else(|| Cow::Owned(d.to_vec()), Cow::Borrowed);
+                        let d = row_slice(dsm.row(j).slice_move(s![x0..x0 + c]));
                         let oy = oy[j];
                         let n = if dirty {
                             &n[j * c..(j + 1) * c]

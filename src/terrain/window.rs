@@ -1,6 +1,15 @@
-//! A rectangular window of a DSM, placed in its raster.
+//! A rectangular window of a DSM, placed in its raster, and rows of pixels as slices.
 
-use ndarray::ArrayView2;
+use std::borrow::Cow;
+
+use ndarray::{ArrayView1, ArrayView2};
+
+/// A row of pixels as a slice: borrowed when it lies contiguous in memory (a row of a
+/// row-major array or of a view of its columns), else copied.
+pub fn row_slice(row: ArrayView1<'_, f32>) -> Cow<'_, [f32]> {
+    row.to_slice()
+        .map_or_else(|| Cow::Owned(row.to_vec()), Cow::Borrowed)
+}
 
 /// Rows `row0..row0 + data.nrows()` and columns `col0..col0 + data.ncols()` of a DSM
 /// `height × width` pixels, NaN for nodata.

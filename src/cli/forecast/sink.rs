@@ -200,7 +200,6 @@ impl CellSink for ForecastSink<'_> {
         let b = self.rule.block_px;
         let (r0, c0) = (row0 / b, col0 / b);
         let mut blocks = vec![Array2::from_elem(cells.shape, f32::NAN); self.bands.len()];
-        let n_zones = self.zone_group.len();
         for (r, c, dets) in &cells.cells {
             // The main zone's rate (first) for the raster and the site; each zone its own.
             for (block, &e) in blocks.iter_mut().zip(&self.bands) {
@@ -209,10 +208,10 @@ impl CellSink for ForecastSink<'_> {
             let groups = self.work.groups_of(r0 + r, c0 + c);
             for &(z, area) in self.weights.of(r0 + r, c0 + c) {
                 let z = z as usize;
-                let k = match z < n_zones {
-                    true => groups.iter().position(|&g| g == self.zone_group[z] as u32),
-                    false => None,
-                };
+                let k = self
+                    .zone_group
+                    .get(z)
+                    .and_then(|&g| groups.iter().position(|&h| h == g as u32));
                 self.sums.add_to(z, area, &dets[k.unwrap_or(0)]);
             }
         }
