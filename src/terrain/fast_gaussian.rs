@@ -36,9 +36,8 @@
 //! `G` of the exact kernel's weight falls on valid pixels, by at most `δ/G` times that
 //! range. The filter computes in `f32` on heights relative to the raster's reference
 //! elevation ([`FastGaussian::reference_m`]), so rounding adds errors at the scale of
-//! the relief, not of the altitude (a simulation of one pass at σ = 50 px put them at
-//! about 2 × 10⁻⁴ mm per metre of relief, against 0.16 mm at 300 m without the
-//! reference). On the benchmark DSMs (σ = 50 px) Hv differs from the exact path by well
+//! the relief, not of the altitude (`bench/f32_rounding.py`, one pass at σ = 50 px over
+//! a seeded row with about a metre of relief: 0.0002 mm at 0 m, 0.16 mm at 300 m). On the benchmark DSMs (σ = 50 px) Hv differs from the exact path by well
 //! under 1 mm and Fcover by under 0.2 points, which the benchmark and the tests (a site
 //! at 1800 m among them) check.
 //!
