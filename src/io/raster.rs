@@ -408,6 +408,12 @@ impl RowSource for DsmReader {
             .map_or(1, |b| b.block_size().1.max(1))
     }
 
+    fn block_cols(&self) -> usize {
+        self.ds
+            .rasterband(self.band)
+            .map_or(1, |b| b.block_size().0.max(1))
+    }
+
     fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
         // A dataset handle of its own per thread: GDAL handles are not thread-safe,
         // separate handles to one file are.

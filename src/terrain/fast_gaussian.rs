@@ -447,7 +447,9 @@ impl FastGaussian {
 /// rows, [`CHUNK`] columns each), and its filtered nodata indicator in `hn` with
 /// `dirty[r]` set, or only `dirty[r]` cleared when the row has no nodata within reach
 /// (the filter of zeros is exactly 0). Rows are filtered [`ROW_LANES`] at a time, each
-/// lane on its own: any grouping of rows gives the same bits.
+/// lane on its own, and each restart block of the columns on its own (so that the lane
+/// buffers hold one block's extent, not the strip's): any grouping of rows or columns
+/// gives the same bits.
 #[allow(clippy::too_many_arguments)]
 pub fn horizontal(
     f: &FastGaussian,
@@ -461,22 +463,21 @@ pub fn horizontal(
 ) {
     let g = &f.x;
     let reference = f.reference32();
-    let tw = cols.1 - cols.0;
-    let ex = g.extent(cols.0, cols.1, width);
-    let col_idx: Vec<usize> = (ex.0..ex.1)
-        .map(|x| reflect_index(x, width) - col0)
+    // Per block: its output columns and the data columns its extent reads.
+    let blocks: Vec<((usize, usize), Vec<usize>)> = g
+        .blocks(cols.0, cols.1, width)
+        .into_iter()
+        .map(|(a, e)| {
+            let out = ((a as usize).max(cols.0), (e as usize).min(cols.1));
+            let ex = g.extent(out.0, out.1, width);
+            let idx = (ex.0..ex.1)
+                .map(|x| reflect_index(x, width) - col0)
+                .collect();
+            (out, idx)
+        })
         .collect();
     let spare = vec![reference; data.ncols()];
-    // Away from the raster's borders the extent reads consecutive columns.
-    let contiguous = col_idx
-        .windows(2)
-        .all(|w| w[1] == w[0] + 1)
-        .then(|| col_idx.first().copied())
-        .flatten();
     LANE_SCRATCH.with_borrow_mut(|(vals, nodata, out)| {
-        vals.resize(col_idx.len(), [0.0; ROW_LANES]);
-        nodata.resize(col_idx.len(), [0.0; ROW_LANES]);
-        out.resize(tw, [0.0; ROW_LANES]);
         for r0 in (0..data.nrows()).step_by(ROW_LANES) {
             let lanes = ROW_LANES.min(data.nrows() - r0);
             // The lanes' rows; lanes past the last row read a row of the reference
@@ -488,25 +489,55 @@ pub fn horizontal(
                 })
                 .collect();
             let rows: [&[f32]; ROW_LANES] = std::array::from_fn(|l| &rows[l][..]);
-            // Values (relative to the reference, nodata as 0) and the nodata
-            // indicator, one lane per row.
-            let dirty: [bool; ROW_LANES] = std::array::from_fn(|l| {
-                let row = rows[l];
-                match contiguous {
-                    Some(i0) => has_nan(&row[i0..i0 + col_idx.len()]),
-                    None => col_idx.iter().any(|&i| row[i].is_nan()),
+            // Whether nodata lies within reach of each block's outputs, and of any.
+            let in_block: Vec<[bool; ROW_LANES]> = blocks
+                .iter()
+                .map(|(_, idx)| std::array::from_fn(|l| nan_at(rows[l], idx)))
+                .collect();
+            let dirty: [bool; ROW_LANES] = std::array::from_fn(|l| in_block.iter().any(|b| b[l]));
+            for (((lo, hi), col_idx), nan) in blocks.iter().zip(&in_block) {
+                let (lo, hi) = (*lo, *hi);
+                let ex0 = g.extent(lo, hi, width).0;
+                vals.resize(col_idx.len(), [0.0; ROW_LANES]);
+                nodata.resize(col_idx.len(), [0.0; ROW_LANES]);
+                out.resize(hi - lo, [0.0; ROW_LANES]);
+                // Values (relative to the reference, nodata as 0) and the nodata
+                // indicator, one lane per row.
+                gather(&rows, col_idx, contiguous(col_idx), reference, vals, nodata);
+                g.filter::<ROW_LANES>(vals, ex0, out, lo, hi, width);
+                let at = lo - cols.0;
+                scatter(out, r0, lanes, at, |_| true, hv);
+                if dirty[..lanes].iter().any(|&d| d) {
+                    // A block without nodata in reach filters to exactly 0.
+                    if nan[..lanes].iter().any(|&n| n) {
+                        g.filter::<ROW_LANES>(nodata, ex0, out, lo, hi, width);
+                    } else {
+                        out.iter_mut().for_each(|o| *o = [0.0; ROW_LANES]);
+                    }
+                    scatter(out, r0, lanes, at, |l| dirty[l], hn);
                 }
-            });
-            gather(&rows, &col_idx, contiguous, reference, vals, nodata);
-            g.filter::<ROW_LANES>(vals, ex.0, out, cols.0, cols.1, width);
-            scatter(out, r0, lanes, |_| true, hv);
-            if dirty[..lanes].iter().any(|&d| d) {
-                g.filter::<ROW_LANES>(nodata, ex.0, out, cols.0, cols.1, width);
-                scatter(out, r0, lanes, |l| dirty[l], hn);
             }
             dirty_rows[r0..r0 + lanes].copy_from_slice(&dirty[..lanes]);
         }
     });
+}
+
+/// The first column of `col_idx` when it runs through consecutive columns (away from
+/// the raster's borders).
+fn contiguous(col_idx: &[usize]) -> Option<usize> {
+    col_idx
+        .windows(2)
+        .all(|w| w[1] == w[0] + 1)
+        .then(|| col_idx.first().copied())
+        .flatten()
+}
+
+/// Whether `row` holds a NaN at any of `col_idx`.
+fn nan_at(row: &[f32], col_idx: &[usize]) -> bool {
+    match contiguous(col_idx) {
+        Some(i0) => has_nan(&row[i0..i0 + col_idx.len()]),
+        None => col_idx.iter().any(|&i| row[i].is_nan()),
+    }
 }
 
 /// Lanes of pixels: `vals[k][l]` is `rows[l][col_idx[k]] − reference` (0 for nodata) and
@@ -551,21 +582,26 @@ fn gather(
     }
 }
 
-/// Writes lanes `0..lanes` of `out` (one per row, from row `r0`) into the chunks' rows,
-/// the lanes `keep` accepts.
+/// Writes lanes `0..lanes` of `out` (one per row, from row `r0`; `out[0]` is output
+/// column `at`) into the chunks' rows, the lanes `keep` accepts.
 fn scatter(
     out: &[[f32; ROW_LANES]],
     r0: usize,
     lanes: usize,
+    at: usize,
     keep: impl Fn(usize) -> bool,
     chunks: &mut [&mut [f32]],
 ) {
-    for (k, chunk) in chunks.iter_mut().enumerate() {
-        let part = &out[k * CHUNK..((k + 1) * CHUNK).min(out.len())];
+    let mut x = at;
+    while x < at + out.len() {
+        let (k, c) = (x / CHUNK, x % CHUNK);
+        let n = (CHUNK - c).min(at + out.len() - x);
+        let part = &out[x - at..x - at + n];
         for l in (0..lanes).filter(|&l| keep(l)) {
-            let dst = &mut chunk[(r0 + l) * CHUNK..][..part.len()];
+            let dst = &mut chunks[k][(r0 + l) * CHUNK + c..][..n];
             dst.iter_mut().zip(part).for_each(|(d, o)| *d = o[l]);
         }
+        x += n;
     }
 }
 

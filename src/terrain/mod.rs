@@ -10,6 +10,7 @@ pub mod chunked;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pipeline;
+pub mod prefetch;
 pub mod reference;
 pub mod strips;
 pub mod surroundings;
@@ -52,6 +53,21 @@ const BLOCK_TARGET_PX: usize = 800;
 /// [`BLOCK_TARGET_PX`] rows, or four halos when that is more.
 fn block_cells_for(block_px: usize, radius: usize) -> usize {
     (BLOCK_TARGET_PX.max(4 * radius) / block_px).max(1)
+}
+
+/// What one strip of the fast path may hold, bytes, about: its rows with their halos
+/// (the DSM and the horizontal pass's values and nodata indicators, `f32` each) and a
+/// block's vegetation height. One strip is in flight at a time.
+const STRIP_BUDGET_BYTES: usize = 80 << 20;
+
+/// Whole cells of `block_px` across a strip of the fast path: as many restart periods
+/// of `period_px` as [`STRIP_BUDGET_BYTES`] allows for blocks of `block_rows` rows and
+/// halos of `radius` pixels, and at least one. Wide strips read (and decode) the
+/// storage blocks under their side halos fewer times.
+fn strip_cells_for(block_px: usize, radius: usize, block_rows: usize, period_px: usize) -> usize {
+    let per_col = (block_rows + 2 * radius) * 12 + block_rows * 4;
+    let width = (STRIP_BUDGET_BYTES / per_col.max(1)).saturating_sub(2 * radius);
+    (width / period_px.max(1)).max(1) * period_px / block_px
 }
 
 /// Parameters of a detectability run, in metres (validated by [`DetectabilityParams::plan`]).
@@ -210,10 +226,15 @@ impl Plan {
         names
     }
 
-    /// Tile (or strip) side in cells when none is given: about 2048 pixels, or five
-    /// times the halo when that is more (the fast filter's restart period across).
+    /// Tile (or strip) side in cells when none is given: for the fast filter, as many
+    /// of its restart periods across as a strip's memory budget allows; for the exact
+    /// kernel, about 2048 pixels, or five times the halo when that is more.
     pub fn default_tile_cells(&self) -> usize {
-        tile_cells_for(self.rule.block_px, self.kernel.radius())
+        let (b, radius) = (self.rule.block_px, self.kernel.radius());
+        match &self.fast {
+            Some(f) => strip_cells_for(b, radius, f.y.period, f.x.period),
+            None => tile_cells_for(b, radius),
+        }
     }
 
     /// How many pieces [`run`] hands to the sink (and to its progress callback) for a
@@ -309,6 +330,10 @@ pub trait RowSource {
     /// Rows of the source's storage blocks (reads aligned to them decode each block
     /// once). Default: 1.
     fn block_rows(&self) -> usize {
+        1
+    }
+    /// Columns of the source's storage blocks. Default: 1.
+    fn block_cols(&self) -> usize {
         1
     }
     /// Another reader of the same raster that another thread may use, if the source can

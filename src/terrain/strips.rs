@@ -1,30 +1,30 @@
-//! The fast path over a whole raster: vertical strips of whole cells, each walked down
-//! in the recursive filter's blocks of rows.
+//! The fast path over a whole raster: vertical strips of whole cells, one after the
+//! other, each walked down in the recursive filter's blocks of rows.
 //!
 //! A strip reads each DSM row of its columns (plus the horizontal halo) once and filters
 //! it horizontally once; the rows a block shares with the next (its halo of `2W` rows)
-//! are kept, not read again. Reads are aligned to the source's storage blocks, and each
-//! strip reads through one reader of its own from top to bottom, so that the block rows
-//! a read leaves half used are still in that reader's block cache for the next one
-//! (separate GDAL handles do not share their caches: spreading one strip's reads over
-//! several decoded such block rows twice). The horizontal pass, the vertical pass and
-//! the cell statistics run in parallel on rayon's workers. As many strips run at once
-//! as rayon has workers, each on a thread of its own that reads while the workers
-//! compute, and finished blocks wait in a bounded channel for the caller's thread,
-//! so the memory held is that many strips' blocks of rows with their halos (about 30 MB
-//! each at the defaults: the DSM, the horizontal pass and its nodata indicator, all in
-//! f32), whatever the raster's size. Reads are of at least 512 rows, so
-//! that a DSM tiled in 512² blocks (or a VRT of such tiles, which reports 128² blocks)
-//! has each block row decoded by one read.
+//! are kept, not read again. The rows come from [`super::prefetch`]: one reader thread
+//! per rayon worker decodes its own part of the strip's columns (whole storage blocks,
+//! at least 512 columns), in batches of whole block rows (at least 512 rows, so that a
+//! DSM tiled in 512² blocks, or a VRT of such tiles, which reports 128² blocks, has each
+//! block decoded once per strip), ahead of the filters. The horizontal pass, the
+//! vertical pass and the cell statistics run in parallel on rayon's workers, and
+//! finished blocks wait in a bounded channel for the caller's thread. Strips are as
+//! wide as a memory budget allows (whole restart periods of the filter across), so
+//! that the storage blocks under their side halos, which both neighbours decode, are
+//! few; the memory held is one strip's block of rows with its halos and the batches
+//! read ahead, whatever the raster's size. A source that cannot be reopened is read on
+//! the strip's thread instead.
 //!
 //! Every pixel is computed by the same operations as [`super::fast_gaussian::highpass_tile`]
 //! on the whole raster at the raster's [`super::reference::reference_elevation`], so any
 //! strip width gives bit-identical results.
 //!
 //! # Runtime
-//! Per pixel, the filter's constant cost times `(1 + W/t)` across and `(1 + W/P)` down
-//! for strips `t` wide, blocks of `P` rows and warm-up `W`; each DSM pixel is read
-//! `1 + 2W/t` times (the strips' side halos).
+//! Per pixel, the filter's constant cost times `(1 + W/p)` across and `(1 + W/P)` down
+//! for restart periods of `p` columns and `P` rows and warm-up `W`; each storage block
+//! is decoded once, or twice under a side halo of strips `t` wide (about `1 + 2b/t`
+//! times for blocks `b` wide).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Mutex};
@@ -35,13 +35,21 @@ use rayon::prelude::*;
 use super::chunked::RowsByChunk;
 use super::fast_gaussian::{horizontal, ones_response, vertical, FastGaussian};
 use super::pipeline::{summarise, Tile, TileResult};
+use super::prefetch::{self, Batches, Schedule};
 use super::{CellSink, Plan, RowSource, RunStats};
 use crate::error::Result;
 use crate::timings::{time, Stage};
 
-/// Rows per read-and-filter task, at least (rounded up to the source's blocks): the
-/// usual tile height of survey DSMs.
+/// Rows per read, at least (rounded up to the source's blocks): the usual tile height
+/// of survey DSMs.
 const MIN_TASK_ROWS: usize = 512;
+
+/// Columns per part of a read, at least (rounded up to the source's blocks): the usual
+/// tile width of survey DSMs (a VRT of 512² tiles reports 128² blocks).
+const MIN_PART_COLS: usize = 512;
+
+/// Rows per task of the horizontal pass.
+const HORIZONTAL_TASK_ROWS: usize = 64;
 
 /// One strip's rows `lo..hi` of the DSM and of the horizontal pass.
 struct StripRows {
@@ -138,7 +146,9 @@ pub fn run(
     let task_rows = MIN_TASK_ROWS.div_ceil(block_rows) * block_rows;
     // Blocks of rows must be whole cells, as [`Plan`] makes them.
     debug_assert_eq!(f.y.period % plan.rule.block_px, 0);
-    let max_in_flight = rayon::current_num_threads().max(1);
+    // One strip at a time, read through one reader per worker, each for its own part
+    // of the strip's columns.
+    let parts = rayon::current_num_threads().max(1);
     // The most rows a block needs with its halo: the room every strip reserves.
     let max_rows =
         f.y.blocks(0, height, height)
@@ -150,6 +160,7 @@ pub fn run(
             .max()
             .unwrap_or(0);
     let wants_veg = sink.wants_veg();
+    let block_cols = source.block_cols().max(1);
     let geometry = |x: usize| Geometry {
         cols: (x, (x + side).min(width)),
         size: (width, height),
@@ -158,12 +169,9 @@ pub fn run(
         wants_veg,
     };
     let pool = Mutex::new(Vec::new());
-    // Readers for every task that can run at once, plus one: a task always finds one free.
-    let readers: Vec<Mutex<Box<dyn RowSource + Send>>> = (0..max_in_flight + 1)
-        .map_while(|_| source.reopen())
-        .map(Mutex::new)
-        .collect();
-    if readers.len() <= max_in_flight {
+    let readers: Vec<Box<dyn RowSource + Send>> =
+        (0..parts).map_while(|_| source.reopen()).collect();
+    if readers.len() < parts {
         // The source cannot be shared: one strip at a time, read on this thread.
         drop(readers);
         let mut stats = RunStats::default();
@@ -182,49 +190,53 @@ pub fn run(
     }
     // Results wait for the caller's thread in a bounded channel: when the sink is
     // slower than the workers, the strips wait instead of piling up blocks.
-    let (tx, rx) = mpsc::sync_channel::<Message>(max_in_flight);
+    let (tx, rx) = mpsc::sync_channel::<Message>(2);
     let mut stats = RunStats::default();
     let mut done = 0;
-    let (readers, pool) = (&readers, &pool);
+    let pool = &pool;
     let cancel = AtomicBool::new(false);
     let cancel = &cancel;
-    // Strips run on threads of their own, which take the next strip when one ends; their
-    // stages' parallel work goes to rayon's workers. (Spawned as rayon jobs, a strip
-    // could be taken up by a worker waiting inside another strip's parallel stage, and
-    // that strip then waited for the whole of the other: on a mosaic, one core idled
-    // for stretches of seconds.)
-    let strips: Vec<usize> = (0..width).step_by(side).collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let (next, strips) = (&next, &strips);
+    let schedule = Schedule {
+        spans: (0..width)
+            .step_by(side)
+            .map(|x| f.x.span(x, (x + side).min(width), width))
+            .collect(),
+        height,
+        batch_rows: task_rows,
+        part_cols: MIN_PART_COLS.div_ceil(block_cols) * block_cols,
+        parts: readers.len(),
+    };
+    let schedule = &schedule;
+    // The strips run one after another on a thread of their own, whose stages' parallel
+    // work goes to rayon's workers; this thread writes what they send. (A strip is not
+    // a rayon job: a worker waiting inside a parallel stage could take it up.)
     let outcome = std::thread::scope(|scope| {
-        for _ in 0..max_in_flight.min(strips.len()) {
-            let tx = tx.clone();
-            scope.spawn(move || loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= strips.len() || cancel.load(Ordering::Relaxed) {
+        let mut batches = prefetch::start(scope, readers, schedule, cancel);
+        scope.spawn(move || {
+            for x in (0..width).step_by(side) {
+                if cancel.load(Ordering::Relaxed) {
                     break;
                 }
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     let mut emit = |r: TileResult| -> Result<()> {
-                        // The receiver lives until every strip thread has ended.
+                        // The receiver lives until the strip thread has ended.
                         let _ = tx.send(Message::Block(r));
                         Ok(())
                     };
-                    let mut reads = Reads::Pool(readers, cancel);
-                    strip(plan, f, pool, geometry(strips[i]), &mut reads, &mut emit)
+                    let mut reads = Reads::Ahead(&mut batches, cancel);
+                    strip(plan, f, pool, geometry(x), &mut reads, &mut emit)?;
+                    batches.next_strip()
                 }));
                 let failed = !matches!(r, Ok(Ok(())));
                 let _ = tx.send(Message::End(r));
                 if failed {
                     break;
                 }
-            });
-        }
-        drop(tx);
+            }
+        });
         // The first failure (error or panic); after it, results are dropped and the
-        // strips still running stop at their next block. Every message is received, so
-        // that no strip waits on a full channel; the channel closes when every strip
-        // thread has ended.
+        // strip stops at its next block. Every message is received, so that the strip
+        // never waits on a full channel; the channel closes when the strip thread ends.
         let mut failure: Option<std::thread::Result<crate::error::Error>> = None;
         for msg in rx.iter() {
             let failed = match msg {
@@ -285,8 +297,8 @@ struct Geometry {
 enum Reads<'a> {
     /// The caller's reader, on the caller's thread.
     Caller(&'a mut dyn RowSource),
-    /// Readers any worker may take, and the flag that stops the strip.
-    Pool(&'a [Mutex<Box<dyn RowSource + Send>>], &'a AtomicBool),
+    /// Rows read ahead ([`prefetch`]), and the flag that stops the strip.
+    Ahead(&'a mut Batches, &'a AtomicBool),
 }
 
 /// Computes one strip (output columns `cols`) block of rows after block, handing each
@@ -314,17 +326,9 @@ fn strip(
         .unwrap_or_default();
     let mut strip = StripRows::new(buffers, span, cols, max_rows);
     let ox = ones_response(&f.x, cols.0, cols.1, width);
-    // The strip reads through one reader from start to end, so that the block rows a
-    // read leaves half used are still in that reader's block cache for the next read
-    // (readers do not share their caches).
-    let (mut guard, cancel) = match reads {
-        Reads::Pool(readers, cancel) => (Some(take_reader(readers)), Some(*cancel)),
-        Reads::Caller(_) => (None, None),
-    };
-    let read: &mut dyn RowSource = match (&mut guard, reads) {
-        (Some(reader), _) => &mut ***reader,
-        (None, Reads::Caller(read)) => &mut **read,
-        (None, Reads::Pool(..)) => unreachable!("a pooled strip holds a reader"),
+    let cancel = match reads {
+        Reads::Ahead(_, cancel) => Some(&**cancel),
+        Reads::Caller(_) => None,
     };
     for (a, e) in f.y.blocks(0, height, height) {
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
@@ -335,7 +339,7 @@ fn strip(
         strip.keep_from(need.0);
         let have = strip.lo + strip.rows();
         if need.1 > have {
-            extend(&mut strip, (have, need.1), read, f, width, task_rows)?;
+            extend(&mut strip, (have, need.1), reads, f, width, task_rows)?;
         }
         let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
             .expect("the strip holds rows × span values");
@@ -352,12 +356,12 @@ fn strip(
     Ok(())
 }
 
-/// Reads rows `new.0..new.1` of the strip, in reads of `task_rows` rows aligned to the
-/// source's blocks, and filters them horizontally in parallel.
+/// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
+/// `task_rows` rows aligned to the source's blocks), and filters them horizontally in parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
 fn extend(
     strip: &mut StripRows,
     new: (usize, usize),
-    read: &mut dyn RowSource,
+    reads: &mut Reads,
     f: &FastGaussian,
     width: usize,
     task_rows: usize,
@@ -367,52 +371,38 @@ fn extend(
     let n = new.1 - new.0;
     let base = strip.rows();
     strip.dsm.resize((base + n) * sw, f32::NAN);
-    // Task boundaries on multiples of `task_rows` in raster rows.
-    let mut bounds = vec![];
-    let mut r = (new.0 / task_rows + 1) * task_rows;
-    while r < new.1 {
-        bounds.push(r - new.0);
-        r += task_rows;
+    match reads {
+        // Reads that end on multiples of `task_rows` in raster rows.
+        Reads::Caller(read) => {
+            let mut lo = new.0;
+            while lo < new.1 {
+                let hi = ((lo / task_rows + 1) * task_rows).min(new.1);
+                let out = &mut strip.dsm[(base + lo - new.0) * sw..(base + hi - new.0) * sw];
+                time(Stage::Decode, || read.read_window_into((lo, hi), span, out))?;
+                lo = hi;
+            }
+        }
+        Reads::Ahead(batches, _) => batches.rows_into(new, &mut strip.dsm[base * sw..])?,
     }
-    bounds.push(n);
-    let mut tasks = Vec::with_capacity(bounds.len());
-    let mut dsm = &mut strip.dsm[base * sw..];
-    let mut lo = 0;
-    for (&hi, h) in bounds.iter().zip(strip.h.append(&bounds)) {
-        let (d, d_rest) = std::mem::take(&mut dsm).split_at_mut((hi - lo) * sw);
-        dsm = d_rest;
-        tasks.push(((new.0 + lo, new.0 + hi), d, h));
-        lo = hi;
-    }
-    for (rows, d, _) in &mut tasks {
-        time(Stage::Decode, || read.read_window_into(*rows, span, d))?;
-    }
-    tasks
+    let bounds: Vec<usize> = (HORIZONTAL_TASK_ROWS..n)
+        .step_by(HORIZONTAL_TASK_ROWS)
+        .chain([n])
+        .collect();
+    let dsm = &strip.dsm[base * sw..];
+    strip
+        .h
+        .append(&bounds)
         .into_par_iter()
-        .try_for_each(|(rows, d, (mut hv, mut hn, dirty))| -> Result<()> {
-            let data = ArrayView2::from_shape((rows.1 - rows.0, sw), &*d)
+        .enumerate()
+        .for_each(|(t, (mut hv, mut hn, dirty))| {
+            let r0 = t * HORIZONTAL_TASK_ROWS;
+            let data = ArrayView2::from_shape((dirty.len(), sw), &dsm[r0 * sw..])
                 .expect("a task holds its rows × span values");
             time(Stage::BlurRows, || {
                 horizontal(f, data, span.0, width, cols, &mut hv, &mut hn, dirty)
             });
-            Ok(())
-        })?;
+        });
     Ok(())
-}
-
-/// A free reader from the pool (there is one more than tasks can run at once), or the
-/// first one when, unexpectedly, none is free.
-fn take_reader(
-    readers: &[Mutex<Box<dyn RowSource + Send>>],
-) -> std::sync::MutexGuard<'_, Box<dyn RowSource + Send>> {
-    readers
-        .iter()
-        .find_map(|r| r.try_lock().ok())
-        .unwrap_or_else(|| {
-            readers[0]
-                .lock()
-                .unwrap_or_else(|poisoned| poisoned.into_inner())
-        })
 }
 
 #[cfg(test)]
@@ -481,8 +471,9 @@ mod tests {
     #[test]
     fn any_strip_width_gives_the_whole_rasters_bits() {
         // Besides an ordinary raster, ones narrower or shorter than the halo (36 px),
-        // where the reflected borders wrap more than once.
-        for (h, w) in [(131, 97), (7, 300), (300, 7), (3, 2)] {
+        // where the reflected borders wrap more than once, and one wide enough for
+        // strips read in parts (of 512 columns) by several readers.
+        for (h, w) in [(131, 97), (7, 300), (300, 7), (3, 2), (40, 1300)] {
             same_bits_for_any_strip_width(h, w);
         }
     }
@@ -519,24 +510,32 @@ mod tests {
                 ..Default::default()
             };
             let mut ticks = 0;
-            let stats = run(
-                &mut Blocky {
-                    data: input.clone(),
-                    block_rows: *block_rows,
-                    reopen: *reopen,
-                    fail_from: usize::MAX,
-                },
-                &mut sink,
-                &plan,
-                &f,
-                strip_cells,
-                &mut |done, total| {
-                    ticks += 1;
-                    assert_eq!(done, ticks);
-                    assert_eq!(total, plan.tile_count(w, h, strip_cells));
-                },
-            )
-            .unwrap();
+            // Three workers, so three readers, whatever this machine has.
+            let workers = rayon::ThreadPoolBuilder::new()
+                .num_threads(3)
+                .build()
+                .unwrap();
+            let stats = workers
+                .install(|| {
+                    run(
+                        &mut Blocky {
+                            data: input.clone(),
+                            block_rows: *block_rows,
+                            reopen: *reopen,
+                            fail_from: usize::MAX,
+                        },
+                        &mut sink,
+                        &plan,
+                        &f,
+                        strip_cells,
+                        &mut |done, total| {
+                            ticks += 1;
+                            assert_eq!(done, ticks);
+                            assert_eq!(total, plan.tile_count(w, h, strip_cells));
+                        },
+                    )
+                })
+                .unwrap();
             assert_eq!(ticks, plan.tile_count(w, h, strip_cells));
             assert_eq!(stats.cells, h.div_ceil(5) * w.div_ceil(5));
             let got = sink.veg.unwrap();
