@@ -1,11 +1,14 @@
 //! Thread time spent in each stage of a detectability run, summed over threads, for
 //! `clearsight detectability --timings` and the benchmark.
 //!
-//! The counters are process-wide and always on: a stage is timed once per task (a read,
-//! a block's filter pass, a cell), never per pixel, so the clock costs nothing measurable.
+//! Thread time is the CPU time of the thread that ran the stage
+//! (`CLOCK_THREAD_CPUTIME_ID`), so a thread waiting for a core, as readers and workers
+//! do when there are more of them than cores, adds nothing. The counters are
+//! process-wide and always on: a stage is timed once per task (a read, a block's filter
+//! pass, a cell), never per pixel, so the clock costs nothing measurable.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A stage of the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,12 +57,18 @@ impl Stage {
 
 static NANOS: [AtomicU64; 7] = [const { AtomicU64::new(0) }; 7];
 
-/// Runs `f`, adding its duration to `stage`.
+/// Runs `f`, adding the CPU time the calling thread spent in it to `stage`.
 pub fn time<T>(stage: Stage, f: impl FnOnce() -> T) -> T {
-    let t = Instant::now();
+    let t = thread_cpu();
     let out = f();
-    add(stage, t.elapsed());
+    add(stage, thread_cpu().saturating_sub(t));
     out
+}
+
+/// CPU time of the calling thread so far (zero where the clock cannot be read).
+fn thread_cpu() -> Duration {
+    use nix::time::{clock_gettime, ClockId};
+    clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID).map_or(Duration::ZERO, Duration::from)
 }
 
 /// Adds `d` to `stage`.
