@@ -94,13 +94,42 @@ pub fn totals() -> Vec<(Stage, Duration)> {
 mod tests {
     use super::*;
 
+    /// Spins for `wall` of wall-clock time, returning the thread CPU time it took.
+    fn spin(wall: Duration) -> Duration {
+        let (t0, c0) = (std::time::Instant::now(), thread_cpu());
+        let mut x = 0u64;
+        while t0.elapsed() < wall {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        thread_cpu() - c0
+    }
+
     #[test]
-    fn a_timed_stage_grows_by_at_least_its_duration() {
+    fn a_timed_stage_grows_by_at_least_the_cpu_time_of_its_work() {
         let before = totals()[Stage::Write as usize].1;
-        time(Stage::Write, || {
-            std::thread::sleep(Duration::from_millis(5))
-        });
+        // Other tests may time the same stage meanwhile: the total can only grow more.
+        let worked = time(Stage::Write, || spin(Duration::from_millis(20)));
         let after = totals()[Stage::Write as usize].1;
-        assert!(after - before >= Duration::from_millis(5));
+        assert!(worked > Duration::ZERO);
+        assert!(
+            after - before >= worked,
+            "{:?} < {worked:?}",
+            after - before
+        );
+    }
+
+    #[test]
+    fn the_thread_clock_counts_work_and_not_waiting() {
+        let t0 = std::time::Instant::now();
+        let worked = spin(Duration::from_millis(20));
+        // A thread's CPU time never exceeds the wall time it covers.
+        assert!(worked > Duration::ZERO && worked <= t0.elapsed());
+        let c0 = thread_cpu();
+        std::thread::sleep(Duration::from_millis(50));
+        let slept = thread_cpu() - c0;
+        assert!(
+            slept < Duration::from_millis(25),
+            "{slept:?} of CPU while asleep"
+        );
     }
 }
