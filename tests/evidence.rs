@@ -433,3 +433,106 @@ fn simulate_and_detectability_are_byte_identical_and_verifiable() {
     let v = clearsight(&["verify", s(&site)]);
     assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
 }
+
+/// A DSM given as a VRT mosaic: the manifest records and hashes its source tiles too,
+/// and `verify --inputs` notices a tile changed after the run.
+#[test]
+fn a_vrt_dsm_pins_its_source_tiles_in_the_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let wkt = utm36();
+    let tiles = [("west.tif", 500000.0), ("east.tif", 500002.0)];
+    for (name, x0) in tiles {
+        let data = (0..40 * 40)
+            .map(|i| 300.0 + ((i * 7919) % 13) as f32 * 0.01)
+            .collect();
+        let gt = [x0, 0.05, 0.0, 5600000.0, 0.0, -0.05];
+        write_f32(
+            &dir.path().join(name),
+            40,
+            40,
+            data,
+            Some(gt),
+            Some(&wkt),
+            None,
+        );
+    }
+    let xml = |t: &str| {
+        t.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+            .replace('"', "&quot;")
+    };
+    let sources: String = tiles
+        .iter()
+        .enumerate()
+        .map(|(i, (name, _))| {
+            format!(
+                r#"<SimpleSource><SourceFilename relativeToVRT="1">{name}</SourceFilename><SourceBand>1</SourceBand><SrcRect xOff="0" yOff="0" xSize="40" ySize="40"/><DstRect xOff="{}" yOff="0" xSize="40" ySize="40"/></SimpleSource>"#,
+                40 * i
+            )
+        })
+        .collect();
+    let vrt = dir.path().join("mosaic.vrt");
+    std::fs::write(
+        &vrt,
+        format!(
+            r#"<VRTDataset rasterXSize="80" rasterYSize="40"><SRS>{}</SRS><GeoTransform>500000, 0.05, 0, 5600000, 0, -0.05</GeoTransform><VRTRasterBand dataType="Float32" band="1">{sources}</VRTRasterBand></VRTDataset>"#,
+            xml(&wkt)
+        ),
+    )
+    .unwrap();
+    let det = dir.path().join("det.tif");
+    ok(&["detectability", s(&vrt), "-o", s(&det), "-q"]);
+    let manifest = dir.path().join("det.tif.manifest.json");
+    let m: Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    let inputs: Vec<(String, PathBuf, String)> = m["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["role"].as_str().unwrap().to_string(),
+                PathBuf::from(e["path"].as_str().unwrap())
+                    .canonicalize()
+                    .unwrap(),
+                e["sha256"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, PathBuf, String)> = std::iter::once(("DSM", vrt.clone()))
+        .chain(
+            tiles
+                .iter()
+                .map(|(name, _)| ("DSM data file", dir.path().join(name))),
+        )
+        .map(|(role, p)| {
+            let sha = sha256_file(&p).unwrap();
+            (role.to_string(), p.canonicalize().unwrap(), sha)
+        })
+        .collect();
+    assert_eq!(inputs, want);
+    let v = clearsight(&["verify", s(&manifest), "--inputs"]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
+    // A tile changed after the run: the VRT itself is unchanged, the tile is not.
+    let data = vec![301.0f32; 40 * 40];
+    let gt = [500002.0, 0.05, 0.0, 5600000.0, 0.0, -0.05];
+    write_f32(
+        &dir.path().join("east.tif"),
+        40,
+        40,
+        data,
+        Some(gt),
+        Some(&wkt),
+        None,
+    );
+    let v = clearsight(&["verify", s(&manifest), "--inputs"]);
+    assert_eq!(v.status.code(), Some(1));
+    let out = String::from_utf8_lossy(&v.stdout);
+    let line = out.lines().find(|l| l.contains("east.tif")).unwrap_or("");
+    assert!(line.starts_with("DIFFERS"), "{out}");
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("ok") && l.contains("mosaic.vrt")),
+        "{out}"
+    );
+}

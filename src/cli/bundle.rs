@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use clearsight::io::atomic::{commit_all, stage, PendingFile};
+use clearsight::io::companions::companion_files;
 use clearsight::io::manifest::Manifest;
 
 /// Options every writing command shares.
@@ -21,6 +22,11 @@ pub struct Bundle {
     path: PathBuf,
     files: Vec<PendingFile>,
     bag: Option<(PathBuf, clearsight::io::bagit::BagInfo)>,
+    /// Every input recorded, canonical, so that a companion file is recorded once.
+    recorded: Vec<PathBuf>,
+    /// Files GDAL reads with an input (a VRT's sources), recorded at commit unless they
+    /// were recorded as inputs of their own: role, path and SHA-256 when known.
+    companions: Vec<(String, PathBuf, Option<String>)>,
 }
 
 impl Bundle {
@@ -31,6 +37,8 @@ impl Bundle {
             path: manifest_path,
             files: vec![],
             bag: None,
+            recorded: vec![],
+            companions: vec![],
         }
     }
 
@@ -40,15 +48,22 @@ impl Bundle {
         self.bag = Some((root, info));
     }
 
-    /// Records an input.
+    /// Records an input; the files GDAL reads with it (a VRT's sources) are recorded
+    /// as [`companion_role`]s at commit, those not recorded as inputs of their own.
     ///
     /// # Errors
     /// When it cannot be read.
     pub fn input(&mut self, role: &str, path: &Path) -> anyhow::Result<()> {
-        Ok(self.manifest.add_input(role, path)?)
+        self.manifest.add_input(role, path)?;
+        self.recorded.extend(path.canonicalize().ok());
+        for file in companion_files(path) {
+            self.companions.push((companion_role(role), file, None));
+        }
+        Ok(())
     }
 
-    /// Adds an input file, its SHA-256 taken from (or computed in) `hashes`.
+    /// Adds an input file, its SHA-256 taken from (or computed in) `hashes`, and the
+    /// files GDAL reads with it as [`Bundle::input`] does.
     ///
     /// # Errors
     /// When the file cannot be read.
@@ -59,7 +74,14 @@ impl Bundle {
         hashes: &mut clearsight::io::provenance::Prehash,
     ) -> anyhow::Result<()> {
         let sha = hashes.sha256(path)?;
-        Ok(self.manifest.add_input_hashed(role, path, sha)?)
+        self.manifest.add_input_hashed(role, path, sha)?;
+        self.recorded.extend(path.canonicalize().ok());
+        for file in companion_files(path) {
+            let sha = hashes.sha256(&file)?;
+            self.companions
+                .push((companion_role(role), file, Some(sha)));
+        }
+        Ok(())
     }
 
     /// Adds a staged output, named relative to the manifest's folder when it is inside
@@ -89,6 +111,19 @@ impl Bundle {
     /// # Errors
     /// As [`Bundle::commit`]; a bad key.
     pub fn commit_signed(mut self, sign: Option<&super::sign::SignArgs>) -> anyhow::Result<()> {
+        for (role, file, sha) in std::mem::take(&mut self.companions) {
+            let Ok(canonical) = file.canonicalize() else {
+                continue;
+            };
+            if self.recorded.contains(&canonical) {
+                continue;
+            }
+            self.recorded.push(canonical);
+            match sha {
+                Some(sha) => self.manifest.add_input_hashed(&role, &file, sha)?,
+                None => self.manifest.add_input(&role, &file)?,
+            }
+        }
         let json = self.manifest.to_json();
         if let Some(s) = sign {
             if let Some(sig) = super::sign::stage_bundle_signature(s, &self.path, json.as_bytes())?
@@ -136,4 +171,9 @@ fn relative_to(dir: &Path, target: &Path) -> String {
             .display()
             .to_string(),
     }
+}
+
+/// The role of a file GDAL reads with an input of `role` (a VRT's source tile).
+pub fn companion_role(role: &str) -> String {
+    format!("{role} data file")
 }

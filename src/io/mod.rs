@@ -6,6 +6,7 @@
 pub mod atomic;
 pub mod bagit;
 pub mod child_runs;
+pub mod companions;
 pub mod detector_output;
 pub mod features;
 pub mod field_bundle;

@@ -54,8 +54,13 @@ impl Prehash {
     /// Starts hashing `paths`.
     pub fn start(paths: Vec<PathBuf>) -> Self {
         let thread = std::thread::spawn(move || {
+            // Each path and the files GDAL reads with it (a VRT's sources).
             paths
                 .into_iter()
+                .flat_map(|p| {
+                    let companions = super::companions::companion_files(&p);
+                    std::iter::once(p).chain(companions)
+                })
                 .map(|p| {
                     let h = sha256_file(&p);
                     (p, h)
