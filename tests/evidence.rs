@@ -441,10 +441,7 @@ fn a_vrt_dsm_pins_its_source_tiles_in_the_manifest() {
     let dir = tempfile::tempdir().unwrap();
     let wkt = utm36();
     let tiles = [("west.tif", 500000.0), ("east.tif", 500002.0)];
-    for (name, x0) in tiles {
-        let data = (0..40 * 40)
-            .map(|i| 300.0 + ((i * 7919) % 13) as f32 * 0.01)
-            .collect();
+    let tile = |name: &str, x0: f64, data: Vec<f32>| {
         let gt = [x0, 0.05, 0.0, 5600000.0, 0.0, -0.05];
         write_f32(
             &dir.path().join(name),
@@ -455,6 +452,12 @@ fn a_vrt_dsm_pins_its_source_tiles_in_the_manifest() {
             Some(&wkt),
             None,
         );
+    };
+    for (name, x0) in tiles {
+        let data = (0..40 * 40)
+            .map(|i| 300.0 + ((i * 7919) % 13) as f32 * 0.01)
+            .collect();
+        tile(name, x0, data);
     }
     let xml = |t: &str| {
         t.replace('&', "&amp;")
@@ -514,17 +517,7 @@ fn a_vrt_dsm_pins_its_source_tiles_in_the_manifest() {
     let v = clearsight(&["verify", s(&manifest), "--inputs"]);
     assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
     // A tile changed after the run: the VRT itself is unchanged, the tile is not.
-    let data = vec![301.0f32; 40 * 40];
-    let gt = [500002.0, 0.05, 0.0, 5600000.0, 0.0, -0.05];
-    write_f32(
-        &dir.path().join("east.tif"),
-        40,
-        40,
-        data,
-        Some(gt),
-        Some(&wkt),
-        None,
-    );
+    tile("east.tif", 500002.0, vec![301.0f32; 40 * 40]);
     let v = clearsight(&["verify", s(&manifest), "--inputs"]);
     assert_eq!(v.status.code(), Some(1));
     let out = String::from_utf8_lossy(&v.stdout);

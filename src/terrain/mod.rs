@@ -14,6 +14,8 @@ pub mod prefetch;
 pub mod reference;
 pub mod strips;
 pub mod surroundings;
+#[cfg(test)]
+pub(crate) mod test_source;
 pub mod window;
 
 use std::any::Any;

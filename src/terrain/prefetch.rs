@@ -228,44 +228,13 @@ impl Batches {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::Error;
+    use crate::terrain::test_source::TestSource;
     use crate::terrain::ArraySource;
     use ndarray::{s, Array2};
 
     /// Each pixel's value says where it is.
     fn raster(h: usize, w: usize) -> Array2<f32> {
         Array2::from_shape_fn((h, w), |(y, x)| (y * 1000 + x) as f32)
-    }
-
-    /// The windows `(rows, cols)` read.
-    type Log = std::sync::Arc<std::sync::Mutex<Vec<((usize, usize), (usize, usize))>>>;
-
-    /// A source that fails every read reaching below row `fail_from` and records the
-    /// windows asked for.
-    struct Logged {
-        data: Array2<f32>,
-        fail_from: usize,
-        log: Log,
-    }
-
-    impl RowSource for Logged {
-        fn size(&self) -> (usize, usize) {
-            (self.data.ncols(), self.data.nrows())
-        }
-        fn read_window(
-            &mut self,
-            rows: (usize, usize),
-            cols: (usize, usize),
-        ) -> Result<Array2<f32>> {
-            self.log.lock().unwrap().push((rows, cols));
-            if rows.1 > self.fail_from {
-                return Err(Error::parameter("row", rows.1, "test failure"));
-            }
-            Ok(self
-                .data
-                .slice(s![rows.0..rows.1, cols.0..cols.1])
-                .to_owned())
-        }
     }
 
     #[test]
@@ -300,10 +269,10 @@ mod tests {
         std::thread::scope(|scope| {
             let readers: Vec<Box<dyn RowSource + Send>> = (0..3)
                 .map(|_| {
-                    Box::new(Logged {
-                        data: data.clone(),
+                    Box::new(TestSource {
                         fail_from: usize::MAX,
-                        log: log.clone(),
+                        log: Some(log.clone()),
+                        ..TestSource::new(data.clone())
                     }) as Box<dyn RowSource + Send>
                 })
                 .collect();
@@ -364,10 +333,10 @@ mod tests {
         let err = std::thread::scope(|scope| {
             let readers: Vec<Box<dyn RowSource + Send>> = (0..2)
                 .map(|_| {
-                    Box::new(Logged {
-                        data: data.clone(),
+                    Box::new(TestSource {
                         fail_from: 20,
-                        log: log.clone(),
+                        log: Some(log.clone()),
+                        ..TestSource::new(data.clone())
                     }) as Box<dyn RowSource + Send>
                 })
                 .collect();

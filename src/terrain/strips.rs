@@ -409,6 +409,7 @@ fn extend(
 mod tests {
     use super::*;
     use crate::error::Error;
+    use crate::terrain::test_source::TestSource;
     use crate::terrain::window::DsmWindow;
     use crate::terrain::{fast_gaussian::highpass_tile, ArraySource, DetectabilityParams};
     use ndarray::{Array2, ArrayView2};
@@ -518,11 +519,10 @@ mod tests {
             let stats = workers
                 .install(|| {
                     run(
-                        &mut Blocky {
-                            data: input.clone(),
+                        &mut TestSource {
                             block_rows: *block_rows,
                             reopen: *reopen,
-                            fail_from: usize::MAX,
+                            ..TestSource::new(input.clone())
                         },
                         &mut sink,
                         &plan,
@@ -553,46 +553,6 @@ mod tests {
                     }
                 }
             }
-        }
-    }
-
-    /// A source with storage blocks of `block_rows` rows, which may refuse to reopen and
-    /// fails every read that reaches below row `fail_from`.
-    struct Blocky {
-        data: Array2<f32>,
-        block_rows: usize,
-        reopen: bool,
-        fail_from: usize,
-    }
-
-    impl RowSource for Blocky {
-        fn size(&self) -> (usize, usize) {
-            (self.data.ncols(), self.data.nrows())
-        }
-        fn read_window(
-            &mut self,
-            rows: (usize, usize),
-            cols: (usize, usize),
-        ) -> Result<Array2<f32>> {
-            if rows.1 > self.fail_from {
-                return Err(Error::parameter("row", rows.1, "test failure"));
-            }
-            Ok(self
-                .data
-                .slice(s![rows.0..rows.1, cols.0..cols.1])
-                .to_owned())
-        }
-        fn block_rows(&self) -> usize {
-            self.block_rows
-        }
-        fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
-            self.reopen.then(|| {
-                Box::new(Blocky {
-                    data: self.data.clone(),
-                    reopen: true,
-                    ..*self
-                }) as Box<dyn RowSource + Send>
-            })
         }
     }
 
@@ -632,11 +592,10 @@ mod tests {
         let plan = small_plan();
         let f = plan.fast.clone().unwrap();
         for reopen in [true, false] {
-            let mut source = Blocky {
-                data: dsm(131, 97),
-                block_rows: 1,
+            let mut source = TestSource {
                 reopen,
                 fail_from: 90,
+                ..TestSource::new(dsm(131, 97))
             };
             let mut sink = crate::terrain::ArraySink::default();
             let err = run(&mut source, &mut sink, &plan, &f, 3, &mut |_, _| {}).unwrap_err();
