@@ -463,17 +463,16 @@ pub fn horizontal(
 ) {
     let g = &f.x;
     let reference = f.reference32();
-    // Per block: its output columns and the data columns its extent reads.
-    let blocks: Vec<((usize, usize), Vec<usize>)> = g
+    let blocks: Vec<Block> = g
         .blocks(cols.0, cols.1, width)
         .into_iter()
         .map(|(a, e)| {
-            let out = ((a as usize).max(cols.0), (e as usize).min(cols.1));
-            let ex = g.extent(out.0, out.1, width);
-            let idx = (ex.0..ex.1)
-                .map(|x| reflect_index(x, width) - col0)
-                .collect();
-            (out, idx)
+            Block::new(
+                g,
+                ((a as usize).max(cols.0), (e as usize).min(cols.1)),
+                col0,
+                width,
+            )
         })
         .collect();
     let spare = vec![reference; data.ncols()];
@@ -492,25 +491,24 @@ pub fn horizontal(
             // Whether nodata lies within reach of each block's outputs, and of any.
             let in_block: Vec<[bool; ROW_LANES]> = blocks
                 .iter()
-                .map(|(_, idx)| std::array::from_fn(|l| nan_at(rows[l], idx)))
+                .map(|b| std::array::from_fn(|l| b.has_nan(rows[l])))
                 .collect();
             let dirty: [bool; ROW_LANES] = std::array::from_fn(|l| in_block.iter().any(|b| b[l]));
-            for (((lo, hi), col_idx), nan) in blocks.iter().zip(&in_block) {
-                let (lo, hi) = (*lo, *hi);
-                let ex0 = g.extent(lo, hi, width).0;
-                vals.resize(col_idx.len(), [0.0; ROW_LANES]);
-                nodata.resize(col_idx.len(), [0.0; ROW_LANES]);
+            for (b, nan) in blocks.iter().zip(&in_block) {
+                let (lo, hi) = b.out;
+                vals.resize(b.idx.len(), [0.0; ROW_LANES]);
+                nodata.resize(b.idx.len(), [0.0; ROW_LANES]);
                 out.resize(hi - lo, [0.0; ROW_LANES]);
                 // Values (relative to the reference, nodata as 0) and the nodata
                 // indicator, one lane per row.
-                gather(&rows, col_idx, contiguous(col_idx), reference, vals, nodata);
-                g.filter::<ROW_LANES>(vals, ex0, out, lo, hi, width);
+                gather(&rows, &b.idx, b.contiguous, reference, vals, nodata);
+                g.filter::<ROW_LANES>(vals, b.ex0, out, lo, hi, width);
                 let at = lo - cols.0;
                 scatter(out, r0, lanes, at, |_| true, hv);
                 if dirty[..lanes].iter().any(|&d| d) {
                     // A block without nodata in reach filters to exactly 0.
                     if nan[..lanes].iter().any(|&n| n) {
-                        g.filter::<ROW_LANES>(nodata, ex0, out, lo, hi, width);
+                        g.filter::<ROW_LANES>(nodata, b.ex0, out, lo, hi, width);
                     } else {
                         out.iter_mut().for_each(|o| *o = [0.0; ROW_LANES]);
                     }
@@ -522,21 +520,45 @@ pub fn horizontal(
     });
 }
 
-/// The first column of `col_idx` when it runs through consecutive columns (away from
-/// the raster's borders).
-fn contiguous(col_idx: &[usize]) -> Option<usize> {
-    col_idx
-        .windows(2)
-        .all(|w| w[1] == w[0] + 1)
-        .then(|| col_idx.first().copied())
-        .flatten()
+/// One restart block of a horizontal pass: its output columns and what its extent reads.
+struct Block {
+    /// Output columns (raster indices).
+    out: (usize, usize),
+    /// First extended (pre-reflection) position of its extent.
+    ex0: isize,
+    /// The data column each position of the extent reads, borders reflected.
+    idx: Vec<usize>,
+    /// The first of `idx` when they are consecutive (away from the raster's borders).
+    contiguous: Option<usize>,
 }
 
-/// Whether `row` holds a NaN at any of `col_idx`.
-fn nan_at(row: &[f32], col_idx: &[usize]) -> bool {
-    match contiguous(col_idx) {
-        Some(i0) => has_nan(&row[i0..i0 + col_idx.len()]),
-        None => col_idx.iter().any(|&i| row[i].is_nan()),
+impl Block {
+    /// The block with outputs `out` of a raster `width` wide, for data whose first
+    /// column is raster column `col0`.
+    fn new(g: &RecursiveGaussian, out: (usize, usize), col0: usize, width: usize) -> Self {
+        let ex = g.extent(out.0, out.1, width);
+        let idx: Vec<usize> = (ex.0..ex.1)
+            .map(|x| reflect_index(x, width) - col0)
+            .collect();
+        let contiguous = idx
+            .windows(2)
+            .all(|w| w[1] == w[0] + 1)
+            .then(|| idx.first().copied())
+            .flatten();
+        Block {
+            out,
+            ex0: ex.0,
+            idx,
+            contiguous,
+        }
+    }
+
+    /// Whether `row` holds a NaN within the block's extent.
+    fn has_nan(&self, row: &[f32]) -> bool {
+        match self.contiguous {
+            Some(i0) => has_nan(&row[i0..i0 + self.idx.len()]),
+            None => self.idx.iter().any(|&i| row[i].is_nan()),
+        }
     }
 }
 
