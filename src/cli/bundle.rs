@@ -76,7 +76,7 @@ impl Bundle {
         let sha = hashes.sha256(path)?;
         self.manifest.add_input_hashed(role, path, sha)?;
         self.recorded.extend(path.canonicalize().ok());
-        for file in companion_files(path) {
+        for file in hashes.companions(path) {
             let sha = hashes.sha256(&file)?;
             self.companions
                 .push((companion_role(role), file, Some(sha)));
@@ -174,6 +174,6 @@ fn relative_to(dir: &Path, target: &Path) -> String {
 }
 
 /// The role of a file GDAL reads with an input of `role` (a VRT's source tile).
-pub fn companion_role(role: &str) -> String {
+fn companion_role(role: &str) -> String {
     format!("{role} data file")
 }

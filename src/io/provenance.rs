@@ -40,51 +40,72 @@ fn sha256_file_now(path: &Path) -> Result<String> {
     Ok(hex(h.finish().as_ref()))
 }
 
-/// SHA-256 of input files, computed on a thread of its own while the run reads and
+/// SHA-256 of input files and of the files GDAL reads with them (a VRT's sources,
+/// [`super::companions`]), computed on a thread of its own while the run reads and
 /// computes (hashing a DSM of gigabytes takes many seconds on one core).
 pub struct Prehash {
-    thread: Option<std::thread::JoinHandle<Vec<Hashed>>>,
-    done: Vec<Hashed>,
+    thread: Option<std::thread::JoinHandle<Found>>,
+    done: Found,
 }
 
 /// A file and its SHA-256.
 type Hashed = (PathBuf, Result<String>);
 
+/// What the thread found: the hashes, and each started path's companion files.
+type Found = (Vec<Hashed>, Vec<(PathBuf, Vec<PathBuf>)>);
+
 impl Prehash {
-    /// Starts hashing `paths`.
+    /// Starts hashing `paths` and their companion files.
     pub fn start(paths: Vec<PathBuf>) -> Self {
         let thread = std::thread::spawn(move || {
-            // Each path and the files GDAL reads with it (a VRT's sources).
-            paths
+            let companions: Vec<(PathBuf, Vec<PathBuf>)> = paths
                 .into_iter()
-                .flat_map(|p| {
-                    let companions = super::companions::companion_files(&p);
-                    std::iter::once(p).chain(companions)
-                })
                 .map(|p| {
-                    let h = sha256_file(&p);
-                    (p, h)
+                    let c = super::companions::companion_files(&p);
+                    (p, c)
                 })
-                .collect()
+                .collect();
+            let hashed = companions
+                .iter()
+                .flat_map(|(p, c)| std::iter::once(p).chain(c))
+                .map(|p| (p.clone(), sha256_file(p)))
+                .collect();
+            (hashed, companions)
         });
         Prehash {
             thread: Some(thread),
-            done: vec![],
+            done: (vec![], vec![]),
         }
     }
 
+    /// What the thread found, once it has ended.
+    fn found(&mut self) -> &mut Found {
+        if let Some(thread) = self.thread.take() {
+            self.done = thread.join().unwrap_or_default();
+        }
+        &mut self.done
+    }
+
     /// The SHA-256 of `path`: the one computed in the background when `path` was among
-    /// those started, else computed now.
+    /// those started (or their companions), else computed now.
     ///
     /// # Errors
     /// [`Error::Io`].
     pub fn sha256(&mut self, path: &Path) -> Result<String> {
-        if let Some(thread) = self.thread.take() {
-            self.done = thread.join().unwrap_or_default();
-        }
-        match self.done.iter().position(|(p, _)| p == path) {
-            Some(i) => self.done.swap_remove(i).1,
+        let hashed = &mut self.found().0;
+        match hashed.iter().position(|(p, _)| p == path) {
+            Some(i) => hashed.swap_remove(i).1,
             None => sha256_file(path),
+        }
+    }
+
+    /// The files GDAL reads with `path` ([`super::companions::companion_files`]): the
+    /// ones found in the background when `path` was among those started, else found now.
+    pub fn companions(&mut self, path: &Path) -> Vec<PathBuf> {
+        let found = &mut self.found().1;
+        match found.iter().position(|(p, _)| p == path) {
+            Some(i) => found.swap_remove(i).1,
+            None => super::companions::companion_files(path),
         }
     }
 }
