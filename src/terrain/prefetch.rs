@@ -72,7 +72,7 @@ pub fn start<'scope, 'env>(
     readers: Vec<Box<dyn RowSource + Send>>,
     schedule: &'env Schedule,
     cancel: &'env AtomicBool,
-) -> Batches {
+) -> Batches<'env> {
     let mut pieces = Vec::new();
     let mut spare = Vec::new();
     for (k, mut reader) in readers.into_iter().enumerate() {
@@ -89,7 +89,7 @@ pub fn start<'scope, 'env>(
         spare,
         current: None,
         strip: 0,
-        schedule: schedule.clone(),
+        schedule,
     }
 }
 
@@ -133,17 +133,17 @@ fn read_all(
 type Batch = ((usize, usize), Vec<Vec<f32>>);
 
 /// The strips' end of the readers: the batch being copied and the ones read ahead.
-pub struct Batches {
+pub struct Batches<'a> {
     pieces: Vec<Receiver<Piece>>,
     spare: Vec<SyncSender<Vec<f32>>>,
     /// The batch being copied: its rows and each reader's piece.
     current: Option<Batch>,
     /// The strip being read (index into the schedule's spans).
     strip: usize,
-    schedule: Schedule,
+    schedule: &'a Schedule,
 }
 
-impl Batches {
+impl Batches<'_> {
     /// Moves on to the next strip of the schedule; the rest of the current strip's
     /// batches, if any, are received and dropped.
     ///

@@ -121,10 +121,10 @@ impl StripRows {
     }
 }
 
-/// Runs the fast pipeline in strips of `strip_cells` cells across, as many strips at
-/// once as rayon has workers, each read on a thread of its own (each strip's stages are
-/// parallel on the workers, so an idle worker helps the other strip). The caller's
-/// thread writes results as they come.
+/// Runs the fast pipeline in strips of `strip_cells` cells across, one after the other
+/// on a thread of their own, their rows decoded ahead by one reader per rayon worker
+/// ([`prefetch`]) and their stages parallel on the workers. The caller's thread writes
+/// results as they come.
 ///
 /// # Errors
 /// Source and sink errors.
@@ -196,10 +196,11 @@ pub fn run(
     let pool = &pool;
     let cancel = AtomicBool::new(false);
     let cancel = &cancel;
+    let strips: Vec<Geometry> = (0..width).step_by(side).map(geometry).collect();
     let schedule = Schedule {
-        spans: (0..width)
-            .step_by(side)
-            .map(|x| f.x.span(x, (x + side).min(width), width))
+        spans: strips
+            .iter()
+            .map(|g| f.x.span(g.cols.0, g.cols.1, width))
             .collect(),
         height,
         batch_rows: task_rows,
@@ -213,7 +214,7 @@ pub fn run(
     let outcome = std::thread::scope(|scope| {
         let mut batches = prefetch::start(scope, readers, schedule, cancel);
         scope.spawn(move || {
-            for x in (0..width).step_by(side) {
+            for &geometry in &strips {
                 if cancel.load(Ordering::Relaxed) {
                     break;
                 }
@@ -224,7 +225,7 @@ pub fn run(
                         Ok(())
                     };
                     let mut reads = Reads::Ahead(&mut batches, cancel);
-                    strip(plan, f, pool, geometry(x), &mut reads, &mut emit)?;
+                    strip(plan, f, pool, geometry, &mut reads, &mut emit)?;
                     batches.next_strip()
                 }));
                 let failed = !matches!(r, Ok(Ok(())));
@@ -294,11 +295,11 @@ struct Geometry {
 }
 
 /// Where a strip's rows come from.
-enum Reads<'a> {
+enum Reads<'a, 'b> {
     /// The caller's reader, on the caller's thread.
     Caller(&'a mut dyn RowSource),
     /// Rows read ahead ([`prefetch`]), and the flag that stops the strip.
-    Ahead(&'a mut Batches, &'a AtomicBool),
+    Ahead(&'a mut Batches<'b>, &'a AtomicBool),
 }
 
 /// Computes one strip (output columns `cols`) block of rows after block, handing each
@@ -357,7 +358,8 @@ fn strip(
 }
 
 /// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
-/// `task_rows` rows aligned to the source's blocks), and filters them horizontally in parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
+/// `task_rows` rows aligned to the source's blocks), and filters them horizontally in
+/// parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
 fn extend(
     strip: &mut StripRows,
     new: (usize, usize),
