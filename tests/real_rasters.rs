@@ -268,6 +268,26 @@ fn rotated_and_non_square_real_rasters_are_refused() {
     }
 }
 
+/// A refused DSM exits with 1 every time, not now and then with a signal. The run ends
+/// while the input's hashing thread may still be inside GDAL; before the thread was
+/// joined on the way out, about one run in ten died of SIGSEGV in GDAL's static
+/// destructors.
+#[test]
+fn a_refused_dsm_exits_with_1_every_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("det.tif");
+    let dsm = data("pycrown_dsm_rotated.vrt");
+    for _ in 0..40 {
+        fails(&[
+            "detectability",
+            dsm.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+    }
+    assert!(listing(dir.path()).is_empty());
+}
+
 /// The reader's direct path (`read_window_into`, straight into the caller's buffer for
 /// Float32 in metres) gives `read_window`'s bits on every real raster it opens, and both
 /// agree with an independent read through GDAL (nodata, NaN and infinities as NaN).

@@ -3,6 +3,8 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use ring::digest::{digest, Context, SHA256};
@@ -16,10 +18,16 @@ use crate::error::{Error, Result};
 /// # Errors
 /// [`Error::Io`].
 pub fn sha256_file(path: &Path) -> Result<String> {
-    crate::timings::time(crate::timings::Stage::Hash, || sha256_file_now(path))
+    sha256_file_unless(path, &AtomicBool::new(false))
 }
 
-fn sha256_file_now(path: &Path) -> Result<String> {
+/// [`sha256_file`], given up (with an [`Error::Io`] of kind `Interrupted`) between two
+/// blocks once `stop` is set.
+fn sha256_file_unless(path: &Path, stop: &AtomicBool) -> Result<String> {
+    crate::timings::time(crate::timings::Stage::Hash, || sha256_file_now(path, stop))
+}
+
+fn sha256_file_now(path: &Path, stop: &AtomicBool) -> Result<String> {
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
@@ -31,6 +39,9 @@ fn sha256_file_now(path: &Path) -> Result<String> {
     let len = f.metadata().map_or(1 << 20, |m| m.len() + 1);
     let mut buf = vec![0u8; len.clamp(4096, 1 << 20) as usize];
     loop {
+        if stop.load(Ordering::Relaxed) {
+            return Err(io(std::io::ErrorKind::Interrupted.into()));
+        }
         let n = f.read(&mut buf).map_err(io)?;
         if n == 0 {
             break;
@@ -43,8 +54,14 @@ fn sha256_file_now(path: &Path) -> Result<String> {
 /// SHA-256 of input files and of the files GDAL reads with them (a VRT's sources,
 /// [`super::companions`]), computed on a thread of its own while the run reads and
 /// computes (hashing a DSM of gigabytes takes many seconds on one core).
+///
+/// Dropping it stops the hashing and waits for the thread: a run that fails must not
+/// return from `main` while the thread is inside GDAL, whose static destructors then
+/// run under it and crash the process (it died of SIGSEGV instead of exiting with 1,
+/// about one run in ten, on a refused DSM).
 pub struct Prehash {
     thread: Option<std::thread::JoinHandle<Found>>,
+    stop: Arc<AtomicBool>,
     done: Found,
 }
 
@@ -57,6 +74,8 @@ type Found = (Vec<Hashed>, Vec<(PathBuf, Vec<PathBuf>)>);
 impl Prehash {
     /// Starts hashing `paths` and their companion files.
     pub fn start(paths: Vec<PathBuf>) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopped = Arc::clone(&stop);
         let thread = std::thread::spawn(move || {
             let companions: Vec<(PathBuf, Vec<PathBuf>)> = paths
                 .into_iter()
@@ -68,12 +87,13 @@ impl Prehash {
             let hashed = companions
                 .iter()
                 .flat_map(|(p, c)| std::iter::once(p).chain(c))
-                .map(|p| (p.clone(), sha256_file(p)))
+                .map(|p| (p.clone(), sha256_file_unless(p, &stopped)))
                 .collect();
             (hashed, companions)
         });
         Prehash {
             thread: Some(thread),
+            stop,
             done: (vec![], vec![]),
         }
     }
@@ -106,6 +126,15 @@ impl Prehash {
         match found.iter().position(|(p, _)| p == path) {
             Some(i) => found.swap_remove(i).1,
             None => super::companions::companion_files(path),
+        }
+    }
+}
+
+impl Drop for Prehash {
+    fn drop(&mut self) {
+        if let Some(thread) = self.thread.take() {
+            self.stop.store(true, Ordering::Relaxed);
+            let _ = thread.join();
         }
     }
 }
@@ -161,5 +190,33 @@ mod tests {
         let p = dir.path().join("a");
         std::fs::write(&p, b"abc").unwrap();
         assert_eq!(sha256_file(&p).unwrap(), sha256_bytes(b"abc"));
+    }
+
+    /// A dropped `Prehash` has stopped and joined its thread (which holds the other
+    /// reference to the stop flag), even in the middle of a large file.
+    #[test]
+    fn dropping_it_waits_for_its_thread() {
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big");
+        std::fs::File::create(&big)
+            .unwrap()
+            .set_len(256 << 20)
+            .unwrap();
+        let hashes = Prehash::start(vec![big.clone(), big]);
+        let flag = Arc::clone(&hashes.stop);
+        drop(hashes);
+        assert_eq!(Arc::strong_count(&flag), 1, "the thread still runs");
+        assert!(flag.load(Ordering::Relaxed));
+    }
+
+    /// A stopped hash is an error, not a digest of part of the file.
+    #[test]
+    fn a_stopped_hash_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a");
+        std::fs::write(&p, b"abc").unwrap();
+        let err = sha256_file_unless(&p, &AtomicBool::new(true)).unwrap_err();
+        assert!(matches!(err, Error::Io { ref source, .. }
+            if source.kind() == std::io::ErrorKind::Interrupted));
     }
 }
