@@ -101,6 +101,44 @@ fn ogrinfo_reads_the_geopackage_with_the_geojson_counts() {
         );
     }
 
+    // Each feature has its own geometry: taken back to WGS84, a feature's envelope is
+    // the one of the GeoJSON feature of the same id.
+    let mut wgs84 = gdal::spatial_ref::SpatialRef::from_epsg(4326).unwrap();
+    wgs84.set_axis_mapping_strategy(gdal::spatial_ref::AxisMappingStrategy::TraditionalGisOrder);
+    for name in ["zones", "detections", "truth"] {
+        let geo = json(&out.join(format!("{name}.geojson")));
+        let want: std::collections::HashMap<String, [f64; 4]> = geo["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| {
+                let id = f["properties"]["id"].as_str().unwrap().to_string();
+                (id, envelope(&f["geometry"]["coordinates"]))
+            })
+            .collect();
+        let mut layer = ds.layer_by_name(name).unwrap();
+        let mut seen = 0;
+        for ft in layer.features() {
+            let id = ft
+                .field_as_string(ft.field_index("id").unwrap())
+                .unwrap()
+                .unwrap();
+            let g = ft.geometry().unwrap().transform_to(&wgs84).unwrap();
+            let e = g.envelope();
+            let got = [e.MinX, e.MinY, e.MaxX, e.MaxY];
+            let w = want[&id];
+            for (a, b) in got.iter().zip(&w) {
+                assert!((a - b).abs() < 1e-9, "{name} {id}: {got:?} vs {w:?}");
+            }
+            seen += 1;
+        }
+        assert_eq!(seen, want.len(), "{name}");
+        assert!(
+            want.len() > 1,
+            "{name}: too few features to tell them apart"
+        );
+    }
+
     // The raster: gdalinfo sees it; its cells are the reference class's detectability.
     let info = tool("gdalinfo", &[gpkg.to_str().unwrap()]);
     assert!(info.contains("GPKG") && info.contains("Size is"), "{info}");
@@ -137,4 +175,30 @@ fn ogrinfo_reads_the_geopackage_with_the_geojson_counts() {
     let m = json(&out.join("manifest.json"));
     assert!(m.to_string().contains("report.gpkg"));
     ok(&["verify", out.to_str().unwrap()]);
+}
+
+/// xmin, ymin, xmax, ymax of GeoJSON coordinates at any nesting depth.
+fn envelope(coords: &Value) -> [f64; 4] {
+    match coords.as_array().unwrap().as_slice() {
+        [x, y] if x.is_number() => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            [x, y, x, y]
+        }
+        parts => parts.iter().map(envelope).fold(
+            [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+            |a, b| {
+                [
+                    a[0].min(b[0]),
+                    a[1].min(b[1]),
+                    a[2].max(b[2]),
+                    a[3].max(b[3]),
+                ]
+            },
+        ),
+    }
 }

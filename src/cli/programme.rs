@@ -509,6 +509,7 @@ fn write(p: &Programme, a: &Args, targets: &[PathBuf]) -> anyhow::Result<()> {
             &[VectorLayer {
                 name: "zones",
                 features: &features,
+                geometries: None,
             }],
             &p.generated,
         )?,

@@ -29,6 +29,9 @@ pub struct VectorLayer<'a> {
     pub name: &'a str,
     /// The features.
     pub features: &'a [Value],
+    /// Each feature's geometry in the GeoPackage's CRS, when the features' own are in
+    /// another (the report's WGS84 GeoJSON); one per feature.
+    pub geometries: Option<&'a [Value]>,
 }
 
 /// The raster layer: one band at the grid's placement, NaN as nodata.
@@ -96,11 +99,14 @@ fn c_text(s: &str) -> String {
     s.replace('\0', "\u{FFFD}")
 }
 
-fn geometry_type(features: &[Value]) -> OGRwkbGeometryType::Type {
-    let mut types = features
-        .iter()
-        .filter_map(|f| f["geometry"]["type"].as_str())
-        .collect::<Vec<_>>();
+fn geometry_type(features: &[Value], geometries: Option<&[Value]>) -> OGRwkbGeometryType::Type {
+    let mut types = match geometries {
+        Some(g) => g.iter().filter_map(|g| g["type"].as_str()).collect(),
+        None => features
+            .iter()
+            .filter_map(|f| f["geometry"]["type"].as_str())
+            .collect::<Vec<_>>(),
+    };
     types.sort_unstable();
     types.dedup();
     match types.as_slice() {
@@ -190,7 +196,7 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
     let layer = txn.create_layer(LayerOptions {
         name: l.name,
         srs: Some(srs),
-        ty: geometry_type(l.features),
+        ty: geometry_type(l.features, l.geometries),
         options: None,
     })?;
     let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n)).collect();
@@ -209,10 +215,17 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
         })
         .collect();
     layer.create_defn_fields(&defs)?;
-    for f in l.features {
+    for (i, f) in l.features.iter().enumerate() {
         let mut feat = gdal::vector::Feature::new(layer.defn())?;
-        if !f["geometry"].is_null() {
-            feat.set_geometry(Geometry::from_geojson(&f["geometry"].to_string())?)?;
+        let g = match l.geometries {
+            Some(g) => &g[i],
+            None => &f["geometry"],
+        };
+        if !g.is_null() {
+            feat.set_geometry(match wkb(g) {
+                Some(bytes) => Geometry::from_wkb(&bytes)?,
+                None => Geometry::from_geojson(&g.to_string())?,
+            })?;
         }
         if let Some(props) = f["properties"].as_object() {
             for (i, (name, kind)) in fields.iter().enumerate() {
@@ -225,6 +238,65 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
         feat.create(&layer)?;
     }
     txn.commit()
+}
+
+/// A GeoJSON Point, Polygon or MultiPolygon as little-endian WKB (ISO 19125: a byte
+/// order, the type, then counts and x y pairs), which GDAL reads without parsing text;
+/// `None` for any other geometry or a malformed one (then GDAL's GeoJSON reader has it).
+fn wkb(geometry: &Value) -> Option<Vec<u8>> {
+    let coords = &geometry["coordinates"];
+    let mut out = Vec::new();
+    match geometry["type"].as_str()? {
+        "Point" => wkb_point(&mut out, coords)?,
+        "Polygon" => wkb_polygon(&mut out, coords)?,
+        "MultiPolygon" => {
+            let polys = coords.as_array()?;
+            wkb_header(&mut out, 6, polys.len())?;
+            for p in polys {
+                wkb_polygon(&mut out, p)?;
+            }
+        }
+        _ => return None,
+    }
+    Some(out)
+}
+
+/// Byte order (1: little-endian), geometry type, and a count.
+fn wkb_header(out: &mut Vec<u8>, ty: u32, n: usize) -> Option<()> {
+    out.push(1);
+    out.extend_from_slice(&ty.to_le_bytes());
+    out.extend_from_slice(&u32::try_from(n).ok()?.to_le_bytes());
+    Some(())
+}
+
+fn wkb_xy(out: &mut Vec<u8>, p: &Value) -> Option<()> {
+    let p = p.as_array()?;
+    if p.len() != 2 {
+        return None;
+    }
+    for c in p {
+        out.extend_from_slice(&c.as_f64()?.to_le_bytes());
+    }
+    Some(())
+}
+
+fn wkb_point(out: &mut Vec<u8>, coords: &Value) -> Option<()> {
+    out.push(1);
+    out.extend_from_slice(&1u32.to_le_bytes());
+    wkb_xy(out, coords)
+}
+
+fn wkb_polygon(out: &mut Vec<u8>, coords: &Value) -> Option<()> {
+    let rings = coords.as_array()?;
+    wkb_header(out, 3, rings.len())?;
+    for ring in rings {
+        let ring = ring.as_array()?;
+        out.extend_from_slice(&u32::try_from(ring.len()).ok()?.to_le_bytes());
+        for p in ring {
+            wkb_xy(out, p)?;
+        }
+    }
+    Some(())
 }
 
 #[cfg(test)]
@@ -257,5 +329,32 @@ mod tests {
             field_value(&json!("a\u{0}b"), Kind::Text),
             Some(FieldValue::StringValue("a\u{FFFD}b".into()))
         );
+    }
+
+    /// The WKB gives GDAL the geometry its GeoJSON reader gives, for every shape the
+    /// report writes; other shapes, and 3-D or malformed coordinates, are left to it.
+    #[test]
+    fn wkb_is_the_geometry_geojson_gives() {
+        let shapes = [
+            json!({"type": "Point", "coordinates": [412000.25, -5598000.5]}),
+            json!({"type": "Polygon", "coordinates": [
+                [[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 0.0]],
+                [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 1.0]]]}),
+            json!({"type": "MultiPolygon", "coordinates": [
+                [[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 0.0]]],
+                [[[5.0, 5.0], [6.0, 5.0], [6.0, 7.5], [5.0, 5.0]]]]}),
+        ];
+        for g in &shapes {
+            let ours = Geometry::from_wkb(&wkb(g).unwrap()).unwrap();
+            let theirs = Geometry::from_geojson(&g.to_string()).unwrap();
+            assert_eq!(ours.wkt().unwrap(), theirs.wkt().unwrap(), "{g}");
+        }
+        for g in [
+            json!({"type": "LineString", "coordinates": [[0.0, 0.0], [1.0, 1.0]]}),
+            json!({"type": "Point", "coordinates": [1.0, 2.0, 3.0]}),
+            json!({"type": "Polygon", "coordinates": [[[0.0, "x"]]]}),
+        ] {
+            assert!(wkb(&g).is_none(), "{g}");
+        }
     }
 }

@@ -82,9 +82,14 @@ impl Reprojector {
     }
 }
 
-/// A GeoJSON feature: geometry and properties.
+/// A GeoJSON feature: geometry and properties, moved in (`json!` would copy the
+/// properties value by value, a fifth of a large report's time).
 pub fn feature(geometry: Value, properties: Map<String, Value>) -> Value {
-    serde_json::json!({"type": "Feature", "properties": properties, "geometry": geometry})
+    let mut f = Map::new();
+    f.insert("type".into(), Value::String("Feature".into()));
+    f.insert("properties".into(), Value::Object(properties));
+    f.insert("geometry".into(), geometry);
+    Value::Object(f)
 }
 
 /// A GeoJSON Point.

@@ -48,18 +48,27 @@ pub fn zone_features(
     zones: &[Zone],
     project: Project,
 ) -> Result<Vec<Value>> {
-    let mut out = Vec::with_capacity(results.len());
+    zone_pairs(results, zones)
+        .into_iter()
+        .map(|(r, z)| Ok(feature(zone_geometry(z, project)?, zone_properties(r))))
+        .collect()
+}
+
+/// Each result with its zone (the first of that id), in the results' order; a result
+/// whose zone is not among `zones` is left out. [`zone_features`] has one feature per
+/// pair.
+pub fn zone_pairs<'a>(
+    results: &'a [ZoneResult],
+    zones: &'a [Zone],
+) -> Vec<(&'a ZoneResult, &'a Zone)> {
     // By id in a map: a linear search per result is quadratic in the zones (10⁴ zones
     // made it a seventh of a report's time).
     let by_id: std::collections::HashMap<&str, &Zone> =
         zones.iter().rev().map(|z| (z.id.as_str(), z)).collect();
-    for r in results {
-        let Some(z) = by_id.get(r.id.as_str()) else {
-            continue;
-        };
-        out.push(feature(zone_geometry(z, project)?, zone_properties(r)));
-    }
-    Ok(out)
+    results
+        .iter()
+        .filter_map(|r| by_id.get(r.id.as_str()).map(|z| (r, *z)))
+        .collect()
 }
 
 /// A zone's polygons as a GeoJSON MultiPolygon, each vertex through `project`.

@@ -1,15 +1,19 @@
-//! Writing the report's outputs: GeoJSON layers, summary.json, report.html and the
-//! manifest, staged and committed together.
+//! Writing the report's outputs: GeoJSON layers, the GeoPackage (on a thread of its
+//! own), summary.json, report.html and the manifest, staged and committed together.
 
 use std::path::Path;
 
 use anyhow::Context;
 use askama::Template;
-use clearsight::io::atomic::stage;
+use clearsight::geometry::grid::Grid;
+use clearsight::geometry::items::{Footprint, Zone};
+use clearsight::io::atomic::{stage, PendingFile};
 use clearsight::io::gpkg::{stage_geopackage, CoverageLayer, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
-use clearsight::report::geojson::{detection_features, footprint_geometry, obj, zone_features};
+use clearsight::report::geojson::{
+    detection_features, footprint_geometry, obj, zone_features, zone_geometry, zone_pairs,
+};
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::survey::field_qa::QaResult;
 use clearsight::survey::site::{Layers, SiteAnalysis, SiteParams};
@@ -54,53 +58,172 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     } else {
         (Reprojector::new(&srs, &wgs84()?)?, None)
     };
-    let layers_in = |project: clearsight::report::geojson::Project| -> anyhow::Result<FeatureSets> {
-        let zones = zone_features(&analysis.zones, &inp.zones, project)?;
-        let detections = detection_features(&analysis.detections, project, &|i| {
-            let mut m = Map::new();
-            if let Some(q) = qa {
-                m.insert("matched_truth".into(), json!(q.detection_truth[i]));
-            }
-            m
-        })?;
-        let truth = match qa {
-            Some(q) => Some(truth_features(q, project)?),
-            None => None,
-        };
-        Ok((zones, detections, truth))
-    };
     let generated = timestamp();
-    let (zone_feats, det_feats, truth_feats) = layers_in(&|pts| to_out.points(pts))?;
-    // The GeoPackage keeps every layer in the raster's CRS, beside the raster.
+    let band = layers.classes[layers.reference].detectability;
+    let (zones, grid) = (&inp.zones, &inp.grid);
+    let features = feature_sets((analysis, zones, qa), &|pts| to_out.points(pts))?;
+    std::thread::scope(|scope| {
+        // The GeoPackage is written on a thread of its own while the rest is made: its
+        // R-tree alone takes seconds for 10⁵ detections (SQLite inserts it entry by entry).
+        let gpkg = scope.spawn(|| {
+            geopackage(
+                &a.output.join("report.gpkg"),
+                (analysis, zones, qa),
+                (&features, !a.native_crs),
+                band,
+                grid,
+                &generated,
+            )
+        });
+        let wait_gpkg = move || {
+            gpkg.join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        };
+        write_rest(
+            a,
+            Rest {
+                inp,
+                layers,
+                analysis,
+                qa,
+                params,
+                warnings,
+                generated: &generated,
+                crs_member: crs_member.as_deref(),
+                features: &features,
+            },
+            wait_gpkg,
+        )
+    })
+}
+
+/// What the figures are: the analysis, the zones' geometry, the field QA.
+type Figures<'a> = (&'a SiteAnalysis, &'a [Zone], Option<&'a QaResult>);
+
+/// The zones, detections and truth features, each point through `project`.
+fn feature_sets(
+    (analysis, zones, qa): Figures,
+    project: clearsight::report::geojson::Project,
+) -> anyhow::Result<FeatureSets> {
+    let zone_feats = zone_features(&analysis.zones, zones, project)?;
+    let detections = detection_features(&analysis.detections, project, &|i| {
+        let mut m = Map::new();
+        if let Some(q) = qa {
+            m.insert("matched_truth".into(), json!(q.detection_truth[i]));
+        }
+        m
+    })?;
+    let truth = match qa {
+        Some(q) => Some(truth_features(q, project)?),
+        None => None,
+    };
+    Ok((zone_feats, detections, truth))
+}
+
+/// The geometries of [`feature_sets`], each point through `project`, feature for
+/// feature.
+fn geometry_sets(
+    (analysis, zones, qa): Figures,
+    project: clearsight::report::geojson::Project,
+) -> anyhow::Result<(Vec<Value>, Vec<Value>, Vec<Value>)> {
+    let zone_geoms = zone_pairs(&analysis.zones, zones)
+        .into_iter()
+        .map(|(_, z)| zone_geometry(z, project))
+        .collect::<clearsight::error::Result<_>>()?;
+    let footprints = |items: &mut dyn Iterator<Item = &Footprint>| {
+        items
+            .map(|f| footprint_geometry(f, project))
+            .collect::<clearsight::error::Result<Vec<Value>>>()
+    };
+    let det_geoms = footprints(&mut analysis.detections.iter().map(|d| &d.item.footprint))?;
+    let truth_geoms = match qa {
+        Some(q) => footprints(&mut q.truth.iter().map(|t| &t.item.footprint))?,
+        None => vec![],
+    };
+    Ok((zone_geoms, det_geoms, truth_geoms))
+}
+
+/// `report.gpkg`, staged: the detectability band and every layer in the raster's CRS.
+/// `features` are the report's; when `reproject`, their geometry is in another CRS and
+/// is made again from the figures in the raster's.
+fn geopackage<'a>(
+    target: &Path,
+    figures: Figures,
+    (features, reproject): (&FeatureSets, bool),
+    band: ndarray::ArrayView2<'a, f32>,
+    grid: &'a Grid,
+    generated: &str,
+) -> anyhow::Result<PendingFile> {
+    let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
     let native = Reprojector::new(&srs, &srs)?;
-    let (gz, gd, gt) = layers_in(&|pts| native.points(pts))?;
+    let geoms = match reproject {
+        true => Some(geometry_sets(figures, &|pts| native.points(pts))?),
+        false => None,
+    };
+    let (gz, gd, gt) = features;
     let mut vector_layers = vec![
         VectorLayer {
             name: "zones",
-            features: &gz,
+            features: gz,
+            geometries: geoms.as_ref().map(|g| g.0.as_slice()),
         },
         VectorLayer {
             name: "detections",
-            features: &gd,
+            features: gd,
+            geometries: geoms.as_ref().map(|g| g.1.as_slice()),
         },
     ];
-    if let Some(t) = &gt {
+    if let Some(t) = gt {
         vector_layers.push(VectorLayer {
             name: "truth",
             features: t,
+            geometries: geoms.as_ref().map(|g| g.2.as_slice()),
         });
     }
-    let gpkg = stage_geopackage(
-        &a.output.join("report.gpkg"),
+    Ok(stage_geopackage(
+        target,
         &srs,
         Some(CoverageLayer {
             name: "detectability",
-            values: layers.classes[layers.reference].detectability,
-            grid: &inp.grid,
+            values: band,
+            grid,
         }),
         &vector_layers,
-        &generated,
-    )?;
+        generated,
+    )?)
+}
+
+/// The rest of the report's inputs, with the WGS84 (or native) features.
+struct Rest<'a, 'b> {
+    inp: &'a Inputs,
+    layers: &'b Layers<'a>,
+    analysis: &'b SiteAnalysis,
+    qa: Option<&'b QaResult>,
+    params: &'b SiteParams,
+    warnings: &'b [String],
+    generated: &'b str,
+    crs_member: Option<&'b str>,
+    features: &'b FeatureSets,
+}
+
+/// The outputs besides the GeoPackage, which `gpkg` waits for, committed together.
+fn write_rest(
+    a: &Args,
+    r: Rest,
+    gpkg: impl FnOnce() -> anyhow::Result<PendingFile>,
+) -> anyhow::Result<()> {
+    let Rest {
+        inp,
+        layers,
+        analysis,
+        qa,
+        params,
+        warnings,
+        generated,
+        crs_member,
+        features: (zone_feats, det_feats, truth_feats),
+    } = r;
+    let generated = generated.to_string();
     let mut input_rows = Vec::new();
     for (role, path) in &inp.files {
         input_rows.push((role.clone(), path.display().to_string(), sha256_file(path)?));
@@ -226,12 +349,12 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     for f in inp.staged.borrow_mut().drain(..) {
         bundle.output("detectability", f)?;
     }
-    let crs = crs_member.as_deref();
+    let crs = crs_member;
     bundle.output(
         "zones",
-        stage_feature_collection(&out("zones.geojson"), &zone_feats, crs)?,
+        stage_feature_collection(&out("zones.geojson"), zone_feats, crs)?,
     )?;
-    let dets = stage_feature_collection(&out("detections.geojson"), &det_feats, crs)?;
+    let dets = stage_feature_collection(&out("detections.geojson"), det_feats, crs)?;
     bundle.output("detections", dets)?;
     if let Some(t) = &truth_feats {
         bundle.output(
@@ -239,7 +362,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             stage_feature_collection(&out("truth.geojson"), t, crs)?,
         )?;
     }
-    bundle.output("geopackage", gpkg)?;
+    bundle.output("geopackage", gpkg()?)?;
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
     bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
