@@ -96,3 +96,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Calibrate(a) => calibrate::run(a, how),
     }
 }
+
+/// Leaves `value`'s memory to the end of the process instead of freeing it now: for
+/// what a command holds until it returns, when the process ends right after. Freeing a
+/// large report's millions of small allocations one by one took about 2 s of its 9 s
+/// (100 000 detections); the system reclaims the pages at once. Only for values whose
+/// drop does nothing else (no file, thread or GDAL handle).
+pub(crate) fn free_at_exit<T>(value: T) {
+    std::mem::forget(value);
+}

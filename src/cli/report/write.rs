@@ -62,7 +62,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     let band = layers.classes[layers.reference].detectability;
     let (zones, grid) = (&inp.zones, &inp.grid);
     let features = feature_sets((analysis, zones, qa), &|pts| to_out.points(pts))?;
-    std::thread::scope(|scope| {
+    let written = std::thread::scope(|scope| {
         // The GeoPackage is written on a thread of its own while the rest is made: its
         // R-tree alone takes seconds for 10⁵ detections (SQLite inserts it entry by entry).
         let gpkg = scope.spawn(|| {
@@ -94,7 +94,9 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             },
             wait_gpkg,
         )
-    })
+    });
+    super::super::free_at_exit(features);
+    written
 }
 
 /// What the figures are: the analysis, the zones' geometry, the field QA.
@@ -362,18 +364,27 @@ fn write_rest(
             stage_feature_collection(&out("truth.geojson"), t, crs)?,
         )?;
     }
-    bundle.output("geopackage", gpkg()?)?;
+    // Staged before the GeoPackage is waited for, recorded after it as before.
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
-    bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
+    let summary = stage(&out("summary.json"), &summary)?;
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
     let html = clearsight::text::visible(&html);
-    bundle.output("report", stage(&out("report.html"), html.as_bytes())?)?;
-    if a.pdf {
-        let target = out("report.pdf");
-        let chromium = clearsight::io::pdf::find_chromium(&target)?;
-        let pending = clearsight::io::atomic::PendingFile::new(&target)?;
-        clearsight::io::pdf::print_pdf(&chromium, html.as_bytes(), pending.path(), &target)?;
-        bundle.output("report (PDF)", pending)?;
+    let report = stage(&out("report.html"), html.as_bytes())?;
+    let pdf = match a.pdf {
+        true => {
+            let target = out("report.pdf");
+            let chromium = clearsight::io::pdf::find_chromium(&target)?;
+            let pending = clearsight::io::atomic::PendingFile::new(&target)?;
+            clearsight::io::pdf::print_pdf(&chromium, html.as_bytes(), pending.path(), &target)?;
+            Some(pending)
+        }
+        false => None,
+    };
+    bundle.output("geopackage", gpkg()?)?;
+    bundle.output("summary", summary)?;
+    bundle.output("report", report)?;
+    if let Some(pdf) = pdf {
+        bundle.output("report (PDF)", pdf)?;
     }
     if let Some(root) = &a.bag_root {
         bundle.as_bag(
