@@ -27,6 +27,7 @@ use crate::clearsight_cli::bundle::Bundle;
 type FeatureSets = (Vec<Value>, Vec<Value>, Option<Vec<Value>>);
 
 /// What the report is made of.
+#[derive(Clone, Copy)]
 pub(super) struct Staged<'a, 'b> {
     pub inputs: &'a Inputs,
     pub layers: &'b Layers<'a>,
@@ -44,8 +45,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         layers,
         analysis,
         qa,
-        params,
-        warnings,
+        ..
     } = s;
     let srs = spatial_ref(&inp.grid.crs_wkt, "raster CRS")?;
     let (to_out, crs_member) = if a.native_crs {
@@ -82,12 +82,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         write_rest(
             a,
             Rest {
-                inp,
-                layers,
-                analysis,
-                qa,
-                params,
-                warnings,
+                staged: s,
                 generated: &generated,
                 crs_member: crs_member.as_deref(),
                 features: &features,
@@ -195,14 +190,10 @@ fn geopackage<'a>(
     )?)
 }
 
-/// The rest of the report's inputs, with the WGS84 (or native) features.
+/// What the rest of the report is made of: the figures, and the features in WGS84 (or
+/// the raster's CRS).
 struct Rest<'a, 'b> {
-    inp: &'a Inputs,
-    layers: &'b Layers<'a>,
-    analysis: &'b SiteAnalysis,
-    qa: Option<&'b QaResult>,
-    params: &'b SiteParams,
-    warnings: &'b [String],
+    staged: Staged<'a, 'b>,
     generated: &'b str,
     crs_member: Option<&'b str>,
     features: &'b FeatureSets,
@@ -215,12 +206,15 @@ fn write_rest(
     gpkg: impl FnOnce() -> anyhow::Result<PendingFile>,
 ) -> anyhow::Result<()> {
     let Rest {
-        inp,
-        layers,
-        analysis,
-        qa,
-        params,
-        warnings,
+        staged:
+            Staged {
+                inputs: inp,
+                layers,
+                analysis,
+                qa,
+                params,
+                warnings,
+            },
         generated,
         crs_member,
         features: (zone_feats, det_feats, truth_feats),
