@@ -271,7 +271,8 @@ fn rotated_and_non_square_real_rasters_are_refused() {
 /// A refused DSM exits with 1 every time, not now and then with a signal. The run ends
 /// while the input's hashing thread may still be inside GDAL; before the thread was
 /// joined on the way out, about one run in ten died of SIGSEGV in GDAL's static
-/// destructors.
+/// destructors, which 40 runs catch with a probability of about 98 % (1 − 0.9⁴⁰). With
+/// the join, no run can.
 #[test]
 fn a_refused_dsm_exits_with_1_every_time() {
     let dir = tempfile::tempdir().unwrap();

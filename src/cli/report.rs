@@ -330,7 +330,8 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         eprintln!("wrote {}: {}", a.output.display(), outputs.join(", "));
         eprintln!("open {}", a.output.join("report.html").display());
     }
-    // Every output is committed (`inputs.staged` is empty).
+    // Every output is committed: no staged file is left for a drop to remove.
+    debug_assert!(inputs.staged.borrow().is_empty());
     super::free_at_exit((inputs, analysis, qa, hv_around));
     Ok(())
 }

@@ -30,7 +30,7 @@ pub struct VectorLayer<'a> {
     /// The features.
     pub features: &'a [Value],
     /// Each feature's geometry in the GeoPackage's CRS, when the features' own are in
-    /// another (the report's WGS84 GeoJSON); one per feature.
+    /// another (the report's WGS84 GeoJSON): as many as `features`, in their order.
     pub geometries: Option<&'a [Value]>,
 }
 
@@ -184,6 +184,17 @@ pub fn stage_geopackage(
             .map_err(|e| werr("creating", e))?,
     };
     for l in layers {
+        if let Some(g) = l.geometries.filter(|g| g.len() != l.features.len()) {
+            return Err(Error::Write {
+                path: target.to_path_buf(),
+                message: format!(
+                    "layer {}: {} geometries for {} features",
+                    l.name,
+                    g.len(),
+                    l.features.len()
+                ),
+            });
+        }
         write_layer(&mut ds, srs, l).map_err(|e| werr(l.name, e))?;
     }
     ds.close().map_err(|e| werr("closing", e))?;
@@ -269,6 +280,7 @@ fn wkb_header(out: &mut Vec<u8>, ty: u32, n: usize) -> Option<()> {
     Some(())
 }
 
+/// A position's x and y as two little-endian doubles (a 2-D position only).
 fn wkb_xy(out: &mut Vec<u8>, p: &Value) -> Option<()> {
     let p = p.as_array()?;
     if p.len() != 2 {
@@ -280,12 +292,15 @@ fn wkb_xy(out: &mut Vec<u8>, p: &Value) -> Option<()> {
     Some(())
 }
 
+/// A Point: byte order, type 1, x y.
 fn wkb_point(out: &mut Vec<u8>, coords: &Value) -> Option<()> {
     out.push(1);
     out.extend_from_slice(&1u32.to_le_bytes());
     wkb_xy(out, coords)
 }
 
+/// A Polygon: byte order, type 3, the ring count, then each ring's point count and
+/// points.
 fn wkb_polygon(out: &mut Vec<u8>, coords: &Value) -> Option<()> {
     let rings = coords.as_array()?;
     wkb_header(out, 3, rings.len())?;
@@ -356,5 +371,35 @@ mod tests {
         ] {
             assert!(wkb(&g).is_none(), "{g}");
         }
+    }
+
+    /// Geometries that do not match the features one for one are an error naming the
+    /// layer, and nothing is left at the target.
+    #[test]
+    fn geometries_must_match_the_features() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("r.gpkg");
+        let srs = SpatialRef::from_epsg(32636).unwrap();
+        let features = vec![
+            json!({"type": "Feature", "properties": {"id": "a"}, "geometry": null}),
+            json!({"type": "Feature", "properties": {"id": "b"}, "geometry": null}),
+        ];
+        let one = vec![json!({"type": "Point", "coordinates": [1.0, 2.0]})];
+        let layer = VectorLayer {
+            name: "detections",
+            features: &features,
+            geometries: Some(&one),
+        };
+        let Err(err) = stage_geopackage(&target, &srs, None, &[layer], "2026-01-01T00:00:00Z")
+        else {
+            panic!("an error");
+        };
+        assert!(
+            err.to_string()
+                .contains("detections: 1 geometries for 2 features"),
+            "{err}"
+        );
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert!(left.is_empty(), "{left:?}");
     }
 }

@@ -192,8 +192,9 @@ mod tests {
         assert_eq!(sha256_file(&p).unwrap(), sha256_bytes(b"abc"));
     }
 
-    /// A dropped `Prehash` has stopped and joined its thread (which holds the other
-    /// reference to the stop flag), even in the middle of a large file.
+    /// A dropped `Prehash` has joined its thread (which holds the other reference to
+    /// the stop flag), here while it hashes a large file. (That the hashing stops at
+    /// the flag is `a_stopped_hash_is_an_error`.)
     #[test]
     fn dropping_it_waits_for_its_thread() {
         let dir = tempfile::tempdir().unwrap();
@@ -206,7 +207,6 @@ mod tests {
         let flag = Arc::clone(&hashes.stop);
         drop(hashes);
         assert_eq!(Arc::strong_count(&flag), 1, "the thread still runs");
-        assert!(flag.load(Ordering::Relaxed));
     }
 
     /// A stopped hash is an error, not a digest of part of the file.
