@@ -54,7 +54,16 @@ impl Bundle {
     /// # Errors
     /// When it cannot be read.
     pub fn input(&mut self, role: &str, path: &Path) -> anyhow::Result<()> {
-        self.manifest.add_input(role, path)?;
+        let sha = clearsight::io::provenance::sha256_file(path)?;
+        self.input_hashed(role, path, sha)
+    }
+
+    /// As [`Bundle::input`], for an input whose SHA-256 the caller computed already.
+    ///
+    /// # Errors
+    /// When its size cannot be read.
+    pub fn input_hashed(&mut self, role: &str, path: &Path, sha256: String) -> anyhow::Result<()> {
+        self.manifest.add_input_hashed(role, path, sha256)?;
         self.recorded.extend(path.canonicalize().ok());
         for file in companion_files(path) {
             self.companions.push((companion_role(role), file, None));

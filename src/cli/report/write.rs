@@ -152,9 +152,8 @@ fn geopackage<'a>(
     generated: &str,
 ) -> anyhow::Result<PendingFile> {
     let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
-    let native = Reprojector::new(&srs, &srs)?;
     let geoms = match reproject {
-        true => Some(geometry_sets(figures, &|pts| native.points(pts))?),
+        true => Some(geometry_sets(figures, &|pts| Ok(pts.to_vec()))?),
         false => None,
     };
     let (gz, gd, gt) = features;
@@ -339,8 +338,8 @@ fn write_rest(
 
     let out = |name: &str| a.output.join(name);
     let mut bundle = Bundle::new(out("manifest.json"), manifest_parameters(a, params));
-    for (role, path) in &inp.files {
-        bundle.input(role, path)?;
+    for ((role, path), (_, _, sha)) in inp.files.iter().zip(&meta.inputs) {
+        bundle.input_hashed(role, path, sha.clone())?;
     }
     for f in inp.staged.borrow_mut().drain(..) {
         bundle.output("detectability", f)?;
