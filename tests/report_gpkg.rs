@@ -202,3 +202,189 @@ fn envelope(coords: &Value) -> [f64; 4] {
         ),
     }
 }
+
+/// The first column of each row of an SQL query on a GeoPackage, as text.
+fn column(ds: &Dataset, sql: &str) -> Vec<String> {
+    let mut rows = ds
+        .execute_sql(sql, None, gdal::vector::sql::Dialect::DEFAULT)
+        .unwrap()
+        .unwrap_or_else(|| panic!("no rows: {sql}"));
+    rows.features()
+        .map(|f| f.field_as_string(0).unwrap().unwrap_or_default())
+        .collect()
+}
+
+/// The spatial index (bulk-loaded, not inserted row by row) passes SQLite's own
+/// `rtreecheck`, holds every feature once, finds through GDAL's spatial filter exactly
+/// the features a full scan finds, and stays in step when a GIS edits the layer: the
+/// triggers that keep it up to date are all in place.
+#[test]
+fn the_spatial_index_finds_what_a_full_scan_finds_and_follows_edits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_site(tmp.path(), 5, 16, "0.0125");
+    // 3000 detections, enough for a tree of three levels (51 cells a node), in the
+    // raster's CRS.
+    let dsm = Dataset::open(s.join("dsm.tif")).unwrap();
+    let gt = dsm.geo_transform().unwrap();
+    let (w, h) = dsm.raster_size();
+    let (x0, y1) = (gt[0], gt[3]);
+    let (x1, y0) = (gt[0] + gt[1] * w as f64, gt[3] + gt[5] * h as f64);
+    let n = 3000;
+    let feats: Vec<Value> = (0..n)
+        .map(|i| {
+            // A low-discrepancy scatter (golden-ratio steps), with some points stacked.
+            let u = ((i / 3) as f64 * 0.618_033_988_75).fract();
+            let v = ((i / 3) as f64 * 0.754_877_666_25).fract();
+            serde_json::json!({
+                "type": "Feature",
+                "properties": {"id": format!("D{i}"), "class": "PMN-2", "score": 0.9},
+                "geometry": {"type": "Point",
+                             "coordinates": [x0 + u * (x1 - x0), y0 + v * (y1 - y0)]},
+            })
+        })
+        .collect();
+    let det = tmp.path().join("many.geojson");
+    let collection = serde_json::json!({
+        "type": "FeatureCollection",
+        "crs": {"type": "name", "properties": {"name": "EPSG:32636"}},
+        "features": feats,
+    });
+    std::fs::write(&det, collection.to_string()).unwrap();
+    let out = tmp.path().join("r");
+    let f = |n: &str| s.join(n).to_string_lossy().into_owned();
+    ok(&[
+        "report",
+        "-q",
+        "--dsm",
+        &f("dsm.tif"),
+        "--detections",
+        det.to_str().unwrap(),
+        "--zones",
+        &f("zones.geojson"),
+        "--truth",
+        &f("truth.geojson"),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let gpkg = out.join("report.gpkg");
+    let ds = Dataset::open(&gpkg).unwrap();
+    for name in ["zones", "detections", "truth"] {
+        let rtree = format!("rtree_{name}_geom");
+        assert_eq!(
+            column(&ds, &format!("SELECT rtreecheck('{rtree}')")),
+            ["ok"]
+        );
+        let indexed = column(&ds, &format!("SELECT count(*) FROM \"{rtree}\""));
+        let features = column(&ds, &format!("SELECT count(*) FROM \"{name}\""));
+        assert_eq!(indexed, features, "{name}");
+        // Every feature once: as many distinct ids as features.
+        let distinct = column(&ds, &format!("SELECT count(DISTINCT id) FROM \"{rtree}\""));
+        assert_eq!(distinct, features, "{name}");
+        let definition = column(
+            &ds,
+            &format!(
+                "SELECT definition FROM gpkg_extensions \
+                 WHERE extension_name = 'gpkg_rtree_index' AND table_name = '{name}'"
+            ),
+        );
+        assert_eq!(
+            definition,
+            ["http://www.geopackage.org/spec120/#extension_rtree"]
+        );
+    }
+    assert_eq!(
+        column(
+            &ds,
+            "SELECT max(length(data)) FROM rtree_detections_geom_node"
+        ),
+        column(
+            &ds,
+            "SELECT length(data) FROM rtree_detections_geom_node WHERE nodeno = 1"
+        ),
+        "every node as long as the root"
+    );
+    let depth = column(
+        &ds,
+        "SELECT hex(substr(data, 1, 2)) FROM rtree_detections_geom_node WHERE nodeno = 1",
+    );
+    assert_eq!(
+        depth,
+        ["0002"],
+        "3000 entries: root, one level of nodes, leaves"
+    );
+
+    // GDAL's spatial filter (the R-tree, then each envelope) against a full scan.
+    let mut layer = ds.layer_by_name("detections").unwrap();
+    let points: Vec<(u64, f64, f64)> = layer
+        .features()
+        .map(|f| {
+            let e = f.geometry().unwrap().envelope();
+            (f.fid().unwrap(), e.MinX, e.MinY)
+        })
+        .collect();
+    assert_eq!(points.len(), n);
+    for k in 0..12 {
+        let (a, b) = ((k as f64 * 0.37).fract(), (k as f64 * 0.53).fract());
+        let (qx0, qy0) = (x0 + a * (x1 - x0) * 0.8, y0 + b * (y1 - y0) * 0.8);
+        let side = (x1 - x0) * (0.02 + 0.03 * k as f64);
+        let q = [qx0, qy0, qx0 + side, qy0 + side];
+        let mut want: Vec<u64> = points
+            .iter()
+            .filter(|&&(_, x, y)| q[0] <= x && x <= q[2] && q[1] <= y && y <= q[3])
+            .map(|p| p.0)
+            .collect();
+        layer.set_spatial_filter_rect(q[0], q[1], q[2], q[3]);
+        let mut got: Vec<u64> = layer.features().map(|f| f.fid().unwrap()).collect();
+        layer.clear_spatial_filter();
+        want.sort_unstable();
+        got.sort_unstable();
+        assert!(!want.is_empty(), "query {k} finds nothing: make it larger");
+        assert_eq!(got, want, "query {k}: {q:?}");
+    }
+    drop(ds);
+
+    // Edits in a GIS: a new feature is indexed, a deleted one leaves the index.
+    let ds = Dataset::open_ex(
+        &gpkg,
+        gdal::DatasetOptions {
+            open_flags: gdal::GdalOpenFlags::GDAL_OF_UPDATE | gdal::GdalOpenFlags::GDAL_OF_VECTOR,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let (mx, my) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let fid = {
+        let layer = ds.layer_by_name("detections").unwrap();
+        let mut ft = gdal::vector::Feature::new(layer.defn()).unwrap();
+        ft.set_geometry(gdal::vector::Geometry::from_wkt(&format!("POINT ({mx} {my})")).unwrap())
+            .unwrap();
+        ft.create(&layer).unwrap();
+        ft.fid().unwrap()
+    };
+    let found = column(
+        &ds,
+        &format!(
+            "SELECT id FROM rtree_detections_geom WHERE minx <= {mx} AND maxx >= {mx} \
+             AND miny <= {my} AND maxy >= {my} AND id = {fid}"
+        ),
+    );
+    assert_eq!(found, [fid.to_string()], "the new feature is indexed");
+    ds.execute_sql(
+        "DELETE FROM detections WHERE fid = 1",
+        None,
+        gdal::vector::sql::Dialect::DEFAULT,
+    )
+    .unwrap();
+    assert_eq!(
+        column(
+            &ds,
+            "SELECT count(*) FROM rtree_detections_geom WHERE id = 1"
+        ),
+        ["0"],
+        "a deleted feature leaves the index"
+    );
+    assert_eq!(
+        column(&ds, "SELECT rtreecheck('rtree_detections_geom')"),
+        ["ok"]
+    );
+}

@@ -11,6 +11,7 @@ use std::path::Path;
 use gdal::cpl::CslStringList;
 use gdal::raster::Buffer;
 use gdal::spatial_ref::SpatialRef;
+use gdal::vector::sql::Dialect;
 use gdal::vector::{
     FieldValue, Geometry, LayerAccess, LayerOptions, OGRFieldType, OGRwkbGeometryType,
 };
@@ -22,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::raster::NODATA;
+use crate::io::sqlite_rtree::{self, Entry};
 
 /// A vector layer to write: GeoJSON features in the GeoPackage's CRS.
 pub struct VectorLayer<'a> {
@@ -201,42 +203,74 @@ pub fn stage_geopackage(
     Ok(pending)
 }
 
+/// The geometry column of every vector layer.
+const GEOMETRY_COLUMN: &str = "geom";
+
+/// Writes one vector layer in a transaction of its own, with its spatial index
+/// ([`SpatialIndex`]): GDAL makes the index's table and triggers on the empty layer,
+/// the insert trigger is left out while the features go in, and the index is filled
+/// in bulk from their envelopes.
 fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::errors::Result<()> {
     let fields = schema(l.features);
     let mut txn = ds.start_transaction()?;
-    let layer = txn.create_layer(LayerOptions {
-        name: l.name,
-        srs: Some(srs),
-        ty: geometry_type(l.features, l.geometries),
-        options: None,
-    })?;
-    let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n)).collect();
-    let defs: Vec<(&str, OGRFieldType::Type)> = fields
-        .iter()
-        .zip(&names)
-        .map(|((_, k), n)| {
-            let t = match k {
-                Kind::Integer => OGRFieldType::OFTInteger64,
-                Kind::Text => OGRFieldType::OFTString,
-                // Never given here: most report properties are figures, and a
-                // programme merges layers across sites, so a Real column lines up.
-                Kind::Null | Kind::Real => OGRFieldType::OFTReal,
-            };
-            (n.as_str(), t)
-        })
-        .collect();
-    layer.create_defn_fields(&defs)?;
+    {
+        let layer = txn.create_layer(LayerOptions {
+            name: l.name,
+            srs: Some(srs),
+            ty: geometry_type(l.features, l.geometries),
+            options: Some(&[
+                "SPATIAL_INDEX=NO",
+                &format!("GEOMETRY_NAME={GEOMETRY_COLUMN}"),
+            ]),
+        })?;
+        let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n)).collect();
+        let defs: Vec<(&str, OGRFieldType::Type)> = fields
+            .iter()
+            .zip(&names)
+            .map(|((_, k), n)| {
+                let t = match k {
+                    Kind::Integer => OGRFieldType::OFTInteger64,
+                    Kind::Text => OGRFieldType::OFTString,
+                    // Never given here: most report properties are figures, and a
+                    // programme merges layers across sites, so a Real column lines up.
+                    Kind::Null | Kind::Real => OGRFieldType::OFTReal,
+                };
+                (n.as_str(), t)
+            })
+            .collect();
+        layer.create_defn_fields(&defs)?;
+    }
+    let index = SpatialIndex::prepare(&txn, l.name)?;
+    let entries = insert_features(&txn.layer_by_name(l.name)?, l, &fields)?;
+    index.fill(&txn, &entries)?;
+    txn.commit()
+}
+
+/// Inserts the layer's features into `layer`, whose fields are `fields`; returns the
+/// row id and envelope of each one with a geometry, for its spatial index.
+fn insert_features(
+    layer: &gdal::vector::Layer,
+    l: &VectorLayer,
+    fields: &[(String, Kind)],
+) -> gdal::errors::Result<Vec<Entry>> {
+    let mut entries = Vec::with_capacity(l.features.len());
     for (i, f) in l.features.iter().enumerate() {
         let mut feat = gdal::vector::Feature::new(layer.defn())?;
         let g = match l.geometries {
             Some(g) => &g[i],
             None => &f["geometry"],
         };
+        let mut envelope = None;
         if !g.is_null() {
-            feat.set_geometry(match wkb(g) {
+            let geometry = match wkb(g) {
                 Some(bytes) => Geometry::from_wkb(&bytes)?,
                 None => Geometry::from_geojson(&g.to_string())?,
-            })?;
+            };
+            if !geometry.is_empty() {
+                let e = geometry.envelope();
+                envelope = Some([e.MinX, e.MaxX, e.MinY, e.MaxY]);
+            }
+            feat.set_geometry(geometry)?;
         }
         if let Some(props) = f["properties"].as_object() {
             for (i, (name, kind)) in fields.iter().enumerate() {
@@ -246,9 +280,191 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
                 }
             }
         }
-        feat.create(&layer)?;
+        feat.create(layer)?;
+        if let (Some(envelope), Some(fid)) = (envelope, feat.fid()) {
+            entries.push(Entry {
+                id: fid as i64,
+                envelope,
+            });
+        }
     }
-    txn.commit()
+    Ok(entries)
+}
+
+/// A layer's R*Tree spatial index (the GeoPackage's `gpkg_rtree_index` extension),
+/// between its creation on the empty layer and its bulk filling.
+struct SpatialIndex {
+    /// The virtual table, `rtree_<table>_<column>`.
+    rtree: String,
+    /// The trigger that indexes each inserted row, as GDAL wrote it.
+    insert_trigger: String,
+}
+
+impl SpatialIndex {
+    /// Has GDAL make the index of the empty layer `table` (its virtual table, its
+    /// extension row and its triggers), then takes out the insert trigger, so that
+    /// the features go in without being indexed one by one.
+    fn prepare(ds: &Dataset, table: &str) -> gdal::errors::Result<Self> {
+        let rtree = format!("rtree_{table}_{GEOMETRY_COLUMN}");
+        let trigger = format!("{rtree}_insert");
+        // GDAL's SQL function expects the extensions table, which a GeoPackage without
+        // a raster does not have yet, made as the specification defines it.
+        exec(
+            ds,
+            "CREATE TABLE IF NOT EXISTS gpkg_extensions (table_name TEXT, \
+             column_name TEXT, extension_name TEXT NOT NULL, definition TEXT NOT NULL, \
+             scope TEXT NOT NULL, CONSTRAINT ge_tce UNIQUE (table_name, column_name, \
+             extension_name))",
+        )?;
+        drop(ds.execute_sql(
+            format!(
+                "SELECT gpkgAddSpatialIndex({}, {})",
+                sql_text(table),
+                sql_text(GEOMETRY_COLUMN)
+            ),
+            None,
+            Dialect::DEFAULT,
+        )?);
+        let insert_trigger = query_text(
+            ds,
+            &format!(
+                "SELECT sql FROM sqlite_master WHERE type = 'trigger' AND name = {}",
+                sql_text(&trigger)
+            ),
+        )?
+        .ok_or_else(|| gdal::errors::GdalError::BadArgument(format!("no trigger {trigger}")))?;
+        exec(ds, &format!("DROP TRIGGER {}", sql_name(&trigger)))?;
+        // GDAL's SQL function names the extension by its 1.0 title; the file is a
+        // GeoPackage 1.2, whose specification gives the extension this definition.
+        exec(
+            ds,
+            &format!(
+                "UPDATE gpkg_extensions SET definition = \
+                 'http://www.geopackage.org/spec120/#extension_rtree' \
+                 WHERE extension_name = 'gpkg_rtree_index' AND table_name = {}",
+                sql_text(table)
+            ),
+        )?;
+        Ok(SpatialIndex {
+            rtree,
+            insert_trigger,
+        })
+    }
+
+    /// Fills the index with `entries` ([`sqlite_rtree::pack`]) through its shadow
+    /// tables, and puts the insert trigger back.
+    fn fill(&self, ds: &Dataset, entries: &[Entry]) -> gdal::errors::Result<()> {
+        let shadow = |t: &str| sql_name(&format!("{}_{t}", self.rtree));
+        let node_bytes = query_text(
+            ds,
+            &format!(
+                "SELECT length(data) FROM {} WHERE nodeno = 1",
+                shadow("node")
+            ),
+        )?
+        .and_then(|t| t.parse::<usize>().ok())
+        .ok_or_else(|| {
+            gdal::errors::GdalError::BadArgument(format!("no root node in {}", self.rtree))
+        })?;
+        if let Some(tree) = sqlite_rtree::pack(entries, sqlite_rtree::cells_per_node(node_bytes)) {
+            for t in ["node", "parent", "rowid"] {
+                exec(ds, &format!("DELETE FROM {}", shadow(t)))?;
+            }
+            let nodes = tree.nodes.iter().map(|n| {
+                let blob = sqlite_rtree::node_blob(n, tree.depth, node_bytes);
+                format!("({}, X'{}')", n.number, hex(&blob))
+            });
+            insert_rows(ds, &shadow("node"), "nodeno, data", nodes, 100)?;
+            let parents = tree
+                .nodes
+                .iter()
+                .filter_map(|n| n.parent.map(|p| format!("({}, {p})", n.number)));
+            insert_rows(ds, &shadow("parent"), "nodeno, parentnode", parents, 1000)?;
+            // Each leaf's row ids as JSON, `[[leaf, [ids…]], …]`: SQLite reads JSON far
+            // faster than it compiles a VALUES list of 10⁵ rows.
+            let leaves: Vec<String> = tree
+                .nodes
+                .iter()
+                .filter(|n| n.leaf)
+                .map(|n| {
+                    let ids: Vec<String> = n.cells.iter().map(|(id, _)| id.to_string()).collect();
+                    format!("[{},[{}]]", n.number, ids.join(","))
+                })
+                .collect();
+            exec(
+                ds,
+                &format!(
+                    "INSERT INTO {} (rowid, nodeno) SELECT i.value, json_extract(l.value, '$[0]') \
+                     FROM json_each('[{}]') AS l, json_each(l.value, '$[1]') AS i",
+                    shadow("rowid"),
+                    leaves.join(",")
+                ),
+            )?;
+        }
+        exec(ds, &self.insert_trigger)
+    }
+}
+
+/// Inserts `rows` (each a parenthesised list of SQL values) into `table`, `per` rows
+/// to a statement.
+fn insert_rows(
+    ds: &Dataset,
+    table: &str,
+    columns: &str,
+    rows: impl Iterator<Item = String>,
+    per: usize,
+) -> gdal::errors::Result<()> {
+    let mut rows = rows.peekable();
+    while rows.peek().is_some() {
+        let values: Vec<String> = rows.by_ref().take(per).collect();
+        exec(
+            ds,
+            &format!(
+                "INSERT INTO {table} ({columns}) VALUES {}",
+                values.join(", ")
+            ),
+        )?;
+    }
+    Ok(())
+}
+
+/// Runs an SQL statement on the GeoPackage, dropping any result.
+fn exec(ds: &Dataset, sql: &str) -> gdal::errors::Result<()> {
+    ds.execute_sql(sql, None, Dialect::DEFAULT).map(drop)
+}
+
+/// The first column of the first row of a query, as text.
+fn query_text(ds: &Dataset, sql: &str) -> gdal::errors::Result<Option<String>> {
+    let Some(mut rows) = ds.execute_sql(sql, None, Dialect::DEFAULT)? else {
+        return Ok(None);
+    };
+    let first = rows.features().next();
+    Ok(first.and_then(|f| match f.field(0) {
+        Ok(Some(FieldValue::StringValue(s))) => Some(s),
+        Ok(Some(FieldValue::IntegerValue(v))) => Some(v.to_string()),
+        Ok(Some(FieldValue::Integer64Value(v))) => Some(v.to_string()),
+        _ => None,
+    }))
+}
+
+/// An SQL string literal.
+fn sql_text(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "''"))
+}
+
+/// An SQL identifier, quoted.
+fn sql_name(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\""))
+}
+
+/// Bytes as hexadecimal digits, for an SQL blob literal.
+fn hex(bytes: &[u8]) -> String {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    let mut out = Vec::with_capacity(2 * bytes.len());
+    for &b in bytes {
+        out.extend_from_slice(&[DIGITS[usize::from(b >> 4)], DIGITS[usize::from(b & 15)]]);
+    }
+    String::from_utf8(out).expect("hexadecimal digits are ASCII")
 }
 
 /// A GeoJSON Point, Polygon or MultiPolygon as little-endian WKB (ISO 19125: a byte
@@ -401,5 +617,40 @@ mod tests {
         );
         let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
         assert!(left.is_empty(), "{left:?}");
+    }
+
+    /// A GeoPackage with no raster (as the programme writes) gets its extensions table
+    /// and a valid spatial index holding every feature.
+    #[test]
+    fn a_vector_only_geopackage_is_indexed() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("v.gpkg");
+        let srs = SpatialRef::from_epsg(32636).unwrap();
+        let features: Vec<Value> = (0..120)
+            .map(|i| {
+                json!({"type": "Feature", "properties": {"id": i},
+                       "geometry": {"type": "Point",
+                                    "coordinates": [412_000.0 + f64::from(i), 5_598_000.0]}})
+            })
+            .collect();
+        let layer = VectorLayer {
+            name: "zones",
+            features: &features,
+            geometries: None,
+        };
+        let pending =
+            stage_geopackage(&target, &srs, None, &[layer], "2026-01-01T00:00:00Z").unwrap();
+        let ds = Dataset::open(pending.path()).unwrap();
+        let text = |sql: &str| query_text(&ds, sql).unwrap().unwrap();
+        assert_eq!(text("SELECT rtreecheck('rtree_zones_geom')"), "ok");
+        assert_eq!(text("SELECT count(*) FROM rtree_zones_geom"), "120");
+        assert_eq!(
+            text("SELECT count(*) FROM rtree_zones_geom WHERE minx >= 412100"),
+            "20"
+        );
+        assert_eq!(
+            text("SELECT scope FROM gpkg_extensions WHERE table_name = 'zones'"),
+            "write-only"
+        );
     }
 }

@@ -26,6 +26,7 @@ pub mod rgb;
 pub mod signing;
 pub mod site_folder;
 pub mod sites_csv;
+pub mod sqlite_rtree;
 pub mod targets;
 pub mod vector;
 

@@ -63,8 +63,8 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     let (zones, grid) = (&inp.zones, &inp.grid);
     let features = feature_sets((analysis, zones, qa), &|pts| to_out.points(pts))?;
     let written = std::thread::scope(|scope| {
-        // The GeoPackage is written on a thread of its own while the rest is made: its
-        // R-tree alone takes seconds for 10⁵ detections (SQLite inserts it entry by entry).
+        // The GeoPackage is written on a thread of its own while the rest is made: SQLite
+        // takes about a second for 10⁵ detections.
         let gpkg = scope.spawn(|| {
             geopackage(
                 &a.output.join("report.gpkg"),
