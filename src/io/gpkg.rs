@@ -6,6 +6,7 @@
 //! property becomes a field typed by what its values are across the layer (integers,
 //! reals, text; a nested value as its JSON text).
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use gdal::cpl::CslStringList;
@@ -83,22 +84,49 @@ fn schema(features: &[Value]) -> Vec<(String, Kind)> {
     out
 }
 
-fn field_value(v: &Value, kind: Kind) -> Option<FieldValue> {
+/// A property's value as its field holds it.
+#[derive(Debug, Clone, PartialEq)]
+enum Field<'a> {
+    Integer(i64),
+    Real(f64),
+    Text(Cow<'a, str>),
+}
+
+fn field_value(v: &Value, kind: Kind) -> Option<Field<'_>> {
     match (v, kind) {
         (Value::Null, _) => None,
-        (Value::Bool(b), Kind::Integer) => Some(FieldValue::Integer64Value(i64::from(*b))),
-        (Value::Number(n), Kind::Integer) => n.as_i64().map(FieldValue::Integer64Value),
-        (Value::Number(n), Kind::Real) => n.as_f64().map(FieldValue::RealValue),
-        (Value::Bool(b), Kind::Real) => Some(FieldValue::RealValue(f64::from(u8::from(*b)))),
-        (Value::String(s), _) => Some(FieldValue::StringValue(c_text(s))),
-        (other, _) => Some(FieldValue::StringValue(c_text(&other.to_string()))),
+        (Value::Bool(b), Kind::Integer) => Some(Field::Integer(i64::from(*b))),
+        (Value::Number(n), Kind::Integer) => n.as_i64().map(Field::Integer),
+        (Value::Number(n), Kind::Real) => n.as_f64().map(Field::Real),
+        (Value::Bool(b), Kind::Real) => Some(Field::Real(f64::from(u8::from(*b)))),
+        (Value::String(s), _) => Some(Field::Text(c_text(s))),
+        (other, _) => Some(Field::Text(Cow::Owned(
+            c_text(&other.to_string()).into_owned(),
+        ))),
+    }
+}
+
+/// Sets field `i` of `feat` to `v` (null for `None`).
+fn set_field(
+    feat: &mut gdal::vector::Feature,
+    i: usize,
+    v: Option<Field>,
+) -> gdal::errors::Result<()> {
+    match v {
+        None => feat.set_field_null(i),
+        Some(Field::Integer(x)) => feat.set_field_integer64(i, x),
+        Some(Field::Real(x)) => feat.set_field_double(i, x),
+        Some(Field::Text(t)) => feat.set_field_string(i, &t),
     }
 }
 
 /// Text as GDAL's C strings can hold it: a NUL (which GDAL would read as the end) becomes
 /// U+FFFD, as the HTML report shows it.
-fn c_text(s: &str) -> String {
-    s.replace('\0', "\u{FFFD}")
+fn c_text(s: &str) -> Cow<'_, str> {
+    match s.contains('\0') {
+        true => Cow::Owned(s.replace('\0', "\u{FFFD}")),
+        false => Cow::Borrowed(s),
+    }
 }
 
 fn geometry_type(features: &[Value], geometries: Option<&[Value]>) -> OGRwkbGeometryType::Type {
@@ -119,9 +147,8 @@ fn geometry_type(features: &[Value], geometries: Option<&[Value]>) -> OGRwkbGeom
     }
 }
 
-/// Writes the GeoPackage at a temporary path, to be committed with the other outputs.
-/// `timestamp` (RFC 3339) is recorded as every table's last change, so that a rerun
-/// with the same time (`SOURCE_DATE_EPOCH`) writes the same bytes.
+/// Writes the GeoPackage at a temporary path, to be committed with the other outputs:
+/// [`GeoPackage::create`], [`GeoPackage::write_layers`], [`GeoPackage::finish`].
 ///
 /// # Errors
 /// [`Error::Write`] naming the layer GDAL refused.
@@ -132,75 +159,133 @@ pub fn stage_geopackage(
     layers: &[VectorLayer],
     timestamp: &str,
 ) -> Result<PendingFile> {
-    let pending = PendingFile::new_with_extension(target)?;
-    let _ = gdal::config::set_config_option("OGR_CURRENT_DATE", timestamp);
-    let werr = |what: &str, e: gdal::errors::GdalError| Error::Write {
+    let mut g = GeoPackage::create(target, srs, coverage, timestamp)?;
+    g.write_layers(layers)?;
+    g.finish()
+}
+
+/// A GeoPackage being written at a temporary path: the raster first, then the vector
+/// layers (which may be made meanwhile), then closed and handed over for committing.
+pub struct GeoPackage {
+    target: std::path::PathBuf,
+    srs: SpatialRef,
+    ds: Dataset,
+    pending: PendingFile,
+}
+
+impl GeoPackage {
+    /// Creates the GeoPackage for `target` (at a temporary path), with the raster layer
+    /// if any. `timestamp` (RFC 3339) is recorded as every table's last change, so that
+    /// a rerun with the same time (`SOURCE_DATE_EPOCH`) writes the same bytes.
+    ///
+    /// # Errors
+    /// [`Error::Write`] naming what GDAL refused.
+    pub fn create(
+        target: &Path,
+        srs: &SpatialRef,
+        coverage: Option<CoverageLayer>,
+        timestamp: &str,
+    ) -> Result<Self> {
+        let pending = PendingFile::new_with_extension(target)?;
+        let _ = gdal::config::set_config_option("OGR_CURRENT_DATE", timestamp);
+        let werr = write_error(target);
+        let driver =
+            DriverManager::get_driver_by_name("GPKG").map_err(|e| werr("GPKG driver", e))?;
+        let ds = match coverage {
+            Some(c) => {
+                let mem =
+                    DriverManager::get_driver_by_name("MEM").map_err(|e| werr("MEM driver", e))?;
+                let (h, w) = c.values.dim();
+                let mut m = mem
+                    .create_with_band_type::<f32, _>("", w, h, 1)
+                    .map_err(|e| werr(c.name, e))?;
+                m.set_geo_transform(&c.grid.geotransform)
+                    .map_err(|e| werr(c.name, e))?;
+                m.set_spatial_ref(srs).map_err(|e| werr(c.name, e))?;
+                {
+                    let mut band = m.rasterband(1).map_err(|e| werr(c.name, e))?;
+                    band.set_no_data_value(Some(NODATA))
+                        .map_err(|e| werr(c.name, e))?;
+                    let data: Vec<f32> = c
+                        .values
+                        .iter()
+                        .map(|&v| if v.is_nan() { NODATA as f32 } else { v })
+                        .collect();
+                    let mut buf = Buffer::new((w, h), data);
+                    band.write((0, 0), (w, h), &mut buf)
+                        .map_err(|e| werr(c.name, e))?;
+                }
+                let mut opts = CslStringList::new();
+                opts.set_name_value("RASTER_TABLE", c.name)
+                    .map_err(|e| werr(c.name, e))?;
+                opts.set_name_value("TILE_FORMAT", "TIFF")
+                    .map_err(|e| werr(c.name, e))?;
+                m.create_copy(&driver, pending.path(), &opts)
+                    .map_err(|e| werr(c.name, e))?
+                    .close()
+                    .map_err(|e| werr(c.name, e))?;
+                Dataset::open_ex(
+                    pending.path(),
+                    DatasetOptions {
+                        open_flags: GdalOpenFlags::GDAL_OF_UPDATE | GdalOpenFlags::GDAL_OF_VECTOR,
+                        ..Default::default()
+                    },
+                )
+                .map_err(|e| werr("reopening for the vector layers", e))?
+            }
+            None => driver
+                .create_vector_only(pending.path())
+                .map_err(|e| werr("creating", e))?,
+        };
+        Ok(GeoPackage {
+            target: target.to_path_buf(),
+            srs: srs.clone(),
+            ds,
+            pending,
+        })
+    }
+
+    /// Writes vector layers, each in a transaction of its own.
+    ///
+    /// # Errors
+    /// [`Error::Write`] naming the layer GDAL refused, or whose geometries do not match
+    /// its features one for one.
+    pub fn write_layers(&mut self, layers: &[VectorLayer]) -> Result<()> {
+        let werr = write_error(&self.target);
+        for l in layers {
+            if let Some(g) = l.geometries.filter(|g| g.len() != l.features.len()) {
+                return Err(Error::Write {
+                    path: self.target.clone(),
+                    message: format!(
+                        "layer {}: {} geometries for {} features",
+                        l.name,
+                        g.len(),
+                        l.features.len()
+                    ),
+                });
+            }
+            write_layer(&mut self.ds, &self.srs, l).map_err(|e| werr(l.name, e))?;
+        }
+        Ok(())
+    }
+
+    /// Closes the GeoPackage: the file to commit.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when GDAL cannot close it.
+    pub fn finish(self) -> Result<PendingFile> {
+        let werr = write_error(&self.target);
+        self.ds.close().map_err(|e| werr("closing", e))?;
+        Ok(self.pending)
+    }
+}
+
+/// An [`Error::Write`] for `target` of what GDAL refused.
+fn write_error(target: &Path) -> impl Fn(&str, gdal::errors::GdalError) -> Error + '_ {
+    move |what, e| Error::Write {
         path: target.to_path_buf(),
         message: format!("{what}: {e}"),
-    };
-    let driver = DriverManager::get_driver_by_name("GPKG").map_err(|e| werr("GPKG driver", e))?;
-    let mut ds = match coverage {
-        Some(c) => {
-            let mem =
-                DriverManager::get_driver_by_name("MEM").map_err(|e| werr("MEM driver", e))?;
-            let (h, w) = c.values.dim();
-            let mut m = mem
-                .create_with_band_type::<f32, _>("", w, h, 1)
-                .map_err(|e| werr(c.name, e))?;
-            m.set_geo_transform(&c.grid.geotransform)
-                .map_err(|e| werr(c.name, e))?;
-            m.set_spatial_ref(srs).map_err(|e| werr(c.name, e))?;
-            {
-                let mut band = m.rasterband(1).map_err(|e| werr(c.name, e))?;
-                band.set_no_data_value(Some(NODATA))
-                    .map_err(|e| werr(c.name, e))?;
-                let data: Vec<f32> = c
-                    .values
-                    .iter()
-                    .map(|&v| if v.is_nan() { NODATA as f32 } else { v })
-                    .collect();
-                let mut buf = Buffer::new((w, h), data);
-                band.write((0, 0), (w, h), &mut buf)
-                    .map_err(|e| werr(c.name, e))?;
-            }
-            let mut opts = CslStringList::new();
-            opts.set_name_value("RASTER_TABLE", c.name)
-                .map_err(|e| werr(c.name, e))?;
-            opts.set_name_value("TILE_FORMAT", "TIFF")
-                .map_err(|e| werr(c.name, e))?;
-            m.create_copy(&driver, pending.path(), &opts)
-                .map_err(|e| werr(c.name, e))?
-                .close()
-                .map_err(|e| werr(c.name, e))?;
-            Dataset::open_ex(
-                pending.path(),
-                DatasetOptions {
-                    open_flags: GdalOpenFlags::GDAL_OF_UPDATE | GdalOpenFlags::GDAL_OF_VECTOR,
-                    ..Default::default()
-                },
-            )
-            .map_err(|e| werr("reopening for the vector layers", e))?
-        }
-        None => driver
-            .create_vector_only(pending.path())
-            .map_err(|e| werr("creating", e))?,
-    };
-    for l in layers {
-        if let Some(g) = l.geometries.filter(|g| g.len() != l.features.len()) {
-            return Err(Error::Write {
-                path: target.to_path_buf(),
-                message: format!(
-                    "layer {}: {} geometries for {} features",
-                    l.name,
-                    g.len(),
-                    l.features.len()
-                ),
-            });
-        }
-        write_layer(&mut ds, srs, l).map_err(|e| werr(l.name, e))?;
     }
-    ds.close().map_err(|e| werr("closing", e))?;
-    Ok(pending)
 }
 
 /// The geometry column of every vector layer.
@@ -223,7 +308,7 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
                 &format!("GEOMETRY_NAME={GEOMETRY_COLUMN}"),
             ]),
         })?;
-        let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n)).collect();
+        let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n).into_owned()).collect();
         let defs: Vec<(&str, OGRFieldType::Type)> = fields
             .iter()
             .zip(&names)
@@ -274,10 +359,11 @@ fn insert_features(
         }
         if let Some(props) = f["properties"].as_object() {
             for (i, (name, kind)) in fields.iter().enumerate() {
-                match props.get(name).and_then(|v| field_value(v, *kind)) {
-                    Some(v) => feat.set_field(i, &v)?,
-                    None => feat.set_field_null(i)?,
-                }
+                set_field(
+                    &mut feat,
+                    i,
+                    props.get(name).and_then(|v| field_value(v, *kind)),
+                )?;
             }
         }
         feat.create(layer)?;
@@ -553,12 +639,20 @@ mod tests {
         );
         assert_eq!(
             field_value(&json!({"k": 1}), Kind::Text),
-            Some(FieldValue::StringValue("{\"k\":1}".into()))
+            Some(Field::Text("{\"k\":1}".into()))
         );
         assert_eq!(field_value(&json!(null), Kind::Real), None);
         assert_eq!(
             field_value(&json!("a\u{0}b"), Kind::Text),
-            Some(FieldValue::StringValue("a\u{FFFD}b".into()))
+            Some(Field::Text("a\u{FFFD}b".into()))
+        );
+        assert_eq!(
+            field_value(&json!(true), Kind::Real),
+            Some(Field::Real(1.0))
+        );
+        assert_eq!(
+            field_value(&json!(7), Kind::Integer),
+            Some(Field::Integer(7))
         );
     }
 

@@ -2,13 +2,14 @@
 //! own), summary.json, report.html and the manifest, staged and committed together.
 
 use std::path::Path;
+use std::sync::OnceLock;
 
 use anyhow::Context;
 use askama::Template;
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{Footprint, Zone};
 use clearsight::io::atomic::{stage, PendingFile};
-use clearsight::io::gpkg::{stage_geopackage, CoverageLayer, VectorLayer};
+use clearsight::io::gpkg::{CoverageLayer, GeoPackage, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
@@ -61,15 +62,21 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     let generated = timestamp();
     let band = layers.classes[layers.reference].detectability;
     let (zones, grid) = (&inp.zones, &inp.grid);
-    let features = feature_sets((analysis, zones, qa), &|pts| to_out.points(pts))?;
+    let figures: Figures = (analysis, zones, qa);
+    // The features, once made here, are shared with the GeoPackage's thread, which
+    // writes the raster and makes its own geometries meanwhile.
+    let built: OnceLock<FeatureSets> = OnceLock::new();
+    let shared = &built;
     let written = std::thread::scope(|scope| {
+        let (ready, made) = std::sync::mpsc::channel::<()>();
         // The GeoPackage is written on a thread of its own while the rest is made: SQLite
         // takes about a second for 10⁵ detections.
         let gpkg = scope.spawn(|| {
+            let features = move || made.recv().ok().and_then(|()| shared.get());
             geopackage(
                 &a.output.join("report.gpkg"),
-                (analysis, zones, qa),
-                (&features, !a.native_crs),
+                figures,
+                (features, !a.native_crs),
                 band,
                 grid,
                 &generated,
@@ -79,18 +86,22 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
             gpkg.join()
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
         };
+        let features = feature_sets(figures, &|pts| to_out.points(pts))?;
+        let features = shared.get_or_init(|| features);
+        // The thread is waiting for them (it ends on its own if this thread fails).
+        let _ = ready.send(());
         write_rest(
             a,
             Rest {
                 staged: s,
                 generated: &generated,
                 crs_member: crs_member.as_deref(),
-                features: &features,
+                features,
             },
             wait_gpkg,
         )
     });
-    super::super::free_at_exit(features);
+    super::super::free_at_exit(built);
     written
 }
 
@@ -141,22 +152,31 @@ fn geometry_sets(
 }
 
 /// `report.gpkg`, staged: the detectability band and every layer in the raster's CRS.
-/// `features` are the report's; when `reproject`, their geometry is in another CRS and
-/// is made again from the figures in the raster's.
-fn geopackage<'a>(
+/// `features` gives the report's features once they are made (`None` when they were
+/// not); when `reproject`, their geometry is in another CRS and is made again from the
+/// figures in the raster's.
+fn geopackage<'f, 'a>(
     target: &Path,
     figures: Figures,
-    (features, reproject): (&FeatureSets, bool),
+    (features, reproject): (impl FnOnce() -> Option<&'f FeatureSets>, bool),
     band: ndarray::ArrayView2<'a, f32>,
     grid: &'a Grid,
     generated: &str,
 ) -> anyhow::Result<PendingFile> {
     let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
+    let coverage = CoverageLayer {
+        name: "detectability",
+        values: band,
+        grid,
+    };
+    let mut gpkg = GeoPackage::create(target, &srs, Some(coverage), generated)?;
     let geoms = match reproject {
         true => Some(geometry_sets(figures, &|pts| Ok(pts.to_vec()))?),
         false => None,
     };
-    let (gz, gd, gt) = features;
+    let Some((gz, gd, gt)) = features() else {
+        anyhow::bail!("{}: the report's features were not made", target.display());
+    };
     let mut vector_layers = vec![
         VectorLayer {
             name: "zones",
@@ -176,17 +196,8 @@ fn geopackage<'a>(
             geometries: geoms.as_ref().map(|g| g.2.as_slice()),
         });
     }
-    Ok(stage_geopackage(
-        target,
-        &srs,
-        Some(CoverageLayer {
-            name: "detectability",
-            values: band,
-            grid,
-        }),
-        &vector_layers,
-        generated,
-    )?)
+    gpkg.write_layers(&vector_layers)?;
+    Ok(gpkg.finish()?)
 }
 
 /// What the rest of the report is made of: the figures, and the features in WGS84 (or
