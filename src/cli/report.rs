@@ -433,39 +433,110 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         a.zones_crs.as_deref(),
         a.truth_crs.as_deref(),
     );
-    let dopts = ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs);
-    let (detections, dn, import) = match (&a.detections, &import_req) {
-        (Some(d), _) => {
-            let (items, notes) = read_items(d, dopts)?;
-            (items, notes, None)
-        }
-        (None, Some(req)) => {
-            let imported = import_detections(req)?;
-            files.extend(imported.inputs.iter().cloned());
-            let features = detection_features(&imported);
-            let (items, notes) = items_in_crs(
-                &features,
-                imported.crs.clone(),
-                imported.crs_note.clone(),
-                &req.images,
-                dopts,
-            )?;
-            if !quiet {
-                eprintln!("{}", imported.stats.sentence());
-            }
-            (items, notes, Some(imported.stats))
-        }
-        (None, None) => bail!("give --detections FILE, or --yolo / --coco with --images"),
-    };
+    // Zones and truth are read on a thread of their own while the detections are read
+    // here; errors, notes and files keep the order detections, zones, truth.
+    let (read_dets, others) = std::thread::scope(|scope| {
+        let others = scope.spawn(|| read_zones_and_truth(a, &grid, zcrs, tcrs));
+        let dopts = ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs);
+        let read_dets = (|| -> anyhow::Result<_> {
+            let (detections, dn, import) = match (&a.detections, &import_req) {
+                (Some(d), _) => {
+                    let (items, notes) = read_items(d, dopts)?;
+                    (items, notes, None)
+                }
+                (None, Some(req)) => {
+                    let imported = import_detections(req)?;
+                    files.extend(imported.inputs.iter().cloned());
+                    let features = detection_features(&imported);
+                    let (items, notes) = items_in_crs(
+                        &features,
+                        imported.crs.clone(),
+                        imported.crs_note.clone(),
+                        &req.images,
+                        dopts,
+                    )?;
+                    if !quiet {
+                        eprintln!("{}", imported.stats.sentence());
+                    }
+                    (items, notes, Some(imported.stats))
+                }
+                (None, None) => bail!("give --detections FILE, or --yolo / --coco with --images"),
+            };
+            Ok((detections, dn, import))
+        })();
+        let others = others
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (read_dets, others)
+    });
+    let (detections, dn, import) = read_dets?;
     let mut warnings = dn.warnings;
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
+    let (zones, truth) = others?;
+    for part in [Some(zones.0), truth.0].into_iter().flatten() {
+        files.extend(part.files);
+        warnings.extend(part.warnings);
+        if let Some(note) = part.crs_note {
+            crs_notes.push(note);
+        }
+    }
+    let (zones, truth) = (zones.1, truth.1);
+    if let Some(o) = &a.ortho {
+        files.push(("ortho".into(), o.clone()));
+    }
+    let backdrop = backdrop(a.ortho.as_deref(), &grid, &srs, &mut warnings)?;
+    Ok(Inputs {
+        grid,
+        bands,
+        model,
+        detections,
+        zones,
+        truth,
+        warnings,
+        files,
+        crs_notes,
+        import,
+        backdrop,
+        staged: std::cell::RefCell::new(staged),
+    })
+}
+
+/// What reading a vector input adds to the report's inputs: its files, warnings and
+/// CRS note.
+#[derive(Default)]
+struct InputNotes {
+    files: Vec<(String, PathBuf)>,
+    warnings: Vec<String>,
+    crs_note: Option<(String, String)>,
+}
+
+/// The zones (--zones, or --grid squares) and --truth, in the raster's CRS, with what
+/// reading each adds.
+type ZonesAndTruth = (
+    (InputNotes, Vec<Zone>),
+    (Option<InputNotes>, Option<Vec<Item>>),
+);
+
+/// Reads --zones (or makes the --grid squares) and --truth in the CRS of `grid`.
+fn read_zones_and_truth(
+    a: &Args,
+    grid: &Grid,
+    zcrs: Option<&str>,
+    tcrs: Option<&str>,
+) -> anyhow::Result<ZonesAndTruth> {
+    let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
+    let vector_crs = a.vector_crs.as_deref();
+    let mut zone_notes = InputNotes::default();
+    let mut truth_notes = None;
     let zones = match &a.zones {
         Some(z) => {
-            files.extend(source_files("zones", z));
             let (zones, zn) =
                 read_zones(z, ReadOptions::new(&srs, "--zones-crs", zcrs, vector_crs))?;
-            warnings.extend(zn.warnings);
-            crs_notes.push(("zones".into(), zn.crs));
+            zone_notes = InputNotes {
+                files: source_files("zones", z),
+                warnings: zn.warnings,
+                crs_note: Some(("zones".into(), zn.crs)),
+            };
             if zones.is_empty() {
                 bail!(
                     "{}: no usable zone polygon; give Polygon features, or use --grid 10m",
@@ -487,33 +558,22 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     };
     let truth = match &a.truth {
         Some(t) => {
-            files.extend(source_files("truth", t));
             let (items, tn) =
                 read_items(t, ReadOptions::new(&srs, "--truth-crs", tcrs, vector_crs))?;
-            warnings.extend(tn.warnings.into_iter().filter(|w| !w.contains("score")));
-            crs_notes.push(("truth".into(), tn.crs));
+            truth_notes = Some(InputNotes {
+                files: source_files("truth", t),
+                warnings: tn
+                    .warnings
+                    .into_iter()
+                    .filter(|w| !w.contains("score"))
+                    .collect(),
+                crs_note: Some(("truth".into(), tn.crs)),
+            });
             Some(items)
         }
         None => None,
     };
-    if let Some(o) = &a.ortho {
-        files.push(("ortho".into(), o.clone()));
-    }
-    let backdrop = backdrop(a.ortho.as_deref(), &grid, &srs, &mut warnings)?;
-    Ok(Inputs {
-        grid,
-        bands,
-        model,
-        detections,
-        zones,
-        truth,
-        warnings,
-        files,
-        crs_notes,
-        import,
-        backdrop,
-        staged: std::cell::RefCell::new(staged),
-    })
+    Ok(((zone_notes, zones), (truth_notes, truth)))
 }
 
 /// The files a vector input reads (a Shapefile's sidecars too), with their roles.
