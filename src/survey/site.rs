@@ -6,6 +6,7 @@ use crate::field::form::log_hv_ratio;
 use std::collections::BTreeMap;
 
 use ndarray::ArrayView2;
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::geometry::grid::Grid;
@@ -446,15 +447,25 @@ pub fn analyse(
             d.zones.push(zones[z].id.clone());
         }
     }
+    // Zones are independent: computed in parallel, then taken in their order (so the
+    // first zone that fails gives the error, as one after the other would).
+    let computed: Vec<Option<Result<ZoneResult, SiteError>>> = zones
+        .par_iter()
+        .zip(&per_zone)
+        .map(|(z, members)| {
+            overlaps_data(layers, z).then(|| {
+                let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
+                zone_result(layers, z, &ds, params)
+            })
+        })
+        .collect();
     let mut results = Vec::with_capacity(zones.len());
     let mut outside = Vec::new();
-    for (z, members) in zones.iter().zip(&per_zone) {
-        if !overlaps_data(layers, z) {
-            outside.push(z.name.clone());
-            continue;
+    for (z, r) in zones.iter().zip(computed) {
+        match r {
+            None => outside.push(z.name.clone()),
+            Some(r) => results.push(r?),
         }
-        let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
-        results.push(zone_result(layers, z, &ds, params)?);
     }
     let imaged = |r: &ZoneResult| r.layers.detectability.summary.is_some();
     if !zones.is_empty() && !results.iter().any(imaged) {
