@@ -244,7 +244,7 @@ fn write_rest(
         named.map_or_else(|| "survey site".into(), site_name)
     });
     let reference = layers.classes[layers.reference].class.name.clone();
-    let summary = json!({
+    let summary_doc = json!({
         "tool": "clearsight",
         "version": env!("CARGO_PKG_VERSION"),
         "generated": generated,
@@ -369,17 +369,17 @@ fn write_rest(
         )?;
     }
     // Staged before the GeoPackage is waited for, recorded after it as before.
-    let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
-    let summary = stage(&out("summary.json"), &summary)?;
+    let summary_text = (serde_json::to_string_pretty(&summary_doc)? + "\n").into_bytes();
+    let summary = stage(&out("summary.json"), &summary_text)?;
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
-    let html = clearsight::text::visible(&html);
-    let report = stage(&out("report.html"), html.as_bytes())?;
+    let shown = clearsight::text::visible(&html);
+    let report = stage(&out("report.html"), shown.as_bytes())?;
     let pdf = match a.pdf {
         true => {
             let target = out("report.pdf");
             let chromium = clearsight::io::pdf::find_chromium(&target)?;
             let pending = clearsight::io::atomic::PendingFile::new(&target)?;
-            clearsight::io::pdf::print_pdf(&chromium, html.as_bytes(), pending.path(), &target)?;
+            clearsight::io::pdf::print_pdf(&chromium, shown.as_bytes(), pending.path(), &target)?;
             Some(pending)
         }
         false => None,
@@ -400,7 +400,11 @@ fn write_rest(
             },
         );
     }
-    bundle.commit_signed(Some(&a.signing))
+    let committed = bundle.commit_signed(Some(&a.signing));
+    // Trees and texts the size of the inputs: freeing them costs a fifth of a second
+    // at 10⁵ detections, which the end of the process does for nothing.
+    super::super::free_at_exit((summary_doc, summary_text, page, html, shown, meta, map));
+    committed
 }
 
 fn manifest_parameters(a: &Args, params: &SiteParams) -> Value {
