@@ -2,6 +2,7 @@
 //! as properties. Geometry is passed through a projection closure so the same builders
 //! write RFC 7946 WGS84 or the raster's CRS.
 
+use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
 use crate::error::Result;
@@ -20,23 +21,50 @@ pub fn obj(v: Value) -> Map<String, Value> {
     }
 }
 
-/// A footprint as GeoJSON geometry.
-pub fn footprint_geometry(f: &Footprint, project: Project) -> Result<Value> {
-    Ok(match *f {
-        Footprint::Point { x, y } => point(project(&[(x, y)])?[0]),
+/// Footprints as GeoJSON geometry, every vertex through one call of `project` (one
+/// coordinate transformation for all of them, not one per footprint).
+pub fn footprint_geometries<'f>(
+    footprints: impl Iterator<Item = &'f Footprint> + Clone,
+    project: Project,
+) -> Result<Vec<Value>> {
+    let pts: Vec<(f64, f64)> = footprints.clone().flat_map(vertices).collect();
+    let projected = project(&pts)?;
+    let mut at = 0;
+    Ok(footprints
+        .map(|f| {
+            let n = vertices(f).len();
+            let g = geometry_of(f, &projected[at..at + n]);
+            at += n;
+            g
+        })
+        .collect())
+}
+
+/// A footprint's vertices: its point, or its box's ring (closed, anticlockwise).
+fn vertices(f: &Footprint) -> Vec<(f64, f64)> {
+    match *f {
+        Footprint::Point { x, y } => vec![(x, y)],
         Footprint::Box {
             xmin,
             ymin,
             xmax,
             ymax,
-        } => polygon(&[project(&[
+        } => vec![
             (xmin, ymin),
             (xmax, ymin),
             (xmax, ymax),
             (xmin, ymax),
             (xmin, ymin),
-        ])?]),
-    })
+        ],
+    }
+}
+
+/// The geometry of `f` from its [`vertices`], projected.
+fn geometry_of(f: &Footprint, projected: &[(f64, f64)]) -> Value {
+    match f {
+        Footprint::Point { .. } => point(projected[0]),
+        Footprint::Box { .. } => polygon(&[projected.to_vec()]),
+    }
 }
 
 /// Zone features in priority order; `zones` gives the geometry by id.
@@ -48,10 +76,17 @@ pub fn zone_features(
     zones: &[Zone],
     project: Project,
 ) -> Result<Vec<Value>> {
-    zone_pairs(results, zones)
-        .into_iter()
-        .map(|(r, z)| Ok(feature(zone_geometry(z, project)?, zone_properties(r))))
-        .collect()
+    let pairs = zone_pairs(results, zones);
+    let geometries = pairs
+        .iter()
+        .map(|(_, z)| zone_geometry(z, project))
+        .collect::<Result<Vec<Value>>>()?;
+    // The properties in parallel; the features keep their order.
+    Ok(pairs
+        .par_iter()
+        .zip(geometries)
+        .map(|((r, _), g)| feature(g, zone_properties(r)))
+        .collect())
 }
 
 /// Each result with its zone (the first of that id), in the results' order; a result
@@ -154,24 +189,75 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
 pub fn detection_features(
     dets: &[DetectionResult],
     project: Project,
-    extra: &dyn Fn(usize) -> Map<String, Value>,
+    extra: &(dyn Fn(usize) -> Map<String, Value> + Sync),
 ) -> Result<Vec<Value>> {
-    let mut out = Vec::with_capacity(dets.len());
-    for (i, d) in dets.iter().enumerate() {
-        let mut p = obj(json!({
-            "id": d.item.id,
-            "class": d.item.class,
-            "score": d.item.score,
-            "status": d.status,
-            "class_used": d.class_used,
-            "class_known": d.class_known,
-            "detectability_centre": d.detectability_centre,
-            "detectability_box": d.detectability_box,
-            "calibrated_detectability": d.calibrated_detectability,
-            "zones": d.zones,
-        }));
-        p.extend(extra(i));
-        out.push(feature(footprint_geometry(&d.item.footprint, project)?, p));
+    let geometries = footprint_geometries(dets.iter().map(|d| &d.item.footprint), project)?;
+    // The properties, the bulk of the work, in parallel; the features keep their order.
+    Ok(dets
+        .par_iter()
+        .zip(geometries)
+        .enumerate()
+        .map(|(i, (d, g))| {
+            let mut p = obj(json!({
+                "id": d.item.id,
+                "class": d.item.class,
+                "score": d.item.score,
+                "status": d.status,
+                "class_used": d.class_used,
+                "class_known": d.class_known,
+                "detectability_centre": d.detectability_centre,
+                "detectability_box": d.detectability_box,
+                "calibrated_detectability": d.calibrated_detectability,
+                "zones": d.zones,
+            }));
+            p.extend(extra(i));
+            feature(g, p)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// One transformation for all footprints, each geometry from its own vertices, in
+    /// order: a box as its closed ring, a point as itself.
+    #[test]
+    fn footprints_are_projected_in_one_call_each_from_its_own_vertices() {
+        let fps = [
+            Footprint::Point { x: 1.0, y: 2.0 },
+            Footprint::Box {
+                xmin: 10.0,
+                ymin: 20.0,
+                xmax: 11.0,
+                ymax: 22.0,
+            },
+            Footprint::Point { x: -3.0, y: 4.5 },
+        ];
+        let calls = Cell::new(0);
+        let shift = |pts: &[(f64, f64)]| -> Result<Vec<(f64, f64)>> {
+            calls.set(calls.get() + 1);
+            Ok(pts.iter().map(|&(x, y)| (x + 100.0, 2.0 * y)).collect())
+        };
+        let got = footprint_geometries(fps.iter(), &shift).unwrap();
+        assert_eq!(calls.get(), 1);
+        assert_eq!(got.len(), 3);
+        assert_eq!(
+            got[0],
+            json!({"type": "Point", "coordinates": [101.0, 4.0]})
+        );
+        assert_eq!(
+            got[1]["coordinates"],
+            json!([[
+                [110.0, 40.0],
+                [111.0, 40.0],
+                [111.0, 44.0],
+                [110.0, 44.0],
+                [110.0, 40.0]
+            ]])
+        );
+        assert_eq!(got[1]["type"], "Polygon");
+        assert_eq!(got[2], json!({"type": "Point", "coordinates": [97.0, 9.0]}));
     }
-    Ok(out)
 }

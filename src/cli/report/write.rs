@@ -7,13 +7,13 @@ use std::sync::OnceLock;
 use anyhow::Context;
 use askama::Template;
 use clearsight::geometry::grid::Grid;
-use clearsight::geometry::items::{Footprint, Zone};
+use clearsight::geometry::items::Zone;
 use clearsight::io::atomic::{stage, PendingFile};
 use clearsight::io::gpkg::{CoverageLayer, GeoPackage, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
-    detection_features, footprint_geometry, obj, zone_features, zone_geometry, zone_pairs,
+    detection_features, footprint_geometries, obj, zone_features, zone_geometry, zone_pairs,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::survey::field_qa::QaResult;
@@ -138,14 +138,12 @@ fn geometry_sets(
         .into_iter()
         .map(|(_, z)| zone_geometry(z, project))
         .collect::<clearsight::error::Result<_>>()?;
-    let footprints = |items: &mut dyn Iterator<Item = &Footprint>| {
-        items
-            .map(|f| footprint_geometry(f, project))
-            .collect::<clearsight::error::Result<Vec<Value>>>()
-    };
-    let det_geoms = footprints(&mut analysis.detections.iter().map(|d| &d.item.footprint))?;
+    let det_geoms = footprint_geometries(
+        analysis.detections.iter().map(|d| &d.item.footprint),
+        project,
+    )?;
     let truth_geoms = match qa {
-        Some(q) => footprints(&mut q.truth.iter().map(|t| &t.item.footprint))?,
+        Some(q) => footprint_geometries(q.truth.iter().map(|t| &t.item.footprint), project)?,
         None => vec![],
     };
     Ok((zone_geoms, det_geoms, truth_geoms))
@@ -438,25 +436,25 @@ fn truth_features(
     q: &QaResult,
     project: clearsight::report::geojson::Project,
 ) -> anyhow::Result<Vec<Value>> {
-    let mut out = Vec::with_capacity(q.truth.len());
-    for t in &q.truth {
-        let props = json!({
-            "id": t.item.id,
-            "status": t.status,
-            "class": t.item.class,
-            "class_used": t.class_used,
-            "class_known": t.class_known,
-            "predicted_detectability": t.predicted,
-            "fcover_pct": t.fcover_pct,
-            "hv_m": t.hv_m,
-            "hv_around_m": t.hv_around_m,
-            "found": t.found,
-            "detection": t.detection,
-        });
-        out.push(clearsight::io::vector::feature(
-            footprint_geometry(&t.item.footprint, project)?,
-            obj(props),
-        ));
-    }
-    Ok(out)
+    let geometries = footprint_geometries(q.truth.iter().map(|t| &t.item.footprint), project)?;
+    Ok(q.truth
+        .iter()
+        .zip(geometries)
+        .map(|(t, g)| {
+            let props = json!({
+                "id": t.item.id,
+                "status": t.status,
+                "class": t.item.class,
+                "class_used": t.class_used,
+                "class_known": t.class_known,
+                "predicted_detectability": t.predicted,
+                "fcover_pct": t.fcover_pct,
+                "hv_m": t.hv_m,
+                "hv_around_m": t.hv_around_m,
+                "found": t.found,
+                "detection": t.detection,
+            });
+            clearsight::io::vector::feature(g, obj(props))
+        })
+        .collect())
 }
