@@ -222,8 +222,8 @@ fn column(ds: &Dataset, sql: &str) -> Vec<String> {
 fn the_spatial_index_finds_what_a_full_scan_finds_and_follows_edits() {
     let tmp = tempfile::tempdir().unwrap();
     let s = small_site(tmp.path(), 5, 16, "0.0125");
-    // 3000 detections, enough for a tree of three levels (51 cells a node), in the
-    // raster's CRS.
+    // 3000 detections (a quarter of them boxes), enough for a tree of three levels
+    // (51 cells a node), in the raster's CRS.
     let dsm = Dataset::open(s.join("dsm.tif")).unwrap();
     let gt = dsm.geo_transform().unwrap();
     let (w, h) = dsm.raster_size();
@@ -235,11 +235,17 @@ fn the_spatial_index_finds_what_a_full_scan_finds_and_follows_edits() {
             // A low-discrepancy scatter (golden-ratio steps), with some points stacked.
             let u = ((i / 3) as f64 * 0.618_033_988_75).fract();
             let v = ((i / 3) as f64 * 0.754_877_666_25).fract();
+            let (x, y) = (x0 + u * (x1 - x0) * 0.99, y0 + v * (y1 - y0) * 0.99);
+            // Every fourth a box, whose corners test both roundings of the index.
+            let geometry = match i % 4 {
+                0 => serde_json::json!({"type": "Polygon", "coordinates": [[
+                    [x, y], [x + 0.07, y], [x + 0.07, y + 0.05], [x, y + 0.05], [x, y]]]}),
+                _ => serde_json::json!({"type": "Point", "coordinates": [x, y]}),
+            };
             serde_json::json!({
                 "type": "Feature",
                 "properties": {"id": format!("D{i}"), "class": "PMN-2", "score": 0.9},
-                "geometry": {"type": "Point",
-                             "coordinates": [x0 + u * (x1 - x0), y0 + v * (y1 - y0)]},
+                "geometry": geometry,
             })
         })
         .collect();
@@ -312,26 +318,40 @@ fn the_spatial_index_finds_what_a_full_scan_finds_and_follows_edits() {
         ["0002"],
         "3000 entries: root, one level of nodes, leaves"
     );
+    // Each entry's box holds its feature's envelope (rounded outwards, never inwards).
+    for name in ["zones", "detections", "truth"] {
+        let outside = column(
+            &ds,
+            &format!(
+                "SELECT count(*) FROM \"{name}\" d JOIN \"rtree_{name}_geom\" r ON r.id = d.fid \
+                 WHERE r.minx > ST_MinX(d.geom) OR r.maxx < ST_MaxX(d.geom) \
+                 OR r.miny > ST_MinY(d.geom) OR r.maxy < ST_MaxY(d.geom)"
+            ),
+        );
+        assert_eq!(outside, ["0"], "{name}");
+    }
 
     // GDAL's spatial filter (the R-tree, then each envelope) against a full scan.
     let mut layer = ds.layer_by_name("detections").unwrap();
-    let points: Vec<(u64, f64, f64)> = layer
+    let boxes: Vec<(u64, gdal::vector::Envelope)> = layer
         .features()
-        .map(|f| {
-            let e = f.geometry().unwrap().envelope();
-            (f.fid().unwrap(), e.MinX, e.MinY)
-        })
+        .map(|f| (f.fid().unwrap(), f.geometry().unwrap().envelope()))
         .collect();
-    assert_eq!(points.len(), n);
+    assert_eq!(boxes.len(), n);
+    assert_eq!(
+        boxes.iter().filter(|(_, e)| e.MaxX > e.MinX).count(),
+        n / 4,
+        "a quarter are boxes"
+    );
     for k in 0..12 {
         let (a, b) = ((k as f64 * 0.37).fract(), (k as f64 * 0.53).fract());
         let (qx0, qy0) = (x0 + a * (x1 - x0) * 0.8, y0 + b * (y1 - y0) * 0.8);
         let side = (x1 - x0) * (0.02 + 0.03 * k as f64);
         let q = [qx0, qy0, qx0 + side, qy0 + side];
-        let mut want: Vec<u64> = points
+        let mut want: Vec<u64> = boxes
             .iter()
-            .filter(|&&(_, x, y)| q[0] <= x && x <= q[2] && q[1] <= y && y <= q[3])
-            .map(|p| p.0)
+            .filter(|(_, e)| e.MinX <= q[2] && e.MaxX >= q[0] && e.MinY <= q[3] && e.MaxY >= q[1])
+            .map(|b| b.0)
             .collect();
         layer.set_spatial_filter_rect(q[0], q[1], q[2], q[3]);
         let mut got: Vec<u64> = layer.features().map(|f| f.fid().unwrap()).collect();

@@ -331,6 +331,7 @@ mod tests {
         assert_eq!(&b[..4], &[0, 2, 0, 1]);
         assert_eq!(&b[4..12], &[0, 0, 0, 0, 0, 0, 1, 2]);
         assert_eq!(&b[12..16], &1.0f32.to_be_bytes());
+        assert_eq!(&b[16..20], &2.0f32.to_be_bytes());
         assert_eq!(&b[20..24], &(-3.0f32).to_be_bytes());
         assert_eq!(&b[24..28], &4.5f32.to_be_bytes());
         assert!(b[28..].iter().all(|&x| x == 0));
