@@ -402,15 +402,14 @@ impl SpatialIndex {
              scope TEXT NOT NULL, CONSTRAINT ge_tce UNIQUE (table_name, column_name, \
              extension_name))",
         )?;
-        drop(ds.execute_sql(
-            format!(
+        exec(
+            ds,
+            &format!(
                 "SELECT gpkgAddSpatialIndex({}, {})",
                 sql_text(table),
                 sql_text(GEOMETRY_COLUMN)
             ),
-            None,
-            Dialect::DEFAULT,
-        )?);
+        )?;
         let insert_trigger = query_text(
             ds,
             &format!(
@@ -458,7 +457,7 @@ impl SpatialIndex {
             }
             let nodes = tree.nodes.iter().map(|n| {
                 let blob = sqlite_rtree::node_blob(n, tree.depth, node_bytes);
-                format!("({}, X'{}')", n.number, hex(&blob))
+                format!("({}, X'{}')", n.number, crate::io::provenance::hex(&blob))
             });
             insert_rows(ds, &shadow("node"), "nodeno, data", nodes, 100)?;
             let parents = tree
@@ -541,16 +540,6 @@ fn sql_text(s: &str) -> String {
 /// An SQL identifier, quoted.
 fn sql_name(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\""))
-}
-
-/// Bytes as hexadecimal digits, for an SQL blob literal.
-fn hex(bytes: &[u8]) -> String {
-    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
-    let mut out = Vec::with_capacity(2 * bytes.len());
-    for &b in bytes {
-        out.extend_from_slice(&[DIGITS[usize::from(b >> 4)], DIGITS[usize::from(b & 15)]]);
-    }
-    String::from_utf8(out).expect("hexadecimal digits are ASCII")
 }
 
 /// A GeoJSON Point, Polygon or MultiPolygon as little-endian WKB (ISO 19125: a byte
