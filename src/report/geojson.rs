@@ -77,16 +77,34 @@ pub fn zone_features(
     project: Project,
 ) -> Result<Vec<Value>> {
     let pairs = zone_pairs(results, zones);
-    let geometries = pairs
-        .iter()
-        .map(|(_, z)| zone_geometry(z, project))
-        .collect::<Result<Vec<Value>>>()?;
+    let geometries = pair_geometries(&pairs, project)?;
     // The properties in parallel; the features keep their order.
     Ok(pairs
         .par_iter()
         .zip(geometries)
         .map(|((r, _), g)| feature(g, zone_properties(r)))
         .collect())
+}
+
+/// The geometry of each of [`zone_features`], in its order, each vertex through
+/// `project`.
+///
+/// # Errors
+/// When `project` fails.
+pub fn zone_geometries(
+    results: &[ZoneResult],
+    zones: &[Zone],
+    project: Project,
+) -> Result<Vec<Value>> {
+    pair_geometries(&zone_pairs(results, zones), project)
+}
+
+/// Each pair's zone geometry, each vertex through `project`.
+fn pair_geometries(pairs: &[(&ZoneResult, &Zone)], project: Project) -> Result<Vec<Value>> {
+    pairs
+        .iter()
+        .map(|(_, z)| zone_geometry(z, project))
+        .collect()
 }
 
 /// Each result with its zone (the first of that id), in the results' order; a result

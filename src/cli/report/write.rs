@@ -13,7 +13,7 @@ use clearsight::io::gpkg::{CoverageLayer, GeoPackage, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
-    detection_features, footprint_geometries, obj, zone_features, zone_geometry, zone_pairs,
+    detection_features, footprint_geometries, obj, zone_features, zone_geometries,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::survey::field_qa::QaResult;
@@ -134,10 +134,7 @@ fn geometry_sets(
     (analysis, zones, qa): Figures,
     project: clearsight::report::geojson::Project,
 ) -> anyhow::Result<(Vec<Value>, Vec<Value>, Vec<Value>)> {
-    let zone_geoms = zone_pairs(&analysis.zones, zones)
-        .into_iter()
-        .map(|(_, z)| zone_geometry(z, project))
-        .collect::<clearsight::error::Result<_>>()?;
+    let zone_geoms = zone_geometries(&analysis.zones, zones, project)?;
     let det_geoms = footprint_geometries(
         analysis.detections.iter().map(|d| &d.item.footprint),
         project,
