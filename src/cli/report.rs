@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{grid_zones, Item, Zone};
+use clearsight::import::ImportStats;
 use clearsight::io::atomic::PendingFile;
-use clearsight::io::detector_output::{detection_features, import_detections};
-use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadOptions};
+use clearsight::io::detector_output::{detection_features, import_detections, ImportRequest};
+use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadNotes, ReadOptions};
 use clearsight::io::ogr::Source;
 use clearsight::io::ortho::check_crs;
 use clearsight::io::raster::{open_raster, read_all_bands, BandData};
@@ -438,32 +439,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let (read_dets, others) = std::thread::scope(|scope| {
         let others = scope.spawn(|| read_zones_and_truth(a, &grid, zcrs, tcrs));
         let dopts = ReadOptions::new(&srs, "--detections-crs", dcrs, vector_crs);
-        let read_dets = (|| -> anyhow::Result<_> {
-            let (detections, dn, import) = match (&a.detections, &import_req) {
-                (Some(d), _) => {
-                    let (items, notes) = read_items(d, dopts)?;
-                    (items, notes, None)
-                }
-                (None, Some(req)) => {
-                    let imported = import_detections(req)?;
-                    files.extend(imported.inputs.iter().cloned());
-                    let features = detection_features(&imported);
-                    let (items, notes) = items_in_crs(
-                        &features,
-                        imported.crs.clone(),
-                        imported.crs_note.clone(),
-                        &req.images,
-                        dopts,
-                    )?;
-                    if !quiet {
-                        eprintln!("{}", imported.stats.sentence());
-                    }
-                    (items, notes, Some(imported.stats))
-                }
-                (None, None) => bail!("give --detections FILE, or --yolo / --coco with --images"),
-            };
-            Ok((detections, dn, import))
-        })();
+        let read_dets = read_detections(a, import_req.as_ref(), dopts, &mut files, quiet);
         let others = others
             .join()
             .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -499,6 +475,40 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         backdrop,
         staged: std::cell::RefCell::new(staged),
     })
+}
+
+/// The detections: --detections, or the --yolo / --coco boxes imported (whose files
+/// join `files`), in the raster's CRS, with the import's statistics.
+fn read_detections(
+    a: &Args,
+    import_req: Option<&ImportRequest>,
+    dopts: ReadOptions,
+    files: &mut Vec<(String, PathBuf)>,
+    quiet: bool,
+) -> anyhow::Result<(Vec<Item>, ReadNotes, Option<ImportStats>)> {
+    match (&a.detections, import_req) {
+        (Some(d), _) => {
+            let (items, notes) = read_items(d, dopts)?;
+            Ok((items, notes, None))
+        }
+        (None, Some(req)) => {
+            let imported = import_detections(req)?;
+            files.extend(imported.inputs.iter().cloned());
+            let features = detection_features(&imported);
+            let (items, notes) = items_in_crs(
+                &features,
+                imported.crs.clone(),
+                imported.crs_note.clone(),
+                &req.images,
+                dopts,
+            )?;
+            if !quiet {
+                eprintln!("{}", imported.stats.sentence());
+            }
+            Ok((items, notes, Some(imported.stats)))
+        }
+        (None, None) => bail!("give --detections FILE, or --yolo / --coco with --images"),
+    }
 }
 
 /// What reading a vector input adds to the report's inputs: its files, warnings and

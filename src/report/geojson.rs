@@ -110,10 +110,7 @@ fn pair_geometries(pairs: &[(&ZoneResult, &Zone)], project: Project) -> Result<V
 /// Each result with its zone (the first of that id), in the results' order; a result
 /// whose zone is not among `zones` is left out. [`zone_features`] has one feature per
 /// pair.
-pub fn zone_pairs<'a>(
-    results: &'a [ZoneResult],
-    zones: &'a [Zone],
-) -> Vec<(&'a ZoneResult, &'a Zone)> {
+fn zone_pairs<'a>(results: &'a [ZoneResult], zones: &'a [Zone]) -> Vec<(&'a ZoneResult, &'a Zone)> {
     // By id in a map: a linear search per result is quadratic in the zones (10⁴ zones
     // made it a seventh of a report's time).
     let by_id: std::collections::HashMap<&str, &Zone> =

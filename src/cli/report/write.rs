@@ -350,17 +350,16 @@ fn write_rest(
     for f in inp.staged.borrow_mut().drain(..) {
         bundle.output("detectability", f)?;
     }
-    let crs = crs_member;
     bundle.output(
         "zones",
-        stage_feature_collection(&out("zones.geojson"), zone_feats, crs)?,
+        stage_feature_collection(&out("zones.geojson"), zone_feats, crs_member)?,
     )?;
-    let dets = stage_feature_collection(&out("detections.geojson"), det_feats, crs)?;
+    let dets = stage_feature_collection(&out("detections.geojson"), det_feats, crs_member)?;
     bundle.output("detections", dets)?;
     if let Some(t) = &truth_feats {
         bundle.output(
             "truth",
-            stage_feature_collection(&out("truth.geojson"), t, crs)?,
+            stage_feature_collection(&out("truth.geojson"), t, crs_member)?,
         )?;
     }
     // Staged before the GeoPackage is waited for, recorded after it as before.
