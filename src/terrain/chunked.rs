@@ -35,8 +35,8 @@ impl RowsByChunk {
     /// Empty, with room for `cap` rows of `width` columns (reusing `self`'s allocations).
     pub fn reset(&mut self, cap: usize, width: usize) {
         let n = width.div_ceil(CHUNK) * cap * CHUNK;
-        self.values.resize(n, 0.0);
-        self.nodata.resize(n, 0.0);
+        super::pages::resize(&mut self.values, n, 0.0);
+        super::pages::resize(&mut self.nodata, n, 0.0);
         self.dirty.clear();
         self.dirty.resize(cap, false);
         (self.rows, self.cap, self.width) = (0, cap, width);

@@ -678,7 +678,8 @@ pub fn vertical(
     let oy = ones_response(g, rows.0, rows.1, height);
     let dirty = idx.iter().any(|&i| h.dirty[i]);
     let zeros = [0.0f32; CHUNK];
-    let mut veg = Array2::from_elem((th, tw), f32::NAN);
+    let mut veg = Array2::from_shape_vec((th, tw), super::pages::filled(th * tw, f32::NAN))
+        .expect("th × tw values");
     veg.axis_chunks_iter_mut(Axis(1), CHUNK)
         .into_par_iter()
         .enumerate()

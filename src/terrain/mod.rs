@@ -9,6 +9,7 @@ pub mod cells;
 pub mod chunked;
 pub mod fast_gaussian;
 pub mod gaussian;
+pub mod pages;
 pub mod pipeline;
 pub mod prefetch;
 pub mod reference;

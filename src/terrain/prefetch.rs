@@ -114,7 +114,7 @@ fn read_all(
                 None => Ok(Vec::new()),
                 Some(&end) => {
                     let part = (cuts[k], end);
-                    buf.resize((rows.1 - rows.0) * (part.1 - part.0), 0.0);
+                    super::pages::resize(&mut buf, (rows.1 - rows.0) * (part.1 - part.0), 0.0);
                     time(Stage::Decode, || {
                         reader.read_window_into(rows, part, &mut buf)
                     })

@@ -77,7 +77,9 @@ impl StripRows {
     /// An empty strip in `buffers`, with room for `max_rows` rows.
     fn new(mut b: Buffers, span: (usize, usize), cols: (usize, usize), max_rows: usize) -> Self {
         b.dsm.clear();
-        b.dsm.reserve_exact(max_rows * (span.1 - span.0));
+        if b.dsm.capacity() < max_rows * (span.1 - span.0) {
+            b.dsm = super::pages::with_capacity(max_rows * (span.1 - span.0));
+        }
         b.h.reset(max_rows, cols.1 - cols.0);
         StripRows {
             lo: 0,
