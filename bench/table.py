@@ -33,7 +33,9 @@ checks = []
 
 
 def check(name, value, ok, fmt="{:.2f}"):
-    checks.append(f"| {name} | {fmt.format(value)} | {'PASS' if ok else 'FAIL'} |")
+    """A table row; `ok` None for a figure without a target."""
+    verdict = "—" if ok is None else "PASS" if ok else "FAIL"
+    checks.append(f"| {name} | {fmt.format(value)} | {verdict} |")
 
 
 r = wall("peer4k") / wall("cs4k")
@@ -44,6 +46,11 @@ r = wall("cs4k_sigma100") / wall("cs4k")
 check("σ = 100 px ÷ σ = 50 px (≤ 1.2×)", r, r <= 1.2)
 r = wall("cs8k") / wall("cs4k")
 check("8000² ÷ 4000² (3.5×–4.5×)", r, 3.5 <= r <= 4.5)
+if "cs_start" in med:
+    # The same growth without what every run pays whatever its size (a 400² run).
+    s = wall("cs_start")
+    r = (wall("cs8k") - s) / (wall("cs4k") - s)
+    check("8000² ÷ 4000², each less a 400² run (3.5×–4.5×)", r, 3.5 <= r <= 4.5)
 if "cs16k" in med:
     check("peak RSS 16000², MB (≤ 256)", rss("cs16k"), rss("cs16k") <= 256, "{:.0f}")
     r = rss("cs16k") / rss("cs4k")
@@ -81,6 +88,10 @@ def stages(case):
 if "rcs4k" in med:
     r = wall("rcs4k") / wall("rfloor4k")
     check("realistic 4000²: clearsight ÷ parallel read floor (≤ 1.3×)", r, r <= 1.3)
+    if "cs_start" in med and "floor_start" in med:
+        # Informative: the same ratio without each program's fixed start (a 400² run).
+        r = (wall("rcs4k") - wall("cs_start")) / (wall("rfloor4k") - wall("floor_start"))
+        check("realistic 4000², each less a 400² run: clearsight ÷ parallel read floor", r, None)
     st = stages("rcs4k")
     if "decode" in st:
         beyond = (cpu("rcs4k") - st["decode"][0]) * 1e9 / PX_4K
@@ -94,7 +105,7 @@ if "rcs1ha" in med:
     check("1 ha at 0.25 cm (40000², realistic), wall s (≤ 60)", wall("rcs1ha"), wall("rcs1ha") <= 60)
     check("1 ha at 0.25 cm, peak RSS MB (≤ 256)", rss("rcs1ha"), rss("rcs1ha") <= 256, "{:.0f}")
     r = wall("rcs1ha") / (10 * wall("rfloor_tiles"))
-    check("1 ha ÷ its parallel read floor (ten tiles decoded ten times)", r, True)
+    check("1 ha ÷ its parallel read floor (ten tiles decoded ten times)", r, None)
 
 stage_lines = []
 for case, px, label in [("rcs4k", PX_4K, "realistic 4000²"), ("rcs1ha", PX_1HA, "1 ha, 40000²")]:
