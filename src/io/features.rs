@@ -238,18 +238,19 @@ fn items_from_features(
     let proj = Reprojector::new(&crs, opts.target)?;
     let mut items = Vec::with_capacity(features.len());
     let mut no_score = 0;
+    let no_props = Map::new();
     for (i, f) in features.iter().enumerate() {
         let n = i + 1;
-        let props = f.properties.clone().unwrap_or_default();
-        let id = feature_id(f, &props).unwrap_or_else(|| n.to_string());
+        let props = f.properties.as_ref().unwrap_or(&no_props);
+        let id = feature_id(f, props).unwrap_or_else(|| n.to_string());
         let at = |what: &str| format!("feature {n} (id {}): {what}", short(&id));
         let geom = f
             .geometry
             .as_ref()
             .ok_or_else(|| verr(path, at("has no geometry; give a Point or a Polygon box")))?;
         let footprint = footprint(path, geom, &proj, check_wgs, &at)?;
-        let class = text_prop(&props, &["class", "label", "class_name", "name"]);
-        let score = match number_prop(&props, &["score", "confidence", "conf"]) {
+        let class = text_prop(props, &["class", "label", "class_name", "name"]);
+        let score = match number_prop(props, &["score", "confidence", "conf"]) {
             Some(Ok(s)) if (0.0..=1.0).contains(&s) => Some(s),
             Some(Ok(s)) => {
                 return Err(verr(
@@ -341,11 +342,12 @@ fn zones_from_features(
     };
     let proj = Reprojector::new(&crs, opts.target)?;
     let mut zones = Vec::with_capacity(features.len());
+    let no_props = Map::new();
     for (i, f) in features.iter().enumerate() {
         let n = i + 1;
-        let props = f.properties.clone().unwrap_or_default();
-        let id = feature_id(f, &props).unwrap_or_else(|| format!("Z{n}"));
-        let name = text_prop(&props, &["name", "zone", "title"]).unwrap_or_else(|| id.clone());
+        let props = f.properties.as_ref().unwrap_or(&no_props);
+        let id = feature_id(f, props).unwrap_or_else(|| format!("Z{n}"));
+        let name = text_prop(props, &["name", "zone", "title"]).unwrap_or_else(|| id.clone());
         let at = |what: &str| format!("zone feature {n} ('{}'): {what}", short(&name));
         let geom = f
             .geometry
@@ -414,6 +416,28 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
 
 /// The features of GeoJSON text and the CRS its legacy `crs` member names, if any.
 fn parse_geojson(text: &str, path: &Path) -> Result<(Vec<geojson::Feature>, OwnCrs)> {
+    // The usual shape straight into features; anything else through `geojson`.
+    let (features, crs) = match crate::io::geojson_typed::parse(text) {
+        Some(parsed) => parsed,
+        None => parse_with_geojson(text, path)?,
+    };
+    let legacy = crs
+        .as_ref()
+        .and_then(|c| c.get("properties"))
+        .and_then(|p| p.get("name"))
+        .and_then(Value::as_str);
+    let own = match legacy {
+        Some(name) => Some((
+            spatial_ref(name, &format!("{}: legacy 'crs' member", path.display()))?,
+            format!("{name} (the file's legacy 'crs' member)"),
+        )),
+        None => None,
+    };
+    Ok((features, own))
+}
+
+/// The features of `text` and its `crs` member, through `geojson`.
+fn parse_with_geojson(text: &str, path: &Path) -> Result<(Vec<geojson::Feature>, Option<Value>)> {
     let gj: GeoJson = text.parse().map_err(|e| {
         verr(
             path,
@@ -428,20 +452,7 @@ fn parse_geojson(text: &str, path: &Path) -> Result<(Vec<geojson::Feature>, OwnC
             "is a bare Geometry; give a FeatureCollection (or a Feature) so items have properties",
         )),
     };
-    let legacy = foreign
-        .as_ref()
-        .and_then(|m| m.get("crs"))
-        .and_then(|c| c.get("properties"))
-        .and_then(|p| p.get("name"))
-        .and_then(Value::as_str);
-    let own = match legacy {
-        Some(name) => Some((
-            spatial_ref(name, &format!("{}: legacy 'crs' member", path.display()))?,
-            format!("{name} (the file's legacy 'crs' member)"),
-        )),
-        None => None,
-    };
-    Ok((features, own))
+    Ok((features, foreign.and_then(|mut m| m.remove("crs"))))
 }
 
 fn feature_id(f: &geojson::Feature, props: &Map<String, Value>) -> Option<String> {

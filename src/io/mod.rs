@@ -11,6 +11,7 @@ pub mod detector_output;
 pub mod features;
 pub mod field_bundle;
 pub mod field_table;
+pub mod geojson_typed;
 pub mod gpkg;
 pub mod ground_scale;
 pub mod images;
