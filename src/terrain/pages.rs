@@ -29,14 +29,20 @@ pub fn filled<T: Copy>(len: usize, value: T) -> Vec<T> {
     v
 }
 
-/// Grows `v` to `len` elements of `value`, advising a new allocation for huge pages
-/// before its first write.
-pub fn resize<T: Copy>(v: &mut Vec<T>, len: usize, value: T) {
-    if len > v.capacity() {
-        let mut grown = with_capacity(len);
+/// Makes room in `v` for `cap` elements: when it has less, moves its values to a new
+/// allocation advised for huge pages before its first write.
+pub fn reserve<T: Copy>(v: &mut Vec<T>, cap: usize) {
+    if cap > v.capacity() {
+        let mut grown = with_capacity(cap);
         grown.extend_from_slice(v);
         *v = grown;
     }
+}
+
+/// Grows (or shrinks) `v` to `len` elements of `value`, any new allocation advised for
+/// huge pages ([`reserve`]).
+pub fn resize<T: Copy>(v: &mut Vec<T>, len: usize, value: T) {
+    reserve(v, len);
     v.resize(len, value);
 }
 

@@ -77,9 +77,7 @@ impl StripRows {
     /// An empty strip in `buffers`, with room for `max_rows` rows.
     fn new(mut b: Buffers, span: (usize, usize), cols: (usize, usize), max_rows: usize) -> Self {
         b.dsm.clear();
-        if b.dsm.capacity() < max_rows * (span.1 - span.0) {
-            b.dsm = super::pages::with_capacity(max_rows * (span.1 - span.0));
-        }
+        super::pages::reserve(&mut b.dsm, max_rows * (span.1 - span.0));
         b.h.reset(max_rows, cols.1 - cols.0);
         StripRows {
             lo: 0,
