@@ -534,6 +534,7 @@ fn read_zones_and_truth(
     zcrs: Option<&str>,
     tcrs: Option<&str>,
 ) -> anyhow::Result<ZonesAndTruth> {
+    // A GDAL spatial reference of its own: the caller's cannot cross threads.
     let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
     let vector_crs = a.vector_crs.as_deref();
     let mut zone_notes = InputNotes::default();

@@ -27,12 +27,20 @@ pub fn footprint_geometries<'f>(
     footprints: impl Iterator<Item = &'f Footprint> + Clone,
     project: Project,
 ) -> Result<Vec<Value>> {
-    let pts: Vec<(f64, f64)> = footprints.clone().flat_map(vertices).collect();
+    let mut counts = Vec::new();
+    let pts: Vec<(f64, f64)> = footprints
+        .clone()
+        .flat_map(|f| {
+            let v = vertices(f);
+            counts.push(v.len());
+            v
+        })
+        .collect();
     let projected = project(&pts)?;
     let mut at = 0;
     Ok(footprints
-        .map(|f| {
-            let n = vertices(f).len();
+        .zip(counts)
+        .map(|(f, n)| {
             let g = geometry_of(f, &projected[at..at + n]);
             at += n;
             g

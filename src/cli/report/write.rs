@@ -68,11 +68,11 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     let built: OnceLock<FeatureSets> = OnceLock::new();
     let shared = &built;
     let written = std::thread::scope(|scope| {
-        let (ready, made) = std::sync::mpsc::channel::<()>();
+        let (ready, made) = std::sync::mpsc::channel::<&FeatureSets>();
         // The GeoPackage is written on a thread of its own while the rest is made: SQLite
         // takes about a second for 10⁵ detections.
         let gpkg = scope.spawn(|| {
-            let features = move || made.recv().ok().and_then(|()| shared.get());
+            let features = move || made.recv().ok();
             geopackage(
                 &a.output.join("report.gpkg"),
                 figures,
@@ -89,7 +89,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
         let features = feature_sets(figures, &|pts| to_out.points(pts))?;
         let features = shared.get_or_init(|| features);
         // The thread is waiting for them (it ends on its own if this thread fails).
-        let _ = ready.send(());
+        let _ = ready.send(features);
         write_rest(
             a,
             Rest {
