@@ -15,9 +15,11 @@ use std::time::Duration;
 pub enum Stage {
     /// GDAL reading and decoding the DSM, and turning it into metres with NaN for nodata.
     Decode,
-    /// The high-pass along rows: the Gaussian's horizontal pass.
+    /// The high-pass along rows: the Gaussian's horizontal pass (on the coarse grid, the
+    /// box sums and the pass along coarse rows).
     BlurRows,
-    /// The high-pass down columns: the vertical pass and `DSM − blur`.
+    /// The high-pass down columns: the vertical pass and `DSM − blur` (on the coarse
+    /// grid, the pass down coarse columns and the interpolation back to pixels).
     BlurColumns,
     /// Hv: the quantile of each cell.
     Quantile,

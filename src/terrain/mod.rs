@@ -7,6 +7,8 @@
 
 pub mod cells;
 pub mod chunked;
+pub mod coarse_gaussian;
+pub mod fast_filter;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pages;
@@ -28,7 +30,7 @@ use crate::error::{Error, Result};
 use crate::model::ObjectClass;
 use crate::units::cm_label;
 use cells::CellRule;
-use fast_gaussian::FastGaussian;
+pub use fast_filter::FastFilter;
 use gaussian::{highpass_window, rows_needed, GaussianKernel};
 pub use pipeline::{run, RunStats};
 use window::DsmWindow;
@@ -73,6 +75,18 @@ fn strip_cells_for(block_px: usize, radius: usize, block_rows: usize, period_px:
     (width / period_px.max(1)).max(1) * period_px / block_px
 }
 
+/// Whole cells of `block_px` across a strip of the coarse-grid path: as many as
+/// [`STRIP_BUDGET_BYTES`] allows for blocks of `block_rows` rows whose halos `span`
+/// (the raster pixels one output pixel needs, away from the borders) add, and at least
+/// one. Such a strip holds only the DSM's rows (`f32`) and a block's vegetation height
+/// and the coarse grid's interpolated rows, which count twice.
+fn coarse_strip_cells_for(block_px: usize, span: (usize, usize), block_rows: usize) -> usize {
+    let halo = span.1 - span.0;
+    let per_col = (block_rows + halo) * 4 + block_rows * 8;
+    let width = (STRIP_BUDGET_BYTES / per_col.max(1)).saturating_sub(halo);
+    (width / block_px.max(1)).max(1)
+}
+
 /// Parameters of a detectability run, in metres (validated by [`DetectabilityParams::plan`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct DetectabilityParams {
@@ -87,8 +101,9 @@ pub struct DetectabilityParams {
     /// Object classes: each gives a height and a recall curve, i.e. one Fcover and one
     /// detectability band.
     pub classes: Vec<ObjectClass>,
-    /// Use the exact truncated Gaussian kernel (O(σ) per pixel) instead of the recursive
-    /// one (O(1), see [`fast_gaussian`] for its error bound). Default false.
+    /// Use the exact truncated Gaussian kernel (O(σ) per pixel) instead of a fast one
+    /// ([`FastFilter`]: see [`fast_gaussian`] and [`coarse_gaussian`] for their errors).
+    /// Default false.
     pub exact_gaussian: bool,
 }
 
@@ -110,9 +125,10 @@ impl Default for DetectabilityParams {
 pub struct Plan {
     /// The exact high-pass kernel (the reference; used when `fast` is `None`).
     pub kernel: GaussianKernel,
-    /// The recursive Gaussian used for the high-pass, unless the exact kernel was asked
-    /// for or σ is below [`FAST_MIN_SIGMA_PX`].
-    pub fast: Option<FastGaussian>,
+    /// The fast Gaussian used for the high-pass (recursive, or on a coarser grid for
+    /// large σ), unless the exact kernel was asked for or σ is below
+    /// [`FAST_MIN_SIGMA_PX`].
+    pub fast: Option<FastFilter>,
     /// How cells are summarised.
     pub rule: CellRule,
     /// The classes, in band order.
@@ -203,7 +219,7 @@ impl DetectabilityParams {
         Ok(Plan {
             kernel,
             fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX)
-                .then(|| FastGaussian::new(sigma_px, period_x, period_y)),
+                .then(|| FastFilter::new(sigma_px, period_x, period_y)),
             rule: CellRule {
                 block_px,
                 quantile: self.quantile,
@@ -235,7 +251,11 @@ impl Plan {
     pub fn default_tile_cells(&self) -> usize {
         let (b, radius) = (self.rule.block_px, self.kernel.radius());
         match &self.fast {
-            Some(f) => strip_cells_for(b, radius, f.y.period, f.x.period),
+            Some(FastFilter::Recursive(f)) => strip_cells_for(b, radius, f.y.period, f.x.period),
+            Some(FastFilter::Coarse(c)) => {
+                let m = 1 << 20;
+                coarse_strip_cells_for(b, c.span(m, m + 1, 2 * m), c.block_rows)
+            }
             None => tile_cells_for(b, radius),
         }
     }
@@ -245,7 +265,7 @@ impl Plan {
     pub fn tile_count(&self, width: usize, height: usize, tile_cells: usize) -> usize {
         let side = tile_cells.max(1) * self.rule.block_px;
         let down = match &self.fast {
-            Some(f) => height.div_ceil(f.y.period),
+            Some(f) => height.div_ceil(f.block_rows()),
             None => height.div_ceil(side),
         };
         width.div_ceil(side) * down
@@ -255,7 +275,7 @@ impl Plan {
     /// depend on (the halo, borders reflected).
     pub fn span_rows(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
         match &self.fast {
-            Some(f) => f.y.span(out_lo, out_hi, n),
+            Some(f) => f.span_y(out_lo, out_hi, n),
             None => rows_needed(out_lo, out_hi, self.kernel.radius(), n),
         }
     }
@@ -264,7 +284,7 @@ impl Plan {
     /// `out_lo..out_hi` depend on (the halo, borders reflected).
     pub fn span_cols(&self, out_lo: usize, out_hi: usize, n: usize) -> (usize, usize) {
         match &self.fast {
-            Some(f) => f.x.span(out_lo, out_hi, n),
+            Some(f) => f.span_x(out_lo, out_hi, n),
             None => rows_needed(out_lo, out_hi, self.kernel.radius(), n),
         }
     }
@@ -278,7 +298,7 @@ impl Plan {
         cols: (usize, usize),
     ) -> Array2<f32> {
         match &self.fast {
-            Some(c) => fast_gaussian::highpass_tile(win, rows, cols, c),
+            Some(f) => f.highpass_tile(win, rows, cols),
             None => highpass_window(win, rows, cols, &self.kernel),
         }
     }
@@ -286,11 +306,10 @@ impl Plan {
     /// A short description of the smoothing, for output metadata.
     pub fn gaussian_label(&self) -> String {
         match &self.fast {
-            Some(f) => format!(
-                "normalized convolution, Deriche 4th-order recursive Gaussian restarted every {} px across and {} px down with {} px warm-up, reflect borders",
-                f.x.period, f.y.period, f.x.warmup
-            ),
-            None => "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into(),
+            Some(f) => f.label(),
+            None => {
+                "normalized convolution, exact kernel truncated at 4 sigma, reflect borders".into()
+            }
         }
     }
 }

@@ -33,10 +33,12 @@ use ndarray::{s, ArrayView2};
 use rayon::prelude::*;
 
 use super::chunked::RowsByChunk;
+use super::coarse_gaussian::{self, Scratch};
 use super::fast_gaussian::{horizontal, ones_response, vertical, FastGaussian};
 use super::pipeline::{summarise, Tile, TileResult};
 use super::prefetch::{self, Batches, Schedule};
-use super::{CellSink, Plan, RowSource, RunStats};
+use super::window::DsmWindow;
+use super::{CellSink, FastFilter, Plan, RowSource, RunStats};
 use crate::error::Result;
 use crate::timings::{time, Stage};
 
@@ -61,8 +63,11 @@ struct StripRows {
     cols: (usize, usize),
     /// DSM, `rows × span width`, NaN for nodata.
     dsm: Vec<f32>,
-    /// Horizontal pass of the values and of the nodata indicator, by column chunk.
+    /// Horizontal pass of the values and of the nodata indicator, by column chunk (the
+    /// recursive filter only).
     h: RowsByChunk,
+    /// Working memory of the coarse-grid filter.
+    coarse: Scratch,
 }
 
 /// The allocations of a [`StripRows`], kept for the next strip so that memory stays
@@ -71,20 +76,29 @@ struct StripRows {
 struct Buffers {
     dsm: Vec<f32>,
     h: RowsByChunk,
+    coarse: Scratch,
 }
 
 impl StripRows {
-    /// An empty strip in `buffers`, with room for `max_rows` rows.
-    fn new(mut b: Buffers, span: (usize, usize), cols: (usize, usize), max_rows: usize) -> Self {
+    /// An empty strip in `buffers`, with room for `max_rows` rows, and for their
+    /// horizontal pass when `recursive`.
+    fn new(
+        mut b: Buffers,
+        span: (usize, usize),
+        cols: (usize, usize),
+        max_rows: usize,
+        recursive: bool,
+    ) -> Self {
         b.dsm.clear();
         super::pages::reserve(&mut b.dsm, max_rows * (span.1 - span.0));
-        b.h.reset(max_rows, cols.1 - cols.0);
+        b.h.reset(if recursive { max_rows } else { 0 }, cols.1 - cols.0);
         StripRows {
             lo: 0,
             span,
             cols,
             dsm: b.dsm,
             h: b.h,
+            coarse: b.coarse,
         }
     }
 
@@ -93,12 +107,13 @@ impl StripRows {
         Buffers {
             dsm: self.dsm,
             h: self.h,
+            coarse: self.coarse,
         }
     }
 
     /// Rows held: `lo..lo + rows`.
     fn rows(&self) -> usize {
-        self.h.rows
+        self.dsm.len() / self.sw().max(1)
     }
 
     fn sw(&self) -> usize {
@@ -116,7 +131,9 @@ impl StripRows {
         let k = lo - self.lo;
         let sw = self.sw();
         self.dsm.drain(..k * sw);
-        self.h.drop_front(k);
+        if self.h.rows > 0 {
+            self.h.drop_front(k);
+        }
         self.lo = lo;
     }
 }
@@ -132,7 +149,7 @@ pub fn run(
     source: &mut dyn RowSource,
     sink: &mut dyn CellSink,
     plan: &Plan,
-    f: &FastGaussian,
+    f: &FastFilter,
     strip_cells: usize,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunStats> {
@@ -145,20 +162,20 @@ pub fn run(
     let block_rows = source.block_rows().max(1);
     let task_rows = MIN_TASK_ROWS.div_ceil(block_rows) * block_rows;
     // Blocks of rows must be whole cells, as [`Plan`] makes them.
-    debug_assert_eq!(f.y.period % plan.rule.block_px, 0);
+    debug_assert_eq!(f.block_rows() % plan.rule.block_px, 0);
     // One strip at a time, read through one reader per worker, each for its own part
     // of the strip's columns.
     let parts = rayon::current_num_threads().max(1);
     // The most rows a block needs with its halo: the room every strip reserves.
-    let max_rows =
-        f.y.blocks(0, height, height)
-            .iter()
-            .map(|&(a, e)| {
-                let need = f.y.span(a as usize, e as usize, height);
-                need.1 - need.0
-            })
-            .max()
-            .unwrap_or(0);
+    let max_rows = f
+        .row_blocks(height)
+        .iter()
+        .map(|&(a, e)| {
+            let need = f.span_y(a, e, height);
+            need.1 - need.0
+        })
+        .max()
+        .unwrap_or(0);
     let wants_veg = sink.wants_veg();
     let block_cols = source.block_cols().max(1);
     let geometry = |x: usize| Geometry {
@@ -200,7 +217,7 @@ pub fn run(
     let schedule = Schedule {
         spans: strips
             .iter()
-            .map(|g| f.x.span(g.cols.0, g.cols.1, width))
+            .map(|g| f.span_x(g.cols.0, g.cols.1, width))
             .collect(),
         height,
         batch_rows: task_rows,
@@ -306,7 +323,7 @@ enum Reads<'a, 'b> {
 /// block's result to `emit`.
 fn strip(
     plan: &Plan,
-    f: &FastGaussian,
+    f: &FastFilter,
     pool: &Mutex<Vec<Buffers>>,
     geometry: Geometry,
     reads: &mut Reads,
@@ -319,36 +336,61 @@ fn strip(
         max_rows,
         wants_veg,
     } = geometry;
-    let span = f.x.span(cols.0, cols.1, width);
+    let span = f.span_x(cols.0, cols.1, width);
     let buffers = pool
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner())
         .pop()
         .unwrap_or_default();
-    let mut strip = StripRows::new(buffers, span, cols, max_rows);
-    let ox = ones_response(&f.x, cols.0, cols.1, width);
+    let recursive = match f {
+        FastFilter::Recursive(g) => Some(g),
+        FastFilter::Coarse(_) => None,
+    };
+    let mut strip = StripRows::new(buffers, span, cols, max_rows, recursive.is_some());
+    strip.coarse.forget();
+    let ox = recursive.map_or_else(Vec::new, |g| ones_response(&g.x, cols.0, cols.1, width));
     let cancel = match reads {
         Reads::Ahead(_, cancel) => Some(&**cancel),
         Reads::Caller(_) => None,
     };
-    for (a, e) in f.y.blocks(0, height, height) {
+    for rows in f.row_blocks(height) {
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             return Ok(());
         }
-        let rows = (a as usize, e as usize);
-        let need = f.y.span(rows.0, rows.1, height);
+        let need = f.span_y(rows.0, rows.1, height);
         strip.keep_from(need.0);
         let have = strip.lo + strip.rows();
         if need.1 > have {
-            extend(&mut strip, (have, need.1), reads, f, width, task_rows)?;
+            extend(
+                &mut strip,
+                (have, need.1),
+                reads,
+                recursive,
+                width,
+                task_rows,
+            )?;
         }
         let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
             .expect("the strip holds rows × span values");
-        let out = dsm.slice(s![
-            rows.0 - strip.lo..rows.1 - strip.lo,
-            cols.0 - strip.span.0..cols.1 - strip.span.0
-        ]);
-        let veg = vertical(f, rows, height, strip.lo, &strip.h, out, &ox);
+        let veg = match f {
+            FastFilter::Recursive(g) => {
+                let out = dsm.slice(s![
+                    rows.0 - strip.lo..rows.1 - strip.lo,
+                    cols.0 - strip.span.0..cols.1 - strip.span.0
+                ]);
+                vertical(g, rows, height, strip.lo, &strip.h, out, &ox)
+            }
+            FastFilter::Coarse(c) => {
+                let win = DsmWindow {
+                    data: dsm,
+                    row0: strip.lo,
+                    col0: strip.span.0,
+                    height,
+                    width,
+                };
+                coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse)
+            }
+        };
         emit(summarise(plan, veg, Tile { rows, cols }, wants_veg))?;
     }
     pool.lock()
@@ -358,13 +400,13 @@ fn strip(
 }
 
 /// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
-/// `task_rows` rows aligned to the source's blocks), and filters them horizontally in
-/// parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
+/// `task_rows` rows aligned to the source's blocks), and for the recursive filter `f`
+/// filters them horizontally in parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
 fn extend(
     strip: &mut StripRows,
     new: (usize, usize),
     reads: &mut Reads,
-    f: &FastGaussian,
+    f: Option<&FastGaussian>,
     width: usize,
     task_rows: usize,
 ) -> Result<()> {
@@ -386,6 +428,9 @@ fn extend(
         }
         Reads::Ahead(batches, _) => batches.rows_into(new, &mut strip.dsm[base * sw..])?,
     }
+    let Some(f) = f else {
+        return Ok(());
+    };
     let bounds: Vec<usize> = (HORIZONTAL_TASK_ROWS..n)
         .step_by(HORIZONTAL_TASK_ROWS)
         .chain([n])
@@ -413,7 +458,7 @@ mod tests {
     use crate::error::Error;
     use crate::terrain::test_source::TestSource;
     use crate::terrain::window::DsmWindow;
-    use crate::terrain::{fast_gaussian::highpass_tile, ArraySource, DetectabilityParams};
+    use crate::terrain::{ArraySource, DetectabilityParams};
     use ndarray::{Array2, ArrayView2};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -467,7 +512,17 @@ mod tests {
         let mut plan = params.plan(0.01).unwrap();
         // Short periods (whole cells of 5 px), so that strips and blocks of rows restart
         // many times over a small raster.
-        plan.fast = Some(FastGaussian::new(9.0, 25, 20));
+        plan.fast = Some(FastFilter::Recursive(FastGaussian::new(9.0, 25, 20)));
+        plan
+    }
+
+    /// As [`small_plan`], with the coarse-grid filter (σ = 26 px, `k` = 2) in blocks of
+    /// 20 rows.
+    fn small_coarse_plan() -> Plan {
+        let mut plan = small_plan();
+        let coarse = coarse_gaussian::CoarseGaussian::new(26.0, 20).unwrap();
+        assert_eq!(coarse.factor, 2);
+        plan.fast = Some(FastFilter::Coarse(coarse));
         plan
     }
 
@@ -477,13 +532,21 @@ mod tests {
         // where the reflected borders wrap more than once, and one wide enough for
         // strips read in parts (of 512 columns) by several readers.
         for (h, w) in [(131, 97), (7, 300), (300, 7), (3, 2), (40, 1300)] {
-            same_bits_for_any_strip_width(h, w);
+            same_bits_for_any_strip_width(&small_plan(), h, w);
         }
     }
 
-    fn same_bits_for_any_strip_width(h: usize, w: usize) {
+    #[test]
+    fn any_strip_width_gives_the_whole_rasters_bits_on_the_coarse_grid() {
+        // Rasters taller than several blocks and their halos (112 px), so that blocks
+        // share coarse rows with the next; others smaller than the halo.
+        for (h, w) in [(331, 97), (7, 300), (300, 7), (3, 2), (140, 1300)] {
+            same_bits_for_any_strip_width(&small_coarse_plan(), h, w);
+        }
+    }
+
+    fn same_bits_for_any_strip_width(plan: &Plan, h: usize, w: usize) {
         let input = dsm(h, w);
-        let plan = small_plan();
         // The whole raster at the reference elevation the pipeline takes (the terrain
         // lies about 310 m high).
         let reference =
@@ -498,7 +561,7 @@ mod tests {
             height: h,
             width: w,
         };
-        let want = highpass_tile(&whole, (0, h), (0, w), &f);
+        let want = f.highpass_tile(&whole, (0, h), (0, w));
         assert!(want.iter().any(|v| !v.is_nan()));
         if h > 100 && w > 10 {
             assert!(want.iter().any(|v| v.is_nan()));
@@ -527,7 +590,7 @@ mod tests {
                             ..TestSource::new(input.clone())
                         },
                         &mut sink,
-                        &plan,
+                        plan,
                         &f,
                         strip_cells,
                         &mut |done, total| {
