@@ -191,6 +191,8 @@ pub struct Scratch {
     held: Option<Held>,
     /// Both after the column pass, interpolated at the output's columns.
     up: Vec<f32>,
+    /// A block's vegetation height handed back, for the next block's.
+    veg: Vec<f32>,
 }
 
 /// The coarse rows a [`Scratch`] holds: `first..first + count`, of the coarse columns
@@ -208,6 +210,12 @@ impl Scratch {
     /// Forgets the coarse rows held (a new strip begins).
     pub fn forget(&mut self) {
         self.held = None;
+    }
+
+    /// Keeps a vegetation height done with, whose memory the next block's takes.
+    pub fn recycle(&mut self, veg: Array2<f32>) {
+        let (raw, _) = veg.into_raw_vec_and_offset();
+        self.veg = raw;
     }
 }
 
@@ -257,6 +265,7 @@ pub fn highpass_block(
         rows: hr,
         held,
         up,
+        veg: spare,
     } = scratch;
     let key = |first: isize, count: usize| Held {
         first,
@@ -342,8 +351,10 @@ pub fn highpass_block(
 
     // 3b: interpolation down the rows, and `veg = DSM − V / M`.
     let sy0 = ey.0 + r as isize;
-    let mut veg = Array2::from_shape_vec((th, tw), super::pages::filled(th * tw, f32::NAN))
-        .expect("th × tw values");
+    let mut out = std::mem::take(spare);
+    out.clear();
+    super::pages::resize(&mut out, th * tw, f32::NAN);
+    let mut veg = Array2::from_shape_vec((th, tw), out).expect("th × tw values");
     let up = &up[..];
     veg.as_slice_mut()
         .expect("a new array is contiguous")

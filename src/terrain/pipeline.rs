@@ -17,7 +17,7 @@
 
 use std::sync::{mpsc, Mutex};
 
-use ndarray::{s, Array2, ArrayView1};
+use ndarray::{s, Array2, ArrayView1, ArrayView2};
 use rayon::prelude::*;
 
 use super::cells::cell_row;
@@ -215,8 +215,15 @@ fn compute_tile(plan: &Plan, win: &DsmWindow, tile: Tile, wants_veg: bool) -> Ti
 }
 
 /// Cell statistics of a tile's vegetation height `veg` (the tile's pixels; its top-left
-/// pixel starts a cell), cell rows in parallel.
+/// pixel starts a cell), cell rows in parallel; `veg` goes with them when `wants_veg`.
 pub(super) fn summarise(plan: &Plan, veg: Array2<f32>, tile: Tile, wants_veg: bool) -> TileResult {
+    let mut result = summarise_view(plan, veg.view(), tile);
+    result.veg = wants_veg.then_some(veg);
+    result
+}
+
+/// [`summarise`] without the vegetation height, which stays the caller's.
+pub(super) fn summarise_view(plan: &Plan, veg: ArrayView2<f32>, tile: Tile) -> TileResult {
     let b = plan.rule.block_px;
     let (n_rows, n_cols) = (veg.nrows().div_ceil(b), veg.ncols().div_ceil(b));
     let n_bands = 1 + 2 * plan.classes.len();
@@ -249,11 +256,11 @@ pub(super) fn summarise(plan: &Plan, veg: Array2<f32>, tile: Tile, wants_veg: bo
     let work = plan
         .work
         .as_ref()
-        .map(|w| w.0.run(tile.rows.0, tile.cols.0, veg.view()));
+        .map(|w| w.0.run(tile.rows.0, tile.cols.0, veg));
     TileResult {
         tile,
         bands,
-        veg: wants_veg.then_some(veg),
+        veg: None,
         work,
         stats,
     }

@@ -35,7 +35,7 @@ use rayon::prelude::*;
 use super::chunked::RowsByChunk;
 use super::coarse_gaussian::{self, Scratch};
 use super::fast_gaussian::{horizontal, ones_response, vertical, FastGaussian};
-use super::pipeline::{summarise, Tile, TileResult};
+use super::pipeline::{summarise, summarise_view, Tile, TileResult};
 use super::prefetch::{self, Batches, Schedule};
 use super::window::DsmWindow;
 use super::{CellSink, FastFilter, Plan, RowSource, RunStats};
@@ -391,7 +391,15 @@ fn strip(
                 coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse)
             }
         };
-        emit(summarise(plan, veg, Tile { rows, cols }, wants_veg))?;
+        let tile = Tile { rows, cols };
+        if wants_veg {
+            emit(summarise(plan, veg, tile, true))?;
+        } else {
+            // The block's memory serves the next block: fresh pages cost a fault each.
+            let result = summarise_view(plan, veg.view(), tile);
+            strip.coarse.recycle(veg);
+            emit(result)?;
+        }
     }
     pool.lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner())
@@ -618,6 +626,25 @@ mod tests {
                     }
                 }
             }
+        }
+        // A sink that does not keep the vegetation height, whose blocks reuse the
+        // memory of the ones before, gives the same cells.
+        let mut cells = crate::terrain::ArraySink::default();
+        assert!(!cells.wants_veg());
+        run(
+            &mut TestSource::new(input.clone()),
+            &mut cells,
+            plan,
+            &f,
+            3,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        for (a, b) in cells.bands.iter().zip(reference.as_ref().unwrap()) {
+            assert!(
+                a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "{h} × {w}, cells without the vegetation height"
+            );
         }
     }
 
