@@ -336,11 +336,9 @@ pub fn highpass_block(
         time(Stage::BlurColumns, || {
             let mut b = vec![0.0f32; 2 * ns];
             let (bv, bm) = b.split_at_mut(ns);
-            for (t, &w) in taps.iter().enumerate() {
-                let row = &hr[2 * (i + t) * ns..2 * (i + t + 1) * ns];
-                axpy(bv, w, &row[..ns], t == 0);
-                axpy(bm, w, &row[ns..], t == 0);
-            }
+            let rows = &hr[2 * i * ns..2 * (i + taps.len()) * ns];
+            convolve(taps, rows, 2 * ns, bv);
+            convolve(taps, &rows[ns..], 2 * ns, bm);
             let (uv, um) = up.split_at_mut(tw);
             for (p, &(base, w)) in col_phases.iter().enumerate() {
                 upsample(bv, base, w, k, p, uv);
@@ -381,23 +379,31 @@ pub fn highpass_block(
 }
 
 /// Adds one row's heights relative to `reference` (nodata as 0) into `values` and its
-/// valid pixels into `counts`, or sets them when `first`.
+/// valid pixels into `counts`, or sets them when `first`. Nodata is zeroed by a bit mask
+/// rather than chosen away: a choice between adding and not lets the compiler write
+/// `values` through masked stores, several times slower on some CPUs.
 #[allow(unsafe_code)] // the dispatch code multiversion generates
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn accumulate(row: &[f32], reference: f32, values: &mut [f32], counts: &mut [f32], first: bool) {
     let n = row.len();
     let (values, counts) = (&mut values[..n], &mut counts[..n]);
+    let one = 1.0f32.to_bits();
+    let masked = |z: f32| {
+        let keep = u32::from(!z.is_nan()).wrapping_neg();
+        (
+            f32::from_bits((z - reference).to_bits() & keep),
+            f32::from_bits(one & keep),
+        )
+    };
     if first {
         for i in 0..n {
-            let valid = !row[i].is_nan();
-            values[i] = if valid { row[i] - reference } else { 0.0 };
-            counts[i] = if valid { 1.0 } else { 0.0 };
+            (values[i], counts[i]) = masked(row[i]);
         }
     } else {
         for i in 0..n {
-            let valid = !row[i].is_nan();
-            values[i] += if valid { row[i] - reference } else { 0.0 };
-            counts[i] += if valid { 1.0 } else { 0.0 };
+            let (v, c) = masked(row[i]);
+            values[i] += v;
+            counts[i] += c;
         }
     }
 }
@@ -409,28 +415,62 @@ fn group(colmap: &[usize], k: usize, acc: &[f32], out: &mut [f32]) {
     }
 }
 
-/// `out[j] = Σ_t taps[t] · src[j + t]`, `t` ascending.
+/// `out[j] = Σ_t taps[t] · src[j + t]`, `t` ascending: the pass along a coarse row.
 fn convolve_row(taps: &[f32], src: &[f32], out: &mut [f32]) {
-    for (t, &w) in taps.iter().enumerate() {
-        axpy(out, w, &src[t..t + out.len()], t == 0);
+    convolve(taps, src, 1, out);
+}
+
+/// Outputs [`convolve`] sums together in registers: eight AVX2 registers, enough
+/// independent sums to keep the adders busy.
+const LANES: usize = 64;
+
+/// `out[j] = Σ_t taps[t] · src[t · stride + j]`, `t` ascending (never fused): along a
+/// row with `stride` 1, down columns with the rows' stride. Runs of [`LANES`] outputs
+/// are summed in registers over all the taps, so that memory is read once per tap and
+/// written once; the last run overlaps the one before rather than falling to single
+/// values (an output computed twice gets the same bits twice).
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn convolve(taps: &[f32], src: &[f32], stride: usize, out: &mut [f32]) {
+    let n = out.len();
+    if n >= LANES {
+        let mut j = 0;
+        while j < n {
+            let at = j.min(n - LANES);
+            run::<LANES>(taps, src, stride, at, out);
+            j += LANES;
+        }
+    } else if n >= 8 {
+        let mut j = 0;
+        while j < n {
+            run::<8>(taps, src, stride, j.min(n - 8), out);
+            j += 8;
+        }
+    } else {
+        for j in 0..n {
+            run::<1>(taps, src, stride, j, out);
+        }
     }
 }
 
-/// `out += w · x`, or `out = w · x` when `first` (never fused).
-#[allow(unsafe_code)] // the dispatch code multiversion generates
-#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
-fn axpy(out: &mut [f32], w: f32, x: &[f32], first: bool) {
-    let n = out.len();
-    let x = &x[..n];
-    if first {
-        for i in 0..n {
-            out[i] = w * x[i];
+/// One run of `L` outputs of [`convolve`] from output `j`.
+#[inline(always)]
+fn run<const L: usize>(taps: &[f32], src: &[f32], stride: usize, j: usize, out: &mut [f32]) {
+    let mut acc = [0.0f32; L];
+    if let Some((&w0, rest)) = taps.split_first() {
+        let x = &src[j..j + L];
+        for l in 0..L {
+            acc[l] = w0 * x[l];
         }
-    } else {
-        for i in 0..n {
-            out[i] += w * x[i];
+        for (t, &w) in rest.iter().enumerate() {
+            let at = (t + 1) * stride + j;
+            let x = &src[at..at + L];
+            for l in 0..L {
+                acc[l] += w * x[l];
+            }
         }
     }
+    out[j..j + L].copy_from_slice(&acc);
 }
 
 /// Interpolates `src` at the output columns `p, p + k, p + 2k, …` of `out`, whose first

@@ -317,3 +317,26 @@ fn a_window_of_nodata_gives_nodata() {
     let got = highpass_tile(&whole(&dsm), (0, 80), (0, 90), &f);
     assert!(got.iter().all(|v| v.is_nan()));
 }
+
+#[test]
+fn convolve_sums_every_output_in_tap_order_whatever_its_run() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let taps: Vec<f32> = (0..7).map(|_| rng.random::<f32>()).collect();
+    // Lengths below one run of 8, between 8 and 64, whole runs and runs with a tail.
+    for n in [1usize, 5, 8, 13, 63, 64, 65, 100, 128, 150] {
+        for stride in [1usize, n + 3] {
+            let src: Vec<f32> = (0..6 * stride + n + 1)
+                .map(|_| rng.random::<f32>() - 0.5)
+                .collect();
+            let mut got = vec![f32::NAN; n];
+            convolve(&taps, &src, stride, &mut got);
+            for (j, g) in got.iter().enumerate() {
+                let mut want = taps[0] * src[j];
+                for (t, &w) in taps.iter().enumerate().skip(1) {
+                    want += w * src[t * stride + j];
+                }
+                assert_eq!(g.to_bits(), want.to_bits(), "n {n} stride {stride} j {j}");
+            }
+        }
+    }
+}
