@@ -21,10 +21,10 @@ pub enum FastFilter {
 
 impl FastFilter {
     /// The filter for `sigma_px`: on a coarse grid where σ allows one
-    /// ([`CoarseGaussian::new`]), else recursive with restart periods `period_x` across
-    /// and `period_y` down. Blocks of rows are `period_y` rows either way.
-    pub fn new(sigma_px: f64, period_x: usize, period_y: usize) -> Self {
-        match CoarseGaussian::new(sigma_px, period_y) {
+    /// ([`CoarseGaussian::new`]), in blocks of `coarse_rows` rows, else recursive with
+    /// restart periods `period_x` across and `period_y` down (its blocks of rows).
+    pub fn new(sigma_px: f64, period_x: usize, period_y: usize, coarse_rows: usize) -> Self {
+        match CoarseGaussian::new(sigma_px, coarse_rows) {
             Some(c) => FastFilter::Coarse(c),
             None => FastFilter::Recursive(FastGaussian::new(sigma_px, period_x, period_y)),
         }

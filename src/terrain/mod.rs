@@ -51,7 +51,9 @@ fn tile_cells_for(block_px: usize, radius: usize) -> usize {
 }
 
 /// Rows a block of the fast path aims at, at least: with its halos of `W` rows above
-/// and below, 800 rows at σ = 50 px keep two strips in flight under 100 MB.
+/// and below, 800 rows at σ = 50 px keep two strips in flight under 100 MB. The
+/// coarse-grid path's blocks are about this many rows whatever σ: it keeps the coarse
+/// rows a block shares with the next, so a longer block saves it nothing.
 const BLOCK_TARGET_PX: usize = 800;
 
 /// Whole cells of `block_px` in a block of rows of the fast path: about
@@ -218,8 +220,10 @@ impl DetectabilityParams {
         let period_y = block_px * block_cells_for(block_px, kernel.radius());
         Ok(Plan {
             kernel,
-            fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX)
-                .then(|| FastFilter::new(sigma_px, period_x, period_y)),
+            fast: (!self.exact_gaussian && sigma_px >= FAST_MIN_SIGMA_PX).then(|| {
+                let coarse_rows = block_px * (BLOCK_TARGET_PX / block_px).max(1);
+                FastFilter::new(sigma_px, period_x, period_y, coarse_rows)
+            }),
             rule: CellRule {
                 block_px,
                 quantile: self.quantile,
