@@ -13,10 +13,13 @@
 //!    σ_c = √(σ² − (k² − 1)/12) / k coarse pixels, truncated at 4σ_c. The box adds
 //!    (k² − 1)/12 px² of variance, which σ_c leaves out, so that the whole is a Gaussian
 //!    of σ.
-//! 3. **Back to pixels.** Both results are interpolated at each DSM pixel's centre (at
-//!    `(r − (k − 1)/2)/k` coarse pixels) by Catmull-Rom cubics, columns then rows;
-//!    `veg = DSM − V / M`, NaN where the DSM is nodata (or where `M` is not positive,
-//!    which a valid pixel's own weight forbids in practice).
+//! 3. **Back to pixels.** The blurred surface `V / M` at the coarse samples (NaN where
+//!    `M` is not positive: no valid pixel within reach) is interpolated at each DSM
+//!    pixel's centre (at `(r − (k − 1)/2)/k` coarse pixels) by Catmull-Rom cubics,
+//!    columns then rows; `veg = DSM − blur`, NaN where the DSM is nodata. The surface is
+//!    as smooth as the Gaussian makes it, so interpolating it costs one interpolation
+//!    and no division per pixel, and is as close to the exact path as interpolating
+//!    `V` and `M` apart (the tests' figures below moved by under 0.001 mm).
 //!
 //! The coarse grid holds `1/k²` of the pixels, so the filtering costs about `1/k²` of a
 //! full-resolution one; what remains per pixel is the box sums and the interpolation.
@@ -189,7 +192,7 @@ pub struct Scratch {
     rows: Vec<f32>,
     /// Which coarse rows `rows` holds, and of what.
     held: Option<Held>,
-    /// Both after the column pass, interpolated at the output's columns.
+    /// The blurred surface after the column pass, interpolated at the output's columns.
     up: Vec<f32>,
     /// A block's vegetation height handed back, for the next block's.
     veg: Vec<f32>,
@@ -321,8 +324,8 @@ pub fn highpass_block(
         });
     *held = Some(key(ey.0, ny));
 
-    // 2b–3a: the column pass of each coarse row the interpolation reads, interpolated
-    // at the output's columns.
+    // 2b–3a: the column pass of each coarse row the interpolation reads, `V / M`, and
+    // that interpolated at the output's columns.
     let sx0 = ex.0 + r as isize;
     let col_phases: Vec<(usize, [f32; 4])> = (0..k.min(tw))
         .map(|p| {
@@ -330,24 +333,23 @@ pub fn highpass_block(
             ((j0 - 1 - sx0) as usize, catmull_rom(t))
         })
         .collect();
-    super::pages::resize(up, 2 * nb * tw, 0.0);
+    super::pages::resize(up, nb * tw, 0.0);
     let hr = &hr[..];
-    up.par_chunks_mut(2 * tw).enumerate().for_each(|(i, up)| {
+    up.par_chunks_mut(tw).enumerate().for_each(|(i, up)| {
         time(Stage::BlurColumns, || {
             let mut b = vec![0.0f32; 2 * ns];
             let (bv, bm) = b.split_at_mut(ns);
             let rows = &hr[2 * i * ns..2 * (i + taps.len()) * ns];
             convolve(taps, rows, 2 * ns, bv);
             convolve(taps, &rows[ns..], 2 * ns, bm);
-            let (uv, um) = up.split_at_mut(tw);
+            divide(bv, bm);
             for (p, &(base, w)) in col_phases.iter().enumerate() {
-                upsample(bv, base, w, k, p, uv);
-                upsample(bm, base, w, k, p, um);
+                upsample(bv, base, w, k, p, up);
             }
         })
     });
 
-    // 3b: interpolation down the rows, and `veg = DSM − V / M`.
+    // 3b: interpolation down the rows, and `veg = DSM − blur`.
     let sy0 = ey.0 + r as isize;
     let mut out = std::mem::take(spare);
     out.clear();
@@ -365,7 +367,7 @@ pub fn highpass_block(
                     let (i0, frac) = f.locate(rr);
                     let w = catmull_rom(frac);
                     let base = (i0 - 1 - sy0) as usize;
-                    let at = |s: usize| &up[2 * (base + s) * tw..2 * (base + s + 1) * tw];
+                    let at = |s: usize| &up[(base + s) * tw..(base + s + 1) * tw];
                     let d = row_slice(
                         win.data
                             .row(rr - win.row0)
@@ -484,27 +486,37 @@ fn upsample(src: &[f32], base: usize, w: [f32; 4], k: usize, p: usize, out: &mut
     }
 }
 
-/// One output row: `V` and `M` interpolated between the four coarse rows `rows` (each
-/// values then counts, `tw` apiece) with weights `w`, then `(d − reference) − V / M`,
-/// NaN where `d` is nodata or `M` is not positive.
+/// `v = v / m` in place: the blurred surface at the coarse samples, NaN where no valid
+/// pixel is within reach (`m` not positive).
+#[allow(unsafe_code)] // the dispatch code multiversion generates
+#[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
+fn divide(v: &mut [f32], m: &[f32]) {
+    let m = &m[..v.len()];
+    for i in 0..v.len() {
+        let weighed = m[i] > 0.0;
+        v[i] = if weighed { v[i] / m[i] } else { f32::NAN };
+    }
+}
+
+/// One output row: the blurred surface interpolated between the four coarse rows `rows`
+/// (`tw` values apiece) with weights `w`, then `(d − reference) − blur`, NaN where `d`
+/// is nodata (or the blur is, which a valid pixel's own weight forbids).
 #[allow(unsafe_code)] // the dispatch code multiversion generates
 #[multiversion::multiversion(targets("x86_64+avx2", "aarch64+neon"))]
 fn combine(out: &mut [f32], d: &[f32], rows: [&[f32]; 4], w: [f32; 4], tw: usize, reference: f32) {
     let (out, d) = (&mut out[..tw], &d[..tw]);
-    let (v0, m0) = rows[0].split_at(tw);
-    let (v1, m1) = rows[1].split_at(tw);
-    let (v2, m2) = rows[2].split_at(tw);
-    let (v3, m3) = rows[3].split_at(tw);
-    let (v0, v1, v2, v3) = (&v0[..tw], &v1[..tw], &v2[..tw], &v3[..tw]);
-    let (m0, m1, m2, m3) = (&m0[..tw], &m1[..tw], &m2[..tw], &m3[..tw]);
+    let (r0, r1, r2, r3) = (
+        &rows[0][..tw],
+        &rows[1][..tw],
+        &rows[2][..tw],
+        &rows[3][..tw],
+    );
     for i in 0..tw {
-        let v = w[0] * v0[i] + w[1] * v1[i] + w[2] * v2[i] + w[3] * v3[i];
-        let m = w[0] * m0[i] + w[1] * m1[i] + w[2] * m2[i] + w[3] * m3[i];
-        let weighed = m > 0.0;
-        out[i] = if d[i].is_nan() || !weighed {
+        let blur = w[0] * r0[i] + w[1] * r1[i] + w[2] * r2[i] + w[3] * r3[i];
+        out[i] = if d[i].is_nan() {
             f32::NAN
         } else {
-            (d[i] - reference) - v / m
+            (d[i] - reference) - blur
         };
     }
 }

@@ -117,15 +117,14 @@ fn direct(dsm: &Array2<f32>, f: &CoarseGaussian) -> Array2<f64> {
         }
         let ((i0, ty), (j0, tx)) = (centre(y), centre(x));
         let (wy, wx) = (cr(ty), cr(tx));
-        let (mut v, mut m) = (0.0, 0.0);
+        let mut blur = 0.0;
         for (a, wa) in wy.iter().enumerate() {
             for (b, wb) in wx.iter().enumerate() {
                 let s = blurred(i0 - 1 + a as isize, j0 - 1 + b as isize);
-                v += wa * wb * s[0];
-                m += wa * wb * s[1];
+                blur += wa * wb * s[0] / s[1];
             }
         }
-        dsm[[y, x]] as f64 - reference - v / m
+        dsm[[y, x]] as f64 - reference - blur
     })
 }
 
