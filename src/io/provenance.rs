@@ -34,10 +34,12 @@ fn sha256_file_now(path: &Path, stop: &AtomicBool) -> Result<String> {
     };
     let mut f = std::fs::File::open(path).map_err(io)?;
     let mut h = Context::new(&SHA256);
-    // No bigger than the file: a manifest of many small files would otherwise zero a
-    // MiB for each.
+    // 128 KiB reads: the kernel's copy then stays in the core's L2 cache for SHA-256
+    // to read (with 1 MiB reads the hash of a 31 MB DSM took 0.048 s of its thread's
+    // CPU, with 64–256 KiB 0.028–0.030). No bigger than the file: a manifest of many
+    // small files would otherwise zero the buffer for each.
     let len = f.metadata().map_or(1 << 20, |m| m.len() + 1);
-    let mut buf = vec![0u8; len.clamp(4096, 1 << 20) as usize];
+    let mut buf = vec![0u8; len.clamp(4096, 1 << 17) as usize];
     loop {
         if stop.load(Ordering::Relaxed) {
             return Err(io(std::io::ErrorKind::Interrupted.into()));
