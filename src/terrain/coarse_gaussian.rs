@@ -109,11 +109,7 @@ impl CoarseGaussian {
     /// The same filter with the reference elevation `metres` (rounded to whole metres,
     /// which `f32` holds exactly).
     pub fn with_reference(mut self, metres: f64) -> Self {
-        self.reference_m = if metres.is_finite() {
-            metres.round()
-        } else {
-            0.0
-        };
+        self.reference_m = super::reference::whole_metres(metres);
         self
     }
 

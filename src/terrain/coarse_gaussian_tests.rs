@@ -43,13 +43,7 @@ fn survey(h: usize, w: usize, base: f64, seed: u64) -> Array2<f32> {
 }
 
 fn whole(dsm: &Array2<f32>) -> DsmWindow<'_> {
-    DsmWindow {
-        data: dsm.view(),
-        row0: 0,
-        col0: 0,
-        height: dsm.nrows(),
-        width: dsm.ncols(),
-    }
+    DsmWindow::whole(dsm.view())
 }
 
 /// The module's definition computed directly in `f64`, pixel by pixel.

@@ -66,13 +66,7 @@ fn surface_at(base: f64, h: usize, w: usize, seed: u64, holes: bool) -> Array2<f
 }
 
 fn whole(dsm: &Array2<f32>) -> DsmWindow<'_> {
-    DsmWindow {
-        data: dsm.view(),
-        row0: 0,
-        col0: 0,
-        height: dsm.nrows(),
-        width: dsm.ncols(),
-    }
+    DsmWindow::whole(dsm.view())
 }
 
 #[test]

@@ -14,6 +14,16 @@ use crate::error::Result;
 /// Side of each sampled window, pixels.
 const SAMPLE_PX: usize = 64;
 
+/// `metres` as a filter's reference elevation: rounded to whole metres (which `f32`
+/// holds exactly), 0 when not finite.
+pub fn whole_metres(metres: f64) -> f64 {
+    if metres.is_finite() {
+        metres.round()
+    } else {
+        0.0
+    }
+}
+
 /// The reference elevation of `source`, metres (see the module docs).
 ///
 /// # Errors

@@ -562,13 +562,7 @@ mod tests {
                 .unwrap();
         assert!((300.0..=320.0).contains(&reference), "{reference}");
         let f = plan.fast.clone().unwrap().with_reference(reference);
-        let whole = DsmWindow {
-            data: input.view(),
-            row0: 0,
-            col0: 0,
-            height: h,
-            width: w,
-        };
+        let whole = DsmWindow::whole(input.view());
         let want = f.highpass_tile(&whole, (0, h), (0, w));
         assert!(want.iter().any(|v| !v.is_nan()));
         if h > 100 && w > 10 {

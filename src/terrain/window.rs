@@ -26,3 +26,16 @@ pub struct DsmWindow<'a> {
     /// Raster width, pixels.
     pub width: usize,
 }
+
+impl<'a> DsmWindow<'a> {
+    /// The window that is the whole raster `data`.
+    pub fn whole(data: ArrayView2<'a, f32>) -> Self {
+        DsmWindow {
+            data,
+            row0: 0,
+            col0: 0,
+            height: data.nrows(),
+            width: data.ncols(),
+        }
+    }
+}
