@@ -190,8 +190,6 @@ pub struct Scratch {
     held: Option<Held>,
     /// The blurred surface after the column pass, interpolated at the output's columns.
     up: Vec<f32>,
-    /// A block's vegetation height handed back, for the next block's.
-    veg: Vec<f32>,
 }
 
 /// The coarse rows a [`Scratch`] holds: `first..first + count`, of the coarse columns
@@ -210,12 +208,6 @@ impl Scratch {
     pub fn forget(&mut self) {
         self.held = None;
     }
-
-    /// Keeps a vegetation height done with, whose memory the next block's takes.
-    pub fn recycle(&mut self, veg: Array2<f32>) {
-        let (raw, _) = veg.into_raw_vec_and_offset();
-        self.veg = raw;
-    }
 }
 
 /// High-passes the output block `rows × cols` (raster indices) of `win`, which must hold
@@ -227,16 +219,18 @@ pub fn highpass_tile(
     cols: (usize, usize),
     f: &CoarseGaussian,
 ) -> Array2<f32> {
-    highpass_block(f, win, rows, cols, &mut Scratch::default())
+    highpass_block(f, win, rows, cols, &mut Scratch::default(), Vec::new())
 }
 
-/// [`highpass_tile`] with working memory that outlives the call.
+/// [`highpass_tile`] with working memory that outlives the call; the result takes
+/// `out`'s memory (a block done with, or an empty vector).
 pub fn highpass_block(
     f: &CoarseGaussian,
     win: &DsmWindow,
     rows: (usize, usize),
     cols: (usize, usize),
     scratch: &mut Scratch,
+    out: Vec<f32>,
 ) -> Array2<f32> {
     let k = f.factor;
     let r = f.radius;
@@ -264,7 +258,6 @@ pub fn highpass_block(
         rows: hr,
         held,
         up,
-        veg: spare,
     } = scratch;
     let key = |first: isize, count: usize| Held {
         first,
@@ -347,9 +340,7 @@ pub fn highpass_block(
 
     // 3b: interpolation down the rows, and `veg = DSM − blur`.
     let sy0 = ey.0 + r as isize;
-    let mut out = std::mem::take(spare);
-    out.clear();
-    super::pages::resize(&mut out, th * tw, f32::NAN);
+    let out = super::pages::refilled(out, th * tw, f32::NAN);
     let mut veg = Array2::from_shape_vec((th, tw), out).expect("th × tw values");
     let up = &up[..];
     veg.as_slice_mut()

@@ -654,7 +654,9 @@ pub fn ones_response(g: &RecursiveGaussian, lo: usize, hi: usize, n: usize) -> V
 /// `dsm` holds the DSM at the output block, `ox` the horizontal [`ones_response`] of its
 /// columns. `O = ox · oy` is the filter of a raster of ones, so `O − N` is the filter of
 /// the validity mask; where no nodata is within reach `N` is exactly 0 and the mask
-/// needs no filtering. Chunks of columns run in parallel.
+/// needs no filtering. Chunks of columns run in parallel. The result takes `out`'s
+/// memory (a block done with, or an empty vector).
+#[allow(clippy::too_many_arguments)]
 pub fn vertical(
     f: &FastGaussian,
     rows: (usize, usize),
@@ -663,6 +665,7 @@ pub fn vertical(
     h: &RowsByChunk,
     dsm: ArrayView2<f32>,
     ox: &[f32],
+    out: Vec<f32>,
 ) -> Array2<f32> {
     let g = &f.y;
     let reference = f.reference32();
@@ -674,7 +677,7 @@ pub fn vertical(
     let oy = ones_response(g, rows.0, rows.1, height);
     let dirty = idx.iter().any(|&i| h.dirty[i]);
     let zeros = [0.0f32; CHUNK];
-    let mut veg = Array2::from_shape_vec((th, tw), super::pages::filled(th * tw, f32::NAN))
+    let mut veg = Array2::from_shape_vec((th, tw), super::pages::refilled(out, th * tw, f32::NAN))
         .expect("th × tw values");
     veg.axis_chunks_iter_mut(Axis(1), CHUNK)
         .into_par_iter()
@@ -769,7 +772,7 @@ pub fn highpass_tile(
         rows.0 - win.row0..rows.1 - win.row0,
         cols.0 - win.col0..cols.1 - win.col0
     ]);
-    vertical(f, rows, win.height, sy.0, &h, dsm, &ox)
+    vertical(f, rows, win.height, sy.0, &h, dsm, &ox, Vec::new())
 }
 
 #[cfg(test)]

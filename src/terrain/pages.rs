@@ -29,6 +29,14 @@ pub fn filled<T: Copy>(len: usize, value: T) -> Vec<T> {
     v
 }
 
+/// `len` copies of `value` in `v`'s memory (its values dropped), a new allocation
+/// advised for huge pages when `v` has too little room ([`reserve`]).
+pub fn refilled<T: Copy>(mut v: Vec<T>, len: usize, value: T) -> Vec<T> {
+    v.clear();
+    resize(&mut v, len, value);
+    v
+}
+
 /// Makes room in `v` for `cap` elements: when it has less, moves its values to a new
 /// allocation advised for huge pages before its first write.
 pub fn reserve<T: Copy>(v: &mut Vec<T>, cap: usize) {

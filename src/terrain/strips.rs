@@ -68,6 +68,8 @@ struct StripRows {
     h: RowsByChunk,
     /// Working memory of the coarse-grid filter.
     coarse: Scratch,
+    /// A block's vegetation height done with, whose memory the next block's takes.
+    spare: Vec<f32>,
 }
 
 /// The allocations of a [`StripRows`], kept for the next strip so that memory stays
@@ -77,6 +79,7 @@ struct Buffers {
     dsm: Vec<f32>,
     h: RowsByChunk,
     coarse: Scratch,
+    spare: Vec<f32>,
 }
 
 impl StripRows {
@@ -99,6 +102,7 @@ impl StripRows {
             dsm: b.dsm,
             h: b.h,
             coarse: b.coarse,
+            spare: b.spare,
         }
     }
 
@@ -108,6 +112,7 @@ impl StripRows {
             dsm: self.dsm,
             h: self.h,
             coarse: self.coarse,
+            spare: self.spare,
         }
     }
 
@@ -372,13 +377,14 @@ fn strip(
         }
         let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
             .expect("the strip holds rows × span values");
+        let spare = std::mem::take(&mut strip.spare);
         let veg = match f {
             FastFilter::Recursive(g) => {
                 let out = dsm.slice(s![
                     rows.0 - strip.lo..rows.1 - strip.lo,
                     cols.0 - strip.span.0..cols.1 - strip.span.0
                 ]);
-                vertical(g, rows, height, strip.lo, &strip.h, out, &ox)
+                vertical(g, rows, height, strip.lo, &strip.h, out, &ox, spare)
             }
             FastFilter::Coarse(c) => {
                 let win = DsmWindow {
@@ -388,7 +394,7 @@ fn strip(
                     height,
                     width,
                 };
-                coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse)
+                coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse, spare)
             }
         };
         let tile = Tile { rows, cols };
@@ -397,7 +403,7 @@ fn strip(
         } else {
             // The block's memory serves the next block: fresh pages cost a fault each.
             let result = summarise_view(plan, veg.view(), tile);
-            strip.coarse.recycle(veg);
+            strip.spare = veg.into_raw_vec_and_offset().0;
             emit(result)?;
         }
     }
