@@ -152,6 +152,12 @@ impl CoarseGaussian {
         (lo, hi)
     }
 
+    /// Raster pixels one output pixel away from the borders depends on, along an axis:
+    /// the [`CoarseGaussian::extent`] of one pixel, `4 + 2 · radius` coarse pixels.
+    pub fn reach(&self) -> usize {
+        self.factor * (4 + 2 * self.radius)
+    }
+
     /// Blocks of rows `(a, e)` covering rows `0..n`.
     pub fn blocks(&self, n: usize) -> Vec<(usize, usize)> {
         (0..n)
@@ -193,7 +199,8 @@ pub struct Scratch {
 }
 
 /// The coarse rows a [`Scratch`] holds: `first..first + count`, of the coarse columns
-/// `cols` of a raster `size`, at `reference` (the bits of the reference elevation).
+/// `cols` of a raster `size`, for a `filter` of this factor, radius and reference
+/// elevation (its bits).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Held {
     first: isize,
@@ -223,7 +230,9 @@ pub fn highpass_tile(
 }
 
 /// [`highpass_tile`] with working memory that outlives the call; the result takes
-/// `out`'s memory (a block done with, or an empty vector).
+/// `out`'s memory (a block done with, or an empty vector). `scratch` keeps the coarse
+/// rows this block shares with the next one of the same columns: call
+/// [`Scratch::forget`] before it serves another raster.
 pub fn highpass_block(
     f: &CoarseGaussian,
     win: &DsmWindow,

@@ -333,3 +333,13 @@ fn convolve_sums_every_output_in_tap_order_whatever_its_run() {
         }
     }
 }
+
+#[test]
+fn reach_is_the_span_of_one_pixel_away_from_the_borders() {
+    for sigma in [24.0, 37.0, 50.0, 100.0] {
+        let f = CoarseGaussian::new(sigma, 40).unwrap();
+        let m = 1 << 20;
+        let (lo, hi) = f.span(m, m + 1, 2 * m);
+        assert_eq!(f.reach(), hi - lo, "σ {sigma}");
+    }
+}

@@ -78,12 +78,11 @@ fn strip_cells_for(block_px: usize, radius: usize, block_rows: usize, period_px:
 }
 
 /// Whole cells of `block_px` across a strip of the coarse-grid path: as many as
-/// [`STRIP_BUDGET_BYTES`] allows for blocks of `block_rows` rows whose halos `span`
-/// (the raster pixels one output pixel needs, away from the borders) add, and at least
+/// [`STRIP_BUDGET_BYTES`] allows for blocks of `block_rows` rows with halos that add
+/// `halo` pixels (what one output pixel needs, away from the borders), and at least
 /// one. Such a strip holds only the DSM's rows (`f32`) and a block's vegetation height
 /// and the coarse grid's interpolated rows, which count twice.
-fn coarse_strip_cells_for(block_px: usize, span: (usize, usize), block_rows: usize) -> usize {
-    let halo = span.1 - span.0;
+fn coarse_strip_cells_for(block_px: usize, halo: usize, block_rows: usize) -> usize {
     let per_col = (block_rows + halo) * 4 + block_rows * 8;
     let width = (STRIP_BUDGET_BYTES / per_col.max(1)).saturating_sub(halo);
     (width / block_px.max(1)).max(1)
@@ -256,10 +255,7 @@ impl Plan {
         let (b, radius) = (self.rule.block_px, self.kernel.radius());
         match &self.fast {
             Some(FastFilter::Recursive(f)) => strip_cells_for(b, radius, f.y.period, f.x.period),
-            Some(FastFilter::Coarse(c)) => {
-                let m = 1 << 20;
-                coarse_strip_cells_for(b, c.span(m, m + 1, 2 * m), c.block_rows)
-            }
+            Some(FastFilter::Coarse(c)) => coarse_strip_cells_for(b, c.reach(), c.block_rows),
             None => tile_cells_for(b, radius),
         }
     }
