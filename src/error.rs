@@ -99,7 +99,9 @@ pub enum Error {
         what: String,
     },
     /// A band could not be read.
-    #[error("{path}: cannot read band {band}: {message}")]
+    #[error(
+        "{path}: cannot read band {band}: {message} (a damaged or incomplete file? `gdalinfo -checksum {path}` reads every block and names the first it cannot)"
+    )]
     RasterRead {
         /// The file.
         path: PathBuf,

@@ -5,6 +5,7 @@
 
 pub mod atomic;
 pub mod bagit;
+pub mod block_reads;
 pub mod child_runs;
 pub mod companions;
 pub mod detector_output;

@@ -12,6 +12,7 @@ use ndarray::{Array2, ArrayView2};
 use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
+use crate::io::block_reads::BlockReads;
 use crate::terrain::{CellSink, RowSource};
 
 /// Nodata value written to clearsight's float rasters.
@@ -227,6 +228,8 @@ pub struct DsmReader {
     offset: f64,
     masked: bool,
     vertical_unit: String,
+    /// Block-by-block reads past GDAL's cache, for a Float32 GeoTIFF in metres.
+    direct: Option<BlockReads>,
 }
 
 impl DsmReader {
@@ -254,6 +257,12 @@ impl DsmReader {
         let scale = b.scale().unwrap_or(1.0) * vertical;
         let offset = b.offset().unwrap_or(0.0) * vertical;
         let masked = has_own_mask(&b);
+        // A GeoTIFF decodes whole blocks, each once per strip: read them past the cache.
+        let direct = (ds.driver().short_name() == "GTiff"
+            && b.band_type() == gdal::raster::GdalDataType::Float32
+            && scale == 1.0
+            && offset == 0.0)
+            .then(|| BlockReads::new(b.block_size(), ds.raster_size()));
         Ok(DsmReader {
             ds,
             path: path.to_path_buf(),
@@ -264,6 +273,7 @@ impl DsmReader {
             offset,
             masked,
             vertical_unit,
+            direct,
         })
     }
 
@@ -292,10 +302,14 @@ impl DsmReader {
 }
 
 fn read_err(path: &Path, band: usize, e: gdal::errors::GdalError) -> Error {
+    let message = match e {
+        gdal::errors::GdalError::CplError { msg, .. } => msg,
+        other => other.to_string(),
+    };
     Error::RasterRead {
         path: path.to_path_buf(),
         band,
-        message: e.to_string(),
+        message,
     }
 }
 
@@ -381,18 +395,24 @@ impl RowSource for DsmReader {
         // Float32 in metres: read straight into the caller's buffer and mark nodata in
         // place (the same values `read_window` gives, without its copies).
         let (w, h) = (cols.1 - cols.0, rows.1 - rows.0);
-        band.read_into_slice::<f32>(
-            (cols.0 as isize, rows.0 as isize),
-            (w, h),
-            (w, h),
-            out,
-            None,
-        )
-        .map_err(|e| read_err(&self.path, self.band, e))?;
         let nodata = self.nodata;
-        for v in out.iter_mut() {
-            if !v.is_finite() || nodata.is_some_and(|n| *v as f64 == n) {
-                *v = f32::NAN;
+        if let Some(direct) = &mut self.direct {
+            direct
+                .read(&band, rows, cols, nodata, out)
+                .map_err(|e| read_err(&self.path, self.band, e))?;
+        } else {
+            band.read_into_slice::<f32>(
+                (cols.0 as isize, rows.0 as isize),
+                (w, h),
+                (w, h),
+                out,
+                None,
+            )
+            .map_err(|e| read_err(&self.path, self.band, e))?;
+            for v in out.iter_mut() {
+                if !v.is_finite() || nodata.is_some_and(|n| *v as f64 == n) {
+                    *v = f32::NAN;
+                }
             }
         }
         if self.masked {

@@ -1,0 +1,147 @@
+//! Reading a window of a Float32 GeoTIFF band block by block, straight from the
+//! driver into a buffer of the reader's own, without GDAL's block cache.
+//!
+//! Through `RasterIO`, every block GDAL decodes lands in its block cache, in memory
+//! freshly allocated until the cache is full (a page fault and a zeroing per page), and
+//! is then copied to the caller. The strip pipeline reads each storage block of a tiled
+//! or striped GeoTIFF exactly once per strip (its batches are whole blocks), so the
+//! cache only costs there. [`BlockReads`] asks the driver for each block
+//! (`GDALReadBlock`, which does not go through the cache) into one buffer it keeps, and
+//! copies the window's part of it out while it marks nodata: the same values as
+//! `RasterIO` gives, read once into memory already in the CPU's caches.
+
+use gdal::errors::GdalError;
+use gdal::raster::RasterBand;
+
+/// One reader's block buffer and its band's block size.
+#[derive(Debug)]
+pub struct BlockReads {
+    block: (usize, usize),
+    size: (usize, usize),
+    buf: Vec<f32>,
+}
+
+impl BlockReads {
+    /// For a band of `size` (columns, rows) stored in blocks of `block` (columns, rows).
+    pub fn new(block: (usize, usize), size: (usize, usize)) -> Self {
+        BlockReads {
+            block: (block.0.max(1), block.1.max(1)),
+            size,
+            buf: Vec::new(),
+        }
+    }
+
+    /// Reads rows `rows` and columns `cols` (half-open) of `band`, a Float32 band, into
+    /// `out` (row-major, `cols.1 - cols.0` wide), with NaN for non-finite values and
+    /// for `nodata`.
+    ///
+    /// # Errors
+    /// GDAL's, when a block cannot be read.
+    pub fn read(
+        &mut self,
+        band: &RasterBand,
+        rows: (usize, usize),
+        cols: (usize, usize),
+        nodata: Option<f64>,
+        out: &mut [f32],
+    ) -> Result<(), GdalError> {
+        let (bw, bh) = self.block;
+        let w = cols.1 - cols.0;
+        assert!(
+            cols.1 <= self.size.0 && rows.1 <= self.size.1 && out.len() == w * (rows.1 - rows.0),
+            "window within the band and a buffer of its size"
+        );
+        if w == 0 || rows.1 == rows.0 {
+            return Ok(());
+        }
+        // `v as f64 == n` holds for an f32 `v` only when `n` is exactly an f32.
+        let nodata = nodata
+            .filter(|&n| f64::from(n as f32) == n)
+            .map(|n| n as f32);
+        self.buf.resize(bw * bh, 0.0);
+        for by in rows.0 / bh..=(rows.1 - 1) / bh {
+            for bx in cols.0 / bw..=(cols.1 - 1) / bw {
+                read_block(band, (bx, by), &mut self.buf).map_err(|e| match e {
+                    GdalError::CplError { class, number, msg } => GdalError::CplError {
+                        class,
+                        number,
+                        msg: format!(
+                            "{} in the block of rows {}..{}, columns {}..{}",
+                            msg.trim_end_matches('.'),
+                            by * bh,
+                            ((by + 1) * bh).min(self.size.1),
+                            bx * bw,
+                            ((bx + 1) * bw).min(self.size.0)
+                        ),
+                    },
+                    other => other,
+                })?;
+                let (r0, r1) = (rows.0.max(by * bh), rows.1.min((by + 1) * bh));
+                let (c0, c1) = (cols.0.max(bx * bw), cols.1.min((bx + 1) * bw));
+                for r in r0..r1 {
+                    let src = &self.buf[(r - by * bh) * bw + (c0 - bx * bw)..][..c1 - c0];
+                    let dst = &mut out[(r - rows.0) * w + (c0 - cols.0)..][..c1 - c0];
+                    copy_marking(src, dst, nodata);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Copies `src` to `dst`, NaN for a non-finite value or `nodata`.
+fn copy_marking(src: &[f32], dst: &mut [f32], nodata: Option<f32>) {
+    match nodata {
+        Some(n) => {
+            for (d, &v) in dst.iter_mut().zip(src) {
+                *d = if v.is_finite() && v != n { v } else { f32::NAN };
+            }
+        }
+        None => {
+            for (d, &v) in dst.iter_mut().zip(src) {
+                *d = if v.is_finite() { v } else { f32::NAN };
+            }
+        }
+    }
+}
+
+/// `GDALReadBlock`, which the `gdal` crate wraps only into a buffer of its own making,
+/// into `buf`, one whole block of the band's Float32 values.
+#[allow(unsafe_code)]
+fn read_block(band: &RasterBand, at: (usize, usize), buf: &mut [f32]) -> Result<(), GdalError> {
+    let (w, h) = band.block_size();
+    assert!(buf.len() >= w * h, "a buffer of one whole block");
+    assert_eq!(
+        band.band_type(),
+        gdal::raster::GdalDataType::Float32,
+        "a Float32 band"
+    );
+    let (Ok(x), Ok(y)) = (i32::try_from(at.0), i32::try_from(at.1)) else {
+        return Err(GdalError::BadArgument(format!("block {at:?} out of range")));
+    };
+    // SAFETY: `buf` holds at least one whole block of the band's Float32 values, all that
+    // GDALReadBlock writes; the band handle is alive for the call.
+    let err =
+        unsafe { gdal_sys::GDALReadBlock(band.c_rasterband(), x, y, buf.as_mut_ptr().cast()) };
+    if err == gdal_sys::CPLErr::CE_None {
+        Ok(())
+    } else {
+        Err(last_error(err))
+    }
+}
+
+/// GDAL's last error, as the gdal crate reports its own.
+#[allow(unsafe_code)]
+fn last_error(class: gdal_sys::CPLErr::Type) -> GdalError {
+    // SAFETY: CPLGetLastErrorMsg returns a valid C string owned by GDAL's thread-local
+    // error context, copied before any other GDAL call.
+    let (number, msg) = unsafe {
+        let msg = std::ffi::CStr::from_ptr(gdal_sys::CPLGetLastErrorMsg())
+            .to_string_lossy()
+            .into_owned();
+        let number = gdal_sys::CPLGetLastErrorNo();
+        gdal_sys::CPLErrorReset();
+        (number, msg)
+    };
+    GdalError::CplError { class, number, msg }
+}

@@ -1,0 +1,186 @@
+//! The DSM reader's block-by-block path (a Float32 GeoTIFF read past GDAL's block cache,
+//! `clearsight::io::block_reads`) against the values written: tiled and striped
+//! layouts, compressed or not, windows inside blocks, across them and over the partial
+//! blocks at the raster's edges; and a damaged tile, which must be an error.
+
+mod common;
+
+use std::path::Path;
+
+use clearsight::io::raster::DsmReader;
+use clearsight::terrain::RowSource;
+use common::*;
+use gdal::cpl::CslStringList;
+use gdal::raster::Buffer;
+use gdal::DriverManager;
+
+const W: usize = 70;
+const H: usize = 45;
+const NODATA: f64 = -9999.0;
+
+/// Heights with nodata, NaN, infinities and a negative zero scattered, some on the edge
+/// blocks.
+fn heights() -> Vec<f32> {
+    (0..W * H)
+        .map(|i| {
+            let (x, y) = (i % W, i / W);
+            match (x * 7 + y * 13) % 29 {
+                0 => NODATA as f32,
+                1 => f32::NAN,
+                2 => f32::INFINITY,
+                3 => f32::NEG_INFINITY,
+                4 => -0.0,
+                _ => 200.0 + (x as f32) * 0.013 - (y as f32) * 0.007 + ((x * y) % 11) as f32,
+            }
+        })
+        .collect()
+}
+
+/// Writes [`heights`] as a Float32 GeoTIFF with creation options `options`.
+fn write(path: &Path, options: &[(&str, &str)]) {
+    let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
+    let mut opts = CslStringList::new();
+    for (k, v) in options {
+        opts.set_name_value(k, v).unwrap();
+    }
+    let mut ds = driver
+        .create_with_band_type_with_options::<f32, _>(path, W, H, 1, &opts)
+        .unwrap();
+    ds.set_geo_transform(&[500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01])
+        .unwrap();
+    ds.set_projection(&utm36()).unwrap();
+    let mut band = ds.rasterband(1).unwrap();
+    band.set_no_data_value(Some(NODATA)).unwrap();
+    let mut buf = Buffer::new((W, H), heights());
+    band.write((0, 0), (W, H), &mut buf).unwrap();
+}
+
+/// What the reader must give at `(x, y)`: NaN for nodata and non-finite values.
+fn want(values: &[f32], x: usize, y: usize) -> f32 {
+    let v = values[y * W + x];
+    if !v.is_finite() || f64::from(v) == NODATA {
+        f32::NAN
+    } else {
+        v
+    }
+}
+
+#[test]
+fn every_layout_reads_the_values_written_whatever_the_window() {
+    clearsight::io::init_gdal();
+    let dir = tempfile::tempdir().unwrap();
+    let layouts: [(&str, &[(&str, &str)]); 5] = [
+        (
+            "tiled_deflate",
+            &[
+                ("TILED", "YES"),
+                ("BLOCKXSIZE", "16"),
+                ("BLOCKYSIZE", "16"),
+                ("COMPRESS", "DEFLATE"),
+            ],
+        ),
+        (
+            "tiled_wide_predictor",
+            &[
+                ("TILED", "YES"),
+                ("BLOCKXSIZE", "32"),
+                ("BLOCKYSIZE", "16"),
+                ("COMPRESS", "DEFLATE"),
+                ("PREDICTOR", "3"),
+            ],
+        ),
+        (
+            "tiled_raw",
+            &[("TILED", "YES"), ("BLOCKXSIZE", "16"), ("BLOCKYSIZE", "32")],
+        ),
+        ("striped_lzw", &[("BLOCKYSIZE", "7"), ("COMPRESS", "LZW")]),
+        ("striped_raw", &[("BLOCKYSIZE", "1")]),
+    ];
+    let values = heights();
+    let windows = [
+        ((0, H), (0, W)),
+        ((0, 1), (0, 1)),
+        ((H - 1, H), (W - 1, W)),
+        ((3, 4), (17, 53)),
+        ((5, 40), (15, 17)),
+        ((15, 33), (31, 65)),
+        ((30, H), (60, W)),
+        ((16, 32), (16, 32)),
+    ];
+    for (name, options) in layouts {
+        let path = dir.path().join(format!("{name}.tif"));
+        write(&path, options);
+        let mut reader = DsmReader::open(&path, 1).unwrap();
+        for (rows, cols) in windows {
+            let w = cols.1 - cols.0;
+            let mut got = vec![0.5f32; (rows.1 - rows.0) * w];
+            reader.read_window_into(rows, cols, &mut got).unwrap();
+            for (k, g) in got.iter().enumerate() {
+                let (x, y) = (cols.0 + k % w, rows.0 + k / w);
+                let e = want(&values, x, y);
+                assert!(
+                    g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
+                    "{name}, window {rows:?} × {cols:?}: ({x}, {y}) is {g}, written {e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_damaged_tile_is_an_error_naming_the_file_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("damaged.tif");
+    // Incompressible heights, so that tile data fills most of the file.
+    let (w, h) = (512, 512);
+    let mut state = 0x2545_f491_u32;
+    let data: Vec<f32> = (0..w * h)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            100.0 + (state % 100_000) as f32 * 1e-3
+        })
+        .collect();
+    {
+        let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
+        let mut opts = CslStringList::new();
+        for (k, v) in [
+            ("TILED", "YES"),
+            ("BLOCKXSIZE", "128"),
+            ("BLOCKYSIZE", "128"),
+            ("COMPRESS", "DEFLATE"),
+        ] {
+            opts.set_name_value(k, v).unwrap();
+        }
+        let mut ds = driver
+            .create_with_band_type_with_options::<f32, _>(&path, w, h, 1, &opts)
+            .unwrap();
+        ds.set_geo_transform(&[500_000.0, 0.0025, 0.0, 5_600_000.0, 0.0, -0.0025])
+            .unwrap();
+        ds.set_projection(&utm36()).unwrap();
+        let mut buf = Buffer::new((w, h), data);
+        ds.rasterband(1)
+            .unwrap()
+            .write((0, 0), (w, h), &mut buf)
+            .unwrap();
+    }
+    let mut bytes = std::fs::read(&path).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid..mid + 4096].fill(0xff);
+    std::fs::write(&path, &bytes).unwrap();
+    let out = dir.path().join("det.tif");
+    let err = fails(&[
+        "detectability",
+        path.to_str().unwrap(),
+        "--object-height",
+        "4cm",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("damaged.tif") && err.contains("gdalinfo -checksum"),
+        "{err}"
+    );
+    assert_eq!(listing(dir.path()), vec!["damaged.tif".to_string()]);
+}
