@@ -1,7 +1,8 @@
 //! The DSM reader's block-by-block path (a Float32 GeoTIFF read past GDAL's block cache,
 //! `clearsight::io::block_reads`) against the values written: tiled and striped
 //! layouts, compressed or not, windows inside blocks, across them and over the partial
-//! blocks at the raster's edges; and a damaged tile, which must be an error.
+//! blocks at the raster's edges; a damaged tile, which must be an error; and the
+//! reader's second handles, which take over what the first one checked.
 
 mod common;
 
@@ -183,4 +184,51 @@ fn a_damaged_tile_is_an_error_naming_the_file_and_writes_nothing() {
         "{err}"
     );
     assert_eq!(listing(dir.path()), vec!["damaged.tif".to_string()]);
+}
+
+#[test]
+fn a_reopened_reader_reads_what_the_first_does_and_refuses_a_changed_file() {
+    clearsight::io::init_gdal();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dsm.tif");
+    write(
+        &path,
+        &[
+            ("TILED", "YES"),
+            ("BLOCKXSIZE", "16"),
+            ("BLOCKYSIZE", "16"),
+            ("COMPRESS", "DEFLATE"),
+        ],
+    );
+    let mut first = DsmReader::open(&path, 1).unwrap();
+    let mut again = first.reopened().unwrap();
+    assert_eq!(again.grid(), first.grid());
+    assert_eq!(again.nodata(), first.nodata());
+    assert_eq!(again.vertical_unit(), first.vertical_unit());
+    for (rows, cols) in [((0, H), (0, W)), ((7, 29), (13, 61))] {
+        let n = (rows.1 - rows.0) * (cols.1 - cols.0);
+        let (mut a, mut b) = (vec![0.0f32; n], vec![1.0f32; n]);
+        first.read_window_into(rows, cols, &mut a).unwrap();
+        again.read_window_into(rows, cols, &mut b).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+    // The file replaced by a smaller one: the new handle is refused, naming it.
+    drop(again);
+    let small = dir.path().join("small.tif");
+    common::write_f32(
+        &small,
+        5,
+        4,
+        vec![1.0; 20],
+        Some([500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01]),
+        Some(&utm36()),
+        None,
+    );
+    std::fs::rename(&small, &path).unwrap();
+    let err = first
+        .reopened()
+        .err()
+        .expect("a changed file is refused")
+        .to_string();
+    assert!(err.contains("dsm.tif") && err.contains("changed"), "{err}");
 }

@@ -2,8 +2,9 @@
 //!
 //! `read_floor DSM` reads the DSM through clearsight's reader in full-width strips of
 //! 256 rows on one thread. `read_floor DSM --parallel` decodes every storage block once,
-//! spread over all cores (one dataset handle per thread), and does nothing else: the
-//! least time any reader of the file can take here.
+//! spread over all cores (one dataset handle per thread, opened as clearsight opens its
+//! readers: the georeferencing checked once, not once a thread; one buffer per thread,
+//! reused), and does nothing else: the least time any reader of the file can take here.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -33,7 +34,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Sums the valid pixels of one window.
-fn tally(rows: &ndarray::Array2<f32>) -> (usize, f64) {
+fn tally(rows: &[f32]) -> (usize, f64) {
     rows.iter()
         .filter(|v| !v.is_nan())
         .fold((0, 0.0), |(n, s), &v| (n + 1, s + v as f64))
@@ -44,9 +45,10 @@ fn strips(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
     let mut reader = DsmReader::open(path, 1)?;
     let (width, height) = reader.size();
     let (mut valid, mut sum) = (0, 0.0);
+    let mut buf = Vec::new();
     for lo in (0..height).step_by(256) {
         let rows = (lo, (lo + 256).min(height));
-        let (n, s) = tally(&read(&mut reader, rows, (0, width))?);
+        let (n, s) = tally(read(&mut reader, rows, (0, width), &mut buf)?);
         valid += n;
         sum += s;
     }
@@ -59,6 +61,7 @@ fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
     // the format reports smaller blocks (a VRT reports 128 px whatever its sources'
     // tiles): each source tile is then decoded once, not once per small block.
     let mut layout = vec![];
+    let mut first = vec![];
     for p in paths {
         let r = DsmReader::open(p, 1)?;
         let (width, height) = r.size();
@@ -72,19 +75,30 @@ fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
             width.div_ceil(bw),
             height.div_ceil(bh),
         ));
+        first.push(r);
     }
     let total: usize = layout.iter().map(|l| l.4 * l.5).sum();
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // One handle per thread and file, opened here as clearsight opens its readers: the
+    // georeferencing checked once, not once a thread.
+    let mut handles = vec![];
+    for _ in 0..threads {
+        let readers: Vec<DsmReader> = first
+            .iter()
+            .map(DsmReader::reopened)
+            .collect::<clearsight::error::Result<_>>()?;
+        handles.push(readers);
+    }
     let results: Vec<anyhow::Result<(usize, f64)>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| -> anyhow::Result<(usize, f64)> {
-                    let mut readers = vec![];
-                    for p in paths {
-                        readers.push(DsmReader::open(p, 1)?);
-                    }
+        let handles: Vec<_> = handles
+            .into_iter()
+            .map(|mut readers| {
+                let next = &next;
+                let layout = &layout;
+                scope.spawn(move || -> anyhow::Result<(usize, f64)> {
                     let (mut valid, mut sum) = (0, 0.0);
+                    let mut buf = Vec::new();
                     loop {
                         let mut i = next.fetch_add(1, Ordering::Relaxed);
                         if i >= total {
@@ -99,7 +113,7 @@ fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
                         let (bx, by) = (i % nx, i / nx);
                         let rows = (by * bh, ((by + 1) * bh).min(height));
                         let cols = (bx * bw, ((bx + 1) * bw).min(width));
-                        let (n, s) = tally(&read(&mut readers[f], rows, cols)?);
+                        let (n, s) = tally(read(&mut readers[f], rows, cols, &mut buf)?);
                         valid += n;
                         sum += s;
                     }
@@ -117,14 +131,15 @@ fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
     })
 }
 
-/// A window read as clearsight reads it, straight into a buffer.
-fn read(
+/// A window read as clearsight reads it, straight into `buf` (memory reused from one
+/// window to the next, as clearsight reuses its own).
+fn read<'a>(
     reader: &mut DsmReader,
     rows: (usize, usize),
     cols: (usize, usize),
-) -> anyhow::Result<ndarray::Array2<f32>> {
-    let mut out = ndarray::Array2::from_elem((rows.1 - rows.0, cols.1 - cols.0), f32::NAN);
-    let buf = out.as_slice_mut().expect("a new array is contiguous");
+    buf: &'a mut Vec<f32>,
+) -> anyhow::Result<&'a [f32]> {
+    buf.resize((rows.1 - rows.0) * (cols.1 - cols.0), f32::NAN);
     reader.read_window_into(rows, cols, buf)?;
-    Ok(out)
+    Ok(buf)
 }

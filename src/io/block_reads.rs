@@ -31,6 +31,11 @@ impl BlockReads {
         }
     }
 
+    /// The band's block size, `(columns, rows)`.
+    pub fn block(&self) -> (usize, usize) {
+        self.block
+    }
+
     /// Reads rows `rows` and columns `cols` (half-open) of `band`, a Float32 band, into
     /// `out` (row-major, `cols.1 - cols.0` wide), with NaN for non-finite values and
     /// for `nodata`.

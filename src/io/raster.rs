@@ -277,6 +277,41 @@ impl DsmReader {
         })
     }
 
+    /// The same band through a dataset handle of its own (GDAL handles are not
+    /// thread-safe; separate handles to one file are). What [`DsmReader::open`] checked
+    /// and measured (georeferencing, ground scale, units, nodata, mask) is taken over,
+    /// not looked up again: that is PROJ's database, tens of milliseconds a handle.
+    ///
+    /// # Errors
+    /// As [`open_raster`]; [`Error::NotARaster`] when the file no longer has the size
+    /// and band it had.
+    pub fn reopened(&self) -> Result<Self> {
+        let ds = open_raster(&self.path)?;
+        if ds.raster_size() != (self.grid.width, self.grid.height) || ds.raster_count() < self.band
+        {
+            return Err(Error::NotARaster {
+                path: self.path.clone(),
+                message: "the file changed while it was being read".into(),
+            });
+        }
+        let direct = self
+            .direct
+            .as_ref()
+            .map(|d| BlockReads::new(d.block(), ds.raster_size()));
+        Ok(DsmReader {
+            ds,
+            path: self.path.clone(),
+            grid: self.grid.clone(),
+            band: self.band,
+            nodata: self.nodata,
+            scale: self.scale,
+            offset: self.offset,
+            masked: self.masked,
+            vertical_unit: self.vertical_unit.clone(),
+            direct,
+        })
+    }
+
     /// The DSM's grid.
     pub fn grid(&self) -> &Grid {
         &self.grid
@@ -437,7 +472,7 @@ impl RowSource for DsmReader {
     fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
         // A dataset handle of its own per thread: GDAL handles are not thread-safe,
         // separate handles to one file are.
-        DsmReader::open(&self.path, self.band)
+        self.reopened()
             .ok()
             .map(|r| Box::new(r) as Box<dyn RowSource + Send>)
     }
