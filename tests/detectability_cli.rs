@@ -212,7 +212,14 @@ fn georeferencing_bands_and_metadata_read_back() {
             .as_deref(),
         Some("DEFLATE")
     );
-    assert_eq!(ds.rasterband(1).unwrap().block_size(), (256, 256), "tiled");
+    // Tiled, in square tiles of 256 px or of the raster's size rounded up to 16.
+    let (w, h) = ds.raster_size();
+    let side = w.max(h).next_multiple_of(16).min(256);
+    assert_eq!(
+        ds.rasterband(1).unwrap().block_size(),
+        (side, side),
+        "tiled"
+    );
     assert_eq!(
         ds.rasterband(3)
             .unwrap()

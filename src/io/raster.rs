@@ -491,6 +491,14 @@ pub struct RasterSpec {
     pub metadata: Vec<(String, String)>,
 }
 
+/// The side of the square tiles of a `width × height` GeoTIFF clearsight writes: 256 px,
+/// or the raster's larger side rounded up to TIFF's multiple of 16 when that is less.
+/// A 20 × 20 cell map in 256² tiles made each band's tile 160 times its pixels,
+/// padding DEFLATE compressed for nothing (about 1 ms a band).
+pub fn tile_side(width: usize, height: usize) -> usize {
+    width.max(height).max(1).next_multiple_of(16).min(256)
+}
+
 /// A Float32 GeoTIFF being written (tiled, DEFLATE, nodata [`NODATA`]); committed
 /// atomically by [`GeoTiffWriter::finish`].
 pub struct GeoTiffWriter {
@@ -511,10 +519,11 @@ impl GeoTiffWriter {
         };
         let driver = DriverManager::get_driver_by_name("GTiff").map_err(werr)?;
         let mut opts = CslStringList::new();
+        let side = tile_side(spec.grid.width, spec.grid.height).to_string();
         for (k, v) in [
             ("TILED", "YES"),
-            ("BLOCKXSIZE", "256"),
-            ("BLOCKYSIZE", "256"),
+            ("BLOCKXSIZE", side.as_str()),
+            ("BLOCKYSIZE", side.as_str()),
             ("COMPRESS", "DEFLATE"),
             ("PREDICTOR", "3"),
             ("BIGTIFF", "IF_SAFER"),
