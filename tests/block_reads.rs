@@ -39,21 +39,27 @@ fn heights() -> Vec<f32> {
 
 /// Writes [`heights`] as a Float32 GeoTIFF with creation options `options`.
 fn write(path: &Path, options: &[(&str, &str)]) {
+    write_sized(path, (W, H), heights(), options);
+}
+
+/// Writes `data` (`size` = columns, rows) as a Float32 GeoTIFF in UTM 36N at 1 cm, with
+/// nodata [`NODATA`] and creation options `options`.
+fn write_sized(path: &Path, size: (usize, usize), data: Vec<f32>, options: &[(&str, &str)]) {
     let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
     let mut opts = CslStringList::new();
     for (k, v) in options {
         opts.set_name_value(k, v).unwrap();
     }
     let mut ds = driver
-        .create_with_band_type_with_options::<f32, _>(path, W, H, 1, &opts)
+        .create_with_band_type_with_options::<f32, _>(path, size.0, size.1, 1, &opts)
         .unwrap();
     ds.set_geo_transform(&[500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01])
         .unwrap();
     ds.set_projection(&utm36()).unwrap();
     let mut band = ds.rasterband(1).unwrap();
     band.set_no_data_value(Some(NODATA)).unwrap();
-    let mut buf = Buffer::new((W, H), heights());
-    band.write((0, 0), (W, H), &mut buf).unwrap();
+    let mut buf = Buffer::new(size, data);
+    band.write((0, 0), size, &mut buf).unwrap();
 }
 
 /// What the reader must give at `(x, y)`: NaN for nodata and non-finite values.
@@ -143,29 +149,17 @@ fn a_damaged_tile_is_an_error_naming_the_file_and_writes_nothing() {
             100.0 + (state % 100_000) as f32 * 1e-3
         })
         .collect();
-    {
-        let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
-        let mut opts = CslStringList::new();
-        for (k, v) in [
+    write_sized(
+        &path,
+        (w, h),
+        data,
+        &[
             ("TILED", "YES"),
             ("BLOCKXSIZE", "128"),
             ("BLOCKYSIZE", "128"),
             ("COMPRESS", "DEFLATE"),
-        ] {
-            opts.set_name_value(k, v).unwrap();
-        }
-        let mut ds = driver
-            .create_with_band_type_with_options::<f32, _>(&path, w, h, 1, &opts)
-            .unwrap();
-        ds.set_geo_transform(&[500_000.0, 0.0025, 0.0, 5_600_000.0, 0.0, -0.0025])
-            .unwrap();
-        ds.set_projection(&utm36()).unwrap();
-        let mut buf = Buffer::new((w, h), data);
-        ds.rasterband(1)
-            .unwrap()
-            .write((0, 0), (w, h), &mut buf)
-            .unwrap();
-    }
+        ],
+    );
     let mut bytes = std::fs::read(&path).unwrap();
     let mid = bytes.len() / 2;
     bytes[mid..mid + 4096].fill(0xff);
@@ -215,15 +209,7 @@ fn a_reopened_reader_reads_what_the_first_does_and_refuses_a_changed_file() {
     // The file replaced by a smaller one: the new handle is refused, naming it.
     drop(again);
     let small = dir.path().join("small.tif");
-    common::write_f32(
-        &small,
-        5,
-        4,
-        vec![1.0; 20],
-        Some([500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01]),
-        Some(&utm36()),
-        None,
-    );
+    write_sized(&small, (5, 4), vec![1.0; 20], &[]);
     std::fs::rename(&small, &path).unwrap();
     let err = first
         .reopened()
