@@ -42,9 +42,9 @@ fn write(path: &Path, options: &[(&str, &str)]) {
     write_sized(path, (W, H), heights(), options);
 }
 
-/// Writes `data` (`size` = columns, rows) as a Float32 GeoTIFF in UTM 36N at 1 cm, with
-/// nodata [`NODATA`] and creation options `options`.
-fn write_sized(path: &Path, size: (usize, usize), data: Vec<f32>, options: &[(&str, &str)]) {
+/// A new Float32 GeoTIFF of `size` (columns, rows) in UTM 36N at 1 cm, with nodata
+/// [`NODATA`] and creation options `options`, nothing written yet.
+fn create(path: &Path, size: (usize, usize), options: &[(&str, &str)]) -> gdal::Dataset {
     let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
     let mut opts = CslStringList::new();
     for (k, v) in options {
@@ -56,10 +56,21 @@ fn write_sized(path: &Path, size: (usize, usize), data: Vec<f32>, options: &[(&s
     ds.set_geo_transform(&[500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01])
         .unwrap();
     ds.set_projection(&utm36()).unwrap();
-    let mut band = ds.rasterband(1).unwrap();
-    band.set_no_data_value(Some(NODATA)).unwrap();
+    ds.rasterband(1)
+        .unwrap()
+        .set_no_data_value(Some(NODATA))
+        .unwrap();
+    ds
+}
+
+/// Writes `data` (`size` = columns, rows) as a [`create`]d GeoTIFF.
+fn write_sized(path: &Path, size: (usize, usize), data: Vec<f32>, options: &[(&str, &str)]) {
+    let ds = create(path, size, options);
     let mut buf = Buffer::new(size, data);
-    band.write((0, 0), size, &mut buf).unwrap();
+    ds.rasterband(1)
+        .unwrap()
+        .write((0, 0), size, &mut buf)
+        .unwrap();
 }
 
 /// What the reader must give at `(x, y)`: NaN for nodata and non-finite values.
@@ -217,4 +228,80 @@ fn a_reopened_reader_reads_what_the_first_does_and_refuses_a_changed_file() {
         .expect("a changed file is refused")
         .to_string();
     assert!(err.contains("dsm.tif") && err.contains("changed"), "{err}");
+}
+
+#[test]
+fn missing_tiles_and_an_internal_mask_read_as_nodata_where_they_say() {
+    clearsight::io::init_gdal();
+    let dir = tempfile::tempdir().unwrap();
+    let tiles: &[(&str, &str)] = &[
+        ("TILED", "YES"),
+        ("BLOCKXSIZE", "16"),
+        ("BLOCKYSIZE", "16"),
+        ("COMPRESS", "DEFLATE"),
+    ];
+    // A sparse file: only the tile at the origin is written; the others are absent
+    // from the file, and read as the nodata value.
+    let sparse = dir.path().join("sparse.tif");
+    {
+        let mut options = tiles.to_vec();
+        options.push(("SPARSE_OK", "TRUE"));
+        let ds = create(&sparse, (W, H), &options);
+        let mut buf = Buffer::new((16, 16), vec![5.0f32; 256]);
+        ds.rasterband(1)
+            .unwrap()
+            .write((0, 0), (16, 16), &mut buf)
+            .unwrap();
+    }
+    let mut reader = DsmReader::open(&sparse, 1).unwrap();
+    let mut got = vec![0.0f32; W * H];
+    reader.read_window_into((0, H), (0, W), &mut got).unwrap();
+    for (k, v) in got.iter().enumerate() {
+        let (x, y) = (k % W, k / W);
+        if x < 16 && y < 16 {
+            assert_eq!(*v, 5.0, "({x}, {y})");
+        } else {
+            assert!(v.is_nan(), "({x}, {y}) is {v} in a tile never written");
+        }
+    }
+    // An internal mask that hides every third row: those pixels are nodata too.
+    let masked = dir.path().join("masked.tif");
+    write(&masked, tiles);
+    {
+        let ds = gdal::Dataset::open_ex(
+            &masked,
+            gdal::DatasetOptions {
+                open_flags: gdal::GdalOpenFlags::GDAL_OF_UPDATE
+                    | gdal::GdalOpenFlags::GDAL_OF_RASTER,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut band = ds.rasterband(1).unwrap();
+        band.create_mask_band(false).unwrap();
+        let mut mask = band.open_mask_band().unwrap();
+        let keep: Vec<u8> = (0..W * H)
+            .map(|k| if (k / W) % 3 == 0 { 0 } else { 255 })
+            .collect();
+        let mut buf = Buffer::new((W, H), keep);
+        mask.write((0, 0), (W, H), &mut buf).unwrap();
+    }
+    let values = heights();
+    let mut reader = DsmReader::open(&masked, 1).unwrap();
+    let (rows, cols) = ((2, 40), (5, 66));
+    let w = cols.1 - cols.0;
+    let mut got = vec![0.0f32; (rows.1 - rows.0) * w];
+    reader.read_window_into(rows, cols, &mut got).unwrap();
+    for (k, g) in got.iter().enumerate() {
+        let (x, y) = (cols.0 + k % w, rows.0 + k / w);
+        let e = if y % 3 == 0 {
+            f32::NAN
+        } else {
+            want(&values, x, y)
+        };
+        assert!(
+            g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
+            "masked ({x}, {y}) is {g}, want {e}"
+        );
+    }
 }
