@@ -305,3 +305,44 @@ fn missing_tiles_and_an_internal_mask_read_as_nodata_where_they_say() {
         );
     }
 }
+
+#[test]
+fn blocks_of_another_shape_or_type_are_refused_not_read() {
+    use clearsight::io::block_reads::BlockReads;
+    clearsight::io::init_gdal();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dsm.tif");
+    write(
+        &path,
+        &[("TILED", "YES"), ("BLOCKXSIZE", "16"), ("BLOCKYSIZE", "16")],
+    );
+    let ds = gdal::Dataset::open(&path).unwrap();
+    let band = ds.rasterband(1).unwrap();
+    let mut out = vec![0.0f32; 16 * 16];
+    // A reader that expects 8 × 8 blocks (the file replaced by one tiled otherwise).
+    let err = BlockReads::new((8, 8), (W, H))
+        .read(&band, (0, 16), (0, 16), None, &mut out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("no longer Float32 in blocks of 8 × 8"),
+        "{err}"
+    );
+    // The right shape reads.
+    BlockReads::new((16, 16), (W, H))
+        .read(&band, (0, 16), (0, 16), None, &mut out)
+        .unwrap();
+    assert_eq!(out[17].to_bits(), want(&heights(), 1, 1).to_bits());
+    // A band of another type is refused the same way.
+    let bytes = dir.path().join("bytes.tif");
+    let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
+    let ds8 = driver
+        .create_with_band_type::<u8, _>(&bytes, 16, 16, 1)
+        .unwrap();
+    let b8 = ds8.rasterband(1).unwrap();
+    let err = BlockReads::new(b8.block_size(), (16, 16))
+        .read(&b8, (0, 1), (0, 16), None, &mut out[..16])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no longer Float32"), "{err}");
+}

@@ -31,11 +31,6 @@ impl BlockReads {
         }
     }
 
-    /// The band's block size, `(columns, rows)`.
-    pub fn block(&self) -> (usize, usize) {
-        self.block
-    }
-
     /// Reads rows `rows` and columns `cols` (half-open) of `band`, a Float32 band, into
     /// `out` (row-major, `cols.1 - cols.0` wide), with NaN for non-finite values and
     /// for `nodata`.
@@ -66,7 +61,7 @@ impl BlockReads {
         self.buf.resize(bw * bh, 0.0);
         for by in rows.0 / bh..=(rows.1 - 1) / bh {
             for bx in cols.0 / bw..=(cols.1 - 1) / bw {
-                read_block(band, (bx, by), &mut self.buf).map_err(|e| match e {
+                read_block(band, (bx, by), self.block, &mut self.buf).map_err(|e| match e {
                     GdalError::CplError { class, number, msg } => GdalError::CplError {
                         class,
                         number,
@@ -111,18 +106,29 @@ fn copy_marking(src: &[f32], dst: &mut [f32], nodata: Option<f32>) {
 }
 
 /// `GDALReadBlock`, which the `gdal` crate wraps only into a buffer of its own making,
-/// into `buf`, one whole block of the band's Float32 values.
+/// into `buf`, one whole `block` (columns, rows) of the band's Float32 values.
 #[allow(unsafe_code)]
-fn read_block(band: &RasterBand, at: (usize, usize), buf: &mut [f32]) -> Result<(), GdalError> {
+fn read_block(
+    band: &RasterBand,
+    at: (usize, usize),
+    block: (usize, usize),
+    buf: &mut [f32],
+) -> Result<(), GdalError> {
+    // What GDALReadBlock writes is one block of the band's own type and size: refuse
+    // anything else rather than let it write past the buffer or be read with the wrong
+    // stride (a file replaced while it was read).
     let (w, h) = band.block_size();
-    assert!(buf.len() >= w * h, "a buffer of one whole block");
-    assert_eq!(
-        band.band_type(),
-        gdal::raster::GdalDataType::Float32,
-        "a Float32 band"
-    );
+    if (w, h) != block
+        || buf.len() < w * h
+        || band.band_type() != gdal::raster::GdalDataType::Float32
+    {
+        return Err(refused(format!(
+            "the band is no longer Float32 in blocks of {} × {}: was the file replaced while it was read?",
+            block.0, block.1
+        )));
+    }
     let (Ok(x), Ok(y)) = (i32::try_from(at.0), i32::try_from(at.1)) else {
-        return Err(GdalError::BadArgument(format!("block {at:?} out of range")));
+        return Err(refused(format!("block {at:?} is out of GDAL's range")));
     };
     // SAFETY: `buf` holds at least one whole block of the band's Float32 values, all that
     // GDALReadBlock writes; the band handle is alive for the call.
@@ -132,6 +138,15 @@ fn read_block(band: &RasterBand, at: (usize, usize), buf: &mut [f32]) -> Result<
         Ok(())
     } else {
         Err(last_error(err))
+    }
+}
+
+/// A read refused before GDAL is asked, reported as GDAL's failures are.
+fn refused(msg: String) -> GdalError {
+    GdalError::CplError {
+        class: gdal_sys::CPLErr::CE_Failure,
+        number: 1, // CPLE_AppDefined
+        msg,
     }
 }
 

@@ -294,10 +294,10 @@ impl DsmReader {
                 message: "the file changed while it was being read".into(),
             });
         }
-        let direct = self
-            .direct
-            .as_ref()
-            .map(|d| BlockReads::new(d.block(), ds.raster_size()));
+        let direct = match (&self.direct, ds.rasterband(self.band)) {
+            (Some(_), Ok(b)) => Some(BlockReads::new(b.block_size(), ds.raster_size())),
+            _ => None,
+        };
         Ok(DsmReader {
             ds,
             path: self.path.clone(),
