@@ -83,6 +83,28 @@ fn want(values: &[f32], x: usize, y: usize) -> f32 {
     }
 }
 
+/// Reads `rows × cols` through `reader` and checks every pixel against `expect(x, y)`,
+/// bit for bit (any NaN matching any NaN).
+fn check_window(
+    reader: &mut DsmReader,
+    rows: (usize, usize),
+    cols: (usize, usize),
+    expect: impl Fn(usize, usize) -> f32,
+    what: &str,
+) {
+    let w = cols.1 - cols.0;
+    let mut got = vec![0.5f32; (rows.1 - rows.0) * w];
+    reader.read_window_into(rows, cols, &mut got).unwrap();
+    for (k, g) in got.iter().enumerate() {
+        let (x, y) = (cols.0 + k % w, rows.0 + k / w);
+        let e = expect(x, y);
+        assert!(
+            g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
+            "{what}, window {rows:?} × {cols:?}: ({x}, {y}) is {g}, want {e}"
+        );
+    }
+}
+
 #[test]
 fn every_layout_reads_the_values_written_whatever_the_window() {
     clearsight::io::init_gdal();
@@ -130,17 +152,7 @@ fn every_layout_reads_the_values_written_whatever_the_window() {
         write(&path, options);
         let mut reader = DsmReader::open(&path, 1).unwrap();
         for (rows, cols) in windows {
-            let w = cols.1 - cols.0;
-            let mut got = vec![0.5f32; (rows.1 - rows.0) * w];
-            reader.read_window_into(rows, cols, &mut got).unwrap();
-            for (k, g) in got.iter().enumerate() {
-                let (x, y) = (cols.0 + k % w, rows.0 + k / w);
-                let e = want(&values, x, y);
-                assert!(
-                    g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
-                    "{name}, window {rows:?} × {cols:?}: ({x}, {y}) is {g}, written {e}"
-                );
-            }
+            check_window(&mut reader, rows, cols, |x, y| want(&values, x, y), name);
         }
     }
 }
@@ -288,22 +300,14 @@ fn missing_tiles_and_an_internal_mask_read_as_nodata_where_they_say() {
     }
     let values = heights();
     let mut reader = DsmReader::open(&masked, 1).unwrap();
-    let (rows, cols) = ((2, 40), (5, 66));
-    let w = cols.1 - cols.0;
-    let mut got = vec![0.0f32; (rows.1 - rows.0) * w];
-    reader.read_window_into(rows, cols, &mut got).unwrap();
-    for (k, g) in got.iter().enumerate() {
-        let (x, y) = (cols.0 + k % w, rows.0 + k / w);
-        let e = if y % 3 == 0 {
+    let hidden = |x, y| {
+        if y % 3 == 0 {
             f32::NAN
         } else {
             want(&values, x, y)
-        };
-        assert!(
-            g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
-            "masked ({x}, {y}) is {g}, want {e}"
-        );
-    }
+        }
+    };
+    check_window(&mut reader, (2, 40), (5, 66), hidden, "masked");
 }
 
 #[test]
