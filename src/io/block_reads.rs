@@ -9,6 +9,9 @@
 //! (`GDALReadBlock`, which does not go through the cache) into one buffer it keeps, and
 //! copies the window's part of it out while it marks nodata: the same values as
 //! `RasterIO` gives, read once into memory already in the CPU's caches.
+//!
+//! The nodata rule both paths apply to Float32 values ([`f32_nodata`], [`mark_nodata`])
+//! is here too.
 
 use gdal::errors::GdalError;
 use gdal::raster::RasterBand;
@@ -54,10 +57,7 @@ impl BlockReads {
         if w == 0 || rows.1 == rows.0 {
             return Ok(());
         }
-        // `v as f64 == n` holds for an f32 `v` only when `n` is exactly an f32.
-        let nodata = nodata
-            .filter(|&n| f64::from(n as f32) == n)
-            .map(|n| n as f32);
+        let nodata = f32_nodata(nodata);
         self.buf.resize(bw * bh, 0.0);
         for by in rows.0 / bh..=(rows.1 - 1) / bh {
             for bx in cols.0 / bw..=(cols.1 - 1) / bw {
@@ -89,19 +89,37 @@ impl BlockReads {
     }
 }
 
-/// Copies `src` to `dst`, NaN for a non-finite value or `nodata`.
+/// The value a Float32 pixel equals exactly when it is `nodata`: `v as f64 == n` holds
+/// for an `f32` `v` only when `n` is itself an `f32`; `None` when no pixel can be.
+pub fn f32_nodata(nodata: Option<f64>) -> Option<f32> {
+    nodata
+        .filter(|&n| f64::from(n as f32) == n)
+        .map(|n| n as f32)
+}
+
+/// `v`, or NaN when it is not finite or is `nodata` (NaN for none: nothing equals it).
+#[inline(always)]
+fn marked(v: f32, nodata: f32) -> f32 {
+    if v.is_finite() && v != nodata {
+        v
+    } else {
+        f32::NAN
+    }
+}
+
+/// NaN in place of every non-finite value and every `nodata` ([`f32_nodata`]).
+pub fn mark_nodata(values: &mut [f32], nodata: Option<f32>) {
+    let n = nodata.unwrap_or(f32::NAN);
+    for v in values {
+        *v = marked(*v, n);
+    }
+}
+
+/// Copies `src` to `dst` as [`mark_nodata`] leaves it.
 fn copy_marking(src: &[f32], dst: &mut [f32], nodata: Option<f32>) {
-    match nodata {
-        Some(n) => {
-            for (d, &v) in dst.iter_mut().zip(src) {
-                *d = if v.is_finite() && v != n { v } else { f32::NAN };
-            }
-        }
-        None => {
-            for (d, &v) in dst.iter_mut().zip(src) {
-                *d = if v.is_finite() { v } else { f32::NAN };
-            }
-        }
+    let n = nodata.unwrap_or(f32::NAN);
+    for (d, &v) in dst.iter_mut().zip(src) {
+        *d = marked(v, n);
     }
 }
 

@@ -444,11 +444,7 @@ impl RowSource for DsmReader {
                 None,
             )
             .map_err(|e| read_err(&self.path, self.band, e))?;
-            for v in out.iter_mut() {
-                if !v.is_finite() || nodata.is_some_and(|n| *v as f64 == n) {
-                    *v = f32::NAN;
-                }
-            }
+            crate::io::block_reads::mark_nodata(out, crate::io::block_reads::f32_nodata(nodata));
         }
         if self.masked {
             apply_mask(&band, (cols.0, rows.0), (w, h), out)
@@ -495,7 +491,7 @@ pub struct RasterSpec {
 /// or the raster's larger side rounded up to TIFF's multiple of 16 when that is less.
 /// A 20 × 20 cell map in 256² tiles made each band's tile 160 times its pixels,
 /// padding DEFLATE compressed for nothing (about 1 ms a band).
-pub fn tile_side(width: usize, height: usize) -> usize {
+fn tile_side(width: usize, height: usize) -> usize {
     width.max(height).max(1).next_multiple_of(16).min(256)
 }
 
