@@ -155,6 +155,27 @@ fn every_layout_reads_the_values_written_whatever_the_window() {
             check_window(&mut reader, rows, cols, |x, y| want(&values, x, y), name);
         }
     }
+    // The same values through a VRT of one of them, which is read through RasterIO.
+    let vrt = dir.path().join("tiled.vrt");
+    std::fs::write(
+        &vrt,
+        format!(
+            r#"<VRTDataset rasterXSize="{W}" rasterYSize="{H}">
+  <SRS>{srs}</SRS>
+  <GeoTransform>500000, 0.01, 0, 5600000, 0, -0.01</GeoTransform>
+  <VRTRasterBand dataType="Float32" band="1"><NoDataValue>{NODATA}</NoDataValue>
+    <SimpleSource><SourceFilename relativeToVRT="1">tiled_deflate.tif</SourceFilename>
+      <SourceBand>1</SourceBand></SimpleSource>
+  </VRTRasterBand>
+</VRTDataset>"#,
+            srs = utm36().replace('"', "&quot;")
+        ),
+    )
+    .unwrap();
+    let mut reader = DsmReader::open(&vrt, 1).unwrap();
+    for (rows, cols) in windows {
+        check_window(&mut reader, rows, cols, |x, y| want(&values, x, y), "vrt");
+    }
 }
 
 #[test]
