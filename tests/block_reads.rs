@@ -11,7 +11,6 @@ use std::path::Path;
 use clearsight::io::raster::DsmReader;
 use clearsight::terrain::RowSource;
 use common::*;
-use gdal::cpl::CslStringList;
 use gdal::raster::Buffer;
 use gdal::DriverManager;
 
@@ -42,35 +41,14 @@ fn write(path: &Path, options: &[(&str, &str)]) {
     write_sized(path, (W, H), heights(), options);
 }
 
-/// A new Float32 GeoTIFF of `size` (columns, rows) in UTM 36N at 1 cm, with nodata
-/// [`NODATA`] and creation options `options`, nothing written yet.
+/// A new Float32 GeoTIFF ([`tiff_at_1cm`]) with nodata [`NODATA`].
 fn create(path: &Path, size: (usize, usize), options: &[(&str, &str)]) -> gdal::Dataset {
-    let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
-    let mut opts = CslStringList::new();
-    for (k, v) in options {
-        opts.set_name_value(k, v).unwrap();
-    }
-    let mut ds = driver
-        .create_with_band_type_with_options::<f32, _>(path, size.0, size.1, 1, &opts)
-        .unwrap();
-    ds.set_geo_transform(&[500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01])
-        .unwrap();
-    ds.set_projection(&utm36()).unwrap();
-    ds.rasterband(1)
-        .unwrap()
-        .set_no_data_value(Some(NODATA))
-        .unwrap();
-    ds
+    tiff_at_1cm(path, size, Some(NODATA), options)
 }
 
 /// Writes `data` (`size` = columns, rows) as a [`create`]d GeoTIFF.
 fn write_sized(path: &Path, size: (usize, usize), data: Vec<f32>, options: &[(&str, &str)]) {
-    let ds = create(path, size, options);
-    let mut buf = Buffer::new(size, data);
-    ds.rasterband(1)
-        .unwrap()
-        .write((0, 0), size, &mut buf)
-        .unwrap();
+    write_tiff_at_1cm(path, size, data, Some(NODATA), options);
 }
 
 /// What the reader must give at `(x, y)`: NaN for nodata and non-finite values.
@@ -155,7 +133,8 @@ fn every_layout_reads_the_values_written_whatever_the_window() {
             check_window(&mut reader, rows, cols, |x, y| want(&values, x, y), name);
         }
     }
-    // The same values through a VRT of one of them, which is read through RasterIO.
+    // The same values through a VRT of one of them, read through RasterIO: its source
+    // has no SrcRect and DstRect, which the mosaic reads require.
     let vrt = dir.path().join("tiled.vrt");
     std::fs::write(
         &vrt,
@@ -173,6 +152,8 @@ fn every_layout_reads_the_values_written_whatever_the_window() {
     )
     .unwrap();
     let mut reader = DsmReader::open(&vrt, 1).unwrap();
+    // RasterIO's reads: the VRT's own 128² blocks, not its source's 16² ones.
+    assert_eq!(reader.row_starts(), vec![0]);
     for (rows, cols) in windows {
         check_window(&mut reader, rows, cols, |x, y| want(&values, x, y), "vrt");
     }

@@ -48,45 +48,82 @@ impl BlockReads {
         nodata: Option<f64>,
         out: &mut [f32],
     ) -> Result<(), GdalError> {
-        let (bw, bh) = self.block;
         let w = cols.1 - cols.0;
         assert!(
-            cols.1 <= self.size.0 && rows.1 <= self.size.1 && out.len() == w * (rows.1 - rows.0),
-            "window within the band and a buffer of its size"
+            out.len() == w * (rows.1 - rows.0),
+            "a buffer of the window's size"
         );
-        if w == 0 || rows.1 == rows.0 {
-            return Ok(());
-        }
-        let nodata = f32_nodata(nodata);
-        self.buf.resize(bw * bh, 0.0);
-        for by in rows.0 / bh..=(rows.1 - 1) / bh {
-            for bx in cols.0 / bw..=(cols.1 - 1) / bw {
-                read_block(band, (bx, by), self.block, &mut self.buf).map_err(|e| match e {
-                    GdalError::CplError { class, number, msg } => GdalError::CplError {
-                        class,
-                        number,
-                        msg: format!(
-                            "{} in the block of rows {}..{}, columns {}..{}",
-                            msg.trim_end_matches('.'),
-                            by * bh,
-                            ((by + 1) * bh).min(self.size.1),
-                            bx * bw,
-                            ((bx + 1) * bw).min(self.size.0)
-                        ),
-                    },
-                    other => other,
-                })?;
-                let (r0, r1) = (rows.0.max(by * bh), rows.1.min((by + 1) * bh));
-                let (c0, c1) = (cols.0.max(bx * bw), cols.1.min((bx + 1) * bw));
-                for r in r0..r1 {
-                    let src = &self.buf[(r - by * bh) * bw + (c0 - bx * bw)..][..c1 - c0];
-                    let dst = &mut out[(r - rows.0) * w + (c0 - cols.0)..][..c1 - c0];
-                    copy_marking(src, dst, nodata);
+        let n = f32_nodata(nodata).unwrap_or(f32::NAN);
+        read_blocks(
+            band,
+            (self.block, self.size),
+            (rows, cols),
+            &mut self.buf,
+            (out, w),
+            |src, dst| {
+                for (d, &v) in dst.iter_mut().zip(src) {
+                    *d = marked(v, n);
                 }
+            },
+        )
+    }
+}
+
+/// Reads rows `rows` and columns `cols` (half-open) of `band`, a Float32 band of `size`
+/// (columns, rows) stored in blocks of `block` (columns, rows), block by block into
+/// `buf`, and hands each block's part of each row to `copy` with where it goes in
+/// `out`: pixel (row `r`, column `c`) is `out.0[(r - rows.0) * out.1 + c - cols.0]`.
+///
+/// # Errors
+/// GDAL's, when a block cannot be read, naming the block.
+pub fn read_blocks(
+    band: &RasterBand,
+    (block, size): ((usize, usize), (usize, usize)),
+    (rows, cols): ((usize, usize), (usize, usize)),
+    buf: &mut Vec<f32>,
+    (out, stride): (&mut [f32], usize),
+    mut copy: impl FnMut(&[f32], &mut [f32]),
+) -> Result<(), GdalError> {
+    let (bw, bh) = (block.0.max(1), block.1.max(1));
+    assert!(
+        cols.1 <= size.0
+            && rows.1 <= size.1
+            && (rows.1 <= rows.0
+                || cols.1 <= cols.0
+                || (rows.1 - rows.0 - 1) * stride + cols.1 - cols.0 <= out.len()),
+        "window within the band and a buffer that holds it"
+    );
+    if cols.1 <= cols.0 || rows.1 <= rows.0 {
+        return Ok(());
+    }
+    buf.resize(bw * bh, 0.0);
+    for by in rows.0 / bh..=(rows.1 - 1) / bh {
+        for bx in cols.0 / bw..=(cols.1 - 1) / bw {
+            read_block(band, (bx, by), (bw, bh), buf).map_err(|e| match e {
+                GdalError::CplError { class, number, msg } => GdalError::CplError {
+                    class,
+                    number,
+                    msg: format!(
+                        "{} in the block of rows {}..{}, columns {}..{}",
+                        msg.trim_end_matches('.'),
+                        by * bh,
+                        ((by + 1) * bh).min(size.1),
+                        bx * bw,
+                        ((bx + 1) * bw).min(size.0)
+                    ),
+                },
+                other => other,
+            })?;
+            let (r0, r1) = (rows.0.max(by * bh), rows.1.min((by + 1) * bh));
+            let (c0, c1) = (cols.0.max(bx * bw), cols.1.min((bx + 1) * bw));
+            for r in r0..r1 {
+                let src = &buf[(r - by * bh) * bw + (c0 - bx * bw)..][..c1 - c0];
+                let dst = &mut out[(r - rows.0) * stride + (c0 - cols.0)..][..c1 - c0];
+                copy(src, dst);
             }
         }
-        Ok(())
     }
+    Ok(())
 }
 
 /// The value a Float32 pixel equals exactly when it is `nodata`: `v as f64 == n` holds
@@ -99,7 +136,7 @@ pub fn f32_nodata(nodata: Option<f64>) -> Option<f32> {
 
 /// `v`, or NaN when it is not finite or is `nodata` (NaN for none: nothing equals it).
 #[inline(always)]
-fn marked(v: f32, nodata: f32) -> f32 {
+pub fn marked(v: f32, nodata: f32) -> f32 {
     if v.is_finite() && v != nodata {
         v
     } else {
@@ -112,14 +149,6 @@ pub fn mark_nodata(values: &mut [f32], nodata: Option<f32>) {
     let n = nodata.unwrap_or(f32::NAN);
     for v in values {
         *v = marked(*v, n);
-    }
-}
-
-/// Copies `src` to `dst` as [`mark_nodata`] leaves it.
-fn copy_marking(src: &[f32], dst: &mut [f32], nodata: Option<f32>) {
-    let n = nodata.unwrap_or(f32::NAN);
-    for (d, &v) in dst.iter_mut().zip(src) {
-        *d = marked(v, n);
     }
 }
 
@@ -160,7 +189,7 @@ fn read_block(
 }
 
 /// A read refused before GDAL is asked, reported as GDAL's failures are.
-fn refused(msg: String) -> GdalError {
+pub(super) fn refused(msg: String) -> GdalError {
     GdalError::CplError {
         class: gdal_sys::CPLErr::CE_Failure,
         number: 1, // CPLE_AppDefined

@@ -18,6 +18,7 @@ pub mod ground_scale;
 pub mod images;
 pub mod items_csv;
 pub mod manifest;
+pub mod mosaic_reads;
 pub mod ogr;
 pub mod ortho;
 pub mod outcomes;

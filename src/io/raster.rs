@@ -13,6 +13,7 @@ use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::block_reads::BlockReads;
+use crate::io::mosaic_reads::MosaicReads;
 use crate::terrain::{CellSink, RowSource};
 
 /// Nodata value written to clearsight's float rasters.
@@ -228,8 +229,19 @@ pub struct DsmReader {
     offset: f64,
     masked: bool,
     vertical_unit: String,
-    /// Block-by-block reads past GDAL's cache, for a Float32 GeoTIFF in metres.
-    direct: Option<BlockReads>,
+    /// Block-by-block reads past GDAL's cache, for Float32 in metres.
+    direct: Direct,
+}
+
+/// How a Float32 band in metres is read.
+#[derive(Debug)]
+enum Direct {
+    /// Through GDAL's `RasterIO`.
+    None,
+    /// A GeoTIFF's blocks, past GDAL's cache.
+    Blocks(BlockReads),
+    /// A VRT mosaic of GeoTIFFs, from its sources' blocks.
+    Mosaic(MosaicReads),
 }
 
 impl DsmReader {
@@ -257,12 +269,19 @@ impl DsmReader {
         let scale = b.scale().unwrap_or(1.0) * vertical;
         let offset = b.offset().unwrap_or(0.0) * vertical;
         let masked = has_own_mask(&b);
-        // A GeoTIFF decodes whole blocks, each once per strip: read them past the cache.
-        let direct = (ds.driver().short_name() == "GTiff"
-            && b.band_type() == gdal::raster::GdalDataType::Float32
-            && scale == 1.0
-            && offset == 0.0)
-            .then(|| BlockReads::new(b.block_size(), ds.raster_size()));
+        // A GeoTIFF decodes whole blocks, each once per strip: read them past the cache,
+        // and a mosaic of them from its sources.
+        let metres_f32 =
+            b.band_type() == gdal::raster::GdalDataType::Float32 && scale == 1.0 && offset == 0.0;
+        let direct = match ds.driver().short_name().as_str() {
+            "GTiff" if metres_f32 => {
+                Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
+            }
+            "VRT" if metres_f32 && !masked => {
+                MosaicReads::of(&ds, path, band).map_or(Direct::None, Direct::Mosaic)
+            }
+            _ => Direct::None,
+        };
         Ok(DsmReader {
             ds,
             path: path.to_path_buf(),
@@ -295,8 +314,11 @@ impl DsmReader {
             });
         }
         let direct = match (&self.direct, ds.rasterband(self.band)) {
-            (Some(_), Ok(b)) => Some(BlockReads::new(b.block_size(), ds.raster_size())),
-            _ => None,
+            (Direct::Blocks(_), Ok(b)) => {
+                Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
+            }
+            (Direct::Mosaic(m), _) => Direct::Mosaic(m.fresh()),
+            _ => Direct::None,
         };
         Ok(DsmReader {
             ds,
@@ -431,9 +453,13 @@ impl RowSource for DsmReader {
         // place (the same values `read_window` gives, without its copies).
         let (w, h) = (cols.1 - cols.0, rows.1 - rows.0);
         let nodata = self.nodata;
-        if let Some(direct) = &mut self.direct {
+        if let Direct::Blocks(direct) = &mut self.direct {
             direct
                 .read(&band, rows, cols, nodata, out)
+                .map_err(|e| read_err(&self.path, self.band, e))?;
+        } else if let Direct::Mosaic(mosaic) = &mut self.direct {
+            mosaic
+                .read(rows, cols, out)
                 .map_err(|e| read_err(&self.path, self.band, e))?;
         } else {
             band.read_into_slice::<f32>(
@@ -463,6 +489,20 @@ impl RowSource for DsmReader {
         self.ds
             .rasterband(self.band)
             .map_or(1, |b| b.block_size().0.max(1))
+    }
+
+    fn row_starts(&self) -> Vec<usize> {
+        match &self.direct {
+            Direct::Mosaic(m) => m.row_starts(),
+            _ => (0..self.grid.height).step_by(self.block_rows()).collect(),
+        }
+    }
+
+    fn col_starts(&self) -> Vec<usize> {
+        match &self.direct {
+            Direct::Mosaic(m) => m.col_starts(),
+            _ => (0..self.grid.width).step_by(self.block_cols()).collect(),
+        }
     }
 
     fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {

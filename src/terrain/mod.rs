@@ -358,6 +358,21 @@ pub trait RowSource {
     fn block_cols(&self) -> usize {
         1
     }
+    /// Where the source's storage blocks begin down the raster, sorted, from row 0: a
+    /// read between two of them decodes each block once. Default: every
+    /// [`RowSource::block_rows`] rows.
+    fn row_starts(&self) -> Vec<usize> {
+        (0..self.size().1)
+            .step_by(self.block_rows().max(1))
+            .collect()
+    }
+    /// Where the source's storage blocks begin across the raster, sorted, from column
+    /// 0. Default: every [`RowSource::block_cols`] columns.
+    fn col_starts(&self) -> Vec<usize> {
+        (0..self.size().0)
+            .step_by(self.block_cols().max(1))
+            .collect()
+    }
     /// Another reader of the same raster that another thread may use, if the source can
     /// make one (so that tiles are read in parallel). Default: none.
     fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {

@@ -26,24 +26,26 @@ pub const LOOKAHEAD: usize = 1;
 pub struct Schedule {
     /// Each strip's input columns (its span), in the order the strips run.
     pub spans: Vec<(usize, usize)>,
-    /// Raster height.
-    pub height: usize,
-    /// Rows per batch; batches start on multiples of it.
-    pub batch_rows: usize,
-    /// Parts of a batch's columns start on multiples of this (whole storage blocks).
-    pub part_cols: usize,
+    /// Where the batches of rows begin and end, from row 0 to the raster's height
+    /// (whole storage blocks: [`bounds`]).
+    pub row_bounds: Vec<usize>,
+    /// Where parts of a batch's columns may begin, sorted, from column 0 (whole
+    /// storage blocks).
+    pub col_starts: Vec<usize>,
     /// Readers (parts), at least 1.
     pub parts: usize,
 }
 
 impl Schedule {
-    /// Where the parts of `span` begin and end: `parts + 1` cuts at most, on multiples
-    /// of `part_cols` but for the first and last; a part too narrow to cut is left out.
+    /// Where the parts of `span` begin and end: `parts + 1` cuts at most, on column
+    /// starts but for the first and last; a part too narrow to cut is left out.
     pub fn cuts(&self, span: (usize, usize)) -> Vec<usize> {
         let sw = span.1 - span.0;
         let mut cuts = vec![span.0];
         for k in 1..self.parts {
-            let at = (span.0 + sw * k / self.parts) / self.part_cols * self.part_cols;
+            let target = span.0 + sw * k / self.parts;
+            let below = self.col_starts.partition_point(|&c| c <= target);
+            let at = below.checked_sub(1).map_or(0, |i| self.col_starts[i]);
             if at > cuts[cuts.len() - 1] && at < span.1 {
                 cuts.push(at);
             }
@@ -54,10 +56,49 @@ impl Schedule {
 
     /// The batches of rows, top to bottom.
     fn batches(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        (0..self.height)
-            .step_by(self.batch_rows)
-            .map(|lo| (lo, (lo + self.batch_rows).min(self.height)))
+        self.row_bounds.windows(2).map(|w| (w[0], w[1]))
     }
+
+    /// The batch that holds row `r`.
+    fn batch_of(&self, r: usize) -> (usize, usize) {
+        let i = self.row_bounds.partition_point(|&b| b <= r);
+        let lo = i.checked_sub(1).map_or(0, |i| self.row_bounds[i]);
+        (lo, self.row_bounds.get(i).copied().unwrap_or(lo))
+    }
+}
+
+/// Bounds of reads of about `min` from `starts` (sorted, from 0), up to `end`: 0, then
+/// each time the start nearest `min` past the bound before (the later one of two as
+/// near), then `end`. Reads between two bounds are whole storage blocks when `starts`
+/// are where the blocks begin; they are `min` long when the blocks divide `min`, and
+/// no longer than `min` plus a block when they do not.
+pub fn bounds(starts: &[usize], min: usize, end: usize) -> Vec<usize> {
+    let mut out = vec![0];
+    let mut i = 0;
+    loop {
+        let last = out[out.len() - 1];
+        let want = last + min.max(1);
+        // The first start past `last` at `want` or beyond, and the one before it.
+        while i < starts.len() && starts[i] < want {
+            i += 1;
+        }
+        let after = starts.get(i).copied().filter(|&s| s < end);
+        let before = i
+            .checked_sub(1)
+            .map(|j| starts[j])
+            .filter(|&s| s > last && s < end);
+        let next = match (before, after) {
+            (Some(b), Some(a)) if want - b < a - want => b,
+            (_, Some(a)) => a,
+            (Some(b), None) if end > want && end - want >= want - b => b,
+            _ => break,
+        };
+        out.push(next);
+    }
+    if end > 0 {
+        out.push(end);
+    }
+    out
 }
 
 /// One reader's part of one batch.
@@ -177,11 +218,7 @@ impl Batches<'_> {
                 Some((b, _)) if b.0 <= r && r < b.1 => *b,
                 _ => {
                     self.recycle();
-                    let lo = r / self.schedule.batch_rows * self.schedule.batch_rows;
-                    let b = (
-                        lo,
-                        (lo + self.schedule.batch_rows).min(self.schedule.height),
-                    );
+                    let b = self.schedule.batch_of(r);
                     let parts = self.receive()?;
                     self.current = Some((b, parts));
                     b
@@ -232,18 +269,51 @@ mod tests {
     use crate::terrain::ArraySource;
     use ndarray::{s, Array2};
 
+    /// Bounds every `step` up to `end`, as a regular grid of blocks gives them.
+    fn every(step: usize, end: usize) -> Vec<usize> {
+        let starts: Vec<usize> = (0..end).step_by(step).collect();
+        bounds(&starts, step, end)
+    }
+
     /// Each pixel's value says where it is.
     fn raster(h: usize, w: usize) -> Array2<f32> {
         Array2::from_shape_fn((h, w), |(y, x)| (y * 1000 + x) as f32)
     }
 
     #[test]
+    fn bounds_are_block_starts_about_min_apart() {
+        // A regular grid: multiples of the least multiple of the block not below `min`.
+        let starts: Vec<usize> = (0..4000).step_by(128).collect();
+        let want: Vec<usize> = (0..4000).step_by(512).chain([4000]).collect();
+        assert_eq!(bounds(&starts, 512, 4000), want);
+        let starts: Vec<usize> = (0..2000).step_by(300).collect();
+        assert_eq!(bounds(&starts, 512, 2000), vec![0, 600, 1200, 1800, 2000]);
+        // Nothing to cut, and nothing at all.
+        assert_eq!(bounds(&[0], 512, 45), vec![0, 45]);
+        assert_eq!(bounds(&[], 512, 0), vec![0]);
+        // A mosaic of 4000-row tiles in 512-row blocks: block rows 0, 512, …, 3584, 4000,
+        // 4512, …. Every bound is a block start; no read is longer than `min` and a
+        // block, and only the last may be shorter than `min` less a block.
+        let starts: Vec<usize> = (0..10)
+            .flat_map(|t| (0..4000).step_by(512).map(move |r| t * 4000 + r))
+            .collect();
+        let b = bounds(&starts, 512, 40_000);
+        assert_eq!((b[0], b[b.len() - 1]), (0, 40_000));
+        assert!(b.contains(&4000) && b.contains(&3584), "{b:?}");
+        for (i, w) in b.windows(2).enumerate() {
+            assert!(starts.contains(&w[0]), "{} is not a block start", w[0]);
+            let len = w[1] - w[0];
+            assert!(len <= 1024, "{w:?}");
+            assert!(len > 0 && (len >= 416 || i == b.len() - 2), "{w:?}");
+        }
+    }
+
+    #[test]
     fn cuts_are_whole_parts_and_cover_the_span() {
         let schedule = Schedule {
             spans: vec![],
-            height: 1,
-            batch_rows: 1,
-            part_cols: 8,
+            row_bounds: every(1, 1),
+            col_starts: (0..4096).step_by(8).collect(),
             parts: 3,
         };
         assert_eq!(schedule.cuts((5, 61)), vec![5, 16, 40, 61]);
@@ -259,9 +329,8 @@ mod tests {
         let data = raster(h, w);
         let schedule = Schedule {
             spans: vec![(0, 30), (22, 61), (40, 60)],
-            height: h,
-            batch_rows: 8,
-            part_cols: 8,
+            row_bounds: every(8, h),
+            col_starts: (0..4096).step_by(8).collect(),
             parts: 3,
         };
         let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
@@ -323,9 +392,8 @@ mod tests {
         let data = raster(40, 20);
         let schedule = Schedule {
             spans: vec![(0, 20), (0, 20)],
-            height: 40,
-            batch_rows: 8,
-            part_cols: 8,
+            row_bounds: every(8, 40),
+            col_starts: (0..4096).step_by(8).collect(),
             parts: 2,
         };
         let cancel = AtomicBool::new(false);
@@ -355,9 +423,8 @@ mod tests {
         let data = raster(9, 5);
         let schedule = Schedule {
             spans: vec![(1, 4)],
-            height: 9,
-            batch_rows: 4,
-            part_cols: 512,
+            row_bounds: every(4, 9),
+            col_starts: (0..4096).step_by(512).collect(),
             parts: 2,
         };
         let cancel = AtomicBool::new(false);

@@ -5,9 +5,10 @@
 //! it horizontally once; the rows a block shares with the next (its halo of `2W` rows)
 //! are kept, not read again. The rows come from [`super::prefetch`]: one reader thread
 //! per rayon worker decodes its own part of the strip's columns (whole storage blocks,
-//! at least 512 columns), in batches of whole block rows (at least 512 rows, so that a
-//! DSM tiled in 512² blocks, or a VRT of such tiles, which reports 128² blocks, has each
-//! block decoded once per strip), ahead of the filters. The horizontal pass, the
+//! about 512 columns), in batches of whole block rows (about 512 rows), ahead of the
+//! filters, so that each storage block is decoded once per strip. Where the blocks
+//! begin is the source's to say ([`RowSource::row_starts`]): a GeoTIFF's are a regular
+//! grid, a VRT mosaic's are its tiles' blocks wherever the tiles lie. The horizontal pass, the
 //! vertical pass and the cell statistics run in parallel on rayon's workers, and
 //! finished blocks wait in a bounded channel for the caller's thread. Strips are as
 //! wide as a memory budget allows (whole restart periods of the filter across), so
@@ -164,8 +165,11 @@ pub fn run(
         .with_reference(super::reference::reference_elevation(source)?);
     let side = strip_cells.max(1) * plan.rule.block_px;
     let total = plan.tile_count(width, height, strip_cells);
-    let block_rows = source.block_rows().max(1);
-    let task_rows = MIN_TASK_ROWS.div_ceil(block_rows) * block_rows;
+    // Reads are whole storage blocks: batches of at least MIN_TASK_ROWS rows and parts of
+    // at least MIN_PART_COLS columns, each from a block's first row or column.
+    let row_bounds = prefetch::bounds(&source.row_starts(), MIN_TASK_ROWS, height);
+    let col_starts = prefetch::bounds(&source.col_starts(), MIN_PART_COLS, width);
+    let task_rows = &row_bounds[..];
     // Blocks of rows must be whole cells, as [`Plan`] makes them.
     debug_assert_eq!(f.block_rows() % plan.rule.block_px, 0);
     // One strip at a time, read through one reader per worker, each for its own part
@@ -182,7 +186,6 @@ pub fn run(
         .max()
         .unwrap_or(0);
     let wants_veg = sink.wants_veg();
-    let block_cols = source.block_cols().max(1);
     let geometry = |x: usize| Geometry {
         cols: (x, (x + side).min(width)),
         size: (width, height),
@@ -224,9 +227,8 @@ pub fn run(
             .iter()
             .map(|g| f.span_x(g.cols.0, g.cols.1, width))
             .collect(),
-        height,
-        batch_rows: task_rows,
-        part_cols: MIN_PART_COLS.div_ceil(block_cols) * block_cols,
+        row_bounds: row_bounds.clone(),
+        col_starts,
         parts: readers.len(),
     };
     let schedule = &schedule;
@@ -303,13 +305,13 @@ enum Message {
 
 /// Where a strip lies and what it makes.
 #[derive(Debug, Clone, Copy)]
-struct Geometry {
+struct Geometry<'a> {
     /// Output columns.
     cols: (usize, usize),
     /// Raster width and height.
     size: (usize, usize),
-    /// Rows per read-and-filter task.
-    task_rows: usize,
+    /// Where reads of rows begin and end (whole storage blocks).
+    task_rows: &'a [usize],
     /// The most rows a block of rows needs with its halo.
     max_rows: usize,
     /// Whether to keep the full-resolution vegetation height.
@@ -330,7 +332,7 @@ fn strip(
     plan: &Plan,
     f: &FastFilter,
     pool: &Mutex<Vec<Buffers>>,
-    geometry: Geometry,
+    geometry: Geometry<'_>,
     reads: &mut Reads,
     emit: &mut dyn FnMut(TileResult) -> Result<()>,
 ) -> Result<()> {
@@ -414,7 +416,7 @@ fn strip(
 }
 
 /// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
-/// `task_rows` rows aligned to the source's blocks), and for the recursive filter `f`
+/// whole storage blocks, between the bounds `task_rows`), and for the recursive filter `f`
 /// filters them horizontally in parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
 fn extend(
     strip: &mut StripRows,
@@ -422,7 +424,7 @@ fn extend(
     reads: &mut Reads,
     f: Option<&FastGaussian>,
     width: usize,
-    task_rows: usize,
+    task_rows: &[usize],
 ) -> Result<()> {
     let sw = strip.sw();
     let (span, cols) = (strip.span, strip.cols);
@@ -430,11 +432,12 @@ fn extend(
     let base = strip.rows();
     strip.dsm.resize((base + n) * sw, f32::NAN);
     match reads {
-        // Reads that end on multiples of `task_rows` in raster rows.
+        // Reads that end on the bounds in raster rows.
         Reads::Caller(read) => {
             let mut lo = new.0;
             while lo < new.1 {
-                let hi = ((lo / task_rows + 1) * task_rows).min(new.1);
+                let next = task_rows.partition_point(|&b| b <= lo);
+                let hi = task_rows.get(next).map_or(new.1, |&b| b.min(new.1));
                 let out = &mut strip.dsm[(base + lo - new.0) * sw..(base + hi - new.0) * sw];
                 time(Stage::Decode, || read.read_window_into((lo, hi), span, out))?;
                 lo = hi;

@@ -80,6 +80,45 @@ pub fn write_f32(
     band.write((0, 0), (cols, rows), &mut buf).unwrap();
 }
 
+/// A new Float32 GeoTIFF of `size` (columns, rows) in UTM 36N at 1 cm, with `nodata`
+/// and creation options `options`, nothing written yet.
+pub fn tiff_at_1cm(
+    path: &Path,
+    size: (usize, usize),
+    nodata: Option<f64>,
+    options: &[(&str, &str)],
+) -> Dataset {
+    let driver = DriverManager::get_driver_by_name("GTiff").unwrap();
+    let mut opts = gdal::cpl::CslStringList::new();
+    for (k, v) in options {
+        opts.set_name_value(k, v).unwrap();
+    }
+    let mut ds = driver
+        .create_with_band_type_with_options::<f32, _>(path, size.0, size.1, 1, &opts)
+        .unwrap();
+    ds.set_geo_transform(&[500_000.0, 0.01, 0.0, 5_600_000.0, 0.0, -0.01])
+        .unwrap();
+    ds.set_projection(&utm36()).unwrap();
+    ds.rasterband(1).unwrap().set_no_data_value(nodata).unwrap();
+    ds
+}
+
+/// Writes `data` (`size` = columns, rows, row-major) as a [`tiff_at_1cm`] GeoTIFF.
+pub fn write_tiff_at_1cm(
+    path: &Path,
+    size: (usize, usize),
+    data: Vec<f32>,
+    nodata: Option<f64>,
+    options: &[(&str, &str)],
+) {
+    let ds = tiff_at_1cm(path, size, nodata, options);
+    let mut buf = Buffer::new(size, data);
+    ds.rasterband(1)
+        .unwrap()
+        .write((0, 0), size, &mut buf)
+        .unwrap();
+}
+
 /// Reads every band of a raster as f64, row-major.
 pub fn read_bands(path: &Path) -> Vec<Vec<f64>> {
     let ds = Dataset::open(path).unwrap();

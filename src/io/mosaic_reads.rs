@@ -1,0 +1,442 @@
+//! Reading a window of a VRT mosaic of Float32 GeoTIFFs straight from its sources,
+//! block by block, past GDAL's VRT layer and its block cache.
+//!
+//! A survey's DSM often comes as tiles and a VRT that lays them side by side
+//! (`gdalbuildvrt`). Through `RasterIO`, every source block GDAL decodes lands in its
+//! block cache and is copied out of it; the cache must hold a row of blocks across a
+//! strip, or blocks that straddle two reads are decoded twice. [`MosaicReads`] reads a
+//! mosaic that only places sources (each source's pixels copied one to one, a
+//! `SimpleSource`, or a `ComplexSource` whose only option is `NODATA`) by reading the
+//! sources' own blocks ([`super::block_reads::read_blocks`]), and tells the strip
+//! pipeline where those blocks begin ([`MosaicReads::row_starts`],
+//! [`MosaicReads::col_starts`]), so that its reads are whole source blocks, each
+//! decoded once per strip. The values are those `RasterIO` gives: what no source
+//! covers is the VRT's nodata (0 without one); sources are laid in the VRT's order, a
+//! later one over an earlier one, and a `ComplexSource`'s `NODATA` pixels leave what is
+//! under them. Any other VRT is read through GDAL as before ([`MosaicReads::of`]
+//! returns `None`).
+
+use std::path::{Path, PathBuf};
+
+use gdal::errors::GdalError;
+use gdal::{Dataset, Metadata};
+
+use super::block_reads::{f32_nodata, marked, read_blocks, refused};
+
+/// Source files a reader keeps open at most; the least recently read is closed first.
+/// An open GeoTIFF keeps the largest compressed block it read (up to a megabyte or so
+/// for 512² Float32 blocks), and a strip reads from a few files at a time.
+const MAX_OPEN: usize = 16;
+
+/// One source of the mosaic: a rectangle of a file's band, placed one to one.
+#[derive(Debug, Clone)]
+struct Source {
+    /// Index into [`MosaicReads::files`].
+    file: usize,
+    /// Top-left pixel of the source rectangle in the file (column, row).
+    src: (usize, usize),
+    /// Where that pixel lands in the mosaic (column, row).
+    dst: (i64, i64),
+    /// Columns and rows of the rectangle.
+    len: (usize, usize),
+    /// A `ComplexSource`'s `NODATA`: its pixels equal to it leave what is under them.
+    transparent: Option<f64>,
+}
+
+/// A file sources read from, with its handle while open.
+#[derive(Debug)]
+struct File {
+    path: PathBuf,
+    band: usize,
+    /// Block size and raster size, (columns, rows).
+    block: (usize, usize),
+    size: (usize, usize),
+    open: Option<Dataset>,
+    last_read: u64,
+}
+
+/// A VRT mosaic of Float32 GeoTIFFs read from its sources (see the module docs).
+#[derive(Debug)]
+pub struct MosaicReads {
+    size: (usize, usize),
+    /// The VRT band's nodata value.
+    nodata: Option<f64>,
+    sources: Vec<Source>,
+    files: Vec<File>,
+    /// One block of any file.
+    buf: Vec<f32>,
+    reads: u64,
+}
+
+/// An error of one source file, named.
+fn in_file(path: &Path, e: GdalError) -> GdalError {
+    let (class, number, msg) = match e {
+        GdalError::CplError { class, number, msg } => (class, number, msg),
+        other => (gdal_sys::CPLErr::CE_Failure, 1, other.to_string()),
+    };
+    GdalError::CplError {
+        class,
+        number,
+        msg: format!("{} (source {})", msg.trim_end_matches('.'), path.display()),
+    }
+}
+
+impl MosaicReads {
+    /// The mosaic reads of band `band` (1-based) of `ds`, opened from `path`, when it is
+    /// a VRT these reads give `RasterIO`'s values for: a plain `VRTRasterBand` of
+    /// Float32 without scale, offset or mask of its own, whose sources all place a
+    /// Float32 GeoTIFF band's pixels one to one. `None` for any other dataset, and
+    /// when a source file does not open as such: GDAL reads it, and reports it.
+    pub fn of(ds: &Dataset, path: &Path, band: usize) -> Option<Self> {
+        if ds.driver().short_name() != "VRT" {
+            return None;
+        }
+        let xml = ds.metadata_domain("xml:VRT")?.join("\n");
+        let doc = roxmltree::Document::parse(&xml).ok()?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let root = doc.root_element();
+        const DATASET_KEEPS: [&str; 5] = [
+            "SRS",
+            "GeoTransform",
+            "Metadata",
+            "VRTRasterBand",
+            "OverviewList",
+        ];
+        if !root
+            .children()
+            .filter(|n| n.is_element())
+            .all(|n| DATASET_KEEPS.contains(&n.tag_name().name()))
+        {
+            return None;
+        }
+        let vrt_band = root
+            .children()
+            .filter(|n| n.has_tag_name("VRTRasterBand"))
+            .nth(band.checked_sub(1)?)?;
+        if vrt_band.attribute("subClass").is_some()
+            || vrt_band.attribute("dataType") != Some("Float32")
+            || vrt_band
+                .attribute("band")
+                .is_some_and(|b| b != band.to_string())
+        {
+            return None;
+        }
+        const BAND_KEEPS: [&str; 9] = [
+            "NoDataValue",
+            "ColorInterp",
+            "Description",
+            "Metadata",
+            "UnitType",
+            "Histograms",
+            "Overview",
+            "SimpleSource",
+            "ComplexSource",
+        ];
+        let mut nodata = None;
+        let mut sources = Vec::new();
+        let mut files: Vec<File> = Vec::new();
+        for node in vrt_band.children().filter(|n| n.is_element()) {
+            let tag = node.tag_name().name();
+            if !BAND_KEEPS.contains(&tag) {
+                return None;
+            }
+            if tag == "NoDataValue" {
+                nodata = Some(parse_number(node.text()?)?);
+            }
+            if tag != "SimpleSource" && tag != "ComplexSource" {
+                continue;
+            }
+            let (source, file) = source(node, tag == "ComplexSource", base)?;
+            let index = match files
+                .iter()
+                .position(|f| f.path == file.0 && f.band == file.1)
+            {
+                Some(i) => i,
+                None => {
+                    files.push(check_file(file.0, file.1)?);
+                    files.len() - 1
+                }
+            };
+            let f = &files[index];
+            if source.src.0 + source.len.0 > f.size.0 || source.src.1 + source.len.1 > f.size.1 {
+                return None;
+            }
+            sources.push(Source {
+                file: index,
+                ..source
+            });
+        }
+        let (width, height) = ds.raster_size();
+        Some(MosaicReads {
+            size: (width, height),
+            nodata,
+            sources,
+            files,
+            buf: Vec::new(),
+            reads: 0,
+        })
+    }
+
+    /// The same reads through handles of their own (opened as they are needed).
+    pub fn fresh(&self) -> Self {
+        MosaicReads {
+            size: self.size,
+            nodata: self.nodata,
+            sources: self.sources.clone(),
+            files: self
+                .files
+                .iter()
+                .map(|f| File {
+                    path: f.path.clone(),
+                    band: f.band,
+                    block: f.block,
+                    size: f.size,
+                    open: None,
+                    last_read: 0,
+                })
+                .collect(),
+            buf: Vec::new(),
+            reads: 0,
+        }
+    }
+
+    /// Where the sources' blocks begin down the mosaic, sorted, from row 0: a read
+    /// between two of them decodes each block once.
+    pub fn row_starts(&self) -> Vec<usize> {
+        self.starts(self.size.1, |s| (s.src.1, s.dst.1, s.len.1), |f| f.block.1)
+    }
+
+    /// Where the sources' blocks begin across the mosaic, sorted, from column 0.
+    pub fn col_starts(&self) -> Vec<usize> {
+        self.starts(self.size.0, |s| (s.src.0, s.dst.0, s.len.0), |f| f.block.0)
+    }
+
+    fn starts(
+        &self,
+        end: usize,
+        along: impl Fn(&Source) -> (usize, i64, usize),
+        block: impl Fn(&File) -> usize,
+    ) -> Vec<usize> {
+        let mut starts = vec![0];
+        for s in &self.sources {
+            let (src, dst, len) = along(s);
+            let b = block(&self.files[s.file]).max(1);
+            let first = src.div_ceil(b) * b;
+            let edges = [src, src + len]
+                .into_iter()
+                .chain((first..src + len).step_by(b));
+            starts.extend(edges.filter_map(|e| {
+                let at = dst + e as i64 - src as i64;
+                (at > 0 && (at as usize) < end).then_some(at as usize)
+            }));
+        }
+        starts.sort_unstable();
+        starts.dedup();
+        starts
+    }
+
+    /// Reads rows `rows` and columns `cols` (half-open) of the mosaic into `out`
+    /// (row-major, `cols.1 - cols.0` wide), with NaN for non-finite values and for the
+    /// VRT's nodata.
+    ///
+    /// # Errors
+    /// GDAL's, naming the source file and block, when a source cannot be opened or read.
+    pub fn read(
+        &mut self,
+        rows: (usize, usize),
+        cols: (usize, usize),
+        out: &mut [f32],
+    ) -> Result<(), GdalError> {
+        let w = cols.1 - cols.0;
+        assert!(
+            cols.1 <= self.size.0 && rows.1 <= self.size.1 && out.len() == w * (rows.1 - rows.0),
+            "window within the mosaic and a buffer of its size"
+        );
+        let n = f32_nodata(self.nodata).unwrap_or(f32::NAN);
+        // What no source covers: the VRT's nodata, or 0 without one, as GDAL fills it.
+        out.fill(marked(self.nodata.map_or(0.0, |v| v as f32), n));
+        for i in 0..self.sources.len() {
+            let s = &self.sources[i];
+            let lo = |dst: i64, win: usize| (win as i64).max(dst);
+            let hi = |dst: i64, len: usize, win: usize| (win as i64).min(dst + len as i64);
+            let (r0, r1) = (lo(s.dst.1, rows.0), hi(s.dst.1, s.len.1, rows.1));
+            let (c0, c1) = (lo(s.dst.0, cols.0), hi(s.dst.0, s.len.0, cols.1));
+            if r0 >= r1 || c0 >= c1 {
+                continue;
+            }
+            // In the source file's pixels.
+            let at = |v: i64, dst: i64, src: usize| (v - dst + src as i64) as usize;
+            let srows = (at(r0, s.dst.1, s.src.1), at(r1, s.dst.1, s.src.1));
+            let scols = (at(c0, s.dst.0, s.src.0), at(c1, s.dst.0, s.src.0));
+            let offset = (r0 as usize - rows.0) * w + (c0 as usize - cols.0);
+            let (transparent, file) = (s.transparent, s.file);
+            let shape = (self.files[file].block, self.files[file].size);
+            self.reads += 1;
+            let copy = |src: &[f32], dst: &mut [f32]| match transparent {
+                None => {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        *d = marked(v, n);
+                    }
+                }
+                Some(t) => {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        if !is_transparent(v, t) {
+                            *d = marked(v, n);
+                        }
+                    }
+                }
+            };
+            let read = open_band(&mut self.files, file, self.reads).and_then(|band| {
+                read_blocks(
+                    &band,
+                    shape,
+                    (srows, scols),
+                    &mut self.buf,
+                    (&mut out[offset..], w),
+                    copy,
+                )
+            });
+            read.map_err(|e| in_file(&self.files[file].path, e))?;
+        }
+        Ok(())
+    }
+}
+
+/// File `i`'s band, opening the file (and closing the least recently read one when
+/// [`MAX_OPEN`] are open).
+fn open_band(
+    files: &mut [File],
+    i: usize,
+    now: u64,
+) -> Result<gdal::raster::RasterBand<'_>, GdalError> {
+    if files[i].open.is_none() {
+        let open = files.iter().filter(|f| f.open.is_some()).count();
+        if open >= MAX_OPEN {
+            if let Some(oldest) = files
+                .iter_mut()
+                .filter(|f| f.open.is_some())
+                .min_by_key(|f| f.last_read)
+            {
+                oldest.open = None;
+            }
+        }
+        let ds = Dataset::open(&files[i].path).map_err(|_| {
+            refused("the mosaic's source cannot be opened: was it moved, deleted or damaged since the mosaic was opened?".into())
+        })?;
+        files[i].open = Some(ds);
+    }
+    let f = &mut files[i];
+    f.last_read = now;
+    f.open.as_ref().expect("opened above").rasterband(f.band)
+}
+
+/// Whether a `ComplexSource` leaves a pixel of value `v` transparent for its `NODATA`
+/// `t`: NaN for NaN, and otherwise GDAL's float comparison (`ARE_REAL_EQUAL`: equal,
+/// or within two float epsilons of their sum).
+fn is_transparent(v: f32, t: f64) -> bool {
+    if t.is_nan() {
+        return v.is_nan();
+    }
+    let t = t as f32;
+    v == t || (v - t).abs() < f32::EPSILON * (v + t).abs() * 2.0
+}
+
+/// A number as the VRT writes it (`nan` and `inf` included).
+fn parse_number(text: &str) -> Option<f64> {
+    let t = text.trim();
+    match t.to_ascii_lowercase().as_str() {
+        "nan" | "-nan" => Some(f64::NAN),
+        _ => t.parse().ok(),
+    }
+}
+
+/// An integer attribute written as a number (`"512"` or `"512.0"`).
+fn integer(node: roxmltree::Node, name: &str) -> Option<i64> {
+    let v: f64 = node.attribute(name)?.trim().parse().ok()?;
+    (v.fract() == 0.0 && v.abs() < 1e15).then_some(v as i64)
+}
+
+/// A source element's placement and its file (path, band), when it places pixels
+/// one to one and has no option but a `ComplexSource`'s `NODATA`.
+fn source(node: roxmltree::Node, complex: bool, base: &Path) -> Option<(Source, (PathBuf, usize))> {
+    let mut keeps = vec![
+        "SourceFilename",
+        "SourceBand",
+        "SourceProperties",
+        "SrcRect",
+        "DstRect",
+    ];
+    if complex {
+        keeps.push("NODATA");
+    }
+    let child = |name: &str| node.children().find(|n| n.has_tag_name(name));
+    if !node
+        .children()
+        .filter(|n| n.is_element())
+        .all(|n| keeps.contains(&n.tag_name().name()))
+    {
+        return None;
+    }
+    let name = child("SourceFilename")?;
+    let file = PathBuf::from(name.text()?.trim());
+    let file = if name.attribute("relativeToVRT") == Some("1") {
+        base.join(file)
+    } else {
+        file
+    };
+    let band = match child("SourceBand") {
+        Some(b) => b.text()?.trim().parse().ok()?,
+        None => 1,
+    };
+    let (src, dst) = (child("SrcRect")?, child("DstRect")?);
+    let rect = |n| {
+        Some([
+            integer(n, "xOff")?,
+            integer(n, "yOff")?,
+            integer(n, "xSize")?,
+            integer(n, "ySize")?,
+        ])
+    };
+    let (s, d) = (rect(src)?, rect(dst)?);
+    if s[2] != d[2] || s[3] != d[3] || s[0] < 0 || s[1] < 0 || s[2] <= 0 || s[3] <= 0 {
+        return None;
+    }
+    let transparent = match child("NODATA") {
+        Some(n) => Some(parse_number(n.text()?)?),
+        None => None,
+    };
+    Some((
+        Source {
+            file: 0,
+            src: (s[0] as usize, s[1] as usize),
+            dst: (d[0], d[1]),
+            len: (s[2] as usize, s[3] as usize),
+            transparent,
+        },
+        (file, band),
+    ))
+}
+
+/// A source file, when its band is a Float32 GeoTIFF band without scale or offset.
+fn check_file(path: PathBuf, band: usize) -> Option<File> {
+    let ds = Dataset::open(&path).ok()?;
+    if ds.driver().short_name() != "GTiff" {
+        return None;
+    }
+    let b = ds.rasterband(band).ok()?;
+    if b.band_type() != gdal::raster::GdalDataType::Float32
+        || b.scale().is_some_and(|s| s != 1.0)
+        || b.offset().is_some_and(|o| o != 0.0)
+    {
+        return None;
+    }
+    let block = b.block_size();
+    Some(File {
+        path,
+        band,
+        block: (block.0.max(1), block.1.max(1)),
+        size: ds.raster_size(),
+        open: None,
+        last_read: 0,
+    })
+}
