@@ -64,8 +64,11 @@ fn block_cells_for(block_px: usize, radius: usize) -> usize {
 
 /// What one strip of the fast path may hold, bytes, about: its rows with their halos
 /// (the DSM and the horizontal pass's values and nodata indicators, `f32` each) and a
-/// block's vegetation height. One strip is in flight at a time.
-const STRIP_BUDGET_BYTES: usize = 80 << 20;
+/// block's vegetation height. One strip is in flight at a time. At 0.25 cm and the
+/// default σ a strip is about 5400 px wide: a 4000² tile is one strip, and a wider DSM
+/// holds no more than a strip of that width (80 MB held 6800 px, 30 MB more on a
+/// hectare, for 7 % less decoding under the strips' side halos).
+const STRIP_BUDGET_BYTES: usize = 64 << 20;
 
 /// Whole cells of `block_px` across a strip of the fast path: as many restart periods
 /// of `period_px` as [`STRIP_BUDGET_BYTES`] allows for blocks of `block_rows` rows and
