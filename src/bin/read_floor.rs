@@ -1,7 +1,7 @@
 //! The I/O floors of `clearsight detectability`, used by `bench/run`.
 //!
 //! `read_floor DSM` reads the DSM through clearsight's reader in full-width strips of
-//! 256 rows on one thread. `read_floor DSM --parallel` decodes every storage block once,
+//! about 256 rows (whole storage blocks) on one thread. `read_floor DSM --parallel` decodes every storage block once,
 //! spread over all cores (one dataset handle per thread, opened as clearsight opens its
 //! readers: the georeferencing checked once, not once a thread; one buffer per thread,
 //! reused), and does nothing else: the least time any reader of the file can take here.
@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clearsight::io::raster::DsmReader;
+use clearsight::terrain::prefetch::bounds;
 use clearsight::terrain::RowSource;
 
 fn main() -> anyhow::Result<()> {
@@ -40,15 +41,16 @@ fn tally(rows: &[f32]) -> (usize, f64) {
         .fold((0, 0.0), |(n, s), &v| (n + 1, s + v as f64))
 }
 
-/// Full-width strips of 256 rows, in order, on this thread.
+/// Full-width strips of about 256 rows, in order, on this thread; each strip whole
+/// storage blocks (a VRT mosaic's are its tiles' blocks, wherever they lie), so that
+/// no block is decoded twice.
 fn strips(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
     let mut reader = DsmReader::open(path, 1)?;
     let (width, height) = reader.size();
     let (mut valid, mut sum) = (0, 0.0);
     let mut buf = Vec::new();
-    for lo in (0..height).step_by(256) {
-        let rows = (lo, (lo + 256).min(height));
-        let (n, s) = tally(read(&mut reader, rows, (0, width), &mut buf)?);
+    for rows in bounds(&reader.row_starts(), 256, height).windows(2) {
+        let (n, s) = tally(read(&mut reader, (rows[0], rows[1]), (0, width), &mut buf)?);
         valid += n;
         sum += s;
     }
@@ -57,27 +59,22 @@ fn strips(path: &std::path::Path) -> anyhow::Result<(usize, f64)> {
 
 /// Every storage block of every file once, taken in turn by one thread per core.
 fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
-    // Per file: its size and read window. Windows are the storage block, or 512 px when
-    // the format reports smaller blocks (a VRT reports 128 px whatever its sources'
-    // tiles): each source tile is then decoded once, not once per small block.
+    // Per file: where its reads begin and end, down and across. Reads are whole
+    // storage blocks of at least 512 px (a VRT reports 128 px blocks whatever its
+    // sources' tiles; a mosaic's reads are its tiles' blocks): each block is decoded
+    // once, not once per small block.
     let mut layout = vec![];
     let mut first = vec![];
     for p in paths {
         let r = DsmReader::open(p, 1)?;
         let (width, height) = r.size();
-        let (bw, bh) = r.block_size();
-        let (bw, bh) = (bw.max(512).min(width), bh.max(512).min(height));
-        layout.push((
-            width,
-            height,
-            bw,
-            bh,
-            width.div_ceil(bw),
-            height.div_ceil(bh),
-        ));
+        let rows = bounds(&r.row_starts(), 512, height);
+        let cols = bounds(&r.col_starts(), 512, width);
+        layout.push((rows, cols));
         first.push(r);
     }
-    let total: usize = layout.iter().map(|l| l.4 * l.5).sum();
+    let windows = |l: &(Vec<usize>, Vec<usize>)| (l.0.len() - 1) * (l.1.len() - 1);
+    let total: usize = layout.iter().map(windows).sum();
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     // One handle per thread and file, opened here as clearsight opens its readers: the
@@ -105,14 +102,14 @@ fn parallel_blocks(paths: &[PathBuf]) -> anyhow::Result<(usize, f64)> {
                             return Ok((valid, sum));
                         }
                         let mut f = 0;
-                        while i >= layout[f].4 * layout[f].5 {
-                            i -= layout[f].4 * layout[f].5;
+                        while i >= windows(&layout[f]) {
+                            i -= windows(&layout[f]);
                             f += 1;
                         }
-                        let (width, height, bw, bh, nx, _) = layout[f];
-                        let (bx, by) = (i % nx, i / nx);
-                        let rows = (by * bh, ((by + 1) * bh).min(height));
-                        let cols = (bx * bw, ((bx + 1) * bw).min(width));
+                        let (rb, cb) = &layout[f];
+                        let (bx, by) = (i % (cb.len() - 1), i / (cb.len() - 1));
+                        let rows = (rb[by], rb[by + 1]);
+                        let cols = (cb[bx], cb[bx + 1]);
                         let (n, s) = tally(read(&mut readers[f], rows, cols, &mut buf)?);
                         valid += n;
                         sum += s;
