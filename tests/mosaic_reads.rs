@@ -409,3 +409,124 @@ fn detectability_of_a_mosaic_is_that_of_the_same_dsm_in_one_file() {
         }
     }
 }
+
+/// A generated file: size, tile side (striped when `None`), strip rows, compressed,
+/// nodata.
+type GeneratedFile = ((usize, usize), Option<usize>, usize, bool, f64);
+
+/// A generated source: file, source rectangle, destination offset, `ComplexSource`,
+/// its `NODATA` (index into none, -9999, NaN).
+type GeneratedSource = (usize, [i64; 4], (i64, i64), bool, u8);
+
+/// A generated mosaic: files (size, tiled block side or strip rows, compressed, own
+/// nodata), sources (file, source rectangle, destination, `ComplexSource` `NODATA`:
+/// none, the file's, NaN) and the VRT (size, nodata).
+#[derive(Debug, Clone)]
+struct Generated {
+    files: Vec<GeneratedFile>,
+    sources: Vec<GeneratedSource>,
+    size: (usize, usize),
+    nodata: Option<f64>,
+}
+
+fn generated() -> impl proptest::strategy::Strategy<Value = Generated> {
+    use proptest::prelude::*;
+    let file = (
+        (8usize..90, 8usize..90),
+        prop::option::of(prop::sample::select(vec![16usize, 32])),
+        1usize..10,
+        any::<bool>(),
+        prop::sample::select(vec![NODATA, -32768.0]),
+    );
+    let source = (
+        0usize..3,
+        (0.0f64..1.0, 0.0f64..1.0, 0.1f64..1.0, 0.1f64..1.0),
+        (-30i64..120, -30i64..100),
+        any::<bool>(),
+        0u8..3,
+    );
+    (
+        prop::collection::vec(file, 3),
+        prop::collection::vec(source, 1..6),
+        (20usize..130, 20usize..110),
+        prop::option::of(prop::sample::select(vec![NODATA, -32768.0])),
+    )
+        .prop_map(|(files, raw, size, nodata)| {
+            let sources = raw
+                .into_iter()
+                .map(|(f, (fx, fy, fw, fh), dst, complex, nd)| {
+                    let (w, h) = files[f].0;
+                    let x = (fx * (w - 1) as f64) as i64;
+                    let y = (fy * (h - 1) as f64) as i64;
+                    let sw = ((fw * (w as i64 - x) as f64) as i64).max(1);
+                    let sh = ((fh * (h as i64 - y) as f64) as i64).max(1);
+                    (f, [x, y, sw, sh], dst, complex, nd)
+                })
+                .collect();
+            Generated {
+                files,
+                sources,
+                size,
+                nodata,
+            }
+        })
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest_config(40))]
+
+    /// Any mosaic the reader takes from its sources reads as GDAL reads it; any it
+    /// leaves to GDAL reads as GDAL reads it too.
+    #[test]
+    fn generated_mosaics_read_what_gdal_reads(g in generated()) {
+        clearsight::io::init_gdal();
+        let dir = tempfile::tempdir().unwrap();
+        const NAMES: [&str; 3] = ["f0.tif", "f1.tif", "f2.tif"];
+        for (k, &(size, tile, rows, compress, nodata)) in g.files.iter().enumerate() {
+            let side = tile.map(|t| t.to_string());
+            let strip = rows.to_string();
+            let mut options: Vec<(&str, &str)> = match &side {
+                Some(t) => vec![("TILED", "YES"), ("BLOCKXSIZE", t), ("BLOCKYSIZE", t)],
+                None => vec![("BLOCKYSIZE", &strip)],
+            };
+            if compress {
+                options.push(("COMPRESS", "DEFLATE"));
+            }
+            write_tiff_at_1cm(&dir.path().join(NAMES[k]), size, heights(k + 1, size, nodata), Some(nodata), &options);
+        }
+        let extras = ["", "<NODATA>-9999</NODATA>", "<NODATA>nan</NODATA>"];
+        let sources: Vec<Source> = g
+            .sources
+            .iter()
+            .map(|&(f, src, dst, complex, nd)| Source {
+                element: if complex { "ComplexSource" } else { "SimpleSource" },
+                file: NAMES[f],
+                src,
+                dst,
+                extra: if complex { extras[nd as usize] } else { "" },
+            })
+            .collect();
+        let vrt = dir.path().join("g.vrt");
+        write_vrt(&vrt, g.size, g.nodata, &sources);
+        let mut reader = DsmReader::open(&vrt, 1).unwrap();
+        let (w, want) = gdal_reads(&vrt);
+        let h = want.len() / w;
+        let mut got = vec![0.5f32; w * h];
+        reader.read_window_into((0, h), (0, w), &mut got).unwrap();
+        for (i, (g, e)) in got.iter().zip(&want).enumerate() {
+            proptest::prop_assert!(
+                g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()),
+                "({}, {}) is {g}, GDAL gives {e}", i % w, i / w
+            );
+        }
+        // A window inside, off every block.
+        let (rows, cols) = ((h / 3, h / 3 + h / 2), (w / 5, w / 5 + w / 2));
+        let ww = cols.1 - cols.0;
+        let mut part = vec![0.5f32; (rows.1 - rows.0) * ww];
+        reader.read_window_into(rows, cols, &mut part).unwrap();
+        for (k, g) in part.iter().enumerate() {
+            let e = want[(rows.0 + k / ww) * w + cols.0 + k % ww];
+            proptest::prop_assert!(g.to_bits() == e.to_bits() || (g.is_nan() && e.is_nan()));
+        }
+    }
+}

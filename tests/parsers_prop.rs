@@ -3,6 +3,8 @@
 //! agrees with a brute-force test. A fixed seed and a bounded number of cases keep the
 //! pass reproducible and fast (raise `PROPTEST_CASES` locally for a longer hunt).
 
+mod common;
+
 use std::path::Path;
 
 use clearsight::geometry::items::{grid_zones, Zone};
@@ -11,29 +13,11 @@ use clearsight::io::features::{items_from_geojson, zones_from_geojson, ReadOptio
 use clearsight::io::items_csv::items_from_csv;
 use clearsight::model::RecallModel;
 use clearsight::units::parse_length_m;
+use common::proptest_config;
 use gdal::spatial_ref::SpatialRef;
 use geo::{Contains, Point};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 use serde_json::{json, Value};
-
-fn config(cases: u32) -> Config {
-    Config {
-        cases: std::env::var("PROPTEST_CASES")
-            .ok()
-            .and_then(|c| c.parse().ok())
-            .unwrap_or(cases),
-        rng_seed: RngSeed::Fixed(
-            std::env::var("PROPTEST_RNG_SEED")
-                .ok()
-                .and_then(|s| s.parse().ok())
-                .unwrap_or(20240612),
-        ),
-        failure_persistence: None,
-        max_shrink_iters: 256,
-        ..Config::default()
-    }
-}
 
 fn utm() -> SpatialRef {
     let mut s = SpatialRef::from_epsg(32636).unwrap();
@@ -133,7 +117,7 @@ fn collection() -> impl Strategy<Value = String> {
 }
 
 proptest! {
-    #![proptest_config(config(256))]
+    #![proptest_config(proptest_config(256))]
 
     #[test]
     fn geojson_items_and_zones_never_panic(text in collection()) {
@@ -277,7 +261,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(config(12))]
+    #![proptest_config(proptest_config(12))]
 
     /// Above 2000 vertices validity is a sweep, not geo's O(v²) test: both must agree.
     #[test]

@@ -119,6 +119,28 @@ pub fn write_tiff_at_1cm(
         .unwrap();
 }
 
+/// A property test's configuration: `cases` cases (or `PROPTEST_CASES`) from a fixed
+/// seed (or `PROPTEST_RNG_SEED`), so that every run tries the same inputs; failures are
+/// not written to files.
+pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    use proptest::test_runner::{Config, RngSeed};
+    Config {
+        cases: std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(cases),
+        rng_seed: RngSeed::Fixed(
+            std::env::var("PROPTEST_RNG_SEED")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(20240612),
+        ),
+        failure_persistence: None,
+        max_shrink_iters: 256,
+        ..Config::default()
+    }
+}
+
 /// Reads every band of a raster as f64, row-major.
 pub fn read_bands(path: &Path) -> Vec<Vec<f64>> {
     let ds = Dataset::open(path).unwrap();
