@@ -92,84 +92,28 @@ impl MosaicReads {
             return None;
         }
         let xml = ds.metadata_domain("xml:VRT")?.join("\n");
-        let doc = roxmltree::Document::parse(&xml).ok()?;
-        let base = path.parent().unwrap_or(Path::new(""));
-        let root = doc.root_element();
-        const DATASET_KEEPS: [&str; 5] = [
-            "SRS",
-            "GeoTransform",
-            "Metadata",
-            "VRTRasterBand",
-            "OverviewList",
-        ];
-        if !root
-            .children()
-            .filter(|n| n.is_element())
-            .all(|n| DATASET_KEEPS.contains(&n.tag_name().name()))
-        {
-            return None;
-        }
-        let vrt_band = root
-            .children()
-            .filter(|n| n.has_tag_name("VRTRasterBand"))
-            .nth(band.checked_sub(1)?)?;
-        if vrt_band.attribute("subClass").is_some()
-            || vrt_band.attribute("dataType") != Some("Float32")
-            || vrt_band
-                .attribute("band")
-                .is_some_and(|b| b != band.to_string())
-        {
-            return None;
-        }
-        const BAND_KEEPS: [&str; 9] = [
-            "NoDataValue",
-            "ColorInterp",
-            "Description",
-            "Metadata",
-            "UnitType",
-            "Histograms",
-            "Overview",
-            "SimpleSource",
-            "ComplexSource",
-        ];
-        let mut nodata = None;
-        let mut sources = Vec::new();
+        let placed = placements(&xml, band, path.parent().unwrap_or(Path::new("")))?;
         let mut files: Vec<File> = Vec::new();
-        for node in vrt_band.children().filter(|n| n.is_element()) {
-            let tag = node.tag_name().name();
-            if !BAND_KEEPS.contains(&tag) {
-                return None;
-            }
-            if tag == "NoDataValue" {
-                nodata = Some(parse_number(node.text()?)?);
-            }
-            if tag != "SimpleSource" && tag != "ComplexSource" {
-                continue;
-            }
-            let (source, file) = source(node, tag == "ComplexSource", base)?;
-            let index = match files
-                .iter()
-                .position(|f| f.path == file.0 && f.band == file.1)
-            {
-                Some(i) => i,
+        let mut index = std::collections::HashMap::new();
+        let mut sources = Vec::with_capacity(placed.len());
+        for (source, file) in placed {
+            let i = match index.get(&file) {
+                Some(&i) => i,
                 None => {
-                    files.push(check_file(file.0, file.1)?);
+                    files.push(check_file(file.0.clone(), file.1)?);
+                    index.insert(file, files.len() - 1);
                     files.len() - 1
                 }
             };
-            let f = &files[index];
-            if source.src.0 + source.len.0 > f.size.0 || source.src.1 + source.len.1 > f.size.1 {
+            let size = files[i].size;
+            if source.src.0 + source.len.0 > size.0 || source.src.1 + source.len.1 > size.1 {
                 return None;
             }
-            sources.push(Source {
-                file: index,
-                ..source
-            });
+            sources.push(Source { file: i, ..source });
         }
-        let (width, height) = ds.raster_size();
         Some(MosaicReads {
-            size: (width, height),
-            nodata,
+            size: ds.raster_size(),
+            nodata: ds.rasterband(band).ok()?.no_data_value(),
             sources,
             files,
             buf: Vec::new(),
@@ -356,6 +300,68 @@ fn integer(node: roxmltree::Node, name: &str) -> Option<i64> {
     (v.fract() == 0.0 && v.abs() < 1e15).then_some(v as i64)
 }
 
+/// The sources of band `band` (1-based) of a VRT's XML, in order, each with its file
+/// (path, band; relative paths from `base`), when the VRT only places pixels: a plain
+/// Float32 `VRTRasterBand` whose every source places a rectangle one to one (see
+/// [`source`]), and nothing else in the dataset or the band that changes values
+/// (masks, scaling, colour tables, pixel functions, warping). `None` otherwise.
+fn placements(xml: &str, band: usize, base: &Path) -> Option<Vec<(Source, (PathBuf, usize))>> {
+    const DATASET_KEEPS: [&str; 5] = [
+        "SRS",
+        "GeoTransform",
+        "Metadata",
+        "VRTRasterBand",
+        "OverviewList",
+    ];
+    const BAND_KEEPS: [&str; 9] = [
+        "NoDataValue",
+        "ColorInterp",
+        "Description",
+        "Metadata",
+        "UnitType",
+        "Histograms",
+        "Overview",
+        "SimpleSource",
+        "ComplexSource",
+    ];
+    let doc = roxmltree::Document::parse(xml).ok()?;
+    let root = doc.root_element();
+    fn elements<'a, 'i>(n: roxmltree::Node<'a, 'i>) -> Vec<roxmltree::Node<'a, 'i>> {
+        n.children().filter(|c| c.is_element()).collect()
+    }
+    if !root.has_tag_name("VRTDataset")
+        || root.attribute("subClass").is_some()
+        || !elements(root)
+            .iter()
+            .all(|n| DATASET_KEEPS.contains(&n.tag_name().name()))
+    {
+        return None;
+    }
+    let vrt_band = elements(root)
+        .into_iter()
+        .filter(|n| n.has_tag_name("VRTRasterBand"))
+        .nth(band.checked_sub(1)?)?;
+    if vrt_band.attribute("subClass").is_some()
+        || vrt_band.attribute("dataType") != Some("Float32")
+        || vrt_band
+            .attribute("band")
+            .is_some_and(|b| b != band.to_string())
+    {
+        return None;
+    }
+    let mut sources = Vec::new();
+    for node in elements(vrt_band) {
+        let tag = node.tag_name().name();
+        if !BAND_KEEPS.contains(&tag) {
+            return None;
+        }
+        if tag == "SimpleSource" || tag == "ComplexSource" {
+            sources.push(source(node, tag == "ComplexSource", base)?);
+        }
+    }
+    Some(sources)
+}
+
 /// A source element's placement and its file (path, band), when it places pixels
 /// one to one and has no option but a `ComplexSource`'s `NODATA`.
 fn source(node: roxmltree::Node, complex: bool, base: &Path) -> Option<(Source, (PathBuf, usize))> {
@@ -439,4 +445,151 @@ fn check_file(path: PathBuf, band: usize) -> Option<File> {
         open: None,
         last_read: 0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A VRT of `bands` (each a band's inner XML), as `gdalbuildvrt` writes them.
+    fn vrt(dataset_extra: &str, bands: &[&str]) -> String {
+        let bands: String = bands
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                format!(
+                    "<VRTRasterBand dataType=\"Float32\" band=\"{}\">{b}</VRTRasterBand>",
+                    i + 1
+                )
+            })
+            .collect();
+        format!(
+            "<VRTDataset rasterXSize=\"100\" rasterYSize=\"80\"><SRS>x</SRS>{dataset_extra}{bands}</VRTDataset>"
+        )
+    }
+
+    fn complex(file: &str, rel: u8, src: &str, dst: &str, extra: &str) -> String {
+        format!(
+            "<ComplexSource><SourceFilename relativeToVRT=\"{rel}\">{file}</SourceFilename>\
+             <SourceBand>1</SourceBand>\
+             <SourceProperties RasterXSize=\"50\" RasterYSize=\"50\" DataType=\"Float32\" BlockXSize=\"16\" BlockYSize=\"16\"/>\
+             <SrcRect {src}/><DstRect {dst}/>{extra}</ComplexSource>"
+        )
+    }
+
+    const RECT: &str = "xOff=\"0\" yOff=\"0\" xSize=\"50\" ySize=\"50\"";
+
+    #[test]
+    fn a_gdalbuildvrt_mosaic_is_its_placements() {
+        let band = format!(
+            "<NoDataValue>-9999</NoDataValue><ColorInterp>Gray</ColorInterp>{}{}",
+            complex("a.tif", 1, RECT, RECT, "<NODATA>-9999</NODATA>"),
+            complex(
+                "/data/b.tif",
+                0,
+                "xOff=\"2\" yOff=\"3\" xSize=\"40.0\" ySize=\"30\"",
+                "xOff=\"-5\" yOff=\"60\" xSize=\"40\" ySize=\"30\"",
+                "<NODATA>nan</NODATA>"
+            )
+        );
+        let p = placements(&vrt("", &[&band]), 1, Path::new("/site")).unwrap();
+        assert_eq!(p.len(), 2);
+        let (a, (a_path, a_band)) = &p[0];
+        assert_eq!((a_path.as_path(), *a_band), (Path::new("/site/a.tif"), 1));
+        assert_eq!(
+            (a.src, a.dst, a.len, a.transparent),
+            ((0, 0), (0, 0), (50, 50), Some(-9999.0))
+        );
+        let (b, (b_path, _)) = &p[1];
+        assert_eq!(b_path, Path::new("/data/b.tif"));
+        assert_eq!((b.src, b.dst, b.len), ((2, 3), (-5, 60), (40, 30)));
+        assert!(b.transparent.is_some_and(f64::is_nan));
+    }
+
+    #[test]
+    fn anything_but_placing_pixels_is_left_to_gdal() {
+        let ok = complex("a.tif", 1, RECT, RECT, "");
+        assert!(placements(&vrt("", &[&ok]), 1, Path::new("")).is_some());
+        let refused = [
+            // Scaling, a lookup table, a mask used, another size, a fractional offset,
+            // no rectangles.
+            vrt(
+                "",
+                &[&complex(
+                    "a.tif",
+                    1,
+                    RECT,
+                    RECT,
+                    "<ScaleRatio>2</ScaleRatio>",
+                )],
+            ),
+            vrt(
+                "",
+                &[&complex("a.tif", 1, RECT, RECT, "<LUT>0:0,1:2</LUT>")],
+            ),
+            vrt(
+                "",
+                &[&complex(
+                    "a.tif",
+                    1,
+                    RECT,
+                    RECT,
+                    "<UseMaskBand>true</UseMaskBand>",
+                )],
+            ),
+            vrt(
+                "",
+                &[&complex(
+                    "a.tif",
+                    1,
+                    RECT,
+                    "xOff=\"0\" yOff=\"0\" xSize=\"100\" ySize=\"100\"",
+                    "",
+                )],
+            ),
+            vrt(
+                "",
+                &[&complex(
+                    "a.tif",
+                    1,
+                    RECT,
+                    "xOff=\"0.5\" yOff=\"0\" xSize=\"50\" ySize=\"50\"",
+                    "",
+                )],
+            ),
+            vrt("", &[&ok.replace(&format!("<SrcRect {RECT}/>"), "")]),
+            // A mask band, a band that computes or scales, another type.
+            vrt("<MaskBand/>", &[&ok]),
+            vrt("", &[&format!("<Scale>2</Scale>{ok}")]),
+            vrt(
+                "",
+                &[&format!("<PixelFunctionType>sum</PixelFunctionType>{ok}")],
+            ),
+            vrt("", &[&ok]).replace("band=\"1\"", "band=\"1\" subClass=\"VRTDerivedRasterBand\""),
+            vrt("", &[&ok]).replace("Float32\" band", "Int16\" band"),
+            vrt("", &[&ok]).replace("<VRTDataset ", "<VRTDataset subClass=\"VRTWarpedDataset\" "),
+            "<VRTDataset".to_string(),
+        ];
+        for xml in refused {
+            assert!(placements(&xml, 1, Path::new("")).is_none(), "{xml}");
+        }
+        // The band asked for: the second has a source, a third does not exist.
+        let two = vrt("", &[&ok, &complex("b.tif", 1, RECT, RECT, "")]);
+        let second = placements(&two, 2, Path::new("")).unwrap();
+        assert_eq!(second[0].1 .0, Path::new("b.tif"));
+        assert!(placements(&two, 3, Path::new("")).is_none());
+        assert!(placements(&two, 0, Path::new("")).is_none());
+    }
+
+    #[test]
+    fn nodata_comparison_is_gdals() {
+        assert!(is_transparent(-9999.0, -9999.0));
+        // Within two float epsilons of the sum (about 4.8 mm at -9999).
+        assert!(is_transparent(-9999.004, -9999.0));
+        assert!(!is_transparent(-9999.01, -9999.0));
+        assert!(is_transparent(f32::NAN, f64::NAN));
+        assert!(!is_transparent(1.0, f64::NAN));
+        assert!(!is_transparent(f32::NAN, -9999.0));
+        assert!(is_transparent(0.0, 0.0) && !is_transparent(1e-30, 0.0));
+    }
 }
