@@ -24,9 +24,11 @@ use gdal::{Dataset, Metadata};
 use super::block_reads::{f32_nodata, marked, read_blocks, refused};
 
 /// Source files a reader keeps open at most; the least recently read is closed first.
-/// An open GeoTIFF keeps the largest compressed block it read (up to a megabyte or so
-/// for 512² Float32 blocks), and a strip reads from a few files at a time.
-const MAX_OPEN: usize = 16;
+/// An open GeoTIFF keeps the largest compressed block it read (about a megabyte for
+/// 512² Float32 blocks of a rough DSM), and a reader's part of a batch lies on two or
+/// three tiles at a time: on a mosaic of 100 tiles of 1000², 16 open files a reader
+/// held 12 MB more than 4, for the same decoding time.
+const MAX_OPEN: usize = 6;
 
 /// One source of the mosaic: a rectangle of a file's band, placed one to one.
 #[derive(Debug, Clone)]
