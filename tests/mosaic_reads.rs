@@ -189,35 +189,22 @@ fn write_files(dir: &Path) {
 /// `ComplexSource` whose `NODATA` lets `b` show through, cut by the right edge; `c`
 /// cut by the left and bottom edges; nothing over the top right.
 fn sources(complex_extra: &'static str) -> Vec<Source> {
+    let simple = |file, src, dst| Source {
+        element: "SimpleSource",
+        file,
+        src,
+        dst,
+        extra: "",
+    };
     vec![
-        Source {
-            element: "SimpleSource",
-            file: "a.tif",
-            src: [0, 0, 70, 50],
-            dst: (3, 5),
-            extra: "",
-        },
-        Source {
-            element: "SimpleSource",
-            file: "b.tif",
-            src: [4, 6, 50, 50],
-            dst: (60, 30),
-            extra: "",
-        },
+        simple("a.tif", [0, 0, 70, 50], (3, 5)),
+        simple("b.tif", [4, 6, 50, 50], (60, 30)),
         Source {
             element: "ComplexSource",
-            file: "a.tif",
-            src: [10, 10, 60, 40],
-            dst: (100, 70),
             extra: complex_extra,
+            ..simple("a.tif", [10, 10, 60, 40], (100, 70))
         },
-        Source {
-            element: "SimpleSource",
-            file: "c.tif",
-            src: [0, 0, 90, 40],
-            dst: (-20, 85),
-            extra: "",
-        },
+        simple("c.tif", [0, 0, 90, 40], (-20, 85)),
     ]
 }
 

@@ -512,53 +512,16 @@ mod tests {
     fn anything_but_placing_pixels_is_left_to_gdal() {
         let ok = complex("a.tif", 1, RECT, RECT, "");
         assert!(placements(&vrt("", &[&ok]), 1, Path::new("")).is_some());
+        let with = |extra: &str| vrt("", &[&complex("a.tif", 1, RECT, RECT, extra)]);
+        let placed_at = |dst: &str| vrt("", &[&complex("a.tif", 1, RECT, dst, "")]);
         let refused = [
             // Scaling, a lookup table, a mask used, another size, a fractional offset,
             // no rectangles.
-            vrt(
-                "",
-                &[&complex(
-                    "a.tif",
-                    1,
-                    RECT,
-                    RECT,
-                    "<ScaleRatio>2</ScaleRatio>",
-                )],
-            ),
-            vrt(
-                "",
-                &[&complex("a.tif", 1, RECT, RECT, "<LUT>0:0,1:2</LUT>")],
-            ),
-            vrt(
-                "",
-                &[&complex(
-                    "a.tif",
-                    1,
-                    RECT,
-                    RECT,
-                    "<UseMaskBand>true</UseMaskBand>",
-                )],
-            ),
-            vrt(
-                "",
-                &[&complex(
-                    "a.tif",
-                    1,
-                    RECT,
-                    "xOff=\"0\" yOff=\"0\" xSize=\"100\" ySize=\"100\"",
-                    "",
-                )],
-            ),
-            vrt(
-                "",
-                &[&complex(
-                    "a.tif",
-                    1,
-                    RECT,
-                    "xOff=\"0.5\" yOff=\"0\" xSize=\"50\" ySize=\"50\"",
-                    "",
-                )],
-            ),
+            with("<ScaleRatio>2</ScaleRatio>"),
+            with("<LUT>0:0,1:2</LUT>"),
+            with("<UseMaskBand>true</UseMaskBand>"),
+            placed_at("xOff=\"0\" yOff=\"0\" xSize=\"100\" ySize=\"100\""),
+            placed_at("xOff=\"0.5\" yOff=\"0\" xSize=\"50\" ySize=\"50\""),
             vrt("", &[&ok.replace(&format!("<SrcRect {RECT}/>"), "")]),
             // A mask band, a band that computes or scales, another type.
             vrt("<MaskBand/>", &[&ok]),
