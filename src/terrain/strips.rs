@@ -169,7 +169,6 @@ pub fn run(
     // at least MIN_PART_COLS columns, each from a block's first row or column.
     let row_bounds = prefetch::bounds(&source.row_starts(), MIN_TASK_ROWS, height);
     let col_starts = prefetch::bounds(&source.col_starts(), MIN_PART_COLS, width);
-    let task_rows = &row_bounds[..];
     // Blocks of rows must be whole cells, as [`Plan`] makes them.
     debug_assert_eq!(f.block_rows() % plan.rule.block_px, 0);
     // One strip at a time, read through one reader per worker, each for its own part
@@ -189,7 +188,7 @@ pub fn run(
     let geometry = |x: usize| Geometry {
         cols: (x, (x + side).min(width)),
         size: (width, height),
-        task_rows,
+        row_bounds: &row_bounds,
         max_rows,
         wants_veg,
     };
@@ -311,7 +310,7 @@ struct Geometry<'a> {
     /// Raster width and height.
     size: (usize, usize),
     /// Where reads of rows begin and end (whole storage blocks).
-    task_rows: &'a [usize],
+    row_bounds: &'a [usize],
     /// The most rows a block of rows needs with its halo.
     max_rows: usize,
     /// Whether to keep the full-resolution vegetation height.
@@ -339,7 +338,7 @@ fn strip(
     let Geometry {
         cols,
         size: (width, height),
-        task_rows,
+        row_bounds,
         max_rows,
         wants_veg,
     } = geometry;
@@ -374,7 +373,7 @@ fn strip(
                 reads,
                 recursive,
                 width,
-                task_rows,
+                row_bounds,
             )?;
         }
         let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
@@ -416,7 +415,7 @@ fn strip(
 }
 
 /// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
-/// whole storage blocks, between the bounds `task_rows`), and for the recursive filter `f`
+/// whole storage blocks, between the bounds `row_bounds`), and for the recursive filter `f`
 /// filters them horizontally in parallel, [`HORIZONTAL_TASK_ROWS`] rows per task.
 fn extend(
     strip: &mut StripRows,
@@ -424,7 +423,7 @@ fn extend(
     reads: &mut Reads,
     f: Option<&FastGaussian>,
     width: usize,
-    task_rows: &[usize],
+    row_bounds: &[usize],
 ) -> Result<()> {
     let sw = strip.sw();
     let (span, cols) = (strip.span, strip.cols);
@@ -436,8 +435,8 @@ fn extend(
         Reads::Caller(read) => {
             let mut lo = new.0;
             while lo < new.1 {
-                let next = task_rows.partition_point(|&b| b <= lo);
-                let hi = task_rows.get(next).map_or(new.1, |&b| b.min(new.1));
+                let next = row_bounds.partition_point(|&b| b <= lo);
+                let hi = row_bounds.get(next).map_or(new.1, |&b| b.min(new.1));
                 let out = &mut strip.dsm[(base + lo - new.0) * sw..(base + hi - new.0) * sw];
                 time(Stage::Decode, || read.read_window_into((lo, hi), span, out))?;
                 lo = hi;
