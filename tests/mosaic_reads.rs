@@ -517,3 +517,41 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn a_linked_vrt_reads_the_sources_beside_the_file_it_links_to() {
+    clearsight::io::init_gdal();
+    let dir = tempfile::tempdir().unwrap();
+    let real = dir.path().join("real");
+    let link = dir.path().join("link");
+    std::fs::create_dir_all(&real).unwrap();
+    std::fs::create_dir_all(&link).unwrap();
+    write_files(&real);
+    write_vrt(
+        &real.join("m.vrt"),
+        (150, 110),
+        Some(NODATA),
+        &sources("<NODATA>-9999</NODATA>"),
+    );
+    // Files of the same names beside the link, with other heights: GDAL reads the
+    // ones beside the VRT the link points to.
+    for (k, name) in ["a.tif", "b.tif", "c.tif"].iter().enumerate() {
+        let size = Dataset::open(real.join(name)).unwrap().raster_size();
+        write_tiff_at_1cm(
+            &link.join(name),
+            size,
+            heights(k + 7, size, NODATA),
+            Some(NODATA),
+            &[],
+        );
+    }
+    std::os::unix::fs::symlink("../real/m.vrt", link.join("m.vrt")).unwrap();
+    let vrt = link.join("m.vrt");
+    let mut reader = DsmReader::open(&vrt, 1).unwrap();
+    assert!(
+        reader.row_starts().contains(&21),
+        "{:?}",
+        reader.row_starts()
+    );
+    check_windows(&mut reader, &vrt, "linked");
+}

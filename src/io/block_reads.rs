@@ -16,6 +16,11 @@
 use gdal::errors::GdalError;
 use gdal::raster::RasterBand;
 
+/// The largest block, in pixels, read block by block (16 MB of Float32): a file stored
+/// in larger blocks (a compressed GeoTIFF in one strip) is read through `RasterIO`, so
+/// that a reader never holds a block of the raster's size.
+pub const MAX_BLOCK_PX: usize = 1 << 22;
+
 /// One reader's block buffer and its band's block size.
 #[derive(Debug)]
 pub struct BlockReads {

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use gdal::errors::GdalError;
 use gdal::{Dataset, Metadata};
 
-use super::block_reads::{f32_nodata, marked, read_blocks, refused};
+use super::block_reads::{f32_nodata, marked, read_blocks, refused, MAX_BLOCK_PX};
 
 /// Source files a reader keeps open at most; the least recently read is closed first.
 /// An open GeoTIFF keeps the largest compressed block it read (about a megabyte for
@@ -94,7 +94,9 @@ impl MosaicReads {
             return None;
         }
         let xml = ds.metadata_domain("xml:VRT")?.join("\n");
-        let placed = placements(&xml, band, path.parent().unwrap_or(Path::new("")))?;
+        // GDAL resolves relative sources from the VRT file itself, a link followed.
+        let real = std::fs::canonicalize(path).ok()?;
+        let placed = placements(&xml, band, real.parent()?)?;
         let mut files: Vec<File> = Vec::new();
         let mut index = std::collections::HashMap::new();
         let mut sources = Vec::with_capacity(placed.len());
@@ -266,8 +268,12 @@ fn open_band(
                 oldest.open = None;
             }
         }
-        let ds = Dataset::open(&files[i].path).map_err(|_| {
-            refused("the mosaic's source cannot be opened: was it moved, deleted or damaged since the mosaic was opened?".into())
+        let ds = Dataset::open(&files[i].path).map_err(|e| {
+            let cause = match e {
+                GdalError::CplError { msg, .. } if !msg.is_empty() => format!(" ({msg})"),
+                _ => String::new(),
+            };
+            refused(format!("the mosaic's source cannot be opened{cause}: was it moved, deleted or damaged since the mosaic was opened?"))
         })?;
         files[i].open = Some(ds);
     }
@@ -282,6 +288,10 @@ fn open_band(
 fn is_transparent(v: f32, t: f64) -> bool {
     if t.is_nan() {
         return v.is_nan();
+    }
+    // GDAL compares only a `NODATA` a float can hold (an infinity can).
+    if t.is_finite() && t.abs() > f64::from(f32::MAX) {
+        return false;
     }
     let t = t as f32;
     v == t || (v - t).abs() < f32::EPSILON * (v + t).abs() * 2.0
@@ -386,7 +396,8 @@ fn source(node: roxmltree::Node, complex: bool, base: &Path) -> Option<(Source, 
         return None;
     }
     let name = child("SourceFilename")?;
-    let file = PathBuf::from(name.text()?.trim());
+    // As GDAL takes it: spaces around the name are part of it.
+    let file = PathBuf::from(name.text()?);
     let file = if name.attribute("relativeToVRT") == Some("1") {
         base.join(file)
     } else {
@@ -439,6 +450,9 @@ fn check_file(path: PathBuf, band: usize) -> Option<File> {
         return None;
     }
     let block = b.block_size();
+    if block.0.max(1) * block.1.max(1) > MAX_BLOCK_PX {
+        return None;
+    }
     Some(File {
         path,
         band,
@@ -556,5 +570,8 @@ mod tests {
         assert!(!is_transparent(1.0, f64::NAN));
         assert!(!is_transparent(f32::NAN, -9999.0));
         assert!(is_transparent(0.0, 0.0) && !is_transparent(1e-30, 0.0));
+        // A NODATA no float can hold matches nothing, not the infinities it rounds to.
+        assert!(!is_transparent(f32::INFINITY, 1e39) && !is_transparent(f32::MAX, 1e39));
+        assert!(is_transparent(f32::INFINITY, f64::INFINITY));
     }
 }

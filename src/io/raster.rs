@@ -12,7 +12,7 @@ use ndarray::{Array2, ArrayView2};
 use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
-use crate::io::block_reads::BlockReads;
+use crate::io::block_reads::{BlockReads, MAX_BLOCK_PX};
 use crate::io::mosaic_reads::MosaicReads;
 use crate::terrain::{CellSink, RowSource};
 
@@ -273,8 +273,9 @@ impl DsmReader {
         // and a mosaic of them from its sources.
         let metres_f32 =
             b.band_type() == gdal::raster::GdalDataType::Float32 && scale == 1.0 && offset == 0.0;
+        let (bw, bh) = b.block_size();
         let direct = match ds.driver().short_name().as_str() {
-            "GTiff" if metres_f32 => {
+            "GTiff" if metres_f32 && bw.max(1) * bh.max(1) <= MAX_BLOCK_PX => {
                 Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
             }
             "VRT" if metres_f32 && !masked => {
@@ -314,7 +315,9 @@ impl DsmReader {
             });
         }
         let direct = match (&self.direct, ds.rasterband(self.band)) {
-            (Direct::Blocks(_), Ok(b)) => {
+            (Direct::Blocks(_), Ok(b))
+                if b.block_size().0.max(1) * b.block_size().1.max(1) <= MAX_BLOCK_PX =>
+            {
                 Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
             }
             (Direct::Mosaic(m), _) => Direct::Mosaic(m.fresh()),

@@ -70,14 +70,17 @@ impl Schedule {
 /// Bounds of reads of about `min` from `starts` (sorted, from 0), up to `end`: 0, then
 /// each time the start nearest `min` past the bound before (the later one of two as
 /// near), then `end`. Reads between two bounds are whole storage blocks when `starts`
-/// are where the blocks begin; they are `min` long when the blocks divide `min`, and
-/// no longer than `min` plus a block when they do not.
+/// are where the blocks begin: `min` long when the blocks divide `min`, no longer than
+/// `min` plus a block when they do not. Where no block starts within [`MAX_READ`] times
+/// `min` (rows no tile of a mosaic covers, or blocks longer than that), reads are cut
+/// every `min`, so that no read is longer than that.
 pub fn bounds(starts: &[usize], min: usize, end: usize) -> Vec<usize> {
+    let min = min.max(1);
     let mut out = vec![0];
     let mut i = 0;
     loop {
         let last = out[out.len() - 1];
-        let want = last + min.max(1);
+        let want = last + min;
         // The first start past `last` at `want` or beyond, and the one before it.
         while i < starts.len() && starts[i] < want {
             i += 1;
@@ -89,8 +92,9 @@ pub fn bounds(starts: &[usize], min: usize, end: usize) -> Vec<usize> {
             .filter(|&s| s > last && s < end);
         let next = match (before, after) {
             (Some(b), Some(a)) if want - b < a - want => b,
-            (_, Some(a)) => a,
+            (_, Some(a)) if a - last <= MAX_READ * min => a,
             (Some(b), None) if end > want && end - want >= want - b => b,
+            (None, _) if end - last > MAX_READ * min => want,
             _ => break,
         };
         out.push(next);
@@ -100,6 +104,9 @@ pub fn bounds(starts: &[usize], min: usize, end: usize) -> Vec<usize> {
     }
     out
 }
+
+/// The longest read [`bounds`] makes, in multiples of its `min`.
+pub const MAX_READ: usize = 4;
 
 /// One reader's part of one batch.
 type Piece = Result<Vec<f32>>;
@@ -291,6 +298,14 @@ mod tests {
         // Nothing to cut, and nothing at all.
         assert_eq!(bounds(&[0], 512, 45), vec![0, 45]);
         assert_eq!(bounds(&[], 512, 0), vec![0]);
+        // Rows no block covers (two survey areas far apart), and blocks far longer than
+        // `min`: cut every `min` where no block starts within four times it.
+        let b = bounds(&[0, 512, 1024, 50_000, 50_512], 512, 51_024);
+        assert_eq!(&b[..4], &[0, 512, 1024, 1536]);
+        assert!(b.contains(&50_000) && b.contains(&50_512), "{b:?}");
+        assert!(b.windows(2).all(|w| w[1] - w[0] <= 4 * 512), "{b:?}");
+        assert_eq!(bounds(&[0], 512, 3000), vec![0, 512, 1024, 3000]);
+        assert_eq!(bounds(&[0, 2048], 512, 4096), vec![0, 2048, 4096]);
         // A mosaic of 4000-row tiles in 512-row blocks: block rows 0, 512, …, 3584, 4000,
         // 4512, …. Every bound is a block start; no read is longer than `min` and a
         // block, and only the last may be shorter than `min` less a block.
