@@ -21,6 +21,12 @@ use gdal::raster::RasterBand;
 /// that a reader never holds a block of the raster's size.
 pub const MAX_BLOCK_PX: usize = 1 << 22;
 
+/// Whether blocks of `block` (columns, rows) are read block by block: no larger than
+/// [`MAX_BLOCK_PX`].
+pub fn fits(block: (usize, usize)) -> bool {
+    block.0.max(1) * block.1.max(1) <= MAX_BLOCK_PX
+}
+
 /// One reader's block buffer and its band's block size.
 #[derive(Debug)]
 pub struct BlockReads {
@@ -65,11 +71,7 @@ impl BlockReads {
             (rows, cols),
             &mut self.buf,
             (out, w),
-            |src, dst| {
-                for (d, &v) in dst.iter_mut().zip(src) {
-                    *d = marked(v, n);
-                }
-            },
+            |src, dst| copy_marked(src, dst, n),
         )
     }
 }
@@ -104,20 +106,17 @@ pub fn read_blocks(
     buf.resize(bw * bh, 0.0);
     for by in rows.0 / bh..=(rows.1 - 1) / bh {
         for bx in cols.0 / bw..=(cols.1 - 1) / bw {
-            read_block(band, (bx, by), (bw, bh), buf).map_err(|e| match e {
-                GdalError::CplError { class, number, msg } => GdalError::CplError {
-                    class,
-                    number,
-                    msg: format!(
-                        "{} in the block of rows {}..{}, columns {}..{}",
-                        msg.trim_end_matches('.'),
+            read_block(band, (bx, by), (bw, bh), buf).map_err(|e| {
+                noted(
+                    e,
+                    format_args!(
+                        "in the block of rows {}..{}, columns {}..{}",
                         by * bh,
                         ((by + 1) * bh).min(size.1),
                         bx * bw,
                         ((bx + 1) * bw).min(size.0)
                     ),
-                },
-                other => other,
+                )
             })?;
             let (r0, r1) = (rows.0.max(by * bh), rows.1.min((by + 1) * bh));
             let (c0, c1) = (cols.0.max(bx * bw), cols.1.min((bx + 1) * bw));
@@ -146,6 +145,28 @@ pub fn marked(v: f32, nodata: f32) -> f32 {
         v
     } else {
         f32::NAN
+    }
+}
+
+/// Copies `src` to `dst` as [`marked`] with `nodata` leaves each value.
+#[inline]
+pub fn copy_marked(src: &[f32], dst: &mut [f32], nodata: f32) {
+    for (d, &v) in dst.iter_mut().zip(src) {
+        *d = marked(v, nodata);
+    }
+}
+
+/// `e` with `note` after its message, as GDAL's failure it stays (another kind of
+/// error becomes one, with its text).
+pub(super) fn noted(e: GdalError, note: impl std::fmt::Display) -> GdalError {
+    let (class, number, msg) = match e {
+        GdalError::CplError { class, number, msg } => (class, number, msg),
+        other => (gdal_sys::CPLErr::CE_Failure, 1, other.to_string()),
+    };
+    GdalError::CplError {
+        class,
+        number,
+        msg: format!("{} {note}", msg.trim_end_matches('.')),
     }
 }
 

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use gdal::errors::GdalError;
 use gdal::{Dataset, Metadata};
 
-use super::block_reads::{f32_nodata, marked, read_blocks, refused, MAX_BLOCK_PX};
+use super::block_reads::{copy_marked, f32_nodata, fits, marked, noted, read_blocks, refused};
 
 /// Source files a reader keeps open at most; the least recently read is closed first.
 /// An open GeoTIFF keeps the largest compressed block it read (about a megabyte for
@@ -72,15 +72,7 @@ pub struct MosaicReads {
 
 /// An error of one source file, named.
 fn in_file(path: &Path, e: GdalError) -> GdalError {
-    let (class, number, msg) = match e {
-        GdalError::CplError { class, number, msg } => (class, number, msg),
-        other => (gdal_sys::CPLErr::CE_Failure, 1, other.to_string()),
-    };
-    GdalError::CplError {
-        class,
-        number,
-        msg: format!("{} (source {})", msg.trim_end_matches('.'), path.display()),
-    }
+    noted(e, format_args!("(source {})", path.display()))
 }
 
 impl MosaicReads {
@@ -221,11 +213,7 @@ impl MosaicReads {
             let shape = (self.files[file].block, self.files[file].size);
             self.reads += 1;
             let copy = |src: &[f32], dst: &mut [f32]| match transparent {
-                None => {
-                    for (d, &v) in dst.iter_mut().zip(src) {
-                        *d = marked(v, n);
-                    }
-                }
+                None => copy_marked(src, dst, n),
                 Some(t) => {
                     for (d, &v) in dst.iter_mut().zip(src) {
                         if !is_transparent(v, t) {
@@ -450,7 +438,7 @@ fn check_file(path: PathBuf, band: usize) -> Option<File> {
         return None;
     }
     let block = b.block_size();
-    if block.0.max(1) * block.1.max(1) > MAX_BLOCK_PX {
+    if !fits(block) {
         return None;
     }
     Some(File {

@@ -12,9 +12,9 @@ use ndarray::{Array2, ArrayView2};
 use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
-use crate::io::block_reads::{BlockReads, MAX_BLOCK_PX};
+use crate::io::block_reads::{f32_nodata, fits, mark_nodata, BlockReads};
 use crate::io::mosaic_reads::MosaicReads;
-use crate::terrain::{CellSink, RowSource};
+use crate::terrain::{regular_starts, CellSink, RowSource};
 
 /// Nodata value written to clearsight's float rasters.
 pub const NODATA: f64 = -9999.0;
@@ -273,9 +273,8 @@ impl DsmReader {
         // and a mosaic of them from its sources.
         let metres_f32 =
             b.band_type() == gdal::raster::GdalDataType::Float32 && scale == 1.0 && offset == 0.0;
-        let (bw, bh) = b.block_size();
         let direct = match ds.driver().short_name().as_str() {
-            "GTiff" if metres_f32 && bw.max(1) * bh.max(1) <= MAX_BLOCK_PX => {
+            "GTiff" if metres_f32 && fits(b.block_size()) => {
                 Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
             }
             "VRT" if metres_f32 && !masked => {
@@ -315,9 +314,7 @@ impl DsmReader {
             });
         }
         let direct = match (&self.direct, ds.rasterband(self.band)) {
-            (Direct::Blocks(_), Ok(b))
-                if b.block_size().0.max(1) * b.block_size().1.max(1) <= MAX_BLOCK_PX =>
-            {
+            (Direct::Blocks(_), Ok(b)) if fits(b.block_size()) => {
                 Direct::Blocks(BlockReads::new(b.block_size(), ds.raster_size()))
             }
             (Direct::Mosaic(m), _) => Direct::Mosaic(m.fresh()),
@@ -456,25 +453,20 @@ impl RowSource for DsmReader {
         // place (the same values `read_window` gives, without its copies).
         let (w, h) = (cols.1 - cols.0, rows.1 - rows.0);
         let nodata = self.nodata;
-        if let Direct::Blocks(direct) = &mut self.direct {
-            direct
-                .read(&band, rows, cols, nodata, out)
-                .map_err(|e| read_err(&self.path, self.band, e))?;
-        } else if let Direct::Mosaic(mosaic) = &mut self.direct {
-            mosaic
-                .read(rows, cols, out)
-                .map_err(|e| read_err(&self.path, self.band, e))?;
-        } else {
-            band.read_into_slice::<f32>(
-                (cols.0 as isize, rows.0 as isize),
-                (w, h),
-                (w, h),
-                out,
-                None,
-            )
-            .map_err(|e| read_err(&self.path, self.band, e))?;
-            crate::io::block_reads::mark_nodata(out, crate::io::block_reads::f32_nodata(nodata));
+        match &mut self.direct {
+            Direct::Blocks(blocks) => blocks.read(&band, rows, cols, nodata, out),
+            Direct::Mosaic(mosaic) => mosaic.read(rows, cols, out),
+            Direct::None => band
+                .read_into_slice::<f32>(
+                    (cols.0 as isize, rows.0 as isize),
+                    (w, h),
+                    (w, h),
+                    out,
+                    None,
+                )
+                .map(|()| mark_nodata(out, f32_nodata(nodata))),
         }
+        .map_err(|e| read_err(&self.path, self.band, e))?;
         if self.masked {
             apply_mask(&band, (cols.0, rows.0), (w, h), out)
                 .map_err(|e| read_err(&self.path, self.band, e))?;
@@ -497,14 +489,14 @@ impl RowSource for DsmReader {
     fn row_starts(&self) -> Vec<usize> {
         match &self.direct {
             Direct::Mosaic(m) => m.row_starts(),
-            _ => (0..self.grid.height).step_by(self.block_rows()).collect(),
+            _ => regular_starts(self.grid.height, self.block_rows()),
         }
     }
 
     fn col_starts(&self) -> Vec<usize> {
         match &self.direct {
             Direct::Mosaic(m) => m.col_starts(),
-            _ => (0..self.grid.width).step_by(self.block_cols()).collect(),
+            _ => regular_starts(self.grid.width, self.block_cols()),
         }
     }
 

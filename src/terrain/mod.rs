@@ -365,22 +365,23 @@ pub trait RowSource {
     /// read between two of them decodes each block once. Default: every
     /// [`RowSource::block_rows`] rows.
     fn row_starts(&self) -> Vec<usize> {
-        (0..self.size().1)
-            .step_by(self.block_rows().max(1))
-            .collect()
+        regular_starts(self.size().1, self.block_rows())
     }
     /// Where the source's storage blocks begin across the raster, sorted, from column
     /// 0. Default: every [`RowSource::block_cols`] columns.
     fn col_starts(&self) -> Vec<usize> {
-        (0..self.size().0)
-            .step_by(self.block_cols().max(1))
-            .collect()
+        regular_starts(self.size().0, self.block_cols())
     }
     /// Another reader of the same raster that another thread may use, if the source can
     /// make one (so that tiles are read in parallel). Default: none.
     fn reopen(&self) -> Option<Box<dyn RowSource + Send>> {
         None
     }
+}
+
+/// Where blocks of `block` pixels begin along `len` pixels: 0, `block`, 2 `block`, …
+pub fn regular_starts(len: usize, block: usize) -> Vec<usize> {
+    (0..len).step_by(block.max(1)).collect()
 }
 
 /// Takes results tile by tile, in any order.
