@@ -555,3 +555,36 @@ fn a_linked_vrt_reads_the_sources_beside_the_file_it_links_to() {
     );
     check_windows(&mut reader, &vrt, "linked");
 }
+
+#[test]
+fn detectability_of_a_mosaic_with_a_damaged_tile_fails_naming_it_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    write_files(dir.path());
+    let vrt = dir.path().join("m.vrt");
+    write_vrt(
+        &vrt,
+        (150, 110),
+        Some(NODATA),
+        &sources("<NODATA>-9999</NODATA>"),
+    );
+    let b = dir.path().join("b.tif");
+    let mut bytes = std::fs::read(&b).unwrap();
+    let n = bytes.len();
+    bytes[n / 3..n - 200].fill(0xff);
+    std::fs::write(&b, &bytes).unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let err = fails(&[
+        "detectability",
+        vrt.to_str().unwrap(),
+        "--object-height",
+        "4cm",
+        "-o",
+        out.join("det.tif").to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("b.tif") && err.contains("gdalinfo -checksum"),
+        "{err}"
+    );
+    assert!(listing(&out).is_empty(), "{:?}", listing(&out));
+}
