@@ -38,7 +38,7 @@ impl ThetaFit {
 struct Objective<'a> {
     lik: Likelihood<'a>,
     form: Form,
-    centre: Vec<f64>,
+    n_classes: usize,
 }
 
 impl Objective<'_> {
@@ -46,16 +46,33 @@ impl Objective<'_> {
         let has_grad = grad.is_some();
         let mut g = vec![0.0; theta.len()];
         let mut v = self.lik.value(theta, tau, has_grad.then_some(&mut g[..]));
-        for (j, (t, c)) in theta.iter().zip(&self.centre).enumerate() {
-            let prec = 1.0 / self.form.prior_sd(j).powi(2);
-            v -= 0.5 * prec * (t - c) * (t - c);
-            g[j] -= prec * (t - c);
-        }
+        v += log_prior(self.form, self.n_classes, theta, Some(&mut g));
         if let Some(out) = grad {
             out.copy_from_slice(&g);
         }
         v
     }
+}
+
+/// The weak normal prior of [`Form::prior_sd`] around [`Form::start`]: its log density
+/// (up to a constant) at θ, and its gradient added into `grad` when given.
+pub fn log_prior(form: Form, n_classes: usize, theta: &[f64], grad: Option<&mut [f64]>) -> f64 {
+    let centre = form.start(n_classes);
+    let mut v = 0.0;
+    let mut g = grad;
+    for (j, (t, c)) in theta.iter().zip(&centre).enumerate() {
+        let prec = prior_precision(form, j);
+        v -= 0.5 * prec * (t - c) * (t - c);
+        if let Some(g) = g.as_deref_mut() {
+            g[j] -= prec * (t - c);
+        }
+    }
+    v
+}
+
+/// `1 / prior_sd(j)²`: the prior's share of the information on parameter `j`.
+pub fn prior_precision(form: Form, j: usize) -> f64 {
+    1.0 / form.prior_sd(j).powi(2)
 }
 
 /// The observed information at θ by central differences of the analytic gradient.
@@ -89,7 +106,7 @@ pub fn fit_theta(form: Form, data: &Data, tau: f64, start: &[f64]) -> Result<The
     let lik = Objective {
         lik: Likelihood::new(form, data),
         form,
-        centre: form.start(data.n_classes),
+        n_classes: data.n_classes,
     };
     let k = lik.lik.n_params();
     let mut theta = start.to_vec();
@@ -272,7 +289,7 @@ mod tests {
         let lik = Objective {
             lik: Likelihood::new(Form::Logistic, &data),
             form: Form::Logistic,
-            centre: Form::Logistic.start(1),
+            n_classes: 1,
         };
         for (da, db) in [(0.01, 0.0), (-0.01, 0.0), (0.0, 0.01), (0.0, -0.01)] {
             let v = lik.value(&[f.theta[0] + da, f.theta[1] + db], 0.4, None);

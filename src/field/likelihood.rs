@@ -113,21 +113,54 @@ impl<'a> Likelihood<'a> {
     /// `theta` (the posterior expectation, over each site's effect, of the conditional
     /// score).
     pub fn value(&self, theta: &[f64], tau: f64, mut grad: Option<&mut [f64]>) -> f64 {
-        let k = self.n_params();
         if let Some(g) = grad.as_deref_mut() {
             g.iter_mut().for_each(|v| *v = 0.0);
         }
+        let want_grad = grad.is_some();
         let mut total = 0.0;
+        self.each_site(theta, tau, want_grad, |_, v, site_grad| {
+            total += v;
+            if let Some(g) = grad.as_deref_mut() {
+                for (gi, si) in g.iter_mut().zip(site_grad) {
+                    *gi += si;
+                }
+            }
+        });
+        total
+    }
+
+    /// Each site's share of [`Likelihood::value`]: its log marginal likelihood into
+    /// `values[s]` and its gradient in θ into `grads[s·k .. (s+1)·k]`, for the sites in
+    /// the order of [`Data::sites`]. The likelihood is their sum.
+    pub fn per_site(&self, theta: &[f64], tau: f64, values: &mut Vec<f64>, grads: &mut Vec<f64>) {
+        values.clear();
+        grads.clear();
+        self.each_site(theta, tau, true, |_, v, g| {
+            values.push(v);
+            grads.extend_from_slice(g);
+        });
+    }
+
+    /// Calls `f(s, value, gradient)` for every site (the gradient all zeros unless
+    /// `want_grad`).
+    fn each_site(
+        &self,
+        theta: &[f64],
+        tau: f64,
+        want_grad: bool,
+        mut f: impl FnMut(usize, f64, &[f64]),
+    ) {
+        let k = self.n_params();
         let mut d_eta = vec![0.0; k];
         let mut site_grad = vec![0.0; k];
         let mut etas = Vec::new();
         let mut grads: Vec<f64> = Vec::new();
-        for &(a, b) in &self.data.sites {
+        for (s, &(a, b)) in self.data.sites.iter().enumerate() {
             let units = &self.data.units[a..b];
             etas.clear();
             grads.clear();
             for u in units {
-                let e = if grad.is_some() {
+                let e = if want_grad {
                     let e = self.form.eta(theta, u, Some(&mut d_eta));
                     grads.extend_from_slice(&d_eta);
                     e
@@ -136,15 +169,9 @@ impl<'a> Likelihood<'a> {
                 };
                 etas.push(e);
             }
-            let want_grad = grad.is_some();
-            total += self.site(units, &etas, &grads, tau, want_grad, &mut site_grad);
-            if let Some(g) = grad.as_deref_mut() {
-                for (gi, si) in g.iter_mut().zip(&site_grad) {
-                    *gi += si;
-                }
-            }
+            let v = self.site(units, &etas, &grads, tau, want_grad, &mut site_grad);
+            f(s, v, &site_grad);
         }
-        total
     }
 
     /// One site's log marginal likelihood; its θ-gradient into `grad_out` when asked.

@@ -12,6 +12,9 @@
 //!   adaptive Gauss–Hermite quadrature ([`quadrature`]);
 //! - [`fit`]: maximum likelihood for θ and τ;
 //! - [`select`]: the form chosen by cross-validation leaving whole sites out;
+//! - [`refit`]: the fits without one site, by one checked Newton step from the fit of
+//!   all the data rather than from scratch, so that the work grows with the number of
+//!   sites and not its square;
 //! - [`posterior`]: τ on a grid (half-normal prior, profile likelihood, Laplace volume)
 //!   and seeded draws of (θ, u) for a new site, which carry into every interval the
 //!   uncertainty of the parameters and the spread between sites;
@@ -32,6 +35,7 @@ pub mod likelihood;
 pub mod posterior;
 pub mod precision;
 pub mod quadrature;
+pub mod refit;
 pub mod select;
 pub mod table1;
 pub mod validate;

@@ -11,9 +11,10 @@ use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::fit::{fit_theta, ThetaFit};
+use super::fit::fit_theta;
 use super::likelihood::Data;
 use super::{FieldError, Form};
 
@@ -23,6 +24,25 @@ pub const TAU_PRIOR_SCALE: f64 = 1.0;
 
 /// Grid points over τ.
 const GRID: usize = 41;
+
+/// The τ of the grid over `[0, tau_max]`.
+pub fn grid(tau_max: f64) -> impl Iterator<Item = f64> {
+    let step = tau_max / (GRID - 1) as f64;
+    (0..GRID).map(move |g| g as f64 * step)
+}
+
+/// θ fitted at one grid τ: what a grid point's weight is computed from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridFit {
+    /// θ̂(τ).
+    pub theta: Vec<f64>,
+    /// τ.
+    pub tau: f64,
+    /// The penalised log-likelihood there.
+    pub objective: f64,
+    /// θ's information there.
+    pub information: DMatrix<f64>,
+}
 
 /// One grid point of the τ posterior.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,31 +73,76 @@ impl TauPosterior {
     /// As [`fit_theta`]; [`FieldError::Singular`] when θ's information is not
     /// invertible at some τ (a parameter the data do not determine).
     pub fn new(form: Form, data: &Data, tau_max: f64) -> Result<TauPosterior, FieldError> {
+        TauPosterior::new_from(form, data, tau_max, &form.start(data.n_classes))
+    }
+
+    /// As [`TauPosterior::new`], each grid point's fit started from `start` (a fit of
+    /// the same data, such as the maximum-likelihood one); the grid points are fitted in
+    /// parallel.
+    ///
+    /// # Errors
+    /// As [`TauPosterior::new`].
+    pub fn new_from(
+        form: Form,
+        data: &Data,
+        tau_max: f64,
+        start: &[f64],
+    ) -> Result<TauPosterior, FieldError> {
         let step = tau_max / (GRID - 1) as f64;
-        let mut warm = form.start(data.n_classes);
-        let mut fits: Vec<(ThetaFit, f64)> = Vec::with_capacity(GRID);
-        for g in 0..GRID {
-            let tau = g as f64 * step;
-            let f = fit_theta(form, data, tau, &warm)?;
-            warm = f.theta.clone();
-            let info = f.information_matrix();
-            let logdet = match info.clone().cholesky() {
+        let taus: Vec<f64> = grid(tau_max).collect();
+        // One run of neighbouring τ per thread, each fit started from its neighbour's.
+        let run = taus.len().div_ceil(rayon::current_num_threads().max(1));
+        let runs = taus
+            .par_chunks(run)
+            .map(|chunk| {
+                let mut warm = start.to_vec();
+                chunk
+                    .iter()
+                    .map(|&tau| {
+                        let f = fit_theta(form, data, tau, &warm)?;
+                        warm.clone_from(&f.theta);
+                        Ok(GridFit {
+                            information: f.information_matrix(),
+                            theta: f.theta,
+                            tau,
+                            objective: f.log_likelihood,
+                        })
+                    })
+                    .collect::<Result<Vec<_>, FieldError>>()
+            })
+            .collect::<Result<Vec<_>, FieldError>>()?;
+        TauPosterior::from_fits(form, step, runs.into_iter().flatten().collect())
+    }
+
+    /// The posterior from the fits of θ at each grid τ (ascending, `step` apart).
+    ///
+    /// # Errors
+    /// [`FieldError::Singular`] when θ's information is not invertible at some τ.
+    pub fn from_fits(
+        form: Form,
+        step: f64,
+        fits: Vec<GridFit>,
+    ) -> Result<TauPosterior, FieldError> {
+        let mut log_posts = Vec::with_capacity(fits.len());
+        for f in &fits {
+            let logdet = match f.information.clone().cholesky() {
                 Some(c) => 2.0 * c.l().diagonal().iter().map(|d| d.ln()).sum::<f64>(),
                 None if f.theta.is_empty() => 0.0,
                 None => return Err(FieldError::Singular { form: form.name() }),
             };
-            let log_post = f.log_likelihood - 0.5 * logdet - 0.5 * (tau / TAU_PRIOR_SCALE).powi(2);
-            fits.push((f, log_post));
+            log_posts.push(f.objective - 0.5 * logdet - 0.5 * (f.tau / TAU_PRIOR_SCALE).powi(2));
         }
-        let top = fits.iter().map(|f| f.1).fold(f64::NEG_INFINITY, f64::max);
-        let total: f64 = fits.iter().map(|f| (f.1 - top).exp()).sum();
+        let top = log_posts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let total: f64 = log_posts.iter().map(|lp| (lp - top).exp()).sum();
         let points = fits
             .into_iter()
+            .zip(log_posts)
             .map(|(f, lp)| {
-                let cov = match f.information_matrix().try_inverse() {
-                    Some(c) => c,
-                    None => DMatrix::zeros(f.theta.len(), f.theta.len()),
-                };
+                let k = f.theta.len();
+                let cov = f
+                    .information
+                    .try_inverse()
+                    .unwrap_or_else(|| DMatrix::zeros(k, k));
                 TauPoint {
                     tau: f.tau,
                     weight: (lp - top).exp() / total,
