@@ -9,7 +9,8 @@ use super::fit::fit_ml;
 use super::form::{expit, Form};
 use super::likelihood::Data;
 use super::posterior::{Draw, TauPosterior, TAU_PRIOR_SCALE};
-use super::select::{choose, cross_validate, TAU_SEARCH_MAX};
+use super::select::{choose, cross_validate, Refits, TAU_SEARCH_MAX};
+use super::validate::{leave_one_out, HeldOut};
 use super::FieldError;
 
 /// Fewer items than this: the fit is made, with a warning.
@@ -94,13 +95,115 @@ pub struct FieldCalibration {
     pub precision: Option<super::precision::Precision>,
 }
 
+/// How [`fit_calibration_with`] fits.
+#[derive(Clone, Copy)]
+pub struct FitOptions<'a> {
+    /// How the fits without one site are made.
+    pub refits: Refits,
+    /// Draws behind the held-out check of each site.
+    pub draws: usize,
+    /// Their seed.
+    pub seed: u64,
+    /// Called once per fold fitted (of the forms' cross-validation and of the held-out
+    /// check); [`FitOptions::folds`] says about how often.
+    pub fold_done: &'a (dyn Fn() + Sync),
+}
+
+impl Default for FitOptions<'_> {
+    fn default() -> Self {
+        FitOptions {
+            refits: Refits::OneStep,
+            draws: 4000,
+            seed: 1,
+            fold_done: &|| {},
+        }
+    }
+}
+
+impl FitOptions<'_> {
+    /// How many folds a fit on `data` with `classes` fits, unless a chosen form must be
+    /// dropped (each drop adds one held-out check).
+    pub fn folds(data: &Data, classes: &[String]) -> u64 {
+        let sites = data.sites.len() as u64;
+        if sites < 2 {
+            return 0;
+        }
+        (candidate_forms(data, classes).len() as u64 + 1) * sites
+    }
+}
+
+/// A fitted calibration and each site's held-out check.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    /// The calibration.
+    pub calibration: FieldCalibration,
+    /// Each site left out in turn, estimated from the others (none with one site).
+    pub held_out: Vec<HeldOut>,
+}
+
+/// Fits a field calibration with the default options, without the held-out check's
+/// rows. `classes` name the units' class indices.
+///
+/// # Errors
+/// As [`fit_calibration_with`].
+pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibration, FieldError> {
+    fit_calibration_with(data, classes, &FitOptions::default()).map(|f| f.calibration)
+}
+
+/// The forms a calibration chooses among on `data`: the baselines, the linear and
+/// logistic forms, the one with Hv where Hv is known and varies, and the class forms
+/// where every class has at least 20 items, some found and some missed.
+pub fn candidate_forms(data: &Data, classes: &[String]) -> Vec<Form> {
+    let mut forms = vec![Form::Identity, Form::Paper, Form::Linear, Form::Logistic];
+    let hv: Vec<f64> = data
+        .units
+        .iter()
+        .map(|u| u.log_hv_ratio)
+        .filter(|h| h.is_finite())
+        .collect();
+    let hv_varies = hv.len() == data.units.len()
+        && hv.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            > hv.iter().cloned().fold(f64::INFINITY, f64::min) + 1e-6;
+    if hv_varies {
+        forms.push(Form::LogisticHv);
+    }
+    let rich = class_counts(data, classes.len())
+        .iter()
+        .filter(|(n, f)| *n >= 20.0 && *f > 0.0 && f < n)
+        .count();
+    if classes.len() >= 2 && rich == classes.len() {
+        forms.push(Form::LogisticClass);
+        if hv_varies {
+            forms.push(Form::LogisticClassHv);
+        }
+    }
+    forms
+}
+
+/// Items present and found, per class.
+fn class_counts(data: &Data, n_classes: usize) -> Vec<(f64, f64)> {
+    (0..n_classes)
+        .map(|c| {
+            data.units
+                .iter()
+                .filter(|u| u.class == c)
+                .fold((0.0, 0.0), |a, u| (a.0 + u.present, a.1 + u.found))
+        })
+        .collect()
+}
+
 /// Fits a field calibration: checks the data, scores the forms by leaving sites out,
-/// and computes the τ posterior of the chosen one. `classes` name the units' class
-/// indices.
+/// computes the τ posterior of the chosen one and checks it by leaving each site out in
+/// turn. A form that scores best but cannot be fitted on all the data, or without one
+/// of the sites, is dropped with a warning naming it, and the next best is used.
 ///
 /// # Errors
 /// [`FieldError`]: no data, all outcomes alike, separated outcomes, no fit.
-pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibration, FieldError> {
+pub fn fit_calibration_with(
+    data: &Data,
+    classes: &[String],
+    opts: &FitOptions,
+) -> Result<Fitted, FieldError> {
     let n = data.items();
     if data.units.is_empty() || n == 0.0 {
         return Err(FieldError::Empty);
@@ -119,44 +222,17 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
     }
     fit_ml(Form::Logistic, data, TAU_SEARCH_MAX)?;
     let mut warnings = Vec::new();
-    let mut forms = vec![Form::Identity, Form::Paper, Form::Linear, Form::Logistic];
-    let hv: Vec<f64> = data
-        .units
-        .iter()
-        .map(|u| u.log_hv_ratio)
-        .filter(|h| h.is_finite())
-        .collect();
-    let hv_varies = hv.len() == data.units.len()
-        && hv.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-            > hv.iter().cloned().fold(f64::INFINITY, f64::min) + 1e-6;
-    if hv_varies {
-        forms.push(Form::LogisticHv);
-    }
-    let class_counts: Vec<(f64, f64)> = (0..classes.len())
-        .map(|c| {
-            data.units
-                .iter()
-                .filter(|u| u.class == c)
-                .fold((0.0, 0.0), |a, u| (a.0 + u.present, a.1 + u.found))
-        })
-        .collect();
-    let rich = class_counts
-        .iter()
-        .filter(|(n, f)| *n >= 20.0 && *f > 0.0 && f < n)
-        .count();
-    if classes.len() >= 2 && rich == classes.len() {
-        forms.push(Form::LogisticClass);
-        if hv_varies {
-            forms.push(Form::LogisticClassHv);
-        }
-    }
+    let forms = candidate_forms(data, classes);
+    let class_counts = class_counts(data, classes.len());
     for (c, (k, _)) in classes.iter().zip(&class_counts) {
         if *k == 0.0 {
             warnings.push(format!("class {c} has no field truth: it is calibrated with the pooled fit of the other classes"));
         }
     }
-    let (method, reason, selection, selection_method, posterior) = if data.sites.len() >= 2 {
-        let mut scores = cross_validate(data, &forms);
+    let (method, reason, selection, selection_method, posterior, held_out) = if data.sites.len()
+        >= 2
+    {
+        let mut scores = cross_validate(data, &forms, opts.refits, opts.fold_done);
         let rows = scores
             .iter()
             .map(|s| SelectionRow {
@@ -165,20 +241,44 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
                 parameters: s.parameters,
             })
             .collect();
-        // The best form that can also be fitted on all the data.
-        let (form, why, post) = loop {
+        for s in scores.iter().filter(|s| s.form.is_fitted()) {
+            if let Some(note) = &s.note {
+                warnings.push(format!(
+                    "{} is left out of the choice: it cannot be fitted {note}",
+                    s.form.name()
+                ));
+            }
+        }
+        // The best form that can also be fitted on all the data and without each site.
+        let (form, why, post, held_out) = loop {
             let (form, why) = choose(&scores)?;
-            match posterior(form, data) {
-                Ok(post) => break (form, why, post),
+            let checked = posterior(form, data).and_then(|post| {
+                let rows = leave_one_out(
+                    data,
+                    form,
+                    &post,
+                    opts.draws,
+                    opts.seed,
+                    opts.refits,
+                    opts.fold_done,
+                )?;
+                Ok((post, rows))
+            });
+            match checked {
+                Ok((post, rows)) => break (form, why, post, rows),
                 Err(e) => {
-                    warnings.push(format!("{} scored best but cannot be fitted on all the data ({e}); the next best form is used", form.name()));
+                    warnings.push(format!("{} scored best but cannot be fitted on all the data and without each site in turn ({e}); the next best form is used", form.name()));
                     for s in scores.iter_mut().filter(|s| s.form == form) {
                         s.held_out_log_likelihood = None;
                     }
                 }
             }
         };
-        (form, why, rows, "leave one site out".to_string(), post)
+        let how = match opts.refits {
+            Refits::OneStep => "leave one site out (one-step refits from the fit of all sites, checked against the exact objective)",
+            Refits::Exact => "leave one site out (every fold refitted from scratch)",
+        };
+        (form, why, rows, how.to_string(), post, held_out)
     } else {
         warnings.push("one site only: no cross-validation is possible, the logistic recalibration is used, and the spread between sites comes from the prior alone (wide intervals); calibrate on several sites".into());
         (
@@ -187,6 +287,7 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
             vec![],
             "none (one site)".to_string(),
             posterior(Form::Logistic, data)?,
+            vec![],
         )
     };
     if n < FEW_ITEMS {
@@ -203,7 +304,7 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
     let mode = posterior.mode().clone();
     let k = mode.coefficients.len();
     let (tau_mean, tau_lo, tau_hi) = posterior.tau_summary();
-    Ok(FieldCalibration {
+    let calibration = FieldCalibration {
         method,
         formula: format!("{} + u_site, u_site ~ N(0, tau^2)", method.formula()),
         parameters: method.parameter_names(classes),
@@ -226,6 +327,10 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
         bundles: vec![],
         posterior,
         precision: None,
+    };
+    Ok(Fitted {
+        calibration,
+        held_out,
     })
 }
 
@@ -233,7 +338,7 @@ pub fn fit_calibration(data: &Data, classes: &[String]) -> Result<FieldCalibrati
 /// maximum-likelihood τ (at least 3).
 fn posterior(form: Form, data: &Data) -> Result<TauPosterior, FieldError> {
     let ml = fit_ml(form, data, TAU_SEARCH_MAX)?;
-    TauPosterior::new(form, data, (3.0 * ml.tau).max(3.0))
+    TauPosterior::new_from(form, data, (3.0 * ml.tau).max(3.0), &ml.theta)
 }
 
 /// Complete separation by the prediction: every unit with a find lies above (or below)
@@ -318,5 +423,122 @@ mod tests {
         assert_eq!(c.class_index("B"), 1);
         assert_eq!(c.class_index("nowhere"), 2);
         assert_eq!((c.sites, c.items, c.found), (6, 180, 126));
+    }
+}
+
+#[cfg(test)]
+mod refit_agreement {
+    use super::*;
+    use crate::field::form::{expit, logit};
+    use crate::field::Unit;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// 20 QA sites of two classes whose field recall departs from the map by site and
+    /// with the vegetation around, as the simulator's field departure does.
+    fn sites(n: usize, per_site: usize, seed: u64) -> Data {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let mut units = Vec::new();
+        for s in 0..n {
+            let u = 0.5 * normal.sample(&mut rng);
+            let vegetated: f64 = rng.random_range(0.0..1.0);
+            for _ in 0..per_site {
+                let class = rng.random_range(0..2);
+                let pred = (0.99 - vegetated * rng.random_range(0.0..0.9f64)).max(0.02);
+                let hv = rng.random_range(0.0..1.0) * vegetated * 2.0;
+                let p = expit(0.4 * class as f64 - 0.2 + 0.8 * logit(pred) - 0.6 * hv + u);
+                units.push(Unit {
+                    site: s,
+                    class,
+                    predicted: pred,
+                    log_hv_ratio: hv,
+                    found: (rng.random::<f64>() < p) as u8 as f64,
+                    present: 1.0,
+                });
+            }
+        }
+        Data::new(units, 2)
+    }
+
+    #[test]
+    fn one_step_refits_choose_and_check_as_exact_refits_do() {
+        let data = sites(20, 40, 5);
+        let classes = ["A".to_string(), "B".to_string()];
+        let run = |refits| {
+            let opts = FitOptions {
+                refits,
+                draws: 2000,
+                seed: 3,
+                fold_done: &|| {},
+            };
+            fit_calibration_with(&data, &classes, &opts).unwrap()
+        };
+        let exact = run(Refits::Exact);
+        let fast = run(Refits::OneStep);
+        let (e, f) = (&exact.calibration, &fast.calibration);
+        assert_eq!(e.method, f.method, "{:?} vs {:?}", e.selection, f.selection);
+        for (j, (a, b)) in e.coefficients.iter().zip(&f.coefficients).enumerate() {
+            let se = e.covariance[j][j].sqrt();
+            assert!(
+                (a - b).abs() <= se,
+                "{}: {a} vs {b} (se {se})",
+                e.parameters[j]
+            );
+        }
+        // Every form's held-out score: well within the gaps the choice is made on.
+        for (a, b) in e.selection.iter().zip(&f.selection) {
+            assert_eq!(a.form, b.form);
+            let (x, y) = (
+                a.held_out_log_likelihood.unwrap(),
+                b.held_out_log_likelihood.unwrap(),
+            );
+            assert!((x - y).abs() < 0.05, "{:?}: {x} vs {y}", a.form);
+        }
+        // The held-out check of each site: the same estimate and interval, up to the
+        // draws' own noise. A far end of an interval is a tail quantile of the draws,
+        // and a draw's samplers consume a varying share of the random stream: it moves
+        // by a few items between seeds, as much under the exact refits as under the
+        // one-step ones. That noise, measured here with another seed, bounds the ends.
+        let reseeded = leave_one_out(
+            &data,
+            e.method,
+            &e.posterior,
+            2000,
+            4,
+            Refits::Exact,
+            &|| {},
+        )
+        .unwrap();
+        let noise: Vec<u64> = (0..2)
+            .map(|i| {
+                exact
+                    .held_out
+                    .iter()
+                    .zip(&reseeded)
+                    .map(|(a, b)| a.interval_95[i].abs_diff(b.interval_95[i]))
+                    .max()
+                    .unwrap()
+            })
+            .collect();
+        assert_eq!(exact.held_out.len(), 20);
+        for (a, b) in exact.held_out.iter().zip(&fast.held_out) {
+            assert_eq!((a.site, a.found, a.present), (b.site, b.found, b.present));
+            assert!(
+                (a.expected - b.expected).abs() < 0.01 * a.expected,
+                "site {}: {} vs {}",
+                a.site,
+                a.expected,
+                b.expected
+            );
+            assert!((a.calibrated - b.calibrated).abs() < 0.005);
+            for i in 0..2 {
+                assert!(
+                    a.interval_95[i].abs_diff(b.interval_95[i]) <= noise[i].max(1),
+                    "{a:?} {b:?}, noise between seeds {noise:?}"
+                );
+            }
+        }
     }
 }

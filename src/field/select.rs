@@ -7,8 +7,11 @@
 
 use serde::Serialize;
 
-use super::fit::fit_ml;
+use rayon::prelude::*;
+
+use super::fit::{fit_ml, fit_theta};
 use super::likelihood::{Data, Likelihood};
+use super::refit::{polish, Anchor, Refit};
 use super::{FieldError, Form};
 
 /// Upper end of the τ search in the cross-validation fits.
@@ -28,36 +31,189 @@ pub struct Score {
     pub note: Option<String>,
 }
 
-/// Scores every form in `forms` by leaving each site out in turn.
-pub fn cross_validate(data: &Data, forms: &[Form]) -> Vec<Score> {
+/// How the fits without one site are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Refits {
+    /// From the fit of all the data by one Newton step per site, checked against the
+    /// exact objective and refitted from scratch where the check fails
+    /// ([`super::refit`]): the work grows with the number of sites, not its square.
+    #[default]
+    OneStep,
+    /// Every fold fitted from scratch.
+    Exact,
+}
+
+/// Half the width of the τ grid around the full fit's τ on which the folds' profile
+/// likelihoods are read ([`Refits::OneStep`]), and its step.
+const TAU_GRID_STEP: f64 = 0.05;
+/// Grid points on each side of the full fit's τ.
+const TAU_GRID_HALF: usize = 3;
+
+/// Scores every form in `forms` by leaving each site out in turn. The forms and the
+/// folds run in parallel; `fold_done` is called once per fold fitted.
+pub fn cross_validate(
+    data: &Data,
+    forms: &[Form],
+    refits: Refits,
+    fold_done: &(dyn Fn() + Sync),
+) -> Vec<Score> {
     forms
-        .iter()
-        .map(|&form| {
-            let mut total = 0.0;
-            let mut note = None;
-            for s in 0..data.sites.len() {
-                let (train, test) = data.split(s);
-                let (theta, tau) = if form.is_fitted() {
-                    match fit_ml(form, &train, TAU_SEARCH_MAX) {
-                        Ok(f) => (f.theta, f.tau),
-                        Err(e) => {
-                            note = Some(format!("without site {}: {e}", s + 1));
-                            break;
-                        }
-                    }
-                } else {
-                    (vec![], 0.0)
-                };
-                total += Likelihood::new(form, &test).value(&theta, tau, None);
-            }
-            Score {
-                form,
-                held_out_log_likelihood: note.is_none().then_some(total),
-                parameters: form.n_params(data.n_classes),
-                note,
-            }
-        })
+        .par_iter()
+        .map(|&form| score_form(data, form, refits, fold_done))
         .collect()
+}
+
+/// One form's cross-validated score.
+fn score_form(data: &Data, form: Form, refits: Refits, fold_done: &(dyn Fn() + Sync)) -> Score {
+    let sites = data.sites.len();
+    let folds: Vec<Result<f64, String>> = if !form.is_fitted() {
+        let lik = Likelihood::new(form, data);
+        let (mut values, mut grads) = (Vec::new(), Vec::new());
+        lik.per_site(&[], 0.0, &mut values, &mut grads);
+        (0..sites).for_each(|_| fold_done());
+        values.into_iter().map(Ok).collect()
+    } else {
+        let grid = match refits {
+            Refits::OneStep => TauGrid::new(form, data),
+            Refits::Exact => None,
+        };
+        (0..sites)
+            .into_par_iter()
+            .map(|s| {
+                let score = grid
+                    .as_ref()
+                    .and_then(|g| g.held_out(data, s))
+                    .map_or_else(|| exact_fold(form, data, s), Ok);
+                fold_done();
+                score
+            })
+            .collect()
+    };
+    let mut total = 0.0;
+    let mut note = None;
+    for (s, f) in folds.into_iter().enumerate() {
+        match f {
+            Ok(v) => total += v,
+            Err(e) => {
+                note = Some(format!("without site {}: {e}", s + 1));
+                break;
+            }
+        }
+    }
+    Score {
+        form,
+        held_out_log_likelihood: note.is_none().then_some(total),
+        parameters: form.n_params(data.n_classes),
+        note,
+    }
+}
+
+/// Site `s`'s held-out score under the fit of the other sites from scratch.
+fn exact_fold(form: Form, data: &Data, s: usize) -> Result<f64, String> {
+    let (train, test) = data.split(s);
+    let f = fit_ml(form, &train, TAU_SEARCH_MAX).map_err(|e| e.to_string())?;
+    Ok(Likelihood::new(form, &test).value(&f.theta, f.tau, None))
+}
+
+/// Fits of all the data on a few τ around its maximum-likelihood τ, from which each
+/// fold's profile likelihood is read by one-step refits.
+struct TauGrid {
+    form: Form,
+    anchors: Vec<Anchor>,
+}
+
+impl TauGrid {
+    /// The grid, or `None` when the full data cannot be fitted (each fold is then
+    /// fitted from scratch, and says why it fails).
+    fn new(form: Form, data: &Data) -> Option<TauGrid> {
+        let full = fit_ml(form, data, TAU_SEARCH_MAX).ok()?;
+        let low = (full.tau - TAU_GRID_HALF as f64 * TAU_GRID_STEP).max(0.0);
+        let taus: Vec<f64> = (0..=2 * TAU_GRID_HALF)
+            .map(|j| low + j as f64 * TAU_GRID_STEP)
+            .collect();
+        let anchors: Option<Vec<Anchor>> = taus
+            .par_iter()
+            .map(|&tau| {
+                fit_theta(form, data, tau, &full.theta)
+                    .ok()
+                    .map(|f| Anchor::new(form, data, &f.theta, tau))
+            })
+            .collect();
+        Some(TauGrid {
+            form,
+            anchors: anchors?,
+        })
+    }
+
+    /// Site `s`'s held-out score at the other sites' maximum over (θ, τ): the profile
+    /// read off the grid by one-step refits, its peak found by a parabola through the
+    /// best grid point and its neighbours, θ there checked and settled against the
+    /// exact objective. `None` where that cannot be trusted (the peak at the grid's
+    /// edge, a refit that does not settle): the fold is then fitted from scratch.
+    fn held_out(&self, data: &Data, s: usize) -> Option<f64> {
+        let refits: Vec<Refit> = self
+            .anchors
+            .iter()
+            .map(|a| a.without(s))
+            .collect::<Option<_>>()?;
+        let best = (0..refits.len())
+            .max_by(|&a, &b| refits[a].objective.total_cmp(&refits[b].objective))?;
+        let last = refits.len() - 1;
+        if best == last || (best == 0 && refits[0].tau > 0.0) {
+            return None;
+        }
+        let mid = best.clamp(1, last - 1);
+        let (a, b, c) = (&refits[mid - 1], &refits[mid], &refits[mid + 1]);
+        let tau = parabola_peak(
+            [a.tau, b.tau, c.tau],
+            [a.objective, b.objective, c.objective],
+        )
+        .clamp(a.tau, c.tau);
+        let theta: Vec<f64> = (0..b.theta.len())
+            .map(|j| {
+                lagrange(
+                    [a.tau, b.tau, c.tau],
+                    [a.theta[j], b.theta[j], c.theta[j]],
+                    tau,
+                )
+            })
+            .collect();
+        let start = Refit {
+            theta,
+            tau,
+            objective: f64::NAN,
+            information: refits[best].information.clone(),
+        };
+        let fit = polish(self.form, data, s, start)?;
+        let (_, test) = data.split(s);
+        Some(Likelihood::new(self.form, &test).value(&fit.theta, fit.tau, None))
+    }
+}
+
+/// Where the parabola through three points peaks (the middle point's x when it does not
+/// open downwards).
+fn parabola_peak(x: [f64; 3], y: [f64; 3]) -> f64 {
+    let d1 = (y[1] - y[0]) / (x[1] - x[0]);
+    let d2 = (y[2] - y[1]) / (x[2] - x[1]);
+    let curvature = (d2 - d1) / (x[2] - x[0]);
+    if curvature >= 0.0 || !curvature.is_finite() {
+        return x[1];
+    }
+    // y' = d1 + curvature·(2t − x0 − x1) = 0.
+    0.5 * (x[0] + x[1]) - d1 / (2.0 * curvature)
+}
+
+/// The quadratic through three points, at `t`.
+fn lagrange(x: [f64; 3], y: [f64; 3], t: f64) -> f64 {
+    (0..3)
+        .map(|i| {
+            let mut w = 1.0;
+            for j in (0..3).filter(|&j| j != i) {
+                w *= (t - x[j]) / (x[i] - x[j]);
+            }
+            w * y[i]
+        })
+        .sum()
 }
 
 /// The fitted form with the best held-out score, and a sentence saying why.

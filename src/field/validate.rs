@@ -5,8 +5,12 @@
 
 use serde::Serialize;
 
+use rayon::prelude::*;
+
 use super::likelihood::Data;
-use super::posterior::TauPosterior;
+use super::posterior::{GridFit, TauPosterior};
+use super::refit::{polish, Anchor, Refit};
+use super::select::Refits;
 use super::{FieldError, Form};
 use crate::survey::calibrated::count_estimate;
 
@@ -31,61 +35,133 @@ pub struct HeldOut {
     pub covered: bool,
 }
 
-/// Leaves each site out in turn (needs two sites or more; none otherwise).
+/// Leaves each site out in turn (needs two sites or more; none otherwise): `full` is
+/// the posterior of `form` on all of `data`, whose grid the folds share. The folds run
+/// in parallel; `fold_done` is called once per fold.
 ///
 /// # Errors
 /// As [`TauPosterior::new`] on the remaining sites.
 pub fn leave_one_out(
     data: &Data,
     form: Form,
-    tau_max: f64,
+    full: &TauPosterior,
     draws: usize,
     seed: u64,
+    refits: Refits,
+    fold_done: &(dyn Fn() + Sync),
 ) -> Result<Vec<HeldOut>, FieldError> {
     if data.sites.len() < 2 {
         return Ok(vec![]);
     }
-    let mut out = Vec::with_capacity(data.sites.len());
-    for s in 0..data.sites.len() {
-        let (train, test) = data.split(s);
-        let post = TauPosterior::new(form, &train, tau_max)?;
-        let d = post.draws(draws, seed ^ s as u64);
-        let present = test.items();
-        let found = test.found();
-        let p: Vec<f64> = d
-            .iter()
-            .map(|draw| {
-                test.units
-                    .iter()
-                    .map(|u| {
-                        let eta = form.eta(&draw.theta, u, None) + draw.u;
-                        u.present * super::form::expit(eta)
-                    })
-                    .sum::<f64>()
-                    / present
-            })
-            .collect();
-        let draws: Vec<(usize, f64)> = p.iter().map(|&pb| (found as usize, pb)).collect();
-        let e = count_estimate(&draws, seed.wrapping_add(s as u64));
-        let predicted = test
-            .units
-            .iter()
-            .map(|u| u.present * u.predicted)
-            .sum::<f64>()
-            / present;
-        let present = present.round() as u64;
-        out.push(HeldOut {
-            site: test.units[0].site,
-            found: found.round() as u64,
-            present,
-            predicted,
-            calibrated: e.mean_detectability,
-            expected: e.expected_total,
-            interval_95: e.interval_95,
-            covered: e.interval_95[0] <= present && present <= e.interval_95[1],
-        });
+    let anchors: Vec<Anchor> = match refits {
+        Refits::OneStep => full
+            .points
+            .par_iter()
+            .map(|p| Anchor::new(form, data, &p.coefficients, p.tau))
+            .collect(),
+        Refits::Exact => vec![],
+    };
+    let tau_max = full.points.last().map_or(3.0, |p| p.tau);
+    (0..data.sites.len())
+        .into_par_iter()
+        .map(|s| {
+            let post = match one_step_posterior(form, data, s, full.step, &anchors) {
+                Some(p) => p,
+                None => TauPosterior::new(form, &data.split(s).0, tau_max)?,
+            };
+            let row = held_out(data, s, form, &post, draws, seed);
+            fold_done();
+            Ok(row)
+        })
+        .collect()
+}
+
+/// The posterior without site `s` from one-step refits at every grid point, the point
+/// of highest weight checked and settled against the exact objective; `None` when there
+/// are no anchors or a refit cannot be trusted.
+fn one_step_posterior(
+    form: Form,
+    data: &Data,
+    s: usize,
+    step: f64,
+    anchors: &[Anchor],
+) -> Option<TauPosterior> {
+    if anchors.is_empty() {
+        return None;
     }
-    Ok(out)
+    let mut fits: Vec<GridFit> = anchors
+        .iter()
+        .map(|a| {
+            a.without(s).map(|r| GridFit {
+                theta: r.theta,
+                tau: r.tau,
+                objective: r.objective,
+                information: r.information,
+            })
+        })
+        .collect::<Option<_>>()?;
+    let post = TauPosterior::from_fits(form, step, fits.clone()).ok()?;
+    let mode =
+        (0..fits.len()).max_by(|&a, &b| post.points[a].weight.total_cmp(&post.points[b].weight))?;
+    let m = &fits[mode];
+    let settled = polish(
+        form,
+        data,
+        s,
+        Refit {
+            theta: m.theta.clone(),
+            tau: m.tau,
+            objective: m.objective,
+            information: m.information.clone(),
+        },
+    )?;
+    fits[mode].theta = settled.theta;
+    fits[mode].objective = settled.objective;
+    TauPosterior::from_fits(form, step, fits).ok()
+}
+
+/// Site `s`'s count of items estimated from what was found there, under the other
+/// sites' posterior.
+fn held_out(
+    data: &Data,
+    s: usize,
+    form: Form,
+    post: &TauPosterior,
+    draws: usize,
+    seed: u64,
+) -> HeldOut {
+    let (a, b) = data.sites[s];
+    let units = &data.units[a..b];
+    let d = post.draws(draws, seed ^ s as u64);
+    let present: f64 = units.iter().map(|u| u.present).sum();
+    let found: f64 = units.iter().map(|u| u.found).sum();
+    let p: Vec<f64> = d
+        .iter()
+        .map(|draw| {
+            units
+                .iter()
+                .map(|u| {
+                    let eta = form.eta(&draw.theta, u, None) + draw.u;
+                    u.present * super::form::expit(eta)
+                })
+                .sum::<f64>()
+                / present
+        })
+        .collect();
+    let draws: Vec<(usize, f64)> = p.iter().map(|&pb| (found as usize, pb)).collect();
+    let e = count_estimate(&draws, seed.wrapping_add(s as u64));
+    let predicted = units.iter().map(|u| u.present * u.predicted).sum::<f64>() / present;
+    let present = present.round() as u64;
+    HeldOut {
+        site: units[0].site,
+        found: found.round() as u64,
+        present,
+        predicted,
+        calibrated: e.mean_detectability,
+        expected: e.expected_total,
+        interval_95: e.interval_95,
+        covered: e.interval_95[0] <= present && present <= e.interval_95[1],
+    }
 }
 
 #[cfg(test)]
@@ -99,7 +175,17 @@ mod tests {
         // calibration's intervals hold the number present where the map's bound held
         // none (table1::uncalibrated_bound_held).
         let data = Data::new(table1::units(), 1);
-        let rows = leave_one_out(&data, Form::Logistic, 3.0, 2000, 11).unwrap();
+        let full = TauPosterior::new(Form::Logistic, &data, 3.0).unwrap();
+        let rows = leave_one_out(
+            &data,
+            Form::Logistic,
+            &full,
+            2000,
+            11,
+            Refits::OneStep,
+            &|| {},
+        )
+        .unwrap();
         assert_eq!(rows.len(), 9);
         let held = rows.iter().filter(|r| r.covered).count();
         assert!(held >= 8, "{rows:#?}");
