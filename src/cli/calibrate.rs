@@ -43,6 +43,11 @@ pub struct Args {
     /// Draws behind the held-out check of a field calibration.
     #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
     pub draws: usize,
+    /// Fit every held-out fold of a field calibration from scratch instead of by the
+    /// checked one-step refits from the fit of all sites (slower by about the number of
+    /// sites; for audits).
+    #[arg(long = "exact-refits")]
+    pub exact_refits: bool,
     /// occlusion.csv from `clearsight occlude`: take each image's occlusion from it,
     /// joined on the results' file column by file name.
     #[arg(long)]

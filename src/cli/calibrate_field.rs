@@ -6,18 +6,22 @@ use clearsight::field::form::log_hv_ratio;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
+use clearsight::field::calibration::{fit_calibration_with, FitOptions};
 use clearsight::field::precision::fit_precision;
-use clearsight::field::validate::{leave_one_out, HeldOut};
-use clearsight::field::{fit_calibration, Data, FieldCalibration, Unit};
+use clearsight::field::select::Refits;
+use clearsight::field::validate::HeldOut;
+use clearsight::field::{Data, FieldCalibration, Unit};
 use clearsight::io::field_bundle::{read_bundle, FieldBundle};
 use clearsight::io::field_table::read_field_table;
 use clearsight::io::targets::check_targets;
 use clearsight::model::RecallModel;
 use clearsight::report::field_page::{field_page, FieldPageInput, PageItem};
 use clearsight::survey::calibrated::{FieldModel, DRAW_SEED};
+use rayon::prelude::*;
 
 use super::calibrate::{write_all, Args};
 use crate::clearsight_cli::bundle::How;
+use crate::clearsight_cli::progress::bar;
 
 /// The pooled data, ready to fit.
 struct Pooled {
@@ -56,11 +60,30 @@ pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
     let base = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let pooled = match &a.field_table {
         Some(t) => from_table(t, base)?,
-        None => from_bundles(&a.field, base)?,
+        None => from_bundles(&a.field, base, how.quiet)?,
     };
     let classes: Vec<String> = pooled.base.classes.iter().map(|c| c.name.clone()).collect();
     let data = Data::new(pooled.units.clone(), classes.len());
-    let mut cal = fit_calibration(&data, &classes).context("fitting the field calibration")?;
+    let pb = bar(
+        FitOptions::folds(&data, &classes),
+        "folds fitted",
+        how.quiet,
+    );
+    let fold_done = || pb.inc(1);
+    let opts = FitOptions {
+        refits: if a.exact_refits {
+            Refits::Exact
+        } else {
+            Refits::OneStep
+        },
+        draws: a.draws,
+        seed: DRAW_SEED,
+        fold_done: &fold_done,
+    };
+    let fitted =
+        fit_calibration_with(&data, &classes, &opts).context("fitting the field calibration")?;
+    pb.finish_and_clear();
+    let (mut cal, held_out) = (fitted.calibration, fitted.held_out);
     cal.warnings.extend(pooled.notes.iter().cloned());
     cal.bundles = pooled.bundles.clone();
     if !pooled.detections.is_empty() {
@@ -70,9 +93,6 @@ pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
             cal.warnings.push("every used detection on the QA sites matched a reference item: no false positives are modelled".into());
         }
     }
-    let tau_max = cal.posterior.points.last().map_or(3.0, |p| p.tau);
-    let held_out = leave_one_out(&data, cal.method, tau_max, a.draws, DRAW_SEED)
-        .context("leaving each site out in turn")?;
     let model = RecallModel {
         field_calibration: Some(cal),
         ..pooled.base.clone()
@@ -92,10 +112,24 @@ pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
 }
 
 /// The units of report folders, after checking that they share one model.
-fn from_bundles(dirs: &[PathBuf], base: Option<RecallModel>) -> anyhow::Result<Pooled> {
+fn from_bundles(
+    dirs: &[PathBuf],
+    base: Option<RecallModel>,
+    quiet: bool,
+) -> anyhow::Result<Pooled> {
+    let pb = bar(dirs.len() as u64, "sites read", quiet);
+    let read: Vec<anyhow::Result<FieldBundle>> = dirs
+        .par_iter()
+        .map(|d| {
+            let b = read_bundle(d).with_context(|| format!("--field {}", d.display()));
+            pb.inc(1);
+            b
+        })
+        .collect();
+    pb.finish_and_clear();
     let mut bundles: Vec<FieldBundle> = Vec::new();
-    for d in dirs {
-        let b = read_bundle(d).with_context(|| format!("--field {}", d.display()))?;
+    for (d, b) in dirs.iter().zip(read) {
+        let b = b?;
         if let Some(o) = bundles
             .iter()
             .find(|o| o.manifest_sha256 == b.manifest_sha256)
