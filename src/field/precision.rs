@@ -102,17 +102,42 @@ pub fn fit_precision(obs: &[(Option<f64>, bool)]) -> Result<Option<Precision>, F
         }
         h
     };
-    for _ in 0..100 {
+    // Damped Newton on the penalised log-likelihood: a full step overshoots far past the
+    // maximum when the scores all but separate the real from the false detections.
+    let objective = |c: &Vector2<f64>| {
+        let mut v = -0.5 * prior * c.norm_squared();
+        for &(x, y) in &scored {
+            let eta = c[0] + c[1] * x;
+            let softplus = if eta > 0.0 {
+                eta + (-eta).exp().ln_1p()
+            } else {
+                eta.exp().ln_1p()
+            };
+            v += y * eta - softplus;
+        }
+        v
+    };
+    let mut current = objective(&c);
+    for _ in 0..200 {
         let mut g = -c * prior;
         for &(x, y) in &scored {
             let r = y - expit(c[0] + c[1] * x);
             g += Vector2::new(r, r * x);
         }
-        let step = info(&c)
+        let mut step = info(&c)
             .cholesky()
             .map(|ch| ch.solve(&g))
             .unwrap_or(g * 0.1);
+        let mut next = objective(&(c + step));
+        while !(next >= current) && step.norm() > 1e-12 {
+            step *= 0.5;
+            next = objective(&(c + step));
+        }
+        if !(next >= current) {
+            break;
+        }
         c += step;
+        current = next;
         if step.norm() < 1e-10 {
             break;
         }
@@ -166,6 +191,34 @@ mod tests {
         assert!(p.probability(&p.coefficients, Some(0.9)) > 0.95);
         assert!(p.probability(&p.coefficients, Some(0.1)) < 0.05);
         assert_eq!(fit_precision(&[(Some(0.5), true); 10]).unwrap(), None);
+        // Many detections separated by a narrow gap in score, as a detector's QA sites
+        // give: the fit is the penalised maximum, not a runaway Newton step.
+        let obs: Vec<(Option<f64>, bool)> = (0..640)
+            .map(|i| {
+                if i < 40 {
+                    (Some(0.25 + 0.2 * i as f64 / 40.0), false)
+                } else {
+                    (Some(0.47 + 0.5 * (i - 40) as f64 / 600.0), true)
+                }
+            })
+            .collect();
+        let p = fit_precision(&obs).unwrap().unwrap();
+        let penalised = |a: f64, b: f64| {
+            let mut v = -0.5 * (a * a + b * b) / (PRIOR_SD * PRIOR_SD);
+            for &(s, r) in &obs {
+                let q = expit(a + b * (s.unwrap() - 0.5));
+                v += if r { q.ln() } else { (1.0 - q).ln() };
+            }
+            v
+        };
+        let [a, b] = p.coefficients;
+        assert!(a.abs() < 60.0 && b.abs() < 200.0, "{p:?}");
+        for (da, db) in [(0.05, 0.0), (-0.05, 0.0), (0.0, 0.5), (0.0, -0.5)] {
+            assert!(
+                penalised(a + da, b + db) < penalised(a, b),
+                "{p:?} not a maximum"
+            );
+        }
         assert!(fit_precision(&[(Some(0.5), false); 10]).is_err());
     }
 }
