@@ -112,6 +112,12 @@ impl ZoneCells {
             .sum::<f64>()
             .clamp(0.0, 1.0)
     }
+
+    /// The zone's calibrated mean probability under each of the model's shared draws, in
+    /// their order: the p̄ draws [`crate::survey::remaining::ZoneEvidence`] takes.
+    pub fn mean_by_draw(&self, model: &FieldModel) -> Vec<f64> {
+        model.draws.iter().map(|d| self.mean(model, d)).collect()
+    }
 }
 
 /// A zone's calibrated figures.

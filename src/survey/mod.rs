@@ -12,7 +12,10 @@
 //! - [`zone`]: one zone's estimates together, and the clearance priority order;
 //! - [`matching`]: one-to-one matching of detections to ground truth, TP/FP/FN;
 //! - [`qa`]: field recall against predicted detectability (rolling means, linear fit);
-//! - [`calibration`]: reliability bins, Wilson intervals, ECE and Brier score.
+//! - [`calibration`]: reliability bins, Wilson intervals, ECE and Brier score;
+//! - [`remaining`]: what remains in each zone (a Gamma–Poisson model across zones,
+//!   nothing found weighed by how well the ground could be seen), and the clearance
+//!   order on it.
 
 pub mod calibrated;
 pub mod calibration;
@@ -22,6 +25,7 @@ pub mod estimate;
 pub mod field_qa;
 pub mod matching;
 pub mod qa;
+pub mod remaining;
 pub mod sample;
 pub mod site;
 pub mod zone;
