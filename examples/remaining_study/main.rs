@@ -14,7 +14,8 @@ use clearsight::survey::remaining::{
     rank, remaining, Finds, Hyper, Hyperprior, RankBy, Remaining, Status, ZoneEvidence,
 };
 use process::{
-    bayes_expected_remaining, clearance, simulate_site, SimZone, ENVIRONMENTS, PRECISION,
+    bayes_expected_remaining, clearance, false_positive_rate, simulate_site, SimZone, ENVIRONMENTS,
+    PRECISION,
 };
 
 /// Shares of area at which the clearance table reads the curves.
@@ -30,14 +31,29 @@ struct SiteRun {
     bayes: Vec<f64>,
 }
 
-fn run_site(seed: u64, zones: usize) -> SiteRun {
+/// How the estimator is told about false detections.
+#[derive(Clone, Copy, PartialEq)]
+enum FalseDetections {
+    /// A rate per area (from QA sites): `Finds::with_false_rate`.
+    Rate,
+    /// A precision per detection: `Finds::thinned(detections, 0.93)`.
+    Precision,
+}
+
+fn run_site(seed: u64, zones: usize, mode: FalseDetections) -> SiteRun {
     let sim = simulate_site(seed, zones);
     let evidence = |perfect: bool| -> Vec<ZoneEvidence> {
         sim.iter()
             .map(|z| ZoneEvidence {
                 area_m2: z.area_m2,
                 detectability: vec![if perfect { z.true_mean() } else { z.map_mean() }],
-                finds: Finds::thinned(z.detections(), PRECISION).expect("a valid precision"),
+                finds: match mode {
+                    FalseDetections::Rate => {
+                        Finds::with_false_rate(z.detections(), false_positive_rate(), z.area_m2)
+                    }
+                    FalseDetections::Precision => Finds::thinned(z.detections(), PRECISION),
+                }
+                .expect("valid finds"),
             })
             .collect()
     };
@@ -85,23 +101,33 @@ fn main() {
     let mut sites = 1000usize;
     let mut zones = 24usize;
     let mut seed = 1u64;
+    let mut mode = FalseDetections::Rate;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
     while i < args.len() {
         let value = args.get(i + 1).and_then(|v| v.parse::<u64>().ok());
+        match (args[i].as_str(), args.get(i + 1).map(String::as_str)) {
+            ("--false-detections", Some("rate")) => mode = FalseDetections::Rate,
+            ("--false-detections", Some("precision")) => mode = FalseDetections::Precision,
+            _ => {}
+        }
+        if args[i] == "--false-detections" {
+            i += 2;
+            continue;
+        }
         match (args[i].as_str(), value) {
             ("--sites", Some(v)) => sites = v as usize,
             ("--zones", Some(v)) => zones = v as usize,
             ("--seed", Some(v)) => seed = v,
             _ => {
-                eprintln!("usage: remaining_study [--sites N] [--zones N] [--seed N]");
+                eprintln!("usage: remaining_study [--sites N] [--zones N] [--seed N] [--false-detections rate|precision]");
                 std::process::exit(2);
             }
         }
         i += 2;
     }
     let runs: Vec<SiteRun> = (0..sites as u64)
-        .map(|s| run_site(seed.wrapping_mul(1_000_003).wrapping_add(s), zones))
+        .map(|s| run_site(seed.wrapping_mul(1_000_003).wrapping_add(s), zones, mode))
         .collect();
 
     // The process as simulated.
@@ -111,6 +137,13 @@ fn main() {
     let fps: u64 = all.iter().map(|z| z.false_positives).sum();
     let unimaged = all.iter().filter(|z| z.map_mean() == 0.0).count();
     println!("## What remains: simulation study (seed {seed}, {sites} sites × {zones} zones)\n");
+    println!(
+        "False detections given to the estimator {}.\n",
+        match mode {
+            FalseDetections::Rate => "as their rate per area (`Finds::with_false_rate`)",
+            FalseDetections::Precision => "as a precision of 93 % per detection (`Finds::thinned`)",
+        }
+    );
     println!(
         "{} zones ({} not imaged at all, no figure: excluded below), {} items present, {} found ({:.1} %), {} false detections ({:.1} % of detections); empty zones {:.1} %.\n",
         all.len(),
@@ -413,7 +446,7 @@ fn main() {
         );
     }
     println!(
-        "\nReliability bins within 5 points: {} of 12 ({}), {} of 12 ({}).",
+        "\nReliability bins within 5 points: {} of the non-empty bins ({}), {} ({}).",
         within_all[0], ESTIMATORS[0], within_all[1], ESTIMATORS[1]
     );
 }

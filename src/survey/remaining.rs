@@ -4,24 +4,30 @@
 //! # The model
 //! For zone z of area `A_z` (m²), with mean detectability `p̄_z` (area-weighted over the
 //! whole zone, unimaged ground counted as 0):
-//! - items present `N_z ~ Poisson(λ_z A_z)`, the zone's density (items per m²)
-//!   `λ_z ~ Gamma(α, β)` across the site's zones (shape α, rate β in m²): most zones
-//!   empty, a few dense, as mined ground is;
+//! - items present `N_z ~ Poisson(λ_z A_z)`, the zone's density (items per m²) across the
+//!   site's zones 0 with probability π (a zone with no item at all: most suspected ground
+//!   is) and otherwise `λ_z ~ Gamma(α, β)` (shape α, rate β in m²);
 //! - true finds `n_z ~ Binomial(N_z, p̄_z)`, so that, by Poisson thinning, the finds and the
 //!   items remaining `R_z = N_z − n_z` are independent Poissons given λ_z:
 //!   `n_z | λ_z ~ Poisson(λ_z A_z p̄_z)`, `R_z | λ_z ~ Poisson(λ_z A_z (1 − p̄_z))`;
-//! - hence `λ_z | n_z ~ Gamma(α + n_z, β + A_z p̄_z)` and, in closed form,
-//!   `R_z | n_z ~ NegativeBinomial(size α + n_z, q_z)`, `q_z = (β + A_z p̄_z) / (β + A_z)`:
-//!   `E[R] = (α + n)(1 − q)/q`, `P(R ≥ 1) = 1 − q^(α+n)`, quantiles exact by summing the
-//!   mass function. An empty zone in bare ground (p̄ ≈ 1) has `q ≈ 1`: strong evidence of
-//!   absence; the same empty zone under tall flowers (p̄ = 0.1) keeps most of the prior's
-//!   density, and its expected remaining is well above 0.
+//! - hence, for a zone that holds items, `λ_z | n_z ~ Gamma(α + n_z, β + A_z p̄_z)` and, in
+//!   closed form, `R_z | n_z ~ NegativeBinomial(size α + n_z, q_z)`,
+//!   `q_z = (β + A_z p̄_z) / (β + A_z)`: `E[R] = (α + n)(1 − q)/q`, `P(R ≥ 1) = 1 − q^(α+n)`,
+//!   quantiles exact by summing the mass function; a zone with a find holds items, and
+//!   one with none is empty with the posterior probability
+//!   `π / (π + (1 − π) q₀^α)`, `q₀ = β / (β + A p̄)` (the chance of finding nothing there
+//!   if it held items), so that `R_z | n_z = 0` is that mixture of 0 and
+//!   `NB(α, q_z)`. An empty zone in bare ground (p̄ ≈ 1) is most likely clean, and if not,
+//!   `q ≈ 1`: strong evidence of absence; the same empty zone under tall flowers
+//!   (p̄ = 0.1) keeps most of the prior's contamination, and its expected remaining is
+//!   well above 0.
 //!
 //! α and β come from one of:
 //! - empirical Bayes over the site's zones ([`Hyper::EmpiricalBayes`]): the maximum of the
-//!   negative-binomial marginal likelihood of the finds, `n_z ~ NB(α, β / (β + A_z p̄_z))`,
-//!   times a weak hyperprior ([`Hyperprior`]: log-normal on α and on the mean density
-//!   α/β), which keeps a site with few zones or no finds at all proper;
+//!   zero-inflated negative-binomial marginal likelihood of the finds
+//!   (`n_z = 0` with probability π, else `n_z ~ NB(α, β / (β + A_z p̄_z))`) times a weak
+//!   hyperprior ([`Hyperprior`]: logit-normal on π, log-normal on α and on the mean
+//!   density α/β), which keeps a site with few zones or no finds at all proper;
 //! - the non-technical survey ([`Hyper::Given`], [`DensityGamma::from_range_per_ha`]: a
 //!   range of items per ha as the central 90 % of the Gamma);
 //! - a programme's sites pooled ([`fit_pooled`]: one fit over all their zones).
@@ -58,7 +64,9 @@
 //! detection probability estimated on trials. The Poisson (or negative-binomial) count
 //! with binomial detection is the N-mixture model (Royle 2004, *Biometrics* 60:108–115);
 //! the Gamma–Poisson prior fitted across areas by empirical Bayes is that of disease
-//! mapping (Clayton & Kaldor 1987, *Biometrics* 43:671–681).
+//! mapping (Clayton & Kaldor 1987, *Biometrics* 43:671–681); zero inflation, for ground
+//! with no item at all, is that of zero-inflated N-mixture and occupancy–abundance models
+//! (Wenger & Freeman 2008, *Ecology* 89:2953–2959).
 //!
 //! It assumes zones independent given (α, β), items within a zone Poisson given the
 //! density (a zone with clusters is more variable than that), and p̄ right for the items
@@ -85,9 +93,6 @@ const MIN_WEIGHT: f64 = 1e-12;
 /// Beyond this many terms the quantile search stops (only inputs that are not numbers
 /// get there).
 const MAX_SCAN: u64 = 100_000_000;
-
-/// The search range of ln α in the empirical-Bayes fit (α from 4.5·10⁻⁵ to 2.2·10⁴).
-const LN_SHAPE_RANGE: (f64, f64) = (-10.0, 10.0);
 
 /// Why figures cannot be made from the inputs.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -143,48 +148,72 @@ pub enum RemainingError {
     BadFinds(String),
 }
 
-/// The distribution of densities across a site's zones: `λ ~ Gamma(shape, rate_m2)`, λ in
-/// items per m² (so `rate_m2` is in m²; the mean density is `shape / rate_m2`).
+/// The distribution of densities across a site's zones: a share `empty` (π) of zones
+/// holds no item at all (λ = 0); in the others `λ ~ Gamma(shape, rate_m2)`, λ in items per
+/// m² (so `rate_m2` is in m²; their mean density is `shape / rate_m2`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DensityGamma {
-    /// α, the shape: small for a site whose zones are mostly empty with a few dense ones.
+    /// π, the share of zones with no item at all (0 for a plain Gamma).
+    pub empty: f64,
+    /// α, the shape: small when the contaminated zones differ widely in density.
     pub shape: f64,
     /// β, the rate, m².
     pub rate_m2: f64,
 }
 
 impl DensityGamma {
-    /// A Gamma of the given shape and rate (m²).
+    /// A Gamma of the given shape and rate (m²), no zone empty for sure.
     ///
     /// # Errors
     /// [`RemainingError::BadDensity`] unless both are positive and finite.
     pub fn new(shape: f64, rate_m2: f64) -> Result<DensityGamma, RemainingError> {
         if shape.is_finite() && shape > 0.0 && rate_m2.is_finite() && rate_m2 > 0.0 {
-            Ok(DensityGamma { shape, rate_m2 })
+            Ok(DensityGamma {
+                empty: 0.0,
+                shape,
+                rate_m2,
+            })
         } else {
             Err(RemainingError::BadDensity { shape, rate_m2 })
         }
     }
 
-    /// The Gamma with shape α and mean density `mean_per_m2`.
+    /// The same with a share `empty` of zones holding no item at all.
+    ///
+    /// # Errors
+    /// [`RemainingError::BadDensity`] unless `empty` is in [0, 1).
+    pub fn with_empty(self, empty: f64) -> Result<DensityGamma, RemainingError> {
+        if (0.0..1.0).contains(&empty) {
+            Ok(DensityGamma { empty, ..self })
+        } else {
+            Err(RemainingError::BadDensity {
+                shape: self.shape,
+                rate_m2: self.rate_m2,
+            })
+        }
+    }
+
+    /// The Gamma with shape α and mean density `mean_per_m2`, no zone empty for sure.
     fn from_mean(shape: f64, mean_per_m2: f64) -> DensityGamma {
         DensityGamma {
+            empty: 0.0,
             shape,
             rate_m2: shape / mean_per_m2,
         }
     }
 
-    /// Mean density, items per m².
+    /// Mean density of the zones that hold items, per m² (the Gamma's mean).
     pub fn mean_per_m2(&self) -> f64 {
         self.shape / self.rate_m2
     }
 
-    /// Mean density, items per ha.
+    /// Mean density of the zones that hold items, per ha.
     pub fn mean_per_ha(&self) -> f64 {
         self.mean_per_m2() * M2_PER_HA
     }
 
-    /// The density (items per ha) below which a share `p` of zones lie.
+    /// The density (items per ha) below which a share `p` of the zones that hold items
+    /// lie.
     pub fn quantile_per_ha(&self, p: f64) -> f64 {
         gamma_quantile(self.shape, p) / self.rate_m2 * M2_PER_HA
     }
@@ -263,12 +292,18 @@ fn gamma_quantile(shape: f64, p: f64) -> f64 {
     (0.5 * (lo + hi)).exp()
 }
 
-/// The weak hyperprior of the empirical-Bayes fit: `ln α ~ N(ln_shape_mean, ln_shape_sd²)`
-/// and `ln(α/β) ~ N(ln_density_mean, ln_density_sd²)`, the mean density α/β in items per
-/// m². It keeps the fit proper when the zones say little (few zones, or no finds: then
-/// the density is as low as the area seen allows, not 0).
+/// The weak hyperprior of the empirical-Bayes fit: `logit π ~ N(logit_empty_mean,
+/// logit_empty_sd²)`, `ln α ~ N(ln_shape_mean, ln_shape_sd²)` and
+/// `ln(α/β) ~ N(ln_density_mean, ln_density_sd²)`, the mean density α/β in items per m².
+/// It keeps the fit proper when the zones say little (few zones, or no finds: then the
+/// density is as low as the area seen allows, and the share of empty zones as high, but
+/// neither to the limit).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Hyperprior {
+    /// Mean of logit π, π the share of zones with no item at all.
+    pub logit_empty_mean: f64,
+    /// Standard deviation of logit π.
+    pub logit_empty_sd: f64,
     /// Mean of ln α.
     pub ln_shape_mean: f64,
     /// Standard deviation of ln α.
@@ -280,11 +315,14 @@ pub struct Hyperprior {
 }
 
 impl Default for Hyperprior {
-    /// α centred on 1 (an exponential spread of densities) within a factor e² = 7.4 at one
+    /// π centred on 1/2 within odds of e² = 7.4 at one standard deviation; α centred on 1
+    /// (an exponential spread of densities) within a factor e² = 7.4 at one
     /// standard deviation; mean density centred on 0.01 per m² (100 per ha) within a
     /// factor e³ = 20 at one standard deviation (5 to 2000 per ha).
     fn default() -> Self {
         Hyperprior {
+            logit_empty_mean: 0.0,
+            logit_empty_sd: 2.0,
             ln_shape_mean: 0.0,
             ln_shape_sd: 2.0,
             ln_density_mean: 0.01f64.ln(),
@@ -294,21 +332,26 @@ impl Default for Hyperprior {
 }
 
 impl Hyperprior {
-    /// The log density of the hyperprior at (ln α, ln mean density), up to a constant.
-    fn log_density(&self, ln_shape: f64, ln_density: f64) -> f64 {
-        let zs = (ln_shape - self.ln_shape_mean) / self.ln_shape_sd;
-        let zd = (ln_density - self.ln_density_mean) / self.ln_density_sd;
-        -0.5 * (zs * zs + zd * zd)
+    /// The log density of the hyperprior at `[logit π, ln α, ln mean density]`, up to a
+    /// constant.
+    fn log_density(&self, theta: &[f64; 3]) -> f64 {
+        let ze = (theta[0] - self.logit_empty_mean) / self.logit_empty_sd;
+        let zs = (theta[1] - self.ln_shape_mean) / self.ln_shape_sd;
+        let zd = (theta[2] - self.ln_density_mean) / self.ln_density_sd;
+        -0.5 * (ze * ze + zs * zs + zd * zd)
     }
 }
 
 /// The true finds of a zone: what the detections say about how many of the items present
 /// were found. Built by [`Finds::count`], [`Finds::expected`], [`Finds::distribution`],
-/// [`Finds::thinned`] or [`Finds::poisson_binomial`].
+/// [`Finds::thinned`], [`Finds::poisson_binomial`] or [`Finds::with_false_rate`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Finds {
     /// `(weight, count)` pairs, weights summing to 1, counts ascending.
     components: Vec<(f64, f64)>,
+    /// The weights are a likelihood of the count (false detections at a rate per area),
+    /// to be weighed by the model's own distribution of finds, not a distribution.
+    likelihood: bool,
 }
 
 impl Finds {
@@ -316,6 +359,7 @@ impl Finds {
     pub fn count(n: u64) -> Finds {
         Finds {
             components: vec![(1.0, n as f64)],
+            likelihood: false,
         }
     }
 
@@ -328,6 +372,7 @@ impl Finds {
         if n.is_finite() && n >= 0.0 {
             Ok(Finds {
                 components: vec![(1.0, n)],
+                likelihood: false,
             })
         } else {
             Err(RemainingError::BadFinds(format!(
@@ -358,6 +403,7 @@ impl Finds {
                 .filter(|(_, w)| **w / total > MIN_WEIGHT)
                 .map(|(k, w)| (w / total, k as f64))
                 .collect(),
+            likelihood: false,
         })
     }
 
@@ -393,7 +439,46 @@ impl Finds {
         Finds::distribution(&pmf)
     }
 
-    /// The expected number of true finds.
+    /// `detections` detections of which the false ones arise at `false_per_m2` per m²
+    /// whatever the items (clutter: a Poisson count over the zone's `area_m2`): the true
+    /// finds are n with likelihood `Poisson(detections − n; false_per_m2 · area_m2)`,
+    /// which the model weighs by its own distribution of the finds in the zone. A lone
+    /// detection in ground where items are rare is then most likely false, as it is.
+    ///
+    /// # Errors
+    /// [`RemainingError::BadFinds`] unless the rate and the area are finite and ≥ 0.
+    pub fn with_false_rate(
+        detections: u64,
+        false_per_m2: f64,
+        area_m2: f64,
+    ) -> Result<Finds, RemainingError> {
+        let mean = false_per_m2 * area_m2;
+        if !(mean.is_finite() && false_per_m2 >= 0.0 && area_m2 >= 0.0) {
+            return Err(RemainingError::BadFinds(format!(
+                "a false-detection rate and an area must be finite and ≥ 0, not {false_per_m2} and {area_m2}"
+            )));
+        }
+        if mean == 0.0 {
+            return Ok(Finds::count(detections));
+        }
+        // Poisson(j; mean) for j = detections − n false ones.
+        let ln_pois = |j: u64| j as f64 * mean.ln() - mean - ln_gamma(j as f64 + 1.0);
+        let ln_w: Vec<f64> = (0..=detections).map(|n| ln_pois(detections - n)).collect();
+        let top = ln_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = ln_w.iter().map(|l| (l - top).exp()).collect();
+        let total: f64 = w.iter().sum();
+        Ok(Finds {
+            components: w
+                .iter()
+                .enumerate()
+                .map(|(n, x)| (x / total, n as f64))
+                .collect(),
+            likelihood: true,
+        })
+    }
+
+    /// The expected number of true finds (for [`Finds::with_false_rate`], under its
+    /// likelihood's weights alone).
     pub fn mean(&self) -> f64 {
         self.components.iter().map(|(w, n)| w * n).sum()
     }
@@ -561,8 +646,13 @@ impl NegBin {
 }
 
 /// The posterior predictive of a zone's remaining items under one density distribution
-/// and one p̄: `NB(size α + n, u = A(1 − p̄) / (β + A))` for every component n of the
-/// finds, weighted as the finds are. `p` is taken in [0, 1].
+/// and one p̄, for every component n of the finds, weighted as the finds are: with
+/// `u = A(1 − p̄) / (β + A)`,
+/// - n > 0: the zone holds items, `NB(size α + n, u)`;
+/// - n = 0: the zone is empty with the posterior probability
+///   `e = π / (π + (1 − π)(β / (β + A p̄))^α)` (nothing remains), else `NB(size α, u)`.
+///
+/// `p` is taken in [0, 1]. An expected count of finds above 0 counts as finds.
 pub fn remaining_given(
     density: &DensityGamma,
     area_m2: f64,
@@ -571,19 +661,59 @@ pub fn remaining_given(
 ) -> Vec<(f64, NegBin)> {
     let p = p.clamp(0.0, 1.0);
     let u = area_m2 * (1.0 - p) / (density.rate_m2 + area_m2);
-    finds
-        .components
-        .iter()
-        .map(|&(w, n)| {
-            (
-                w,
-                NegBin {
-                    size: density.shape + n,
-                    u,
-                },
-            )
-        })
-        .collect()
+    let nothing = NegBin { size: 1.0, u: 0.0 };
+    let weighted: Vec<(f64, f64)>;
+    let components = if finds.likelihood {
+        // The posterior of the true finds: the detections' likelihood times the model's
+        // distribution of the finds.
+        let (ln_empty, ln_full) = match density.empty {
+            e if e > 0.0 => (e.ln(), (-e).ln_1p()),
+            _ => (f64::NEG_INFINITY, 0.0),
+        };
+        let (alpha, m, lg) = (
+            density.shape,
+            density.mean_per_m2().ln(),
+            ln_gamma(density.shape),
+        );
+        let e = area_m2 * p;
+        let ln_w: Vec<f64> = finds
+            .components
+            .iter()
+            .map(|&(w, n)| match e > 0.0 {
+                true => w.ln() + ln_finds_pmf(ln_empty, ln_full, alpha, m, lg, e, n),
+                false if n == 0.0 => 0.0,
+                false => f64::NEG_INFINITY,
+            })
+            .collect();
+        let top = ln_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = ln_w.iter().map(|l| (l - top).exp()).collect();
+        let total: f64 = w.iter().sum();
+        weighted = finds
+            .components
+            .iter()
+            .zip(&w)
+            .map(|(&(_, n), x)| (x / total, n))
+            .collect();
+        &weighted
+    } else {
+        &finds.components
+    };
+    let mut mix = Vec::with_capacity(components.len() + 1);
+    for &(w, n) in components {
+        let holds = NegBin {
+            size: density.shape + n,
+            u,
+        };
+        if n == 0.0 && density.empty > 0.0 {
+            let none_if_full = (-density.shape * (area_m2 * p / density.rate_m2).ln_1p()).exp();
+            let empty = density.empty / (density.empty + (1.0 - density.empty) * none_if_full);
+            mix.push((w * empty, nothing));
+            mix.push((w * (1.0 - empty), holds));
+        } else {
+            mix.push((w, holds));
+        }
+    }
+    mix
 }
 
 /// Mean of a mixture `(weight, NB)`, weights summing to 1.
@@ -661,132 +791,233 @@ fn figures(mix: &[(f64, NegBin)], area_m2: f64) -> Remaining {
 #[derive(Debug, Clone, Copy)]
 struct FitZone<'a> {
     effective_m2: f64,
-    mean_finds: f64,
     finds: &'a [(f64, f64)],
+    likelihood: bool,
 }
 
-/// The log marginal likelihood of the zones at α = e^a and mean density μ = e^m (per
-/// m²), up to a constant: per zone the expected (over its finds) log of
-/// `NB(n; α, β/(β + A p̄))`, β = α/μ, written to lose nothing when α is large:
-/// `lnΓ(α + n) − lnΓ(α) − α ln(1 + μE/α) + n ln μ − n ln(α + μE)`, E = A p̄.
-fn log_marginal(zones: &[FitZone], a: f64, m: f64) -> f64 {
+/// `ln(e^x + e^y)` without overflow.
+fn log_add(x: f64, y: f64) -> f64 {
+    let top = x.max(y);
+    if top == f64::NEG_INFINITY {
+        return top;
+    }
+    top + ((x - top).exp() + (y - top).exp()).ln()
+}
+
+/// The parameters of the fit on the unconstrained scale: `[logit π, ln α, ln μ]`.
+type Theta = [f64; 3];
+
+/// `ln π` and `ln(1 − π)` for `t = logit π`.
+fn ln_shares(t: f64) -> (f64, f64) {
+    // ln σ(t) = −ln(1 + e^(−t)), ln(1 − σ(t)) = −ln(1 + e^t).
+    let ln_sigma = |x: f64| {
+        if x > 0.0 {
+            -(-x).exp().ln_1p()
+        } else {
+            x - x.exp().ln_1p()
+        }
+    };
+    (ln_sigma(t), ln_sigma(-t))
+}
+
+/// `ln P(n finds)` in a zone of effective area E (the full zero-inflated negative
+/// binomial), from `ln π`, `ln(1 − π)`, α, `ln μ`, `lnΓ(α)`.
+fn ln_finds_pmf(
+    ln_empty: f64,
+    ln_full: f64,
+    alpha: f64,
+    m: f64,
+    lg_alpha: f64,
+    e: f64,
+    n: f64,
+) -> f64 {
+    let x = m.exp() * e;
+    let ln_none = -alpha * (x / alpha).ln_1p();
+    if n == 0.0 {
+        log_add(ln_empty, ln_full + ln_none)
+    } else {
+        ln_full + ln_gamma(alpha + n) - lg_alpha - ln_gamma(n + 1.0)
+            + ln_none
+            + n * (m + e.ln() - (alpha + x).ln())
+    }
+}
+
+/// The log marginal likelihood of the zones at `[logit π, ln α, ln μ]`, up to a constant:
+/// per zone the expected (over its finds) log of the zero-inflated negative binomial:
+/// `ln(π + (1 − π)(1 + μE/α)^(−α))` for no find, and for n finds
+/// `ln(1 − π) + lnΓ(α + n) − lnΓ(α) − α ln(1 + μE/α) + n ln μ − n ln(α + μE)`,
+/// E = A p̄ (written to lose nothing when α is large).
+fn log_marginal(zones: &[FitZone], theta: &Theta) -> f64 {
+    let [t, a, m] = *theta;
     let (alpha, mu) = (a.exp(), m.exp());
+    let (ln_empty, ln_full) = ln_shares(t);
     let lg_alpha = ln_gamma(alpha);
     zones
         .iter()
         .map(|z| {
             let x = mu * z.effective_m2;
-            let lg: f64 = z
-                .finds
+            let ln_none = -alpha * (x / alpha).ln_1p();
+            if z.likelihood {
+                // ln Σ_n w_n P(n): the detections' likelihood.
+                return z
+                    .finds
+                    .iter()
+                    .map(|&(w, n)| {
+                        w.ln()
+                            + ln_finds_pmf(ln_empty, ln_full, alpha, m, lg_alpha, z.effective_m2, n)
+                    })
+                    .fold(f64::NEG_INFINITY, log_add);
+            }
+            z.finds
                 .iter()
-                .map(|&(w, n)| w * (ln_gamma(alpha + n) - lg_alpha))
-                .sum();
-            lg - alpha * (x / alpha).ln_1p() + z.mean_finds * (m - (alpha + x).ln())
+                .map(|&(w, n)| {
+                    let l = if n == 0.0 {
+                        log_add(ln_empty, ln_full + ln_none)
+                    } else {
+                        ln_full + ln_gamma(alpha + n) - lg_alpha
+                            + ln_none
+                            + n * (m - (alpha + x).ln())
+                    };
+                    w * l
+                })
+                .sum::<f64>()
         })
         .sum()
 }
 
 /// The objective of the fit: log marginal likelihood plus log hyperprior.
-fn log_posterior(zones: &[FitZone], prior: &Hyperprior, a: f64, m: f64) -> f64 {
-    log_marginal(zones, a, m) + prior.log_density(a, m)
+fn log_posterior(zones: &[FitZone], prior: &Hyperprior, theta: &Theta) -> f64 {
+    log_marginal(zones, theta) + prior.log_density(theta)
 }
 
-/// The ln μ that maximises the objective at ln α = a: the root of its derivative in ln μ,
-/// `Σ_z [n̄_z − (α + n̄_z) x_z] − (m − m₀)/s²`, `x_z = μE_z / (α + μE_z)`, which falls
-/// strictly as m grows (one root). Newton's steps inside a bisection bracket.
-fn best_ln_density(zones: &[FitZone], prior: &Hyperprior, a: f64, start: f64) -> f64 {
-    let alpha = a.exp();
-    let s2 = prior.ln_density_sd * prior.ln_density_sd;
-    let score = |m: f64| {
-        let mu = m.exp();
-        let (mut g, mut dg) = (-(m - prior.ln_density_mean) / s2, -1.0 / s2);
-        for z in zones {
-            let x = mu * z.effective_m2 / (alpha + mu * z.effective_m2);
-            g += z.mean_finds - (alpha + z.mean_finds) * x;
-            dg -= (alpha + z.mean_finds) * x * (1.0 - x);
-        }
-        (g, dg)
-    };
-    let (mut lo, mut hi) = (prior.ln_density_mean - 60.0, prior.ln_density_mean + 60.0);
-    while score(lo).0 < 0.0 {
-        lo -= 60.0;
-    }
-    while score(hi).0 > 0.0 {
-        hi += 60.0;
-    }
-    let mut m = start.clamp(lo, hi);
-    for _ in 0..200 {
-        let (g, dg) = score(m);
-        if g > 0.0 {
-            lo = m;
-        } else {
-            hi = m;
-        }
-        let newton = m - g / dg;
-        let next = if newton > lo && newton < hi {
-            newton
-        } else {
-            0.5 * (lo + hi)
-        };
-        if (next - m).abs() < 1e-12 || hi - lo < 1e-12 {
-            return next;
-        }
-        m = next;
-    }
-    m
-}
-
-/// The empirical-Bayes fit of the density distribution to `zones` (imaged ones only) at
-/// draw `b`: the maximum over (ln α, ln μ) of the marginal likelihood times the
-/// hyperprior. ln μ is profiled out exactly ([`best_ln_density`]); ln α is scanned on a
-/// grid of step 0.25 over [−10, 10] and refined by golden-section search around the
-/// best grid point. With no imaged zone, the hyperprior's centre.
-fn fit_draw(zones: &[FitZone], prior: &Hyperprior) -> DensityGamma {
-    if zones.is_empty() {
-        return DensityGamma::from_mean(prior.ln_shape_mean.exp(), prior.ln_density_mean.exp());
-    }
-    let mut warm = prior.ln_density_mean;
-    let mut profile = |a: f64| {
-        let m = best_ln_density(zones, prior, a, warm);
-        warm = m;
-        (log_posterior(zones, prior, a, m), m)
-    };
-    let (a0, a1) = LN_SHAPE_RANGE;
-    let steps = ((a1 - a0) / 0.25).round() as usize;
-    let grid: Vec<(f64, f64)> = (0..=steps)
+/// Nelder–Mead maximisation of `f` from `start`, initial simplex steps `step`, until the
+/// simplex's values agree to 10⁻¹¹ or 4000 evaluations.
+fn nelder_mead(f: &dyn Fn(&Theta) -> f64, start: Theta, step: f64) -> Theta {
+    let mut simplex: Vec<(Theta, f64)> = (0..4)
         .map(|i| {
-            let a = a0 + i as f64 * 0.25;
-            (a, profile(a).0)
+            let mut p = start;
+            if i > 0 {
+                p[i - 1] += step;
+            }
+            (p, f(&p))
         })
         .collect();
-    let best = (0..grid.len())
-        .max_by(|&i, &j| grid[i].1.total_cmp(&grid[j].1))
-        .unwrap_or(0);
-    let (mut lo, mut hi) = (
-        grid[best.saturating_sub(1)].0,
-        grid[(best + 1).min(grid.len() - 1)].0,
-    );
-    let phi = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut d) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
-    let (mut fc, mut fd) = (profile(c).0, profile(d).0);
-    while hi - lo > 1e-9 {
-        if fc > fd {
-            hi = d;
-            d = c;
-            fd = fc;
-            c = hi - phi * (hi - lo);
-            fc = profile(c).0;
+    let mut evaluations = 4;
+    let along = |a: &Theta, b: &Theta, k: f64| -> Theta {
+        [
+            a[0] + k * (b[0] - a[0]),
+            a[1] + k * (b[1] - a[1]),
+            a[2] + k * (b[2] - a[2]),
+        ]
+    };
+    while evaluations < 4000 {
+        // Best first.
+        simplex.sort_by(|x, y| y.1.total_cmp(&x.1));
+        if (simplex[0].1 - simplex[3].1).abs() < 1e-11 {
+            break;
+        }
+        let mut centroid = [0.0; 3];
+        for (p, _) in &simplex[..3] {
+            for d in 0..3 {
+                centroid[d] += p[d] / 3.0;
+            }
+        }
+        let worst = simplex[3];
+        let reflected = along(&centroid, &worst.0, -1.0);
+        let fr = f(&reflected);
+        evaluations += 1;
+        if fr > simplex[0].1 {
+            let expanded = along(&centroid, &worst.0, -2.0);
+            let fe = f(&expanded);
+            evaluations += 1;
+            simplex[3] = if fe > fr {
+                (expanded, fe)
+            } else {
+                (reflected, fr)
+            };
+        } else if fr > simplex[2].1 {
+            simplex[3] = (reflected, fr);
         } else {
-            lo = c;
-            c = d;
-            fc = fd;
-            d = lo + phi * (hi - lo);
-            fd = profile(d).0;
+            let contracted = if fr > worst.1 {
+                along(&centroid, &reflected, 0.5)
+            } else {
+                along(&centroid, &worst.0, 0.5)
+            };
+            let fc = f(&contracted);
+            evaluations += 1;
+            if fc > worst.1.max(fr) {
+                simplex[3] = (contracted, fc);
+            } else {
+                let best = simplex[0].0;
+                for v in simplex.iter_mut().skip(1) {
+                    v.0 = along(&best, &v.0, 0.5);
+                    v.1 = f(&v.0);
+                }
+                evaluations += 3;
+            }
         }
     }
-    let a = 0.5 * (lo + hi);
-    let (_, m) = profile(a);
-    DensityGamma::from_mean(a.exp(), m.exp())
+    simplex.sort_by(|x, y| y.1.total_cmp(&x.1));
+    simplex[0].0
+}
+
+/// The density distribution at `[logit π, ln α, ln μ]`.
+fn from_theta(theta: &Theta) -> DensityGamma {
+    let mut g = DensityGamma::from_mean(theta[1].exp(), theta[2].exp());
+    g.empty = ln_shares(theta[0]).0.exp();
+    g
+}
+
+/// `[logit π, ln α, ln μ]` of a density distribution.
+fn to_theta(g: &DensityGamma) -> Theta {
+    let empty = g.empty.clamp(1e-12, 1.0 - 1e-12);
+    [
+        (empty / (1.0 - empty)).ln(),
+        g.shape.ln(),
+        g.mean_per_m2().ln(),
+    ]
+}
+
+/// The empirical-Bayes fit of the density distribution to `zones` (imaged ones only):
+/// the maximum over `[logit π, ln α, ln μ]` of the marginal likelihood times the
+/// hyperprior. From `start`, Nelder–Mead (restarted once from where it stops); without
+/// one, from the best point of a coarse grid (logit π and ln α in steps of 1.5 over
+/// [−6, 6], ln μ in steps of 1 over ±9 about the hyperprior's centre). With no imaged
+/// zone, the hyperprior's centre.
+fn fit_draw(zones: &[FitZone], prior: &Hyperprior, start: Option<&DensityGamma>) -> DensityGamma {
+    let f = |theta: &Theta| log_posterior(zones, prior, theta);
+    let centre = [
+        prior.logit_empty_mean,
+        prior.ln_shape_mean,
+        prior.ln_density_mean,
+    ];
+    if zones.is_empty() {
+        return from_theta(&centre);
+    }
+    let (first, step) = match start {
+        Some(g) => (to_theta(g), 0.25),
+        None => {
+            let mut best = (centre, f(&centre));
+            for i in 0..=8 {
+                for j in 0..=8 {
+                    for k in 0..=18 {
+                        let theta = [
+                            -6.0 + 1.5 * i as f64,
+                            -6.0 + 1.5 * j as f64,
+                            prior.ln_density_mean - 9.0 + k as f64,
+                        ];
+                        let v = f(&theta);
+                        if v > best.1 {
+                            best = (theta, v);
+                        }
+                    }
+                }
+            }
+            (best.0, 1.0)
+        }
+    };
+    let once = nelder_mead(&f, first, step);
+    from_theta(&nelder_mead(&f, once, 0.05))
 }
 
 /// The zones at draw b as the fit takes them: imaged zones only.
@@ -796,8 +1027,8 @@ fn fit_zones(zones: &[ZoneEvidence], b: usize) -> Vec<FitZone<'_>> {
         .filter(|z| !z.not_imaged())
         .map(|z| FitZone {
             effective_m2: z.area_m2 * z.p(b),
-            mean_finds: z.finds.mean(),
             finds: &z.finds.components,
+            likelihood: z.finds.likelihood,
         })
         .filter(|z| z.effective_m2 > 0.0)
         .collect()
@@ -851,7 +1082,7 @@ pub fn fit_density(
 ) -> Result<DensityGamma, RemainingError> {
     draw_count(zones)?;
     let med = medians(zones);
-    Ok(fit_draw(&fit_zones(&med, 0), prior))
+    Ok(fit_draw(&fit_zones(&med, 0), prior, None))
 }
 
 /// One density distribution for a programme's sites: the empirical-Bayes fit over all
@@ -869,7 +1100,7 @@ pub fn fit_pooled(
         draw_count(s)?;
         all.extend(medians(s));
     }
-    Ok(fit_draw(&fit_zones(&all, 0), prior))
+    Ok(fit_draw(&fit_zones(&all, 0), prior, None))
 }
 
 /// What remains in each zone of a site.
@@ -903,17 +1134,13 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
     let (source, density, by_draw) = match hyper {
         Hyper::Given(g) => (DensitySource::Given, *g, vec![*g; draws]),
         Hyper::EmpiricalBayes(prior) => {
+            let central = fit_density(zones, prior)?;
             let by_draw: Vec<DensityGamma> = if draws == 1 {
-                vec![fit_draw(&fit_zones(zones, 0), prior)]
+                vec![central]
             } else {
                 (0..draws)
-                    .map(|b| fit_draw(&fit_zones(zones, b), prior))
+                    .map(|b| fit_draw(&fit_zones(zones, b), prior, Some(&central)))
                     .collect()
-            };
-            let central = if draws == 1 {
-                by_draw[0]
-            } else {
-                fit_density(zones, prior)?
             };
             (DensitySource::EmpiricalBayes, central, by_draw)
         }
@@ -1047,10 +1274,18 @@ mod tests {
         ln_gamma(n as f64 + 1.0) - ln_gamma(k as f64 + 1.0) - ln_gamma((n - k) as f64 + 1.0)
     }
 
-    /// P(R = r | n found), r = 0..len, straight from the joint of λ ~ Gamma(α, β),
-    /// N ~ Poisson(λA), n ~ Binomial(N, p): the λ integral by the trapezoid rule in ln λ,
-    /// then normalised over r.
+    /// P(R = r | n found), r = 0..len, straight from the joint of λ (0 with probability
+    /// π, else Gamma(α, β)), N ~ Poisson(λA), n ~ Binomial(N, p): the λ integral by the
+    /// trapezoid rule in ln λ, then normalised over r.
     fn brute_force_remaining(g: DensityGamma, area: f64, p: f64, n: u64, len: usize) -> Vec<f64> {
+        let w = brute_force_joint(g, area, p, n, len);
+        let total: f64 = w.iter().sum();
+        w.iter().map(|x| x / total).collect()
+    }
+
+    /// P(n found, R = r), r = 0..len, as [`brute_force_remaining`] sums it, unnormalised
+    /// over r (a probability of the joint).
+    fn brute_force_joint(g: DensityGamma, area: f64, p: f64, n: u64, len: usize) -> Vec<f64> {
         let (alpha, beta) = (g.shape, g.rate_m2);
         let centre = (g.mean_per_m2()).ln();
         let (t0, t1) = (centre - 60.0 / alpha.min(1.0), centre + 8.0);
@@ -1080,8 +1315,12 @@ mod tests {
                 *wr += trap * h * (ln_gamma_pdf + ln_pois + constant[r] + t).exp();
             }
         }
-        let total: f64 = w.iter().sum();
-        w.iter().map(|x| x / total).collect()
+        // P(n, R = r) = (1 − π) P(n, R = r | λ ~ Gamma) + π 1{n = r = 0}.
+        w.iter_mut().for_each(|x| *x *= 1.0 - g.empty);
+        if n == 0 {
+            w[0] += g.empty;
+        }
+        w
     }
 
     /// The smallest k with Σ_{j ≤ k} pmf[j] ≥ q.
@@ -1099,19 +1338,24 @@ mod tests {
     #[test]
     fn closed_form_matches_the_joint_summed_by_brute_force() {
         let cases = [
-            // (α, β m², area m², p̄, n)
-            (0.6, 20.0, 100.0, 0.1, 0),
-            (0.6, 20.0, 100.0, 0.99, 1),
-            (1.5, 8.0, 50.0, 0.6, 2),
-            (0.3, 30.0, 100.0, 0.3, 4),
-            (3.0, 40.0, 200.0, 0.9, 7),
+            // (π, α, β m², area m², p̄, n)
+            (0.0, 0.6, 20.0, 100.0, 0.1, 0),
+            (0.5, 0.6, 20.0, 100.0, 0.1, 0),
+            (0.5, 0.6, 20.0, 100.0, 0.99, 1),
+            (0.3, 1.5, 8.0, 50.0, 0.6, 2),
+            (0.7, 1.5, 8.0, 50.0, 0.6, 0),
+            (0.0, 0.3, 30.0, 100.0, 0.3, 4),
+            (0.2, 3.0, 40.0, 200.0, 0.9, 7),
         ];
-        for (alpha, beta, area, p, n) in cases {
-            let g = DensityGamma::new(alpha, beta).unwrap();
+        for (empty, alpha, beta, area, p, n) in cases {
+            let g = DensityGamma::new(alpha, beta)
+                .unwrap()
+                .with_empty(empty)
+                .unwrap();
             let pmf = brute_force_remaining(g, area, p, n, 400);
             let mean: f64 = pmf.iter().enumerate().map(|(r, w)| r as f64 * w).sum();
             let mix = remaining_given(&g, area, p, &Finds::count(n));
-            let case = format!("α {alpha}, β {beta}, A {area}, p {p}, n {n}");
+            let case = format!("π {empty}, α {alpha}, β {beta}, A {area}, p {p}, n {n}");
             assert!(
                 (mixture_mean(&mix) - mean).abs() < 1e-6 * mean.max(1.0),
                 "{case}: {} vs {mean}",
@@ -1176,54 +1420,69 @@ mod tests {
     #[test]
     fn log_marginal_differs_as_the_negative_binomial_likelihood_does() {
         // The fit's objective drops constants; its differences between parameter values
-        // must be those of Σ ln NB(n_z; α, β / (β + A p̄)) from statrs.
+        // must be those of the zero-inflated Σ ln NB(n_z; α, β / (β + A p̄)) from statrs.
         let zones = [zone(100.0, 0.3, 0), zone(80.0, 0.9, 5), zone(150.0, 0.6, 2)];
         let fz = fit_zones(&zones, 0);
-        let statrs_ll = |alpha: f64, mu: f64| -> f64 {
+        let statrs_ll = |empty: f64, alpha: f64, mu: f64| -> f64 {
             let beta = alpha / mu;
             zones
                 .iter()
                 .map(|z| {
                     let e = z.area_m2 * z.p(0);
                     let n = z.finds.mean() as u64;
-                    NegativeBinomial::new(alpha, beta / (beta + e))
-                        .unwrap()
-                        .ln_pmf(n)
+                    let nb = NegativeBinomial::new(alpha, beta / (beta + e)).unwrap();
+                    match n {
+                        0 => (empty + (1.0 - empty) * nb.pmf(0)).ln(),
+                        _ => (1.0 - empty).ln() + nb.ln_pmf(n),
+                    }
                 })
                 .sum()
         };
-        let points: [(f64, f64); 4] = [(0.5, 0.02), (2.0, 0.05), (0.1, 0.001), (30.0, 0.3)];
-        for &(a1, m1) in &points {
-            for &(a2, m2) in &points {
+        let theta = |e: f64, a: f64, m: f64| [(e / (1.0 - e)).ln(), a.ln(), m.ln()];
+        let points: [(f64, f64, f64); 4] = [
+            (0.5, 0.5, 0.02),
+            (0.1, 2.0, 0.05),
+            (0.9, 0.1, 0.001),
+            (0.01, 30.0, 0.3),
+        ];
+        for &(e1, a1, m1) in &points {
+            for &(e2, a2, m2) in &points {
                 let ours =
-                    log_marginal(&fz, a1.ln(), m1.ln()) - log_marginal(&fz, a2.ln(), m2.ln());
-                let theirs = statrs_ll(a1, m1) - statrs_ll(a2, m2);
+                    log_marginal(&fz, &theta(e1, a1, m1)) - log_marginal(&fz, &theta(e2, a2, m2));
+                let theirs = statrs_ll(e1, a1, m1) - statrs_ll(e2, a2, m2);
                 assert!(
                     (ours - theirs).abs() < 1e-8,
-                    "{a1} {m1} / {a2} {m2}: {ours} vs {theirs}"
+                    "{e1} {a1} {m1} / {e2} {a2} {m2}: {ours} vs {theirs}"
                 );
             }
         }
     }
 
-    /// The maximum of the objective over a fine grid, then a finer one around it.
-    fn grid_search(zones: &[FitZone], prior: &Hyperprior) -> (f64, f64, f64) {
-        let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
-        let (mut a0, mut a1, mut m0, mut m1) = (-8.0, 8.0, -14.0, 2.0);
-        for _ in 0..3 {
-            let steps = 240;
+    /// The maximum of the objective over a grid of [logit π, ln α, ln μ], then finer grids
+    /// around the best point.
+    fn grid_search(zones: &[FitZone], prior: &Hyperprior) -> (f64, Theta) {
+        let mut best = (f64::NEG_INFINITY, [0.0; 3]);
+        let mut lo = [-8.0, -8.0, -14.0];
+        let mut hi = [8.0, 8.0, 2.0];
+        let steps = 64;
+        for _ in 0..4 {
             for i in 0..=steps {
                 for j in 0..=steps {
-                    let a = a0 + (a1 - a0) * i as f64 / steps as f64;
-                    let m = m0 + (m1 - m0) * j as f64 / steps as f64;
-                    let v = log_posterior(zones, prior, a, m);
-                    if v > best.0 {
-                        best = (v, a, m);
+                    for k in 0..=steps {
+                        let at =
+                            |d: usize, x: usize| lo[d] + (hi[d] - lo[d]) * x as f64 / steps as f64;
+                        let theta = [at(0, i), at(1, j), at(2, k)];
+                        let v = log_posterior(zones, prior, &theta);
+                        if v > best.0 {
+                            best = (v, theta);
+                        }
                     }
                 }
             }
-            let (da, dm) = ((a1 - a0) / 24.0, (m1 - m0) / 24.0);
-            (a0, a1, m0, m1) = (best.1 - da, best.1 + da, best.2 - dm, best.2 + dm);
+            for d in 0..3 {
+                let half = 3.0 * (hi[d] - lo[d]) / steps as f64;
+                (lo[d], hi[d]) = (best.1[d] - half, best.1[d] + half);
+            }
         }
         best
     }
@@ -1249,7 +1508,7 @@ mod tests {
                 zone(100.0, 0.1, 0),
                 zone(200.0, 0.6, 0),
             ],
-            // Even counts: a large α (little spread).
+            // Even counts: a large α (little spread), no zone empty.
             vec![
                 zone(100.0, 0.8, 20),
                 zone(100.0, 0.8, 22),
@@ -1259,28 +1518,31 @@ mod tests {
         ];
         for (s, zones) in sites.iter().enumerate() {
             let fz = fit_zones(zones, 0);
-            let fit = fit_draw(&fz, &prior);
-            let (a, m) = (fit.shape.ln(), fit.mean_per_m2().ln());
-            let ours = log_posterior(&fz, &prior, a, m);
-            let (grid, ga, gm) = grid_search(&fz, &prior);
+            let fit = fit_draw(&fz, &prior, None);
+            let ours = log_posterior(&fz, &prior, &to_theta(&fit));
+            let (grid, at) = grid_search(&fz, &prior);
             assert!(ours >= grid - 1e-9, "site {s}: {ours} < grid {grid}");
-            assert!(
-                (a - ga).abs() < 0.01 && (m - gm).abs() < 0.01,
-                "site {s}: ({a}, {m}) vs ({ga}, {gm})"
-            );
+            let theta = to_theta(&fit);
+            for d in 0..3 {
+                assert!(
+                    (theta[d] - at[d]).abs() < 0.02,
+                    "site {s}: {theta:?} vs {at:?}"
+                );
+            }
         }
-        // Nothing found under good cover says the density is low: below the prior's centre.
-        let none = fit_draw(&fit_zones(&sites[1], 0), &prior);
+        // Nothing found under good cover says the ground is clean, or nearly so.
+        let none = fit_draw(&fit_zones(&sites[1], 0), &prior, None);
         assert!(
-            none.mean_per_m2() < prior.ln_density_mean.exp() / 5.0,
+            none.empty > 0.5 || none.mean_per_m2() < prior.ln_density_mean.exp() / 5.0,
             "{none:?}"
         );
     }
 
     #[test]
     fn pooled_sites_recover_the_density_distribution() {
-        // 3000 zones drawn from the model itself: λ ~ Gamma(0.7, mean 0.05 per m²).
-        let truth = DensityGamma::from_mean(0.7, 0.05);
+        // 3000 zones drawn from the model itself: 40 % empty, the others
+        // λ ~ Gamma(1.5, mean 0.05 per m²).
+        let truth = DensityGamma::from_mean(1.5, 0.05).with_empty(0.4).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(30);
         let gamma = GammaDist::new(truth.shape, 1.0 / truth.rate_m2).unwrap();
         let sites: Vec<Vec<ZoneEvidence>> = (0..10)
@@ -1288,7 +1550,8 @@ mod tests {
                 (0..300)
                     .map(|i| {
                         let p = 0.1 + 0.9 * (i % 10) as f64 / 9.0;
-                        let lambda: f64 = gamma.sample(&mut rng);
+                        let empty = rand::Rng::random::<f64>(&mut rng) < truth.empty;
+                        let lambda: f64 = if empty { 0.0 } else { gamma.sample(&mut rng) };
                         let mean = lambda * 100.0 * p;
                         let n = if mean > 0.0 {
                             Poisson::new(mean).unwrap().sample(&mut rng)
@@ -1302,7 +1565,8 @@ mod tests {
             .collect();
         let refs: Vec<&[ZoneEvidence]> = sites.iter().map(|s| s.as_slice()).collect();
         let fit = fit_pooled(&refs, &Hyperprior::default()).unwrap();
-        assert!((fit.shape / truth.shape - 1.0).abs() < 0.12, "{fit:?}");
+        assert!((fit.empty - truth.empty).abs() < 0.05, "{fit:?}");
+        assert!((fit.shape / truth.shape - 1.0).abs() < 0.2, "{fit:?}");
         assert!(
             (fit.mean_per_m2() / truth.mean_per_m2() - 1.0).abs() < 0.08,
             "{fit:?}"
@@ -1351,7 +1615,10 @@ mod tests {
         };
         let map = remaining(&site, &eb()).unwrap();
         check(&map, "map");
-        for by in RankBy::ALL {
+        // Ranked on what remains (per ha, the default, or in all), the dense zone is first.
+        // On P(at least one remains) the medium zone may precede it: its two finds prove
+        // it holds items, while the dense zone may be clean.
+        for by in [RankBy::RemainingPerHa, RankBy::Remaining] {
             assert_eq!(rank(&map.zones, by)[0], 0, "{}", by.name());
         }
         // Through a calibration's draws, field recall below the map and uncertain.
@@ -1439,17 +1706,29 @@ mod tests {
             remaining(&b, &eb()).unwrap(),
             remaining(&both, &eb()).unwrap(),
         );
-        assert_eq!(mixed.density_by_draw, vec![ra.density, rb.density]);
+        // Each draw's own fit is the fit of that draw alone (to the optimiser's precision).
+        for (fit, alone) in mixed.density_by_draw.iter().zip([ra.density, rb.density]) {
+            let (x, y) = (to_theta(fit), to_theta(&alone));
+            assert!(
+                (0..3).all(|d| (x[d] - y[d]).abs() < 1e-3),
+                "{fit:?} vs {alone:?}"
+            );
+        }
+        // The figures are the equal mixture of the draws' under those fits.
+        let (ga, gb) = (
+            remaining(&a, &Hyper::Given(mixed.density_by_draw[0])).unwrap(),
+            remaining(&b, &Hyper::Given(mixed.density_by_draw[1])).unwrap(),
+        );
         for z in 0..3 {
-            let avg = |f: fn(&Remaining) -> f64| 0.5 * (f(&ra.zones[z]) + f(&rb.zones[z]));
+            let avg = |f: fn(&Remaining) -> f64| 0.5 * (f(&ga.zones[z]) + f(&gb.zones[z]));
             assert!(
                 (mixed.zones[z].expected.unwrap() - avg(|r| r.expected.unwrap())).abs() < 1e-12
             );
             assert!((mixed.zones[z].p_any.unwrap() - avg(|r| r.p_any.unwrap())).abs() < 1e-12);
             // The mixture's quantiles lie between the draws'.
             let (qa, qb, qm) = (
-                ra.zones[z].quantiles_95.unwrap(),
-                rb.zones[z].quantiles_95.unwrap(),
+                ga.zones[z].quantiles_95.unwrap(),
+                gb.zones[z].quantiles_95.unwrap(),
                 mixed.zones[z].quantiles_95.unwrap(),
             );
             for i in 0..2 {
@@ -1473,8 +1752,8 @@ mod tests {
                 (x.interval_95, x.quantiles_95),
                 (y.interval_95, y.quantiles_95)
             );
-            assert!((x.expected.unwrap() - y.expected.unwrap()).abs() < 1e-12);
-            assert!((x.p_any.unwrap() - y.p_any.unwrap()).abs() < 1e-12);
+            assert!((x.expected.unwrap() - y.expected.unwrap()).abs() < 1e-6);
+            assert!((x.p_any.unwrap() - y.p_any.unwrap()).abs() < 1e-6);
         }
         // Draws must agree in number across zones.
         let mut bad = both.clone();
@@ -1539,6 +1818,63 @@ mod tests {
         assert!((e.zones[0].expected.unwrap() - (0.8 + 5.58) * u / (1.0 - u)).abs() < 1e-12);
         assert!(Finds::expected(-1.0).is_err() && Finds::thinned(2, 1.2).is_err());
         assert!(Finds::distribution(&[0.0, 0.0]).is_err());
+    }
+
+    #[test]
+    fn false_detections_at_a_rate_are_weighed_by_the_model() {
+        // D = 2 detections, false ones Poisson(φA = 0.8): P(R = r | D) ∝
+        // Σ_n P(n found, R = r) Poisson(2 − n; 0.8), the joint summed by brute force.
+        let g = DensityGamma::new(0.9, 12.0)
+            .unwrap()
+            .with_empty(0.5)
+            .unwrap();
+        let (area, p, d, fp) = (100.0, 0.9, 2u64, 0.8);
+        let mut pmf = vec![0.0; 300];
+        for n in 0..=d {
+            let j = (d - n) as f64;
+            let pois = (j * fp.ln() - fp - ln_gamma(j + 1.0)).exp();
+            for (x, y) in pmf.iter_mut().zip(brute_force_joint(g, area, p, n, 300)) {
+                *x += pois * y;
+            }
+        }
+        let total: f64 = pmf.iter().sum();
+        pmf.iter_mut().for_each(|x| *x /= total);
+        let mean: f64 = pmf.iter().enumerate().map(|(r, w)| r as f64 * w).sum();
+        let finds = Finds::with_false_rate(d, fp / area, area).unwrap();
+        let zones = [ZoneEvidence {
+            area_m2: area,
+            detectability: vec![p],
+            finds,
+        }];
+        let r = remaining(&zones, &Hyper::Given(g)).unwrap();
+        let z = &r.zones[0];
+        assert!((z.expected.unwrap() - mean).abs() < 1e-6, "{z:?} vs {mean}");
+        assert!((z.p_any.unwrap() - (1.0 - pmf[0])).abs() < 1e-7, "{z:?}");
+        let q = [quantile_of(&pmf, 0.025), quantile_of(&pmf, 0.975)];
+        assert_eq!(z.quantiles_95.unwrap(), q);
+        // In bare ground where items are rare, a lone detection is mostly false: far less
+        // remains than if it were taken as real at 93 %.
+        let rare = DensityGamma::new(1.0, 1000.0)
+            .unwrap()
+            .with_empty(0.8)
+            .unwrap();
+        let lone = |finds: Finds| {
+            remaining(
+                &[ZoneEvidence {
+                    area_m2: 100.0,
+                    detectability: vec![0.9],
+                    finds,
+                }],
+                &Hyper::Given(rare),
+            )
+            .unwrap()
+            .zones[0]
+                .p_any
+                .unwrap()
+        };
+        let by_rate = lone(Finds::with_false_rate(1, 0.004, 100.0).unwrap());
+        let by_precision = lone(Finds::thinned(1, 0.93).unwrap());
+        assert!(by_rate < 0.5 * by_precision, "{by_rate} vs {by_precision}");
     }
 
     #[test]
@@ -1619,8 +1955,9 @@ mod tests {
             p in proptest::collection::vec(0.001f64..1.0, 1..4),
             n in 0u64..40,
             precision in 0.5f64..1.0,
+            empty in 0.0f64..0.95,
         ) {
-            let g = DensityGamma::from_mean(shape, mean_per_m2);
+            let g = DensityGamma::from_mean(shape, mean_per_m2).with_empty(empty).unwrap();
             let finds = [Finds::count(n), Finds::thinned(n.min(12), precision).unwrap()];
             for f in finds {
                 let z = [ZoneEvidence { area_m2: area, detectability: p.clone(), finds: f }];
