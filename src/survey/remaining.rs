@@ -1828,7 +1828,7 @@ mod tests {
             .unwrap()
             .with_empty(0.5)
             .unwrap();
-        let (area, p, d, fp) = (100.0, 0.9, 2u64, 0.8);
+        let (area, p, d, fp) = (100.0, 0.9, 2u64, 0.8f64);
         let mut pmf = vec![0.0; 300];
         for n in 0..=d {
             let j = (d - n) as f64;
