@@ -8,6 +8,9 @@
 //! bench/remaining [--sites 1000] [--zones 24] [--seed 1]
 //! ```
 
+// The tables index the two estimators' figures and their counters side by side.
+#![allow(clippy::needless_range_loop)]
+
 mod process;
 
 use clearsight::survey::remaining::{
