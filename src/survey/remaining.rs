@@ -42,10 +42,15 @@
 //!   detector sees half as well implies twice the items in the zones where nothing was
 //!   found as much as in those with finds: a shared fit would scale only the latter.
 //! - True finds, not detections ([`Finds`]): an integer count, an expected count (found ×
-//!   precision) or a distribution of the true finds (e.g. the Poisson–binomial of the
-//!   per-detection probabilities that a detection is real). A distribution enters the
+//!   precision), a distribution of the true finds (e.g. the Poisson–binomial of the
+//!   per-detection probabilities that a detection is real), or the detections with false
+//!   ones at a rate per area ([`Finds::with_false_rate`]). A distribution enters the
 //!   empirical-Bayes likelihood as the expected log-likelihood over it and the figures as
-//!   the mixture over it.
+//!   the mixture over it; a rate is a likelihood of the true finds, weighed by the
+//!   model's own distribution of them. Prefer the rate where clutter is spread over the
+//!   ground: a precision per detection takes a lone false detection in a clean zone as a
+//!   find at that precision, and in the study (`bench/remaining`) that put P(at least one
+//!   remains) 20 to 40 points above the share observed in most bins.
 //!
 //! # What comes out
 //! Per zone ([`Remaining`]): expected remaining, its 95 % interval (the exact 2.5 and
