@@ -481,3 +481,96 @@ fn calibrated_intervals_hold_the_true_counts_on_new_sites() {
         "calibrated total {total:.1} for {truth} present"
     );
 }
+
+/// Issue 30: a field table's rows are items of the model's default class, not of its
+/// first class; a `class` column gives each row its own; a class the model does not
+/// have is refused, naming the file, line and column.
+#[test]
+fn a_field_table_belongs_to_the_default_class_or_its_class_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let model = d.join("two.toml");
+    // Two classes; the default is the second.
+    std::fs::write(
+        &model,
+        "detector = \"test\"\ndefault_class = \"PMN-2\"\n\n[[class]]\nname = \"PFM-1\"\nheight = \"2cm\"\nk = -0.132379\nx0 = 35.80863\n\n[[class]]\nname = \"PMN-2\"\nheight = \"5.4cm\"\nk = -0.132379\nx0 = 35.80863\n",
+    )
+    .unwrap();
+    let table1 = std::fs::read_to_string(root().join("samples/paper-table1.csv")).unwrap();
+    let calibrated = |name: &str, text: &str| {
+        let t = d.join(format!("{name}.csv"));
+        std::fs::write(&t, text).unwrap();
+        let out = d.join(format!("{name}.toml"));
+        ok(&[
+            "calibrate",
+            "-q",
+            "--field-table",
+            s(&t),
+            "--model",
+            s(&model),
+            "-o",
+            s(&out),
+        ]);
+        clearsight::model::RecallModel::from_file(&out)
+            .unwrap()
+            .field_calibration
+            .unwrap()
+    };
+    // No class column: every item is PMN-2's (the mix a report's counts assume).
+    let c = calibrated("default", &table1);
+    assert_eq!(c.classes, vec!["PFM-1", "PMN-2"]);
+    assert_eq!(c.class_mix, vec![0.0, 1.0]);
+    assert!(
+        c.warnings
+            .iter()
+            .any(|w| w.contains("class PFM-1 has no field truth")),
+        "{:?}",
+        c.warnings
+    );
+    // A class column: rows of each class; the mix is their share of items present,
+    // counted here from the table: Tarp, Dirt, Gravel are PFM-1 (75 + 100 + 75 of 751).
+    let mut with_class = String::new();
+    for (i, line) in table1.lines().enumerate() {
+        let class = match i {
+            0 => "class",
+            1..=3 => "PFM-1",
+            _ => "PMN-2",
+        };
+        with_class.push_str(&format!("{line},{class}\n"));
+    }
+    let c = calibrated("column", &with_class);
+    let pfm: f64 = 250.0 / 751.0;
+    assert!((c.class_mix[0] - pfm).abs() < 1e-12, "{:?}", c.class_mix);
+    assert!(
+        (c.class_mix[1] - (1.0 - pfm)).abs() < 1e-12,
+        "{:?}",
+        c.class_mix
+    );
+    // A class the model does not have, or an empty one: refused, nothing written.
+    let out = d.join("bad.toml");
+    for (body, want) in [
+        (
+            "Tarp,0.99,0.01,70,75,PMA-9\n",
+            "'PMA-9' is not a class of the model (PFM-1, PMN-2)",
+        ),
+        ("Tarp,0.99,0.01,70,75,\n", "column 'class': '' is empty"),
+    ] {
+        let t = d.join("bad.csv");
+        std::fs::write(
+            &t,
+            format!("name,predicted,hv_m,found,present,class\n{body}"),
+        )
+        .unwrap();
+        let e = fails(&[
+            "calibrate",
+            "--field-table",
+            s(&t),
+            "--model",
+            s(&model),
+            "-o",
+            s(&out),
+        ]);
+        assert!(e.contains(want) && e.contains("bad.csv line 2"), "{e}");
+        assert!(!out.exists());
+    }
+}

@@ -12,7 +12,7 @@ use clearsight::field::select::Refits;
 use clearsight::field::validate::HeldOut;
 use clearsight::field::{Data, FieldCalibration, Unit};
 use clearsight::io::field_bundle::{read_bundle, FieldBundle};
-use clearsight::io::field_table::read_field_table;
+use clearsight::io::field_table::{read_field_table, row_classes};
 use clearsight::io::targets::check_targets;
 use clearsight::model::RecallModel;
 use clearsight::report::field_page::{field_page, FieldPageInput, PageItem};
@@ -217,7 +217,7 @@ fn from_bundles(
 fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> {
     let rows = read_field_table(path)?;
     let base = base.map_or_else(RecallModel::default, |m| m.base());
-    let height = base.class(&base.default_class).map_or(0.02, |c| c.height_m);
+    let classes = row_classes(path, &rows, &base)?;
     let sha = clearsight::io::provenance::sha256_file(path)?;
     Ok(Pooled {
         title: path
@@ -227,7 +227,11 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
         units: rows
             .iter()
             .enumerate()
-            .map(|(i, r)| Unit::aggregated(i, r.predicted, r.hv_m, height, r.found, r.present))
+            .map(|(i, r)| {
+                let c = classes[i];
+                let height = base.classes[c].height_m;
+                Unit::aggregated(i, c, r.predicted, r.hv_m, height, r.found, r.present)
+            })
             .collect(),
         bundles: rows
             .iter()

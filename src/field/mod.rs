@@ -66,10 +66,12 @@ pub struct Unit {
 }
 
 impl Unit {
-    /// An aggregated row: `found` of `present` items of class 0 at site `site`, with the
-    /// row's mean prediction and mean Hv (metres) for objects `height_m` tall.
+    /// An aggregated row: `found` of `present` items of class `class` at site `site`,
+    /// with the row's mean prediction and mean Hv (metres) for objects `height_m` tall
+    /// (the class's height).
     pub fn aggregated(
         site: usize,
+        class: usize,
         predicted: f64,
         hv_m: f64,
         height_m: f64,
@@ -78,7 +80,7 @@ impl Unit {
     ) -> Unit {
         Unit {
             site,
-            class: 0,
+            class,
             predicted,
             log_hv_ratio: form::log_hv_ratio(hv_m, height_m),
             found: found as f64,

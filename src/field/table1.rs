@@ -96,7 +96,7 @@ pub fn units() -> Vec<Unit> {
     TABLE1
         .iter()
         .enumerate()
-        .map(|(i, r)| Unit::aggregated(i, r.predicted, r.hv_m, HEIGHT_M, r.found, r.present))
+        .map(|(i, r)| Unit::aggregated(i, 0, r.predicted, r.hv_m, HEIGHT_M, r.found, r.present))
         .collect()
 }
 

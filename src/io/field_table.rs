@@ -1,10 +1,13 @@
 //! Aggregated field results: one row per site or environment with its mean predicted
 //! detectability, mean Hv, and the items found of those present (the paper's Table 1 is
-//! one such table). Header (case-insensitive): `name,predicted,hv_m,found,present`.
+//! one such table). Header (case-insensitive): `name,predicted,hv_m,found,present`, and
+//! optionally `class`: the object class the row's items are (a class of the model);
+//! without it every row is the model's default class.
 
 use std::path::Path;
 
 use crate::io::outcomes::{open, TableError};
+use crate::model::RecallModel;
 
 /// One row of a field table.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,6 +24,8 @@ pub struct FieldRow {
     pub found: u32,
     /// Items present.
     pub present: u32,
+    /// The row's class, when the table has a `class` column.
+    pub class: Option<String>,
 }
 
 const HINT: &str = "a field table needs columns name, predicted (mean detectability 0-1), hv_m (mean Hv in metres), found and present (item counts)";
@@ -41,6 +46,7 @@ pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
         col("found")?,
         col("present")?,
     );
+    let class_col = header.find("class");
     let mut rows: Vec<FieldRow> = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| TableError::Read {
@@ -99,6 +105,16 @@ pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
                 "repeats an earlier row's name: give each row its own",
             ));
         }
+        let class = match class_col.map(cell) {
+            Some("") => {
+                return Err(bad(
+                    "class",
+                    "",
+                    "is empty: name the row's object class, as the model names it",
+                ))
+            }
+            c => c.map(str::to_string),
+        };
         rows.push(FieldRow {
             line,
             name: n,
@@ -106,6 +122,7 @@ pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
             hv_m,
             found: f,
             present: p,
+            class,
         });
     }
     if rows.is_empty() {
@@ -116,4 +133,40 @@ pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
         });
     }
     Ok(rows)
+}
+
+/// The class each row's items belong to, as an index into `model`'s classes: the row's
+/// `class` cell when the table has one, else the model's default class.
+///
+/// # Errors
+/// [`TableError::Join`] naming the file, line and column when a row names a class the
+/// model does not have (or the model's default class is not one of its classes).
+pub fn row_classes(
+    path: &Path,
+    rows: &[FieldRow],
+    model: &RecallModel,
+) -> Result<Vec<usize>, TableError> {
+    let names: Vec<&str> = model.classes.iter().map(|c| c.name.as_str()).collect();
+    rows.iter()
+        .map(|r| {
+            let name = r.class.as_deref().unwrap_or(&model.default_class);
+            names.iter().position(|&c| c == name).ok_or_else(|| TableError::Join {
+                path: path.to_path_buf(),
+                line: r.line,
+                message: match &r.class {
+                    Some(c) => format!(
+                        "column 'class': '{}' is not a class of the model ({}); name one of them, or leave the column out for the model's default class ({})",
+                        crate::text::short(c, 40),
+                        names.join(", "),
+                        model.default_class
+                    ),
+                    None => format!(
+                        "the model's default class '{}' is not one of its classes ({}); add a 'class' column naming each row's class, or fix the model's default_class",
+                        model.default_class,
+                        names.join(", ")
+                    ),
+                },
+            })
+        })
+        .collect()
 }
