@@ -518,6 +518,7 @@ fn a_field_table_belongs_to_the_default_class_or_its_class_column() {
     };
     // No class column: every item is PMN-2's (the mix a report's counts assume).
     let c = calibrated("default", &table1);
+    assert!(c.settings.is_none(), "a table records no map settings");
     assert_eq!(c.classes, vec!["PFM-1", "PMN-2"]);
     assert_eq!(c.class_mix, vec![0.0, 1.0]);
     assert!(
@@ -573,4 +574,124 @@ fn a_field_table_belongs_to_the_default_class_or_its_class_column() {
         assert!(e.contains(want) && e.contains("bad.csv line 2"), "{e}");
         assert!(!out.exists());
     }
+}
+
+/// Issue 30: a calibration records the map settings of its QA reports, and a report
+/// made with other settings is refused naming each, or with
+/// --allow-calibration-mismatch runs with a warning naming each.
+#[test]
+fn a_report_on_other_cells_than_its_calibration_is_refused_or_warned_of() {
+    let t = trained();
+    let m = clearsight::model::RecallModel::from_file(&t.model).unwrap();
+    let set = m
+        .field_calibration
+        .unwrap()
+        .settings
+        .expect("settings recorded");
+    // The QA reports were made with the defaults, on the shipped model's classes.
+    assert_eq!(
+        (set.cell_m, set.sigma_m, set.min_valid_frac),
+        (0.5, Some(0.125), Some(0.5))
+    );
+    let base = clearsight::model::RecallModel::from_file(&model()).unwrap();
+    assert_eq!(set.classes.len(), base.classes.len());
+    for (a, b) in set.classes.iter().zip(&base.classes) {
+        assert_eq!(
+            (&a.name, a.height_m, a.k, a.x0),
+            (&b.name, b.height_m, b.curve.k, b.curve.x0)
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = d.join("sim");
+    ok(&[
+        "simulate",
+        "-q",
+        "--seed",
+        "31",
+        "--size-m",
+        "16",
+        "--gsd",
+        "0.02",
+        "-o",
+        s(&sim),
+    ]);
+    let report = |out: &Path, extra: &[&str]| {
+        let mut a: Vec<String> = vec!["report".into()];
+        for (flag, p) in [
+            ("--dsm", sim.join("dsm.tif")),
+            ("--detections", sim.join("detections.geojson")),
+            ("--zones", sim.join("zones.geojson")),
+            ("--model", t.model.clone()),
+            ("-o", out.to_path_buf()),
+        ] {
+            a.push(flag.into());
+            a.push(s(&p).into());
+        }
+        a.extend(extra.iter().map(|e| e.to_string()));
+        a
+    };
+    let shift = "cell side (--cell): 0.5 m in the calibration, 1 m here";
+    // 1 m cells: refused, naming the setting and the fix; nothing written.
+    let out = d.join("rep1");
+    let a = report(&out, &["-q", "--cell", "1m"]);
+    let e = fails(&refs(&a));
+    assert!(
+        e.contains(shift)
+            && e.contains("--cell 0.5 m")
+            && e.contains("--allow-calibration-mismatch"),
+        "{e}"
+    );
+    assert!(!e.contains("σ (--sigma)"), "σ did not change: {e}");
+    assert!(!out.join("summary.json").exists() && !out.join("detectability.tif").exists());
+    // With the flag: it runs, and says so in summary.json and on the terminal.
+    let a = report(&out, &["--cell", "1m", "--allow-calibration-mismatch"]);
+    let o = ok(&refs(&a));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(shift), "{stderr}");
+    let sum = json(&out.join("summary.json"));
+    let warned: Vec<&str> = sum["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|w| w.contains("other map settings"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{warned:?}");
+    assert!(warned[0].contains(shift));
+    assert_eq!(sum["raster"]["cell_m"], 1.0);
+    // σ too: each shift is its own warning.
+    let out2 = d.join("rep2");
+    let a = report(
+        &out2,
+        &[
+            "-q",
+            "--cell",
+            "1m",
+            "--sigma",
+            "0.25",
+            "--allow-calibration-mismatch",
+        ],
+    );
+    ok(&refs(&a));
+    let sum = json(&out2.join("summary.json"));
+    let n = sum["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|w| w.contains("other map settings"))
+        .count();
+    assert_eq!(n, 2);
+    // The calibration's own settings: no word of it.
+    let out3 = d.join("rep3");
+    ok(&refs(&report(&out3, &["-q"])));
+    let sum = json(&out3.join("summary.json"));
+    assert_eq!(sum["raster"]["sigma_m"], 0.125);
+    assert_eq!(sum["raster"]["min_valid_frac"], 0.5);
+    assert!(!sum["warnings"].to_string().contains("other map settings"));
+}
+
+fn refs(a: &[String]) -> Vec<&str> {
+    a.iter().map(String::as_str).collect()
 }

@@ -33,6 +33,8 @@ struct Pooled {
     bundles: Vec<clearsight::field::calibration::BundleRef>,
     notes: Vec<String>,
     title: String,
+    /// The QA reports' map settings, when they record them and agree.
+    settings: Option<clearsight::field::settings::MapSettings>,
 }
 
 /// Runs a field calibration.
@@ -86,6 +88,7 @@ pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
     let (mut cal, held_out) = (fitted.calibration, fitted.held_out);
     cal.warnings.extend(pooled.notes.iter().cloned());
     cal.bundles = pooled.bundles.clone();
+    cal.settings = pooled.settings.clone();
     if !pooled.detections.is_empty() {
         cal.precision =
             fit_precision(&pooled.detections).context("fitting the detections' precision")?;
@@ -162,6 +165,7 @@ fn from_bundles(
             );
         }
     }
+    let settings = pooled_settings(&bundles)?;
     let mut notes = Vec::new();
     let mut units = Vec::new();
     for (s, b) in bundles.iter().enumerate() {
@@ -210,7 +214,34 @@ fn from_bundles(
         base,
         units,
         notes,
+        settings,
     })
+}
+
+/// The map settings the QA reports share; refused when they differ (the calibration
+/// would correct no one map), none when one does not record them.
+fn pooled_settings(
+    bundles: &[FieldBundle],
+) -> anyhow::Result<Option<clearsight::field::settings::MapSettings>> {
+    let Some(first) = bundles
+        .iter()
+        .map(|b| b.settings.clone())
+        .collect::<Option<Vec<_>>>()
+    else {
+        return Ok(None);
+    };
+    for (b, s) in bundles.iter().zip(&first).skip(1) {
+        let shifts = first[0].shifts(s);
+        if !shifts.is_empty() {
+            bail!(
+                "--field {}: its map was made with other settings than that of --field {} ({}); pool only reports made with the same settings",
+                b.path.display(),
+                bundles[0].path.display(),
+                shifts.join("; ").replace("in the calibration", "there")
+            );
+        }
+    }
+    Ok(first.into_iter().next())
 }
 
 /// The units of an aggregated field table: one site per row.
@@ -250,6 +281,7 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
         )],
         detections: vec![],
         base,
+        settings: None,
     })
 }
 

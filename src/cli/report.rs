@@ -34,6 +34,7 @@ use super::sign::SignArgs;
 
 mod backdrop;
 mod layers;
+mod settings;
 mod write;
 use backdrop::backdrop;
 use layers::{class_layers, model_from_bands};
@@ -83,6 +84,11 @@ pub struct Args {
     /// Draws of the field calibration behind every calibrated interval (seeded).
     #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
     pub draws: usize,
+    /// Run even when the model's field calibration was fitted on maps made with other
+    /// settings (cell, σ, --min-valid, object heights, curves) than this report's; the
+    /// report then warns of each.
+    #[arg(long = "allow-calibration-mismatch")]
+    pub allow_calibration_mismatch: bool,
     /// Site name for the report.
     #[arg(long)]
     pub site: Option<String>,
@@ -150,6 +156,8 @@ struct Inputs {
     backdrop: MapBackdrop,
     /// Outputs already made (the detectability raster with --dsm), not yet committed.
     staged: std::cell::RefCell<Vec<PendingFile>>,
+    /// The settings of the map (cell, σ, valid share, classes).
+    map_settings: clearsight::field::settings::MapSettings,
 }
 
 /// Runs `clearsight report`.
@@ -212,6 +220,17 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let mut inputs = read_inputs(&a, quiet)?;
     let (layers_owned, band_notes) = class_layers(&a, &inputs.model, &mut inputs.bands)?;
     let inputs = inputs;
+    let calibration_notes = settings::check_calibration(
+        &inputs.model,
+        a.model.as_deref(),
+        &inputs.map_settings,
+        a.allow_calibration_mismatch,
+    )?;
+    if !quiet {
+        for w in &calibration_notes {
+            eprintln!("warning: {w}");
+        }
+    }
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -278,6 +297,7 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     if let Some(c) = &inputs.model.field_calibration {
         warnings.extend(c.warnings.iter().map(|w| format!("field calibration: {w}")));
     }
+    warnings.extend(calibration_notes);
     let markers = inputs.detections.len() + inputs.truth.as_ref().map_or(0, Vec::len);
     if markers > MAX_MARKERS {
         warnings.push(format!(
@@ -461,7 +481,9 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         files.push(("ortho".into(), o.clone()));
     }
     let backdrop = backdrop(a.ortho.as_deref(), &grid, &srs, &mut warnings)?;
+    let map_settings = settings::map_settings(&raster, &grid, &model)?;
     Ok(Inputs {
+        map_settings,
         grid,
         bands,
         model,

@@ -93,6 +93,11 @@ pub struct FieldCalibration {
     /// P(a detection is real | score), when the QA sites had false positives.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub precision: Option<super::precision::Precision>,
+    /// The map settings the QA reports were made with (cell, σ, --min-valid, each
+    /// class's height and curve), which a report must share; none for a field table
+    /// (or a calibration older than the record).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<super::settings::MapSettings>,
 }
 
 /// How [`fit_calibration_with`] fits.
@@ -327,6 +332,7 @@ pub fn fit_calibration_with(
         bundles: vec![],
         posterior,
         precision: None,
+        settings: None,
     };
     Ok(Fitted {
         calibration,

@@ -37,6 +37,7 @@ pub mod precision;
 pub mod quadrature;
 pub mod refit;
 pub mod select;
+pub mod settings;
 pub mod table1;
 pub mod validate;
 

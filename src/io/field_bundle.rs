@@ -1,13 +1,14 @@
 //! Reading a report folder as field truth for a calibration: its manifest verified
 //! first, then its summary (site, model, date), its truth layer (each reference item's
-//! class, prediction, Hv and whether it was found) and its detections (score, and
-//! whether each matched a reference item).
+//! class, prediction, Hv and whether it was found), its detections (score, and
+//! whether each matched a reference item) and the settings its map was made with.
 
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
 use crate::error::{Error, Result};
+use crate::field::settings::MapSettings;
 use crate::io::manifest::verify;
 use crate::io::provenance::sha256_file;
 use crate::model::{ObjectClass, RecallCurve, RecallModel};
@@ -45,6 +46,9 @@ pub struct FieldBundle {
     pub without_prediction: usize,
     /// Every used detection: its score and whether it matched a reference item.
     pub detections: Vec<(Option<f64>, bool)>,
+    /// The settings of the report's map (summary.json's `raster` and `model`); `None`
+    /// for a report that does not record its cell side.
+    pub settings: Option<MapSettings>,
 }
 
 fn berr(path: &Path, message: impl Into<String>) -> Error {
@@ -171,8 +175,19 @@ pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
         .filter(|p| p["status"] == "used")
         .map(|p| (p["score"].as_f64(), !p["matched_truth"].is_null()))
         .collect();
+    let model = model_of(&summary, &summary_path)?;
+    let raster = &summary["raster"];
+    let settings = raster["cell_m"].as_f64().map(|cell| {
+        MapSettings::new(
+            cell,
+            raster["sigma_m"].as_f64(),
+            raster["min_valid_frac"].as_f64(),
+            &model,
+        )
+    });
     Ok(FieldBundle {
         detections,
+        settings,
         path: dir.to_path_buf(),
         site: summary["site"]
             .as_str()
@@ -180,7 +195,7 @@ pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
             .to_string(),
         generated: summary["generated"].as_str().unwrap_or("").to_string(),
         manifest_sha256: sha256_file(&dir.join("manifest.json"))?,
-        model: model_of(&summary, &summary_path)?,
+        model,
         items,
         without_prediction,
     })

@@ -278,6 +278,7 @@ mod tests {
             warnings: vec![],
             bundles: vec![],
             precision: None,
+            settings: None,
             posterior: TauPosterior {
                 step: 0.0,
                 points: vec![TauPoint {

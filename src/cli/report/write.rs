@@ -258,7 +258,7 @@ fn write_rest(
             "bundles": c.bundles, "warnings": c.warnings, "draws": a.draws,
         })),
         "reference_class": reference,
-        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size_m(), "ground_metres_per_unit": inp.grid.metres_per_unit, "geotransform": inp.grid.geotransform},
+        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size_m(), "sigma_m": inp.map_settings.sigma_m, "min_valid_frac": inp.map_settings.min_valid_frac, "ground_metres_per_unit": inp.grid.metres_per_unit, "geotransform": inp.grid.geotransform},
         "warnings": warnings,
         "counts": analysis.counts,
         "site_figures": analysis.site,
