@@ -127,6 +127,76 @@ pub fn cm_label(height_m: f64) -> String {
     format!("{cm}cm")
 }
 
+/// The unit a DSM's heights are stored in, as `--z-unit` gives it: it overrides the
+/// band's unit tag and the CRS's vertical unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZUnit {
+    /// Metres.
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres.
+    Mm,
+    /// International feet (0.3048 m).
+    Ft,
+    /// US survey feet (1200/3937 m).
+    UsFt,
+}
+
+impl ZUnit {
+    /// Metres per unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            ZUnit::M => 1.0,
+            ZUnit::Cm => 0.01,
+            ZUnit::Mm => 0.001,
+            ZUnit::Ft => 0.3048,
+            ZUnit::UsFt => 1200.0 / 3937.0,
+        }
+    }
+
+    /// The unit's name in words (`metre`, `centimetre`, …).
+    pub fn long_name(self) -> &'static str {
+        match self {
+            ZUnit::M => "metre",
+            ZUnit::Cm => "centimetre",
+            ZUnit::Mm => "millimetre",
+            ZUnit::Ft => "foot",
+            ZUnit::UsFt => "US survey foot",
+        }
+    }
+
+    /// The name as `--z-unit` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ZUnit::M => "m",
+            ZUnit::Cm => "cm",
+            ZUnit::Mm => "mm",
+            ZUnit::Ft => "ft",
+            ZUnit::UsFt => "us-ft",
+        }
+    }
+}
+
+impl std::str::FromStr for ZUnit {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "m" => Ok(ZUnit::M),
+            "cm" => Ok(ZUnit::Cm),
+            "mm" => Ok(ZUnit::Mm),
+            "ft" => Ok(ZUnit::Ft),
+            "us-ft" => Ok(ZUnit::UsFt),
+            _ => Err(format!(
+                "'{}': give the unit the DSM's heights are in: m, cm, mm, ft or us-ft",
+                crate::text::short(s, 20)
+            )),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,6 +235,20 @@ mod tests {
             parse_length_m("NaN cm"),
             Err(LengthError::NotFinite { .. })
         ));
+    }
+
+    #[test]
+    fn z_units_read_as_they_are_spelled() {
+        for (text, m) in [("m", 1.0), ("CM", 0.01), ("mm", 0.001), ("ft", 0.3048)] {
+            assert_eq!(text.parse::<ZUnit>().unwrap().metres(), m);
+        }
+        let us: ZUnit = "us-ft".parse().unwrap();
+        assert_eq!(us.name(), "us-ft");
+        assert!((us.metres() - 0.3048006096).abs() < 1e-9);
+        assert!("inch"
+            .parse::<ZUnit>()
+            .unwrap_err()
+            .contains("m, cm, mm, ft or us-ft"));
     }
 
     #[test]

@@ -11,8 +11,9 @@ use clearsight::io::raster::{
 };
 use clearsight::io::targets::check_targets;
 use clearsight::model::{RecallCurve, RecallModel};
+use clearsight::terrain::plausible;
 use clearsight::terrain::{self, DetectabilityParams, Plan};
-use clearsight::units::Length;
+use clearsight::units::{Length, ZUnit};
 use clearsight::Error;
 
 use super::bundle::{Bundle, How};
@@ -75,6 +76,10 @@ pub struct TerrainArgs {
     /// recursive one (constant cost; Hv within a fraction of a millimetre of it).
     #[arg(long = "exact-gaussian")]
     pub exact_gaussian: bool,
+    /// The unit the DSM's heights are in (m, cm, mm, ft, us-ft): overrides the band's
+    /// unit tag and the CRS's vertical unit, when they are missing or wrong.
+    #[arg(long = "z-unit", value_name = "UNIT")]
+    pub z_unit: Option<ZUnit>,
 }
 
 impl TerrainArgs {
@@ -108,6 +113,8 @@ pub struct Job {
     pub detector: String,
     /// Tile side in cells (None: [`Plan::default_tile_cells`]).
     pub tile_cells: Option<usize>,
+    /// The heights' unit, when `--z-unit` gives it.
+    pub z_unit: Option<ZUnit>,
 }
 
 /// Builds the object classes from `--model` and `--object-height`.
@@ -169,6 +176,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         params: a.terrain.params(model.classes),
         detector: model.detector,
         tile_cells: a.terrain.tile_cells,
+        z_unit: a.terrain.z_unit,
     };
     let mut manifest_name = job.output.clone().into_os_string();
     manifest_name.push(".manifest.json");
@@ -186,6 +194,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         serde_json::json!({
             "detectability": job.params, "band": job.band,
             "cell_px": plan.rule.block_px, "sigma_px": plan.kernel.sigma_px,
+            "z_unit": job.z_unit,
             "detector": job.detector,
         }),
     );
@@ -256,7 +265,7 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
                 .with_context(|| format!("cannot create folder {}", parent.display()))?;
         }
     }
-    let mut reader = DsmReader::open(&job.dsm, job.band)?;
+    let mut reader = DsmReader::open_as(&job.dsm, job.band, job.z_unit)?;
     let grid = reader.grid().clone();
     if !quiet && grid.metres_per_unit != 1.0 {
         eprintln!(
@@ -325,8 +334,43 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
         }
         .into());
     }
+    check_heights(&job.dsm, reader.vertical_unit(), job.z_unit, &stats, &grid)?;
     let files = writer.close()?;
     Ok((plan, files))
+}
+
+/// Refuses heights implausible for the unit they were read in ([`plausible::check`]),
+/// unless `--z-unit` gave the unit: a DSM in centimetres read as metres, named with the
+/// likely unit and the fix.
+///
+/// # Errors
+/// [`Error::VerticalUnit`] naming the DSM, its figures and the fix.
+pub fn check_heights(
+    dsm: &Path,
+    unit: &str,
+    z_unit: Option<ZUnit>,
+    stats: &terrain::RunStats,
+    grid: &Grid,
+) -> clearsight::Result<()> {
+    if z_unit.is_some() {
+        return Ok(());
+    }
+    let Some(f) = plausible::check(&stats.hv, grid.pixel_size_m()) else {
+        return Ok(());
+    };
+    Err(Error::VerticalUnit {
+        path: dsm.to_path_buf(),
+        problem: format!(
+            "its heights, read in {unit}, are implausible at its {} cm pixels: the median cell's vegetation height (Hv) is about {:.2} m and its 99th percentile {:.1} m, where the limits are {} m and {} m (vegetation on a minefield stands centimetres tall); the heights are most likely in {u}. Tag the band (`gdal_edit.py -units {u} {}`) or give `--z-unit {u}`; if they really are metres, give `--z-unit m`",
+            (grid.pixel_size_m() * 1e4).round() / 100.0,
+            f.median_m,
+            f.p99_m,
+            plausible::MEDIAN_LIMIT_M,
+            plausible::P99_LIMIT_M,
+            dsm.display(),
+            u = f.likely_unit,
+        ),
+    })
 }
 
 /// Refuses σ or a cell larger than the raster itself (also keeps the kernel's size bounded).
@@ -351,7 +395,7 @@ fn effective_cell_m(plan: &Plan, grid: &Grid) -> f64 {
 
 /// The DSM's vertical unit as its reader reports it (for the output's metadata).
 fn job_vertical_unit(job: &Job) -> String {
-    DsmReader::open(&job.dsm, job.band)
+    DsmReader::open_as(&job.dsm, job.band, job.z_unit)
         .map(|r| r.vertical_unit().to_string())
         .unwrap_or_default()
 }

@@ -249,7 +249,8 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
             a.model.as_deref().map_or("the model".into(), |m| m.display().to_string())
         ));
     }
-    let reader = DsmReader::open(&a.dsm, a.band)?;
+    let reader = DsmReader::open_as(&a.dsm, a.band, a.terrain.z_unit)?;
+    let unit = reader.vertical_unit().to_string();
     let grid = reader.grid().clone();
     let params = a.terrain.params(model.classes.clone());
     let tplan = params
@@ -281,6 +282,7 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
                     .unwrap_or(1.0),
                 vegetated_above_m: a.vegetated_above.metres(),
                 reference: &model.classes[reference],
+                z_unit: a.terrain.z_unit,
             },
             &parts,
             &zones,
@@ -337,6 +339,7 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
             a.terrain.min_valid * 100.0
         );
     }
+    super::detectability::check_heights(&a.dsm, &unit, a.terrain.z_unit, &stats, &grid)?;
     let (tif, sums, maps): (_, ZoneSums, _) = sink.finish()?;
     outputs::write(outputs::Forecast {
         args: a,

@@ -426,6 +426,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 params: a.terrain.params(model.classes.clone()),
                 detector: model.detector.clone(),
                 tile_cells: a.terrain.tile_cells,
+                z_unit: a.terrain.z_unit,
             };
             let (_, files) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;

@@ -15,6 +15,7 @@ use crate::io::atomic::PendingFile;
 use crate::io::block_reads::{f32_nodata, fits, mark_nodata, BlockReads};
 use crate::io::mosaic_reads::MosaicReads;
 use crate::terrain::{regular_starts, CellSink, RowSource};
+use crate::units::ZUnit;
 
 /// Nodata value written to clearsight's float rasters.
 pub const NODATA: f64 = -9999.0;
@@ -250,6 +251,15 @@ impl DsmReader {
     /// # Errors
     /// As [`open_raster`] and [`metric_grid`]; [`Error::Parameter`] for a band that does not exist.
     pub fn open(path: &Path, band: usize) -> Result<Self> {
+        Self::open_as(path, band, None)
+    }
+
+    /// As [`DsmReader::open`], with the heights' unit given (`--z-unit`): it overrides
+    /// the band's unit tag and the CRS's vertical unit, which are not read.
+    ///
+    /// # Errors
+    /// As [`DsmReader::open`].
+    pub fn open_as(path: &Path, band: usize, z_unit: Option<ZUnit>) -> Result<Self> {
         let ds = open_raster(path)?;
         if band == 0 || band > ds.raster_count() {
             return Err(Error::parameter(
@@ -265,7 +275,10 @@ impl DsmReader {
             what: path.display().to_string(),
             message: format!("unreadable CRS: {e}"),
         })?;
-        let (vertical, vertical_unit) = vertical_metres(path, &b.unit(), &srs)?;
+        let (vertical, vertical_unit) = match z_unit {
+            Some(z) => (z.metres(), format!("{} (--z-unit)", z.long_name())),
+            None => vertical_metres(path, &b.unit(), &srs)?,
+        };
         let scale = b.scale().unwrap_or(1.0) * vertical;
         let offset = b.offset().unwrap_or(0.0) * vertical;
         let masked = has_own_mask(&b);

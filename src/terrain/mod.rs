@@ -13,6 +13,7 @@ pub mod fast_gaussian;
 pub mod gaussian;
 pub mod pages;
 pub mod pipeline;
+pub mod plausible;
 pub mod prefetch;
 pub mod reference;
 pub mod strips;

@@ -32,6 +32,8 @@ pub struct RunStats {
     pub valid_cells: usize,
     /// All cells.
     pub cells: usize,
+    /// The valid cells' Hv, for [`super::plausible::check`].
+    pub hv: super::plausible::HvHistogram,
 }
 
 /// One tile's output block, raster pixel indices.
@@ -68,6 +70,7 @@ impl TileResult {
         }
         stats.cells += self.stats.cells;
         stats.valid_cells += self.stats.valid_cells;
+        stats.hv.merge(&self.stats.hv);
         Ok(())
     }
 }
@@ -241,6 +244,7 @@ pub(super) fn summarise_view(plan: &Plan, veg: ArrayView2<f32>, tile: Tile) -> T
     for (r, cr) in cell_rows.into_iter().enumerate() {
         stats.cells += n_cols;
         stats.valid_cells += cr.hv_m.iter().filter(|v| !v.is_nan()).count();
+        stats.hv.add_all(&cr.hv_m);
         bands[0].row_mut(r).assign(&ArrayView1::from(&cr.hv_m));
         for (k, class) in plan.classes.iter().enumerate() {
             let cover = &cr.fcover_pct[k];

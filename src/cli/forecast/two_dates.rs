@@ -89,6 +89,8 @@ pub struct Surveys<'a> {
     pub later: &'a Path,
     /// Band of both.
     pub band: usize,
+    /// The unit of both DSMs' heights, when `--z-unit` gives it.
+    pub z_unit: Option<clearsight::units::ZUnit>,
     /// The method's parameters.
     pub params: &'a DetectabilityParams,
     /// Days between the surveys (> 0).
@@ -111,12 +113,12 @@ struct Pass {
 
 fn count_pass(
     dsm: &Path,
-    band: usize,
+    (band, z_unit): (usize, Option<clearsight::units::ZUnit>),
     params: &DetectabilityParams,
     plan: &ForecastPlan,
     parts: &[Vec<Polygon>],
 ) -> anyhow::Result<Pass> {
-    let mut reader = DsmReader::open(dsm, band)?;
+    let mut reader = DsmReader::open_as(dsm, band, z_unit)?;
     let dsm_grid = reader.grid().clone();
     let tplan = params
         .plan(dsm_grid.pixel_size_m())
@@ -126,7 +128,9 @@ fn count_pass(
         ZoneWeights::new(&cells, parts).map_err(|(z, e)| anyhow::anyhow!("zone {}: {e}", z + 1))?;
     let mut sink = ForecastSink::counting(plan, &tplan.rule, &cells, &weights);
     let tile = tplan.default_tile_cells();
-    terrain::run(&mut reader, &mut sink, &tplan, tile, &mut |_, _| {})?;
+    let stats = terrain::run(&mut reader, &mut sink, &tplan, tile, &mut |_, _| {})?;
+    let unit = reader.vertical_unit().to_string();
+    crate::clearsight_cli::detectability::check_heights(dsm, &unit, z_unit, &stats, &dsm_grid)?;
     let (sums, hv) = sink.into_counts();
     Ok(Pass {
         hv: hv.context("Hv of a counting pass")?,
@@ -231,8 +235,8 @@ pub fn measure(
         v0,
         None,
     );
-    let earlier = count_pass(s.earlier, s.band, s.params, &stepped, parts)?;
-    let later = count_pass(s.later, s.band, s.params, &today, parts)?;
+    let earlier = count_pass(s.earlier, (s.band, s.z_unit), s.params, &stepped, parts)?;
+    let later = count_pass(s.later, (s.band, s.z_unit), s.params, &today, parts)?;
     let lg = &later.cells;
     let ehv = on_later_grid(
         s,
