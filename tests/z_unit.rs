@@ -44,11 +44,12 @@ fn centimetre_twin(dir: &Path) -> PathBuf {
         .unwrap();
     cm.set_geo_transform(&ds.geo_transform().unwrap()).unwrap();
     cm.set_projection(&ds.projection()).unwrap();
-    let mut b = cm.rasterband(1).unwrap();
-    b.set_no_data_value(nodata).unwrap();
-    b.write((0, 0), (w, h), &mut gdal::raster::Buffer::new((w, h), data))
-        .unwrap();
-    drop(b);
+    {
+        let mut b = cm.rasterband(1).unwrap();
+        b.set_no_data_value(nodata).unwrap();
+        b.write((0, 0), (w, h), &mut gdal::raster::Buffer::new((w, h), data))
+            .unwrap();
+    }
     drop(cm);
     assert_eq!(
         Dataset::open(&out).unwrap().rasterband(1).unwrap().unit(),

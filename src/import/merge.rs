@@ -243,7 +243,10 @@ mod tests {
 
     /// The rule without the R-tree: every box not yet taken is tried against the
     /// cluster until none joins.
-    fn brute_force(boxes: &[GeoBox], min_ios: f64) -> Vec<(Vec<usize>, (f64, f64, f64, f64))> {
+    /// A cluster: its boxes' indices, sorted, and their union.
+    type Cluster = (Vec<usize>, (f64, f64, f64, f64));
+
+    fn brute_force(boxes: &[GeoBox], min_ios: f64) -> Vec<Cluster> {
         // The scores are all different: best first is the whole order.
         let mut order: Vec<usize> = (0..boxes.len()).collect();
         order.sort_by(|&i, &j| {

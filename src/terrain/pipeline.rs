@@ -26,7 +26,7 @@ use super::{CellSink, Plan, RowSource};
 use crate::error::Result;
 
 /// What a run saw.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RunStats {
     /// Cells with a value.
     pub valid_cells: usize,

@@ -30,15 +30,10 @@ const BINS: usize = 9 * PER_DECADE as usize;
 
 /// Counts of cells' Hv on log-spaced bins (40 a decade, 6 % wide) from 0.1 mm to
 /// 100 km; smaller values count in the first bin, larger in the last.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct HvHistogram {
-    counts: [u64; BINS],
-}
-
-impl Default for HvHistogram {
-    fn default() -> Self {
-        HvHistogram { counts: [0; BINS] }
-    }
+    /// [`BINS`] counts (allocated at the first count: tiles carry one each).
+    counts: Vec<u64>,
 }
 
 fn bin(v: f64) -> usize {
@@ -57,12 +52,19 @@ impl HvHistogram {
     /// Counts the finite values among `hv` (metres).
     pub fn add_all(&mut self, hv: &[f32]) {
         for &v in hv.iter().filter(|v| v.is_finite()) {
+            if self.counts.is_empty() {
+                self.counts = vec![0; BINS];
+            }
             self.counts[bin(v as f64)] += 1;
         }
     }
 
     /// Adds another histogram's counts.
     pub fn merge(&mut self, other: &HvHistogram) {
+        if self.counts.is_empty() {
+            self.counts.clone_from(&other.counts);
+            return;
+        }
         for (a, b) in self.counts.iter_mut().zip(other.counts.iter()) {
             *a += b;
         }
@@ -138,7 +140,7 @@ mod tests {
             let got = h.quantile(q).unwrap();
             assert!(got >= want && got <= want * 1.06, "q {q}: {got} for {want}");
         }
-        let mut twice = h;
+        let mut twice = h.clone();
         twice.merge(&h);
         assert_eq!(twice.total(), 2000);
         assert_eq!(twice.quantile(0.5), h.quantile(0.5));
