@@ -161,9 +161,16 @@ mod tests {
         let found = check(&c, 0.0125).expect("refused");
         assert_eq!(found.likely_unit, "cm");
         assert!(found.p99_m > 2.0 && found.median_m > 0.25, "{found:?}");
-        // Millimetres read as metres: 1000 ×.
+        // Grass ten times as tall (median 4.8 cm, p99 30 cm, as Table 1's flower field)
+        // passes; in millimetres read as metres, centimetres would still leave its
+        // median over the limit, so millimetres are named. (Dirt in millimetres reads
+        // as grass in centimetres would: there the commoner unit, cm, is named.)
+        let grass: Vec<f32> = metres.iter().map(|v| v * 10.0).collect();
+        let mut g = HvHistogram::default();
+        g.add_all(&grass);
+        assert_eq!(check(&g, 0.0125), None);
         let mut mm = HvHistogram::default();
-        mm.add_all(&metres.iter().map(|v| v * 1000.0).collect::<Vec<_>>());
+        mm.add_all(&grass.iter().map(|v| v * 1000.0).collect::<Vec<_>>());
         assert_eq!(check(&mm, 0.0125).unwrap().likely_unit, "mm");
         // At 0.25 m pixels heights say nothing of their unit.
         assert_eq!(check(&c, 0.25), None);
