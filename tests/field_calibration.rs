@@ -481,3 +481,217 @@ fn calibrated_intervals_hold_the_true_counts_on_new_sites() {
         "calibrated total {total:.1} for {truth} present"
     );
 }
+
+/// Issue 30: a field table's rows are items of the model's default class, not of its
+/// first class; a `class` column gives each row its own; a class the model does not
+/// have is refused, naming the file, line and column.
+#[test]
+fn a_field_table_belongs_to_the_default_class_or_its_class_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let model = d.join("two.toml");
+    // Two classes; the default is the second.
+    std::fs::write(
+        &model,
+        "detector = \"test\"\ndefault_class = \"PMN-2\"\n\n[[class]]\nname = \"PFM-1\"\nheight = \"2cm\"\nk = -0.132379\nx0 = 35.80863\n\n[[class]]\nname = \"PMN-2\"\nheight = \"5.4cm\"\nk = -0.132379\nx0 = 35.80863\n",
+    )
+    .unwrap();
+    let table1 = std::fs::read_to_string(root().join("samples/paper-table1.csv")).unwrap();
+    let calibrated = |name: &str, text: &str| {
+        let t = d.join(format!("{name}.csv"));
+        std::fs::write(&t, text).unwrap();
+        let out = d.join(format!("{name}.toml"));
+        ok(&[
+            "calibrate",
+            "-q",
+            "--field-table",
+            s(&t),
+            "--model",
+            s(&model),
+            "-o",
+            s(&out),
+        ]);
+        clearsight::model::RecallModel::from_file(&out)
+            .unwrap()
+            .field_calibration
+            .unwrap()
+    };
+    // No class column: every item is PMN-2's (the mix a report's counts assume).
+    let c = calibrated("default", &table1);
+    assert!(c.settings.is_none(), "a table records no map settings");
+    assert_eq!(c.classes, vec!["PFM-1", "PMN-2"]);
+    assert_eq!(c.class_mix, vec![0.0, 1.0]);
+    assert!(
+        c.warnings
+            .iter()
+            .any(|w| w.contains("class PFM-1 has no field truth")),
+        "{:?}",
+        c.warnings
+    );
+    // A class column: rows of each class; the mix is their share of items present,
+    // counted here from the table: Tarp, Dirt, Gravel are PFM-1 (75 + 100 + 75 of 751).
+    let mut with_class = String::new();
+    for (i, line) in table1.lines().enumerate() {
+        let class = match i {
+            0 => "class",
+            1..=3 => "PFM-1",
+            _ => "PMN-2",
+        };
+        with_class.push_str(&format!("{line},{class}\n"));
+    }
+    let c = calibrated("column", &with_class);
+    let pfm: f64 = 250.0 / 751.0;
+    assert!((c.class_mix[0] - pfm).abs() < 1e-12, "{:?}", c.class_mix);
+    assert!(
+        (c.class_mix[1] - (1.0 - pfm)).abs() < 1e-12,
+        "{:?}",
+        c.class_mix
+    );
+    // A class the model does not have, or an empty one: refused, nothing written.
+    let out = d.join("bad.toml");
+    for (body, want) in [
+        (
+            "Tarp,0.99,0.01,70,75,PMA-9\n",
+            "'PMA-9' is not a class of the model (PFM-1, PMN-2)",
+        ),
+        ("Tarp,0.99,0.01,70,75,\n", "column 'class': '' is empty"),
+    ] {
+        let t = d.join("bad.csv");
+        std::fs::write(
+            &t,
+            format!("name,predicted,hv_m,found,present,class\n{body}"),
+        )
+        .unwrap();
+        let e = fails(&[
+            "calibrate",
+            "--field-table",
+            s(&t),
+            "--model",
+            s(&model),
+            "-o",
+            s(&out),
+        ]);
+        assert!(e.contains(want) && e.contains("bad.csv line 2"), "{e}");
+        assert!(!out.exists());
+    }
+}
+
+/// Issue 30: a calibration records the map settings of its QA reports, and a report
+/// made with other settings is refused naming each, or with
+/// --allow-calibration-mismatch runs with a warning naming each.
+#[test]
+fn a_report_on_other_cells_than_its_calibration_is_refused_or_warned_of() {
+    let t = trained();
+    let m = clearsight::model::RecallModel::from_file(&t.model).unwrap();
+    let set = m
+        .field_calibration
+        .unwrap()
+        .settings
+        .expect("settings recorded");
+    // The QA reports were made with the defaults, on the shipped model's classes.
+    assert_eq!(
+        (set.cell_m, set.sigma_m, set.min_valid_frac),
+        (0.5, Some(0.125), Some(0.5))
+    );
+    let base = clearsight::model::RecallModel::from_file(&model()).unwrap();
+    assert_eq!(set.classes.len(), base.classes.len());
+    for (a, b) in set.classes.iter().zip(&base.classes) {
+        assert_eq!(
+            (&a.name, a.height_m, a.k, a.x0),
+            (&b.name, b.height_m, b.curve.k, b.curve.x0)
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = d.join("sim");
+    ok(&[
+        "simulate",
+        "-q",
+        "--seed",
+        "31",
+        "--size-m",
+        "16",
+        "--gsd",
+        "0.02",
+        "-o",
+        s(&sim),
+    ]);
+    let report = |out: &Path, extra: &[&str]| {
+        let mut a: Vec<String> = vec!["report".into()];
+        for (flag, p) in [
+            ("--dsm", sim.join("dsm.tif")),
+            ("--detections", sim.join("detections.geojson")),
+            ("--zones", sim.join("zones.geojson")),
+            ("--model", t.model.clone()),
+            ("-o", out.to_path_buf()),
+        ] {
+            a.push(flag.into());
+            a.push(s(&p).into());
+        }
+        a.extend(extra.iter().map(|e| e.to_string()));
+        a
+    };
+    let shift = "cell side (--cell): 0.5 m in the calibration, 1 m here";
+    // 1 m cells: refused, naming the setting and the fix; nothing written.
+    let out = d.join("rep1");
+    let a = report(&out, &["-q", "--cell", "1m"]);
+    let e = fails(&refs(&a));
+    assert!(
+        e.contains(shift)
+            && e.contains("--cell 0.5 m")
+            && e.contains("--allow-calibration-mismatch"),
+        "{e}"
+    );
+    assert!(!e.contains("σ (--sigma)"), "σ did not change: {e}");
+    assert!(!out.join("summary.json").exists() && !out.join("detectability.tif").exists());
+    // With the flag: it runs, and says so in summary.json and on the terminal.
+    let a = report(&out, &["--cell", "1m", "--allow-calibration-mismatch"]);
+    let o = ok(&refs(&a));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(shift), "{stderr}");
+    let sum = json(&out.join("summary.json"));
+    let warned: Vec<&str> = sum["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|w| w.contains("other map settings"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{warned:?}");
+    assert!(warned[0].contains(shift));
+    assert_eq!(sum["raster"]["cell_m"], 1.0);
+    // σ too: each shift is its own warning.
+    let out2 = d.join("rep2");
+    let a = report(
+        &out2,
+        &[
+            "-q",
+            "--cell",
+            "1m",
+            "--sigma",
+            "0.25",
+            "--allow-calibration-mismatch",
+        ],
+    );
+    ok(&refs(&a));
+    let sum = json(&out2.join("summary.json"));
+    let n = sum["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|w| w.contains("other map settings"))
+        .count();
+    assert_eq!(n, 2);
+    // The calibration's own settings: no word of it.
+    let out3 = d.join("rep3");
+    ok(&refs(&report(&out3, &["-q"])));
+    let sum = json(&out3.join("summary.json"));
+    assert_eq!(sum["raster"]["sigma_m"], 0.125);
+    assert_eq!(sum["raster"]["min_valid_frac"], 0.5);
+    assert!(!sum["warnings"].to_string().contains("other map settings"));
+}
+
+fn refs(a: &[String]) -> Vec<&str> {
+    a.iter().map(String::as_str).collect()
+}

@@ -12,7 +12,7 @@ use clearsight::field::select::Refits;
 use clearsight::field::validate::HeldOut;
 use clearsight::field::{Data, FieldCalibration, Unit};
 use clearsight::io::field_bundle::{read_bundle, FieldBundle};
-use clearsight::io::field_table::read_field_table;
+use clearsight::io::field_table::{read_field_table, row_classes};
 use clearsight::io::targets::check_targets;
 use clearsight::model::RecallModel;
 use clearsight::report::field_page::{field_page, FieldPageInput, PageItem};
@@ -33,6 +33,8 @@ struct Pooled {
     bundles: Vec<clearsight::field::calibration::BundleRef>,
     notes: Vec<String>,
     title: String,
+    /// The QA reports' map settings, when they record them and agree.
+    settings: Option<clearsight::field::settings::MapSettings>,
 }
 
 /// Runs a field calibration.
@@ -86,6 +88,7 @@ pub fn run(a: &Args, how: How) -> anyhow::Result<()> {
     let (mut cal, held_out) = (fitted.calibration, fitted.held_out);
     cal.warnings.extend(pooled.notes.iter().cloned());
     cal.bundles = pooled.bundles.clone();
+    cal.settings = pooled.settings.clone();
     if !pooled.detections.is_empty() {
         cal.precision =
             fit_precision(&pooled.detections).context("fitting the detections' precision")?;
@@ -162,6 +165,7 @@ fn from_bundles(
             );
         }
     }
+    let settings = pooled_settings(&bundles)?;
     let mut notes = Vec::new();
     let mut units = Vec::new();
     for (s, b) in bundles.iter().enumerate() {
@@ -210,14 +214,41 @@ fn from_bundles(
         base,
         units,
         notes,
+        settings,
     })
+}
+
+/// The map settings the QA reports share; refused when they differ (the calibration
+/// would correct no one map), none when one does not record them.
+fn pooled_settings(
+    bundles: &[FieldBundle],
+) -> anyhow::Result<Option<clearsight::field::settings::MapSettings>> {
+    let Some(first) = bundles
+        .iter()
+        .map(|b| b.settings.clone())
+        .collect::<Option<Vec<_>>>()
+    else {
+        return Ok(None);
+    };
+    for (b, s) in bundles.iter().zip(&first).skip(1) {
+        let shifts = first[0].shifts(s);
+        if !shifts.is_empty() {
+            bail!(
+                "--field {}: its map was made with other settings than that of --field {} ({}); pool only reports made with the same settings",
+                b.path.display(),
+                bundles[0].path.display(),
+                shifts.join("; ").replace("in the calibration", "there")
+            );
+        }
+    }
+    Ok(first.into_iter().next())
 }
 
 /// The units of an aggregated field table: one site per row.
 fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> {
     let rows = read_field_table(path)?;
     let base = base.map_or_else(RecallModel::default, |m| m.base());
-    let height = base.class(&base.default_class).map_or(0.02, |c| c.height_m);
+    let classes = row_classes(path, &rows, &base)?;
     let sha = clearsight::io::provenance::sha256_file(path)?;
     Ok(Pooled {
         title: path
@@ -227,7 +258,11 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
         units: rows
             .iter()
             .enumerate()
-            .map(|(i, r)| Unit::aggregated(i, r.predicted, r.hv_m, height, r.found, r.present))
+            .map(|(i, r)| {
+                let c = classes[i];
+                let height = base.classes[c].height_m;
+                Unit::aggregated(i, c, r.predicted, r.hv_m, height, r.found, r.present)
+            })
             .collect(),
         bundles: rows
             .iter()
@@ -246,6 +281,7 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
         )],
         detections: vec![],
         base,
+        settings: None,
     })
 }
 
