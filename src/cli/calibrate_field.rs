@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clearsight::field::calibration::{fit_calibration_with, FitOptions};
 use clearsight::field::precision::fit_precision;
-use clearsight::field::select::Refits;
+use clearsight::field::refit::Refits;
 use clearsight::field::validate::HeldOut;
 use clearsight::field::{Data, FieldCalibration, Unit};
 use clearsight::io::field_bundle::{read_bundle, FieldBundle};

@@ -9,7 +9,8 @@ use super::fit::fit_ml;
 use super::form::{expit, Form};
 use super::likelihood::Data;
 use super::posterior::{Draw, TauPosterior, TAU_PRIOR_SCALE};
-use super::select::{choose, cross_validate, Refits, TAU_SEARCH_MAX};
+use super::refit::Refits;
+use super::select::{choose, cross_validate, TAU_SEARCH_MAX};
 use super::validate::{leave_one_out, HeldOut};
 use super::FieldError;
 
@@ -118,8 +119,8 @@ impl Default for FitOptions<'_> {
     fn default() -> Self {
         FitOptions {
             refits: Refits::OneStep,
-            draws: 4000,
-            seed: 1,
+            draws: crate::survey::calibrated::DEFAULT_DRAWS,
+            seed: crate::survey::calibrated::DRAW_SEED,
             fold_done: &|| {},
         }
     }
@@ -255,8 +256,14 @@ pub fn fit_calibration_with(
             }
         }
         // The best form that can also be fitted on all the data and without each site.
+        let mut dropped: Option<FieldError> = None;
         let (form, why, post, held_out) = loop {
-            let (form, why) = choose(&scores)?;
+            // When every form was dropped, the reason the last one failed says more than
+            // "nothing fits".
+            let (form, why) = match choose(&scores) {
+                Ok(c) => c,
+                Err(e) => return Err(dropped.unwrap_or(e)),
+            };
             let checked = posterior(form, data).and_then(|post| {
                 let rows = leave_one_out(
                     data,
@@ -273,6 +280,7 @@ pub fn fit_calibration_with(
                 Ok((post, rows)) => break (form, why, post, rows),
                 Err(e) => {
                     warnings.push(format!("{} scored best but cannot be fitted on all the data and without each site in turn ({e}); the next best form is used", form.name()));
+                    dropped = Some(e);
                     for s in scores.iter_mut().filter(|s| s.form == form) {
                         s.held_out_log_likelihood = None;
                     }

@@ -25,6 +25,9 @@ pub const TAU_PRIOR_SCALE: f64 = 1.0;
 /// Grid points over τ.
 const GRID: usize = 41;
 
+/// Grid points fitted one after another, each started from the one before.
+const WARM_RUN: usize = 7;
+
 /// The τ of the grid over `[0, tau_max]`.
 pub fn grid(tau_max: f64) -> impl Iterator<Item = f64> {
     let step = tau_max / (GRID - 1) as f64;
@@ -90,10 +93,11 @@ impl TauPosterior {
     ) -> Result<TauPosterior, FieldError> {
         let step = tau_max / (GRID - 1) as f64;
         let taus: Vec<f64> = grid(tau_max).collect();
-        // One run of neighbouring τ per thread, each fit started from its neighbour's.
-        let run = taus.len().div_ceil(rayon::current_num_threads().max(1));
+        // Runs of neighbouring τ, each fit started from its neighbour's; the runs in
+        // parallel. Their length is fixed, so that the fits do not depend on how many
+        // cores there are.
         let runs = taus
-            .par_chunks(run)
+            .par_chunks(WARM_RUN)
             .map(|chunk| {
                 let mut warm = start.to_vec();
                 chunk
@@ -117,12 +121,16 @@ impl TauPosterior {
     /// The posterior from the fits of θ at each grid τ (ascending, `step` apart).
     ///
     /// # Errors
-    /// [`FieldError::Singular`] when θ's information is not invertible at some τ.
+    /// [`FieldError::Singular`] when θ's information is not invertible at some τ;
+    /// [`FieldError::NothingFits`] when there are no fits.
     pub fn from_fits(
         form: Form,
         step: f64,
         fits: Vec<GridFit>,
     ) -> Result<TauPosterior, FieldError> {
+        if fits.is_empty() {
+            return Err(FieldError::NothingFits);
+        }
         let mut log_posts = Vec::with_capacity(fits.len());
         for f in &fits {
             let logdet = match f.information.clone().cholesky() {

@@ -70,6 +70,14 @@ impl Precision {
     }
 }
 
+/// Whether a step from `current` to `next` fails to raise the objective (NaN fails).
+fn falls(next: f64, current: f64) -> bool {
+    !matches!(
+        next.partial_cmp(&current),
+        Some(std::cmp::Ordering::Greater | std::cmp::Ordering::Equal)
+    )
+}
+
 /// Fits the precision model to `(score, real)` of every used detection of the QA sites.
 /// `None` when every detection was real (no false positive to model).
 ///
@@ -129,11 +137,11 @@ pub fn fit_precision(obs: &[(Option<f64>, bool)]) -> Result<Option<Precision>, F
             .map(|ch| ch.solve(&g))
             .unwrap_or(g * 0.1);
         let mut next = objective(&(c + step));
-        while !(next >= current) && step.norm() > 1e-12 {
+        while falls(next, current) && step.norm() > 1e-12 {
             step *= 0.5;
             next = objective(&(c + step));
         }
-        if !(next >= current) {
+        if falls(next, current) {
             break;
         }
         c += step;

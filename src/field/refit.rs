@@ -19,13 +19,28 @@
 //!    exactly.
 //!
 //! This is the one-step (influence-function) approximation of leave-one-out familiar from
-//! generalized linear models, made exact to a stated tolerance by step 3.
+//! generalized linear models; step 3 makes θ exact to a stated tolerance at the τ where
+//! it is applied. Where τ varies too ([`super::select`], [`super::validate`]), the
+//! callers say which τ are polished.
 
 use nalgebra::{DMatrix, DVector};
 
 use super::fit::{log_prior, prior_precision};
 use super::likelihood::{Data, Likelihood};
+use super::posterior::GridFit;
 use super::Form;
+
+/// How the fits without one site are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Refits {
+    /// From the fit of all the data by one Newton step per site, checked against the
+    /// exact objective and refitted from scratch where the check fails: the work grows
+    /// with the number of sites, not its square.
+    #[default]
+    OneStep,
+    /// Every fold fitted from scratch.
+    Exact,
+}
 
 /// A refit is accepted when the Newton decrement `gᵀ I⁻¹ g` of the left-out objective
 /// is below this: the objective is within half of it of its maximum at that τ, and θ
@@ -74,7 +89,7 @@ impl SiteTerms {
                 }
             }
         }
-        for h in hessians.chunks_mut(k * k.max(1)) {
+        for h in hessians.chunks_mut((k * k).max(1)) {
             for i in 0..k {
                 for j in 0..i {
                     let m = 0.5 * (h[i * k + j] + h[j * k + i]);
@@ -123,20 +138,6 @@ pub struct Anchor {
     pub terms: SiteTerms,
 }
 
-/// The fit of all the data but one site's, at one τ.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Refit {
-    /// θ.
-    pub theta: Vec<f64>,
-    /// The τ it was fitted at.
-    pub tau: f64,
-    /// The left-out objective there (marginal log-likelihood of the other sites plus
-    /// the log prior).
-    pub objective: f64,
-    /// The left-out information `−∇²(F − ℓ_s)` (at the anchor).
-    pub information: DMatrix<f64>,
-}
-
 impl Anchor {
     /// The anchor at θ̂, the fit of all the data at `tau`.
     pub fn new(form: Form, data: &Data, theta: &[f64], tau: f64) -> Anchor {
@@ -165,9 +166,10 @@ impl Anchor {
         }
     }
 
-    /// The fit without site `s` by one Newton step from θ̂; `None` when the left-out
+    /// The fit without site `s` by one Newton step from θ̂, its objective the step's
+    /// quadratic prediction and its information the left-out one at θ̂; `None` when that
     /// information is not positive definite (a parameter only site s determines).
-    pub fn without(&self, s: usize) -> Option<Refit> {
+    pub fn without(&self, s: usize) -> Option<GridFit> {
         let info = &self.information + self.terms.hessian(s);
         let g = &self.gradient - self.terms.grad(s);
         let chol = info.clone().cholesky()?;
@@ -178,7 +180,7 @@ impl Anchor {
             .zip(d.iter())
             .map(|(t, x)| t + x)
             .collect();
-        Some(Refit {
+        Some(GridFit {
             theta,
             tau: self.tau,
             objective: self.objective - self.terms.values[s] + 0.5 * g.dot(&d),
@@ -187,12 +189,13 @@ impl Anchor {
     }
 }
 
-/// Checks a refit without site `s` against the exact left-out objective at its τ, and
-/// improves it by Newton steps with its curvature until the exact Newton decrement is
-/// below [`TOLERANCE`]. The returned refit carries the exact objective at its θ.
-/// `None` when it does not settle in a few steps or the objective falls: the caller
-/// then fits without the site from scratch.
-pub fn polish(form: Form, data: &Data, s: usize, start: Refit) -> Option<Refit> {
+/// Checks a fit without site `s` against the exact left-out objective at its τ, and
+/// improves it by Newton steps with its curvature (`start.information`) until the exact
+/// Newton decrement is below [`TOLERANCE`]; `start.objective` is not read. Returns the
+/// settled fit, carrying the exact left-out objective at its θ, and site s's own log
+/// marginal likelihood there (its held-out score). `None` when it does not settle in a
+/// few steps or the objective falls: the caller then fits without the site from scratch.
+pub fn polish(form: Form, data: &Data, s: usize, start: GridFit) -> Option<(GridFit, f64)> {
     let lik = Likelihood::new(form, data);
     let k = start.theta.len();
     let chol = start.information.clone().cholesky()?;
@@ -216,12 +219,14 @@ pub fn polish(form: Form, data: &Data, s: usize, start: Refit) -> Option<Refit> 
         let g = DVector::from_vec(g);
         let step = chol.solve(&g);
         if g.dot(&step) < TOLERANCE {
-            return Some(Refit {
+            let held_out = values[s];
+            let fit = GridFit {
                 theta,
                 tau: start.tau,
                 objective,
                 information: start.information,
-            });
+            };
+            return Some((fit, held_out));
         }
         for (t, x) in theta.iter_mut().zip(step.iter()) {
             *t += x;
@@ -310,7 +315,7 @@ mod tests {
         assert!(anchor.gradient.norm() < 1e-3, "{}", anchor.gradient);
         for s in [0, 5, 11] {
             let one = anchor.without(s).unwrap();
-            let polished = polish(form, &d, s, one.clone()).unwrap();
+            let (polished, held_out) = polish(form, &d, s, one.clone()).unwrap();
             let (train, _) = d.split(s);
             let exact = fit_theta(form, &train, tau, &form.start(2)).unwrap();
             let cov = exact.information_matrix().try_inverse().unwrap();
@@ -332,6 +337,8 @@ mod tests {
                 exact.log_likelihood
             );
             assert!((one.objective - exact.log_likelihood).abs() < 0.05);
+            let alone = Likelihood::new(form, &d.split(s).1).value(&polished.theta, tau, None);
+            assert!((held_out - alone).abs() < 1e-9, "{held_out} vs {alone}");
         }
     }
 }

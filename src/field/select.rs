@@ -11,7 +11,8 @@ use rayon::prelude::*;
 
 use super::fit::{fit_ml, fit_theta};
 use super::likelihood::{Data, Likelihood};
-use super::refit::{polish, Anchor, Refit};
+use super::posterior::GridFit;
+use super::refit::{polish, Anchor, Refits};
 use super::{FieldError, Form};
 
 /// Upper end of the τ search in the cross-validation fits.
@@ -31,20 +32,8 @@ pub struct Score {
     pub note: Option<String>,
 }
 
-/// How the fits without one site are made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Refits {
-    /// From the fit of all the data by one Newton step per site, checked against the
-    /// exact objective and refitted from scratch where the check fails
-    /// ([`super::refit`]): the work grows with the number of sites, not its square.
-    #[default]
-    OneStep,
-    /// Every fold fitted from scratch.
-    Exact,
-}
-
-/// Half the width of the τ grid around the full fit's τ on which the folds' profile
-/// likelihoods are read ([`Refits::OneStep`]), and its step.
+/// The step of the τ grid around the full fit's τ on which the folds' profile
+/// likelihoods are read ([`Refits::OneStep`]).
 const TAU_GRID_STEP: f64 = 0.05;
 /// Grid points on each side of the full fit's τ.
 const TAU_GRID_HALF: usize = 3;
@@ -73,9 +62,11 @@ fn score_form(data: &Data, form: Form, refits: Refits, fold_done: &(dyn Fn() + S
         (0..sites).for_each(|_| fold_done());
         values.into_iter().map(Ok).collect()
     } else {
+        // With two sites a fold is one site, whose τ is not identified (fit_ml fixes it
+        // at 0): nothing to gain.
         let grid = match refits {
-            Refits::OneStep => TauGrid::new(form, data),
-            Refits::Exact => None,
+            Refits::OneStep if sites > 2 => TauGrid::new(form, data),
+            _ => None,
         };
         (0..sites)
             .into_par_iter()
@@ -116,10 +107,12 @@ fn exact_fold(form: Form, data: &Data, s: usize) -> Result<f64, String> {
 }
 
 /// Fits of all the data on a few τ around its maximum-likelihood τ, from which each
-/// fold's profile likelihood is read by one-step refits.
+/// fold's profile likelihood is read by one-step refits; and at τ = 0 when the grid does
+/// not reach it, since the exact fit compares its peak with τ = 0 too.
 struct TauGrid {
     form: Form,
     anchors: Vec<Anchor>,
+    zero: Option<Anchor>,
 }
 
 impl TauGrid {
@@ -127,31 +120,39 @@ impl TauGrid {
     /// fitted from scratch, and says why it fails).
     fn new(form: Form, data: &Data) -> Option<TauGrid> {
         let full = fit_ml(form, data, TAU_SEARCH_MAX).ok()?;
-        let low = (full.tau - TAU_GRID_HALF as f64 * TAU_GRID_STEP).max(0.0);
-        let taus: Vec<f64> = (0..=2 * TAU_GRID_HALF)
+        let span = 2.0 * TAU_GRID_HALF as f64 * TAU_GRID_STEP;
+        let low = (full.tau - 0.5 * span).clamp(0.0, TAU_SEARCH_MAX - span);
+        let mut taus: Vec<f64> = (0..=2 * TAU_GRID_HALF)
             .map(|j| low + j as f64 * TAU_GRID_STEP)
             .collect();
-        let anchors: Option<Vec<Anchor>> = taus
+        if low > 0.0 {
+            taus.push(0.0);
+        }
+        let mut anchors: Vec<Anchor> = taus
             .par_iter()
             .map(|&tau| {
                 fit_theta(form, data, tau, &full.theta)
                     .ok()
                     .map(|f| Anchor::new(form, data, &f.theta, tau))
             })
-            .collect();
+            .collect::<Option<_>>()?;
+        let zero = (low > 0.0).then(|| anchors.pop()).flatten();
         Some(TauGrid {
             form,
-            anchors: anchors?,
+            anchors,
+            zero,
         })
     }
 
-    /// Site `s`'s held-out score at the other sites' maximum over (θ, τ): the profile
-    /// read off the grid by one-step refits, its peak found by a parabola through the
-    /// best grid point and its neighbours, θ there checked and settled against the
-    /// exact objective. `None` where that cannot be trusted (the peak at the grid's
-    /// edge, a refit that does not settle): the fold is then fitted from scratch.
+    /// Site `s`'s held-out score at the other sites' maximum over (θ, τ). The profile is
+    /// read off the grid by one-step refits; the best grid point and its neighbours are
+    /// polished against the exact objective, a parabola through their exact values
+    /// gives the peak in τ, and θ there, interpolated and polished, is kept if its exact
+    /// objective is the highest of the four. `None` where that cannot be trusted (the
+    /// peak at the grid's edge, τ = 0 higher than the peak, a refit that does not
+    /// settle): the fold is then fitted from scratch.
     fn held_out(&self, data: &Data, s: usize) -> Option<f64> {
-        let refits: Vec<Refit> = self
+        let refits: Vec<GridFit> = self
             .anchors
             .iter()
             .map(|a| a.without(s))
@@ -163,41 +164,60 @@ impl TauGrid {
             return None;
         }
         let mid = best.clamp(1, last - 1);
-        let (a, b, c) = (&refits[mid - 1], &refits[mid], &refits[mid + 1]);
-        let tau = parabola_peak(
-            [a.tau, b.tau, c.tau],
-            [a.objective, b.objective, c.objective],
-        )
-        .clamp(a.tau, c.tau);
-        let theta: Vec<f64> = (0..b.theta.len())
+        let mut settled = Vec::with_capacity(4);
+        for r in &refits[mid - 1..=mid + 1] {
+            settled.push(polish(self.form, data, s, r.clone())?);
+        }
+        let x = [settled[0].0.tau, settled[1].0.tau, settled[2].0.tau];
+        let y = [
+            settled[0].0.objective,
+            settled[1].0.objective,
+            settled[2].0.objective,
+        ];
+        let tau = parabola_peak(x, y).clamp(x[0], x[2]);
+        let theta: Vec<f64> = (0..settled[1].0.theta.len())
             .map(|j| {
                 lagrange(
-                    [a.tau, b.tau, c.tau],
-                    [a.theta[j], b.theta[j], c.theta[j]],
+                    x,
+                    [
+                        settled[0].0.theta[j],
+                        settled[1].0.theta[j],
+                        settled[2].0.theta[j],
+                    ],
                     tau,
                 )
             })
             .collect();
-        let start = Refit {
+        let at_peak = GridFit {
             theta,
             tau,
             objective: f64::NAN,
-            information: refits[best].information.clone(),
+            information: settled[1].0.information.clone(),
         };
-        let fit = polish(self.form, data, s, start)?;
-        let (_, test) = data.split(s);
-        Some(Likelihood::new(self.form, &test).value(&fit.theta, fit.tau, None))
+        if let Some(p) = polish(self.form, data, s, at_peak) {
+            settled.push(p);
+        }
+        let (fit, score) = settled
+            .into_iter()
+            .max_by(|a, b| a.0.objective.total_cmp(&b.0.objective))?;
+        if let Some(zero) = &self.zero {
+            if zero.without(s)?.objective > fit.objective {
+                return None;
+            }
+        }
+        Some(score)
     }
 }
 
-/// Where the parabola through three points peaks (the middle point's x when it does not
-/// open downwards).
+/// Where the parabola through three points peaks: where its derivative is zero when it
+/// opens downwards, else the x of the highest point.
 fn parabola_peak(x: [f64; 3], y: [f64; 3]) -> f64 {
     let d1 = (y[1] - y[0]) / (x[1] - x[0]);
     let d2 = (y[2] - y[1]) / (x[2] - x[1]);
     let curvature = (d2 - d1) / (x[2] - x[0]);
     if curvature >= 0.0 || !curvature.is_finite() {
-        return x[1];
+        let top = (0..3).max_by(|&a, &b| y[a].total_cmp(&y[b])).unwrap_or(1);
+        return x[top];
     }
     // y' = d1 + curvature·(2t − x0 − x1) = 0.
     0.5 * (x[0] + x[1]) - d1 / (2.0 * curvature)

@@ -9,8 +9,7 @@ use rayon::prelude::*;
 
 use super::likelihood::Data;
 use super::posterior::{GridFit, TauPosterior};
-use super::refit::{polish, Anchor, Refit};
-use super::select::Refits;
+use super::refit::{polish, Anchor, Refits};
 use super::{FieldError, Form};
 use crate::survey::calibrated::count_estimate;
 
@@ -76,9 +75,11 @@ pub fn leave_one_out(
         .collect()
 }
 
-/// The posterior without site `s` from one-step refits at every grid point, the point
-/// of highest weight checked and settled against the exact objective; `None` when there
-/// are no anchors or a refit cannot be trusted.
+/// The posterior without site `s` from one-step refits at every grid point. The point of
+/// highest weight is settled against the exact objective, and the difference between its
+/// exact and its one-step objective is added to every point's, so that the weights stay
+/// on one footing (the one-step error varies slowly along τ). `None` when there are no
+/// anchors or a refit cannot be trusted.
 fn one_step_posterior(
     form: Form,
     data: &Data,
@@ -91,32 +92,20 @@ fn one_step_posterior(
     }
     let mut fits: Vec<GridFit> = anchors
         .iter()
-        .map(|a| {
-            a.without(s).map(|r| GridFit {
-                theta: r.theta,
-                tau: r.tau,
-                objective: r.objective,
-                information: r.information,
-            })
-        })
+        .map(|a| a.without(s))
         .collect::<Option<_>>()?;
-    let post = TauPosterior::from_fits(form, step, fits.clone()).ok()?;
-    let mode =
-        (0..fits.len()).max_by(|&a, &b| post.points[a].weight.total_cmp(&post.points[b].weight))?;
-    let m = &fits[mode];
-    let settled = polish(
-        form,
-        data,
-        s,
-        Refit {
-            theta: m.theta.clone(),
-            tau: m.tau,
-            objective: m.objective,
-            information: m.information.clone(),
-        },
-    )?;
-    fits[mode].theta = settled.theta;
-    fits[mode].objective = settled.objective;
+    let approximate = TauPosterior::from_fits(form, step, fits.clone()).ok()?;
+    let mode = (0..fits.len()).max_by(|&a, &b| {
+        approximate.points[a]
+            .weight
+            .total_cmp(&approximate.points[b].weight)
+    })?;
+    let (settled, _) = polish(form, data, s, fits[mode].clone())?;
+    let shift = settled.objective - fits[mode].objective;
+    for f in &mut fits {
+        f.objective += shift;
+    }
+    fits[mode] = settled;
     TauPosterior::from_fits(form, step, fits).ok()
 }
 
