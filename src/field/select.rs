@@ -145,10 +145,11 @@ impl TauGrid {
     }
 
     /// Site `s`'s held-out score at the other sites' maximum over (θ, τ). The profile is
-    /// read off the grid by one-step refits; the best grid point and its neighbours are
-    /// polished against the exact objective, a parabola through their exact values
-    /// gives the peak in τ, and θ there, interpolated and polished, is kept if its exact
-    /// objective is the highest of the four. `None` where that cannot be trusted (the
+    /// read off the grid by one-step refits; a parabola through the best grid point's
+    /// and its neighbours' one-step objectives gives the peak in τ, θ there is
+    /// interpolated, and the best grid point and the peak are polished against the exact
+    /// objective, the higher kept. Only these two polishes read every site, so they are
+    /// kept to two per fold: the rest of a fold costs one site's terms. `None` where that cannot be trusted (the
     /// peak at the grid's edge, τ = 0 higher than the peak, a refit that does not
     /// settle): the fold is then fitted from scratch.
     fn held_out(&self, data: &Data, s: usize) -> Option<f64> {
@@ -164,36 +165,20 @@ impl TauGrid {
             return None;
         }
         let mid = best.clamp(1, last - 1);
-        let mut settled = Vec::with_capacity(4);
-        for r in &refits[mid - 1..=mid + 1] {
-            settled.push(polish(self.form, data, s, r.clone())?);
-        }
-        let x = [settled[0].0.tau, settled[1].0.tau, settled[2].0.tau];
-        let y = [
-            settled[0].0.objective,
-            settled[1].0.objective,
-            settled[2].0.objective,
-        ];
+        let around = &refits[mid - 1..=mid + 1];
+        let x = [around[0].tau, around[1].tau, around[2].tau];
+        let y = [around[0].objective, around[1].objective, around[2].objective];
         let tau = parabola_peak(x, y).clamp(x[0], x[2]);
-        let theta: Vec<f64> = (0..settled[1].0.theta.len())
-            .map(|j| {
-                lagrange(
-                    x,
-                    [
-                        settled[0].0.theta[j],
-                        settled[1].0.theta[j],
-                        settled[2].0.theta[j],
-                    ],
-                    tau,
-                )
-            })
+        let theta: Vec<f64> = (0..around[1].theta.len())
+            .map(|j| lagrange(x, [around[0].theta[j], around[1].theta[j], around[2].theta[j]], tau))
             .collect();
         let at_peak = GridFit {
             theta,
             tau,
             objective: f64::NAN,
-            information: settled[1].0.information.clone(),
+            information: around[1].information.clone(),
         };
+        let mut settled = vec![polish(self.form, data, s, refits[best].clone())?];
         if let Some(p) = polish(self.form, data, s, at_peak) {
             settled.push(p);
         }
