@@ -167,10 +167,20 @@ impl TauGrid {
         let mid = best.clamp(1, last - 1);
         let around = &refits[mid - 1..=mid + 1];
         let x = [around[0].tau, around[1].tau, around[2].tau];
-        let y = [around[0].objective, around[1].objective, around[2].objective];
+        let y = [
+            around[0].objective,
+            around[1].objective,
+            around[2].objective,
+        ];
         let tau = parabola_peak(x, y).clamp(x[0], x[2]);
         let theta: Vec<f64> = (0..around[1].theta.len())
-            .map(|j| lagrange(x, [around[0].theta[j], around[1].theta[j], around[2].theta[j]], tau))
+            .map(|j| {
+                lagrange(
+                    x,
+                    [around[0].theta[j], around[1].theta[j], around[2].theta[j]],
+                    tau,
+                )
+            })
             .collect();
         let at_peak = GridFit {
             theta,
