@@ -3,7 +3,8 @@
 //! the pooled field evidence clearsight knows without a calibration of its own, and
 //! what a report without one cites to say how far uncalibrated figures failed.
 
-use super::Unit;
+use super::calibration::{fit_calibration, FieldCalibration};
+use super::{Data, FieldError, Unit};
 use crate::survey::estimate::upper_bound;
 
 /// One environment of Table 1.
@@ -100,6 +101,28 @@ pub fn units() -> Vec<Unit> {
         .collect()
 }
 
+/// The calibration a report without one of its own uses: fitted to Table 1, one site
+/// per environment, its one class named `class`. Without Hv (`with_hv` false: the
+/// report's raster has no Hv band) the forms that read Hv are not candidates.
+/// Deterministic: the same class name gives the same calibration.
+///
+/// # Errors
+/// As [`fit_calibration`] (not expected on Table 1).
+pub fn calibration(class: &str, with_hv: bool) -> Result<FieldCalibration, FieldError> {
+    let mut units = units();
+    if !with_hv {
+        for u in &mut units {
+            u.log_hv_ratio = f64::NAN;
+        }
+    }
+    let mut cal = fit_calibration(&Data::new(units, 1), &[class.to_string()])?;
+    cal.warnings.push(format!(
+        "the paper's Table 1 (nine field environments, YOLOv8 on PFM-1, objects {} cm tall), not this team's QA sites",
+        100.0 * HEIGHT_M
+    ));
+    Ok(cal)
+}
+
 /// How the uncalibrated 95 % upper bound (the largest N consistent with finding what
 /// was found at the predicted detectability) fared on Table 1: environments where it
 /// held the number present, of all environments.
@@ -117,6 +140,28 @@ pub fn uncalibrated_bound_held() -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_table_1_calibration_finds_less_than_the_map_predicts() {
+        // Found 591 of 751 (78.7 %) where the map predicted 93.3 % on average: the
+        // calibration must put a typical environment's recall below its prediction.
+        for with_hv in [true, false] {
+            let cal = calibration("PFM-1", with_hv).unwrap();
+            assert_eq!((cal.sites, cal.items), (9, 751));
+            assert!(with_hv || !cal.method.uses_hv(), "{:?}", cal.method);
+            let d = cal.draws(400, 1);
+            let mean = |p: f64| {
+                d.iter()
+                    .map(|x| cal.probability(x, p, f64::NAN, 0))
+                    .sum::<f64>()
+                    / d.len() as f64
+            };
+            if !cal.method.uses_hv() {
+                assert!(mean(0.99) < 0.95, "{}", mean(0.99));
+                assert!(mean(0.80) < 0.80, "{}", mean(0.80));
+            }
+        }
+    }
 
     #[test]
     fn the_uncalibrated_bound_fails_everywhere_in_table_1() {
