@@ -26,6 +26,11 @@ fn model() -> PathBuf {
 
 /// A simulated site with a field detector, reported (with truth when `truth`).
 fn site(dir: &Path, seed: u64, truth: bool, model: &Path) -> PathBuf {
+    site_with(dir, seed, truth, model, &[])
+}
+
+/// [`site`] with more report flags.
+fn site_with(dir: &Path, seed: u64, truth: bool, model: &Path, extra: &[&str]) -> PathBuf {
     let sim = dir.join(format!("sim{seed}"));
     ok(&[
         "simulate",
@@ -56,6 +61,7 @@ fn site(dir: &Path, seed: u64, truth: bool, model: &Path) -> PathBuf {
         args.push("--truth".into());
         args.push(s(&sim.join("truth.geojson")).into());
     }
+    args.extend(extra.iter().map(|e| e.to_string()));
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
     ok(&refs);
     rep
@@ -174,18 +180,20 @@ fn a_calibrated_report_carries_intervals_and_ranks_by_them() {
             assert!(total >= n as f64 && det > 0.0 && det < 1.0);
         }
         assert_eq!(c["draws"], 2000);
-        // Ranked by the calibrated expected undetected, descending.
-        let u = c["expected_undetected"].as_f64().unwrap();
+        // Ranked by what remains per ha, descending.
+        let r = &z["estimate"]["remaining"];
+        let u = r["expected_per_ha"].as_f64().unwrap();
         if let Some(pu) = prev {
             assert!(u <= pu + 1e-12, "ranking {pu} then {u}");
         }
         prev = Some(u);
+        let e = r["expected"].as_f64().unwrap();
+        assert!(e >= r["p_any"].as_f64().unwrap());
     }
+    assert_eq!(sum["calibration"], "field");
     let zones = json(&rep.join("zones.geojson"));
     let props = &zones["features"][0]["properties"];
-    assert!(
-        props["calibrated_interval_95_hi"].is_u64() && props["calibrated_p_remaining"].is_number()
-    );
+    assert!(props["remaining_hi_95"].is_u64() && props["remaining_p_any"].is_number());
     let page = std::fs::read_to_string(rep.join("report.html")).unwrap();
     assert!(page.contains("calibrated with field truth") && page.contains("95 % interval"));
     // Seeded draws: a rerun is byte-identical but for the time stamps.
@@ -221,12 +229,32 @@ fn a_calibrated_report_carries_intervals_and_ranks_by_them() {
 }
 
 #[test]
-fn an_uncalibrated_report_says_what_it_assumes() {
+fn a_report_without_a_calibration_of_its_own_uses_table_1_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let rep = site(dir.path(), 41, true, &model());
     let page = std::fs::read_to_string(rep.join("report.html")).unwrap();
     assert!(
-        page.contains("assume the detectability map is right"),
+        page.contains("calibrated with the paper&#39;s Table 1")
+            || page.contains("calibrated with the paper's Table 1"),
+        "no word on the default calibration"
+    );
+    assert!(
+        page.contains("clearsight calibrate --field"),
+        "no command to calibrate"
+    );
+    let sum = json(&rep.join("summary.json"));
+    assert_eq!(sum["calibration"], "table1");
+    assert!(sum["field_calibration"].is_null());
+    assert!(sum["zones"][0]["estimate"]["calibrated"].is_object());
+}
+
+#[test]
+fn a_report_on_the_map_as_is_says_what_it_assumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let rep = site_with(dir.path(), 41, true, &model(), &["--map-as-is"]);
+    let page = std::fs::read_to_string(rep.join("report.html")).unwrap();
+    assert!(
+        page.contains("trust the detectability map as it is"),
         "no trust note"
     );
     assert!(page.contains("in 0 of 9"), "Table 1 evidence missing");

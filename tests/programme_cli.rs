@@ -304,9 +304,10 @@ fn three_reports(dir: &Path) -> PathBuf {
 
 /// Expected remaining per ha from a zone's report properties, independently of the
 /// programme's reader (none of these sites is calibrated).
+/// A zone's expected remaining per ha as its report wrote it (∞: not imaged).
 fn per_ha(p: &Value) -> f64 {
-    match p["expected_undetected_per_area"].as_f64() {
-        Some(u) => u.max(0.0) / (p["area_m2"].as_f64().unwrap() / 1e4),
+    match p["remaining_expected"].as_f64() {
+        Some(u) => u / (p["area_m2"].as_f64().unwrap() / 1e4),
         None => f64::INFINITY,
     }
 }

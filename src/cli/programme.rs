@@ -354,6 +354,9 @@ fn assemble(
     if uses(Estimator::Calibrated) && uses(Estimator::PerArea) {
         warnings.push("some zones' figures are field-calibrated and others are the map's own per-area figures: the uncalibrated ones are likely too low where field recall runs below prediction".into());
     }
+    if uses(Estimator::Remaining) && (uses(Estimator::Calibrated) || uses(Estimator::PerArea)) {
+        warnings.push("some sites' reports were made before zones where nothing was found were weighed by how well their ground could be seen: their figures are 0 there whatever the cover; make those reports again so that every zone's figure is what remains".into());
+    }
     let half_seen: Vec<String> = tagged
         .iter()
         .filter(|(_, z)| z.imaged_fraction.is_some_and(|f| f < 0.5))

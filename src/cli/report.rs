@@ -22,8 +22,10 @@ use clearsight::survey::calibrated::FieldModel;
 use clearsight::survey::field_qa::field_qa;
 use clearsight::survey::matching::MatchParams;
 use clearsight::survey::qa::QaParams;
+use clearsight::survey::remaining::{DensityGamma, Hyper, RankBy};
+use clearsight::survey::site::CalibrationSource;
 use clearsight::survey::site::{analyse, ClassLayer, Layers, SiteAnalysis, SiteParams};
-use clearsight::survey::zone::{EstimateParams, RankBy};
+use clearsight::survey::zone::EstimateParams;
 use clearsight::terrain::surroundings::neighbour_median;
 use clearsight::units::Length;
 
@@ -77,10 +79,21 @@ pub struct Args {
     /// Floor on each detection's detectability in the Horvitz–Thompson estimate.
     #[arg(long = "min-detectability", default_value_t = 0.05)]
     pub min_detectability: f64,
-    /// Rank zones by the calibrated (default with a field-calibrated model), the per-area
-    /// (n/D̄, default otherwise) or the Horvitz–Thompson expected undetected.
-    #[arg(long = "rank-by", value_parser = ["calibrated", "per-area", "horvitz-thompson"])]
-    pub rank_by: Option<String>,
+    /// Rank zones by expected remaining per hectare (clearing costs area), expected
+    /// remaining, or the probability that at least one remains; ties by the upper end of
+    /// the 95 % interval.
+    #[arg(long = "rank-by", default_value = "remaining-per-ha", value_parser = ["remaining-per-ha", "remaining", "p-any"])]
+    pub rank_by: String,
+    /// Trust the map as it is: weigh the finds by the map's detectability, with no field
+    /// calibration (by default a model without one of its own is calibrated with the
+    /// paper's Table 1).
+    #[arg(long = "map-as-is")]
+    pub map_as_is: bool,
+    /// The density of items in contaminated zones from the non-technical survey, as a
+    /// range of items per hectare holding 90 % of zones (e.g. 5-200); by default it is
+    /// fitted to this site's zones.
+    #[arg(long = "density-prior", value_name = "LOW-HIGH")]
+    pub density_prior: Option<String>,
     /// Draws of the field calibration behind every calibrated interval (seeded).
     #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
     pub draws: usize,
@@ -243,19 +256,20 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
             clearsight::survey::calibrated::DEFAULT_DRAWS
         );
     }
-    let field = inputs
-        .model
-        .field_calibration
-        .as_ref()
-        .map(|c| FieldModel::new(c, a.draws));
-    if field.is_some()
-        && hv.is_none()
-        && inputs
-            .model
-            .field_calibration
-            .as_ref()
-            .is_some_and(|c| c.method.uses_hv())
-    {
+    let (own, source) = match (&inputs.model.field_calibration, a.map_as_is) {
+        (_, true) => (None, CalibrationSource::MapAsIs),
+        (Some(c), false) => (Some(c), CalibrationSource::Field),
+        (None, false) => (None, CalibrationSource::Table1),
+    };
+    let table1 = match source {
+        CalibrationSource::Table1 => Some(
+            clearsight::field::table1::calibration(&inputs.model.default_class, hv.is_some())
+                .context("fitting the default calibration to the paper's Table 1")?,
+        ),
+        _ => None,
+    };
+    let field = own.or(table1.as_ref()).map(|c| FieldModel::new(c, a.draws));
+    if own.is_some() && hv.is_none() && own.is_some_and(|c| c.method.uses_hv()) {
         bail!("the model's field calibration uses Hv, but the detectability raster has no hv_m band: make the raster with `clearsight detectability`, or give the DSM with --dsm");
     }
     let hv_around = hv.map(|b| neighbour_median(b.values.view()));
@@ -274,12 +288,10 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         hv_around: hv_around.as_ref().map(|a| a.view()),
         field: field.as_ref(),
     };
-    let rank_by = match a.rank_by.as_deref() {
-        Some("horvitz-thompson") => RankBy::HorvitzThompson,
-        Some("per-area") => RankBy::PerArea,
-        Some(_) if field.is_none() => bail!("--rank-by calibrated: the model has no field calibration; make one with `clearsight calibrate --field`, or rank by per-area"),
-        _ if field.is_some() => RankBy::Calibrated,
-        _ => RankBy::PerArea,
+    let rank_by: RankBy = a.rank_by.parse().map_err(anyhow::Error::msg)?;
+    let density = match &a.density_prior {
+        None => Hyper::EmpiricalBayes(Default::default()),
+        Some(text) => Hyper::Given(density_prior(text)?),
     };
     let params = SiteParams {
         min_score: a.min_score,
@@ -288,6 +300,8 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
             ..Default::default()
         },
         rank_by,
+        density,
+        calibration: source,
     };
     let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
     let reference_name = layers.classes[reference].class.name.clone();
@@ -327,6 +341,24 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
             );
             if q.outside_raster > 0 {
                 warnings.push(format!("{} reference items lie outside the raster and are left out of matching and recall (listed with status outside_raster in truth.geojson)", q.outside_raster));
+            }
+            if analysis.outside.is_some() {
+                let index = clearsight::geometry::join::ZoneIndex::new(&inputs.zones);
+                let (mut all, mut missed) = (0, 0);
+                for t in q
+                    .truth
+                    .iter()
+                    .filter(|t| t.status == clearsight::survey::field_qa::TruthStatus::Used)
+                {
+                    let (x, y) = t.item.footprint.centre();
+                    if index.zones_at(x, y).is_empty() {
+                        all += 1;
+                        missed += usize::from(!t.found);
+                    }
+                }
+                if all > 0 {
+                    warnings.push(format!("{all} reference items lie outside every zone ({missed} of them missed): they are in the 'outside zones' row and the site's figures, not in any zone's"));
+                }
             }
             for (class, n) in &q.unknown_classes {
                 warnings.push(format!("{n} reference items of class '{class}', which the model does not know, are predicted with the {reference_name} detectability"));
@@ -659,6 +691,12 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
             partial.join(", ")
         ));
     }
+    if let Some(o) = a.outside.as_ref().filter(|o| o.estimate.n_found > 0) {
+        w.push(format!(
+            "{} used detections lie outside every zone ({:.0} m² of the raster is in no zone): they count in the 'outside zones' row and in the site's figures; draw zones over that ground if it is to be cleared",
+            o.estimate.n_found, o.estimate.area_m2
+        ));
+    }
     let floored = a.site.estimate.horvitz_thompson.n_floored;
     if floored > 0 {
         w.push(format!("{floored} detections had detectability below --min-detectability {} and were floored to it", p.estimate.min_detectability));
@@ -671,4 +709,19 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
         ));
     }
     w
+}
+
+/// `--density-prior LOW-HIGH`: items per hectare holding the central 90 % of the
+/// contaminated zones' densities.
+fn density_prior(text: &str) -> anyhow::Result<DensityGamma> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--density-prior {text}: give a range of items per hectare as LOW-HIGH, e.g. 5-200 (0 < LOW < HIGH)"
+        )
+    };
+    let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
+    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+    DensityGamma::from_range_per_ha(lo, hi)
+        .map_err(|e| anyhow::anyhow!("--density-prior {text}: {e}"))
 }

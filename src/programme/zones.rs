@@ -1,12 +1,13 @@
 //! One zone's remaining-items figures as a programme compares them, and the order in
 //! which a programme's zones should be cleared.
 //!
-//! A zone's expected remaining items are the report's own estimate: the field-calibrated
-//! expected undetected when the site's model has a field calibration, else the per-area
-//! `n / D̄ − n` (DOMAIN.md, "What was missed"). The 95 % interval is the calibrated
-//! interval for the number present less the expected real finds, or, without a
-//! calibration, `[0, U − n]` with `U` the one-sided 95 % upper bound on the number
-//! present (never below the point estimate: the bound counts whole items). Figures are divided by the zone's area in hectares so that zones of
+//! A zone's expected remaining items are the report's own headline: what remains
+//! (`remaining_expected` and its 95 % interval, [`crate::survey::remaining`]), null for
+//! a zone not imaged. Reports made before that figure existed are read as they were
+//! made: the field-calibrated expected undetected when the site's model had a field
+//! calibration, else the per-area `n / D̄ − n` (DOMAIN.md, "What was missed") with
+//! `[0, U − n]`, `U` the one-sided 95 % upper bound on the number present (never below
+//! the point estimate: the bound counts whole items). Figures are divided by the zone's area in hectares so that zones of
 //! different sizes compare.
 
 use std::cmp::Ordering;
@@ -21,6 +22,8 @@ const M2_PER_HA: f64 = 10_000.0;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Estimator {
+    /// What remains: nothing found weighed by how well the ground could be seen.
+    Remaining,
     /// Through the model's field calibration (its intervals carry its uncertainty).
     Calibrated,
     /// Per area, `n / D̄ − n`, with the one-sided 95 % upper bound.
@@ -31,6 +34,7 @@ impl Estimator {
     /// A short name for tables.
     pub fn label(self) -> &'static str {
         match self {
+            Estimator::Remaining => "what remains",
             Estimator::Calibrated => "calibrated",
             Estimator::PerArea => "per area",
         }
@@ -122,7 +126,19 @@ impl ZoneFigures {
         let mean_detectability = number(p, "mean_detectability")?;
         let imaged_fraction = number(p, "imaged_fraction")?;
         let cal = number(p, "calibrated_expected_undetected")?;
+        let headline = p.get("remaining_status").is_some_and(|v| !v.is_null());
         let (estimator, remaining, interval) = match cal {
+            _ if headline => {
+                let expected = number(p, "remaining_expected")?;
+                let interval = match expected {
+                    Some(_) => (
+                        required(p, "remaining_lo_95")?,
+                        Some(required(p, "remaining_hi_95")?),
+                    ),
+                    None => (0.0, None),
+                };
+                (Estimator::Remaining, expected, interval)
+            }
             Some(undetected) => {
                 let total = required(p, "calibrated_expected_total")?;
                 let lo = required(p, "calibrated_interval_95_lo")?;
@@ -273,6 +289,29 @@ mod tests {
         // Real finds expected: 12 − 7.5 = 4.5 (a precision model discounts 0.5).
         assert_eq!(z.remaining, Some(7.5));
         assert_eq!(z.interval, (1.5, Some(15.5)));
+    }
+
+    #[test]
+    fn what_remains_is_the_headline_when_the_report_has_it() {
+        let z = ZoneFigures::from_properties(&props(json!({
+            "name": "D", "area_m2": 5_000.0, "n_found": 0,
+            "expected_undetected_per_area": 0.0, "upper_bound_95": 3,
+            "remaining_status": "estimated", "remaining_expected": 2.5,
+            "remaining_lo_95": 0, "remaining_hi_95": 9,
+        })))
+        .unwrap();
+        assert_eq!(z.estimator, Estimator::Remaining);
+        assert_eq!(z.remaining_per_ha(), Some(5.0));
+        assert_eq!(z.interval, (0.0, Some(9.0)));
+        // A zone not imaged has no finite figure, whatever the map's estimators say.
+        let z = ZoneFigures::from_properties(&props(json!({
+            "name": "E", "area_m2": 100.0, "n_found": 0,
+            "expected_undetected_per_area": null, "upper_bound_95": null,
+            "remaining_status": "not_imaged", "remaining_expected": null,
+            "remaining_lo_95": null, "remaining_hi_95": null,
+        })))
+        .unwrap();
+        assert!(z.unbounded());
     }
 
     #[test]

@@ -159,10 +159,23 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
     let det = r.layers.detectability.summary;
     let hv = s(&r.layers.hv_m);
     let fc = s(&r.layers.fcover_pct);
-    obj(json!({
+    let rem = e.remaining.as_ref();
+    let mut head = obj(json!({
         "id": r.id,
         "name": r.name,
         "rank": r.rank,
+    }));
+    head.extend(obj(json!({
+        "remaining_status": rem.map(|x| x.status),
+        "remaining_expected": rem.and_then(|x| x.expected),
+        "remaining_lo_95": rem.and_then(|x| x.interval_95).map(|i| i[0]),
+        "remaining_hi_95": rem.and_then(|x| x.interval_95).map(|i| i[1]),
+        "remaining_p_any": rem.and_then(|x| x.p_any),
+        "remaining_expected_per_ha": rem.and_then(|x| x.expected_per_ha),
+        "remaining_lo_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[0]),
+        "remaining_hi_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[1]),
+    })));
+    head.extend(obj(json!({
         "area_m2": e.area_m2,
         "n_found": e.n_found,
         "found_by_class": r.found_by_class,
@@ -195,13 +208,9 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "fcover_p05_pct": fc.map(|d| d.p05),
         "fcover_p95_pct": fc.map(|d| d.p95),
         "calibrated_detectability": e.calibrated.as_ref().map(|c| c.mean_detectability),
-        "calibrated_expected_total": e.calibrated.as_ref().map(|c| c.expected_total),
-        "calibrated_expected_undetected": e.calibrated.as_ref().map(|c| c.expected_undetected),
-        "calibrated_interval_95_lo": e.calibrated.as_ref().map(|c| c.interval_95[0]),
-        "calibrated_interval_95_hi": e.calibrated.as_ref().map(|c| c.interval_95[1]),
-        "calibrated_p_remaining": e.calibrated.as_ref().map(|c| c.p_remaining),
         "ht_mostly_floored": crate::report::page::floors_dominate(ht),
-    }))
+    })));
+    head
 }
 
 /// Detection features in the order given (the readers' canonical order); `extra(i)` adds

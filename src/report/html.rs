@@ -8,7 +8,7 @@ use askama::Template;
 /// One row of the zone table, formatted.
 #[derive(Debug, Clone, Default)]
 pub struct ZoneRow {
-    /// Priority rank (1 = clear first).
+    /// Priority rank (1 = clear first; — for the site and the ground outside zones).
     pub rank: String,
     /// Zone name.
     pub name: String,
@@ -18,19 +18,29 @@ pub struct ZoneRow {
     pub imaged: String,
     /// Found count.
     pub found: String,
-    /// Mean detectability.
+    /// The mean detectability the figures use (calibrated, or the map's).
     pub detectability: String,
-    /// CSS colour of the mean detectability.
+    /// The map's mean detectability (diagnostic).
+    pub map_detectability: String,
+    /// CSS colour of the detectability the figures use.
     pub colour: String,
-    /// Expected total, per area (n / D̄).
+    /// Expected remaining (the headline), or "not imaged".
+    pub remaining: String,
+    /// Its 95 % interval.
+    pub interval: String,
+    /// P(at least one remains).
+    pub p_any: String,
+    /// Expected remaining per hectare.
+    pub remaining_per_ha: String,
+    /// Diagnostic: expected total, per area (n / D̄).
     pub per_area: String,
-    /// Expected undetected.
+    /// Diagnostic: n / D̄ − n.
     pub undetected: String,
-    /// Horvitz–Thompson total ± SE.
+    /// Diagnostic: Horvitz–Thompson total ± SE.
     pub ht: String,
-    /// 95 % upper bound on the number present.
+    /// Diagnostic: the map's 95 % upper bound on the number present.
     pub upper: String,
-    /// P(a present item was missed).
+    /// Diagnostic: P(one present item was missed), 1 − D̄.
     pub p_miss: String,
     /// Found per hectare.
     pub density: String,
@@ -40,14 +50,8 @@ pub struct ZoneRow {
     pub fcover: String,
     /// Detectability p05–p95.
     pub det_range: String,
-    /// Calibrated mean detectability (with a field calibration).
-    pub cal_detectability: String,
-    /// Calibrated expected total.
+    /// Diagnostic: the calibrated total found ÷ calibrated detectability.
     pub cal_total: String,
-    /// Calibrated 95 % interval for the number present.
-    pub cal_interval: String,
-    /// P(an item present was not found), calibrated.
-    pub cal_remaining: String,
 }
 
 /// The QA section, formatted.
@@ -95,16 +99,24 @@ pub struct ReportPage {
     pub map_caption: String,
     /// The colour legend.
     pub legend_svg: String,
+    /// Which detectability colours the map: `calibrated` or `map`.
+    pub map_colour: String,
     /// Whether truth markers are drawn.
     pub has_truth: bool,
     /// How zones are ranked.
     pub ranking_note: String,
     /// Whether the figures come through a field calibration.
     pub calibrated: bool,
+    /// Whether that calibration is the team's own (fitted on its QA sites).
+    pub own_calibration: bool,
     /// On top of the page: what the figures assume, and the evidence against that.
     pub trust_note: String,
     /// Zone rows in priority order.
     pub zones: Vec<ZoneRow>,
+    /// The ground outside every zone, when there is some.
+    pub outside: Option<ZoneRow>,
+    /// The whole site: the sum of the zones and the ground outside them.
+    pub total: Option<ZoneRow>,
     /// QA, when truth was given.
     pub qa: Option<QaView>,
     /// Provenance (key, value).
@@ -124,7 +136,7 @@ pub fn limitations() -> Vec<String> {
         "Field recall runs below the synthetic prediction: across the paper's nine minefields observed recall was about 0.83 × predicted + 7 %. Read the estimates of undetected mines as lower bounds when the detector has not been validated on this site.",
         "The recall curve belongs to one detector and one object. The paper's curve is for YOLOv8 trained on PFM-1; other detectors and mine types need their own curve (clearsight calibrate).",
         "Vegetation height comes from the DSM alone, which merges small gaps in vegetation: modelled foliar cover runs about 1.5 × true cover (paper §4.1). Wind, DSM noise and bare-soil roughness add error (Hv ±3.3 cm, Fcover ±2 % in the paper).",
-        "Expected totals assume detections are independent and detectability is right where each mine lies. A zone where nothing was found is evidence of absence only in proportion to its detectability: the 95 % upper bound says how many mines could still be there.",
+        "What remains assumes zones independent given the site's spread of densities, items within a zone scattered at random (clusters make a zone more variable than its interval says), and detectability right for the items actually there. A zone where nothing was found is evidence of absence only in proportion to its detectability.",
         "Ground the survey did not image (outside the DSM, nodata, masked) counts as detectability 0: a zone's mean detectability covers its whole area, and the 'imaged' column says how much of it was seen at all.",
     ]
     .iter()

@@ -11,8 +11,9 @@ use crate::geometry::grid::Grid;
 use crate::geometry::items::{Item, Zone};
 use crate::model::RecallModel;
 use crate::survey::field_qa::TruthStatus;
+use crate::survey::remaining::{RankBy, Remaining};
+use crate::survey::site::CalibrationSource;
 use crate::survey::site::{SiteAnalysis, Status, ZoneResult};
-use crate::survey::zone::RankBy;
 
 /// What the page says about its inputs, besides the analysis.
 #[derive(Debug, Clone, Default)]
@@ -61,31 +62,78 @@ pub fn floors_dominate(ht: &crate::survey::estimate::HorvitzThompson) -> bool {
     ht.n_floored > 0 && ht.n_floored as f64 / ht.floor > 0.5 * ht.expected_total
 }
 
-/// The calibrated interval as text.
-fn interval(c: &crate::survey::calibrated::CalibratedEstimate) -> String {
-    format!("{}–{}", c.interval_95[0], c.interval_95[1])
+/// An interval of counts as text.
+fn interval(i: Option<[u64; 2]>) -> String {
+    i.map_or("—".into(), |[lo, hi]| format!("{lo}–{hi}"))
+}
+
+/// A zone's figures of what remains: expected, 95 % interval, P(≥ 1), per ha; a zone
+/// with nothing imaged says so instead of a number.
+pub struct RemainingText {
+    /// Expected remaining.
+    pub expected: String,
+    /// Its 95 % interval.
+    pub interval: String,
+    /// P(at least one remains).
+    pub p_any: String,
+    /// Expected remaining per hectare.
+    pub per_ha: String,
+}
+
+impl RemainingText {
+    /// The figures of `r` (none: not imaged).
+    pub fn of(r: Option<&Remaining>) -> RemainingText {
+        match r.and_then(|r| r.expected.map(|e| (r, e))) {
+            Some((r, e)) => RemainingText {
+                expected: format!("{e:.1}"),
+                interval: interval(r.interval_95),
+                p_any: pct(r.p_any),
+                per_ha: fmt(r.expected_per_ha, 1),
+            },
+            None => RemainingText {
+                expected: "not imaged".into(),
+                interval: "any number".into(),
+                p_any: "—".into(),
+                per_ha: "—".into(),
+            },
+        }
+    }
+}
+
+/// The detectability the figures use: the calibrated one when there is a calibration,
+/// else the map's.
+pub fn used_detectability(z: &ZoneResult) -> Option<f64> {
+    match &z.estimate.calibrated {
+        Some(c) => Some(c.mean_detectability),
+        None => z.estimate.mean_detectability,
+    }
 }
 
 fn zone_row(z: &ZoneResult) -> ZoneRow {
     let e = &z.estimate;
     let ht = &e.horvitz_thompson;
     let det = z.layers.detectability.summary;
-    let cal = e.calibrated.as_ref();
+    let r = RemainingText::of(e.remaining.as_ref());
+    let used = used_detectability(z);
     ZoneRow {
-        cal_detectability: pct(cal.map(|c| c.mean_detectability)),
-        cal_total: fmt(cal.map(|c| c.expected_total), 1),
-        cal_interval: cal.map_or("—".into(), interval),
-        cal_remaining: pct(cal.map(|c| c.p_remaining)),
-        rank: z.rank.to_string(),
+        rank: if z.rank == 0 {
+            "—".into()
+        } else {
+            z.rank.to_string()
+        },
         name: z.name.clone(),
         area: fmt(Some(e.area_m2), 0),
         imaged: pct(e.imaged_fraction),
         found: e.n_found.to_string(),
-        detectability: pct(e.mean_detectability),
-        colour: e
-            .mean_detectability
+        detectability: pct(used),
+        map_detectability: pct(e.mean_detectability),
+        colour: used
             .map(detectability_css)
             .unwrap_or_else(|| "#ffffff".into()),
+        remaining: r.expected,
+        interval: r.interval,
+        p_any: r.p_any,
+        remaining_per_ha: r.per_ha,
         per_area: fmt(e.per_area_expected_total, 1),
         undetected: fmt(e.per_area_expected_undetected, 1),
         ht: format!(
@@ -120,47 +168,42 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
         det_range: det.map_or("—".into(), |s| {
             format!("{:.0}–{:.0} %", 100.0 * s.p05, 100.0 * s.p95)
         }),
+        cal_total: fmt(e.calibrated.as_ref().map(|c| c.expected_total), 1),
+    }
+}
+
+/// How the finds were weighed, in a few words.
+fn weighed_by(a: &SiteAnalysis) -> &'static str {
+    match a.remaining_model.calibration {
+        CalibrationSource::Field => "through the team's field calibration",
+        CalibrationSource::Table1 => "through the calibration fitted to the paper's Table 1",
+        CalibrationSource::MapAsIs => "by the map as it is (--map-as-is)",
     }
 }
 
 fn lead(a: &SiteAnalysis, reference: &str) -> String {
-    let s = &a.site.estimate;
-    if let Some(c) = &s.calibrated {
-        let mut text = format!(
-            "{} detections were used. Through the field calibration, the mean detectability of a {reference} over the site is {} (the map says {}); about {} mines are expected in all, 95 % interval {}, and the probability that at least one was not found is {}.",
-            a.counts.used,
-            pct(Some(c.mean_detectability)),
-            pct(s.mean_detectability),
-            fmt(Some(c.expected_total), 0),
-            interval(c),
-            pct(Some(c.p_remaining)),
-        );
-        if let Some(first) = a.zones.first() {
-            if let Some(fc) = &first.estimate.calibrated {
-                text.push_str(&format!(
-                    " Clear first: {} (expected undetected {}, 95 % interval {} present).",
-                    first.name,
-                    fmt(Some(fc.expected_undetected), 1),
-                    interval(fc)
-                ));
-            }
-        }
-        return text;
-    }
+    let s = RemainingText::of(a.site.estimate.remaining.as_ref());
     let mut text = format!(
-        "{} detections were used. Mean detectability of a {reference} over the site is {}, so about {} mines would be expected in all (found ÷ detectability), {} of them not detected.",
+        "{} detections were used. Weighing what was found by how well the ground could be seen ({}; mean detectability of a {reference} {}), about {} items are expected to remain on the site, 95 % interval {}, and the probability that at least one remains is {}.",
         a.counts.used,
-        pct(s.mean_detectability),
-        fmt(s.per_area_expected_total, 0),
-        fmt(s.per_area_expected_undetected, 0),
+        weighed_by(a),
+        pct(used_detectability(&a.site)),
+        s.expected,
+        s.interval,
+        s.p_any,
     );
     if let Some(first) = a.zones.first() {
-        text.push_str(&format!(
-            " Clear first: {} (expected undetected {}, up to {} present at 95 %).",
-            first.name,
-            fmt(first.estimate.per_area_expected_undetected, 1),
-            upper(first)
-        ));
+        let f = RemainingText::of(first.estimate.remaining.as_ref());
+        match first.estimate.remaining.as_ref().and_then(|r| r.expected) {
+            Some(_) => text.push_str(&format!(
+                " Clear first: {} (expected remaining {}, 95 % interval {}, {} per ha).",
+                first.name, f.expected, f.interval, f.per_ha
+            )),
+            None => text.push_str(&format!(
+                " Clear first: {} (not imaged: nothing rules out any number there).",
+                first.name
+            )),
+        }
     }
     text
 }
@@ -216,8 +259,11 @@ impl MapBackdrop {
 
 /// The map's layers: zones, detections and truth (with hover text), raster extent.
 pub struct MapInput<'a> {
-    /// The reference class's detectability band.
+    /// The detectability the figures use, for the reference class: calibrated when they
+    /// are (see `calibrated`), else the map's band.
     pub band: ArrayView2<'a, f32>,
+    /// Whether `band` is calibrated.
+    pub calibrated: bool,
     /// Its grid.
     pub grid: &'a Grid,
     /// Zone geometry, in the analysis' order of ids.
@@ -241,29 +287,20 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
             Some(MapZone {
                 polygons: &z.polygons,
                 label: r.rank.to_string(),
-                tooltip: match &r.estimate.calibrated {
-                    Some(c) => format!(
-                        "#{} {}\nimaged {} · found {} · calibrated detectability {} (map {}) · expected total {} · 95 % interval {} · P(item remains) {}",
+                tooltip: {
+                    let f = RemainingText::of(r.estimate.remaining.as_ref());
+                    format!(
+                        "#{} {}\nexpected remaining {} · 95 % interval {} · P(at least one remains) {} · {} per ha · imaged {} · found {} · detectability {}",
                         r.rank,
                         r.name,
+                        f.expected,
+                        f.interval,
+                        f.p_any,
+                        f.per_ha,
                         pct(r.estimate.imaged_fraction),
                         r.estimate.n_found,
-                        pct(Some(c.mean_detectability)),
-                        pct(r.estimate.mean_detectability),
-                        fmt(Some(c.expected_total), 1),
-                        interval(c),
-                        pct(Some(c.p_remaining)),
-                    ),
-                    None => format!(
-                        "#{} {}\nimaged {} · found {} · detectability {} · expected undetected {} · 95 % bound {}",
-                        r.rank,
-                        r.name,
-                        pct(r.estimate.imaged_fraction),
-                        r.estimate.n_found,
-                        pct(r.estimate.mean_detectability),
-                        fmt(r.estimate.per_area_expected_undetected, 1),
-                        upper(r)
-                    ),
+                        pct(used_detectability(r)),
+                    )
                 },
             })
         })
@@ -330,46 +367,16 @@ pub fn build_page(
     meta: &PageMeta,
     m: &MapInput,
 ) -> ReportPage {
-    let s = &a.site.estimate;
-    if let Some(c) = &s.calibrated {
-        let cards = vec![
-            (a.counts.used.to_string(), "detections used".to_string()),
-            (
-                pct(Some(c.mean_detectability)),
-                format!("calibrated mean detectability ({reference})"),
-            ),
-            (
-                fmt(Some(c.expected_undetected), 1),
-                "expected undetected (calibrated)".into(),
-            ),
-            (interval(c), "95 % interval on mines present".into()),
-            (
-                pct(Some(c.p_remaining)),
-                "probability that a mine remains".into(),
-            ),
-            (a.zones.len().to_string(), "zones".into()),
-        ];
-        return page(a, model, reference, rank_by, meta, m, cards);
-    }
+    let s = RemainingText::of(a.site.estimate.remaining.as_ref());
     let cards = vec![
         (a.counts.used.to_string(), "detections used".to_string()),
         (
-            pct(s.mean_detectability),
+            pct(used_detectability(&a.site)),
             format!("mean detectability ({reference})"),
         ),
-        (
-            fmt(s.per_area_expected_undetected, 1),
-            "expected undetected (found ÷ detectability)".into(),
-        ),
-        (
-            format!(
-                "{} ± {}",
-                fmt(Some(s.horvitz_thompson.expected_undetected), 1),
-                fmt(Some(s.horvitz_thompson.std_error), 1)
-            ),
-            "expected undetected (Horvitz–Thompson ± SE)".into(),
-        ),
-        (upper(&a.site), "95 % upper bound on mines present".into()),
+        (s.expected, "expected remaining on the site".into()),
+        (s.interval, "95 % interval of the number remaining".into()),
+        (s.p_any, "probability that at least one remains".into()),
         (a.zones.len().to_string(), "zones".into()),
     ];
     page(a, model, reference, rank_by, meta, m, cards)
@@ -386,12 +393,14 @@ fn page(
     cards: Vec<(String, String)>,
 ) -> ReportPage {
     let ranking_note = format!(
-        "Ranked by expected undetected mines ({}), then by the 95 % upper bound; a zone with nothing imaged ranks first (nothing rules out any number there). D̄ is the zone's area-weighted mean detectability of a {reference}, ground not imaged counted as 0; n/D̄ divides each found item by its own class's D̄, and the Horvitz–Thompson total uses each detection's own detectability. The upper bound is the largest number present still consistent, at 95 %, with finding only what was found.",
+        "Ranked by {} (--rank-by {}), ties by the upper end of the 95 % interval; a zone with nothing imaged ranks first (nothing rules out any number there). Expected remaining weighs what was found in each zone by how well its ground could be seen ({}): a zone where nothing was found under dense cover keeps most of what the site's other zones suggest it could hold, one in bare ground little. Detectability is the zone's area-weighted mean for a {reference}, ground not imaged counted as 0. The site's figures are the sum of its zones' and of the ground outside them.",
         match rank_by {
-            RankBy::PerArea => "found ÷ mean detectability, minus found",
-            RankBy::HorvitzThompson => "Horvitz–Thompson Σ 1/p − found",
-            RankBy::Calibrated => "calibrated: found ÷ calibrated detectability, minus found; ties by the interval's upper end",
-        }
+            RankBy::RemainingPerHa => "expected remaining per hectare",
+            RankBy::Remaining => "expected remaining",
+            RankBy::PAny => "the probability that at least one remains",
+        },
+        rank_by.name(),
+        weighed_by(a),
     );
     let model_rows = model
         .classes
@@ -419,11 +428,21 @@ fn page(
         has_ortho: m.backdrop.ortho.is_some(),
         map_caption: m.backdrop.caption(),
         legend_svg: legend_svg(detectability_css),
+        map_colour: match m.calibrated {
+            true => "calibrated".into(),
+            false => "the map's".into(),
+        },
         has_truth: !m.truth.is_empty(),
         ranking_note,
         calibrated: a.site.estimate.calibrated.is_some(),
-        trust_note: trust_note(model, None),
+        own_calibration: a.remaining_model.calibration == CalibrationSource::Field,
+        trust_note: trust_note(model, a.remaining_model.calibration, None),
         zones: a.zones.iter().map(zone_row).collect(),
+        outside: a.outside.as_ref().map(zone_row),
+        total: Some(zone_row(&a.site)).map(|mut t| {
+            t.area = fmt(a.site.estimate.remaining.as_ref().map(|r| r.area_m2), 0);
+            t
+        }),
         qa: None,
         provenance: meta.provenance.clone(),
         inputs: meta.inputs.clone(),
@@ -436,10 +455,14 @@ fn page(
 /// the map is right, how far that failed in the pooled field evidence clearsight knows
 /// (the paper's Table 1), and, with this site's truth, how far it failed here. With one:
 /// what it was fitted on.
-pub fn trust_note(model: &RecallModel, qa: Option<&crate::survey::field_qa::QaResult>) -> String {
-    if let Some(c) = &model.field_calibration {
+pub fn trust_note(
+    model: &RecallModel,
+    source: CalibrationSource,
+    qa: Option<&crate::survey::field_qa::QaResult>,
+) -> String {
+    if let (CalibrationSource::Field, Some(c)) = (source, &model.field_calibration) {
         return format!(
-            "Figures are calibrated with field truth: {} reference items from {} sites ({} model, chosen by {}), with the spread between sites (τ = {:.2}, 95 % {:.2}–{:.2}) and the fit's uncertainty carried into every interval{}. The map's own figures are shown beside them.",
+            "Figures are calibrated with field truth: {} reference items from {} sites ({} model, chosen by {}), with the spread between sites (τ = {:.2}, 95 % {:.2}–{:.2}) and the fit's uncertainty carried into every interval{}. The map's own estimators are kept as diagnostics below the zone table.",
             c.items,
             c.sites,
             c.method.name(),
@@ -453,9 +476,12 @@ pub fn trust_note(model: &RecallModel, qa: Option<&crate::survey::field_qa::QaRe
             }
         );
     }
+    if source == CalibrationSource::Table1 {
+        return "No field calibration of this team's own: the figures are calibrated with the paper's Table 1 (nine field environments, YOLOv8 on PFM-1, 751 items), whose field recall ran below the map's prediction, with the spread between environments carried into every interval. Every detection counts as a find. Calibrate on your own QA sites (clearsight calibrate --field QA_REPORT_FOLDERS… --model model.toml -o calibrated.toml) before relying on them.".to_string();
+    }
     let (held, of) = crate::field::table1::uncalibrated_bound_held();
     let mut note = format!(
-        "These figures assume the detectability map is right, and it often is not in the field. In the paper's {of} field environments (Table 1), the 95 % upper bound computed this way held the number of items present in {held} of {of}; field recall ran at about 0.83 × predicted + 7 %."
+        "These figures trust the detectability map as it is (--map-as-is), and it often is not right in the field. In the paper's {of} field environments (Table 1), the map's 95 % upper bound held the number of items present in {held} of {of}; field recall ran at about 0.83 × predicted + 7 %."
     );
     if let Some(q) = qa {
         let used: Vec<&crate::survey::field_qa::TruthResult> = q

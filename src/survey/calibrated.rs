@@ -120,6 +120,41 @@ impl ZoneCells {
     }
 }
 
+/// The calibrated probability of every cell of a detectability band for one class (the
+/// mean over the model's draws; NaN where the band is), with `hv_around` the median Hv of
+/// each cell's neighbours (metres) and `height_m` the class's height: the detectability
+/// a calibrated report's figures use, for its map. Cells with equal prediction and Hv
+/// ratio (to 0.01) are computed once.
+pub fn calibrated_band(
+    model: &FieldModel,
+    band: ndarray::ArrayView2<f32>,
+    hv_around: Option<ndarray::ArrayView2<f32>>,
+    height_m: f64,
+    class: usize,
+) -> ndarray::Array2<f32> {
+    let mut memo: HashMap<(u32, i64), f32> = HashMap::new();
+    let mut out = ndarray::Array2::from_elem(band.dim(), f32::NAN);
+    for ((r, c), &p) in band.indexed_iter() {
+        if !p.is_finite() {
+            continue;
+        }
+        let hv = hv_around
+            .and_then(|h| h.get((r, c)).copied())
+            .unwrap_or(f32::NAN);
+        let ratio = crate::field::form::log_hv_ratio(hv as f64, height_m);
+        let q = if ratio.is_finite() {
+            (ratio * 100.0).round()
+        } else {
+            0.0
+        };
+        let v = *memo
+            .entry((p.to_bits(), q as i64))
+            .or_insert_with(|| model.mean_probability(p as f64, q / 100.0, class) as f32);
+        out[(r, c)] = v;
+    }
+    out
+}
+
 /// A zone's calibrated figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CalibratedEstimate {
@@ -144,6 +179,10 @@ pub struct CalibratedEstimate {
     pub draws: usize,
     /// Horvitz–Thompson on the found items' calibrated probabilities (floored).
     pub horvitz_thompson: Option<crate::survey::estimate::HorvitzThompson>,
+    /// The probability of finding an item present under each draw, in the draws' order:
+    /// what [`crate::survey::remaining`] weighs the finds by.
+    #[serde(skip)]
+    pub p_by_draw: Vec<f64>,
 }
 
 /// FNV-1a of a zone id: the seed of its count draws, so that a zone's figures depend on
@@ -252,6 +291,7 @@ pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
         p_remaining: sum_rem / b as f64,
         draws: draws.len(),
         horvitz_thompson: None,
+        p_by_draw: draws.iter().map(|d| d.1).collect(),
     }
 }
 

@@ -227,8 +227,9 @@ mod tests {
     use crate::geometry::grid::Grid;
     use crate::geometry::items::{grid_zones, Footprint};
     use crate::model::{ObjectClass, RecallCurve};
+    use crate::survey::remaining::{Hyper, RankBy};
     use crate::survey::site::{analyse, ClassLayer, SiteParams};
-    use crate::survey::zone::{EstimateParams, RankBy};
+    use crate::survey::zone::EstimateParams;
 
     #[test]
     fn truth_items_are_predicted_matched_and_binned() {
@@ -270,7 +271,9 @@ mod tests {
         let params = SiteParams {
             min_score: 0.25,
             estimate: EstimateParams::default(),
-            rank_by: RankBy::PerArea,
+            rank_by: RankBy::RemainingPerHa,
+            density: Hyper::EmpiricalBayes(Default::default()),
+            calibration: crate::survey::site::CalibrationSource::MapAsIs,
         };
         let a = analyse(
             &layers,

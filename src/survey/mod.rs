@@ -15,7 +15,9 @@
 //! - [`calibration`]: reliability bins, Wilson intervals, ECE and Brier score;
 //! - [`remaining`]: what remains in each zone (a Gamma–Poisson model across zones,
 //!   nothing found weighed by how well the ground could be seen), and the clearance
-//!   order on it.
+//!   order on it;
+//! - [`site_total`]: the whole site's remaining as the sum of its zones and the ground
+//!   outside them.
 
 pub mod calibrated;
 pub mod calibration;
@@ -28,4 +30,5 @@ pub mod qa;
 pub mod remaining;
 pub mod sample;
 pub mod site;
+pub mod site_total;
 pub mod zone;

@@ -510,7 +510,7 @@ pub struct ZoneEvidence {
 
 impl ZoneEvidence {
     /// p̄ under draw b (a single value stands for every draw), taken in [0, 1].
-    fn p(&self, b: usize) -> f64 {
+    pub fn p(&self, b: usize) -> f64 {
         let v = if self.detectability.len() == 1 {
             self.detectability[0]
         } else {

@@ -14,12 +14,23 @@ use crate::geometry::items::{Footprint, Item, Zone};
 use crate::geometry::join::ZoneIndex;
 use crate::model::ObjectClass;
 use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells};
-use crate::survey::coverage::{area_mean, pixel_coverage, raster_stats, Polygon, ZoneRasterStats};
-use crate::survey::estimate::horvitz_thompson;
-use crate::survey::sample::{box_mean, point_value};
-use crate::survey::zone::{
-    estimate_zone, priority_order, EstimateParams, RankBy, ZoneEstimate, ZoneInput,
+use crate::survey::coverage::{
+    area_mean, pixel_coverage, raster_stats, PixelCoverage, PixelWeight, Polygon, ZoneRasterStats,
 };
+use crate::survey::estimate::horvitz_thompson;
+use crate::survey::remaining::{
+    rank, remaining, DensityGamma, DensitySource, Finds, Hyper, RankBy, ZoneEvidence,
+};
+use crate::survey::sample::{box_mean, point_value};
+use crate::survey::site_total::site_total;
+use crate::survey::zone::{estimate_zone, EstimateParams, ZoneEstimate, ZoneInput};
+
+/// Calibration draws the model of what remains mixes (evenly spaced among the report's
+/// draws, the same ones in every zone): each has its own empirical-Bayes fit.
+pub const REMAINING_DRAWS: usize = 200;
+
+/// Id of the ground outside every zone.
+pub const OUTSIDE_ID: &str = "outside";
 
 /// One object class's layers on the cell grid.
 #[derive(Debug, Clone)]
@@ -67,8 +78,25 @@ pub struct SiteParams {
     pub min_score: f64,
     /// Estimator parameters (floor, α, cap).
     pub estimate: EstimateParams,
-    /// Which expected-undetected figure ranks zones.
+    /// Which figure of what remains ranks zones (`--rank-by`).
     pub rank_by: RankBy,
+    /// Where the distribution of densities across zones comes from (`--density-prior`).
+    pub density: Hyper,
+    /// Which calibration [`Layers::field`] is (none with `--map-as-is`).
+    pub calibration: CalibrationSource,
+}
+
+/// Which calibration weighs the finds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationSource {
+    /// The model's own field calibration, fitted on the team's QA sites.
+    Field,
+    /// The calibration fitted to the paper's Table 1, for a model without one of its own.
+    #[default]
+    Table1,
+    /// None: the map taken as it is (`--map-as-is`).
+    MapAsIs,
 }
 
 /// Why a detection was or was not used.
@@ -170,6 +198,34 @@ pub struct SiteAnalysis {
     pub counts: DetectionCounts,
     /// Zones left out: they do not overlap the raster's data extent at all.
     pub zones_outside: Vec<String>,
+    /// The ground of the raster outside every zone (id [`OUTSIDE_ID`]), when there is
+    /// some: its figures count in the site's.
+    pub outside: Option<ZoneResult>,
+    /// How the figures of what remains were made.
+    pub remaining_model: RemainingModel,
+}
+
+/// How the figures of what remains were made (summary.json `remaining_model`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RemainingModel {
+    /// Which calibration weighs the finds.
+    pub calibration: CalibrationSource,
+    /// The detectability they weigh the finds by: `calibrated` (through the model's
+    /// field calibration) or `map` (the map as it is).
+    pub detectability: &'static str,
+    /// Where the density distribution comes from.
+    pub density_source: DensitySource,
+    /// The density distribution (the central fit under empirical Bayes).
+    pub density: DensityGamma,
+    /// Its mean, items per hectare, in zones that hold items.
+    pub density_mean_per_ha: f64,
+    /// Calibration draws mixed (1 for the map as it is).
+    pub draws: usize,
+    /// Whether the finds were thinned by the precision model (a detection real with
+    /// P(real | score)) rather than all counted as items.
+    pub false_positives_modelled: bool,
+    /// The figure that ranks the zones.
+    pub rank_by: &'static str,
 }
 
 /// Why no honest analysis can be made.
@@ -181,6 +237,9 @@ pub enum SiteError {
     /// No zone overlaps the raster's valid cells.
     #[error("none of the {0} zones overlaps the detectability raster's valid cells: check the zones' CRS (--vector-crs) and that they belong to this site")]
     NoZoneOverlaps(usize),
+    /// The model of what remains could not be fitted.
+    #[error("what remains per zone: {0}")]
+    Remaining(String),
     /// A zone polygon could not be rasterised.
     #[error("zone '{zone}': {message}")]
     Zone {
@@ -275,24 +334,68 @@ fn sample_detections(
     (out, counts)
 }
 
-/// One zone's statistics and estimates from its detections.
-fn zone_result(
-    layers: &Layers,
-    zone: &Zone,
-    dets: &[&DetectionResult],
-    params: &SiteParams,
-) -> Result<ZoneResult, SiteError> {
-    let cov = pixel_coverage(layers.grid, &polygons(zone)).map_err(|e| SiteError::Zone {
+/// A zone's pixels, or the error naming it.
+fn coverage(layers: &Layers, zone: &Zone) -> Result<PixelCoverage, SiteError> {
+    pixel_coverage(layers.grid, &polygons(zone)).map_err(|e| SiteError::Zone {
         zone: zone.name.clone(),
         message: e.to_string(),
-    })?;
+    })
+}
+
+/// The site's pixels less every zone's: the ground outside every zone, pixel by pixel
+/// (zones that overlap each other take their overlap once).
+fn outside_coverage(site: &PixelCoverage, zones: &[&PixelCoverage], grid: &Grid) -> PixelCoverage {
+    let w = grid.width;
+    let mut taken = vec![0.0f64; grid.width * grid.height];
+    for z in zones {
+        for p in &z.weights {
+            taken[p.row * w + p.col] += p.area_m2;
+        }
+    }
+    let weights: Vec<PixelWeight> = site
+        .weights
+        .iter()
+        .filter_map(|p| {
+            let left = p.area_m2 - taken[p.row * w + p.col].min(p.area_m2);
+            (left > 1e-9 * p.area_m2).then_some(PixelWeight {
+                row: p.row,
+                col: p.col,
+                area_m2: left,
+            })
+        })
+        .collect();
+    let area: f64 = weights.iter().map(|p| p.area_m2).sum();
+    PixelCoverage {
+        weights,
+        area_m2: area,
+        in_grid_area_m2: area,
+    }
+}
+
+/// The evenly spaced draws of [`REMAINING_DRAWS`] among `all`, the same indices for
+/// every zone.
+fn thinned(all: &[f64]) -> Vec<f64> {
+    let step = all.len().div_ceil(REMAINING_DRAWS).max(1);
+    all.iter().step_by(step).copied().collect()
+}
+
+/// One zone's statistics and estimates from its detections, and the evidence the model
+/// of what remains takes from it.
+fn zone_result(
+    layers: &Layers,
+    zone: (&str, &str),
+    cov: &PixelCoverage,
+    dets: &[&DetectionResult],
+    params: &SiteParams,
+) -> Result<(ZoneResult, ZoneEvidence), SiteError> {
+    let (id, name) = zone;
     let reference = &layers.classes[layers.reference];
-    let det_stats = raster_stats(reference.detectability, &cov);
+    let det_stats = raster_stats(reference.detectability, cov);
     // D̄ per class over the whole zone: unimaged ground is ground where nothing was seen.
     let class_means: Vec<Option<f64>> = layers
         .classes
         .iter()
-        .map(|l| area_mean(l.detectability, &cov))
+        .map(|l| area_mean(l.detectability, cov))
         .collect();
     let by_class = layers
         .classes
@@ -318,7 +421,7 @@ fn zone_result(
         .collect();
     let mut estimate = estimate_zone(
         &ZoneInput {
-            id: &zone.id,
+            id,
             area_m2: cov.area_m2,
             detection_p: &p,
             found_class_mean: &found_class_mean,
@@ -327,35 +430,53 @@ fn zone_result(
         },
         &params.estimate,
     );
+    let mut evidence = ZoneEvidence {
+        area_m2: cov.area_m2,
+        detectability: vec![class_means[layers.reference].unwrap_or(0.0)],
+        finds: Finds::count(dets.len() as u64),
+    };
     if let Some(field) = layers.field {
-        estimate.calibrated = Some(calibrated(layers, field, zone, &cov, dets, params));
+        let (c, p_real) = calibrated(layers, field, id, cov, dets, params);
+        evidence.detectability = thinned(&c.p_by_draw);
+        if let Some(p_real) = p_real {
+            evidence.finds = Finds::poisson_binomial(&p_real)
+                .map_err(|e| SiteError::Remaining(format!("zone '{name}': {e}")))?;
+        }
+        estimate.calibrated = Some(c);
     }
-    Ok(ZoneResult {
-        id: zone.id.clone(),
-        name: zone.name.clone(),
+    let result = ZoneResult {
+        id: id.to_string(),
+        name: name.to_string(),
         rank: 0,
         found_by_class,
         estimate,
         layers: ZoneLayers {
-            hv_m: layers.hv.map(|b| raster_stats(b, &cov)),
-            fcover_pct: reference.fcover.map(|b| raster_stats(b, &cov)),
+            hv_m: layers.hv.map(|b| raster_stats(b, cov)),
+            fcover_pct: reference.fcover.map(|b| raster_stats(b, cov)),
             detectability: det_stats,
             detectability_by_class: by_class,
         },
-    })
+    };
+    Ok((result, evidence))
 }
 
 /// A zone's figures through the field calibration: the cells of every class the QA
 /// sites' class mix holds (and of the reference class), each with its calibrated
 /// probability per draw.
+///
+/// Also each find's probability of being real, averaged over the precision model's
+/// draws, when the calibration has one.
 fn calibrated(
     layers: &Layers,
     field: &FieldModel,
-    zone: &Zone,
-    cov: &crate::survey::coverage::PixelCoverage,
+    zone_id: &str,
+    cov: &PixelCoverage,
     dets: &[&DetectionResult],
     params: &SiteParams,
-) -> crate::survey::calibrated::CalibratedEstimate {
+) -> (
+    crate::survey::calibrated::CalibratedEstimate,
+    Option<Vec<f64>>,
+) {
     let cal = field.calibration;
     let share = |li: usize| {
         let c = cal.class_index(&layers.classes[li].class.name);
@@ -397,13 +518,27 @@ fn calibrated(
         .position(|&li| li == layers.reference)
         .unwrap_or(0);
     let scores: Vec<Option<f64>> = dets.iter().map(|d| d.item.score).collect();
-    let mut e = calibrated_zone(field, &zone.id, &sets, &mix, reference, &scores);
+    let mut e = calibrated_zone(field, zone_id, &sets, &mix, reference, &scores);
     let p: Vec<f64> = dets
         .iter()
         .map(|d| d.calibrated_detectability.unwrap_or(0.0))
         .collect();
     e.horvitz_thompson = Some(horvitz_thompson(&p, params.estimate.min_detectability));
-    e
+    let p_real = cal.precision.as_ref().map(|prec| {
+        let draws = field.precision.len().max(1) as f64;
+        scores
+            .iter()
+            .map(|&s| {
+                field
+                    .precision
+                    .iter()
+                    .map(|c| prec.probability(c, s))
+                    .sum::<f64>()
+                    / draws
+            })
+            .collect()
+    });
+    (e, p_real)
 }
 
 /// Whether a zone touches the raster's data extent at all (by bounding box, then by
@@ -449,33 +584,37 @@ pub fn analyse(
     }
     // Zones are independent: computed in parallel, then taken in their order (so the
     // first zone that fails gives the error, as one after the other would).
-    let computed: Vec<Option<Result<ZoneResult, SiteError>>> = zones
+    type Computed = Result<(ZoneResult, ZoneEvidence, PixelCoverage), SiteError>;
+    let computed: Vec<Option<Computed>> = zones
         .par_iter()
         .zip(&per_zone)
         .map(|(z, members)| {
             overlaps_data(layers, z).then(|| {
                 let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
-                zone_result(layers, z, &ds, params)
+                let cov = coverage(layers, z)?;
+                let (r, e) = zone_result(layers, (&z.id, &z.name), &cov, &ds, params)?;
+                Ok((r, e, cov))
             })
         })
         .collect();
     let mut results = Vec::with_capacity(zones.len());
+    let mut evidence = Vec::with_capacity(zones.len() + 1);
+    let mut covs = Vec::with_capacity(zones.len());
     let mut outside = Vec::new();
     for (z, r) in zones.iter().zip(computed) {
         match r {
             None => outside.push(z.name.clone()),
-            Some(r) => results.push(r?),
+            Some(r) => {
+                let (r, e, c) = r?;
+                results.push(r);
+                evidence.push(e);
+                covs.push(c);
+            }
         }
     }
     let imaged = |r: &ZoneResult| r.layers.detectability.summary.is_some();
     if !zones.is_empty() && !results.iter().any(imaged) {
         return Err(SiteError::NoZoneOverlaps(zones.len()));
-    }
-    let estimates: Vec<ZoneEstimate> = results.iter().map(|r| r.estimate.clone()).collect();
-    let order = priority_order(&estimates, params.rank_by);
-    let mut ranked: Vec<ZoneResult> = order.iter().map(|&i| results[i].clone()).collect();
-    for (k, r) in ranked.iter_mut().enumerate() {
-        r.rank = k + 1;
     }
     let (a, b, c, d) = layers.grid.bounds();
     let whole = Zone {
@@ -483,14 +622,83 @@ pub fn analyse(
         name: "whole site".into(),
         polygons: vec![vec![vec![(a, b), (c, b), (c, d), (a, d), (a, b)]]],
     };
+    let site_cov = coverage(layers, &whole)?;
     let used: Vec<&DetectionResult> = dets.iter().filter(|d| d.status == Status::Used).collect();
-    let site = zone_result(layers, &whole, &used, params)?;
+    let (mut site, site_evidence) =
+        zone_result(layers, ("site", "whole site"), &site_cov, &used, params)?;
+    // The ground outside every zone: a row of its own, and a part of the site's figure.
+    let rest_cov = outside_coverage(&site_cov, &covs.iter().collect::<Vec<_>>(), layers.grid);
+    let rest = if results.is_empty() {
+        evidence.push(site_evidence);
+        None
+    } else if rest_cov.area_m2 > 1e-6 * site_cov.area_m2 {
+        let ds: Vec<&DetectionResult> = used
+            .iter()
+            .copied()
+            .filter(|d| d.zones.is_empty())
+            .collect();
+        let (r, e) = zone_result(
+            layers,
+            (OUTSIDE_ID, "outside zones"),
+            &rest_cov,
+            &ds,
+            params,
+        )?;
+        evidence.push(e);
+        Some(r)
+    } else {
+        None
+    };
+    let fitted =
+        remaining(&evidence, &params.density).map_err(|e| SiteError::Remaining(e.to_string()))?;
+    for (r, f) in results.iter_mut().zip(&fitted.zones) {
+        r.estimate.remaining = Some(f.clone());
+    }
+    let rest = rest.map(|mut r| {
+        r.estimate.remaining = fitted.zones.last().cloned();
+        r
+    });
+    site.estimate.remaining = Some(site_total(
+        &fitted,
+        &evidence,
+        crate::survey::calibrated::DRAW_SEED,
+    ));
+    let figures: Vec<_> = results
+        .iter()
+        .filter_map(|r| r.estimate.remaining.clone())
+        .collect();
+    let order = rank(&figures, params.rank_by);
+    let mut ranked: Vec<ZoneResult> = order.iter().map(|&i| results[i].clone()).collect();
+    for (k, r) in ranked.iter_mut().enumerate() {
+        r.rank = k + 1;
+    }
+    let remaining_model = RemainingModel {
+        calibration: match layers.field {
+            Some(_) => params.calibration,
+            None => CalibrationSource::MapAsIs,
+        },
+        detectability: if layers.field.is_some() {
+            "calibrated"
+        } else {
+            "map"
+        },
+        density_source: fitted.source,
+        density: fitted.density,
+        density_mean_per_ha: fitted.density.mean_per_ha(),
+        draws: fitted.draws,
+        false_positives_modelled: layers
+            .field
+            .is_some_and(|f| f.calibration.precision.is_some()),
+        rank_by: params.rank_by.name(),
+    };
     Ok(SiteAnalysis {
         site,
         zones: ranked,
         detections: dets,
         counts,
         zones_outside: outside,
+        outside: rest,
+        remaining_model,
     })
 }
 
@@ -565,7 +773,9 @@ mod tests {
         let params = SiteParams {
             min_score: 0.25,
             estimate: EstimateParams::default(),
-            rank_by: RankBy::PerArea,
+            rank_by: RankBy::RemainingPerHa,
+            density: Hyper::EmpiricalBayes(Default::default()),
+            calibration: CalibrationSource::MapAsIs,
         };
         let a = analyse(&layers, &dets, &zones, &params).unwrap();
         assert_eq!(
@@ -618,7 +828,9 @@ mod tests {
         let params = SiteParams {
             min_score: 0.25,
             estimate: EstimateParams::default(),
-            rank_by: RankBy::PerArea,
+            rank_by: RankBy::RemainingPerHa,
+            density: Hyper::EmpiricalBayes(Default::default()),
+            calibration: CalibrationSource::MapAsIs,
         };
         let zones = grid_zones((0.0, 0.0, 4.0, 2.0), 2.0);
         let far = vec![item("1", "A", 0.9, 50.0, 50.0)];

@@ -1,7 +1,6 @@
-//! One zone's missed-mine figures together (issue 3, "The join and the estimates"), and
-//! the order in which zones should be cleared.
-
-use std::cmp::Ordering;
+//! One zone's missed-mine figures together (issue 3, "The join and the estimates"): the
+//! map's estimators (n/D̄, Horvitz–Thompson, the upper bound), kept as diagnostics beside
+//! what remains ([`crate::survey::remaining`]), which ranks the zones.
 
 use serde::Serialize;
 
@@ -90,6 +89,10 @@ pub struct ZoneEstimate {
     pub expected_per_ha: Option<f64>,
     /// The figures through a field calibration, when the model has one.
     pub calibrated: Option<crate::survey::calibrated::CalibratedEstimate>,
+    /// What remains: the headline figures, the ones the ranking uses
+    /// ([`crate::survey::remaining`]); set by the site's analysis, which fits the model
+    /// over all the site's zones.
+    pub remaining: Option<crate::survey::remaining::Remaining>,
 }
 
 /// Computes every figure of one zone.
@@ -130,66 +133,7 @@ pub fn estimate_zone(input: &ZoneInput, params: &EstimateParams) -> ZoneEstimate
         found_per_ha: hectares.map(|ha| n as f64 / ha),
         expected_per_ha: hectares.zip(per_area).map(|(ha, p)| p.expected_total / ha),
         calibrated: None,
-    }
-}
-
-/// Which expected-undetected figure ranks the zones.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub enum RankBy {
-    /// `n / D̄ − n` (the default): defined for every zone with a known D̄, consistent
-    /// with the upper bound, and robust to a single detection at a low p_i.
-    #[default]
-    PerArea,
-    /// `Σ 1/p_i − n` (Horvitz–Thompson): 0 for every zone where nothing was found.
-    HorvitzThompson,
-    /// The field-calibrated expected undetected, then the calibrated interval's upper
-    /// end and the probability that an item remains (the default with a calibration).
-    Calibrated,
-}
-
-/// The clearance priority: indices into `zones`, most urgent first.
-///
-/// Zones are ranked by expected undetected (the estimator `by` names) descending, then
-/// by upper bound descending (a capped bound counts as its cap), then by `id`, then by
-/// position in `zones`, so the order is total and deterministic. A zone of positive
-/// area without a finite figure (nothing imaged where it matters: no number present is
-/// ruled out) ranks above every finite one; a zone of zero area ranks last.
-///
-/// # Runtime
-/// O(z log z) for z zones.
-pub fn priority_order(zones: &[ZoneEstimate], by: RankBy) -> Vec<usize> {
-    let unbounded =
-        |z: &ZoneEstimate, v: Option<f64>| v.or_else(|| (z.area_m2 > 0.0).then_some(f64::INFINITY));
-    let undetected = |z: &ZoneEstimate| match by {
-        RankBy::PerArea => unbounded(z, z.per_area_expected_undetected),
-        RankBy::HorvitzThompson => Some(z.horvitz_thompson.expected_undetected),
-        RankBy::Calibrated => z.calibrated.as_ref().map(|c| c.expected_undetected),
-    };
-    let ub = |z: &ZoneEstimate| match (by, &z.calibrated) {
-        (RankBy::Calibrated, Some(c)) => Some(c.interval_95[1] as f64),
-        _ => unbounded(z, z.upper_bound.map(|u| u.count as f64)),
-    };
-    let remaining = |z: &ZoneEstimate| z.calibrated.as_ref().map(|c| c.p_remaining);
-    let mut order: Vec<usize> = (0..zones.len()).collect();
-    order.sort_by(|&a, &b| {
-        let (za, zb) = (&zones[a], &zones[b]);
-        descending(undetected(za), undetected(zb))
-            .then_with(|| descending(ub(za), ub(zb)))
-            .then_with(|| descending(remaining(za), remaining(zb)))
-            .then_with(|| za.id.cmp(&zb.id))
-            .then_with(|| a.cmp(&b))
-    });
-    order
-}
-
-/// Larger first; `None` and NaN last.
-fn descending(a: Option<f64>, b: Option<f64>) -> Ordering {
-    let key = |v: Option<f64>| v.filter(|x| !x.is_nan());
-    match (key(a), key(b)) {
-        (Some(x), Some(y)) => y.total_cmp(&x),
-        (Some(_), None) => Ordering::Less,
-        (None, Some(_)) => Ordering::Greater,
-        (None, None) => Ordering::Equal,
+        remaining: None,
     }
 }
 
@@ -252,31 +196,5 @@ mod tests {
         );
         assert_eq!((flat.found_per_ha, flat.expected_per_ha), (None, None));
         assert_eq!(flat.p_miss, None);
-    }
-
-    #[test]
-    fn priority_ranks_by_undetected_then_bound_then_id() {
-        let zones = vec![
-            zone("b", &[], Some(0.5)),         // 0 missed, bound 4
-            zone("high", &[0.2], Some(0.2)),   // 4 missed
-            zone("unseen", &[0.5], Some(0.0)), // nothing imaged: unbounded
-            zone("a", &[], Some(0.5)),         // ties with "b" on both: id decides
-            zone("c", &[], Some(0.1)),         // 0 missed, bound 28
-        ];
-        let ids = |o: Vec<usize>| {
-            o.into_iter()
-                .map(|i| zones[i].id.clone())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(
-            ids(priority_order(&zones, RankBy::PerArea)),
-            ["unseen", "high", "c", "a", "b"]
-        );
-        // Horvitz–Thompson: "high" 4 missed, "unseen" 1, the empty zones 0.
-        assert_eq!(
-            ids(priority_order(&zones, RankBy::HorvitzThompson)),
-            ["high", "unseen", "c", "a", "b"]
-        );
-        assert!(priority_order(&[], RankBy::PerArea).is_empty());
     }
 }

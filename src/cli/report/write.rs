@@ -261,8 +261,11 @@ fn write_rest(
         "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size_m(), "sigma_m": inp.map_settings.sigma_m, "min_valid_frac": inp.map_settings.min_valid_frac, "ground_metres_per_unit": inp.grid.metres_per_unit, "geotransform": inp.grid.geotransform},
         "warnings": warnings,
         "counts": analysis.counts,
+        "calibration": params.calibration,
+        "remaining_model": analysis.remaining_model,
         "site_figures": analysis.site,
         "zones": analysis.zones,
+        "outside_zones": analysis.outside,
         "qa": qa,
     });
     let provenance = vec![
@@ -323,8 +326,22 @@ fn write_rest(
                 .collect()
         })
         .unwrap_or_default();
+    let used_band = layers.field.map(|f| {
+        let r = &layers.classes[layers.reference];
+        clearsight::survey::calibrated::calibrated_band(
+            f,
+            r.detectability,
+            layers.hv_around,
+            r.class.height_m,
+            f.calibration.class_index(&r.class.name),
+        )
+    });
     let map = MapInput {
-        band: layers.classes[layers.reference].detectability,
+        band: match &used_band {
+            Some(b) => b.view(),
+            None => layers.classes[layers.reference].detectability.view(),
+        },
+        calibrated: used_band.is_some(),
         grid: &inp.grid,
         zones: &inp.zones,
         truth: truth_marks,
@@ -339,7 +356,7 @@ fn write_rest(
         &map,
     );
     page.qa = qa.map(|q| qa_view(q, &layers.classes[layers.reference].class.curve));
-    page.trust_note = trust_note(&inp.model, qa);
+    page.trust_note = trust_note(&inp.model, params.calibration, qa);
     let html = page.render().context("rendering the HTML report")?;
 
     let out = |name: &str| a.output.join(name);
@@ -397,7 +414,8 @@ fn write_rest(
     let committed = bundle.commit_signed(Some(&a.signing));
     // Trees and texts the size of the inputs: freeing them costs a fifth of a second
     // at 10⁵ detections, which the end of the process does for nothing.
-    super::super::free_at_exit((summary_doc, summary_text, page, html, shown, meta, map));
+    drop(map);
+    super::super::free_at_exit((summary_doc, summary_text, page, html, shown, meta));
     committed
 }
 
