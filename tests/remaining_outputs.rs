@@ -192,3 +192,126 @@ fn the_same_figures_in_every_output_with_the_map_as_is() {
     };
     assert!(total(&calibrated) > total(&out));
 }
+
+/// The detectability layer's PNG on the page, decoded: `(width, height, RGBA)`.
+fn map_png(html: &str) -> (usize, usize, Vec<u8>) {
+    use base64::Engine;
+    let at = html
+        .find("class=\"detlayer")
+        .expect("the detectability layer");
+    let from = at + html[at..].find("base64,").unwrap() + "base64,".len();
+    let to = from + html[from..].find('"').unwrap();
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(&html[from..to])
+        .unwrap();
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info.width as usize, info.height as usize, buf)
+}
+
+/// Even-odd ray cast.
+fn inside(ring: &[(f64, f64)], x: f64, y: f64) -> bool {
+    let mut odd = false;
+    for i in 0..ring.len() {
+        let ((ax, ay), (bx, by)) = (ring[i], ring[(i + 1) % ring.len()]);
+        if (ay > y) != (by > y) && x < ax + (y - ay) / (by - ay) * (bx - ax) {
+            odd = !odd;
+        }
+    }
+    odd
+}
+
+#[test]
+fn the_map_is_coloured_with_the_detectability_the_table_uses() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    sample_report(&out, &[]);
+    let summary = json(&out.join("summary.json"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let (w, h, rgba) = map_png(&html);
+    let gt: Vec<f64> = summary["raster"]["geotransform"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(
+        (w as u64, h as u64),
+        (
+            summary["raster"]["width"].as_u64().unwrap(),
+            summary["raster"]["height"].as_u64().unwrap()
+        )
+    );
+    // Each colour back to its value: the nearest of the ramp's colours on a fine scale.
+    let ramp: Vec<(f64, [u8; 4])> = (0..=1000)
+        .map(|i| {
+            let v = i as f64 / 1000.0;
+            (v, clearsight::report::image::detectability_rgba(v as f32))
+        })
+        .collect();
+    let value = |px: &[u8]| {
+        let d = |c: &[u8; 4]| {
+            (0..3)
+                .map(|k| (c[k] as i32 - px[k] as i32).pow(2))
+                .sum::<i32>()
+        };
+        ramp.iter().min_by_key(|(_, c)| d(c)).unwrap().0
+    };
+    // Zones in the raster's CRS, as the GeoPackage holds them.
+    let ds = Dataset::open(out.join("report.gpkg")).unwrap();
+    let mut layer = ds.layer_by_name("zones").unwrap();
+    let mut checked = 0;
+    for f in layer.features() {
+        let id = f
+            .field_as_string(f.field_index("id").unwrap())
+            .unwrap()
+            .unwrap();
+        let g = f.geometry().unwrap();
+        let poly = g.get_geometry(0);
+        let ring_geom = poly.get_geometry(0);
+        let mut pts = Vec::new();
+        ring_geom.get_points(&mut pts);
+        let ring: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+        let (mut sum, mut n) = (0.0, 0usize);
+        for r in 0..h {
+            for c in 0..w {
+                let (x, y) = (
+                    gt[0] + (c as f64 + 0.5) * gt[1],
+                    gt[3] + (r as f64 + 0.5) * gt[5],
+                );
+                let px = &rgba[4 * (r * w + c)..4 * (r * w + c) + 4];
+                if px[3] > 0 && inside(&ring, x, y) {
+                    sum += value(px);
+                    n += 1;
+                }
+            }
+        }
+        let z = summary["zones"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|z| z["id"] == id.as_str())
+            .unwrap();
+        let table = z["estimate"]["calibrated"]["mean_detectability"]
+            .as_f64()
+            .unwrap();
+        let map = z["estimate"]["mean_detectability"].as_f64().unwrap();
+        let drawn = sum / n as f64;
+        // The map is the calibrated detectability the table shows, not the map's own.
+        assert!(
+            (drawn - table).abs() < 0.03,
+            "zone {id}: drawn {drawn:.3}, table {table:.3}"
+        );
+        if (map - table).abs() > 0.1 {
+            assert!(
+                (drawn - map).abs() > 0.05,
+                "zone {id}: drawn as the uncalibrated map"
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 5);
+}
