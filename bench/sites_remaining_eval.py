@@ -4,25 +4,10 @@ the team's calibration, the default (Table 1) one and the map as it is. Pure Pyt
 
 usage: sites_remaining_eval.py OUT TRAIN TEST SIZE GSD MODE
 """
-import json
 import os
 import sys
 
-
-def inside(ring, x, y):
-    """Even-odd ray cast (zones are simple polygons)."""
-    odd = False
-    n = len(ring)
-    for i in range(n):
-        (ax, ay), (bx, by) = ring[i], ring[(i + 1) % n]
-        if (ay > y) != (by > y) and x < ax + (y - ay) / (by - ay) * (bx - ax):
-            odd = not odd
-    return odd
-
-
-def load(path):
-    with open(path) as f:
-        return json.load(f)
+from coverage_eval import inside, load
 
 
 HOWS = ["field", "table1", "map"]

@@ -435,19 +435,6 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-/// Even-odd ray cast: the independent point-in-polygon of the coverage checks.
-fn inside(ring: &[Value], x: f64, y: f64) -> bool {
-    let pt = |v: &Value| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap());
-    let mut odd = false;
-    for i in 0..ring.len() {
-        let ((ax, ay), (bx, by)) = (pt(&ring[i]), pt(&ring[(i + 1) % ring.len()]));
-        if (ay > y) != (by > y) && x < ax + (y - ay) / (by - ay) * (bx - ax) {
-            odd = !odd;
-        }
-    }
-    odd
-}
-
 /// The coverage study at small scale (`bench/coverage` runs it at full scale): test
 /// sites the calibration never saw, every zone's interval against its true count.
 #[test]
@@ -464,14 +451,14 @@ fn calibrated_intervals_hold_the_true_counts_on_new_sites() {
             .as_array()
             .unwrap()
         {
-            let ring = z["geometry"]["coordinates"][0].as_array().unwrap();
+            let ring = common::ring(z["geometry"]["coordinates"][0].as_array().unwrap());
             let n_true = mines["features"]
                 .as_array()
                 .unwrap()
                 .iter()
                 .filter(|m| {
                     let c = &m["geometry"]["coordinates"];
-                    inside(ring, c[0].as_f64().unwrap(), c[1].as_f64().unwrap())
+                    common::inside(&ring, c[0].as_f64().unwrap(), c[1].as_f64().unwrap())
                 })
                 .count() as u64;
             let id = &z["properties"]["id"];

@@ -62,19 +62,6 @@ fn site(dir: &Path, seed: u64, name: &str, model: &Path, extra: &[&str]) -> Path
     rep
 }
 
-/// Even-odd ray cast.
-fn inside(ring: &[Value], x: f64, y: f64) -> bool {
-    let pt = |v: &Value| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap());
-    let mut odd = false;
-    for i in 0..ring.len() {
-        let ((ax, ay), (bx, by)) = (pt(&ring[i]), pt(&ring[(i + 1) % ring.len()]));
-        if (ay > y) != (by > y) && x < ax + (y - ay) / (by - ay) * (bx - ax) {
-            odd = !odd;
-        }
-    }
-    odd
-}
-
 /// `(zones, held, nothing-found zones, of them held)` of a report against its truth.
 fn judge(rep: &Path) -> (usize, usize, usize, usize) {
     let summary = json(&rep.join("summary.json"));
@@ -99,8 +86,11 @@ fn judge(rep: &Path) -> (usize, usize, usize, usize) {
             .iter()
             .find(|f| f["properties"]["id"] == id)
             .unwrap();
-        let ring = g["geometry"]["coordinates"][0][0].as_array().unwrap();
-        let left = missed.iter().filter(|&&(x, y)| inside(ring, x, y)).count() as u64;
+        let ring = common::ring(g["geometry"]["coordinates"][0][0].as_array().unwrap());
+        let left = missed
+            .iter()
+            .filter(|&&(x, y)| common::inside(&ring, x, y))
+            .count() as u64;
         let i = &z["estimate"]["remaining"]["interval_95"];
         let held = i[0].as_u64().unwrap() <= left && left <= i[1].as_u64().unwrap();
         tally.0 += 1;

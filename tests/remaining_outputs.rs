@@ -212,18 +212,6 @@ fn map_png(html: &str) -> (usize, usize, Vec<u8>) {
     (info.width as usize, info.height as usize, buf)
 }
 
-/// Even-odd ray cast.
-fn inside(ring: &[(f64, f64)], x: f64, y: f64) -> bool {
-    let mut odd = false;
-    for i in 0..ring.len() {
-        let ((ax, ay), (bx, by)) = (ring[i], ring[(i + 1) % ring.len()]);
-        if (ay > y) != (by > y) && x < ax + (y - ay) / (by - ay) * (bx - ax) {
-            odd = !odd;
-        }
-    }
-    odd
-}
-
 #[test]
 fn the_map_is_coloured_with_the_detectability_the_table_uses() {
     let dir = tempfile::tempdir().unwrap();
@@ -283,7 +271,7 @@ fn the_map_is_coloured_with_the_detectability_the_table_uses() {
                     gt[3] + (r as f64 + 0.5) * gt[5],
                 );
                 let px = &rgba[4 * (r * w + c)..4 * (r * w + c) + 4];
-                if px[3] > 0 && inside(&ring, x, y) {
+                if px[3] > 0 && common::inside(&ring, x, y) {
                     sum += value(px);
                     n += 1;
                 }

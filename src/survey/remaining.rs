@@ -577,8 +577,8 @@ pub struct Remaining {
 }
 
 impl Remaining {
-    /// The figures of a zone with nothing imaged.
-    fn not_imaged(area_m2: f64) -> Remaining {
+    /// The figures of ground with nothing imaged (of `area_m2`).
+    pub fn not_imaged(area_m2: f64) -> Remaining {
         Remaining {
             status: Status::NotImaged,
             expected: None,

@@ -29,16 +29,7 @@ pub fn site_total(fitted: &SiteRemaining, zones: &[ZoneEvidence], seed: u64) -> 
     let area_m2: f64 = zones.iter().map(|z| z.area_m2).sum();
     let expected: Option<f64> = fitted.zones.iter().map(|z| z.expected).sum();
     let Some(expected) = expected.filter(|_| !zones.is_empty()) else {
-        return Remaining {
-            status: Status::NotImaged,
-            expected: None,
-            interval_95: None,
-            p_any: None,
-            expected_per_ha: None,
-            interval_95_per_ha: None,
-            quantiles_95: None,
-            area_m2,
-        };
+        return Remaining::not_imaged(area_m2);
     };
     let draws = fitted.density_by_draw.len().max(1);
     let per_draw = TOTAL_SAMPLES.div_ceil(draws);

@@ -204,3 +204,23 @@ pub fn report_site(site: &Path, out: &Path, extra: &[&str]) -> Output {
     args.extend_from_slice(extra);
     ok(&args)
 }
+
+/// Even-odd ray cast: the independent point-in-polygon of the tests that judge zones.
+pub fn inside(ring: &[(f64, f64)], x: f64, y: f64) -> bool {
+    let mut odd = false;
+    for i in 0..ring.len() {
+        let ((ax, ay), (bx, by)) = (ring[i], ring[(i + 1) % ring.len()]);
+        if (ay > y) != (by > y) && x < ax + (y - ay) / (by - ay) * (bx - ax) {
+            odd = !odd;
+        }
+    }
+    odd
+}
+
+/// A GeoJSON ring's positions as `(x, y)`.
+pub fn ring(positions: &[serde_json::Value]) -> Vec<(f64, f64)> {
+    positions
+        .iter()
+        .map(|v| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap()))
+        .collect()
+}
