@@ -11,6 +11,7 @@ pub mod coarse_gaussian;
 pub mod fast_filter;
 pub mod fast_gaussian;
 pub mod gaussian;
+pub mod gsd;
 pub mod pages;
 pub mod pipeline;
 pub mod plausible;
