@@ -14,6 +14,14 @@ pub enum Error {
         /// What GDAL said.
         message: String,
     },
+    /// A folder was given where a raster file belongs.
+    #[error("{path}: is a folder, not a raster; {hint}")]
+    Folder {
+        /// The folder.
+        path: PathBuf,
+        /// Which file inside to give ([`crate::io::project::folder_hint`]).
+        hint: String,
+    },
     /// A signing key or signature that cannot be used, or a signature that fails.
     #[error("{path}: {message}")]
     Signature {
@@ -37,21 +45,24 @@ pub enum Error {
         what: String,
     },
     /// The raster has a geotransform but no coordinate reference system.
-    #[error("{path}: no coordinate reference system (CRS); assign the survey's projected CRS in place with `gdal_edit.py -a_srs EPSG:<code> FILE`, or to a copy with `gdal_translate -a_srs EPSG:<code> in.tif out.tif` (e.g. EPSG:32636 for UTM zone 36N)")]
+    #[error("{path}: no coordinate reference system (CRS); assign the survey's projected CRS in place with `gdal_edit.py -a_srs EPSG:<code> {path}`, or to a copy with `gdal_translate -a_srs EPSG:<code> {path} with_crs.tif` (e.g. EPSG:32636 for UTM zone 36N; a Metashape or Pix4D export names it in its .prj: `gdal_edit.py -a_srs FILE.prj {path}`)")]
     NoCrs {
         /// The file.
         path: PathBuf,
     },
     /// The raster's CRS is geographic (degrees), so pixel sizes are not metres.
-    #[error("{path}: CRS '{crs}' is geographic (degrees); reproject to a metric CRS first, e.g. `gdalwarp -t_srs EPSG:32636 in.tif out.tif` (use the UTM zone of the site)")]
+    #[error("{path}: CRS '{crs}' is geographic (degrees), so its pixel sizes are not lengths; reproject it to a metric CRS first{fix}")]
     GeographicCrs {
         /// The file.
         path: PathBuf,
         /// CRS name.
         crs: String,
+        /// The command that reprojects it ([`reproject_fix`]): the UTM zone of its
+        /// centre, its own file name.
+        fix: String,
     },
     /// The CRS's scale varies across the raster beyond what one factor can stand for.
-    #[error("{path}: the scale of its CRS '{crs}' varies from {lo:.4} to {hi:.4} ground metres per unit across the raster (directions and corners), more than one correction can stand for; reproject to the site's UTM zone first, e.g. `gdalwarp -t_srs EPSG:32636 -r bilinear in.tif out.tif`")]
+    #[error("{path}: the scale of its CRS '{crs}' varies from {lo:.4} to {hi:.4} ground metres per unit across the raster (directions and corners), more than one correction can stand for; reproject it to the site's UTM zone first{fix}")]
     NonUniformScale {
         /// The file.
         path: PathBuf,
@@ -61,6 +72,8 @@ pub enum Error {
         lo: f64,
         /// Largest scale found.
         hi: f64,
+        /// The command that reprojects it ([`reproject_fix`]).
+        fix: String,
     },
     /// A band's vertical unit is not a length clearsight knows, or contradicts the CRS.
     #[error("{path}: {problem}")]
@@ -71,7 +84,7 @@ pub enum Error {
         problem: String,
     },
     /// The geotransform is rotated or sheared.
-    #[error("{path}: the raster is rotated (geotransform {geotransform:?}); warp it north-up first, e.g. `gdalwarp in.tif out.tif`")]
+    #[error("{path}: the raster is rotated (geotransform {geotransform:?}); warp it north-up first, e.g. `gdalwarp {path} north_up.tif`")]
     Rotated {
         /// The file.
         path: PathBuf,
@@ -79,7 +92,7 @@ pub enum Error {
         geotransform: [f64; 6],
     },
     /// Pixels are not square.
-    #[error("{path}: pixels are not square ({dx} m × {dy} m); resample to square pixels, e.g. `gdalwarp -tr {dx} {dx} in.tif out.tif`")]
+    #[error("{path}: pixels are not square ({dx} m × {dy} m); resample to square pixels, e.g. `gdalwarp -tr {dx} {dx} {path} square.tif`")]
     NonSquarePixels {
         /// The file.
         path: PathBuf,
@@ -203,6 +216,41 @@ pub enum Error {
 
 /// Result with the library's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The end of a refusal that asks for a metric CRS: `: its centre (…) lies in UTM zone
+/// 32N, so `gdalwarp -t_srs EPSG:32632 -r bilinear DSM.tif DSM_utm32n.tif``, for the
+/// raster `path` whose centre is at longitude/latitude `centre`; without a centre that
+/// UTM covers, the same command with the zone left to fill in.
+pub fn reproject_fix(path: &std::path::Path, centre: Option<(f64, f64)>) -> String {
+    let zone = centre
+        .and_then(|(lon, lat)| crate::geometry::utm::UtmZone::at(lon, lat).map(|z| (lon, lat, z)));
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "raster".into(), |s| s.to_string_lossy().into_owned());
+    let out = |suffix: &str| path.with_file_name(format!("{stem}_{suffix}.tif"));
+    match zone {
+        Some((lon, lat, z)) => {
+            let target = out(&format!("utm{}", z.label().to_lowercase()));
+            format!(
+                ": its centre ({:.2}° {}, {:.2}° {}) lies in UTM zone {}, so `gdalwarp -t_srs EPSG:{} -r bilinear {} {}`, then give {}",
+                lon.abs(),
+                if lon < 0.0 { 'W' } else { 'E' },
+                lat.abs(),
+                if lat < 0.0 { 'S' } else { 'N' },
+                z.label(),
+                z.epsg(),
+                path.display(),
+                target.display(),
+                target.display()
+            )
+        }
+        None => format!(
+            ", e.g. `gdalwarp -t_srs EPSG:<the site's UTM zone: 326zz north, 327zz south> -r bilinear {} {}`",
+            path.display(),
+            out("utm").display()
+        ),
+    }
+}
 
 impl Error {
     /// Builds a [`Error::Parameter`].

@@ -43,9 +43,35 @@ pub struct ImportStats {
     pub min_ios: Option<f64>,
     /// Detections per class.
     pub per_class: BTreeMap<String, usize>,
+    /// Boxes read without a confidence (a YOLO label line of five fields, a COCO
+    /// result without `score`).
+    pub boxes_without_score: usize,
 }
 
 impl ImportStats {
+    /// The warning for boxes without a confidence, in the detector format's words;
+    /// `None` when every box has one.
+    pub fn score_warning(&self) -> Option<String> {
+        let n = self.boxes_without_score;
+        if n == 0 {
+            return None;
+        }
+        let (what, fix) = match self.format.as_str() {
+            "yolo" => (
+                "YOLO label lines have no confidence (five fields, `class cx cy w h`, without the sixth)",
+                "export labels with their confidences (Ultralytics: `save_txt=True save_conf=True`)",
+            ),
+            _ => (
+                "COCO results have no `score`",
+                "export the results with their scores",
+            ),
+        };
+        Some(format!(
+            "{n} of {} {what}; they are kept whatever --min-score says: {fix}",
+            self.boxes
+        ))
+    }
+
     /// One line for a person.
     pub fn sentence(&self) -> String {
         let merge = match self.min_ios {

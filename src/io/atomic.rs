@@ -99,6 +99,68 @@ pub fn remove_pending_files() {
         remove_with_sidecars(&tmp);
     }
     std::mem::forget(reg);
+    // Folders this run made for its outputs, deepest first: gone once empty.
+    let mut made = made_folders();
+    for dir in made.drain(..).rev() {
+        let _ = std::fs::remove_dir(dir);
+    }
+    std::mem::forget(made);
+}
+
+/// Folders made by [`NewFolders::create`] and not yet kept.
+static MADE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn made_folders() -> MutexGuard<'static, Vec<PathBuf>> {
+    MADE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// An output folder made for a run (with any parents it needed): a run that fails or
+/// is refused after making it leaves no folder behind. Dropped without
+/// [`NewFolders::keep`], every folder it made is removed again if it is empty (a folder
+/// that holds anything, such as an earlier run's files, is left as it is); an interrupt
+/// does the same through [`remove_pending_files`].
+#[derive(Debug)]
+#[must_use = "dropping it removes the folders it made"]
+pub struct NewFolders {
+    made: Vec<PathBuf>,
+}
+
+impl NewFolders {
+    /// Creates `dir` and its missing parents, remembering those that did not exist.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when a folder cannot be made.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let mut missing: Vec<PathBuf> = dir
+            .ancestors()
+            .filter(|a| !a.as_os_str().is_empty())
+            .take_while(|a| !a.exists())
+            .map(Path::to_path_buf)
+            .collect();
+        missing.reverse();
+        std::fs::create_dir_all(dir).map_err(|e| Error::Write {
+            path: dir.to_path_buf(),
+            message: format!("cannot create the folder: {e}"),
+        })?;
+        made_folders().extend(missing.iter().cloned());
+        Ok(NewFolders { made: missing })
+    }
+
+    /// The run succeeded: its folders stay.
+    pub fn keep(mut self) {
+        let mine = std::mem::take(&mut self.made);
+        made_folders().retain(|p| !mine.contains(p));
+    }
+}
+
+impl Drop for NewFolders {
+    fn drop(&mut self) {
+        let mut reg = made_folders();
+        for dir in self.made.iter().rev() {
+            let _ = std::fs::remove_dir(dir);
+            reg.retain(|p| p != dir);
+        }
+    }
 }
 
 /// Commits several files as one step: no signal cleanup can run between their renames.
@@ -382,6 +444,26 @@ mod tests {
         assert!(registry().contains(&tmp));
         drop(p);
         assert!(!registry().contains(&tmp) && !tmp.exists());
+    }
+
+    #[test]
+    fn new_folders_vanish_unless_kept_and_full_ones_stay() {
+        let root = tempfile::tempdir().unwrap();
+        let deep = root.path().join("a/b/c");
+        drop(NewFolders::create(&deep).unwrap());
+        assert!(
+            !root.path().join("a").exists(),
+            "every folder it made is gone"
+        );
+        let kept = root.path().join("k/l");
+        NewFolders::create(&kept).unwrap().keep();
+        assert!(kept.is_dir());
+        // A folder that already existed, or holds a file, is not removed.
+        let g = NewFolders::create(&root.path().join("k/l/m/n")).unwrap();
+        std::fs::write(root.path().join("k/l/m/keep.txt"), "x").unwrap();
+        drop(g);
+        assert!(!root.path().join("k/l/m/n").exists());
+        assert!(root.path().join("k/l/m/keep.txt").is_file());
     }
 
     #[test]

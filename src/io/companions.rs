@@ -31,6 +31,10 @@ pub fn companion_files(path: &Path) -> Vec<PathBuf> {
             out.push(file);
         }
     }
+    // A world file's CRS, which clearsight reads itself (crate::io::raster::raster_crs_wkt).
+    if ds.projection().trim().is_empty() {
+        out.extend(crate::io::raster::prj_sidecar(path));
+    }
     out
 }
 

@@ -65,6 +65,9 @@ pub struct Imported {
     pub stats: ImportStats,
     /// Every file read, with its role (for manifests).
     pub inputs: Vec<(String, PathBuf)>,
+    /// What did not stop the import, in the detector's words: labels matched to
+    /// their image only when case is ignored, boxes without a confidence.
+    pub warnings: Vec<String>,
 }
 
 fn err(path: &Path, message: impl Into<String>) -> Error {
@@ -291,6 +294,7 @@ fn read_yolo(
     crs: &mut CrsChooser,
     stats: &mut ImportStats,
     inputs: &mut Vec<(String, PathBuf)>,
+    warnings: &mut Vec<String>,
 ) -> Result<Vec<GeoBox>> {
     let (names, names_file) = yolo_names(labels, names)?;
     inputs.push(("class names".into(), names_file));
@@ -309,16 +313,41 @@ fn read_yolo(
         })
         .collect();
     files.sort();
+    let matched = match_labels(&files, images);
+    let unmatched: Vec<&PathBuf> = files
+        .iter()
+        .zip(&matched)
+        .filter(|(_, m)| m.is_none())
+        .map(|(f, _)| f)
+        .collect();
+    if !unmatched.is_empty() {
+        return Err(unmatched_labels(labels, &unmatched, images));
+    }
+    let folded: Vec<String> = files
+        .iter()
+        .zip(&matched)
+        .filter_map(|(f, m)| {
+            let (image, exact) = m.as_ref()?;
+            (!exact).then(|| {
+                format!(
+                    "{} → {}",
+                    f.file_name().unwrap_or_default().to_string_lossy(),
+                    image.file_name().unwrap_or_default().to_string_lossy()
+                )
+            })
+        })
+        .collect();
+    if !folded.is_empty() {
+        warnings.push(format!(
+            "{} YOLO label files match their image only when case is ignored, and were read so ({}); rename them to their images' names so that tools that match case find them too",
+            folded.len(),
+            short_list(&folded, 5)
+        ));
+    }
     let mut out = Vec::new();
-    for f in files {
-        let stem = f
-            .file_stem()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .to_string();
-        let Some(image) = images.get(&stem) else {
-            return Err(err(&f, format!("no image `{stem}.*` in the images folder: give --images the folder of the tiles these labels were made on")));
-        };
+    for (f, m) in files.into_iter().zip(matched) {
+        let Some((image, _)) = m else { continue };
+        let image = &image;
         let boxes = parse_labels(&read_text(&f)?)
             .map_err(|(line, m)| err(&f, format!("line {line}: {m}")))?;
         inputs.push(("YOLO labels".into(), f.clone()));
@@ -334,6 +363,7 @@ fn read_yolo(
             .to_string_lossy()
             .to_string();
         for b in boxes {
+            stats.boxes_without_score += usize::from(b.conf.is_none());
             let class = names.get(b.class).ok_or_else(|| {
                 err(&f, format!("line {}: class {} has no name ({} names known): give the detector's --names", b.line, b.class, names.len()))
             })?;
@@ -346,6 +376,84 @@ fn read_yolo(
         }
     }
     Ok(out)
+}
+
+/// Each label file's image: the one of the same stem, else the one whose stem differs
+/// only in case when there is exactly one (`true`: matched exactly).
+fn match_labels(
+    files: &[PathBuf],
+    images: &BTreeMap<String, PathBuf>,
+) -> Vec<Option<(PathBuf, bool)>> {
+    let mut folded: BTreeMap<String, Vec<&PathBuf>> = BTreeMap::new();
+    for (stem, p) in images {
+        folded.entry(stem.to_lowercase()).or_default().push(p);
+    }
+    files
+        .iter()
+        .map(|f| {
+            let stem = f.file_stem().unwrap_or_default().to_string_lossy();
+            if let Some(p) = images.get(stem.as_ref()) {
+                return Some((p.clone(), true));
+            }
+            match folded.get(&stem.to_lowercase()).map(Vec::as_slice) {
+                Some([one]) => Some(((*one).clone(), false)),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+/// The refusal for label files without an image: every one of them, at once, with
+/// the images there are and the fix.
+fn unmatched_labels(
+    labels: &Path,
+    unmatched: &[&PathBuf],
+    images: &BTreeMap<String, PathBuf>,
+) -> Error {
+    let names: Vec<String> = unmatched
+        .iter()
+        .map(|f| {
+            f.file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    let seen: Vec<String> = images
+        .values()
+        .map(|p| {
+            p.file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    let there = match seen.len() {
+        0 => "the images folder holds no image (.tif, .jpg, .png, …)".to_string(),
+        n => format!("the images folder holds {n}: {}", short_list(&seen, 5)),
+    };
+    err(
+        labels,
+        format!(
+            "{} of the label files have no image of the same name (any extension, any case): {}; {there}. Give --images the folder of the tiles these labels were made on, or remove the labels of tiles that are gone",
+            names.len(),
+            short_list(&names, 20)
+        ),
+    )
+}
+
+/// `a, b, c and 7 more`.
+fn short_list(items: &[String], at_most: usize) -> String {
+    let shown = items
+        .iter()
+        .take(at_most)
+        .cloned()
+        .collect::<Vec<_>>()
+        .join(", ");
+    match items.len() {
+        n if n > at_most => format!("{shown} and {} more", n - at_most),
+        _ => shown,
+    }
 }
 
 /// Reads COCO results into world boxes.
@@ -422,6 +530,7 @@ fn read_coco(
                     ),
                 )
             })?;
+            stats.boxes_without_score += usize::from(r.score.is_none());
             let [x, y, w, h] = r.bbox;
             let (tw, th) = (tile.width as f64, tile.height as f64);
             if x < -1.0 || y < -1.0 || x + w > tw + 1.0 || y + h > th + 1.0 {
@@ -453,6 +562,7 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
     let images = images_by_stem(&req.images)?;
     let mut crs = CrsChooser::new(req.images_crs.as_deref())?;
     let mut inputs = Vec::new();
+    let mut warnings = Vec::new();
     let mut stats = ImportStats {
         min_ios: req.min_ios,
         ..Default::default()
@@ -471,6 +581,7 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
                 &mut crs,
                 &mut stats,
                 &mut inputs,
+                &mut warnings,
             )?;
             // The images themselves (and their georeferencing) are inputs too.
             for p in images.values() {
@@ -517,12 +628,14 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
     for m in &merged {
         *stats.per_class.entry(m.class.clone()).or_default() += 1;
     }
+    warnings.extend(stats.score_warning());
     Ok(Imported {
         boxes: merged,
         crs: srs,
         crs_note,
         stats,
         inputs,
+        warnings,
     })
 }
 

@@ -29,6 +29,9 @@ pub struct ReadOptions<'a> {
     pub assumed_crs: Option<AssumedCrs<'a>>,
     /// The per-input flag that would give this file a CRS (for messages).
     pub flag: &'a str,
+    /// Read every position as `(y, x)`: to find out whether a file that misses the
+    /// raster would meet it with latitude and longitude the other way round.
+    pub swap_axes: bool,
 }
 
 impl<'a> ReadOptions<'a> {
@@ -57,7 +60,25 @@ impl<'a> ReadOptions<'a> {
             target,
             assumed_crs,
             flag,
+            swap_axes: false,
         }
+    }
+
+    /// The same options, reading every position as `(y, x)`.
+    pub fn with_axes_swapped(self) -> Self {
+        ReadOptions {
+            swap_axes: true,
+            ..self
+        }
+    }
+
+    /// The transform from a file's CRS `from` to the target, swapping axes first when
+    /// these options say so.
+    ///
+    /// # Errors
+    /// [`Error::Crs`].
+    pub fn reprojector(&self, from: &SpatialRef) -> Result<Reprojector> {
+        Ok(Reprojector::new(from, self.target)?.swapping_axes(self.swap_axes))
     }
 }
 
@@ -206,7 +227,9 @@ pub fn items_from_geojson(
 
 /// Builds items from features known to be in CRS `crs` (`note` says where it came from),
 /// e.g. boxes imported from a detector's pixel outputs; `path` names the source in
-/// errors. Items come back in their canonical order.
+/// errors. Items come back in their canonical order. Items without a score are not
+/// warned about here: the import names them in its own words
+/// ([`crate::import::ImportStats::score_warning`]).
 ///
 /// # Errors
 /// As [`read_items`].
@@ -217,10 +240,15 @@ pub fn items_in_crs(
     path: &Path,
     opts: ReadOptions,
 ) -> Result<(Vec<Item>, ReadNotes)> {
-    let (mut items, notes) = items_from_features(features, Some((crs, note)), path, opts, false)?;
+    let (mut items, mut notes) =
+        items_from_features(features, Some((crs, note)), path, opts, false)?;
+    notes.warnings.retain(|w| !w.contains(NO_SCORE));
     crate::geometry::items::sort_canonical(&mut items);
     Ok((items, notes))
 }
+
+/// How the warning about items without a score names them.
+const NO_SCORE: &str = "have no 'score' or 'confidence' property";
 
 /// Builds items from features in a source whose own CRS is `own`.
 fn items_from_features(
@@ -235,7 +263,7 @@ fn items_from_features(
         crs: label,
         warnings: vec![],
     };
-    let proj = Reprojector::new(&crs, opts.target)?;
+    let proj = opts.reprojector(&crs)?;
     let mut items = Vec::with_capacity(features.len());
     let mut no_score = 0;
     let no_props = Map::new();
@@ -281,7 +309,7 @@ fn items_from_features(
     }
     if no_score > 0 {
         notes.warnings.push(format!(
-            "{}: {no_score} of {} features have no 'score' or 'confidence' property; they are kept whatever --min-score says",
+            "{}: {no_score} of {} features {NO_SCORE}; they are kept whatever --min-score says",
             path.display(),
             items.len()
         ));
@@ -340,7 +368,7 @@ fn zones_from_features(
         crs: label,
         warnings: vec![],
     };
-    let proj = Reprojector::new(&crs, opts.target)?;
+    let proj = opts.reprojector(&crs)?;
     let mut zones = Vec::with_capacity(features.len());
     let no_props = Map::new();
     for (i, f) in features.iter().enumerate() {
@@ -402,6 +430,20 @@ fn zones_from_features(
 
 fn short(s: &str) -> String {
     crate::text::short(s, 80)
+}
+
+/// How to swap the x and y of the vector file `path`, for messages: QGIS's tool, or
+/// GDAL's `ogr2ogr` with SpatiaLite's `SwapCoordinates`, naming the file and its layer.
+pub fn swap_fix(path: &Path) -> String {
+    let layer = path
+        .file_stem()
+        .map_or_else(|| "layer".into(), |s| s.to_string_lossy().into_owned());
+    let fixed = path.with_file_name(format!("{layer}_xy.geojson"));
+    format!(
+        "QGIS: Processing ▸ Toolbox ▸ Swap X and Y coordinates; or `ogr2ogr -dialect SQLite -sql \"SELECT SwapCoordinates(geometry) AS geometry, * FROM \\\"{layer}\\\"\" {} {}`",
+        fixed.display(),
+        path.display()
+    )
 }
 
 /// A text input (UTF-8), or [`Error::Missing`] / [`Error::Vector`] naming the file.
@@ -535,9 +577,15 @@ fn reproject_ring(
             ));
         }
         if check_wgs && (p[0].abs() > 180.0 || p[1].abs() > 90.0) {
+            let swapped = p[1].abs() <= 180.0 && p[0].abs() <= 90.0;
             return Err(verr(path, at(&format!(
-                "coordinate ({}, {}) is not longitude/latitude; the file has no 'crs' member, so RFC 7946 WGS84 was assumed: give its CRS with --vector-crs (e.g. EPSG:32636)",
-                p[0], p[1]
+                "coordinate ({}, {}) is not longitude/latitude; the file has no 'crs' member, so RFC 7946 WGS84 was assumed: {}",
+                p[0], p[1],
+                if swapped {
+                    format!("it reads as latitude, longitude, which GeoJSON gives the other way round: swap them ({})", swap_fix(path))
+                } else {
+                    "give its CRS with --vector-crs (e.g. EPSG:32636)".to_string()
+                }
             ))));
         }
         pts.push((p[0], p[1]));

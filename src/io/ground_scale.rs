@@ -111,11 +111,20 @@ pub fn ground_scale(path: &std::path::Path, srs: &SpatialRef, grid: &Grid) -> Re
         }
     }
     if hi / lo - 1.0 > UNIFORM {
+        let (mut xs, mut ys) = {
+            let (x, y) = grid.to_world(0.5 * w, 0.5 * h);
+            ([x], [y])
+        };
+        let centre = ct
+            .transform_coords(&mut xs, &mut ys, &mut [])
+            .ok()
+            .map(|()| (xs[0], ys[0]));
         return Err(Error::NonUniformScale {
             path: path.to_path_buf(),
             crs: srs.name().unwrap_or_else(|| "unnamed".into()),
             lo,
             hi,
+            fix: crate::error::reproject_fix(path, centre),
         });
     }
     Ok(GroundScale {

@@ -7,7 +7,6 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::geometry::items::{Footprint, Item};
 use crate::io::features::{choose_crs, ReadNotes, ReadOptions};
-use crate::io::vector::Reprojector;
 
 fn verr(path: &Path, message: impl Into<String>) -> Error {
     Error::Vector {
@@ -87,7 +86,7 @@ pub fn items_from_csv(
     } else {
         label
     };
-    let proj = Reprojector::new(&crs, opts.target)?;
+    let proj = opts.reprojector(&crs)?;
     let mut notes = ReadNotes {
         crs: label,
         warnings: vec![],

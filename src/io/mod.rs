@@ -23,6 +23,7 @@ pub mod ogr;
 pub mod ortho;
 pub mod outcomes;
 pub mod pdf;
+pub mod project;
 pub mod provenance;
 pub mod raster;
 pub mod rgb;

@@ -187,10 +187,10 @@ pub fn check_crs(path: &Path, map_wkt: &str) -> Result<()> {
 
 /// Refuses an orthomosaic without a CRS or in another CRS than the map's.
 fn same_crs(path: &Path, ds: &Dataset, map_wkt: &str) -> Result<()> {
-    let Some(mut srs) = ds
-        .spatial_ref()
+    let own = crate::io::raster::raster_crs_wkt(path, ds);
+    let Some(mut srs) = SpatialRef::from_wkt(&own)
         .ok()
-        .filter(|_| !ds.projection().trim().is_empty())
+        .filter(|_| !own.trim().is_empty())
     else {
         return Err(Error::NoCrs {
             path: path.to_path_buf(),

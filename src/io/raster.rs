@@ -20,14 +20,21 @@ use crate::units::ZUnit;
 /// Nodata value written to clearsight's float rasters.
 pub const NODATA: f64 = -9999.0;
 
-/// Opens a raster with a clear error for missing files and non-rasters.
+/// Opens a raster with a clear error for missing files, folders (saying which file
+/// inside to give) and non-rasters.
 ///
 /// # Errors
-/// [`Error::Missing`], [`Error::NotARaster`].
+/// [`Error::Missing`], [`Error::Folder`], [`Error::NotARaster`].
 pub fn open_raster(path: &Path) -> Result<Dataset> {
     if !path.exists() {
         return Err(Error::Missing {
             path: path.to_path_buf(),
+        });
+    }
+    if path.is_dir() {
+        return Err(Error::Folder {
+            path: path.to_path_buf(),
+            hint: crate::io::project::folder_hint(path),
         });
     }
     let ds = Dataset::open(path).map_err(|e| Error::NotARaster {
@@ -59,7 +66,7 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     let gt = ds
         .geo_transform()
         .map_err(|_| no_geo("no geotransform (pixel positions unknown)"))?;
-    let wkt = ds.projection();
+    let wkt = raster_crs_wkt(path, ds);
     if wkt.trim().is_empty() {
         return Err(Error::NoCrs {
             path: path.to_path_buf(),
@@ -71,9 +78,16 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     })?;
     let name = srs.name().unwrap_or_else(|| "unnamed".into());
     if srs.is_geographic() {
+        let (w, h) = ds.raster_size();
+        // GDAL's geotransform of a geographic raster is in longitude, latitude.
+        let centre = (
+            gt[0] + 0.5 * (w as f64 * gt[1] + h as f64 * gt[2]),
+            gt[3] + 0.5 * (w as f64 * gt[4] + h as f64 * gt[5]),
+        );
         return Err(Error::GeographicCrs {
             path: path.to_path_buf(),
             crs: name,
+            fix: crate::error::reproject_fix(path, Some(centre)),
         });
     }
     if gt[2] != 0.0 || gt[4] != 0.0 {
@@ -96,6 +110,35 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     srs.set_axis_mapping_strategy(gdal::spatial_ref::AxisMappingStrategy::TraditionalGisOrder);
     let scale = crate::io::ground_scale::ground_scale(path, &srs, &grid)?;
     Ok(grid.with_metres_per_unit(scale.metres_per_unit))
+}
+
+/// The `.prj` beside a raster (`DSM.prj` for `DSM.tif`, any case of the extension), as
+/// Metashape, Pix4D and ArcGIS write it with a world file; GDAL's GeoTIFF driver reads
+/// the world file (`.tfw`) but not the `.prj`.
+pub fn prj_sidecar(path: &Path) -> Option<PathBuf> {
+    ["prj", "PRJ"]
+        .iter()
+        .map(|e| path.with_extension(e))
+        .find(|p| p.is_file())
+}
+
+/// A raster's CRS as WKT: its own, else that of its [`prj_sidecar`] (ESRI or OGC WKT);
+/// empty when it has neither (or the `.prj` cannot be read as a CRS).
+pub fn raster_crs_wkt(path: &Path, ds: &Dataset) -> String {
+    let own = ds.projection();
+    if !own.trim().is_empty() {
+        return own;
+    }
+    prj_sidecar(path)
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|text| {
+            let text = text.trim().to_string();
+            SpatialRef::from_esri(&text)
+                .or_else(|_| SpatialRef::from_definition(&text))
+                .ok()
+        })
+        .and_then(|srs| srs.to_wkt().ok())
+        .unwrap_or_default()
 }
 
 /// Metres per unit of a band's vertical unit name (`m`, `metre`, `ft`, `foot`, `US

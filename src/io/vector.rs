@@ -36,6 +36,8 @@ pub fn wgs84() -> Result<SpatialRef> {
 /// Transforms coordinates between two CRSs.
 pub struct Reprojector {
     ct: Option<CoordTransform>,
+    /// Whether every input point's x and y trade places first.
+    swap: bool,
 }
 
 impl Reprojector {
@@ -45,13 +47,26 @@ impl Reprojector {
     /// [`Error::Crs`].
     pub fn new(from: &SpatialRef, to: &SpatialRef) -> Result<Self> {
         if from == to {
-            return Ok(Reprojector { ct: None });
+            return Ok(Reprojector {
+                ct: None,
+                swap: false,
+            });
         }
         let ct = CoordTransform::new(from, to).map_err(|e| Error::Crs {
             what: "reprojection".into(),
             message: e.to_string(),
         })?;
-        Ok(Reprojector { ct: Some(ct) })
+        Ok(Reprojector {
+            ct: Some(ct),
+            swap: false,
+        })
+    }
+
+    /// The same transform, taking each input point as `(y, x)` when `swap`: for
+    /// trying whether a file's coordinates were given latitude first.
+    pub fn swapping_axes(mut self, swap: bool) -> Self {
+        self.swap = swap;
+        self
     }
 
     /// Transforms points in place.
@@ -59,6 +74,9 @@ impl Reprojector {
     /// # Errors
     /// [`Error::Crs`] when a point cannot be transformed.
     pub fn transform(&self, xs: &mut [f64], ys: &mut [f64]) -> Result<()> {
+        if self.swap {
+            xs.swap_with_slice(ys);
+        }
         match &self.ct {
             None => Ok(()),
             Some(ct) => ct
