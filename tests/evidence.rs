@@ -485,7 +485,15 @@ fn a_vrt_dsm_pins_its_source_tiles_in_the_manifest() {
     )
     .unwrap();
     let det = dir.path().join("det.tif");
-    ok(&["detectability", s(&vrt), "-o", s(&det), "-q"]);
+    // 5 cm tiles: the mosaic, not the GSD, is under test.
+    ok(&[
+        "detectability",
+        s(&vrt),
+        "--allow-coarse-gsd",
+        "-o",
+        s(&det),
+        "-q",
+    ]);
     let manifest = dir.path().join("det.tif.manifest.json");
     let m: Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
     let inputs: Vec<(String, PathBuf, String)> = m["inputs"]

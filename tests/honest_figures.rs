@@ -356,6 +356,8 @@ fn points_on_shared_zone_edges_count_once() {
             s(&d.join("dets.geojson")),
             "--grid",
             "10",
+            // 5 cm pixels: zone edges, not the GSD, are under test.
+            "--allow-coarse-gsd",
         ],
     );
     let zones = sum["zones"].as_array().unwrap();

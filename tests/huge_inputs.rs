@@ -91,6 +91,8 @@ fn report_on_huge_holed_multi_and_zero_area_zones() {
     let det = dir.path().join("det.tif");
     ok(&[
         "detectability",
+        // 50 cm pixels: a zones test, not a survey.
+        "--allow-coarse-gsd",
         dsm.to_str().unwrap(),
         "--sigma",
         "1",

@@ -60,6 +60,8 @@ fn process_with(name: &str, extra: &[&str], block_px: usize, tree_share: f64) ->
     let out = dir.path().join("det.tif");
     let mut args = vec![
         "detectability",
+        // Forestry rasters, decimetres per pixel: the method is run on them anyway.
+        "--allow-coarse-gsd",
         input.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
@@ -186,6 +188,8 @@ fn cell_that_is_not_a_whole_number_of_pixels_is_rounded() {
     let out = dir.path().join("det.tif");
     let o = ok(&[
         "detectability",
+        // Forestry rasters, decimetres per pixel: the method is run on them anyway.
+        "--allow-coarse-gsd",
         data("mixedconifer_dsm_0p3.tif").to_str().unwrap(),
         "--sigma",
         "1",
@@ -226,6 +230,8 @@ fn int16_without_crs_is_refused_with_how_to_assign_one() {
     let out = dir.path().join("det.tif");
     let err = fails(&[
         "detectability",
+        // Forestry rasters, decimetres per pixel: the method is run on them anyway.
+        "--allow-coarse-gsd",
         data("topography_i16_nocrs.tif").to_str().unwrap(),
         "--sigma",
         "2",
@@ -256,6 +262,8 @@ fn rotated_and_non_square_real_rasters_are_refused() {
     ] {
         let err = fails(&[
             "detectability",
+            // Forestry rasters, decimetres per pixel: the method is run on them anyway.
+            "--allow-coarse-gsd",
             data(name).to_str().unwrap(),
             "-o",
             out.to_str().unwrap(),
@@ -281,6 +289,8 @@ fn a_refused_dsm_exits_with_1_every_time() {
     for _ in 0..40 {
         fails(&[
             "detectability",
+            // Forestry rasters, decimetres per pixel: the method is run on them anyway.
+            "--allow-coarse-gsd",
             dsm.to_str().unwrap(),
             "-o",
             out.to_str().unwrap(),

@@ -228,6 +228,7 @@ fn a_real_canopy_raster_at_a_coarse_gsd_is_not_refused() {
     let out = dir.path().join("chm.tif");
     ok(&[
         "detectability",
+        "--allow-coarse-gsd",
         "-q",
         s(&root().join("tests/data/chmtest_f32_nan_crop.tif")),
         "--sigma",

@@ -134,10 +134,12 @@ impl Bundle {
             }
         }
         let json = self.manifest.to_json();
+        let mut signed = false;
         if let Some(s) = sign {
             if let Some(sig) = super::sign::stage_bundle_signature(s, &self.path, json.as_bytes())?
             {
                 self.files.push(sig);
+                signed = true;
             }
         }
         let m = stage(&self.path, json.as_bytes())?;
@@ -152,7 +154,27 @@ impl Bundle {
             let tags = clearsight::io::bagit::stage_bag_tags(root, &payload, info)?;
             self.files.extend(tags);
         }
-        Ok(commit_all(self.files)?)
+        commit_all(self.files)?;
+        if !signed {
+            remove_old_signature(&self.path)?;
+        }
+        Ok(())
+    }
+}
+
+/// Removes the signature an earlier run left beside `manifest`: it signs the manifest
+/// this run has just replaced, so `verify --pubkey` would report the new one as
+/// tampered with.
+fn remove_old_signature(manifest: &Path) -> anyhow::Result<()> {
+    let mut name = manifest.as_os_str().to_owned();
+    name.push(".minisig");
+    let sig = PathBuf::from(name);
+    match std::fs::remove_file(&sig) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(anyhow::anyhow!(
+            "{}: cannot remove the earlier run's signature of the manifest this run replaced ({e}); remove it, or `verify --pubkey` reports the new manifest as tampered with",
+            sig.display()
+        )),
+        _ => Ok(()),
     }
 }
 

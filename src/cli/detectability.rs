@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clearsight::geometry::grid::Grid;
-use clearsight::io::atomic::PendingFile;
+use clearsight::io::atomic::{NewFolders, PendingFile};
 use clearsight::io::provenance::Prehash;
 use clearsight::io::raster::{
     DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,
@@ -80,6 +80,10 @@ pub struct TerrainArgs {
     /// unit tag and the CRS's vertical unit, when they are missing or wrong.
     #[arg(long = "z-unit", value_name = "UNIT")]
     pub z_unit: Option<ZUnit>,
+    /// Make the map even when the DSM's pixel is coarser than an object is tall (its
+    /// foliar cover then counts height noise; see "GSD" in the README). Warned about.
+    #[arg(long = "allow-coarse-gsd")]
+    pub allow_coarse_gsd: bool,
 }
 
 impl TerrainArgs {
@@ -115,7 +119,13 @@ pub struct Job {
     pub tile_cells: Option<usize>,
     /// The heights' unit, when `--z-unit` gives it.
     pub z_unit: Option<ZUnit>,
+    /// Make the map even where the DSM's pixel is coarser than an object is tall.
+    pub allow_coarse_gsd: bool,
 }
+
+/// What [`execute`] made: the plan, the staged rasters (cell raster first) and the
+/// warnings a report records.
+pub type Executed = (Plan, Vec<PendingFile>, Vec<String>);
 
 /// Builds the object classes from `--model` and `--object-height`.
 ///
@@ -177,6 +187,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         detector: model.detector,
         tile_cells: a.terrain.tile_cells,
         z_unit: a.terrain.z_unit,
+        allow_coarse_gsd: a.terrain.allow_coarse_gsd,
     };
     let mut manifest_name = job.output.clone().into_os_string();
     manifest_name.push(".manifest.json");
@@ -186,9 +197,10 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut outputs = job.outputs();
     outputs.push(&manifest);
     check_targets(&inputs, &outputs, how.force)?;
+    let folders = output_folders(&outputs)?;
     let started = std::time::Instant::now();
     let mut hashes = Prehash::start(inputs.iter().map(|(_, p)| p.to_path_buf()).collect());
-    let (plan, files) = execute(&job, how.quiet)?;
+    let (plan, files, warnings) = execute(&job, how.quiet)?;
     let mut bundle = Bundle::new(
         manifest.clone(),
         serde_json::json!({
@@ -211,6 +223,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         bundle.output("vegetation_height", f)?;
     }
     bundle.commit()?;
+    folders.into_iter().for_each(NewFolders::keep);
     if a.timings {
         print_timings(&job.dsm, job.band, started.elapsed())?;
     }
@@ -223,7 +236,21 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             manifest.display()
         );
     }
+    super::print_warnings(&warnings, how.quiet, None);
     Ok(())
+}
+
+/// The folders of `outputs` that do not exist yet, made now: removed again if the run
+/// fails.
+///
+/// # Errors
+/// A folder that cannot be made.
+pub fn output_folders(outputs: &[&Path]) -> clearsight::Result<Vec<NewFolders>> {
+    outputs
+        .iter()
+        .filter_map(|o| o.parent().filter(|p| !p.as_os_str().is_empty()))
+        .map(NewFolders::create)
+        .collect()
 }
 
 /// The `--timings` table: each stage's thread time over the DSM's pixels.
@@ -253,11 +280,13 @@ impl Job {
 
 /// Computes the detectability raster (and optional vegetation height), closed at
 /// temporary paths: the caller commits them (cell raster first). Checks only that no
-/// output is the DSM; the caller checks the rest.
+/// output is the DSM; the caller checks the rest. Refuses a DSM whose pixel is coarser
+/// than an object is tall ([`clearsight::terrain::gsd`]) unless the job allows it, and
+/// returns the warnings about the GSD.
 ///
 /// # Errors
 /// Bad input or parameters, I/O failures; on error nothing is left at the outputs.
-pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>)> {
+pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Executed> {
     check_targets(&[("the DSM", &job.dsm)], &job.outputs(), true)?;
     for out in job.outputs() {
         if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -290,6 +319,7 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
         .params
         .plan(grid.pixel_size_m())
         .with_context(|| format!("parameters for {}", job.dsm.display()))?;
+    let warnings = check_gsd(job, grid.pixel_size_m())?;
     let cell_m = effective_cell_m(&plan, &grid);
     if !quiet && (cell_m - job.params.cell_m).abs() > 1e-9 * cell_m {
         eprintln!(
@@ -336,7 +366,47 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<(Plan, Vec<PendingFile>
     }
     check_heights(&job.dsm, reader.vertical_unit(), job.z_unit, &stats, &grid)?;
     let files = writer.close()?;
-    Ok((plan, files))
+    Ok((plan, files, warnings))
+}
+
+/// The GSD's warnings for the job's object heights; a refusal, naming the DSM, the
+/// figures and the fixes, when the map would be meaningless for one of them.
+///
+/// # Errors
+/// A pixel coarser than an object is tall, without `--allow-coarse-gsd`.
+fn check_gsd(job: &Job, gsd_m: f64) -> anyhow::Result<Vec<String>> {
+    use clearsight::terrain::gsd;
+    let notes = gsd::check(
+        gsd_m,
+        job.params
+            .classes
+            .iter()
+            .map(|c| (c.name.as_str(), c.height_m)),
+    );
+    let meaningless: Vec<String> = notes
+        .iter()
+        .filter(|n| n.meaningless)
+        .map(|n| n.sentence(gsd_m))
+        .collect();
+    if !meaningless.is_empty() && !job.allow_coarse_gsd {
+        anyhow::bail!(
+            "{}: its pixels are too coarse for the objects asked of it; {}. Fly lower for a finer DSM (the paper flew 10 m for 0.25 cm per pixel), or ask only for objects at least {:.3} m tall (--object-height, or the model's classes), or give --allow-coarse-gsd to make the map anyway",
+            job.dsm.display(),
+            meaningless.join("; "),
+            gsd_m * gsd::REFUSE_BELOW_PX
+        );
+    }
+    Ok(notes
+        .iter()
+        .map(|n| {
+            let made = if n.meaningless {
+                " (made anyway: --allow-coarse-gsd)"
+            } else {
+                ""
+            };
+            format!("{}: {}{made}", job.dsm.display(), n.sentence(gsd_m))
+        })
+        .collect())
 }
 
 /// Refuses heights implausible for the unit they were read in ([`plausible::check`]),

@@ -150,5 +150,6 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         eprintln!("{}", imported.stats.sentence());
         eprintln!("wrote {}", a.output.display());
     }
+    super::print_warnings(&imported.warnings, how.quiet, None);
     Ok(())
 }

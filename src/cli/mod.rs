@@ -97,6 +97,27 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Prints a run's warnings on stderr once its outputs are written, where a person
+/// looks (unless `quiet`): the same sentences the outputs record, at the end so that
+/// progress lines do not bury them. `recorded` names where they are kept, if anywhere.
+pub(crate) fn print_warnings(warnings: &[String], quiet: bool, recorded: Option<&str>) {
+    if quiet || warnings.is_empty() {
+        return;
+    }
+    use std::io::Write as _;
+    let mut err = std::io::stderr().lock();
+    let n = warnings.len();
+    let _ = writeln!(
+        err,
+        "{n} warning{}{}:",
+        if n == 1 { "" } else { "s" },
+        recorded.map_or_else(String::new, |r| format!(" (also in {r})"))
+    );
+    for w in warnings {
+        let _ = writeln!(err, "warning: {w}");
+    }
+}
+
 /// Leaves `value`'s memory to the end of the process instead of freeing it now: for
 /// what a command holds until it returns, when the process ends right after. Freeing a
 /// large report's millions of small allocations one by one took about 2 s of its 9 s

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::import::ImportStats;
-use clearsight::io::atomic::PendingFile;
+use clearsight::io::atomic::{NewFolders, PendingFile};
 use clearsight::io::detector_output::{detection_features, import_detections, ImportRequest};
 use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadNotes, ReadOptions};
 use clearsight::io::ogr::Source;
@@ -34,7 +34,9 @@ use super::sign::SignArgs;
 
 mod backdrop;
 mod layers;
+mod placement;
 mod settings;
+mod stale;
 mod write;
 use backdrop::backdrop;
 use layers::{class_layers, model_from_bands};
@@ -51,11 +53,15 @@ pub struct Args {
     #[command(flatten)]
     pub detector: DetectorArgs,
     /// A detectability raster made earlier (`clearsight detectability`), or any 0–1 raster with --band.
-    #[arg(long, required_unless_present = "dsm", conflicts_with = "dsm")]
+    #[arg(long, required_unless_present_any = ["dsm", "odm"], conflicts_with_all = ["dsm", "odm"])]
     pub detectability: Option<PathBuf>,
     /// A DSM: the detectability map is computed now and kept in the output folder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "odm")]
     pub dsm: Option<PathBuf>,
+    /// An OpenDroneMap / WebODM project folder: its odm_dem/dsm.tif as --dsm and its
+    /// odm_orthophoto/odm_orthophoto.tif as --ortho (unless --ortho is given).
+    #[arg(long, value_name = "DIR")]
+    pub odm: Option<PathBuf>,
     /// Use this band of --detectability for every class (values 0–1).
     #[arg(long)]
     pub band: Option<usize>,
@@ -166,6 +172,11 @@ struct Inputs {
 /// Bad input (named), I/O failures; nothing half-written.
 pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let quiet = how.quiet;
+    if let Some(dir) = &a.odm {
+        let project = clearsight::io::project::odm_project(dir)?;
+        a.dsm = Some(project.dsm);
+        a.ortho = a.ortho.take().or(project.ortho);
+    }
     if a.bagit {
         a.bag_root = Some(a.output.clone());
         a.output = a.output.join("data");
@@ -194,6 +205,8 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .filter(|n| !outputs.iter().any(|o| o == n))
+            // An earlier report's own file that this run does not rewrite goes with --force.
+            .filter(|n| !(how.force && stale::may_write(n)))
             .collect();
         if !stale.is_empty() {
             bail!(
@@ -215,7 +228,7 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         &targets.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
         how.force,
     )?;
-    std::fs::create_dir_all(&a.output)
+    let folders = NewFolders::create(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let mut inputs = read_inputs(&a, quiet)?;
     let (layers_owned, band_notes) = class_layers(&a, &inputs.model, &mut inputs.bands)?;
@@ -226,11 +239,6 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         &inputs.map_settings,
         a.allow_calibration_mismatch,
     )?;
-    if !quiet {
-        for w in &calibration_notes {
-            eprintln!("warning: {w}");
-        }
-    }
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -289,7 +297,8 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         },
         rank_by,
     };
-    let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
+    let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)
+        .map_err(|e| placement::explain(e, &a, &inputs.grid, &inputs.zones, &inputs.detections))?;
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
     warnings.extend(band_notes);
@@ -347,10 +356,22 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         warnings: &warnings,
     };
     write_outputs(&a, staged)?;
+    folders.keep();
+    let removed = match how.force {
+        true => stale::remove_stale(&a.output, a.bag_root.as_deref(), &outputs)?,
+        false => vec![],
+    };
     if !quiet {
         eprintln!("wrote {}: {}", a.output.display(), outputs.join(", "));
+        if !removed.is_empty() {
+            eprintln!(
+                "removed the earlier run's {}, which this run does not write",
+                removed.join(", ")
+            );
+        }
         eprintln!("open {}", a.output.join("report.html").display());
     }
+    super::print_warnings(&warnings, quiet, Some("summary.json and report.html"));
     // Every output is committed: no staged file is left for a drop to remove.
     debug_assert!(inputs.staged.borrow().is_empty());
     super::free_at_exit((inputs, analysis, qa, hv_around));
@@ -392,6 +413,7 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
         .chain(a.detector.paths())
         .chain(opt("--detectability", &a.detectability))
         .chain(opt("--dsm", &a.dsm))
+        .chain(opt("--odm", &a.odm))
         .chain(opt("--zones", &a.zones))
         .chain(opt("--truth", &a.truth))
         .chain(opt("--model", &a.model))
@@ -409,9 +431,13 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let import_req = a.detector.request()?;
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
+    let mut dsm_notes = Vec::new();
     if let (Some(o), Some(r)) = (&a.ortho, a.dsm.as_ref().or(a.detectability.as_ref())) {
         // Before the detectability map is computed from --dsm: refuse early.
-        check_crs(o, &open_raster(r)?.projection())?;
+        check_crs(
+            o,
+            &clearsight::io::raster::raster_crs_wkt(r, &open_raster(r)?),
+        )?;
     }
     let raster = match (&a.dsm, &a.detectability) {
         (Some(dsm), _) => {
@@ -427,10 +453,12 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 detector: model.detector.clone(),
                 tile_cells: a.terrain.tile_cells,
                 z_unit: a.terrain.z_unit,
+                allow_coarse_gsd: a.terrain.allow_coarse_gsd,
             };
-            let (_, files) = execute(&job, quiet)
+            let (_, files, notes) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;
             staged = files;
+            dsm_notes = notes;
             staged[0].path().to_path_buf()
         }
         (None, Some(d)) => {
@@ -467,7 +495,8 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         (read_dets, others)
     });
     let (detections, dn, import) = read_dets?;
-    let mut warnings = dn.warnings;
+    let mut warnings = dsm_notes;
+    warnings.extend(dn.warnings);
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
     let (zones, truth) = others?;
     for part in [Some(zones.0), truth.0].into_iter().flatten() {
@@ -518,13 +547,16 @@ fn read_detections(
             let imported = import_detections(req)?;
             files.extend(imported.inputs.iter().cloned());
             let features = detection_features(&imported);
-            let (items, notes) = items_in_crs(
+            let (items, mut notes) = items_in_crs(
                 &features,
                 imported.crs.clone(),
                 imported.crs_note.clone(),
                 &req.images,
                 dopts,
             )?;
+            notes
+                .warnings
+                .splice(0..0, imported.warnings.iter().cloned());
             if !quiet {
                 eprintln!("{}", imported.stats.sentence());
             }

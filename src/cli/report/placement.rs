@@ -1,0 +1,125 @@
+//! When the zones or the detections miss the raster altogether: say where they lie
+//! relative to it (distance, direction), and whether reading their files with x and y
+//! swapped (latitude given first) would make them meet it, with the fix.
+
+use clearsight::geometry::grid::Grid;
+use clearsight::geometry::items::{Footprint, Item, Zone};
+use clearsight::geometry::placement::{bounds_of, describe, offset, overlaps, Bounds};
+use clearsight::io::features::{read_items, read_zones, swap_fix, ReadOptions};
+use clearsight::io::vector::spatial_ref;
+use clearsight::survey::site::SiteError;
+
+use super::Args;
+
+/// The analysis's refusal, with where the inputs lie and, when it would help, the
+/// axes-swapped fix; other errors as they are.
+pub(super) fn explain(
+    e: SiteError,
+    a: &Args,
+    grid: &Grid,
+    zones: &[Zone],
+    detections: &[Item],
+) -> anyhow::Error {
+    let raster = grid.bounds();
+    let (what, bounds, swapped_meets, file, flag) = match &e {
+        SiteError::NoZoneOverlaps(_) => (
+            "the zones",
+            bounds_of(zones.iter().flat_map(|z| {
+                z.polygons
+                    .iter()
+                    .flat_map(|p| p.iter().flat_map(|r| r.iter().copied()))
+            })),
+            a.zones
+                .as_deref()
+                .is_some_and(|z| swapped_meets(a, grid, raster, Input::Zones(z))),
+            a.zones.as_deref(),
+            "--zones-crs",
+        ),
+        SiteError::AllOutside(_) => (
+            "the detections",
+            bounds_of(detections.iter().flat_map(|d| corners(&d.footprint))),
+            a.detections
+                .as_deref()
+                .is_some_and(|d| swapped_meets(a, grid, raster, Input::Items(d))),
+            a.detections.as_deref(),
+            "--detections-crs",
+        ),
+        SiteError::Zone { .. } => return e.into(),
+    };
+    let place = match bounds.and_then(|b| offset(raster, b, grid.metres_per_unit)) {
+        Some(o) => format!("{}.", describe(what, &o)),
+        None => format!("{what} lie within the raster's extent, but only on its nodata cells."),
+    };
+    let fix = match (swapped_meets, file) {
+        (true, Some(f)) => format!(
+            " Read with x and y swapped they would meet it: {} gives latitude before longitude (GeoJSON and CSV give longitude first). Swap them ({}) and run again",
+            f.display(),
+            swap_fix(f)
+        ),
+        _ => format!(
+            " Check their CRS ({flag}, or --vector-crs for every input, when the file declares none) and that they belong to this site"
+        ),
+    };
+    anyhow::anyhow!("{}: {place}{fix}", first_clause(&e))
+}
+
+/// The refusal's first sentence, without its generic hint.
+fn first_clause(e: &SiteError) -> String {
+    let text = e.to_string();
+    text.split(": check").next().unwrap_or(&text).to_string()
+}
+
+/// A footprint's corner points (its point, for a point).
+fn corners(f: &Footprint) -> Vec<(f64, f64)> {
+    match *f {
+        Footprint::Point { x, y } => vec![(x, y)],
+        Footprint::Box {
+            xmin,
+            ymin,
+            xmax,
+            ymax,
+        } => vec![(xmin, ymin), (xmax, ymax)],
+    }
+}
+
+/// A vector input to read again.
+enum Input<'a> {
+    Zones(&'a std::path::Path),
+    Items(&'a std::path::Path),
+}
+
+/// Whether the input, read again with every position's x and y swapped, overlaps
+/// `raster`. Reading errors (swapped positions that are no longitude/latitude) say no.
+fn swapped_meets(a: &Args, grid: &Grid, raster: Bounds, input: Input) -> bool {
+    let Ok(srs) = spatial_ref(&grid.crs_wkt, "raster CRS") else {
+        return false;
+    };
+    let vector_crs = a.vector_crs.as_deref();
+    let points: Option<Vec<(f64, f64)>> = match input {
+        Input::Zones(z) => {
+            let opts = ReadOptions::new(&srs, "--zones-crs", a.zones_crs.as_deref(), vector_crs)
+                .with_axes_swapped();
+            read_zones(z, opts).ok().map(|(zones, _)| {
+                zones
+                    .iter()
+                    .flat_map(|z| z.polygons.iter().flatten().flatten().copied())
+                    .collect()
+            })
+        }
+        Input::Items(d) => {
+            let opts = ReadOptions::new(
+                &srs,
+                "--detections-crs",
+                a.detections_crs.as_deref(),
+                vector_crs,
+            )
+            .with_axes_swapped();
+            read_items(d, opts)
+                .ok()
+                .map(|(items, _)| items.iter().flat_map(|i| corners(&i.footprint)).collect())
+        }
+    };
+    points
+        .and_then(bounds_of)
+        .is_some_and(|b| overlaps(raster, b))
+}
