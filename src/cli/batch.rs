@@ -43,6 +43,18 @@ pub struct Args {
     /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+    /// Recall model (TOML) for every site whose row gives none (a row's own wins).
+    /// `-- --model FILE` does the same, its path relative to the CSV's folder.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Zones for every site whose row gives none (e.g. one grid of zones shared by
+    /// sites of one field); `-- --zones FILE` likewise.
+    #[arg(long, value_name = "FILE")]
+    pub zones: Option<PathBuf>,
+    /// Validated reference items for every site whose row gives none; `-- --truth
+    /// FILE` likewise.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
     /// Options passed to every site's `clearsight report`, after `--` (e.g. `-- --grid 10m
     /// --sign team.key`); their paths are relative to the CSV's folder, as the CSV's are.
     #[arg(last = true, value_name = "REPORT OPTIONS")]
@@ -73,6 +85,14 @@ impl std::str::FromStr for Shard {
         Ok(Shard { index, count })
     }
 }
+
+/// The report options that are columns of the CSV and may also be given once for
+/// every site whose row leaves them empty: (option, column).
+const DEFAULTS: [(&str, &str); 3] = [
+    ("--model", "model"),
+    ("--zones", "zones"),
+    ("--truth", "truth"),
+];
 
 /// The report options the CSV's columns set, which `-- …` may not repeat.
 const FROM_CSV: [&str; 17] = [
@@ -124,7 +144,12 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     if a.jobs == 0 {
         bail!("--jobs 0: give the number of sites to run at once, e.g. 2");
     }
-    for arg in &a.report_args {
+    let base = match a.sites.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let (defaults, report_args) = site_defaults(&a, &base)?;
+    for arg in &report_args {
         let name = arg.split('=').next().unwrap_or(arg);
         // `-ox` is `-o x` to the parser.
         let name = if name.starts_with("-o") && !name.starts_with("--") {
@@ -137,10 +162,6 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         }
     }
     let rows = read_sites(&a.sites)?;
-    let base = match a.sites.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
     let out = std::path::absolute(&a.output)
         .with_context(|| format!("-o {}: cannot resolve", a.output.display()))?;
     let shard = a.shard.unwrap_or(Shard { index: 1, count: 1 });
@@ -162,7 +183,8 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         base,
         out: out.clone(),
         batch_dir: batch_dir.clone(),
-        report_args: a.report_args.clone(),
+        report_args,
+        defaults,
         force: how.force,
         threads: (a.jobs > 1 && std::env::var_os("RAYON_NUM_THREADS").is_none()).then(|| {
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -203,7 +225,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         count(|o| matches!(o, Outcome::Skipped)),
         count(|o| matches!(o, Outcome::Failed(_))),
     );
-    write_status(&batch_dir, shard, &mine, &results)?;
+    write_status(&out, &batch_dir, shard, &mine, &results)?;
     if !how.quiet {
         eprintln!(
             "{} sites{}: {done} run, {skipped} skipped (outputs verify), {failed} failed",
@@ -233,8 +255,59 @@ struct SiteRun {
     out: PathBuf,
     batch_dir: PathBuf,
     report_args: Vec<String>,
+    /// Files for rows that leave their column empty.
+    defaults: SiteDefaults,
     force: bool,
     threads: Option<usize>,
+}
+
+/// (column, path as the site's report takes it) for rows that leave the column empty.
+type SiteDefaults = Vec<(&'static str, String)>;
+
+/// The per-site defaults (`--model`, `--zones`, `--truth`, given to the batch or after
+/// `--`) and the report options left once they are taken out. A batch option's path is
+/// relative to the current folder, one after `--` to the CSV's, as the CSV's own are.
+///
+/// # Errors
+/// An option given both ways, without its value, or naming no file.
+fn site_defaults(a: &Args, base: &Path) -> anyhow::Result<(SiteDefaults, Vec<String>)> {
+    let mut defaults: SiteDefaults = Vec::new();
+    for ((opt, col), given) in DEFAULTS.iter().zip([&a.model, &a.zones, &a.truth]) {
+        if let Some(p) = given {
+            if !p.is_file() {
+                bail!("{opt} {}: no such file", p.display());
+            }
+            let abs = std::path::absolute(p)
+                .with_context(|| format!("{opt} {}: cannot resolve", p.display()))?;
+            defaults.push((col, abs.display().to_string()));
+        }
+    }
+    let mut rest = Vec::new();
+    let mut args = a.report_args.iter();
+    while let Some(arg) = args.next() {
+        let (name, inline) = match arg.split_once('=') {
+            Some((n, v)) => (n, Some(v.to_string())),
+            None => (arg.as_str(), None),
+        };
+        let Some((opt, col)) = DEFAULTS.iter().find(|(o, _)| *o == name) else {
+            rest.push(arg.clone());
+            continue;
+        };
+        let Some(value) = inline.or_else(|| args.next().cloned()) else {
+            bail!("-- {opt}: give its file, e.g. -- {opt} FILE");
+        };
+        if defaults.iter().any(|(c, _)| c == col) {
+            bail!("{opt} is given twice (to the batch and after --); give it once");
+        }
+        if !base.join(&value).is_file() {
+            bail!(
+                "-- {opt} {value}: no such file (looked for {}; paths after -- are relative to the CSV's folder)",
+                base.join(&value).display()
+            );
+        }
+        defaults.push((col, value));
+    }
+    Ok((defaults, rest))
 }
 
 /// Checks this run against the plan the batch's first run recorded, or records it:
@@ -299,8 +372,13 @@ fn check_plan(batch_dir: &Path, rows: &[SiteRow], shard: Shard) -> anyhow::Resul
 /// The report's command line for a site (after `clearsight -q`).
 fn site_args(ctx: &SiteRun, row: &SiteRow) -> Vec<String> {
     let mut v = vec!["report".to_string()];
-    for (col, path) in &row.files {
-        let opt = match *col {
+    let defaults = ctx
+        .defaults
+        .iter()
+        .filter(|(c, _)| row.file(c).is_none())
+        .map(|(c, p)| (*c, p.clone()));
+    for (col, path) in row.files.iter().cloned().chain(defaults) {
+        let opt = match col {
             "orthomosaic" => "--ortho",
             "dsm" => "--dsm",
             "detectability" => "--detectability",
@@ -310,7 +388,7 @@ fn site_args(ctx: &SiteRun, row: &SiteRow) -> Vec<String> {
             _ => "--model",
         };
         v.push(opt.into());
-        v.push(path.clone());
+        v.push(path);
     }
     v.push("--site".into());
     v.push(row.name.clone());
@@ -424,23 +502,54 @@ fn last_error(log: &Path) -> String {
         )
 }
 
+/// The warnings a site's report recorded in its summary.json (a bag's in data/);
+/// `None` when there is no readable summary.
+fn site_warnings(site_dir: &Path) -> Option<Vec<String>> {
+    let summary = [
+        site_dir.join("summary.json"),
+        site_dir.join("data/summary.json"),
+    ]
+    .into_iter()
+    .find(|p| p.is_file())?;
+    let doc: Value = serde_json::from_slice(&std::fs::read(summary).ok()?).ok()?;
+    Some(
+        doc["warnings"]
+            .as_array()?
+            .iter()
+            .filter_map(|w| w.as_str().map(str::to_string))
+            .collect(),
+    )
+}
+
+/// ` (3 warnings: see OUT/.batch/status-1-of-1.json)`, or nothing.
+fn warning_count(site_dir: &Path) -> String {
+    match site_warnings(site_dir).map_or(0, |w| w.len()) {
+        0 => String::new(),
+        1 => " (1 warning, in its summary.json and the batch's status file)".into(),
+        n => format!(" ({n} warnings, in its summary.json and the batch's status file)"),
+    }
+}
+
 fn report_line(row: &SiteRow, o: &Outcome, k: usize, n: usize, ctx: &SiteRun) {
     let dir = ctx.out.join(&row.name);
     match o {
         Outcome::Done(s) => outln!(
-            "done     [{k}/{n}] {} in {s:.1} s: {}",
+            "done     [{k}/{n}] {} in {s:.1} s: {}{}",
             row.name,
-            dir.display()
+            dir.display(),
+            warning_count(&dir)
         ),
         Outcome::Skipped => outln!(
-            "skipped  [{k}/{n}] {}: its outputs and inputs verify",
-            row.name
+            "skipped  [{k}/{n}] {}: its outputs and inputs verify{}",
+            row.name,
+            warning_count(&dir)
         ),
         Outcome::Failed(why) => outln!("FAILED   [{k}/{n}] {}: {why}", row.name),
     }
 }
 
 fn write_status(
+    out: &Path,
     batch_dir: &Path,
     shard: Shard,
     mine: &[&SiteRow],
@@ -456,7 +565,13 @@ fn write_status(
                 Some(Outcome::Failed(w)) => ("failed", json!(w)),
                 None => ("not run", Value::Null),
             };
-            json!({"site": r.name, "line": r.line, "status": status, "detail": detail})
+            let warnings = match o {
+                Some(Outcome::Done(_) | Outcome::Skipped) => {
+                    site_warnings(&out.join(&r.name)).map_or(Value::Null, |w| json!(w))
+                }
+                _ => Value::Null,
+            };
+            json!({"site": r.name, "line": r.line, "status": status, "detail": detail, "warnings": warnings})
         })
         .collect();
     let status = json!({
