@@ -252,6 +252,28 @@ fn a_coarse_gsd_is_warned_about_and_refused_where_meaningless() {
         !d.join("new").exists(),
         "a refused run leaves no folder it made"
     );
+    // The forecast reads the DSM the same way.
+    let fc = d.join("forecast/out");
+    let err = fails(&[
+        "forecast",
+        s(&dsm),
+        "--growth",
+        "1cm/day",
+        "--days",
+        "7",
+        "--grid",
+        "2m",
+        "-o",
+        s(&fc),
+    ]);
+    assert!(
+        err.contains("0.4 pixels") && err.contains("--allow-coarse-gsd"),
+        "{err}"
+    );
+    assert!(
+        !d.join("forecast").exists(),
+        "a refused run leaves no folder it made"
+    );
     // An 8 cm object spans 1.6 pixels: made, and warned about at the end of the run.
     let o = ok(&[
         "detectability",
@@ -355,6 +377,20 @@ fn inputs_that_miss_the_raster_say_where_and_whether_swapped() {
         !err.contains("swapped") && err.contains("--zones-crs"),
         "{err}"
     );
+    // The forecast says where, too.
+    let err = fails(&[
+        "forecast",
+        s(&dsm),
+        "--growth",
+        "1cm/day",
+        "--days",
+        "7",
+        "--zones",
+        s(&east),
+        "-o",
+        s(&d.join("fc")),
+    ]);
+    assert!(err.contains("km east of the raster"), "{err}");
     // Detections given latitude first.
     let dets = d.join("detections_latlon.geojson");
     rewrite(&det, &dets, true, 0.0);

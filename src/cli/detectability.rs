@@ -319,7 +319,12 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Executed> {
         .params
         .plan(grid.pixel_size_m())
         .with_context(|| format!("parameters for {}", job.dsm.display()))?;
-    let warnings = check_gsd(job, grid.pixel_size_m())?;
+    let warnings = check_gsd(
+        &job.dsm,
+        &job.params.classes,
+        grid.pixel_size_m(),
+        job.allow_coarse_gsd,
+    )?;
     let cell_m = effective_cell_m(&plan, &grid);
     if !quiet && (cell_m - job.params.cell_m).abs() > 1e-9 * cell_m {
         eprintln!(
@@ -369,29 +374,29 @@ pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Executed> {
     Ok((plan, files, warnings))
 }
 
-/// The GSD's warnings for the job's object heights; a refusal, naming the DSM, the
-/// figures and the fixes, when the map would be meaningless for one of them.
+/// The warnings about the pixel `gsd_m` of `dsm` for the object `classes`; a refusal,
+/// naming the DSM, the figures and the fixes, when the map would be meaningless for
+/// one of them and `allow` (`--allow-coarse-gsd`) is not given.
 ///
 /// # Errors
 /// A pixel coarser than an object is tall, without `--allow-coarse-gsd`.
-fn check_gsd(job: &Job, gsd_m: f64) -> anyhow::Result<Vec<String>> {
+pub fn check_gsd(
+    dsm: &Path,
+    classes: &[clearsight::model::ObjectClass],
+    gsd_m: f64,
+    allow: bool,
+) -> anyhow::Result<Vec<String>> {
     use clearsight::terrain::gsd;
-    let notes = gsd::check(
-        gsd_m,
-        job.params
-            .classes
-            .iter()
-            .map(|c| (c.name.as_str(), c.height_m)),
-    );
+    let notes = gsd::check(gsd_m, classes.iter().map(|c| (c.name.as_str(), c.height_m)));
     let meaningless: Vec<String> = notes
         .iter()
         .filter(|n| n.meaningless)
         .map(|n| n.sentence(gsd_m))
         .collect();
-    if !meaningless.is_empty() && !job.allow_coarse_gsd {
+    if !meaningless.is_empty() && !allow {
         anyhow::bail!(
             "{}: its pixels are too coarse for the objects asked of it; {}. Fly lower for a finer DSM (the paper flew 10 m for 0.25 cm per pixel), or ask only for objects at least {:.3} m tall (--object-height, or the model's classes), or give --allow-coarse-gsd to make the map anyway",
-            job.dsm.display(),
+            dsm.display(),
             meaningless.join("; "),
             gsd_m * gsd::REFUSE_BELOW_PX
         );
@@ -404,7 +409,7 @@ fn check_gsd(job: &Job, gsd_m: f64) -> anyhow::Result<Vec<String>> {
             } else {
                 ""
             };
-            format!("{}: {}{made}", job.dsm.display(), n.sentence(gsd_m))
+            format!("{}: {}{made}", dsm.display(), n.sentence(gsd_m))
         })
         .collect())
 }

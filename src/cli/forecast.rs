@@ -252,6 +252,12 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
     let reader = DsmReader::open_as(&a.dsm, a.band, a.terrain.z_unit)?;
     let unit = reader.vertical_unit().to_string();
     let grid = reader.grid().clone();
+    warnings.extend(super::detectability::check_gsd(
+        &a.dsm,
+        &model.classes,
+        grid.pixel_size_m(),
+        a.terrain.allow_coarse_gsd,
+    )?);
     let params = a.terrain.params(model.classes.clone());
     let tplan = params
         .plan(grid.pixel_size_m())
@@ -299,7 +305,8 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
         a.vegetated_above.metres(),
         a.cut_to.map(Length::metres),
     );
-    std::fs::create_dir_all(&a.output)
+    // Made now, removed again if the run fails.
+    let folders = clearsight::io::atomic::NewFolders::create(&a.output)
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
     let map_days = outputs::map_days(&plan.days, a.map_day);
     let keep: Vec<usize> = map_days
@@ -356,7 +363,9 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
         warnings,
         detector: &model.detector,
         reference_name: &model.classes[reference].name,
-    })
+    })?;
+    folders.keep();
+    Ok(())
 }
 
 /// The zones: read from --zones (into the DSM's CRS) or a --grid over it.

@@ -245,7 +245,19 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
         ));
     }
     if zones.is_empty() {
-        bail!("none of the zones overlaps the DSM's valid cells: check the zones' CRS (--zones-crs) and that they belong to this site");
+        use clearsight::geometry::placement::{bounds_of, describe, offset};
+        let points = f.zones.iter().flat_map(|z| {
+            z.polygons
+                .iter()
+                .flat_map(|p| p.iter().flat_map(|r| r.iter().copied()))
+        });
+        let place = bounds_of(points)
+            .and_then(|b| offset(f.cells.bounds(), b, f.cells.metres_per_unit))
+            .map_or_else(
+                || "they lie within its extent, but only on nodata cells".to_string(),
+                |o| describe("the zones", &o),
+            );
+        bail!("none of the zones overlaps the DSM's valid cells: {place}; check the zones' CRS (--zones-crs), whether latitude and longitude are swapped, and that they belong to this site");
     }
     let partly: Vec<String> = zones
         .iter()
@@ -373,14 +385,16 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
     bundle.output("page", stage(&out("forecast.html"), html.as_bytes())?)?;
     bundle.commit_signed(Some(&a.signing))?;
     if !f.how.quiet {
-        for w in &warnings {
-            eprintln!("warning: {w}");
-        }
         eprintln!(
             "wrote {} (forecast.html, forecast.tif, summary.json, zones.geojson, manifest.json)",
             a.output.display()
         );
     }
+    crate::clearsight_cli::print_warnings(
+        &warnings,
+        f.how.quiet,
+        Some("summary.json and forecast.html"),
+    );
     Ok(())
 }
 
