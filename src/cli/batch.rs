@@ -8,7 +8,10 @@
 //! The batch's own records live in `OUT/.batch/`: `plan.json` (the site list and shard
 //! count every shard must agree on), `sites/<site>.json` (the options each site was
 //! last made with), `logs/<site>.log` (each run's messages) and
-//! `status-<I>-of-<N>.json` (what this shard did).
+//! `status-<I>-of-<N>.json` (what this shard did, with each site's warnings).
+//!
+//! A model, zones or truth given once (`--model`, or `-- --model`) serve every site
+//! whose row leaves that column empty.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
