@@ -384,12 +384,10 @@ fn print_summary(a: &Args, cal: &FieldCalibration, p: &Pooled, held_out: &[HeldO
         );
     }
     if !quiet {
-        for w in &cal.warnings {
-            eprintln!("warning: {w}");
-        }
         eprintln!("wrote {}", a.output.display());
         if let Some(p) = &a.plot {
             eprintln!("wrote {}", p.display());
         }
     }
+    super::print_warnings(&cal.warnings, quiet, None);
 }

@@ -182,10 +182,11 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             eprintln!("clearsight: left out {why}");
         }
     }
-    std::fs::create_dir_all(&a.output)
+    let folders = clearsight::io::atomic::NewFolders::create(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let programme = assemble(ok, excluded, warnings, &a)?;
     write(&programme, &a, &targets)?;
+    folders.keep();
     if !how.quiet {
         eprintln!(
             "wrote {}: {} ({} sites, {} zones)",
@@ -196,6 +197,11 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         );
         eprintln!("open {}", a.output.join("index.html").display());
     }
+    super::print_warnings(
+        &programme.warnings,
+        how.quiet,
+        Some("summary.json and index.html"),
+    );
     Ok(())
 }
 
