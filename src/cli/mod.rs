@@ -114,7 +114,8 @@ pub(crate) fn print_warnings(warnings: &[String], quiet: bool, recorded: Option<
         recorded.map_or_else(String::new, |r| format!(" (also in {r})"))
     );
     for w in warnings {
-        let _ = writeln!(err, "warning: {w}");
+        // Input text (class and zone names) is shown, not obeyed by the terminal.
+        let _ = writeln!(err, "warning: {}", clearsight::text::visible(w));
     }
 }
 

@@ -442,12 +442,12 @@ fn unmatched_labels(
     )
 }
 
-/// `a, b, c and 7 more`.
+/// `a, b, c and 7 more`, each shown, not obeyed ([`crate::text::short`]).
 fn short_list(items: &[String], at_most: usize) -> String {
     let shown = items
         .iter()
         .take(at_most)
-        .cloned()
+        .map(|s| crate::text::short(s, 80))
         .collect::<Vec<_>>()
         .join(", ");
     match items.len() {
