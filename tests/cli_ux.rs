@@ -377,6 +377,41 @@ fn inputs_that_miss_the_raster_say_where_and_whether_swapped() {
         !err.contains("swapped") && err.contains("--zones-crs"),
         "{err}"
     );
+    // One zone and one detection of five off the raster: the warnings say where.
+    let mut mixed = json(&zones);
+    let mut far = json(&east)["features"][0].clone();
+    far["properties"]["name"] = "Far".into();
+    far["properties"]["id"] = "far".into();
+    mixed["features"].as_array_mut().unwrap().push(far);
+    let mixed_zones = d.join("zones_mixed.geojson");
+    std::fs::write(&mixed_zones, mixed.to_string()).unwrap();
+    let mut dets_far = json(&det);
+    let moved = d.join("one_det.geojson");
+    let mut one = dets_far.clone();
+    one["features"] = Value::Array(vec![dets_far["features"][0].clone()]);
+    std::fs::write(&moved, one.to_string()).unwrap();
+    let moved_east = d.join("one_det_east.geojson");
+    rewrite(&moved, &moved_east, false, 0.1);
+    let far_det = json(&moved_east)["features"][0].clone();
+    dets_far["features"].as_array_mut().unwrap().push(far_det);
+    let mixed_dets = d.join("dets_mixed.geojson");
+    std::fs::write(&mixed_dets, dets_far.to_string()).unwrap();
+    let rep = d.join("mixed");
+    ok(&[
+        "report",
+        "-q",
+        "--dsm",
+        s(&dsm),
+        "--detections",
+        s(&mixed_dets),
+        "--zones",
+        s(&mixed_zones),
+        "-o",
+        s(&rep),
+    ]);
+    let w = json(&rep.join("summary.json"))["warnings"].to_string();
+    assert!(w.contains("left out: Far (they lie 7."), "{w}");
+    assert!(w.contains("are not used (they lie 7."), "{w}");
     // The forecast says where, too.
     let err = fails(&[
         "forecast",

@@ -302,7 +302,13 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
     warnings.extend(band_notes);
-    warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
+    let places = placement::where_outside(&analysis, &inputs.zones, &inputs.grid);
+    warnings.extend(analysis_warnings(
+        &analysis,
+        &reference_name,
+        &params,
+        places,
+    ));
     if let Some(c) = &inputs.model.field_calibration {
         warnings.extend(c.warnings.iter().map(|w| format!("field calibration: {w}")));
     }
@@ -658,7 +664,14 @@ fn source_files(role: &str, arg: &Path) -> Vec<(String, PathBuf)> {
         .collect()
 }
 
-fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<String> {
+/// The analysis's warnings; `(zones, detections)` say where those outside the raster
+/// lie ([`placement::where_outside`]).
+fn analysis_warnings(
+    a: &SiteAnalysis,
+    reference: &str,
+    p: &SiteParams,
+    (zones_at, detections_at): (String, String),
+) -> Vec<String> {
     let mut w = Vec::new();
     let c = &a.counts;
     if c.below_min_score > 0 {
@@ -666,7 +679,7 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
     }
     if c.outside_raster > 0 {
         w.push(format!(
-            "{} detections lie outside the detectability raster and are not used",
+            "{} detections lie outside the detectability raster and are not used{detections_at}",
             c.outside_raster
         ));
     }
@@ -697,7 +710,7 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
     }
     if !a.zones_outside.is_empty() {
         w.push(format!(
-            "{} zones do not overlap the raster at all and are left out: {}",
+            "{} zones do not overlap the raster at all and are left out: {}{zones_at}",
             a.zones_outside.len(),
             a.zones_outside.join(", ")
         ));

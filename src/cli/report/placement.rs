@@ -7,7 +7,7 @@ use clearsight::geometry::items::{Footprint, Item, Zone};
 use clearsight::geometry::placement::{bounds_of, describe, offset, overlaps, Bounds};
 use clearsight::io::features::{read_items, read_zones, swap_fix, ReadOptions};
 use clearsight::io::vector::spatial_ref;
-use clearsight::survey::site::SiteError;
+use clearsight::survey::site::{SiteAnalysis, SiteError, Status};
 
 use super::Args;
 
@@ -122,4 +122,35 @@ fn swapped_meets(a: &Args, grid: &Grid, raster: Bounds, input: Input) -> bool {
     points
         .and_then(bounds_of)
         .is_some_and(|b| overlaps(raster, b))
+}
+
+/// Where the zones left out and the detections outside the raster lie, for the
+/// warnings that count them: ` (they lie 120 m north of the raster …)`, or nothing when
+/// they touch its extent (outside only its data).
+pub(super) fn where_outside(
+    analysis: &SiteAnalysis,
+    zones: &[Zone],
+    grid: &Grid,
+) -> (String, String) {
+    let note = |what: &str, b: Option<Bounds>| {
+        b.and_then(|b| offset(grid.bounds(), b, grid.metres_per_unit))
+            .map_or_else(String::new, |o| format!(" ({})", describe(what, &o)))
+    };
+    let left_out = zones
+        .iter()
+        .filter(|z| analysis.zones_outside.contains(&z.name))
+        .flat_map(|z| {
+            z.polygons
+                .iter()
+                .flat_map(|p| p.iter().flat_map(|r| r.iter().copied()))
+        });
+    let outside = analysis
+        .detections
+        .iter()
+        .filter(|d| d.status == Status::OutsideRaster)
+        .flat_map(|d| corners(&d.item.footprint));
+    (
+        note("they", bounds_of(left_out)),
+        note("they", bounds_of(outside)),
+    )
 }
