@@ -69,7 +69,8 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     if !(a.size_m >= 2.0 && a.size_m <= 2000.0) {
         anyhow::bail!("--size-m {}: give a site side from 2 to 2000 m", a.size_m);
     }
-    std::fs::create_dir_all(&a.output)
+    // Made now, removed again if the run fails.
+    let folders = clearsight::io::atomic::NewFolders::create(&a.output)
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
     let mut names = vec![
         "dsm.tif",
@@ -167,6 +168,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         bundle.output(role, stage_feature_collection(&path, features, None)?)?;
     }
     bundle.commit()?;
+    folders.keep();
     if !quiet {
         let found = mines.iter().filter(|m| m.detected).count();
         eprintln!(
