@@ -791,3 +791,46 @@ fn a_forced_rerun_leaves_nothing_stale() {
     assert!(!bag.join("report.html").exists() && bag.join("data/report.html").is_file());
     ok(&["verify", s(&bag)]);
 }
+
+/// Item 5: projected coordinates in a file read as longitude/latitude are told the
+/// raster's own CRS to give, not a fixed example.
+#[test]
+fn projected_coordinates_without_a_crs_are_told_the_rasters() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let dsm = d.join("dsm.tif");
+    let wkt = SpatialRef::from_epsg(32632).unwrap().to_wkt().unwrap();
+    let gt = [600_000.0, 0.01, 0.0, 5_550_000.0, 0.0, -0.01];
+    write_f32(
+        &dsm,
+        120,
+        120,
+        texture(120, 120),
+        Some(gt),
+        Some(&wkt),
+        None,
+    );
+    let geojson = d.join("dets.geojson");
+    std::fs::write(
+        &geojson,
+        r#"{"type":"FeatureCollection","features":[{"type":"Feature","properties":{"score":0.9},"geometry":{"type":"Point","coordinates":[600000.5,5549999.5]}}]}"#,
+    )
+    .unwrap();
+    let csv = d.join("dets.csv");
+    std::fs::write(&csv, "x,y,score\n600000.5,5549999.5,0.9\n").unwrap();
+    for dets in [&geojson, &csv] {
+        let err = fails(&[
+            "report",
+            "--dsm",
+            s(&dsm),
+            "--detections",
+            s(dets),
+            "-o",
+            s(&d.join("rep")),
+        ]);
+        assert!(
+            err.contains("--vector-crs (most likely the raster's, EPSG:32632)"),
+            "{err}"
+        );
+    }
+}

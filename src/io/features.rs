@@ -259,6 +259,7 @@ fn items_from_features(
     rfc7946: bool,
 ) -> Result<(Vec<Item>, ReadNotes)> {
     let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let wgs = check_wgs.then(|| crs_example(opts.target));
     let mut notes = ReadNotes {
         crs: label,
         warnings: vec![],
@@ -276,7 +277,7 @@ fn items_from_features(
             .geometry
             .as_ref()
             .ok_or_else(|| verr(path, at("has no geometry; give a Point or a Polygon box")))?;
-        let footprint = footprint(path, geom, &proj, check_wgs, &at)?;
+        let footprint = footprint(path, geom, &proj, wgs.as_deref(), &at)?;
         let class = text_prop(props, &["class", "label", "class_name", "name"]);
         let score = match number_prop(props, &["score", "confidence", "conf"]) {
             Some(Ok(s)) if (0.0..=1.0).contains(&s) => Some(s),
@@ -364,6 +365,7 @@ fn zones_from_features(
     rfc7946: bool,
 ) -> Result<(Vec<Zone>, ReadNotes)> {
     let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let wgs = check_wgs.then(|| crs_example(opts.target));
     let mut notes = ReadNotes {
         crs: label,
         warnings: vec![],
@@ -401,7 +403,7 @@ fn zones_from_features(
                 if ring.len() < 4 {
                     return Err(verr(path, at("has a ring of fewer than 4 positions; a closed polygon ring needs at least 4")));
                 }
-                rings.push(reproject_ring(path, ring, &proj, check_wgs, &at)?);
+                rings.push(reproject_ring(path, ring, &proj, wgs.as_deref(), &at)?);
             }
             if !rings.is_empty() {
                 polygons.push(rings);
@@ -430,6 +432,21 @@ fn zones_from_features(
 
 fn short(s: &str) -> String {
     crate::text::short(s, 80)
+}
+
+/// A CRS to name where a file's coordinates are no longitude/latitude: the raster's
+/// (`target`) when it has an EPSG code, which projected coordinates of the same site
+/// most likely are in (`most likely the raster's, EPSG:32632`); else an example.
+pub(crate) fn crs_example(target: &SpatialRef) -> String {
+    let mut t = target.clone();
+    match t
+        .auto_identify_epsg()
+        .ok()
+        .and_then(|()| t.auth_code().ok())
+    {
+        Some(code) => format!("most likely the raster's, EPSG:{code}"),
+        None => "e.g. EPSG:32636".into(),
+    }
 }
 
 /// How to swap the x and y of the vector file `path`, for messages: QGIS's tool, or
@@ -565,7 +582,7 @@ fn reproject_ring(
     path: &Path,
     ring: &[Vec<f64>],
     proj: &Reprojector,
-    check_wgs: bool,
+    wgs: Option<&str>,
     at: &dyn Fn(&str) -> String,
 ) -> Result<Vec<(f64, f64)>> {
     let mut pts = Vec::with_capacity(ring.len());
@@ -576,7 +593,7 @@ fn reproject_ring(
                 at("has a position that is not two finite numbers"),
             ));
         }
-        if check_wgs && (p[0].abs() > 180.0 || p[1].abs() > 90.0) {
+        if let Some(example) = wgs.filter(|_| p[0].abs() > 180.0 || p[1].abs() > 90.0) {
             let swapped = p[1].abs() <= 180.0 && p[0].abs() <= 90.0;
             return Err(verr(path, at(&format!(
                 "coordinate ({}, {}) is not longitude/latitude; the file has no 'crs' member, so RFC 7946 WGS84 was assumed: {}",
@@ -584,7 +601,7 @@ fn reproject_ring(
                 if swapped {
                     format!("it reads as latitude, longitude, which GeoJSON gives the other way round: swap them ({})", swap_fix(path))
                 } else {
-                    "give its CRS with --vector-crs (e.g. EPSG:32636)".to_string()
+                    format!("give its CRS with --vector-crs ({example})")
                 }
             ))));
         }
@@ -598,12 +615,12 @@ fn footprint(
     path: &Path,
     g: &Geometry,
     proj: &Reprojector,
-    check_wgs: bool,
+    wgs: Option<&str>,
     at: &dyn Fn(&str) -> String,
 ) -> Result<Footprint> {
     let rings: Vec<&Vec<Vec<f64>>> = match &g.value {
         Geo::Point(p) => {
-            let (x, y) = reproject_ring(path, std::slice::from_ref(p), proj, check_wgs, at)?[0];
+            let (x, y) = reproject_ring(path, std::slice::from_ref(p), proj, wgs, at)?[0];
             return Ok(Footprint::Point { x, y });
         }
         Geo::Polygon(p) => p.iter().take(1).collect(),
@@ -625,7 +642,7 @@ fn footprint(
         f64::NEG_INFINITY,
     );
     for r in rings {
-        for (x, y) in reproject_ring(path, r, proj, check_wgs, at)? {
+        for (x, y) in reproject_ring(path, r, proj, wgs, at)? {
             b = (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y));
         }
     }

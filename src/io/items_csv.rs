@@ -119,8 +119,8 @@ pub fn items_from_csv(
         };
         if check_wgs && pts.iter().any(|p| p.0.abs() > 180.0 || p.1.abs() > 90.0) {
             return Err(verr(path, format!(
-                "row {row}: ({}, {}) is not longitude/latitude; CSV has no CRS, so WGS84 was assumed: give it with --vector-crs (e.g. EPSG:32636)",
-                pts[0].0, pts[0].1
+                "row {row}: ({}, {}) is not longitude/latitude; CSV has no CRS, so WGS84 was assumed: give it with --vector-crs ({})",
+                pts[0].0, pts[0].1, crate::io::features::crs_example(opts.target)
             )));
         }
         pts = proj
