@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::import::ImportStats;
-use clearsight::io::atomic::PendingFile;
+use clearsight::io::atomic::{NewFolders, PendingFile};
 use clearsight::io::detector_output::{detection_features, import_detections, ImportRequest};
 use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadNotes, ReadOptions};
 use clearsight::io::ogr::Source;
@@ -36,7 +36,9 @@ use super::sign::SignArgs;
 
 mod backdrop;
 mod layers;
+mod placement;
 mod settings;
+mod stale;
 mod write;
 use backdrop::backdrop;
 use layers::{class_layers, model_from_bands};
@@ -53,11 +55,15 @@ pub struct Args {
     #[command(flatten)]
     pub detector: DetectorArgs,
     /// A detectability raster made earlier (`clearsight detectability`), or any 0–1 raster with --band.
-    #[arg(long, required_unless_present = "dsm", conflicts_with = "dsm")]
+    #[arg(long, required_unless_present_any = ["dsm", "odm"], conflicts_with_all = ["dsm", "odm"])]
     pub detectability: Option<PathBuf>,
     /// A DSM: the detectability map is computed now and kept in the output folder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "odm")]
     pub dsm: Option<PathBuf>,
+    /// An OpenDroneMap / WebODM project folder: its odm_dem/dsm.tif as --dsm and its
+    /// odm_orthophoto/odm_orthophoto.tif as --ortho (unless --ortho is given).
+    #[arg(long, value_name = "DIR")]
+    pub odm: Option<PathBuf>,
     /// Use this band of --detectability for every class (values 0–1).
     #[arg(long)]
     pub band: Option<usize>,
@@ -179,6 +185,11 @@ struct Inputs {
 /// Bad input (named), I/O failures; nothing half-written.
 pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let quiet = how.quiet;
+    if let Some(dir) = &a.odm {
+        let project = clearsight::io::project::odm_project(dir)?;
+        a.dsm = Some(project.dsm);
+        a.ortho = a.ortho.take().or(project.ortho);
+    }
     if a.bagit {
         a.bag_root = Some(a.output.clone());
         a.output = a.output.join("data");
@@ -207,6 +218,8 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .filter(|n| !outputs.iter().any(|o| o == n))
+            // An earlier report's own file that this run does not rewrite goes with --force.
+            .filter(|n| !(how.force && stale::may_write(n)))
             .collect();
         if !stale.is_empty() {
             bail!(
@@ -228,7 +241,7 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         &targets.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
         how.force,
     )?;
-    std::fs::create_dir_all(&a.output)
+    let folders = NewFolders::create(&a.output)
         .with_context(|| format!("cannot create output folder {}", a.output.display()))?;
     let mut inputs = read_inputs(&a, quiet)?;
     let (layers_owned, band_notes) = class_layers(&a, &inputs.model, &mut inputs.bands)?;
@@ -239,11 +252,6 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         &inputs.map_settings,
         a.allow_calibration_mismatch,
     )?;
-    if !quiet {
-        for w in &calibration_notes {
-            eprintln!("warning: {w}");
-        }
-    }
     let reference = layers_owned
         .iter()
         .position(|(c, _, _)| c.name == inputs.model.default_class)
@@ -303,11 +311,18 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         density,
         calibration: source,
     };
-    let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)?;
+    let analysis = analyse(&layers, &inputs.detections, &inputs.zones, &params)
+        .map_err(|e| placement::explain(e, &a, &inputs.grid, &inputs.zones, &inputs.detections))?;
     let reference_name = layers.classes[reference].class.name.clone();
     let mut warnings = inputs.warnings.clone();
     warnings.extend(band_notes);
-    warnings.extend(analysis_warnings(&analysis, &reference_name, &params));
+    let places = placement::where_outside(&analysis, &inputs.zones, &inputs.grid);
+    warnings.extend(analysis_warnings(
+        &analysis,
+        &reference_name,
+        &params,
+        places,
+    ));
     if let Some(c) = &inputs.model.field_calibration {
         warnings.extend(c.warnings.iter().map(|w| format!("field calibration: {w}")));
     }
@@ -379,10 +394,22 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
         warnings: &warnings,
     };
     write_outputs(&a, staged)?;
+    folders.keep();
+    let removed = match how.force {
+        true => stale::remove_stale(&a.output, a.bag_root.as_deref(), &outputs)?,
+        false => vec![],
+    };
     if !quiet {
         eprintln!("wrote {}: {}", a.output.display(), outputs.join(", "));
+        if !removed.is_empty() {
+            eprintln!(
+                "removed the earlier run's {}, which this run does not write",
+                removed.join(", ")
+            );
+        }
         eprintln!("open {}", a.output.join("report.html").display());
     }
+    super::print_warnings(&warnings, quiet, Some("summary.json and report.html"));
     // Every output is committed: no staged file is left for a drop to remove.
     debug_assert!(inputs.staged.borrow().is_empty());
     super::free_at_exit((inputs, analysis, qa, hv_around));
@@ -424,6 +451,7 @@ fn input_files(a: &Args) -> Vec<(&'static str, &Path)> {
         .chain(a.detector.paths())
         .chain(opt("--detectability", &a.detectability))
         .chain(opt("--dsm", &a.dsm))
+        .chain(opt("--odm", &a.odm))
         .chain(opt("--zones", &a.zones))
         .chain(opt("--truth", &a.truth))
         .chain(opt("--model", &a.model))
@@ -441,9 +469,13 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let import_req = a.detector.request()?;
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
+    let mut dsm_notes = Vec::new();
     if let (Some(o), Some(r)) = (&a.ortho, a.dsm.as_ref().or(a.detectability.as_ref())) {
         // Before the detectability map is computed from --dsm: refuse early.
-        check_crs(o, &open_raster(r)?.projection())?;
+        check_crs(
+            o,
+            &clearsight::io::raster::raster_crs_wkt(r, &open_raster(r)?),
+        )?;
     }
     let raster = match (&a.dsm, &a.detectability) {
         (Some(dsm), _) => {
@@ -459,10 +491,12 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 detector: model.detector.clone(),
                 tile_cells: a.terrain.tile_cells,
                 z_unit: a.terrain.z_unit,
+                allow_coarse_gsd: a.terrain.allow_coarse_gsd,
             };
-            let (_, files) = execute(&job, quiet)
+            let (_, files, notes) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;
             staged = files;
+            dsm_notes = notes;
             staged[0].path().to_path_buf()
         }
         (None, Some(d)) => {
@@ -499,7 +533,8 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         (read_dets, others)
     });
     let (detections, dn, import) = read_dets?;
-    let mut warnings = dn.warnings;
+    let mut warnings = dsm_notes;
+    warnings.extend(dn.warnings);
     let mut crs_notes = vec![("detections".to_string(), dn.crs)];
     let (zones, truth) = others?;
     for part in [Some(zones.0), truth.0].into_iter().flatten() {
@@ -550,13 +585,16 @@ fn read_detections(
             let imported = import_detections(req)?;
             files.extend(imported.inputs.iter().cloned());
             let features = detection_features(&imported);
-            let (items, notes) = items_in_crs(
+            let (items, mut notes) = items_in_crs(
                 &features,
                 imported.crs.clone(),
                 imported.crs_note.clone(),
                 &req.images,
                 dopts,
             )?;
+            notes
+                .warnings
+                .splice(0..0, imported.warnings.iter().cloned());
             if !quiet {
                 eprintln!("{}", imported.stats.sentence());
             }
@@ -658,7 +696,14 @@ fn source_files(role: &str, arg: &Path) -> Vec<(String, PathBuf)> {
         .collect()
 }
 
-fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<String> {
+/// The analysis's warnings; `(zones, detections)` say where those outside the raster
+/// lie ([`placement::where_outside`]).
+fn analysis_warnings(
+    a: &SiteAnalysis,
+    reference: &str,
+    p: &SiteParams,
+    (zones_at, detections_at): (String, String),
+) -> Vec<String> {
     let mut w = Vec::new();
     let c = &a.counts;
     if c.below_min_score > 0 {
@@ -666,7 +711,7 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
     }
     if c.outside_raster > 0 {
         w.push(format!(
-            "{} detections lie outside the detectability raster and are not used",
+            "{} detections lie outside the detectability raster and are not used{detections_at}",
             c.outside_raster
         ));
     }
@@ -703,7 +748,7 @@ fn analysis_warnings(a: &SiteAnalysis, reference: &str, p: &SiteParams) -> Vec<S
     }
     if !a.zones_outside.is_empty() {
         w.push(format!(
-            "{} zones do not overlap the raster at all and are left out: {}",
+            "{} zones do not overlap the raster at all and are left out: {}{zones_at}",
             a.zones_outside.len(),
             a.zones_outside.join(", ")
         ));

@@ -29,6 +29,9 @@ pub struct ReadOptions<'a> {
     pub assumed_crs: Option<AssumedCrs<'a>>,
     /// The per-input flag that would give this file a CRS (for messages).
     pub flag: &'a str,
+    /// Read every position as `(y, x)`: to find out whether a file that misses the
+    /// raster would meet it with latitude and longitude the other way round.
+    pub swap_axes: bool,
 }
 
 impl<'a> ReadOptions<'a> {
@@ -57,7 +60,25 @@ impl<'a> ReadOptions<'a> {
             target,
             assumed_crs,
             flag,
+            swap_axes: false,
         }
+    }
+
+    /// The same options, reading every position as `(y, x)`.
+    pub fn with_axes_swapped(self) -> Self {
+        ReadOptions {
+            swap_axes: true,
+            ..self
+        }
+    }
+
+    /// The transform from a file's CRS `from` to the target, swapping axes first when
+    /// these options say so.
+    ///
+    /// # Errors
+    /// [`Error::Crs`].
+    pub fn reprojector(&self, from: &SpatialRef) -> Result<Reprojector> {
+        Ok(Reprojector::new(from, self.target)?.swapping_axes(self.swap_axes))
     }
 }
 
@@ -206,7 +227,9 @@ pub fn items_from_geojson(
 
 /// Builds items from features known to be in CRS `crs` (`note` says where it came from),
 /// e.g. boxes imported from a detector's pixel outputs; `path` names the source in
-/// errors. Items come back in their canonical order.
+/// errors. Items come back in their canonical order. Items without a score are not
+/// warned about here: the import names them in its own words
+/// ([`crate::import::ImportStats::score_warning`]).
 ///
 /// # Errors
 /// As [`read_items`].
@@ -217,10 +240,15 @@ pub fn items_in_crs(
     path: &Path,
     opts: ReadOptions,
 ) -> Result<(Vec<Item>, ReadNotes)> {
-    let (mut items, notes) = items_from_features(features, Some((crs, note)), path, opts, false)?;
+    let (mut items, mut notes) =
+        items_from_features(features, Some((crs, note)), path, opts, false)?;
+    notes.warnings.retain(|w| !w.contains(NO_SCORE));
     crate::geometry::items::sort_canonical(&mut items);
     Ok((items, notes))
 }
+
+/// How the warning about items without a score names them.
+const NO_SCORE: &str = "have no 'score' or 'confidence' property";
 
 /// Builds items from features in a source whose own CRS is `own`.
 fn items_from_features(
@@ -231,11 +259,12 @@ fn items_from_features(
     rfc7946: bool,
 ) -> Result<(Vec<Item>, ReadNotes)> {
     let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let wgs = check_wgs.then(|| crs_example(opts.target));
     let mut notes = ReadNotes {
         crs: label,
         warnings: vec![],
     };
-    let proj = Reprojector::new(&crs, opts.target)?;
+    let proj = opts.reprojector(&crs)?;
     let mut items = Vec::with_capacity(features.len());
     let mut no_score = 0;
     let no_props = Map::new();
@@ -248,7 +277,7 @@ fn items_from_features(
             .geometry
             .as_ref()
             .ok_or_else(|| verr(path, at("has no geometry; give a Point or a Polygon box")))?;
-        let footprint = footprint(path, geom, &proj, check_wgs, &at)?;
+        let footprint = footprint(path, geom, &proj, wgs.as_deref(), &at)?;
         let class = text_prop(props, &["class", "label", "class_name", "name"]);
         let score = match number_prop(props, &["score", "confidence", "conf"]) {
             Some(Ok(s)) if (0.0..=1.0).contains(&s) => Some(s),
@@ -281,7 +310,7 @@ fn items_from_features(
     }
     if no_score > 0 {
         notes.warnings.push(format!(
-            "{}: {no_score} of {} features have no 'score' or 'confidence' property; they are kept whatever --min-score says",
+            "{}: {no_score} of {} features {NO_SCORE}; they are kept whatever --min-score says",
             path.display(),
             items.len()
         ));
@@ -336,11 +365,12 @@ fn zones_from_features(
     rfc7946: bool,
 ) -> Result<(Vec<Zone>, ReadNotes)> {
     let (crs, label, check_wgs) = choose_crs(path, own, opts, rfc7946)?;
+    let wgs = check_wgs.then(|| crs_example(opts.target));
     let mut notes = ReadNotes {
         crs: label,
         warnings: vec![],
     };
-    let proj = Reprojector::new(&crs, opts.target)?;
+    let proj = opts.reprojector(&crs)?;
     let mut zones = Vec::with_capacity(features.len());
     let no_props = Map::new();
     for (i, f) in features.iter().enumerate() {
@@ -373,7 +403,7 @@ fn zones_from_features(
                 if ring.len() < 4 {
                     return Err(verr(path, at("has a ring of fewer than 4 positions; a closed polygon ring needs at least 4")));
                 }
-                rings.push(reproject_ring(path, ring, &proj, check_wgs, &at)?);
+                rings.push(reproject_ring(path, ring, &proj, wgs.as_deref(), &at)?);
             }
             if !rings.is_empty() {
                 polygons.push(rings);
@@ -402,6 +432,35 @@ fn zones_from_features(
 
 fn short(s: &str) -> String {
     crate::text::short(s, 80)
+}
+
+/// A CRS to name where a file's coordinates are no longitude/latitude: the raster's
+/// (`target`) when it has an EPSG code, which projected coordinates of the same site
+/// most likely are in (`most likely the raster's, EPSG:32632`); else an example.
+pub(crate) fn crs_example(target: &SpatialRef) -> String {
+    let mut t = target.clone();
+    match t
+        .auto_identify_epsg()
+        .ok()
+        .and_then(|()| t.auth_code().ok())
+    {
+        Some(code) => format!("most likely the raster's, EPSG:{code}"),
+        None => "e.g. EPSG:32636".into(),
+    }
+}
+
+/// How to swap the x and y of the vector file `path`, for messages: QGIS's tool, or
+/// GDAL's `ogr2ogr` with SpatiaLite's `SwapCoordinates`, naming the file and its layer.
+pub fn swap_fix(path: &Path) -> String {
+    let layer = path
+        .file_stem()
+        .map_or_else(|| "layer".into(), |s| s.to_string_lossy().into_owned());
+    let fixed = path.with_file_name(format!("{layer}_xy.geojson"));
+    format!(
+        "QGIS: Processing ▸ Toolbox ▸ Swap X and Y coordinates; or `ogr2ogr -dialect SQLite -sql \"SELECT SwapCoordinates(geometry) AS geometry, * FROM \\\"{layer}\\\"\" {} {}`",
+        fixed.display(),
+        path.display()
+    )
 }
 
 /// A text input (UTF-8), or [`Error::Missing`] / [`Error::Vector`] naming the file.
@@ -523,7 +582,7 @@ fn reproject_ring(
     path: &Path,
     ring: &[Vec<f64>],
     proj: &Reprojector,
-    check_wgs: bool,
+    wgs: Option<&str>,
     at: &dyn Fn(&str) -> String,
 ) -> Result<Vec<(f64, f64)>> {
     let mut pts = Vec::with_capacity(ring.len());
@@ -534,10 +593,16 @@ fn reproject_ring(
                 at("has a position that is not two finite numbers"),
             ));
         }
-        if check_wgs && (p[0].abs() > 180.0 || p[1].abs() > 90.0) {
+        if let Some(example) = wgs.filter(|_| p[0].abs() > 180.0 || p[1].abs() > 90.0) {
+            let swapped = p[1].abs() <= 180.0 && p[0].abs() <= 90.0;
             return Err(verr(path, at(&format!(
-                "coordinate ({}, {}) is not longitude/latitude; the file has no 'crs' member, so RFC 7946 WGS84 was assumed: give its CRS with --vector-crs (e.g. EPSG:32636)",
-                p[0], p[1]
+                "coordinate ({}, {}) is not longitude/latitude; the file has no 'crs' member, so RFC 7946 WGS84 was assumed: {}",
+                p[0], p[1],
+                if swapped {
+                    format!("it reads as latitude, longitude, which GeoJSON gives the other way round: swap them ({})", swap_fix(path))
+                } else {
+                    format!("give its CRS with --vector-crs ({example})")
+                }
             ))));
         }
         pts.push((p[0], p[1]));
@@ -550,12 +615,12 @@ fn footprint(
     path: &Path,
     g: &Geometry,
     proj: &Reprojector,
-    check_wgs: bool,
+    wgs: Option<&str>,
     at: &dyn Fn(&str) -> String,
 ) -> Result<Footprint> {
     let rings: Vec<&Vec<Vec<f64>>> = match &g.value {
         Geo::Point(p) => {
-            let (x, y) = reproject_ring(path, std::slice::from_ref(p), proj, check_wgs, at)?[0];
+            let (x, y) = reproject_ring(path, std::slice::from_ref(p), proj, wgs, at)?[0];
             return Ok(Footprint::Point { x, y });
         }
         Geo::Polygon(p) => p.iter().take(1).collect(),
@@ -577,7 +642,7 @@ fn footprint(
         f64::NEG_INFINITY,
     );
     for r in rings {
-        for (x, y) in reproject_ring(path, r, proj, check_wgs, at)? {
+        for (x, y) in reproject_ring(path, r, proj, wgs, at)? {
             b = (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y));
         }
     }
