@@ -34,6 +34,7 @@ pub mod model;
 pub mod programme;
 pub mod report;
 pub mod sim;
+pub mod style;
 pub mod survey;
 pub mod terrain;
 pub mod text;

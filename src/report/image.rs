@@ -3,14 +3,15 @@
 use base64::Engine;
 use ndarray::ArrayView2;
 
-/// RGBA colour for a detectability value in 0–1 (red = poorly seen, green = well seen);
-/// transparent for nodata.
+/// RGBA colour for a detectability value in 0–1 on the detectability ramp
+/// ([`crate::style::ramp`]: dark purple = poorly seen, yellow = well seen, as QGIS draws
+/// the rasters); transparent for nodata.
 pub fn detectability_rgba(v: f32) -> [u8; 4] {
     if v.is_nan() {
         return [0, 0, 0, 0];
     }
-    let c = colorous::RED_YELLOW_GREEN.eval_continuous(v.clamp(0.0, 1.0) as f64);
-    [c.r, c.g, c.b, 255]
+    let [r, g, b] = crate::style::ramp::colour(f64::from(v));
+    [r, g, b, 255]
 }
 
 /// CSS colour for a detectability value (legend, table cells).
@@ -63,8 +64,16 @@ mod tests {
         assert_eq!((info.width, info.height), (3, 2));
         assert_eq!(&buf[8..12], &[0, 0, 0, 0], "nodata is transparent");
         assert_eq!(&buf[0..4], &detectability_rgba(0.0));
-        assert!(buf[0] > buf[1], "0 is red");
-        assert!(buf[5] > buf[4], "1 is green");
+        assert_eq!(
+            &buf[0..3],
+            &crate::style::ramp::STOPS[0].1,
+            "0 is the ramp's dark end"
+        );
+        assert_eq!(
+            &buf[4..7],
+            &crate::style::ramp::STOPS[10].1,
+            "1 is its light end"
+        );
         assert!(data_uri(&[1, 2, 3]).starts_with("data:image/png;base64,AQID"));
     }
 }
