@@ -254,11 +254,13 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
         String::from_utf8_lossy(&first.stderr)
     );
     let names = [
+        "detectability.qml",
         "detectability.tif",
         "detections.geojson",
         "manifest.json",
         "report.gpkg",
         "report.html",
+        "report.qgz",
         "summary.json",
         "truth.geojson",
         "zones.geojson",

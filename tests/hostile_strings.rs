@@ -114,6 +114,7 @@ fn payloads_are_escaped_everywhere_and_never_become_paths() {
             "manifest.json",
             "report.gpkg",
             "report.html",
+            "report.qgz",
             "summary.json",
             "truth.geojson",
             "zones.geojson"

@@ -93,6 +93,7 @@ fn full_report_on_the_demo_site() {
             "manifest.json",
             "report.gpkg",
             "report.html",
+            "report.qgz",
             "summary.json",
             "truth.geojson",
             "zones.geojson"

@@ -9,8 +9,10 @@ use clearsight::io::provenance::Prehash;
 use clearsight::io::raster::{
     DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,
 };
+use clearsight::io::styles::{sidecar_path, stage_sidecar};
 use clearsight::io::targets::check_targets;
 use clearsight::model::{RecallCurve, RecallModel};
+use clearsight::style::raster::{band_style, BandRamp};
 use clearsight::terrain::plausible;
 use clearsight::terrain::{self, DetectabilityParams, Plan};
 use clearsight::units::{Length, ZUnit};
@@ -168,6 +170,7 @@ pub fn classes(model: Option<&Path>, heights: &[Length]) -> anyhow::Result<Recal
 /// that are inputs.
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let model = classes(a.model.as_deref(), &a.object_heights)?;
+    let default_class = model.default_class.clone();
     let job = Job {
         dsm: a.dsm,
         band: a.band,
@@ -184,6 +187,8 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let mut inputs = vec![("the DSM", job.dsm.as_path())];
     inputs.extend(a.model.as_deref().map(|m| ("--model", m)));
     let mut outputs = job.outputs();
+    let sidecars: Vec<PathBuf> = outputs.iter().map(|p| sidecar_path(p)).collect();
+    outputs.extend(sidecars.iter().map(PathBuf::as_path));
     outputs.push(&manifest);
     check_targets(&inputs, &outputs, how.force)?;
     let started = std::time::Instant::now();
@@ -207,8 +212,23 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     let mut files = files.into_iter();
     bundle.output("detectability", files.next().expect("the cell raster"))?;
+    let band = reference_band(&plan, &default_class);
+    let title = plan.band_names()[band - 1].clone();
+    bundle.output(
+        "style (QGIS) of the detectability raster",
+        stage_sidecar(
+            &job.output,
+            &band_style(&BandRamp::detectability(band, &title)),
+        )?,
+    )?;
     for f in files {
         bundle.output("vegetation_height", f)?;
+    }
+    if let Some(v) = &job.vegetation_height {
+        bundle.output(
+            "style (QGIS) of the vegetation height raster",
+            stage_sidecar(v, &vegetation_height_style())?,
+        )?;
     }
     bundle.commit()?;
     if a.timings {
@@ -224,6 +244,29 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The band (from 1) of `class`'s detectability in the raster `plan` makes: after Hv,
+/// each class's Fcover and detectability in turn (the first class's when `class` is
+/// none of them).
+pub fn reference_band(plan: &Plan, class: &str) -> usize {
+    let i = plan
+        .classes
+        .iter()
+        .position(|c| c.name == class)
+        .unwrap_or(0);
+    3 + 2 * i
+}
+
+/// The vegetation height raster's style: 0 to 1 m on the detectability ramp's colours
+/// (taller vegetation lighter; above 1 m as 1 m).
+fn vegetation_height_style() -> clearsight::style::Style {
+    band_style(&BandRamp {
+        band: 1,
+        title: "vegetation_height_m",
+        stops: &clearsight::style::ramp::STOPS,
+        opacity: 1.0,
+    })
 }
 
 /// The `--timings` table: each stage's thread time over the DSM's pixels.

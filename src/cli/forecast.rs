@@ -30,8 +30,8 @@ use super::sign::SignArgs;
 pub struct Args {
     /// Today's DSM (GeoTIFF or any GDAL raster in a metric CRS).
     pub dsm: PathBuf,
-    /// Output folder: forecast.tif, forecast.html, summary.json, zones.geojson,
-    /// manifest.json.
+    /// Output folder: forecast.tif (with forecast.qml, its QGIS style), forecast.html,
+    /// summary.json, zones.geojson, manifest.json.
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
     /// Growth of vegetated pixels: additive (`1cm/day`, `5mm/day`, `2cm/week`) or
@@ -127,6 +127,7 @@ fn parse_day(s: &str) -> Result<u32, String> {
 fn output_names(a: &Args) -> Vec<&'static str> {
     let mut v = vec![
         "forecast.tif",
+        "forecast.qml",
         "summary.json",
         "zones.geojson",
         "forecast.html",

@@ -11,7 +11,7 @@ use anyhow::{bail, Context};
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
-use clearsight::io::gpkg::{stage_geopackage, VectorLayer};
+use clearsight::io::gpkg::{stage_geopackage, TableStyle, VectorLayer};
 use clearsight::io::provenance::timestamp;
 use clearsight::io::site_folder::{read_site_folder, report_folders, FolderError, SiteFolder};
 use clearsight::io::targets::{check_targets, file_id, same_file};
@@ -434,6 +434,21 @@ pub(crate) fn zone_features(p: &Programme) -> Vec<Value> {
         .collect()
 }
 
+/// The programme's zones' style: graduated by what remains per hectare, labelled with
+/// the programme's rank, the site and the zone.
+fn zone_style(features: &[Value]) -> clearsight::style::Style {
+    let values: Vec<Option<f64>> = features
+        .iter()
+        .map(|f| f["properties"]["remaining_per_ha"].as_f64())
+        .collect();
+    clearsight::style::vector::zone_style(&clearsight::style::vector::ZoneStyle {
+        field: "remaining_per_ha",
+        rank_field: "programme_rank",
+        name_fields: &["site", "zone"],
+        values: &values,
+    })
+}
+
 fn summary_json(p: &Programme, features: &[Value]) -> Value {
     let sites: Vec<Value> = p
         .sites
@@ -510,6 +525,11 @@ fn write(p: &Programme, a: &Args, targets: &[PathBuf]) -> anyhow::Result<()> {
                 name: "zones",
                 features: &features,
                 geometries: None,
+            }],
+            &[TableStyle {
+                table: "zones",
+                vector: true,
+                style: &zone_style(&features),
             }],
             &p.generated,
         )?,

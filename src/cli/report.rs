@@ -28,7 +28,7 @@ use clearsight::terrain::surroundings::neighbour_median;
 use clearsight::units::Length;
 
 use super::bundle::How;
-use super::detectability::{execute, Job, TerrainArgs};
+use super::detectability::{execute, reference_band, Job, TerrainArgs};
 use super::import::DetectorArgs;
 use super::sign::SignArgs;
 
@@ -156,6 +156,9 @@ struct Inputs {
     backdrop: MapBackdrop,
     /// Outputs already made (the detectability raster with --dsm), not yet committed.
     staged: std::cell::RefCell<Vec<PendingFile>>,
+    /// With --dsm, the band of the reference class's detectability in the raster made
+    /// (from 1), which its `.qml` shows.
+    made_band: Option<usize>,
     /// The settings of the map (cell, σ, valid share, classes).
     map_settings: clearsight::field::settings::MapSettings,
 }
@@ -371,7 +374,9 @@ fn output_names(a: &Args) -> Vec<&'static str> {
     }
     if a.dsm.is_some() {
         v.push("detectability.tif");
+        v.push("detectability.qml");
     }
+    v.push("report.qgz");
     if a.pdf {
         v.push("report.pdf");
     }
@@ -409,6 +414,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let import_req = a.detector.request()?;
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
+    let mut made_band = None;
     if let (Some(o), Some(r)) = (&a.ortho, a.dsm.as_ref().or(a.detectability.as_ref())) {
         // Before the detectability map is computed from --dsm: refuse early.
         check_crs(o, &open_raster(r)?.projection())?;
@@ -428,8 +434,9 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 tile_cells: a.terrain.tile_cells,
                 z_unit: a.terrain.z_unit,
             };
-            let (_, files) = execute(&job, quiet)
+            let (plan, files) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;
+            made_band = Some(reference_band(&plan, &model.default_class));
             staged = files;
             staged[0].path().to_path_buf()
         }
@@ -497,6 +504,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         import,
         backdrop,
         staged: std::cell::RefCell::new(staged),
+        made_band,
     })
 }
 

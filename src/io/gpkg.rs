@@ -25,6 +25,7 @@ use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::raster::NODATA;
 use crate::io::sqlite_rtree::{self, Entry};
+use crate::style::Style;
 
 /// A vector layer to write: GeoJSON features in the GeoPackage's CRS.
 pub struct VectorLayer<'a> {
@@ -148,7 +149,8 @@ fn geometry_type(features: &[Value], geometries: Option<&[Value]>) -> OGRwkbGeom
 }
 
 /// Writes the GeoPackage at a temporary path, to be committed with the other outputs:
-/// [`GeoPackage::create`], [`GeoPackage::write_layers`], [`GeoPackage::finish`].
+/// [`GeoPackage::create`], [`GeoPackage::write_layers`], [`GeoPackage::write_styles`],
+/// [`GeoPackage::finish`].
 ///
 /// # Errors
 /// [`Error::Write`] naming the layer GDAL refused.
@@ -157,11 +159,24 @@ pub fn stage_geopackage(
     srs: &SpatialRef,
     coverage: Option<CoverageLayer>,
     layers: &[VectorLayer],
+    styles: &[TableStyle],
     timestamp: &str,
 ) -> Result<PendingFile> {
     let mut g = GeoPackage::create(target, srs, coverage, timestamp)?;
     g.write_layers(layers)?;
+    g.write_styles(styles, timestamp)?;
     g.finish()
+}
+
+/// A table's default style, for the `layer_styles` table.
+pub struct TableStyle<'a> {
+    /// The table it styles.
+    pub table: &'a str,
+    /// Whether the table is a vector layer (its geometry column is then named), or the
+    /// raster.
+    pub vector: bool,
+    /// The style.
+    pub style: &'a Style,
 }
 
 /// A GeoPackage being written at a temporary path: the raster first, then the vector
@@ -269,6 +284,22 @@ impl GeoPackage {
         Ok(())
     }
 
+    /// Writes `styles` as each table's default style in the `layer_styles` table,
+    /// which QGIS and QField read when they open a layer (the convention QGIS writes:
+    /// empty catalog and schema, the table and its geometry column, the QML and SLD,
+    /// `useAsDefault` 1), registered among the GeoPackage's contents as attributes.
+    /// `timestamp` (RFC 3339) is each style's `update_time`.
+    ///
+    /// # Errors
+    /// [`Error::Write`] when GDAL refuses the table.
+    pub fn write_styles(&mut self, styles: &[TableStyle], timestamp: &str) -> Result<()> {
+        if styles.is_empty() {
+            return Ok(());
+        }
+        let werr = write_error(&self.target);
+        write_style_table(&mut self.ds, styles, timestamp).map_err(|e| werr("layer_styles", e))
+    }
+
     /// Closes the GeoPackage: the file to commit.
     ///
     /// # Errors
@@ -285,6 +316,61 @@ fn write_error(target: &Path) -> impl Fn(&str, gdal::errors::GdalError) -> Error
     move |what, e| Error::Write {
         path: target.to_path_buf(),
         message: format!("{what}: {e}"),
+    }
+}
+
+/// The `layer_styles` table and its rows, in a transaction.
+fn write_style_table(
+    ds: &mut Dataset,
+    styles: &[TableStyle],
+    timestamp: &str,
+) -> gdal::errors::Result<()> {
+    let txn = ds.start_transaction()?;
+    exec(
+        &txn,
+        "CREATE TABLE layer_styles (id INTEGER PRIMARY KEY AUTOINCREMENT, \
+         f_table_catalog TEXT(256), f_table_schema TEXT(256), f_table_name TEXT(256), \
+         f_geometry_column TEXT(256), styleName TEXT(30), styleQML TEXT, styleSLD TEXT, \
+         useAsDefault BOOLEAN, description TEXT, owner TEXT(30), ui TEXT(30), \
+         update_time DATETIME DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ','now')))",
+    )?;
+    exec(
+        &txn,
+        &format!(
+            "INSERT INTO gpkg_contents (table_name, data_type, identifier, description, \
+             last_change) VALUES ('layer_styles', 'attributes', 'layer_styles', \
+             'the default style of each layer, as QGIS and QField read it', {})",
+            sql_text(timestamp)
+        ),
+    )?;
+    for s in styles {
+        let column = if s.vector { GEOMETRY_COLUMN } else { "" };
+        exec(
+            &txn,
+            &format!(
+                "INSERT INTO layer_styles (f_table_catalog, f_table_schema, f_table_name, \
+                 f_geometry_column, styleName, styleQML, styleSLD, useAsDefault, \
+                 description, owner, ui, update_time) \
+                 VALUES ('', '', {}, {}, {}, {}, {}, 1, {}, 'clearsight', NULL, {})",
+                sql_text(s.table),
+                sql_text(column),
+                sql_text(&s.style.name),
+                sql_text(&s.style.qml()),
+                sql_text(&s.style.sld),
+                sql_text(&s.style.description),
+                sql_text(&datetime(timestamp))
+            ),
+        )?;
+    }
+    txn.commit()
+}
+
+/// An RFC 3339 UTC time as a GeoPackage DATETIME (`YYYY-MM-DDTHH:MM:SS.SSSZ`): with
+/// milliseconds, which a time to the second lacks.
+fn datetime(timestamp: &str) -> String {
+    match timestamp.strip_suffix('Z') {
+        Some(t) if !t.contains('.') => format!("{t}.000Z"),
+        _ => timestamp.to_string(),
     }
 }
 
@@ -689,7 +775,7 @@ mod tests {
             features: &features,
             geometries: Some(&one),
         };
-        let Err(err) = stage_geopackage(&target, &srs, None, &[layer], "2026-01-01T00:00:00Z")
+        let Err(err) = stage_geopackage(&target, &srs, None, &[layer], &[], "2026-01-01T00:00:00Z")
         else {
             panic!("an error");
         };
@@ -721,10 +807,37 @@ mod tests {
             features: &features,
             geometries: None,
         };
-        let pending =
-            stage_geopackage(&target, &srs, None, &[layer], "2026-01-01T00:00:00Z").unwrap();
+        let style = crate::style::vector::zone_style(&crate::style::vector::ZoneStyle {
+            field: "per_ha",
+            rank_field: "rank",
+            name_fields: &["name"],
+            values: &[Some(1.0)],
+        });
+        let styles = [TableStyle {
+            table: "zones",
+            vector: true,
+            style: &style,
+        }];
+        let pending = stage_geopackage(
+            &target,
+            &srs,
+            None,
+            &[layer],
+            &styles,
+            "2026-01-01T00:00:00Z",
+        )
+        .unwrap();
         let ds = Dataset::open(pending.path()).unwrap();
         let text = |sql: &str| query_text(&ds, sql).unwrap().unwrap();
+        assert_eq!(
+            text("SELECT f_table_name || '/' || f_geometry_column || '/' || useAsDefault || '/' || f_table_schema || '/' || update_time FROM layer_styles"),
+            "zones/geom/1//2026-01-01T00:00:00.000Z"
+        );
+        assert!(text("SELECT styleQML FROM layer_styles").contains("graduatedSymbol"));
+        assert_eq!(
+            text("SELECT data_type FROM gpkg_contents WHERE table_name = 'layer_styles'"),
+            "attributes"
+        );
         assert_eq!(text("SELECT rtreecheck('rtree_zones_geom')"), "ok");
         assert_eq!(text("SELECT count(*) FROM rtree_zones_geom"), "120");
         assert_eq!(

@@ -30,6 +30,7 @@ pub mod signing;
 pub mod site_folder;
 pub mod sites_csv;
 pub mod sqlite_rtree;
+pub mod styles;
 pub mod targets;
 pub mod vector;
 

@@ -14,12 +14,14 @@ use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
 use clearsight::io::atomic::{stage, PendingFile};
 use clearsight::io::provenance::{command_line, timestamp};
+use clearsight::io::styles::stage_sidecar;
 use clearsight::io::vector::{feature, spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::forecast_page::{DayMap, ForecastPage, ForecastRow};
 use clearsight::report::geojson::zone_geometry;
 use clearsight::report::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
 use clearsight::report::map::{legend_svg, map_svg, MapSpec, MapZone, MAP_WIDTH_PX};
 use clearsight::report::plots::{forecast_svg, ForecastLine};
+use clearsight::style::raster::{band_style, BandRamp};
 use clearsight::text::some_of;
 use clearsight::units::cm_label;
 use serde::Serialize;
@@ -364,6 +366,10 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
         }
     }
     bundle.output("forecast", f.tif)?;
+    bundle.output(
+        "style (QGIS) of forecast.tif",
+        stage_sidecar(&out("forecast.tif"), &today_style(&f.plan))?,
+    )?;
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
     bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
     bundle.output(
@@ -377,11 +383,25 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
         eprintln!(
-            "wrote {} (forecast.html, forecast.tif, summary.json, zones.geojson, manifest.json)",
+            "wrote {} (forecast.html, forecast.tif, forecast.qml, summary.json, zones.geojson, manifest.json)",
             a.output.display()
         );
     }
     Ok(())
+}
+
+/// forecast.tif's style: the reference class's detectability today (day 0, as flown)
+/// on the detectability ramp.
+fn today_style(plan: &ForecastPlan) -> clearsight::style::Style {
+    let bands = plan.raster_entries();
+    let band = plan
+        .entry(0, plan.reference, 0)
+        .and_then(|e| bands.iter().position(|&b| b == e))
+        .unwrap_or(0);
+    let title = bands
+        .get(band)
+        .map_or_else(String::new, |&e| plan.band_name(&plan.entries[e]));
+    band_style(&BandRamp::detectability(band + 1, &title))
 }
 
 /// Most maps on the page (each is an embedded image).

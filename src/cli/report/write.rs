@@ -9,13 +9,17 @@ use askama::Template;
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
 use clearsight::io::atomic::{stage, PendingFile};
-use clearsight::io::gpkg::{CoverageLayer, GeoPackage, VectorLayer};
+use clearsight::io::gpkg::{CoverageLayer, GeoPackage, TableStyle, VectorLayer};
 use clearsight::io::provenance::{command_line, sha256_file, timestamp};
+use clearsight::io::styles::{project_relative, stage_qgz, stage_sidecar};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
     detection_features, footprint_geometries, obj, zone_features, zone_geometries,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
+use clearsight::style::project::{qgs, Layer, Source};
+use clearsight::style::raster::{band_style, BandRamp};
+use clearsight::style::{site_styles, SiteStyles};
 use clearsight::survey::field_qa::QaResult;
 use clearsight::survey::site::{Layers, SiteAnalysis, SiteParams};
 use clearsight::units::Length;
@@ -61,6 +65,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
     };
     let generated = timestamp();
     let band = layers.classes[layers.reference].detectability;
+    let reference = layers.classes[layers.reference].class.name.as_str();
     let (zones, grid) = (&inp.zones, &inp.grid);
     let figures: Figures = (analysis, zones, qa);
     // The features, once made here, are shared with the GeoPackage's thread, which
@@ -77,7 +82,7 @@ pub(super) fn write_outputs(a: &Args, s: Staged) -> anyhow::Result<()> {
                 &a.output.join("report.gpkg"),
                 figures,
                 (features, !a.native_crs),
-                band,
+                (band, reference),
                 grid,
                 &generated,
             )
@@ -154,7 +159,7 @@ fn geopackage<'f, 'a>(
     target: &Path,
     figures: Figures,
     (features, reproject): (impl FnOnce() -> Option<&'f FeatureSets>, bool),
-    band: ndarray::ArrayView2<'a, f32>,
+    (band, reference): (ndarray::ArrayView2<'a, f32>, &str),
     grid: &'a Grid,
     generated: &str,
 ) -> anyhow::Result<PendingFile> {
@@ -192,6 +197,32 @@ fn geopackage<'f, 'a>(
         });
     }
     gpkg.write_layers(&vector_layers)?;
+    let styles = site_styles(gz, gd, gt.as_deref(), reference);
+    let mut table_styles = vec![
+        TableStyle {
+            table: "zones",
+            vector: true,
+            style: &styles.zones,
+        },
+        TableStyle {
+            table: "detections",
+            vector: true,
+            style: &styles.detections,
+        },
+        TableStyle {
+            table: "detectability",
+            vector: false,
+            style: &styles.detectability,
+        },
+    ];
+    if let Some(t) = &styles.truth {
+        table_styles.push(TableStyle {
+            table: "truth",
+            vector: true,
+            style: t,
+        });
+    }
+    gpkg.write_styles(&table_styles, generated)?;
     Ok(gpkg.finish()?)
 }
 
@@ -350,6 +381,16 @@ fn write_rest(
     for f in inp.staged.borrow_mut().drain(..) {
         bundle.output("detectability", f)?;
     }
+    if let Some(band) = inp.made_band {
+        let title = format!("detectability of {reference}");
+        bundle.output(
+            "style (QGIS) of detectability.tif",
+            stage_sidecar(
+                &out("detectability.tif"),
+                &band_style(&BandRamp::detectability(band, &title)),
+            )?,
+        )?;
+    }
     bundle.output(
         "zones",
         stage_feature_collection(&out("zones.geojson"), zone_feats, crs_member)?,
@@ -378,7 +419,10 @@ fn write_rest(
         }
         false => None,
     };
+    let styles = site_styles(zone_feats, det_feats, truth_feats.as_deref(), &reference);
+    let project = site_project(a, &inp.grid, &meta.site, &styles)?;
     bundle.output("geopackage", gpkg()?)?;
+    bundle.output("QGIS project", stage_qgz(&out("report.qgz"), &project)?)?;
     bundle.output("summary", summary)?;
     bundle.output("report", report)?;
     if let Some(pdf) = pdf {
@@ -399,6 +443,61 @@ fn write_rest(
     // at 10⁵ detections, which the end of the process does for nothing.
     super::super::free_at_exit((summary_doc, summary_text, page, html, shown, meta, map));
     committed
+}
+
+/// `report.qgz`'s project: the orthomosaic (with `--ortho`), detectability, zones,
+/// detections and truth, drawn in that order from the bottom up, from the GeoPackage
+/// beside it, in the raster's CRS.
+fn site_project(a: &Args, grid: &Grid, site: &str, styles: &SiteStyles) -> anyhow::Result<String> {
+    let gpkg = "./report.gpkg";
+    let vector = |name: &str, shape| Source::Vector(format!("{gpkg}|layername={name}"), shape);
+    let mut layers = Vec::new();
+    // Over an orthomosaic the map is drawn at the page's opacity, so the ground shows.
+    let over_ortho;
+    let detectability = match &a.ortho {
+        Some(o) => {
+            layers.push(Layer {
+                name: "orthomosaic",
+                source: Source::Raster(project_relative(&a.output, o)),
+                style: None,
+            });
+            let title = styles.detectability.name.clone();
+            let mut ramp = BandRamp::detectability(1, &title);
+            ramp.opacity = 0.55;
+            over_ortho = band_style(&ramp);
+            &over_ortho
+        }
+        None => &styles.detectability,
+    };
+    layers.push(Layer {
+        name: "detectability",
+        source: Source::Raster(format!("GPKG:{gpkg}:detectability")),
+        style: Some(detectability),
+    });
+    layers.push(Layer {
+        name: "zones",
+        source: vector("zones", clearsight::style::vector::Shape::Polygon),
+        style: Some(&styles.zones),
+    });
+    layers.push(Layer {
+        name: "detections",
+        source: vector("detections", styles.detections_shape),
+        style: Some(&styles.detections),
+    });
+    if let Some(t) = &styles.truth {
+        layers.push(Layer {
+            name: "truth",
+            source: vector("truth", styles.truth_shape),
+            style: Some(t),
+        });
+    }
+    let g = &grid.geotransform;
+    let (x1, y1) = (
+        g[0] + grid.width as f64 * g[1],
+        g[3] + grid.height as f64 * g[5],
+    );
+    let extent = [g[0].min(x1), g[3].min(y1), g[0].max(x1), g[3].max(y1)];
+    Ok(qgs(site, &grid.crs_wkt, extent, &layers))
 }
 
 fn manifest_parameters(a: &Args, params: &SiteParams) -> Value {
