@@ -39,6 +39,7 @@ fn qgis_view(folder: &Path, points: &[[f64; 3]], png: &Path) -> Value {
         .arg(serde_json::to_string(points).unwrap())
         .arg(png)
         .env("QT_QPA_PLATFORM", "offscreen")
+        .env("GDAL_PAM_ENABLED", "NO")
         .output()
         .expect("run python3 with qgis");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -243,6 +244,7 @@ fn raster_styles(paths: &[&Path]) -> Vec<(String, i64)> {
         .arg(script)
         .args(paths)
         .env("QT_QPA_PLATFORM", "offscreen")
+        .env("GDAL_PAM_ENABLED", "NO")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -461,6 +463,7 @@ fn a_missing_binary_is_named_with_the_fix() {
             &format!("OUTPUT={}", out.join("d.tif").display()),
         ])
         .env("QT_QPA_PLATFORM", "offscreen")
+        .env("GDAL_PAM_ENABLED", "NO")
         .env("QGIS_CUSTOM_CONFIG_PATH", &config)
         .env("QGIS_PLUGINPATH", &plugins)
         .env("XDG_RUNTIME_DIR", &config)
