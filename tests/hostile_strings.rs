@@ -120,7 +120,24 @@ fn payloads_are_escaped_everywhere_and_never_become_paths() {
             "zones.geojson"
         ]
     );
-    assert_eq!(listing(dir.path()).len(), 4, "{:?}", listing(dir.path()));
+    // The inputs' folder, the raster with its style and manifest, the report.
+    assert_eq!(listing(dir.path()).len(), 5, "{:?}", listing(dir.path()));
+    // The QGIS project holds the payloads as text: it is well-formed XML.
+    let mut qgz =
+        zip::ZipArchive::new(std::fs::File::open(out.join("report.qgz")).unwrap()).unwrap();
+    let mut qgs = String::new();
+    std::io::Read::read_to_string(&mut qgz.by_name("report.qgs").unwrap(), &mut qgs).unwrap();
+    let opts = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..Default::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(&qgs, opts).expect("well-formed");
+    let title = doc
+        .descendants()
+        .find(|n| n.has_tag_name("title"))
+        .and_then(|n| n.text())
+        .unwrap_or_default();
+    assert!(title.contains("<script>"), "the site name as text: {title}");
     assert!(!Path::new("/tmp/evil").exists());
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
