@@ -335,9 +335,27 @@ fn install_plugin(dist: &Path, plugins: &Path) -> PathBuf {
     zip_path
 }
 
+/// Copies the folder `from` into `to`, recursively.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
 #[test]
 fn qgis_process_runs_the_report_on_the_shipped_sample() {
     let dir = tempfile::tempdir().unwrap();
+    // A copy: QGIS keeps the statistics of what it draws beside each raster.
+    let site = dir.path().join("demo-site");
+    copy_tree(&root().join("samples/demo-site"), &site);
+    let sample = |name: &str| site.join(name).to_string_lossy().into_owned();
     let (config, plugins) = (dir.path().join("profile"), dir.path().join("plugins"));
     std::fs::create_dir_all(&config).unwrap();
     install_plugin(&dir.path().join("dist"), &plugins);
@@ -482,4 +500,113 @@ fn a_missing_binary_is_named_with_the_fix() {
         "{text}"
     );
     assert!(!out.join("d.tif").exists());
+}
+
+/// A vector layer's renderer as QGIS loads it with its default style: type, attribute,
+/// labels.
+fn vector_style(source: &str) -> Value {
+    let script = "import os, sys, json\n\
+        from qgis.core import QgsApplication, QgsVectorLayer\n\
+        app = QgsApplication([], False); app.initQgis()\n\
+        layer = QgsVectorLayer(sys.argv[1], 'x', 'ogr')\n\
+        r = layer.renderer()\n\
+        print(json.dumps({'valid': layer.isValid(), 'type': r.type(), \
+        'attribute': r.classAttribute(), 'labels': layer.labelsEnabled()}), flush=True)\n\
+        os._exit(0)\n";
+    let o = Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .arg(source)
+        .env("QT_QPA_PLATFORM", "offscreen")
+        .env("GDAL_PAM_ENABLED", "NO")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+#[test]
+fn the_programme_zones_open_graduated_by_what_remains() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut folders = Vec::new();
+    for (name, site) in [("a", "Site A"), ("b", "Site B")] {
+        let out = dir.path().join(name);
+        ok(&[
+            "report",
+            "-q",
+            "--dsm",
+            &sample("dsm.tif"),
+            "--detections",
+            &sample("detections.geojson"),
+            "--zones",
+            &sample("zones.geojson"),
+            "--site",
+            site,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        folders.push(out.to_string_lossy().into_owned());
+    }
+    let p = dir.path().join("programme");
+    let mut args = vec!["programme", "-q", "-o", p.to_str().unwrap()];
+    args.extend(folders.iter().map(String::as_str));
+    ok(&args);
+    let style = vector_style(&format!(
+        "{}|layername=zones",
+        p.join("zones.gpkg").display()
+    ));
+    assert_eq!(style["valid"], true, "{style}");
+    assert_eq!(style["type"], "graduatedSymbol", "{style}");
+    assert!(
+        style["attribute"]
+            .as_str()
+            .unwrap()
+            .contains("remaining_per_ha"),
+        "{style}"
+    );
+    assert_eq!(style["labels"], true);
+}
+
+#[test]
+fn progress_comes_as_lines_for_the_plugin() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d.tif");
+    let o = Command::new(env!("CARGO_BIN_EXE_clearsight"))
+        .args([
+            "detectability",
+            &sample("dsm.tif"),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .env("CLEARSIGHT_PROGRESS", "lines")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("progress: "))
+        .collect();
+    assert!(!lines.is_empty(), "{err}");
+    // Each says how many tiles of how many, in the form the plugin reads.
+    for line in &lines {
+        let counts = line.trim_start_matches("progress: DSM tiles ");
+        let (done, total) = counts.split_once('/').unwrap_or_else(|| panic!("{line}"));
+        let (done, total) = (done.parse::<u64>().unwrap(), total.parse::<u64>().unwrap());
+        assert!(done <= total && total > 0, "{line}");
+    }
+    // Without it, through a pipe, no progress at all.
+    let quiet = Command::new(env!("CARGO_BIN_EXE_clearsight"))
+        .args([
+            "--force",
+            "detectability",
+            &sample("dsm.tif"),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .env_remove("CLEARSIGHT_PROGRESS")
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&quiet.stderr).contains("progress: "));
 }

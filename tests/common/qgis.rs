@@ -62,8 +62,6 @@ pub fn run_qgis_process(config: &Path, plugins: &Path, args: &[&str]) -> Output 
     Command::new(qgis_process())
         .args(args)
         .env("QT_QPA_PLATFORM", "offscreen")
-        // No .aux.xml of statistics beside the shipped sample's rasters.
-        .env("GDAL_PAM_ENABLED", "NO")
         .env("QGIS_CUSTOM_CONFIG_PATH", config)
         .env("QGIS_PLUGINPATH", plugins)
         .env("PATH", path)
