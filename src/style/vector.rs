@@ -74,7 +74,7 @@ const ZONE_CLASSES: usize = 5;
 
 /// The smallest of 1, 2, 2.5, 5 × 10ᵏ that is at least `v` (1 for nothing above 0).
 fn nice_ceiling(v: f64) -> f64 {
-    if !(v > 0.0) || !v.is_finite() {
+    if !v.is_finite() || v <= 0.0 {
         return 1.0;
     }
     let p = 10f64.powf(v.log10().floor());
@@ -333,50 +333,57 @@ enum Mark {
     Outside,
 }
 
-/// The statuses of a layer: the key its style's expression gives, how it is written in
-/// the legend, its mark, and its SLD filter (field, value; `None`: the field is null).
-fn statuses(
-    items: Items,
-) -> Vec<(
-    &'static str,
-    &'static str,
-    Mark,
-    Vec<(&'static str, &'static str)>,
-)> {
+/// A status of a layer's items: the key its style's expression gives, how the legend
+/// writes it, its mark, and its SLD filter (field and value pairs, all to hold).
+struct Status {
+    key: &'static str,
+    words: &'static str,
+    mark: Mark,
+    filters: &'static [(&'static str, &'static str)],
+}
+
+/// The statuses of a layer.
+fn statuses(items: Items) -> [Status; 3] {
+    let status = |key, words, mark, filters| Status {
+        key,
+        words,
+        mark,
+        filters,
+    };
     match items {
-        Items::Detections => vec![
-            ("used", "used", Mark::Solid, vec![("status", "used")]),
-            (
+        Items::Detections => [
+            status("used", "used", Mark::Solid, &[("status", "used")]),
+            status(
                 "below_min_score",
                 "below the minimum score",
                 Mark::Faint,
-                vec![("status", "below_min_score")],
+                &[("status", "below_min_score")],
             ),
-            (
+            status(
                 "outside_raster",
                 "outside the raster",
                 Mark::Outside,
-                vec![("status", "outside_raster")],
+                &[("status", "outside_raster")],
             ),
         ],
-        Items::Truth => vec![
-            (
+        Items::Truth => [
+            status(
                 "found",
                 "found",
                 Mark::Solid,
-                vec![("status", "used"), ("found", "1")],
+                &[("status", "used"), ("found", "1")],
             ),
-            (
+            status(
                 "missed",
                 "missed",
                 Mark::Missed,
-                vec![("status", "used"), ("found", "0")],
+                &[("status", "used"), ("found", "0")],
             ),
-            (
+            status(
                 "outside_raster",
                 "outside the raster",
                 Mark::Outside,
-                vec![("status", "outside_raster")],
+                &[("status", "outside_raster")],
             ),
         ],
     }
@@ -489,7 +496,13 @@ pub fn items_style(items: Items, shape: Shape, classes: &[Option<String>]) -> St
         let colour = CLASS_COLOURS[ci % CLASS_COLOURS.len()];
         let class_text = class.as_deref().unwrap_or("");
         let class_label = class.as_deref().unwrap_or("no class");
-        for (key, words, mark, filters) in statuses(items) {
+        for Status {
+            key,
+            words,
+            mark,
+            filters,
+        } in statuses(items)
+        {
             let value = format!("{class_text} · {key}");
             let label = format!("{class_label}, {words}");
             categories.push_str(&format!(
