@@ -368,7 +368,7 @@ pub fn write(f: Forecast) -> anyhow::Result<()> {
     bundle.output("forecast", f.tif)?;
     bundle.output(
         "style (QGIS) of forecast.tif",
-        stage_sidecar(&out("forecast.tif"), &today_style(&f.plan))?,
+        stage_sidecar(&out("forecast.tif"), &today_style(f.plan))?,
     )?;
     let summary = (serde_json::to_string_pretty(&summary)? + "\n").into_bytes();
     bundle.output("summary", stage(&out("summary.json"), &summary)?)?;
