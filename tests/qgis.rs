@@ -610,3 +610,57 @@ fn progress_comes_as_lines_for_the_plugin() {
         .unwrap();
     assert!(!String::from_utf8_lossy(&quiet.stderr).contains("progress: "));
 }
+
+#[test]
+fn a_memory_layer_of_zones_is_exported_and_the_outputs_are_loaded() {
+    let dir = tempfile::tempdir().unwrap();
+    let plugins = dir.path().join("plugins");
+    install_plugin(&dir.path().join("dist"), &plugins);
+    let site = dir.path().join("demo-site");
+    copy_tree(&root().join("samples/demo-site"), &site);
+    let out = dir.path().join("out");
+    let o = Command::new(python())
+        .arg(root().join("tests/qgis/memory_layer_report.py"))
+        .args([&plugins, &site, &out])
+        .env("QT_QPA_PLATFORM", "offscreen")
+        .env("QGIS_CUSTOM_CONFIG_PATH", dir.path().join("profile"))
+        .env("PATH", {
+            let bin = Path::new(env!("CARGO_BIN_EXE_clearsight"))
+                .parent()
+                .unwrap();
+            let rest = std::env::var_os("PATH").unwrap_or_default();
+            std::env::join_paths(
+                std::iter::once(bin.to_path_buf()).chain(std::env::split_paths(&rest)),
+            )
+            .unwrap()
+        })
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(
+        v["results"]["PROJECT"].as_str().map(PathBuf::from),
+        Some(out.join("report.qgz")),
+        "{v}"
+    );
+    // The four zones drawn, not the file's five.
+    let z: Value =
+        serde_json::from_slice(&std::fs::read(out.join("zones.geojson")).unwrap()).unwrap();
+    assert_eq!(z["features"].as_array().unwrap().len(), 4);
+    // The outputs are in the project, in report.qgz's order, beside the drawn zones.
+    let layers: Vec<&str> = v["project_layers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        layers,
+        ["detections", "zones", "detectability", "drawn zones"]
+    );
+}
