@@ -85,7 +85,7 @@ fn nice_ceiling(v: f64) -> f64 {
         .unwrap_or(10.0 * p)
 }
 
-/// The classes' bounds: [`ZONE_CLASSES`] equal steps from 0 to a round figure at or
+/// The classes' bounds: five equal steps from 0 to a round figure at or
 /// above the largest value.
 pub fn zone_breaks(values: &[Option<f64>]) -> Vec<(f64, f64)> {
     let top = nice_ceiling(values.iter().flatten().copied().fold(0.0, f64::max));
