@@ -344,7 +344,10 @@ fn chromium_shows_the_ortho_under_the_layer_and_fits_a_tablet() {
         rn > 10_000 && bn > 10_000 && rx < bx,
         "layer at 55 %: {rn} reddish px at x̄ {rx:.0}, {bn} bluish at {bx:.0}"
     );
-    let (_, pure) = mean_x(&shown, &layer, is_blue);
+    // The mosaic's own blue (0, 0, 255) nowhere: viridis's blues, mixed in, leave a blue
+    // that the loose test above still calls blue, but never the pure one.
+    let pure_blue = |p: [u8; 4]| p[2] > 230 && p[0] < 30 && p[1] < 30;
+    let (_, pure) = mean_x(&shown, &layer, pure_blue);
     assert!(pure < blues / 10, "{pure} pure blue px under the layer");
 
     // No horizontal scroll at tablet width: the page measured by a script in a copy
