@@ -147,7 +147,7 @@ proptest! {
         prop_assert_eq!(outputs.len(), ref_outputs.len());
         for ((name, bytes), (ref_name, ref_bytes)) in outputs.iter().zip(ref_outputs) {
             prop_assert_eq!(name, ref_name);
-            if name.ends_with(".gpkg") {
+            if name.ends_with(".gpkg") || name.ends_with(".qgz") {
                 // Binary, and free of the inputs' digests: byte for byte.
                 prop_assert!(bytes == ref_bytes, "{} differs", name);
                 continue;
