@@ -664,3 +664,77 @@ fn a_memory_layer_of_zones_is_exported_and_the_outputs_are_loaded() {
         ["detections", "zones", "detectability", "drawn zones"]
     );
 }
+
+#[test]
+fn nodata_is_clear_in_qgis() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // The sample's map of the reference class, its top ten rows made nodata.
+    let made = d.join("made.tif");
+    ok(&[
+        "detectability",
+        "-q",
+        &sample("dsm.tif"),
+        "-o",
+        made.to_str().unwrap(),
+    ]);
+    let ds = gdal::Dataset::open(&made).unwrap();
+    let (w, h) = ds.raster_size();
+    let g = ds.geo_transform().unwrap();
+    let mut values = ds
+        .rasterband(3)
+        .unwrap()
+        .read_as::<f32>((0, 0), (w, h), (w, h), None)
+        .unwrap()
+        .data()
+        .to_vec();
+    for v in &mut values[..10 * w] {
+        *v = -9999.0;
+    }
+    let holed = d.join("holed.tif");
+    common::write_f32(
+        &holed,
+        w,
+        h,
+        values.clone(),
+        Some(g),
+        Some(&ds.projection()),
+        Some(-9999.0),
+    );
+    let out = d.join("out");
+    ok(&[
+        "report",
+        "-q",
+        "--detectability",
+        holed.to_str().unwrap(),
+        "--band",
+        "1",
+        "--detections",
+        &sample("detections.geojson"),
+        "--zones",
+        &sample("zones.geojson"),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let at = |row: usize| {
+        let (c, r) = (w / 2, row);
+        [
+            g[0] + (c as f64 + 0.5) * g[1],
+            g[3] + (r as f64 + 0.5) * g[5],
+            g[1].abs() / 4.0,
+        ]
+    };
+    let view = qgis_view(&out, &[at(2), at(30)], &d.join("p.png"));
+    assert_eq!(
+        view["colours"][0][3], 0,
+        "nodata is clear: {}",
+        view["colours"]
+    );
+    let v = f64::from(values[30 * w + w / 2]);
+    assert!(
+        close(&view["colours"][1], ramp::colour(v)),
+        "{} vs {:?}",
+        view["colours"][1],
+        ramp::colour(v)
+    );
+}

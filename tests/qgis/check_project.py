@@ -27,6 +27,7 @@ from qgis.core import (  # noqa: E402
     QgsVectorLayer,
 )
 from qgis.PyQt.QtCore import QSize  # noqa: E402
+from qgis.PyQt.QtGui import QColor  # noqa: E402
 
 
 def render(layers, crs, extent, size):
@@ -35,6 +36,8 @@ def render(layers, crs, extent, size):
     s.setDestinationCrs(crs)
     s.setExtent(extent)
     s.setOutputSize(QSize(size, size))
+    # A clear background, so that what a layer leaves clear stays clear.
+    s.setBackgroundColor(QColor(0, 0, 0, 0))
     job = QgsMapRendererParallelJob(s)
     job.start()
     job.waitForFinished()
