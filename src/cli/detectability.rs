@@ -236,10 +236,11 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     }
     if !how.quiet {
         eprintln!(
-            "wrote {} ({} bands: {}) and {}",
+            "wrote {} ({} bands: {}; its QGIS style, showing {title}: {}) and {}",
             job.output.display(),
             plan.band_names().len(),
             plan.band_names().join(", "),
+            sidecar_path(&job.output).display(),
             manifest.display()
         );
     }
