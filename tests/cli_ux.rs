@@ -776,11 +776,13 @@ fn a_forced_rerun_leaves_nothing_stale() {
     assert_eq!(
         listing(&bag),
         [
+            "detectability.qml",
             "detectability.tif",
             "detections.geojson",
             "manifest.json",
             "report.gpkg",
             "report.html",
+            "report.qgz",
             "summary.json",
             "zones.geojson"
         ]

@@ -30,7 +30,7 @@ use clearsight::terrain::surroundings::neighbour_median;
 use clearsight::units::Length;
 
 use super::bundle::How;
-use super::detectability::{execute, Job, TerrainArgs};
+use super::detectability::{execute, reference_band, Job, TerrainArgs};
 use super::import::DetectorArgs;
 use super::sign::SignArgs;
 
@@ -175,6 +175,9 @@ struct Inputs {
     backdrop: MapBackdrop,
     /// Outputs already made (the detectability raster with --dsm), not yet committed.
     staged: std::cell::RefCell<Vec<PendingFile>>,
+    /// With --dsm, the band of the reference class's detectability in the raster made
+    /// (from 1), which its `.qml` shows.
+    made_band: Option<usize>,
     /// The settings of the map (cell, σ, valid share, classes).
     map_settings: clearsight::field::settings::MapSettings,
 }
@@ -430,7 +433,9 @@ fn output_names(a: &Args) -> Vec<&'static str> {
     }
     if a.dsm.is_some() {
         v.push("detectability.tif");
+        v.push("detectability.qml");
     }
+    v.push("report.qgz");
     if a.pdf {
         v.push("report.pdf");
     }
@@ -470,6 +475,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
     let user_model = a.model.as_deref().map(RecallModel::from_file).transpose()?;
     let mut staged = Vec::new();
     let mut dsm_notes = Vec::new();
+    let mut made_band = None;
     if let (Some(o), Some(r)) = (&a.ortho, a.dsm.as_ref().or(a.detectability.as_ref())) {
         // Before the detectability map is computed from --dsm: refuse early.
         check_crs(
@@ -493,8 +499,9 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
                 z_unit: a.terrain.z_unit,
                 allow_coarse_gsd: a.terrain.allow_coarse_gsd,
             };
-            let (_, files, notes) = execute(&job, quiet)
+            let (plan, files, notes) = execute(&job, quiet)
                 .with_context(|| format!("computing detectability from {}", dsm.display()))?;
+            made_band = Some(reference_band(&plan, &model.default_class));
             staged = files;
             dsm_notes = notes;
             staged[0].path().to_path_buf()
@@ -564,6 +571,7 @@ fn read_inputs(a: &Args, quiet: bool) -> anyhow::Result<Inputs> {
         import,
         backdrop,
         staged: std::cell::RefCell::new(staged),
+        made_band,
     })
 }
 

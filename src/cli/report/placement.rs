@@ -44,7 +44,7 @@ pub(super) fn explain(
             a.detections.as_deref(),
             "--detections-crs",
         ),
-        SiteError::Zone { .. } => return e.into(),
+        SiteError::Zone { .. } | SiteError::Remaining(_) => return e.into(),
     };
     let place = match bounds.and_then(|b| offset(raster, b, grid.metres_per_unit)) {
         Some(o) => format!("{}.", describe(what, &o)),

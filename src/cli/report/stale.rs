@@ -1,5 +1,5 @@
 //! What an earlier report left in the output folder that this run does not write again
-//! (a PDF, truth.geojson, detectability.tif, a bag's tag files and data/ when the new
+//! (a PDF, truth.geojson, detectability.tif and its style, a bag's tag files and data/ when the new
 //! run is no bag, or the plain layout's files when it is one): removed after the new
 //! outputs are committed, with `--force`, so that the folder holds one run's outputs
 //! and nothing its manifest does not list. The signature is the bundle's to remove
@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 /// Every file `report` may write in its output folder (or a bag's data/).
-pub(super) const MAY_WRITE: [&str; 10] = [
+pub(super) const MAY_WRITE: [&str; 12] = [
     "report.html",
     "summary.json",
     "zones.geojson",
@@ -18,6 +18,8 @@ pub(super) const MAY_WRITE: [&str; 10] = [
     "report.gpkg",
     "truth.geojson",
     "detectability.tif",
+    "detectability.qml",
+    "report.qgz",
     "report.pdf",
     "manifest.json",
     "manifest.json.minisig",
