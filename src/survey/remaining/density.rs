@@ -1,0 +1,198 @@
+//! The distribution of item densities across a site's zones: the zero-inflated Gamma,
+//! its hyperprior, and a range of densities from the non-technical survey as a Gamma.
+
+use super::*;
+
+/// The distribution of densities across a site's zones: a share `empty` (π) of zones
+/// holds no item at all (λ = 0); in the others `λ ~ Gamma(shape, rate_m2)`, λ in items per
+/// m² (so `rate_m2` is in m²; their mean density is `shape / rate_m2`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DensityGamma {
+    /// π, the share of zones with no item at all (0 for a plain Gamma).
+    pub empty: f64,
+    /// α, the shape: small when the contaminated zones differ widely in density.
+    pub shape: f64,
+    /// β, the rate, m².
+    pub rate_m2: f64,
+}
+
+impl DensityGamma {
+    /// A Gamma of the given shape and rate (m²), no zone empty for sure.
+    ///
+    /// # Errors
+    /// [`RemainingError::BadDensity`] unless both are positive and finite.
+    pub fn new(shape: f64, rate_m2: f64) -> Result<DensityGamma, RemainingError> {
+        if shape.is_finite() && shape > 0.0 && rate_m2.is_finite() && rate_m2 > 0.0 {
+            Ok(DensityGamma {
+                empty: 0.0,
+                shape,
+                rate_m2,
+            })
+        } else {
+            Err(RemainingError::BadDensity { shape, rate_m2 })
+        }
+    }
+
+    /// The same with a share `empty` of zones holding no item at all.
+    ///
+    /// # Errors
+    /// [`RemainingError::BadDensity`] unless `empty` is in [0, 1).
+    pub fn with_empty(self, empty: f64) -> Result<DensityGamma, RemainingError> {
+        if (0.0..1.0).contains(&empty) {
+            Ok(DensityGamma { empty, ..self })
+        } else {
+            Err(RemainingError::BadDensity {
+                shape: self.shape,
+                rate_m2: self.rate_m2,
+            })
+        }
+    }
+
+    /// The Gamma with shape α and mean density `mean_per_m2`, no zone empty for sure.
+    pub(super) fn from_mean(shape: f64, mean_per_m2: f64) -> DensityGamma {
+        DensityGamma {
+            empty: 0.0,
+            shape,
+            rate_m2: shape / mean_per_m2,
+        }
+    }
+
+    /// Mean density of the zones that hold items, per m² (the Gamma's mean).
+    pub fn mean_per_m2(&self) -> f64 {
+        self.shape / self.rate_m2
+    }
+
+    /// Mean density of the zones that hold items, per ha.
+    pub fn mean_per_ha(&self) -> f64 {
+        self.mean_per_m2() * M2_PER_HA
+    }
+
+    /// The density (items per ha) below which a share `p` of the zones that hold items
+    /// lie.
+    pub fn quantile_per_ha(&self, p: f64) -> f64 {
+        gamma_quantile(self.shape, p) / self.rate_m2 * M2_PER_HA
+    }
+
+    /// The Gamma whose central 90 % runs from `low` to `high` items per ha (the
+    /// non-technical survey's "between 50 and 2000 mines per hectare"): the shape makes
+    /// the ratio of its 95 % and 5 % points `high / low`, the rate puts them in place.
+    ///
+    /// ```
+    /// use clearsight::survey::remaining::DensityGamma;
+    /// let g = DensityGamma::from_range_per_ha(50.0, 2000.0).unwrap();
+    /// assert!((g.quantile_per_ha(0.05) - 50.0).abs() < 1e-6);
+    /// assert!((g.quantile_per_ha(0.95) - 2000.0).abs() < 1e-4);
+    /// ```
+    ///
+    /// # Errors
+    /// [`RemainingError::BadRange`] unless `0 < low < high`, finite;
+    /// [`RemainingError::RangeOutOfReach`] for a range no shape in [0.02, 10⁵] fits.
+    pub fn from_range_per_ha(low: f64, high: f64) -> Result<DensityGamma, RemainingError> {
+        if !(low.is_finite() && high.is_finite() && low > 0.0 && high > low) {
+            return Err(RemainingError::BadRange { low, high });
+        }
+        let ratio = |a: f64| gamma_quantile(a, 0.95) / gamma_quantile(a, 0.05);
+        let target = high / low;
+        let (mut lo, mut hi) = (0.02f64.ln(), 1e5f64.ln());
+        if ratio(lo.exp()) < target {
+            return Err(RemainingError::RangeOutOfReach {
+                low,
+                high,
+                what: "too wide",
+            });
+        }
+        if ratio(hi.exp()) > target {
+            return Err(RemainingError::RangeOutOfReach {
+                low,
+                high,
+                what: "too narrow",
+            });
+        }
+        // The ratio falls as the shape grows.
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if ratio(mid.exp()) > target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let shape = (0.5 * (lo + hi)).exp();
+        let rate_m2 = gamma_quantile(shape, 0.05) / (low / M2_PER_HA);
+        DensityGamma::new(shape, rate_m2)
+    }
+}
+
+/// The `p` quantile of a Gamma(shape, rate 1): bisection on ln x of the regularised lower
+/// incomplete gamma function.
+fn gamma_quantile(shape: f64, p: f64) -> f64 {
+    let (mut lo, mut hi) = (
+        -800.0f64,
+        10.0f64.max(2.0 * (shape + 10.0).ln() + shape.ln()),
+    );
+    while gamma_lr(shape, hi.exp()) < p {
+        hi += 5.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if gamma_lr(shape, mid.exp()) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo < 1e-13 {
+            break;
+        }
+    }
+    (0.5 * (lo + hi)).exp()
+}
+
+/// The weak hyperprior of the empirical-Bayes fit: `logit π ~ N(logit_empty_mean,
+/// logit_empty_sd²)`, `ln α ~ N(ln_shape_mean, ln_shape_sd²)` and
+/// `ln(α/β) ~ N(ln_density_mean, ln_density_sd²)`, the mean density α/β in items per m².
+/// It keeps the fit proper when the zones say little (few zones, or no finds: then the
+/// density is as low as the area seen allows, and the share of empty zones as high, but
+/// neither to the limit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Hyperprior {
+    /// Mean of logit π, π the share of zones with no item at all.
+    pub logit_empty_mean: f64,
+    /// Standard deviation of logit π.
+    pub logit_empty_sd: f64,
+    /// Mean of ln α.
+    pub ln_shape_mean: f64,
+    /// Standard deviation of ln α.
+    pub ln_shape_sd: f64,
+    /// Mean of ln(mean density per m²).
+    pub ln_density_mean: f64,
+    /// Standard deviation of ln(mean density per m²).
+    pub ln_density_sd: f64,
+}
+
+impl Default for Hyperprior {
+    /// π centred on 1/2 within odds of e² = 7.4 at one standard deviation; α centred on 1
+    /// (an exponential spread of densities) within a factor e² = 7.4 at one
+    /// standard deviation; mean density centred on 0.01 per m² (100 per ha) within a
+    /// factor e³ = 20 at one standard deviation (5 to 2000 per ha).
+    fn default() -> Self {
+        Hyperprior {
+            logit_empty_mean: 0.0,
+            logit_empty_sd: 2.0,
+            ln_shape_mean: 0.0,
+            ln_shape_sd: 2.0,
+            ln_density_mean: 0.01f64.ln(),
+            ln_density_sd: 3.0,
+        }
+    }
+}
+
+impl Hyperprior {
+    /// The log density of the hyperprior at `[logit π, ln α, ln mean density]`, up to a
+    /// constant.
+    pub(super) fn log_density(&self, theta: &[f64; 3]) -> f64 {
+        let ze = (theta[0] - self.logit_empty_mean) / self.logit_empty_sd;
+        let zs = (theta[1] - self.ln_shape_mean) / self.ln_shape_sd;
+        let zd = (theta[2] - self.ln_density_mean) / self.ln_density_sd;
+        -0.5 * (ze * ze + zs * zs + zd * zd)
+    }
+}

@@ -1,0 +1,325 @@
+//! Empirical Bayes: the density distribution fitted to a site's zones (or a programme's
+//! sites pooled) by the maximum of the zero-inflated negative-binomial marginal
+//! likelihood times the hyperprior, by Nelder–Mead.
+
+use super::*;
+
+/// A zone as the empirical-Bayes fit sees it: effective area `A p̄` and the finds.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct FitZone<'a> {
+    effective_m2: f64,
+    finds: &'a [(f64, f64)],
+    likelihood: bool,
+}
+
+/// `ln(e^x + e^y)` without overflow.
+pub(super) fn log_add(x: f64, y: f64) -> f64 {
+    let top = x.max(y);
+    if top == f64::NEG_INFINITY {
+        return top;
+    }
+    top + ((x - top).exp() + (y - top).exp()).ln()
+}
+
+/// The parameters of the fit on the unconstrained scale: `[logit π, ln α, ln μ]`.
+pub(super) type Theta = [f64; 3];
+
+/// `ln π` and `ln(1 − π)` for `t = logit π`.
+pub(super) fn ln_shares(t: f64) -> (f64, f64) {
+    // ln σ(t) = −ln(1 + e^(−t)), ln(1 − σ(t)) = −ln(1 + e^t).
+    let ln_sigma = |x: f64| {
+        if x > 0.0 {
+            -(-x).exp().ln_1p()
+        } else {
+            x - x.exp().ln_1p()
+        }
+    };
+    (ln_sigma(t), ln_sigma(-t))
+}
+
+/// `ln P(n finds)` in a zone of effective area E (the full zero-inflated negative
+/// binomial), from `ln π`, `ln(1 − π)`, α, `ln μ`, `lnΓ(α)`.
+pub(super) fn ln_finds_pmf(
+    ln_empty: f64,
+    ln_full: f64,
+    alpha: f64,
+    m: f64,
+    lg_alpha: f64,
+    e: f64,
+    n: f64,
+) -> f64 {
+    let x = m.exp() * e;
+    let ln_none = -alpha * (x / alpha).ln_1p();
+    if n == 0.0 {
+        log_add(ln_empty, ln_full + ln_none)
+    } else {
+        ln_full + ln_gamma(alpha + n) - lg_alpha - ln_gamma(n + 1.0)
+            + ln_none
+            + n * (m + e.ln() - (alpha + x).ln())
+    }
+}
+
+/// The log marginal likelihood of the zones at `[logit π, ln α, ln μ]`, up to a constant:
+/// per zone the expected (over its finds) log of the zero-inflated negative binomial:
+/// `ln(π + (1 − π)(1 + μE/α)^(−α))` for no find, and for n finds
+/// `ln(1 − π) + lnΓ(α + n) − lnΓ(α) − α ln(1 + μE/α) + n ln μ − n ln(α + μE)`,
+/// E = A p̄ (written to lose nothing when α is large).
+pub(super) fn log_marginal(zones: &[FitZone], theta: &Theta) -> f64 {
+    let [t, a, m] = *theta;
+    let (alpha, mu) = (a.exp(), m.exp());
+    let (ln_empty, ln_full) = ln_shares(t);
+    let lg_alpha = ln_gamma(alpha);
+    zones
+        .iter()
+        .map(|z| {
+            let x = mu * z.effective_m2;
+            let ln_none = -alpha * (x / alpha).ln_1p();
+            if z.likelihood {
+                // ln Σ_n w_n P(n): the detections' likelihood.
+                return z
+                    .finds
+                    .iter()
+                    .map(|&(w, n)| {
+                        w.ln()
+                            + ln_finds_pmf(ln_empty, ln_full, alpha, m, lg_alpha, z.effective_m2, n)
+                    })
+                    .fold(f64::NEG_INFINITY, log_add);
+            }
+            z.finds
+                .iter()
+                .map(|&(w, n)| {
+                    let l = if n == 0.0 {
+                        log_add(ln_empty, ln_full + ln_none)
+                    } else {
+                        ln_full + ln_gamma(alpha + n) - lg_alpha
+                            + ln_none
+                            + n * (m - (alpha + x).ln())
+                    };
+                    w * l
+                })
+                .sum::<f64>()
+        })
+        .sum()
+}
+
+/// The objective of the fit: log marginal likelihood plus log hyperprior.
+pub(super) fn log_posterior(zones: &[FitZone], prior: &Hyperprior, theta: &Theta) -> f64 {
+    log_marginal(zones, theta) + prior.log_density(theta)
+}
+
+/// Nelder–Mead maximisation of `f` from `start`, initial simplex steps `step`, until the
+/// simplex's values agree to 10⁻¹¹ or 4000 evaluations.
+pub(super) fn nelder_mead(f: &dyn Fn(&Theta) -> f64, start: Theta, step: f64) -> Theta {
+    let mut simplex: Vec<(Theta, f64)> = (0..4)
+        .map(|i| {
+            let mut p = start;
+            if i > 0 {
+                p[i - 1] += step;
+            }
+            (p, f(&p))
+        })
+        .collect();
+    let mut evaluations = 4;
+    let along = |a: &Theta, b: &Theta, k: f64| -> Theta {
+        [
+            a[0] + k * (b[0] - a[0]),
+            a[1] + k * (b[1] - a[1]),
+            a[2] + k * (b[2] - a[2]),
+        ]
+    };
+    while evaluations < 4000 {
+        // Best first.
+        simplex.sort_by(|x, y| y.1.total_cmp(&x.1));
+        if (simplex[0].1 - simplex[3].1).abs() < 1e-11 {
+            break;
+        }
+        let mut centroid = [0.0; 3];
+        for (p, _) in &simplex[..3] {
+            for d in 0..3 {
+                centroid[d] += p[d] / 3.0;
+            }
+        }
+        let worst = simplex[3];
+        let reflected = along(&centroid, &worst.0, -1.0);
+        let fr = f(&reflected);
+        evaluations += 1;
+        if fr > simplex[0].1 {
+            let expanded = along(&centroid, &worst.0, -2.0);
+            let fe = f(&expanded);
+            evaluations += 1;
+            simplex[3] = if fe > fr {
+                (expanded, fe)
+            } else {
+                (reflected, fr)
+            };
+        } else if fr > simplex[2].1 {
+            simplex[3] = (reflected, fr);
+        } else {
+            let contracted = if fr > worst.1 {
+                along(&centroid, &reflected, 0.5)
+            } else {
+                along(&centroid, &worst.0, 0.5)
+            };
+            let fc = f(&contracted);
+            evaluations += 1;
+            if fc > worst.1.max(fr) {
+                simplex[3] = (contracted, fc);
+            } else {
+                let best = simplex[0].0;
+                for v in simplex.iter_mut().skip(1) {
+                    v.0 = along(&best, &v.0, 0.5);
+                    v.1 = f(&v.0);
+                }
+                evaluations += 3;
+            }
+        }
+    }
+    simplex.sort_by(|x, y| y.1.total_cmp(&x.1));
+    simplex[0].0
+}
+
+/// The density distribution at `[logit π, ln α, ln μ]`.
+pub(super) fn from_theta(theta: &Theta) -> DensityGamma {
+    let mut g = DensityGamma::from_mean(theta[1].exp(), theta[2].exp());
+    g.empty = ln_shares(theta[0]).0.exp();
+    g
+}
+
+/// `[logit π, ln α, ln μ]` of a density distribution.
+pub(super) fn to_theta(g: &DensityGamma) -> Theta {
+    let empty = g.empty.clamp(1e-12, 1.0 - 1e-12);
+    [
+        (empty / (1.0 - empty)).ln(),
+        g.shape.ln(),
+        g.mean_per_m2().ln(),
+    ]
+}
+
+/// The empirical-Bayes fit of the density distribution to `zones` (imaged ones only):
+/// the maximum over `[logit π, ln α, ln μ]` of the marginal likelihood times the
+/// hyperprior. From `start`, Nelder–Mead (restarted once from where it stops); without
+/// one, from the best point of a coarse grid (logit π and ln α in steps of 1.5 over
+/// [−6, 6], ln μ in steps of 1 over ±9 about the hyperprior's centre). With no imaged
+/// zone, the hyperprior's centre.
+pub(super) fn fit_draw(
+    zones: &[FitZone],
+    prior: &Hyperprior,
+    start: Option<&DensityGamma>,
+) -> DensityGamma {
+    let f = |theta: &Theta| log_posterior(zones, prior, theta);
+    let centre = [
+        prior.logit_empty_mean,
+        prior.ln_shape_mean,
+        prior.ln_density_mean,
+    ];
+    if zones.is_empty() {
+        return from_theta(&centre);
+    }
+    let (first, step) = match start {
+        Some(g) => (to_theta(g), 0.25),
+        None => {
+            let mut best = (centre, f(&centre));
+            for i in 0..=8 {
+                for j in 0..=8 {
+                    for k in 0..=18 {
+                        let theta = [
+                            -6.0 + 1.5 * i as f64,
+                            -6.0 + 1.5 * j as f64,
+                            prior.ln_density_mean - 9.0 + k as f64,
+                        ];
+                        let v = f(&theta);
+                        if v > best.1 {
+                            best = (theta, v);
+                        }
+                    }
+                }
+            }
+            (best.0, 1.0)
+        }
+    };
+    let once = nelder_mead(&f, first, step);
+    from_theta(&nelder_mead(&f, once, 0.05))
+}
+
+/// The zones at draw b as the fit takes them: imaged zones only.
+pub(super) fn fit_zones(zones: &[ZoneEvidence], b: usize) -> Vec<FitZone<'_>> {
+    zones
+        .iter()
+        .filter(|z| !z.not_imaged())
+        .map(|z| FitZone {
+            effective_m2: z.area_m2 * z.p(b),
+            finds: &z.finds.components,
+            likelihood: z.finds.likelihood,
+        })
+        .filter(|z| z.effective_m2 > 0.0)
+        .collect()
+}
+
+/// Checks the zones' draws; returns how many draws there are.
+pub(super) fn draw_count(zones: &[ZoneEvidence]) -> Result<usize, RemainingError> {
+    let mut draws = 1;
+    for (i, z) in zones.iter().enumerate() {
+        match z.detectability.len() {
+            0 => return Err(RemainingError::NoDetectability { zone: i }),
+            1 => {}
+            n if draws == 1 => draws = n,
+            n if n != draws => {
+                return Err(RemainingError::DrawCount {
+                    zone: i,
+                    count: n,
+                    expected: draws,
+                })
+            }
+            _ => {}
+        }
+    }
+    Ok(draws)
+}
+
+/// Each zone's median p̄ over the draws, as one-value evidence.
+pub(super) fn medians(zones: &[ZoneEvidence]) -> Vec<ZoneEvidence> {
+    zones
+        .iter()
+        .map(|z| {
+            let mut p: Vec<f64> = (0..z.detectability.len()).map(|b| z.p(b)).collect();
+            p.sort_by(f64::total_cmp);
+            ZoneEvidence {
+                area_m2: z.area_m2,
+                detectability: vec![p[p.len() / 2]],
+                finds: z.finds.clone(),
+            }
+        })
+        .collect()
+}
+
+/// The empirical-Bayes density distribution of a site (or of any set of zones), at each
+/// zone's median p̄ over its draws.
+///
+/// # Errors
+/// As [`remaining`].
+pub fn fit_density(
+    zones: &[ZoneEvidence],
+    prior: &Hyperprior,
+) -> Result<DensityGamma, RemainingError> {
+    draw_count(zones)?;
+    let med = medians(zones);
+    Ok(fit_draw(&fit_zones(&med, 0), prior, None))
+}
+
+/// One density distribution for a programme's sites: the empirical-Bayes fit over all
+/// their zones together (zones of every site exchangeable), at each zone's median p̄.
+/// Pass it to [`remaining`] as [`Hyper::Given`] for each site.
+///
+/// # Errors
+/// As [`remaining`], for any site.
+pub fn fit_pooled(
+    sites: &[&[ZoneEvidence]],
+    prior: &Hyperprior,
+) -> Result<DensityGamma, RemainingError> {
+    let mut all = Vec::new();
+    for s in sites {
+        draw_count(s)?;
+        all.extend(medians(s));
+    }
+    Ok(fit_draw(&fit_zones(&all, 0), prior, None))
+}
