@@ -345,6 +345,7 @@ fn simulator_is_deterministic() {
         listing(&a),
         [
             "detections.geojson",
+            "dsm.qml",
             "dsm.tif",
             "manifest.json",
             "truth.geojson",

@@ -74,6 +74,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create folder {}", a.output.display()))?;
     let mut names = vec![
         "dsm.tif",
+        "dsm.qml",
         "truth.geojson",
         "detections.geojson",
         "zones.geojson",
@@ -116,7 +117,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     };
     let mines = site.mines_with(&RecallCurve::PAPER, &field);
     let detections = site.detections(&mines);
-    let dsm = write_dsm(&site, &grid, &mines, &a, quiet)?;
+    let (dsm, heights) = write_dsm(&site, &grid, &mines, &a, quiet)?;
 
     let to_wgs = Reprojector::new(&crs, &wgs84()?)?;
     let world = |x: f64, y: f64| (ORIGIN.0 + x, ORIGIN.1 - y);
@@ -154,6 +155,10 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
         json!({"seed": a.seed, "size_m": a.size_m, "gsd_m": gsd, "epsg": a.epsg, "field_detector": field, "imagery": a.imagery}),
     );
     bundle.output("dsm", dsm)?;
+    bundle.output(
+        "style (QGIS) of dsm.tif",
+        clearsight::io::styles::stage_sidecar(&a.output.join("dsm.tif"), &dsm_style(heights))?,
+    )?;
     if a.imagery {
         bundle.output(
             "orthomosaic",
@@ -193,7 +198,7 @@ fn write_dsm(
     mines: &[clearsight::sim::Mine],
     a: &Args,
     quiet: bool,
-) -> anyhow::Result<PendingFile> {
+) -> anyhow::Result<(PendingFile, (f32, f32))> {
     let spec = RasterSpec {
         grid: grid.clone(),
         band_names: vec!["dsm_m".into()],
@@ -216,6 +221,7 @@ fn write_dsm(
     let n = grid.width;
     let gsd = site.gsd_m;
     let pb = crate::clearsight_cli::progress::bar(n as u64, "DSM rows", quiet);
+    let mut heights = (f32::INFINITY, f32::NEG_INFINITY);
     for lo in (0..n).step_by(STRIP_ROWS) {
         let hi = (lo + STRIP_ROWS).min(n);
         let (y_lo, y_hi) = (lo as f64 * gsd - 0.1, hi as f64 * gsd + 0.1);
@@ -245,9 +251,28 @@ fn write_dsm(
                     *v = (ground + above + jitter) as f32;
                 }
             });
+        for &v in &block {
+            heights = (heights.0.min(v), heights.1.max(v));
+        }
         w.write_rows(0, lo, block.view())?;
         pb.set_position(hi as u64);
     }
     pb.finish_and_clear();
-    Ok(w.close()?)
+    Ok((w.close()?, heights))
+}
+
+/// The simulated DSM's style: its heights, from the lowest to the highest, on the
+/// detectability ramp's colours.
+fn dsm_style((lo, hi): (f32, f32)) -> clearsight::style::Style {
+    let (lo, hi) = (f64::from(lo), f64::from(hi).max(f64::from(lo) + 1e-3));
+    let stops: Vec<(f64, [u8; 3])> = clearsight::style::ramp::STOPS
+        .iter()
+        .map(|&(t, c)| (lo + t * (hi - lo), c))
+        .collect();
+    clearsight::style::raster::band_style(&clearsight::style::raster::BandRamp {
+        band: 1,
+        title: "height (m)",
+        stops: &stops,
+        opacity: 1.0,
+    })
 }
