@@ -43,7 +43,7 @@ impl GsdNote {
             "too coarse to be sure: the DSM's height noise (1–3 pixels) is a large part of Ho, so its foliar cover near the object's height is uncertain"
         };
         format!(
-            "at {} per pixel, an object {} tall ({}) spans {:.1} pixels (the paper's 0.25 cm gives 8 for 2 cm; below {} pixels the map is uncertain, below {} meaningless): {verdict}",
+            "at {} per pixel, an object {} tall ({}) is {:.1} pixels tall (the paper's 0.25 cm makes a 2 cm object 8 pixels tall; below {} pixels the map is uncertain, below {} meaningless): {verdict}",
             cm(gsd_m),
             cm(self.height_m),
             self.class,
