@@ -784,6 +784,7 @@ fn a_forced_rerun_leaves_nothing_stale() {
             "report.html",
             "report.qgz",
             "summary.json",
+            "zones.csv",
             "zones.geojson"
         ]
     );

@@ -263,6 +263,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
         "report.qgz",
         "summary.json",
         "truth.geojson",
+        "zones.csv",
         "zones.geojson",
     ];
     assert_eq!(listing(&out), names);
@@ -332,7 +333,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
     assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
     let v = clearsight(&["verify", s(&out), "--inputs"]);
     assert!(v.status.success());
-    assert_eq!(String::from_utf8_lossy(&v.stdout).lines().count(), 9 + 4);
+    assert_eq!(String::from_utf8_lossy(&v.stdout).lines().count(), 10 + 4);
     let mut z = std::fs::read(out.join("zones.geojson")).unwrap();
     z[10] ^= 1;
     std::fs::write(out.join("zones.geojson"), z).unwrap();
@@ -352,7 +353,7 @@ fn report_bundle_manifest_verify_force_and_byte_identity() {
             .any(|l| l.starts_with("MISSING  output summary.json")),
         "{stdout}"
     );
-    assert!(String::from_utf8_lossy(&v.stderr).contains("2 of 9 files"));
+    assert!(String::from_utf8_lossy(&v.stderr).contains("2 of 10 files"));
     let err = fails(&["verify", s(dir.path())]);
     assert!(err.contains("manifest"), "{err}");
 }

@@ -117,6 +117,7 @@ fn payloads_are_escaped_everywhere_and_never_become_paths() {
             "report.qgz",
             "summary.json",
             "truth.geojson",
+            "zones.csv",
             "zones.geojson"
         ]
     );

@@ -368,8 +368,11 @@ fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
         assert_eq!(z["programme_rank"], rank + 1);
         let e = &got[rank];
         if e.2.is_finite() {
-            assert!((z["remaining_per_ha"].as_f64().unwrap() - e.2).abs() <= 1e-9 * e.2.max(1.0));
-            assert!(z["remaining_per_ha_hi"].as_f64().unwrap() >= e.2 - 1e-9);
+            assert!(
+                (z["remaining_expected_per_ha"].as_f64().unwrap() - e.2).abs()
+                    <= 1e-9 * e.2.max(1.0)
+            );
+            assert!(z["remaining_hi_95_per_ha"].as_f64().unwrap() >= e.2 - 1e-9);
         }
     }
 

@@ -284,11 +284,19 @@ fn every_geotiff_gets_the_style_of_its_band() {
         "-o",
         forecast.to_str().unwrap(),
     ]);
-    for qml in ["site.v2.qml", "veg.qml", "forecast/forecast.qml"] {
+    let simulated = common::small_site(d, 3, 6, "0.02");
+    for qml in [
+        "site.v2.qml",
+        "veg.qml",
+        "forecast/forecast.qml",
+        "site/dsm.qml",
+    ] {
         assert!(d.join(qml).exists(), "{qml}");
     }
     let tif = forecast.join("forecast.tif");
-    let styles = raster_styles(&[&map, &veg, &tif]);
+    let dsm = simulated.join("dsm.tif");
+    let styles = raster_styles(&[&map, &veg, &tif, &dsm]);
+    assert_eq!(styles[3], ("singlebandpseudocolor".to_string(), 1));
     let pseudo = "singlebandpseudocolor".to_string();
     // The model's reference class is PFM-1, its first: band 3.
     assert_eq!(styles[0], (pseudo.clone(), 3));
@@ -562,7 +570,7 @@ fn the_programme_zones_open_graduated_by_what_remains() {
         style["attribute"]
             .as_str()
             .unwrap()
-            .contains("remaining_per_ha"),
+            .contains("remaining_expected_per_ha"),
         "{style}"
     );
     assert_eq!(style["labels"], true);

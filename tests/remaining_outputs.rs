@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use gdal::vector::LayerAccess;
-use gdal::Dataset;
+use gdal::{Dataset, Metadata};
 use serde_json::Value;
 
 fn json(p: &Path) -> Value {
@@ -127,6 +127,59 @@ fn check(out: &Path) {
     }
     assert_eq!(seen, by_id.len());
 
+    // zones.csv: the same figures, rounded to a hundredth of an item (a thousandth for
+    // P(any), a tenth per ha), the zones in rank order, then outside zones and the site.
+    let csv_text = std::fs::read_to_string(out.join("zones.csv")).unwrap();
+    let mut rows = csv_text.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[..5],
+        [
+            "id",
+            "name",
+            "rank",
+            "remaining_status",
+            "remaining_expected"
+        ]
+    );
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let mut ids = vec![];
+    for line in rows {
+        // The sample's names hold no comma or quote.
+        let c: Vec<&str> = line.split(',').collect();
+        let want = match c[0] {
+            "outside" => from_summary(outside),
+            "site" => site,
+            id => by_id[id],
+        };
+        let num = |n: &str| c[col(n)].parse::<f64>().unwrap();
+        assert!(
+            (num("remaining_expected") - want.0).abs() <= 0.005 + 1e-12,
+            "{line}"
+        );
+        assert_eq!(num("remaining_lo_95") as u64, want.1, "{line}");
+        assert_eq!(num("remaining_hi_95") as u64, want.2, "{line}");
+        assert!(
+            (num("remaining_p_any") - want.3).abs() <= 0.0005 + 1e-12,
+            "{line}"
+        );
+        assert!(
+            (num("remaining_expected_per_ha") - want.4).abs() <= 0.05 + 1e-9,
+            "{line}"
+        );
+        ids.push(c[0].to_string());
+    }
+    let ranked: Vec<String> = zones
+        .iter()
+        .map(|z| z["id"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        ids[..ranked.len()],
+        ranked[..],
+        "zones.csv in the page's order"
+    );
+    assert_eq!(ids[ranked.len()..], ["outside", "site"]);
+
     // And the page, as a browser lays it out: the zone table's row of each zone.
     let chromium = common::chromium::find().expect("chromium (installed by .ci/setup)");
     let tmp = tempfile::tempdir().unwrap();
@@ -191,6 +244,95 @@ fn the_same_figures_in_every_output_with_the_map_as_is() {
             .unwrap()
     };
     assert!(total(&calibrated) > total(&out));
+}
+
+/// The fields of the GeoPackage layer `layer` as `ogrinfo` lists them: `(name, type)`.
+fn gpkg_fields(gpkg: &Path, layer: &str) -> Vec<(String, String)> {
+    let o = std::process::Command::new("ogrinfo")
+        .args(["-so", "-nomd", gpkg.to_str().unwrap(), layer])
+        .output()
+        .expect("ogrinfo (gdal-bin, installed by .ci/setup)");
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let after = &text[text.find("Geometry Column").unwrap()..];
+    after
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split_once(": "))
+        .map(|(n, t)| {
+            (
+                n.trim().to_string(),
+                t.split(' ').next().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Fields a person can read: who first, then the headline; true/false as booleans; a
+/// column per class; no column that is null in every zone.
+#[test]
+fn vector_fields_come_in_the_documented_order_and_types() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    sample_report(&out, &["--map-as-is"]);
+    let gpkg = out.join("report.gpkg");
+    let zones = gpkg_fields(&gpkg, "zones");
+    let names: Vec<&str> = zones.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names[..6],
+        [
+            "id",
+            "name",
+            "rank",
+            "remaining_status",
+            "remaining_expected",
+            "remaining_lo_95"
+        ]
+    );
+    let ty = |n: &str| zones.iter().find(|(f, _)| f == n).map(|(_, t)| t.as_str());
+    assert_eq!(ty("ht_mostly_floored"), Some("Integer(Boolean)"));
+    assert_eq!(ty("upper_bound_capped"), Some("Integer(Boolean)"));
+    assert_eq!(ty("found_PFM-1"), Some("Integer64"), "{names:?}");
+    assert_eq!(
+        ty("found_by_class"),
+        None,
+        "one column per class, not a JSON text"
+    );
+    // Uncalibrated: no calibrated column at all, where GeoJSON has it null.
+    assert_eq!(ty("calibrated_detectability"), None, "{names:?}");
+    let geo = json(&out.join("zones.geojson"));
+    let first = &geo["features"][0]["properties"];
+    assert!(first["calibrated_detectability"].is_null());
+    let keys: Vec<&str> = first
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(
+        keys[..3],
+        ["id", "name", "rank"],
+        "zones.geojson in the same order"
+    );
+    // The look-alike names are gone: one name per quantity.
+    for gone in [
+        "valid_area_fraction",
+        "detectability_mean",
+        "expected_per_ha",
+    ] {
+        assert!(!keys.contains(&gone), "{gone} in {keys:?}");
+    }
+    // The raster's band says what it holds, not GDAL's default "Height".
+    let raster = Dataset::open(&gpkg).unwrap();
+    let band = raster.rasterband(1).unwrap();
+    assert_eq!(band.description().unwrap(), "detectability");
+    assert_eq!(band.unit(), "1");
+    let truth = gpkg_fields(&gpkg, "truth");
+    assert_eq!(truth[0].0, "id");
+    assert!(
+        truth.contains(&("found".into(), "Integer(Boolean)".into())),
+        "{truth:?}"
+    );
 }
 
 /// The detectability layer's PNG on the page, decoded: `(width, height, RGBA)`.

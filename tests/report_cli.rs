@@ -96,6 +96,7 @@ fn full_report_on_the_demo_site() {
             "report.qgz",
             "summary.json",
             "truth.geojson",
+            "zones.csv",
             "zones.geojson"
         ]
     );
@@ -149,8 +150,8 @@ fn full_report_on_the_demo_site() {
             (zp["expected_total_ht"].as_f64().unwrap() - ht).abs() < 1e-9,
             "zone {id}"
         );
-        // Per area: each found item over its own class's D̄ over the zone.
-        let by_class = &zp["detectability_by_class"];
+        // Per area: each found item over its own class's D̄ over the zone (one column
+        // per class).
         let per_area: f64 = det_feats
             .iter()
             .filter(|d| {
@@ -162,9 +163,8 @@ fn full_report_on_the_demo_site() {
                         .any(|v| v == id)
             })
             .map(|d| {
-                1.0 / by_class[d["properties"]["class_used"].as_str().unwrap()]
-                    .as_f64()
-                    .unwrap()
+                let class = d["properties"]["class_used"].as_str().unwrap();
+                1.0 / zp[format!("mean_detectability_{class}")].as_f64().unwrap()
             })
             .sum();
         assert!(

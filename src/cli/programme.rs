@@ -426,11 +426,15 @@ pub(crate) fn zone_features(p: &Programme) -> Vec<Value> {
             props.insert("site_folder".into(), json!(site.rel_dir));
             props.insert("zone".into(), json!(f.name));
             props.insert("estimator".into(), json!(f.estimator));
-            props.insert("remaining".into(), json!(f.remaining));
-            props.insert("remaining_per_ha".into(), json!(f.remaining_per_ha()));
-            props.insert("remaining_per_ha_lo".into(), json!(per_ha.map(|i| i.0)));
+            // The report's own names for the same figures (its copies are not repeated).
+            props.insert("remaining_expected".into(), json!(f.remaining));
             props.insert(
-                "remaining_per_ha_hi".into(),
+                "remaining_expected_per_ha".into(),
+                json!(f.remaining_per_ha()),
+            );
+            props.insert("remaining_lo_95_per_ha".into(), json!(per_ha.map(|i| i.0)));
+            props.insert(
+                "remaining_hi_95_per_ha".into(),
                 json!(per_ha.and_then(|i| i.1)),
             );
             props.insert("unbounded".into(), json!(f.unbounded()));
@@ -446,12 +450,13 @@ pub(crate) fn zone_features(p: &Programme) -> Vec<Value> {
 /// The programme's zones' style: graduated by what remains per hectare, labelled with
 /// the programme's rank, the site and the zone.
 fn zone_style(features: &[Value]) -> clearsight::style::Style {
+    use clearsight::style::vector::ZONE_PER_HA_FIELD;
     let values: Vec<Option<f64>> = features
         .iter()
-        .map(|f| f["properties"]["remaining_per_ha"].as_f64())
+        .map(|f| f["properties"][ZONE_PER_HA_FIELD].as_f64())
         .collect();
     clearsight::style::vector::zone_style(&clearsight::style::vector::ZoneStyle {
-        field: "remaining_per_ha",
+        field: ZONE_PER_HA_FIELD,
         rank_field: "programme_rank",
         name_fields: &["site", "zone"],
         values: &values,
@@ -476,7 +481,7 @@ fn summary_json(p: &Programme, features: &[Value]) -> Value {
                 "area_m2": f.totals.area_m2,
                 "n_found": f.totals.n_found,
                 "mean_detectability": f.totals.mean_detectability,
-                "expected_remaining": f.totals.remaining,
+                "remaining_expected": f.totals.remaining,
                 "field_recall": p.recall_of(i),
                 "warnings": f.warnings,
             })

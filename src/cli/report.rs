@@ -425,6 +425,7 @@ fn output_names(a: &Args) -> Vec<&'static str> {
         "report.html",
         "summary.json",
         "zones.geojson",
+        "zones.csv",
         "detections.geojson",
         "report.gpkg",
     ];

@@ -3,8 +3,10 @@
 //! in the raster's CRS, so that QGIS, QField or ArcGIS open a site from one file.
 //!
 //! Vector layers are built from the same GeoJSON features the report writes; each
-//! property becomes a field typed by what its values are across the layer (integers,
-//! reals, text; a nested value as its JSON text).
+//! property becomes a field, in the features' order, typed by what its values are across
+//! the layer (booleans, integers, reals, text; a nested value as its JSON text). A
+//! property that is null in every feature (a figure the run did not compute) gets no
+//! column.
 
 use std::borrow::Cow;
 use std::path::Path;
@@ -40,8 +42,12 @@ pub struct VectorLayer<'a> {
 
 /// The raster layer: one band at the grid's placement, NaN as nodata.
 pub struct CoverageLayer<'a> {
-    /// Table name.
+    /// Table name, also the band's name.
     pub name: &'a str,
+    /// What the values are, for a person (the band's quantity definition).
+    pub description: String,
+    /// Their unit of measurement (`1` for a probability).
+    pub unit: &'static str,
     /// Values, rows × columns.
     pub values: ArrayView2<'a, f32>,
     /// Placement and CRS.
@@ -52,6 +58,7 @@ pub struct CoverageLayer<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Kind {
     Null,
+    Boolean,
     Integer,
     Real,
     Text,
@@ -60,14 +67,15 @@ enum Kind {
 fn kind_of(v: &Value) -> Kind {
     match v {
         Value::Null => Kind::Null,
-        Value::Bool(_) => Kind::Integer,
+        Value::Bool(_) => Kind::Boolean,
         Value::Number(n) if n.is_i64() || n.is_u64() => Kind::Integer,
         Value::Number(_) => Kind::Real,
         _ => Kind::Text,
     }
 }
 
-/// Each property's name and field kind, in first-seen order.
+/// Each property's name and field kind, in first-seen order; properties null in every
+/// feature are left out.
 fn schema(features: &[Value]) -> Vec<(String, Kind)> {
     let mut out: Vec<(String, Kind)> = Vec::new();
     for f in features {
@@ -82,6 +90,7 @@ fn schema(features: &[Value]) -> Vec<(String, Kind)> {
             }
         }
     }
+    out.retain(|(_, k)| *k != Kind::Null);
     out
 }
 
@@ -96,7 +105,7 @@ enum Field<'a> {
 fn field_value(v: &Value, kind: Kind) -> Option<Field<'_>> {
     match (v, kind) {
         (Value::Null, _) => None,
-        (Value::Bool(b), Kind::Integer) => Some(Field::Integer(i64::from(*b))),
+        (Value::Bool(b), Kind::Boolean | Kind::Integer) => Some(Field::Integer(i64::from(*b))),
         (Value::Number(n), Kind::Integer) => n.as_i64().map(Field::Integer),
         (Value::Number(n), Kind::Real) => n.as_f64().map(Field::Real),
         (Value::Bool(b), Kind::Real) => Some(Field::Real(f64::from(u8::from(*b)))),
@@ -235,6 +244,17 @@ impl GeoPackage {
                     .map_err(|e| werr(c.name, e))?;
                 opts.set_name_value("TILE_FORMAT", "TIFF")
                     .map_err(|e| werr(c.name, e))?;
+                // The band's name, quantity and unit (GDAL's defaults say "Height"), and
+                // each value as its cell's (an area), as the GeoTIFF has it.
+                for (k, v) in [
+                    ("FIELD_NAME", c.name),
+                    ("QUANTITY_DEFINITION", &c.description),
+                    ("RASTER_DESCRIPTION", &c.description),
+                    ("UOM", c.unit),
+                    ("GRID_CELL_ENCODING", "grid-value-is-area"),
+                ] {
+                    opts.set_name_value(k, v).map_err(|e| werr(c.name, e))?;
+                }
                 m.create_copy(&driver, pending.path(), &opts)
                     .map_err(|e| werr(c.name, e))?
                     .close()
@@ -394,27 +414,53 @@ fn write_layer(ds: &mut Dataset, srs: &SpatialRef, l: &VectorLayer) -> gdal::err
                 &format!("GEOMETRY_NAME={GEOMETRY_COLUMN}"),
             ]),
         })?;
-        let names: Vec<String> = fields.iter().map(|(n, _)| c_text(n).into_owned()).collect();
-        let defs: Vec<(&str, OGRFieldType::Type)> = fields
-            .iter()
-            .zip(&names)
-            .map(|((_, k), n)| {
-                let t = match k {
-                    Kind::Integer => OGRFieldType::OFTInteger64,
-                    Kind::Text => OGRFieldType::OFTString,
-                    // Never given here: most report properties are figures, and a
-                    // programme merges layers across sites, so a Real column lines up.
-                    Kind::Null | Kind::Real => OGRFieldType::OFTReal,
-                };
-                (n.as_str(), t)
-            })
-            .collect();
-        layer.create_defn_fields(&defs)?;
+        for (name, kind) in &fields {
+            let t = match kind {
+                Kind::Boolean | Kind::Integer => OGRFieldType::OFTInteger64,
+                Kind::Text => OGRFieldType::OFTString,
+                // A programme merges layers across sites, so a Real column lines up.
+                Kind::Null | Kind::Real => OGRFieldType::OFTReal,
+            };
+            match kind {
+                Kind::Boolean => create_boolean_field(&layer, &c_text(name))?,
+                _ => layer.create_defn_fields(&[(&c_text(name), t)])?,
+            }
+        }
     }
     let index = SpatialIndex::prepare(&txn, l.name)?;
     let entries = insert_features(&txn.layer_by_name(l.name)?, l, &fields)?;
     index.fill(&txn, &entries)?;
     txn.commit()
+}
+
+/// Adds a Boolean field (an integer of subtype Boolean, which the GeoPackage declares
+/// `BOOLEAN` and QGIS shows as a check box) to `layer`. The gdal crate exposes no
+/// field subtypes, hence the OGR calls.
+#[allow(unsafe_code)]
+fn create_boolean_field(layer: &gdal::vector::Layer, name: &str) -> gdal::errors::Result<()> {
+    let c_name = std::ffi::CString::new(name)?;
+    // SAFETY: the field definition is created, used and destroyed here and never
+    // escapes; OGR_L_CreateField copies it; `layer` is a live layer of an open dataset.
+    let err = unsafe {
+        let fld = gdal_sys::OGR_Fld_Create(c_name.as_ptr(), OGRFieldType::OFTInteger);
+        if fld.is_null() {
+            return Err(gdal::errors::GdalError::NullPointer {
+                method_name: "OGR_Fld_Create",
+                msg: String::new(),
+            });
+        }
+        gdal_sys::OGR_Fld_SetSubType(fld, gdal_sys::OGRFieldSubType::OFSTBoolean);
+        let err = gdal_sys::OGR_L_CreateField(layer.c_layer(), fld, 1);
+        gdal_sys::OGR_Fld_Destroy(fld);
+        err
+    };
+    match err {
+        gdal_sys::OGRErr::OGRERR_NONE => Ok(()),
+        err => Err(gdal::errors::GdalError::OgrError {
+            err,
+            method_name: "OGR_L_CreateField",
+        }),
+    }
 }
 
 /// Inserts the layer's features into `layer`, whose fields are `fields`; returns the
@@ -699,18 +745,25 @@ mod tests {
     #[test]
     fn field_kinds_widen_across_features() {
         let f = vec![
-            json!({"properties": {"a": 1, "b": null, "c": "x", "d": {"k": 1}}}),
-            json!({"properties": {"a": 1.5, "b": 2, "c": 3}}),
+            json!({"properties": {"a": 1, "b": null, "c": "x", "d": {"k": 1}, "e": true, "f": null}}),
+            json!({"properties": {"a": 1.5, "b": 2, "c": 3, "e": null, "f": null, "g": false}}),
         ];
         let s = schema(&f);
+        // In first-seen order; `f`, null everywhere, has no column.
         assert_eq!(
             s,
             vec![
                 ("a".into(), Kind::Real),
                 ("b".into(), Kind::Integer),
                 ("c".into(), Kind::Text),
-                ("d".into(), Kind::Text)
+                ("d".into(), Kind::Text),
+                ("e".into(), Kind::Boolean),
+                ("g".into(), Kind::Boolean),
             ]
+        );
+        assert_eq!(
+            field_value(&json!(false), Kind::Boolean),
+            Some(Field::Integer(0))
         );
         assert_eq!(
             field_value(&json!({"k": 1}), Kind::Text),

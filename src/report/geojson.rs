@@ -150,7 +150,11 @@ pub fn zone_geometry(z: &Zone, project: Project) -> Result<Value> {
     Ok(json!({"type": "MultiPolygon", "coordinates": coords}))
 }
 
-/// Every figure of a zone, flat, for GIS users.
+/// Every figure of a zone, flat, for GIS users, in the documented order (README,
+/// "Fields of the vector outputs"): who it is (`id`, `name`, `rank`), the headline
+/// (what remains), what was seen and found (one `found_<class>` and one
+/// `mean_detectability_<class>` column per class), then the diagnostics and the rasters'
+/// statistics over the imaged cells.
 pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
     let e = &r.estimate;
     let ht = &e.horvitz_thompson;
@@ -164,8 +168,6 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "id": r.id,
         "name": r.name,
         "rank": r.rank,
-    }));
-    head.extend(obj(json!({
         "remaining_status": rem.map(|x| x.status),
         "remaining_expected": rem.and_then(|x| x.expected),
         "remaining_lo_95": rem.and_then(|x| x.interval_95).map(|i| i[0]),
@@ -174,31 +176,41 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "remaining_expected_per_ha": rem.and_then(|x| x.expected_per_ha),
         "remaining_lo_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[0]),
         "remaining_hi_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[1]),
-    })));
-    head.extend(obj(json!({
         "area_m2": e.area_m2,
-        "n_found": e.n_found,
-        "found_by_class": r.found_by_class,
-        "mean_detectability": e.mean_detectability,
         "imaged_fraction": e.imaged_fraction,
+        "n_found": e.n_found,
+    }));
+    // One column per class, every class (0 where none was found), not a JSON text.
+    let classes = r.layers.detectability_by_class.keys();
+    for c in classes.clone().chain(r.found_by_class.keys()) {
+        let n = r.found_by_class.get(c).copied().unwrap_or(0);
+        head.entry(format!("found_{c}")).or_insert(n.into());
+    }
+    head.extend(obj(json!({
+        "mean_detectability": e.mean_detectability,
+        "calibrated_detectability": e.calibrated.as_ref().map(|c| c.mean_detectability),
         "effective_detectability": e.effective_detectability,
-        "detectability_by_class": r.layers.detectability_by_class,
+    })));
+    for (c, d) in &r.layers.detectability_by_class {
+        head.insert(format!("mean_detectability_{c}"), json!(d));
+    }
+    head.extend(obj(json!({
         "expected_total_per_area": e.per_area_expected_total,
         "expected_undetected_per_area": e.per_area_expected_undetected,
         "expected_total_ht": ht.expected_total,
         "expected_undetected_ht": ht.expected_undetected,
         "ht_std_error": ht.std_error,
         "ht_floored": ht.n_floored,
+        "ht_mostly_floored": crate::report::page::floors_dominate(ht),
         "upper_bound_95": e.upper_bound.map(|u| u.count),
         "upper_bound_capped": e.upper_bound.map(|u| u.capped),
         "p_miss": e.p_miss,
         "found_per_ha": e.found_per_ha,
-        "expected_per_ha": e.expected_per_ha,
-        "valid_area_fraction": r.layers.detectability.valid_fraction,
-        "detectability_mean": det.map(|d| d.mean),
-        "detectability_std": det.map(|d| d.std),
-        "detectability_p05": det.map(|d| d.p05),
-        "detectability_p95": det.map(|d| d.p95),
+        "expected_total_per_area_per_ha": e.expected_total_per_area_per_ha,
+        "imaged_detectability_mean": det.map(|d| d.mean),
+        "imaged_detectability_std": det.map(|d| d.std),
+        "imaged_detectability_p05": det.map(|d| d.p05),
+        "imaged_detectability_p95": det.map(|d| d.p95),
         "hv_mean_m": hv.map(|d| d.mean),
         "hv_std_m": hv.map(|d| d.std),
         "hv_p05_m": hv.map(|d| d.p05),
@@ -207,8 +219,6 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
         "fcover_std_pct": fc.map(|d| d.std),
         "fcover_p05_pct": fc.map(|d| d.p05),
         "fcover_p95_pct": fc.map(|d| d.p95),
-        "calibrated_detectability": e.calibrated.as_ref().map(|c| c.mean_detectability),
-        "ht_mostly_floored": crate::report::page::floors_dominate(ht),
     })));
     head
 }

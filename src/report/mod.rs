@@ -15,3 +15,4 @@ pub mod plots;
 pub mod programme_map;
 pub mod programme_page;
 pub mod svg;
+pub mod zone_csv;

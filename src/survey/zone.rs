@@ -86,7 +86,7 @@ pub struct ZoneEstimate {
     /// Found items per hectare; `None` for a zone of zero area.
     pub found_per_ha: Option<f64>,
     /// Per-area expected total per hectare; `None` for zero area or unknown D̄.
-    pub expected_per_ha: Option<f64>,
+    pub expected_total_per_area_per_ha: Option<f64>,
     /// The figures through a field calibration, when the model has one.
     pub calibrated: Option<crate::survey::calibrated::CalibratedEstimate>,
     /// What remains: the headline figures, the ones the ranking uses
@@ -131,7 +131,7 @@ pub fn estimate_zone(input: &ZoneInput, params: &EstimateParams) -> ZoneEstimate
         upper_bound: upper_bound(n, d, params.alpha, params.upper_bound_cap),
         p_miss: p_miss(d).or_else(|| (input.area_m2 > 0.0).then_some(1.0)),
         found_per_ha: hectares.map(|ha| n as f64 / ha),
-        expected_per_ha: hectares.zip(per_area).map(|(ha, p)| p.expected_total / ha),
+        expected_total_per_area_per_ha: hectares.zip(per_area).map(|(ha, p)| p.expected_total / ha),
         calibrated: None,
         remaining: None,
     }
@@ -162,7 +162,7 @@ mod tests {
         assert_eq!(z.per_area_expected_total, Some(4.0));
         assert_eq!(z.per_area_expected_undetected, Some(2.0));
         assert_eq!(z.found_per_ha, Some(4.0));
-        assert_eq!(z.expected_per_ha, Some(8.0));
+        assert_eq!(z.expected_total_per_area_per_ha, Some(8.0));
         assert_eq!(z.p_miss, Some(0.5));
         // 1/0.5 + 1/0.25 = 6.
         assert!((z.horvitz_thompson.expected_total - 6.0).abs() < 1e-12);
@@ -194,7 +194,10 @@ mod tests {
             },
             &EstimateParams::default(),
         );
-        assert_eq!((flat.found_per_ha, flat.expected_per_ha), (None, None));
+        assert_eq!(
+            (flat.found_per_ha, flat.expected_total_per_area_per_ha),
+            (None, None)
+        );
         assert_eq!(flat.p_miss, None);
     }
 }

@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 /// Every file `report` may write in its output folder (or a bag's data/).
-pub(super) const MAY_WRITE: [&str; 12] = [
+pub(super) const MAY_WRITE: [&str; 13] = [
     "report.html",
     "summary.json",
     "zones.geojson",
+    "zones.csv",
     "detections.geojson",
     "report.gpkg",
     "truth.geojson",

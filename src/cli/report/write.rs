@@ -164,8 +164,13 @@ fn geopackage<'f, 'a>(
     generated: &str,
 ) -> anyhow::Result<PendingFile> {
     let srs = spatial_ref(&grid.crs_wkt, "raster CRS")?;
+    let description = format!(
+        "detectability of {reference}: the probability that the detector finds an item present in the cell (0-1)"
+    );
     let coverage = CoverageLayer {
         name: "detectability",
+        description,
+        unit: "1",
         values: band,
         grid,
     };
@@ -412,6 +417,8 @@ fn write_rest(
         "zones",
         stage_feature_collection(&out("zones.geojson"), zone_feats, crs_member)?,
     )?;
+    let table = clearsight::report::zone_csv::zones_csv(analysis).context("the zone table")?;
+    bundle.output("zone table", stage(&out("zones.csv"), table.as_bytes())?)?;
     let dets = stage_feature_collection(&out("detections.geojson"), det_feats, crs_member)?;
     bundle.output("detections", dets)?;
     if let Some(t) = &truth_feats {
