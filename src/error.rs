@@ -19,7 +19,7 @@ pub enum Error {
     Folder {
         /// The folder.
         path: PathBuf,
-        /// Which file inside to give ([`crate::io::project::folder_hint`]).
+        /// Which file inside to give ([`crate::io::raster::project::folder_hint`]).
         hint: String,
     },
     /// A signing key or signature that cannot be used, or a signature that fails.

@@ -1,5 +1,5 @@
 //! The DSM reader's block-by-block path (a Float32 GeoTIFF read past GDAL's block cache,
-//! `clearsight::io::block_reads`) against the values written: tiled and striped
+//! `clearsight::io::raster::blocks`) against the values written: tiled and striped
 //! layouts, compressed or not, windows inside blocks, across them and over the partial
 //! blocks at the raster's edges; a damaged tile, which must be an error; and the
 //! reader's second handles, which take over what the first one checked.
@@ -314,7 +314,7 @@ fn missing_tiles_and_an_internal_mask_read_as_nodata_where_they_say() {
 
 #[test]
 fn blocks_of_another_shape_or_type_are_refused_not_read() {
-    use clearsight::io::block_reads::BlockReads;
+    use clearsight::io::raster::blocks::BlockReads;
     clearsight::io::init_gdal();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("dsm.tif");

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use clearsight::io::provenance::sha256_file;
+use clearsight::io::evidence::provenance::sha256_file;
 use common::*;
 use serde_json::Value;
 

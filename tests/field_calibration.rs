@@ -138,7 +138,8 @@ fn calibrating_on_qa_sites_writes_a_model_that_reads_back() {
     );
     // Each bundle's manifest digest is recorded.
     for (b, r) in t.bundles.iter().zip(&c.bundles) {
-        let sha = clearsight::io::provenance::sha256_file(&b.join("manifest.json")).unwrap();
+        let sha =
+            clearsight::io::evidence::provenance::sha256_file(&b.join("manifest.json")).unwrap();
         assert_eq!(r.manifest_sha256, sha);
     }
     assert!(

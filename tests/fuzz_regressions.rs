@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use clearsight::geometry::join::ZoneIndex;
-use clearsight::io::features::{items_from_geojson, zones_from_geojson, ReadOptions};
-use clearsight::io::items_csv::items_from_csv;
+use clearsight::io::vector::features::{items_from_geojson, zones_from_geojson, ReadOptions};
+use clearsight::io::vector::items_csv::items_from_csv;
 use clearsight::model::RecallModel;
 use clearsight::units::parse_length_m;
 use gdal::spatial_ref::SpatialRef;

@@ -1,4 +1,4 @@
-//! The DSM reader on VRT mosaics (`clearsight::io::mosaic_reads`, which reads a mosaic's
+//! The DSM reader on VRT mosaics (`clearsight::io::raster::mosaic`, which reads a mosaic's
 //! GeoTIFF sources block by block) against GDAL's own VRT reads of the same files:
 //! sources in several layouts, overlapping, clipped by the mosaic's edges, placed off
 //! their blocks, with gaps, a `ComplexSource`'s `NODATA` and nodata values that differ

@@ -89,7 +89,7 @@ fn digests(dir: &Path) -> Vec<String> {
         .iter()
         .map(|n| {
             let p = dir.join("in").join(format!("{n}.geojson"));
-            clearsight::io::provenance::sha256_file(&p).unwrap()
+            clearsight::io::evidence::provenance::sha256_file(&p).unwrap()
         })
         .collect()
 }

@@ -9,8 +9,8 @@ use std::path::Path;
 
 use clearsight::geometry::items::{grid_zones, Zone};
 use clearsight::geometry::join::ZoneIndex;
-use clearsight::io::features::{items_from_geojson, zones_from_geojson, ReadOptions};
-use clearsight::io::items_csv::items_from_csv;
+use clearsight::io::vector::features::{items_from_geojson, zones_from_geojson, ReadOptions};
+use clearsight::io::vector::items_csv::items_from_csv;
 use clearsight::model::RecallModel;
 use clearsight::units::parse_length_m;
 use common::proptest_config;

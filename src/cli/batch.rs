@@ -23,9 +23,9 @@ use anyhow::{bail, Context};
 use serde_json::{json, Value};
 
 use clearsight::io::atomic::write_atomic;
-use clearsight::io::child_runs;
-use clearsight::io::manifest::verify_inputs_at;
-use clearsight::io::sites_csv::{read_sites, shard_of, SiteRow};
+use clearsight::io::evidence::manifest::verify_inputs_at;
+use clearsight::io::sites::child_runs;
+use clearsight::io::sites::sites_csv::{read_sites, shard_of, SiteRow};
 
 use super::bundle::How;
 
@@ -483,10 +483,10 @@ fn extras_present(site_dir: &Path, report_args: &[String]) -> bool {
             .iter()
             .any(|a| a == o || a.starts_with(&format!("{o}=")))
     };
-    let manifest = clearsight::io::manifest::manifest_path(site_dir);
+    let manifest = clearsight::io::evidence::manifest::manifest_path(site_dir);
     let signed = !has("--sign") || manifest.with_file_name("manifest.json.minisig").is_file();
     let bagged = !has("--bagit")
-        || clearsight::io::bagit::TAG_FILES
+        || clearsight::io::evidence::bagit::TAG_FILES
             .iter()
             .all(|t| site_dir.join(t).is_file());
     signed && bagged
@@ -580,7 +580,7 @@ fn write_status(
     let status = json!({
         "shard": shard.index,
         "shards": shard.count,
-        "finished": clearsight::io::provenance::timestamp(),
+        "finished": clearsight::io::evidence::provenance::timestamp(),
         "sites": sites,
     });
     let path = batch_dir.join(format!("status-{}-of-{}.json", shard.index, shard.count));

@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use clearsight::io::atomic::{commit_all, stage, PendingFile};
-use clearsight::io::companions::companion_files;
-use clearsight::io::manifest::Manifest;
+use clearsight::io::evidence::manifest::Manifest;
+use clearsight::io::raster::companions::companion_files;
 
 /// Options every writing command shares.
 #[derive(Debug, Clone, Copy)]
@@ -21,7 +21,7 @@ pub struct Bundle {
     manifest: Manifest,
     path: PathBuf,
     files: Vec<PendingFile>,
-    bag: Option<(PathBuf, clearsight::io::bagit::BagInfo)>,
+    bag: Option<(PathBuf, clearsight::io::evidence::bagit::BagInfo)>,
     /// Every input recorded, canonical, so that a companion file is recorded once.
     recorded: Vec<PathBuf>,
     /// Files GDAL reads with an input (a VRT's sources), recorded at commit unless they
@@ -44,7 +44,7 @@ impl Bundle {
 
     /// Makes the bundle a BagIt bag rooted at `root` (its files under `root/data/`): the
     /// tag files are staged and committed with the outputs.
-    pub fn as_bag(&mut self, root: PathBuf, info: clearsight::io::bagit::BagInfo) {
+    pub fn as_bag(&mut self, root: PathBuf, info: clearsight::io::evidence::bagit::BagInfo) {
         self.bag = Some((root, info));
     }
 
@@ -54,7 +54,7 @@ impl Bundle {
     /// # Errors
     /// When it cannot be read.
     pub fn input(&mut self, role: &str, path: &Path) -> anyhow::Result<()> {
-        let sha = clearsight::io::provenance::sha256_file(path)?;
+        let sha = clearsight::io::evidence::provenance::sha256_file(path)?;
         self.input_hashed(role, path, sha)
     }
 
@@ -80,7 +80,7 @@ impl Bundle {
         &mut self,
         role: &str,
         path: &Path,
-        hashes: &mut clearsight::io::provenance::Prehash,
+        hashes: &mut clearsight::io::evidence::provenance::Prehash,
     ) -> anyhow::Result<()> {
         let sha = hashes.sha256(path)?;
         self.manifest.add_input_hashed(role, path, sha)?;
@@ -151,7 +151,7 @@ impl Bundle {
                 .iter()
                 .map(|f| (relative_to(&data, f.target()), f.path().to_path_buf()))
                 .collect();
-            let tags = clearsight::io::bagit::stage_bag_tags(root, &payload, info)?;
+            let tags = clearsight::io::evidence::bagit::stage_bag_tags(root, &payload, info)?;
             self.files.extend(tags);
         }
         commit_all(self.files)?;

@@ -228,7 +228,7 @@ fn pick_class(
 }
 
 fn sha256(path: &Path) -> anyhow::Result<String> {
-    Ok(clearsight::io::provenance::sha256_file(path)?)
+    Ok(clearsight::io::evidence::provenance::sha256_file(path)?)
 }
 
 fn provenance(

@@ -11,8 +11,8 @@ use clearsight::field::precision::fit_precision;
 use clearsight::field::refit::Refits;
 use clearsight::field::validate::HeldOut;
 use clearsight::field::{Data, FieldCalibration, Unit};
-use clearsight::io::field_bundle::{read_bundle, FieldBundle};
-use clearsight::io::field_table::{read_field_table, row_classes};
+use clearsight::io::sites::field_bundle::{read_bundle, FieldBundle};
+use clearsight::io::sites::field_table::{read_field_table, row_classes};
 use clearsight::io::targets::check_targets;
 use clearsight::model::RecallModel;
 use clearsight::report::field_page::{field_page, FieldPageInput, PageItem};
@@ -249,7 +249,7 @@ fn from_table(path: &Path, base: Option<RecallModel>) -> anyhow::Result<Pooled> 
     let rows = read_field_table(path)?;
     let base = base.map_or_else(RecallModel::default, |m| m.base());
     let classes = row_classes(path, &rows, &base)?;
-    let sha = clearsight::io::provenance::sha256_file(path)?;
+    let sha = clearsight::io::evidence::provenance::sha256_file(path)?;
     Ok(Pooled {
         title: path
             .file_name()

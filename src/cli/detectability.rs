@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::{NewFolders, PendingFile};
-use clearsight::io::provenance::Prehash;
+use clearsight::io::evidence::provenance::Prehash;
 use clearsight::io::raster::{
     DetectabilityWriter, DsmReader, GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY,
 };

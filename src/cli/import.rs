@@ -6,10 +6,10 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clearsight::import::DEFAULT_MIN_IOS;
-use clearsight::io::detector_output::{
+use clearsight::io::targets::check_targets;
+use clearsight::io::vector::detector_output::{
     detection_features, import_detections, DetectorFiles, ImportRequest, Imported,
 };
-use clearsight::io::targets::check_targets;
 use clearsight::io::vector::{feature, polygon, wgs84, write_feature_collection, Reprojector};
 use serde_json::Value;
 

@@ -11,9 +11,11 @@ use anyhow::{bail, Context};
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
+use clearsight::io::evidence::provenance::timestamp;
 use clearsight::io::gpkg::{stage_geopackage, TableStyle, VectorLayer};
-use clearsight::io::provenance::timestamp;
-use clearsight::io::site_folder::{read_site_folder, report_folders, FolderError, SiteFolder};
+use clearsight::io::sites::site_folder::{
+    read_site_folder, report_folders, FolderError, SiteFolder,
+};
 use clearsight::io::targets::{check_targets, file_id, same_file};
 use clearsight::io::vector::{stage_feature_collection, wgs84};
 use clearsight::programme::pool::{pooled_recall, PooledRecall, SiteItems};
@@ -115,7 +117,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     // The same bundle given twice (a bag and its data/ folder, say) would count twice.
     let mut seen: std::collections::HashMap<(u64, u64), &PathBuf> = Default::default();
     for f in &folders {
-        let bundle = clearsight::io::manifest::manifest_path(f);
+        let bundle = clearsight::io::evidence::manifest::manifest_path(f);
         if let Some(g) = file_id(&bundle).and_then(|id| seen.insert(id, f)) {
             bail!(
                 "{} and {} are the same report: give each report folder once",
@@ -138,7 +140,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
     let manifests: Vec<PathBuf> = folders
         .iter()
-        .map(|f| clearsight::io::manifest::manifest_path(f))
+        .map(|f| clearsight::io::evidence::manifest::manifest_path(f))
         .collect();
     let inputs: Vec<(&str, &Path)> = manifests
         .iter()

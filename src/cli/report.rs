@@ -8,12 +8,16 @@ use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{grid_zones, Item, Zone};
 use clearsight::import::ImportStats;
 use clearsight::io::atomic::{NewFolders, PendingFile};
-use clearsight::io::detector_output::{detection_features, import_detections, ImportRequest};
-use clearsight::io::features::{items_in_crs, read_items, read_zones, ReadNotes, ReadOptions};
-use clearsight::io::ogr::Source;
-use clearsight::io::ortho::check_crs;
+use clearsight::io::raster::ortho::check_crs;
 use clearsight::io::raster::{open_raster, read_all_bands, BandData};
 use clearsight::io::targets::check_targets;
+use clearsight::io::vector::detector_output::{
+    detection_features, import_detections, ImportRequest,
+};
+use clearsight::io::vector::features::{
+    items_in_crs, read_items, read_zones, ReadNotes, ReadOptions,
+};
+use clearsight::io::vector::ogr::Source;
 use clearsight::io::vector::spatial_ref;
 use clearsight::model::RecallModel;
 use clearsight::report::map::MAX_MARKERS;
@@ -189,7 +193,7 @@ struct Inputs {
 pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     let quiet = how.quiet;
     if let Some(dir) = &a.odm {
-        let project = clearsight::io::project::odm_project(dir)?;
+        let project = clearsight::io::raster::project::odm_project(dir)?;
         a.dsm = Some(project.dsm);
         a.ortho = a.ortho.take().or(project.ortho);
     }
@@ -208,7 +212,7 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     }
     a.signing.key()?;
     if a.pdf {
-        clearsight::io::pdf::find_chromium(&a.output.join("report.pdf"))?;
+        clearsight::io::evidence::pdf::find_chromium(&a.output.join("report.pdf"))?;
     }
     let outputs = output_names(&a);
     let mut targets: Vec<PathBuf> = outputs.iter().map(|n| a.output.join(n)).collect();
@@ -234,7 +238,7 @@ pub fn run(mut a: Args, how: How) -> anyhow::Result<()> {
     }
     if let Some(root) = &a.bag_root {
         targets.extend(
-            clearsight::io::bagit::TAG_FILES
+            clearsight::io::evidence::bagit::TAG_FILES
                 .iter()
                 .map(|n| root.join(n)),
         );

@@ -1,13 +1,13 @@
 //! `clearsight keygen` and `clearsight sign`: a team's Ed25519 key pair and the
-//! minisign signature of a bundle's manifest (see [`clearsight::io::signing`]); report
+//! minisign signature of a bundle's manifest (see [`clearsight::io::evidence::signing`]); report
 //! commands sign their own bundle with `--sign KEY` ([`SignArgs`]).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clearsight::io::atomic::commit_all;
-use clearsight::io::provenance::timestamp;
-use clearsight::io::signing::{manifest_path, stage_keypair, stage_signature};
+use clearsight::io::evidence::provenance::timestamp;
+use clearsight::io::evidence::signing::{manifest_path, stage_keypair, stage_signature};
 use clearsight::io::targets::check_targets;
 
 use super::bundle::How;
@@ -47,7 +47,7 @@ impl SignArgs {
                 k.display()
             ),
             Some(k) => {
-                clearsight::io::signing::check_secret(k)?;
+                clearsight::io::evidence::signing::check_secret(k)?;
                 Ok(Some(k.as_path()))
             }
             None => Ok(None),
@@ -108,11 +108,11 @@ pub fn sign(a: SignCmdArgs, how: How) -> anyhow::Result<()> {
             a.target.display()
         );
     }
-    let v = clearsight::io::manifest::verify(&manifest, false)?;
+    let v = clearsight::io::evidence::manifest::verify(&manifest, false)?;
     let bad: Vec<&str> = v
         .checks
         .iter()
-        .filter(|c| c.status != clearsight::io::manifest::Status::Ok)
+        .filter(|c| c.status != clearsight::io::evidence::manifest::Status::Ok)
         .map(|c| c.entry.path.as_str())
         .collect();
     if !bad.is_empty() {
@@ -124,7 +124,7 @@ pub fn sign(a: SignCmdArgs, how: How) -> anyhow::Result<()> {
             a.target.display()
         );
     }
-    let sig_path = clearsight::io::signing::signature_path(&manifest);
+    let sig_path = clearsight::io::evidence::signing::signature_path(&manifest);
     check_targets(&[], &[sig_path.as_path()], how.force)?;
     let bytes =
         std::fs::read(&manifest).with_context(|| format!("reading {}", manifest.display()))?;

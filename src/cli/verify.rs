@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clearsight::io::manifest::{verify, Status};
+use clearsight::io::evidence::manifest::{verify, Status};
 
 use super::bundle::How;
 
@@ -26,8 +26,8 @@ pub struct Args {
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let signed = match &a.pubkey {
         Some(pk) => {
-            let manifest = clearsight::io::signing::manifest_path(&a.target);
-            let s = clearsight::io::signing::verify_signature(&manifest, pk)?;
+            let manifest = clearsight::io::evidence::signing::manifest_path(&a.target);
+            let s = clearsight::io::evidence::signing::verify_signature(&manifest, pk)?;
             outln!(
                 "ok       signature of {} by key {} ({})",
                 manifest.display(),

@@ -24,7 +24,7 @@ pub struct Grid {
     /// last column or row is only partly covered (`None`: every pixel is whole).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub partial_px: Option<(f64, f64)>,
-    /// Ground metres per CRS unit at the site ([`crate::io::ground_scale`]): 1 for a
+    /// Ground metres per CRS unit at the site ([`crate::io::raster::ground_scale`]): 1 for a
     /// metre CRS whose scale there is near 1; 0.3048 for feet; cos φ for Web Mercator.
     pub metres_per_unit: f64,
 }

@@ -1,7 +1,7 @@
 //! Detector outputs in pixel space (YOLO label files per image tile, COCO results per
 //! image id) to georeferenced boxes: the pure parts. Each box goes through its image's
 //! geotransform to world coordinates; duplicates where tiles overlap are merged
-//! ([`merge`]). The files themselves are read in [`crate::io::detector_output`].
+//! ([`merge`]). The files themselves are read in [`crate::io::vector::detector_output`].
 
 pub mod coco;
 pub mod merge;

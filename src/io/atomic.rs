@@ -85,11 +85,11 @@ pub fn remove_temporary(path: &Path) {
 
 /// Deletes every temporary file not yet committed, and keeps the registry locked so no
 /// commit can follow: for a signal handler that exits right after. A batch's site runs
-/// ([`crate::io::child_runs`]) are stopped and waited for first; other registered child
+/// ([`crate::io::sites::child_runs`]) are stopped and waited for first; other registered child
 /// processes are killed.
 pub fn remove_pending_files() {
     // A batch's sites: each removes its own partial files on SIGTERM.
-    crate::io::child_runs::stop_all(std::time::Duration::from_secs(60));
+    crate::io::sites::child_runs::stop_all(std::time::Duration::from_secs(60));
     for c in children().iter_mut() {
         let _ = c.kill();
         let _ = c.wait();

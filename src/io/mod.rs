@@ -1,36 +1,26 @@
-//! Everything that touches files: GDAL rasters, vector files, images, CSV tables,
-//! atomic output.
+//! Everything that touches files, by concern:
+//!
+//! - [`raster`]: GDAL rasters read and written (DSMs, mosaics read from their tiles,
+//!   orthomosaics, ground scale, the files GDAL reads beside a raster, ODM projects);
+//! - [`vector`]: vector inputs and outputs (GeoJSON, CSV, any OGR source, detector
+//!   outputs as YOLO or COCO, reprojection);
+//! - [`gpkg`]: the GeoPackage writer and its R*Tree spatial index;
+//! - [`evidence`]: manifests, provenance, signatures, BagIt bags, the PDF;
+//! - [`sites`]: what programmes and calibrations read and run (report folders, site
+//!   lists, field tables, child runs);
+//! - [`styles`] (QGIS sidecars and projects), [`images`] (occlusion runs),
+//!   [`outcomes`] (calibration tables), [`atomic`] (write, then rename) and [`targets`]
+//!   (an output never replaces an input).
 //!
 //! Nothing outside this module opens a path; the algorithms receive arrays and values.
 
 pub mod atomic;
-pub mod bagit;
-pub mod block_reads;
-pub mod child_runs;
-pub mod companions;
-pub mod detector_output;
-pub mod features;
-pub mod field_bundle;
-pub mod field_table;
-pub mod geojson_typed;
+pub mod evidence;
 pub mod gpkg;
-pub mod ground_scale;
 pub mod images;
-pub mod items_csv;
-pub mod manifest;
-pub mod mosaic_reads;
-pub mod ogr;
-pub mod ortho;
 pub mod outcomes;
-pub mod pdf;
-pub mod project;
-pub mod provenance;
 pub mod raster;
-pub mod rgb;
-pub mod signing;
-pub mod site_folder;
-pub mod sites_csv;
-pub mod sqlite_rtree;
+pub mod sites;
 pub mod styles;
 pub mod targets;
 pub mod vector;

@@ -1,5 +1,5 @@
 //! The orthomosaic under the map: pixels already read at map size
-//! ([`crate::io::ortho`]), stretched to 8 bits when they are not, and embedded as a
+//! ([`crate::io::raster::ortho`]), stretched to 8 bits when they are not, and embedded as a
 //! JPEG (opaque) or PNG (with transparent nodata) `data:` URI.
 
 use base64::Engine;

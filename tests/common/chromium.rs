@@ -18,7 +18,7 @@ pub fn find() -> Option<&'static str> {
 }
 
 /// Flags for a quiet, offline, throwaway browser (the ones `--pdf` prints with).
-pub const FLAGS: [&str; 8] = clearsight::io::pdf::HEADLESS_FLAGS;
+pub const FLAGS: [&str; 8] = clearsight::io::evidence::pdf::HEADLESS_FLAGS;
 
 /// Renders `page` in headless Chromium at `window` ("W,H"): a screenshot, and the URLs
 /// that the page itself asked for (from Chromium's net log: requests whose site is the

@@ -13,7 +13,7 @@ use clearsight::forecast::zones::{first_day_below, ZoneSums, ZoneWeights};
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
 use clearsight::io::atomic::{stage, PendingFile};
-use clearsight::io::provenance::{command_line, timestamp};
+use clearsight::io::evidence::provenance::{command_line, timestamp};
 use clearsight::io::styles::stage_sidecar;
 use clearsight::io::vector::{feature, spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::forecast_page::{DayMap, ForecastPage, ForecastRow};

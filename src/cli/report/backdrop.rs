@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use clearsight::geometry::grid::Grid;
-use clearsight::io::ortho::read_ortho;
+use clearsight::io::raster::ortho::read_ortho;
 use clearsight::report::map::{MAP_WIDTH_PX, ORTHO_MAX_PX};
 use clearsight::report::page::{MapBackdrop, OrthoLayer};
 use gdal::spatial_ref::SpatialRef;

@@ -5,7 +5,7 @@
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::{Footprint, Item, Zone};
 use clearsight::geometry::placement::{bounds_of, describe, offset, overlaps, Bounds};
-use clearsight::io::features::{read_items, read_zones, swap_fix, ReadOptions};
+use clearsight::io::vector::features::{read_items, read_zones, swap_fix, ReadOptions};
 use clearsight::io::vector::spatial_ref;
 use clearsight::survey::site::{SiteAnalysis, SiteError, Status};
 

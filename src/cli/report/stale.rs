@@ -49,7 +49,7 @@ pub(super) fn stale_files(
         // An earlier bag: its tag files and its data/.
         None => {
             v.extend(
-                clearsight::io::bagit::TAG_FILES
+                clearsight::io::evidence::bagit::TAG_FILES
                     .iter()
                     .map(|n| output.join(n)),
             );

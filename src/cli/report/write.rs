@@ -9,8 +9,8 @@ use askama::Template;
 use clearsight::geometry::grid::Grid;
 use clearsight::geometry::items::Zone;
 use clearsight::io::atomic::{stage, PendingFile};
+use clearsight::io::evidence::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::gpkg::{CoverageLayer, GeoPackage, TableStyle, VectorLayer};
-use clearsight::io::provenance::{command_line, sha256_file, timestamp};
 use clearsight::io::styles::{project_relative, stage_qgz, stage_sidecar};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
@@ -436,9 +436,14 @@ fn write_rest(
     let pdf = match a.pdf {
         true => {
             let target = out("report.pdf");
-            let chromium = clearsight::io::pdf::find_chromium(&target)?;
+            let chromium = clearsight::io::evidence::pdf::find_chromium(&target)?;
             let pending = clearsight::io::atomic::PendingFile::new(&target)?;
-            clearsight::io::pdf::print_pdf(&chromium, shown.as_bytes(), pending.path(), &target)?;
+            clearsight::io::evidence::pdf::print_pdf(
+                &chromium,
+                shown.as_bytes(),
+                pending.path(),
+                &target,
+            )?;
             Some(pending)
         }
         false => None,
@@ -455,7 +460,7 @@ fn write_rest(
     if let Some(root) = &a.bag_root {
         bundle.as_bag(
             root.clone(),
-            clearsight::io::bagit::BagInfo {
+            clearsight::io::evidence::bagit::BagInfo {
                 site: meta.site.clone(),
                 created: meta.generated.clone(),
                 description: "clearsight evidence report: detectability, missed-mine estimates per zone, GIS layers, manifest".into(),

@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::Context;
 use clearsight::geometry::grid::Grid;
 use clearsight::io::atomic::{stage, PendingFile};
-use clearsight::io::rgb::{stage_jpeg_tile, RgbTiffWriter};
+use clearsight::io::raster::rgb::{stage_jpeg_tile, RgbTiffWriter};
 use clearsight::sim::ortho::ortho_rgb;
 use clearsight::sim::{Detection, Mine, Site, MINE_TYPES};
 use rayon::prelude::*;

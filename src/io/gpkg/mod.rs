@@ -8,6 +8,8 @@
 //! property that is null in every feature (a figure the run did not compute) gets no
 //! column.
 
+pub mod rtree;
+
 use std::borrow::Cow;
 use std::path::Path;
 
@@ -26,8 +28,8 @@ use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::raster::NODATA;
-use crate::io::sqlite_rtree::{self, Entry};
 use crate::style::Style;
+use rtree::Entry;
 
 /// A vector layer to write: GeoJSON features in the GeoPackage's CRS.
 pub struct VectorLayer<'a> {
@@ -568,7 +570,7 @@ impl SpatialIndex {
         })
     }
 
-    /// Fills the index with `entries` ([`sqlite_rtree::pack`]) through its shadow
+    /// Fills the index with `entries` ([`rtree::pack`]) through its shadow
     /// tables, and puts the insert trigger back.
     fn fill(&self, ds: &Dataset, entries: &[Entry]) -> gdal::errors::Result<()> {
         let shadow = |t: &str| sql_name(&format!("{}_{t}", self.rtree));
@@ -583,13 +585,17 @@ impl SpatialIndex {
         .ok_or_else(|| {
             gdal::errors::GdalError::BadArgument(format!("no root node in {}", self.rtree))
         })?;
-        if let Some(tree) = sqlite_rtree::pack(entries, sqlite_rtree::cells_per_node(node_bytes)) {
+        if let Some(tree) = rtree::pack(entries, rtree::cells_per_node(node_bytes)) {
             for t in ["node", "parent", "rowid"] {
                 exec(ds, &format!("DELETE FROM {}", shadow(t)))?;
             }
             let nodes = tree.nodes.iter().map(|n| {
-                let blob = sqlite_rtree::node_blob(n, tree.depth, node_bytes);
-                format!("({}, X'{}')", n.number, crate::io::provenance::hex(&blob))
+                let blob = rtree::node_blob(n, tree.depth, node_bytes);
+                format!(
+                    "({}, X'{}')",
+                    n.number,
+                    crate::io::evidence::provenance::hex(&blob)
+                )
             });
             insert_rows(ds, &shadow("node"), "nodeno, data", nodes, 100)?;
             let parents = tree

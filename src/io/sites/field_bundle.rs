@@ -9,8 +9,8 @@ use serde_json::Value;
 
 use crate::error::{Error, Result};
 use crate::field::settings::MapSettings;
-use crate::io::manifest::verify;
-use crate::io::provenance::sha256_file;
+use crate::io::evidence::manifest::verify;
+use crate::io::evidence::provenance::sha256_file;
 use crate::model::{ObjectClass, RecallCurve, RecallModel};
 
 /// One reference item as a report's truth layer gives it.
@@ -113,7 +113,7 @@ pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
         let bad: Vec<&str> = v
             .checks
             .iter()
-            .filter(|c| c.status != crate::io::manifest::Status::Ok)
+            .filter(|c| c.status != crate::io::evidence::manifest::Status::Ok)
             .map(|c| c.entry.path.as_str())
             .collect();
         return Err(berr(

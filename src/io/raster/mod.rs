@@ -1,6 +1,14 @@
 //! GDAL raster I/O: the DSM reader (strip-wise, any numeric type, nodata and scale/offset
 //! applied) and tiled, compressed GeoTIFF writers that commit atomically.
 
+pub mod blocks;
+pub mod companions;
+pub mod ground_scale;
+pub mod mosaic;
+pub mod ortho;
+pub mod project;
+pub mod rgb;
+
 use std::path::{Path, PathBuf};
 
 use gdal::cpl::CslStringList;
@@ -12,8 +20,8 @@ use ndarray::{Array2, ArrayView2};
 use crate::error::{Error, Result};
 use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
-use crate::io::block_reads::{f32_nodata, fits, mark_nodata, BlockReads};
-use crate::io::mosaic_reads::MosaicReads;
+use crate::io::raster::blocks::{f32_nodata, fits, mark_nodata, BlockReads};
+use crate::io::raster::mosaic::MosaicReads;
 use crate::terrain::{regular_starts, CellSink, RowSource};
 use crate::units::ZUnit;
 
@@ -34,7 +42,7 @@ pub fn open_raster(path: &Path) -> Result<Dataset> {
     if path.is_dir() {
         return Err(Error::Folder {
             path: path.to_path_buf(),
-            hint: crate::io::project::folder_hint(path),
+            hint: crate::io::raster::project::folder_hint(path),
         });
     }
     let ds = Dataset::open(path).map_err(|e| Error::NotARaster {
@@ -52,7 +60,7 @@ pub fn open_raster(path: &Path) -> Result<Dataset> {
 
 /// Reads and checks a raster's georeferencing: a geotransform, a projected CRS, north-up,
 /// square pixels; and measures the ground metres per CRS unit at the site
-/// ([`crate::io::ground_scale`]), so that a CRS in feet or Web Mercator is read in
+/// ([`crate::io::raster::ground_scale`]), so that a CRS in feet or Web Mercator is read in
 /// ground metres.
 ///
 /// # Errors
@@ -108,7 +116,7 @@ pub fn metric_grid(path: &Path, ds: &Dataset) -> Result<Grid> {
     let grid = Grid::new(width, height, gt, wkt);
     let mut srs = srs;
     srs.set_axis_mapping_strategy(gdal::spatial_ref::AxisMappingStrategy::TraditionalGisOrder);
-    let scale = crate::io::ground_scale::ground_scale(path, &srs, &grid)?;
+    let scale = crate::io::raster::ground_scale::ground_scale(path, &srs, &grid)?;
     Ok(grid.with_metres_per_unit(scale.metres_per_unit))
 }
 

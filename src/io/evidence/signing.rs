@@ -29,7 +29,7 @@ fn kerr(path: &Path, message: impl std::fmt::Display) -> Error {
 /// Where a bundle's manifest is: `target` itself, or `target/manifest.json`, or in a
 /// BagIt bag `target/data/manifest.json`.
 pub fn manifest_path(target: &Path) -> PathBuf {
-    crate::io::manifest::manifest_path(target)
+    crate::io::evidence::manifest::manifest_path(target)
 }
 
 /// The signature file of a manifest.

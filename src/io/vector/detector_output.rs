@@ -16,7 +16,7 @@ use crate::import::coco::{parse_instances, parse_results};
 use crate::import::merge::{merge_seams, GeoBox, MergedBox};
 use crate::import::yolo::{names_from_lines, names_from_yaml, parse_labels};
 use crate::import::{pixel_box_to_world, ImportStats};
-use crate::io::features::read_text;
+use crate::io::vector::features::read_text;
 use crate::io::vector::spatial_ref;
 
 /// Which detector output to read.

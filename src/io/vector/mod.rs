@@ -1,5 +1,12 @@
 //! Vector output and coordinate reprojection (GDAL/PROJ).
 
+pub mod detector_output;
+pub mod features;
+pub mod geojson_typed;
+pub mod items_csv;
+pub mod ogr;
+pub mod read_options;
+
 use std::path::Path;
 
 use gdal::spatial_ref::{AxisMappingStrategy, CoordTransform, SpatialRef};

@@ -54,7 +54,7 @@ fn sha256_file_now(path: &Path, stop: &AtomicBool) -> Result<String> {
 }
 
 /// SHA-256 of input files and of the files GDAL reads with them (a VRT's sources,
-/// [`super::companions`]), computed on a thread of its own while the run reads and
+/// [`crate::io::raster::companions`]), computed on a thread of its own while the run reads and
 /// computes (hashing a DSM of gigabytes takes many seconds on one core).
 ///
 /// Dropping it stops the hashing and waits for the thread: a run that fails must not
@@ -82,7 +82,7 @@ impl Prehash {
             let companions: Vec<(PathBuf, Vec<PathBuf>)> = paths
                 .into_iter()
                 .map(|p| {
-                    let c = super::companions::companion_files(&p);
+                    let c = crate::io::raster::companions::companion_files(&p);
                     (p, c)
                 })
                 .collect();
@@ -121,13 +121,13 @@ impl Prehash {
         }
     }
 
-    /// The files GDAL reads with `path` ([`super::companions::companion_files`]): the
+    /// The files GDAL reads with `path` ([`crate::io::raster::companions::companion_files`]): the
     /// ones found in the background when `path` was among those started, else found now.
     pub fn companions(&mut self, path: &Path) -> Vec<PathBuf> {
         let found = &mut self.found().1;
         match found.iter().position(|(p, _)| p == path) {
             Some(i) => found.swap_remove(i).1,
-            None => super::companions::companion_files(path),
+            None => crate::io::raster::companions::companion_files(path),
         }
     }
 }

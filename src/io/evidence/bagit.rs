@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Result;
 use crate::io::atomic::{stage, PendingFile};
-use crate::io::provenance::sha256_file;
+use crate::io::evidence::provenance::sha256_file;
 
 /// What `bag-info.txt` says besides the payload's size.
 #[derive(Debug, Clone)]

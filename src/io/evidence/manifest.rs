@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::io::provenance::{command_line, sha256_file, timestamp};
+use crate::io::evidence::provenance::{command_line, sha256_file, timestamp};
 
 /// The manifest format's version.
 pub const MANIFEST_VERSION: u32 = 1;
@@ -104,7 +104,7 @@ impl Manifest {
     }
 
     /// Records an input file whose SHA-256 was computed already (see
-    /// [`crate::io::provenance::Prehash`]).
+    /// [`crate::io::evidence::provenance::Prehash`]).
     ///
     /// # Errors
     /// [`Error::Io`] when its size cannot be read.

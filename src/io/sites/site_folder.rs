@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use crate::io::manifest::{manifest_path, verify, Manifest, Status};
-use crate::io::provenance::sha256_file;
+use crate::io::evidence::manifest::{manifest_path, verify, Manifest, Status};
+use crate::io::evidence::provenance::sha256_file;
 use crate::io::vector::{spatial_ref, wgs84, Reprojector};
 use crate::programme::zones::ZoneFigures;
 use crate::survey::qa::QaItem;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::geometry::items::{Footprint, Item};
-use crate::io::features::{choose_crs, ReadNotes, ReadOptions};
+use crate::io::vector::read_options::{choose_crs, ReadNotes, ReadOptions};
 
 fn verr(path: &Path, message: impl Into<String>) -> Error {
     Error::Vector {
@@ -120,7 +120,7 @@ pub fn items_from_csv(
         if check_wgs && pts.iter().any(|p| p.0.abs() > 180.0 || p.1.abs() > 90.0) {
             return Err(verr(path, format!(
                 "row {row}: ({}, {}) is not longitude/latitude; CSV has no CRS, so WGS84 was assumed: give it with --vector-crs ({})",
-                pts[0].0, pts[0].1, crate::io::features::crs_example(opts.target)
+                pts[0].0, pts[0].1, crate::io::vector::read_options::crs_example(opts.target)
             )));
         }
         pts = proj

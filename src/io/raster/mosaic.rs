@@ -7,7 +7,7 @@
 //! strip, or blocks that straddle two reads are decoded twice. [`MosaicReads`] reads a
 //! mosaic that only places sources (each source's pixels copied one to one, a
 //! `SimpleSource`, or a `ComplexSource` whose only option is `NODATA`) by reading the
-//! sources' own blocks ([`super::block_reads::read_blocks`]), and tells the strip
+//! sources' own blocks ([`crate::io::raster::blocks::read_blocks`]), and tells the strip
 //! pipeline where those blocks begin ([`MosaicReads::row_starts`],
 //! [`MosaicReads::col_starts`]), so that its reads are whole source blocks, each
 //! decoded once per strip. The values are those `RasterIO` gives: what no source
@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 use gdal::errors::GdalError;
 use gdal::{Dataset, Metadata};
 
-use super::block_reads::{copy_marked, f32_nodata, fits, marked, noted, read_blocks, refused};
+use crate::io::raster::blocks::{
+    copy_marked, f32_nodata, fits, marked, noted, read_blocks, refused,
+};
 
 /// Source files a reader keeps open at most; the least recently read is closed first.
 /// An open GeoTIFF keeps the largest compressed block it read (about a megabyte for
