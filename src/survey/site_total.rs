@@ -16,9 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Gamma, Poisson};
 
-use crate::survey::remaining::{
-    remaining_given, NegBin, Remaining, SiteRemaining, Status, ZoneEvidence, M2_PER_HA,
-};
+use crate::survey::remaining::{remaining_given, NegBin, Remaining, SiteRemaining, ZoneEvidence};
 
 /// Samples of the site's total behind its interval.
 pub const TOTAL_SAMPLES: usize = 20_000;
@@ -56,22 +54,8 @@ pub fn site_total(fitted: &SiteRemaining, zones: &[ZoneEvidence], seed: u64) -> 
         samples[((0.025 * n as f64).floor() as usize).min(n - 1)],
         samples[((0.975 * n as f64).ceil() as usize).clamp(1, n) - 1],
     ];
-    let lo = q[0].min(expected.floor() as u64);
-    let hi = q[1].max(expected.ceil() as u64);
-    let p_any = (1.0 - none_anywhere / draws as f64)
-        .clamp(0.0, 1.0)
-        .min(expected);
-    let ha = area_m2 / M2_PER_HA;
-    Remaining {
-        status: Status::Estimated,
-        expected: Some(expected),
-        interval_95: Some([lo, hi]),
-        p_any: Some(p_any),
-        expected_per_ha: (ha > 0.0).then(|| expected / ha),
-        interval_95_per_ha: (ha > 0.0).then(|| [lo as f64 / ha, hi as f64 / ha]),
-        quantiles_95: Some(q),
-        area_m2,
-    }
+    let p_any = (1.0 - none_anywhere / draws as f64).clamp(0.0, 1.0);
+    Remaining::estimated(expected, q, p_any, area_m2)
 }
 
 /// One count from a mixture of negative binomials: a component by its weight, then a
@@ -143,7 +127,7 @@ mod tests {
         let zones = [zone(0.0, 0), zone(0.9, 1)];
         let fitted = remaining(&zones, &Hyper::EmpiricalBayes(Hyperprior::default())).unwrap();
         let site = site_total(&fitted, &zones, 1);
-        assert_eq!(site.status, Status::NotImaged);
+        assert_eq!(site.status, crate::survey::remaining::Status::NotImaged);
         assert_eq!(site.expected, None);
     }
 

@@ -225,6 +225,26 @@ impl Remaining {
             area_m2,
         }
     }
+
+    /// The figures of an estimated count over `area_m2`: its expected value, the 2.5 and
+    /// 97.5 % points `q` of its distribution and P(at least one) `p_any`. The interval
+    /// is `q` widened to hold the expected value, and P(≥ 1) is kept at most E (both
+    /// hold mathematically; this guards the last bit of rounding).
+    pub fn estimated(expected: f64, q: [u64; 2], p_any: f64, area_m2: f64) -> Remaining {
+        let lo = q[0].min(expected.floor() as u64);
+        let hi = q[1].max(expected.ceil() as u64);
+        let ha = area_m2 / M2_PER_HA;
+        Remaining {
+            status: Status::Estimated,
+            expected: Some(expected),
+            interval_95: Some([lo, hi]),
+            p_any: Some(p_any.min(expected)),
+            expected_per_ha: (ha > 0.0).then(|| expected / ha),
+            interval_95_per_ha: (ha > 0.0).then(|| [lo as f64 / ha, hi as f64 / ha]),
+            quantiles_95: Some(q),
+            area_m2,
+        }
+    }
 }
 
 /// A site's figures.

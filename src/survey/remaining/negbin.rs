@@ -150,21 +150,6 @@ pub fn mixture_quantiles(mix: &[(f64, NegBin)], qs: &[f64]) -> Vec<u64> {
 
 /// The per-zone figures from a mixture of the zone's predictive distributions.
 pub(super) fn figures(mix: &[(f64, NegBin)], area_m2: f64) -> Remaining {
-    let expected = mixture_mean(mix);
-    // E ≥ P(≥ 1) for any count; the min only guards the last bit of rounding.
-    let p_any = mixture_p_any(mix).min(expected);
     let q = mixture_quantiles(mix, &QUANTILES_95);
-    let lo = q[0].min(expected.floor() as u64);
-    let hi = q[1].max(expected.ceil() as u64);
-    let ha = area_m2 / M2_PER_HA;
-    Remaining {
-        status: Status::Estimated,
-        expected: Some(expected),
-        interval_95: Some([lo, hi]),
-        p_any: Some(p_any),
-        expected_per_ha: Some(expected / ha),
-        interval_95_per_ha: Some([lo as f64 / ha, hi as f64 / ha]),
-        quantiles_95: Some([q[0], q[1]]),
-        area_m2,
-    }
+    Remaining::estimated(mixture_mean(mix), [q[0], q[1]], mixture_p_any(mix), area_m2)
 }
