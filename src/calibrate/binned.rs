@@ -5,7 +5,7 @@
 //! Every bin counts alike, whether it holds 3 images or 300, and the binomial variance
 //! of a bin mean is ignored; [`mle`](super::mle) is the sounder estimator.
 
-use crate::calibrate::fit::{sigmoid, FitError, Outcome};
+use crate::calibrate::outcome::{sigmoid, FitError, Outcome};
 use crate::model::RecallCurve;
 
 /// Width of the occlusion bins, percent (paper §3.1: "0–1%, 1–2%, etc.").

@@ -17,7 +17,7 @@
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-use crate::calibrate::fit::{sigmoid, FitError, Outcome};
+use crate::calibrate::outcome::{sigmoid, FitError, Outcome};
 use crate::model::RecallCurve;
 
 /// Confidence level of the intervals.
@@ -105,7 +105,7 @@ impl Data {
 /// detections and misses do not overlap in occlusion (the estimate is then infinite),
 /// [`FitError::NoConvergence`] otherwise.
 pub fn fit_logistic(outcomes: &[Outcome]) -> Result<MleFit, FitError> {
-    crate::calibrate::fit::check_outcomes(outcomes)?;
+    crate::calibrate::outcome::check_outcomes(outcomes)?;
     check_separation(outcomes)?;
     let mean_f = outcomes.iter().map(|o| o.occlusion_pct).sum::<f64>() / outcomes.len() as f64;
     let y: Vec<f64> = outcomes.iter().map(|o| o.detected as u8 as f64).collect();

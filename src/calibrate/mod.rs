@@ -14,6 +14,7 @@ pub mod binned;
 pub mod fit;
 pub mod mle;
 pub mod occlusion;
+pub mod outcome;
 pub mod params;
 pub mod plot;
 

@@ -27,7 +27,7 @@ use clearsight::io::evidence::manifest::verify_inputs_at;
 use clearsight::io::sites::child_runs;
 use clearsight::io::sites::sites_csv::{read_sites, shard_of, SiteRow};
 
-use super::bundle::How;
+use super::how::How;
 
 /// Arguments of `clearsight batch`.
 #[derive(Debug, clap::Args)]

@@ -7,15 +7,6 @@ use clearsight::io::atomic::{commit_all, stage, PendingFile};
 use clearsight::io::evidence::manifest::Manifest;
 use clearsight::io::raster::companions::companion_files;
 
-/// Options every writing command shares.
-#[derive(Debug, Clone, Copy)]
-pub struct How {
-    /// No progress output.
-    pub quiet: bool,
-    /// Replace existing outputs.
-    pub force: bool,
-}
-
 /// Staged outputs and the manifest that will describe them.
 pub struct Bundle {
     manifest: Manifest,

@@ -73,15 +73,13 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-/// Runs `clearsight calibrate`.
+/// Runs `clearsight calibrate --results RESULTS` (`--field` runs go to
+/// [`super::calibrate_field::run`]).
 ///
 /// # Errors
 /// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
 /// no output is written.
-pub fn run(a: Args, how: crate::clearsight_cli::bundle::How) -> anyhow::Result<()> {
-    let Some(results) = a.results.clone() else {
-        return super::calibrate_field::run(&a, how);
-    };
+pub fn run(a: Args, results: PathBuf, how: crate::clearsight_cli::how::How) -> anyhow::Result<()> {
     let quiet = how.quiet;
     check_outputs(&a, &results, how.force)?;
     let height_m = match a.height {

@@ -20,7 +20,7 @@ use clearsight::survey::calibrated::{FieldModel, DRAW_SEED};
 use rayon::prelude::*;
 
 use super::calibrate::{write_all, Args};
-use crate::clearsight_cli::bundle::How;
+use crate::clearsight_cli::how::How;
 use crate::clearsight_cli::progress::bar;
 
 /// The pooled data, ready to fit.

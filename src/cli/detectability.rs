@@ -18,7 +18,8 @@ use clearsight::terrain::{self, DetectabilityParams, Plan};
 use clearsight::units::{Length, ZUnit};
 use clearsight::Error;
 
-use super::bundle::{Bundle, How};
+use super::bundle::Bundle;
+use super::how::How;
 
 /// Arguments of `clearsight detectability`.
 #[derive(Debug, clap::Args)]

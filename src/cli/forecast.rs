@@ -21,8 +21,8 @@ use clearsight::survey::site::polygons;
 use clearsight::terrain::{self};
 use clearsight::units::Length;
 
-use super::bundle::How;
 use super::detectability::{classes, TerrainArgs};
+use super::how::How;
 use super::sign::SignArgs;
 
 /// Arguments of `clearsight forecast`.

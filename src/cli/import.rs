@@ -13,7 +13,7 @@ use clearsight::io::vector::detector_output::{
 use clearsight::io::vector::{feature, polygon, wgs84, write_feature_collection, Reprojector};
 use serde_json::Value;
 
-use super::bundle::How;
+use super::how::How;
 
 /// Where a detector's pixel-space outputs are.
 #[derive(Debug, Clone, clap::Args)]

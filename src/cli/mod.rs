@@ -17,6 +17,7 @@ pub mod calibrate;
 pub mod calibrate_field;
 pub mod detectability;
 pub mod forecast;
+pub mod how;
 pub mod import;
 pub mod occlude;
 pub mod programme;
@@ -77,7 +78,7 @@ pub enum Command {
 /// # Errors
 /// Whatever the subcommand fails with, with context.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    let how = bundle::How {
+    let how = how::How {
         quiet: cli.quiet,
         force: cli.force,
     };
@@ -93,7 +94,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Keygen(a) => sign::keygen(a, how),
         Command::Sign(a) => sign::sign(a, how),
         Command::Occlude(a) => occlude::run(a, how.quiet),
-        Command::Calibrate(a) => calibrate::run(a, how),
+        Command::Calibrate(a) => match a.results.clone() {
+            Some(results) => calibrate::run(a, results, how),
+            None => calibrate_field::run(&a, how),
+        },
     }
 }
 

@@ -23,7 +23,8 @@ use clearsight::programme::zones::{clearance_order, Estimator, ZoneFigures};
 use clearsight::survey::qa::QaParams;
 use clearsight::text::some_of;
 
-use super::bundle::{Bundle, How};
+use super::bundle::Bundle;
+use super::how::How;
 use super::sign::SignArgs;
 
 mod page;

@@ -33,8 +33,8 @@ use clearsight::survey::zone::EstimateParams;
 use clearsight::terrain::surroundings::neighbour_median;
 use clearsight::units::Length;
 
-use super::bundle::How;
 use super::detectability::{execute, reference_band, Job, TerrainArgs};
+use super::how::How;
 use super::import::DetectorArgs;
 use super::sign::SignArgs;
 

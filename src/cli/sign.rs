@@ -10,7 +10,7 @@ use clearsight::io::evidence::provenance::timestamp;
 use clearsight::io::evidence::signing::{manifest_path, stage_keypair, stage_signature};
 use clearsight::io::targets::check_targets;
 
-use super::bundle::How;
+use super::how::How;
 
 /// Signing options of the commands that write a bundle.
 #[derive(Debug, Clone, clap::Args)]

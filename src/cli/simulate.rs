@@ -18,7 +18,8 @@ use ndarray::Array2;
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::bundle::{Bundle, How};
+use super::bundle::Bundle;
+use super::how::How;
 
 mod imagery;
 

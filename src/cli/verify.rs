@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clearsight::io::evidence::manifest::{verify, Status};
 
-use super::bundle::How;
+use super::how::How;
 
 /// Arguments of `clearsight verify`.
 #[derive(Debug, clap::Args)]

@@ -4,7 +4,14 @@
 
 use serde::Serialize;
 
-use crate::survey::qa::QaItem;
+/// One truth item: its predicted detectability and whether the detector found it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct QaItem {
+    /// Predicted detectability at the item, for its height (0–1).
+    pub predicted: f64,
+    /// Whether a detection matched it.
+    pub found: bool,
+}
 
 /// The standard normal quantile for a two-sided 95 % interval.
 pub const Z_95: f64 = 1.959_963_984_540_054;

@@ -6,21 +6,13 @@
 
 use serde::Serialize;
 
+pub use crate::survey::calibration::QaItem;
 use crate::survey::calibration::{calibration, Calibration};
 
 /// Slope of the paper's pooled fit of observed against predicted rolling recall.
 pub const PAPER_FIT_SLOPE: f64 = 0.83;
 /// Intercept of the paper's pooled fit, percent.
 pub const PAPER_FIT_INTERCEPT_PCT: f64 = 7.14;
-
-/// One truth item: its predicted detectability and whether the detector found it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct QaItem {
-    /// Predicted detectability at the item, for its height (0–1).
-    pub predicted: f64,
-    /// Whether a detection matched it.
-    pub found: bool,
-}
 
 /// Parameters of the field-recall QA, with the report's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

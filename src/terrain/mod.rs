@@ -21,6 +21,7 @@ pub mod strips;
 pub mod surroundings;
 #[cfg(test)]
 pub(crate) mod test_source;
+pub mod tile;
 pub mod window;
 
 use std::any::Any;

@@ -29,7 +29,8 @@ use serde_json::{json, Map};
 
 use super::two_dates::GrowthSource;
 use super::Args;
-use crate::clearsight_cli::bundle::{Bundle, How};
+use crate::clearsight_cli::bundle::Bundle;
+use crate::clearsight_cli::how::How;
 
 /// The survey's date and the days between the surveys.
 #[derive(Debug, Clone, Copy)]
