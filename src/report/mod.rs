@@ -14,5 +14,6 @@ pub mod page;
 pub mod plots;
 pub mod programme_map;
 pub mod programme_page;
+pub mod summary;
 pub mod svg;
 pub mod zone_csv;

@@ -17,6 +17,9 @@ use clearsight::report::geojson::{
     detection_features, footprint_geometries, obj, zone_features, zone_geometries,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
+use clearsight::report::summary::{
+    CrsNotes, FieldCalibrationUsed, InputDigest, RasterSummary, ReportSummary,
+};
 use clearsight::style::project::{qgs, Layer, Source};
 use clearsight::style::raster::{band_style, BandRamp};
 use clearsight::style::{site_styles, SiteStyles};
@@ -275,35 +278,38 @@ fn write_rest(
         named.map_or_else(|| "survey site".into(), site_name)
     });
     let reference = layers.classes[layers.reference].class.name.clone();
-    let summary_doc = json!({
-        "tool": "clearsight",
-        "version": env!("CARGO_PKG_VERSION"),
-        "generated": generated,
-        "command": command_line(),
-        "site": site,
-        "inputs": input_rows.iter().map(|(r, p, h)| json!({"role": r, "path": p, "sha256": h})).collect::<Vec<_>>(),
-        "detections_import": inp.import,
-        "vector_crs": inp.crs_notes.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<Map<String, Value>>(),
-        "parameters": params,
-        "model": inp.model,
-        "field_calibration": inp.model.field_calibration.as_ref().map(|c| json!({
-            "method": c.method, "formula": c.formula, "parameters": c.parameters,
-            "coefficients": c.coefficients, "covariance": c.covariance,
-            "tau": c.tau, "tau_ci95": c.tau_ci95, "sites": c.sites, "items": c.items,
-            "found": c.found, "selection_method": c.selection_method, "reason": c.reason,
-            "bundles": c.bundles, "warnings": c.warnings, "draws": a.draws,
-        })),
-        "reference_class": reference,
-        "raster": {"width": inp.grid.width, "height": inp.grid.height, "cell_m": inp.grid.pixel_size_m(), "sigma_m": inp.map_settings.sigma_m, "min_valid_frac": inp.map_settings.min_valid_frac, "ground_metres_per_unit": inp.grid.metres_per_unit, "geotransform": inp.grid.geotransform},
-        "warnings": warnings,
-        "counts": analysis.counts,
-        "calibration": params.calibration,
-        "remaining_model": analysis.remaining_model,
-        "site_figures": analysis.site,
-        "zones": analysis.zones,
-        "outside_zones": analysis.outside,
-        "qa": qa,
-    });
+    let command = command_line();
+    let summary_doc = ReportSummary {
+        tool: "clearsight",
+        version: env!("CARGO_PKG_VERSION"),
+        generated: &generated,
+        command: &command,
+        site: &site,
+        inputs: input_rows
+            .iter()
+            .map(|(role, path, sha256)| InputDigest { role, path, sha256 })
+            .collect(),
+        detections_import: inp.import.as_ref(),
+        vector_crs: CrsNotes(&inp.crs_notes),
+        parameters: params,
+        model: &inp.model,
+        field_calibration: inp
+            .model
+            .field_calibration
+            .as_ref()
+            .map(|c| FieldCalibrationUsed::of(c, a.draws)),
+        reference_class: &reference,
+        raster: RasterSummary::of(&inp.grid, &inp.map_settings),
+        warnings,
+        counts: &analysis.counts,
+        calibration: params.calibration,
+        remaining_model: &analysis.remaining_model,
+        site_figures: &analysis.site,
+        zones: &analysis.zones,
+        outside_zones: analysis.outside.as_ref(),
+        qa,
+    };
+    let summary_text = (serde_json::to_string_pretty(&summary_doc)? + "\n").into_bytes();
     let provenance = vec![
         (
             "tool".to_string(),
@@ -428,7 +434,6 @@ fn write_rest(
         )?;
     }
     // Staged before the GeoPackage is waited for, recorded after it as before.
-    let summary_text = (serde_json::to_string_pretty(&summary_doc)? + "\n").into_bytes();
     let summary = stage(&out("summary.json"), &summary_text)?;
     // Controls and bidi overrides from input text are shown, not obeyed (crate::text).
     let shown = clearsight::text::visible(&html);
@@ -471,7 +476,7 @@ fn write_rest(
     // Trees and texts the size of the inputs: freeing them costs a fifth of a second
     // at 10⁵ detections, which the end of the process does for nothing.
     drop(map);
-    super::super::free_at_exit((summary_doc, summary_text, page, html, shown, meta));
+    super::super::free_at_exit((summary_text, page, html, shown, meta));
     committed
 }
 
