@@ -3,6 +3,7 @@
 //! write RFC 7946 WGS84 or the raster's CRS.
 
 use rayon::prelude::*;
+use serde::Serialize;
 use serde_json::{json, Map, Value};
 
 use crate::error::Result;
@@ -156,71 +157,199 @@ pub fn zone_geometry(z: &Zone, project: Project) -> Result<Value> {
 /// `mean_detectability_<class>` column per class), then the diagnostics and the rasters'
 /// statistics over the imaged cells.
 pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
-    let e = &r.estimate;
-    let ht = &e.horvitz_thompson;
-    let s =
-        |x: &Option<crate::survey::coverage::ZoneRasterStats>| x.as_ref().and_then(|s| s.summary);
-    let det = r.layers.detectability.summary;
-    let hv = s(&r.layers.hv_m);
-    let fc = s(&r.layers.fcover_pct);
-    let rem = e.remaining.as_ref();
-    let mut head = obj(json!({
-        "id": r.id,
-        "name": r.name,
-        "rank": r.rank,
-        "remaining_status": rem.map(|x| x.status),
-        "remaining_expected": rem.and_then(|x| x.expected),
-        "remaining_lo_95": rem.and_then(|x| x.interval_95).map(|i| i[0]),
-        "remaining_hi_95": rem.and_then(|x| x.interval_95).map(|i| i[1]),
-        "remaining_p_any": rem.and_then(|x| x.p_any),
-        "remaining_expected_per_ha": rem.and_then(|x| x.expected_per_ha),
-        "remaining_lo_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[0]),
-        "remaining_hi_95_per_ha": rem.and_then(|x| x.interval_95_per_ha).map(|i| i[1]),
-        "area_m2": e.area_m2,
-        "imaged_fraction": e.imaged_fraction,
-        "n_found": e.n_found,
-    }));
-    // One column per class, every class (0 where none was found), not a JSON text.
-    let classes = r.layers.detectability_by_class.keys();
-    for c in classes.clone().chain(r.found_by_class.keys()) {
-        let n = r.found_by_class.get(c).copied().unwrap_or(0);
-        head.entry(format!("found_{c}")).or_insert(n.into());
+    match serde_json::to_value(ZoneFields::of(r)) {
+        Ok(Value::Object(m)) => m,
+        _ => Map::new(),
     }
-    head.extend(obj(json!({
-        "mean_detectability": e.mean_detectability,
-        "calibrated_detectability": e.calibrated.as_ref().map(|c| c.mean_detectability),
-        "effective_detectability": e.effective_detectability,
-    })));
-    for (c, d) in &r.layers.detectability_by_class {
-        head.insert(format!("mean_detectability_{c}"), json!(d));
+}
+
+/// One column per class, `<prefix><class>`: flattened into [`ZoneFields`].
+#[derive(Debug, Clone)]
+pub struct PerClass<T>(pub Vec<(String, T)>);
+
+impl<T: Serialize> Serialize for PerClass<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
     }
-    head.extend(obj(json!({
-        "expected_total_per_area": e.per_area_expected_total,
-        "expected_undetected_per_area": e.per_area_expected_undetected,
-        "expected_total_ht": ht.expected_total,
-        "expected_undetected_ht": ht.expected_undetected,
-        "ht_std_error": ht.std_error,
-        "ht_floored": ht.n_floored,
-        "ht_mostly_floored": crate::report::page::floors_dominate(ht),
-        "upper_bound_95": e.upper_bound.map(|u| u.count),
-        "upper_bound_capped": e.upper_bound.map(|u| u.capped),
-        "p_miss": e.p_miss,
-        "found_per_ha": e.found_per_ha,
-        "expected_total_per_area_per_ha": e.expected_total_per_area_per_ha,
-        "imaged_detectability_mean": det.map(|d| d.mean),
-        "imaged_detectability_std": det.map(|d| d.std),
-        "imaged_detectability_p05": det.map(|d| d.p05),
-        "imaged_detectability_p95": det.map(|d| d.p95),
-        "hv_mean_m": hv.map(|d| d.mean),
-        "hv_std_m": hv.map(|d| d.std),
-        "hv_p05_m": hv.map(|d| d.p05),
-        "hv_p95_m": hv.map(|d| d.p95),
-        "fcover_mean_pct": fc.map(|d| d.mean),
-        "fcover_std_pct": fc.map(|d| d.std),
-        "fcover_p05_pct": fc.map(|d| d.p05),
-        "fcover_p95_pct": fc.map(|d| d.p95),
-    })));
-    head
+}
+
+/// A zone's fields in the vector outputs (zones.geojson, the GeoPackage's `zones`), in
+/// their documented order: see [`zone_properties`] and the README's field table.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZoneFields<'a> {
+    /// The zone's id.
+    pub id: &'a str,
+    /// Its name.
+    pub name: &'a str,
+    /// Its place in the clearance order (1 first).
+    pub rank: usize,
+    /// `estimated`, or `not_imaged` (no finite figure).
+    pub remaining_status: Option<crate::survey::remaining::Status>,
+    /// Expected number of items remaining (the headline).
+    pub remaining_expected: Option<f64>,
+    /// Lower end of its 95 % interval.
+    pub remaining_lo_95: Option<u64>,
+    /// Upper end of its 95 % interval.
+    pub remaining_hi_95: Option<u64>,
+    /// P(at least one item remains).
+    pub remaining_p_any: Option<f64>,
+    /// Expected remaining per hectare (the default ranking).
+    pub remaining_expected_per_ha: Option<f64>,
+    /// The interval's lower end per hectare.
+    pub remaining_lo_95_per_ha: Option<f64>,
+    /// The interval's upper end per hectare.
+    pub remaining_hi_95_per_ha: Option<f64>,
+    /// Area, m².
+    pub area_m2: f64,
+    /// Share of the area with a valid detectability.
+    pub imaged_fraction: Option<f64>,
+    /// Detections counted in the zone.
+    pub n_found: usize,
+    /// `found_<class>`: detections counted per class, every class (0 where none).
+    #[serde(flatten)]
+    pub found: PerClass<usize>,
+    /// The map's D̄ of the reference class over the zone (unimaged as 0).
+    pub mean_detectability: Option<f64>,
+    /// The same through the calibration: the one the figures use.
+    pub calibrated_detectability: Option<f64>,
+    /// The D̄ of the diagnostic per-area figures.
+    pub effective_detectability: Option<f64>,
+    /// `mean_detectability_<class>`: the map's D̄ per class.
+    #[serde(flatten)]
+    pub mean_detectability_by_class: PerClass<Option<f64>>,
+    /// Diagnostic: n / D̄.
+    pub expected_total_per_area: Option<f64>,
+    /// Diagnostic: n / D̄ − n.
+    pub expected_undetected_per_area: Option<f64>,
+    /// Diagnostic: the Horvitz–Thompson total.
+    pub expected_total_ht: f64,
+    /// Diagnostic: the Horvitz–Thompson count missed.
+    pub expected_undetected_ht: f64,
+    /// Its standard error.
+    pub ht_std_error: f64,
+    /// Detections whose p was floored.
+    pub ht_floored: usize,
+    /// Whether floored p dominate it.
+    pub ht_mostly_floored: bool,
+    /// Diagnostic: the map's one-sided 95 % bound on the number present.
+    pub upper_bound_95: Option<u64>,
+    /// Whether that search stopped at its cap.
+    pub upper_bound_capped: Option<bool>,
+    /// Diagnostic: 1 − D̄, one present item missed.
+    pub p_miss: Option<f64>,
+    /// Detections per hectare.
+    pub found_per_ha: Option<f64>,
+    /// Diagnostic: n / D̄ per hectare.
+    pub expected_total_per_area_per_ha: Option<f64>,
+    /// Detectability over the imaged cells: mean.
+    pub imaged_detectability_mean: Option<f64>,
+    /// Its standard deviation.
+    pub imaged_detectability_std: Option<f64>,
+    /// Its 5th percentile.
+    pub imaged_detectability_p05: Option<f64>,
+    /// Its 95th percentile.
+    pub imaged_detectability_p95: Option<f64>,
+    /// Vegetation height over the imaged cells (m): mean.
+    pub hv_mean_m: Option<f64>,
+    /// Its standard deviation.
+    pub hv_std_m: Option<f64>,
+    /// Its 5th percentile.
+    pub hv_p05_m: Option<f64>,
+    /// Its 95th percentile.
+    pub hv_p95_m: Option<f64>,
+    /// Foliar cover over the imaged cells (%): mean.
+    pub fcover_mean_pct: Option<f64>,
+    /// Its standard deviation.
+    pub fcover_std_pct: Option<f64>,
+    /// Its 5th percentile.
+    pub fcover_p05_pct: Option<f64>,
+    /// Its 95th percentile.
+    pub fcover_p95_pct: Option<f64>,
+}
+
+impl<'a> ZoneFields<'a> {
+    /// The fields of zone `r`.
+    pub fn of(r: &'a ZoneResult) -> Self {
+        let e = &r.estimate;
+        let ht = &e.horvitz_thompson;
+        let s = |x: &Option<crate::survey::coverage::ZoneRasterStats>| {
+            x.as_ref().and_then(|s| s.summary)
+        };
+        let (det, hv, fc) = (
+            r.layers.detectability.summary,
+            s(&r.layers.hv_m),
+            s(&r.layers.fcover_pct),
+        );
+        let rem = e.remaining.as_ref();
+        let mut found: Vec<(String, usize)> = Vec::new();
+        for c in r
+            .layers
+            .detectability_by_class
+            .keys()
+            .chain(r.found_by_class.keys())
+        {
+            let key = format!("found_{c}");
+            if !found.iter().any(|(k, _)| *k == key) {
+                found.push((key, r.found_by_class.get(c).copied().unwrap_or(0)));
+            }
+        }
+        ZoneFields {
+            id: &r.id,
+            name: &r.name,
+            rank: r.rank,
+            remaining_status: rem.map(|x| x.status),
+            remaining_expected: rem.and_then(|x| x.expected),
+            remaining_lo_95: rem.and_then(|x| x.interval_95).map(|i| i[0]),
+            remaining_hi_95: rem.and_then(|x| x.interval_95).map(|i| i[1]),
+            remaining_p_any: rem.and_then(|x| x.p_any),
+            remaining_expected_per_ha: rem.and_then(|x| x.expected_per_ha),
+            remaining_lo_95_per_ha: rem.and_then(|x| x.interval_95_per_ha).map(|i| i[0]),
+            remaining_hi_95_per_ha: rem.and_then(|x| x.interval_95_per_ha).map(|i| i[1]),
+            area_m2: e.area_m2,
+            imaged_fraction: e.imaged_fraction,
+            n_found: e.n_found,
+            found: PerClass(found),
+            mean_detectability: e.mean_detectability,
+            calibrated_detectability: e.calibrated.as_ref().map(|c| c.mean_detectability),
+            effective_detectability: e.effective_detectability,
+            mean_detectability_by_class: PerClass(
+                r.layers
+                    .detectability_by_class
+                    .iter()
+                    .map(|(c, d)| (format!("mean_detectability_{c}"), *d))
+                    .collect(),
+            ),
+            expected_total_per_area: e.per_area_expected_total,
+            expected_undetected_per_area: e.per_area_expected_undetected,
+            expected_total_ht: ht.expected_total,
+            expected_undetected_ht: ht.expected_undetected,
+            ht_std_error: ht.std_error,
+            ht_floored: ht.n_floored,
+            ht_mostly_floored: crate::report::page::floors_dominate(ht),
+            upper_bound_95: e.upper_bound.map(|u| u.count),
+            upper_bound_capped: e.upper_bound.map(|u| u.capped),
+            p_miss: e.p_miss,
+            found_per_ha: e.found_per_ha,
+            expected_total_per_area_per_ha: e.expected_total_per_area_per_ha,
+            imaged_detectability_mean: det.map(|d| d.mean),
+            imaged_detectability_std: det.map(|d| d.std),
+            imaged_detectability_p05: det.map(|d| d.p05),
+            imaged_detectability_p95: det.map(|d| d.p95),
+            hv_mean_m: hv.map(|d| d.mean),
+            hv_std_m: hv.map(|d| d.std),
+            hv_p05_m: hv.map(|d| d.p05),
+            hv_p95_m: hv.map(|d| d.p95),
+            fcover_mean_pct: fc.map(|d| d.mean),
+            fcover_std_pct: fc.map(|d| d.std),
+            fcover_p05_pct: fc.map(|d| d.p05),
+            fcover_p95_pct: fc.map(|d| d.p95),
+        }
+    }
 }
 
 /// Detection features in the order given (the readers' canonical order); `extra(i)` adds
