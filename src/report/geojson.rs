@@ -352,6 +352,98 @@ impl<'a> ZoneFields<'a> {
     }
 }
 
+/// A detection's fields in the vector outputs (detections.geojson, the GeoPackage's
+/// `detections`), in their documented order; the report adds `matched_truth` with
+/// `--truth`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DetectionFields<'a> {
+    /// The detection's id.
+    pub id: &'a str,
+    /// The class it was given.
+    pub class: Option<&'a str>,
+    /// Its confidence.
+    pub score: Option<f64>,
+    /// `used`, `below_min_score` or `outside_raster`.
+    pub status: crate::survey::site::Status,
+    /// The class whose detectability it was weighed by.
+    pub class_used: &'a str,
+    /// Whether its class is one of the model's.
+    pub class_known: bool,
+    /// The detectability at its centre.
+    pub detectability_centre: Option<f64>,
+    /// The mean detectability over its box.
+    pub detectability_box: Option<f64>,
+    /// The calibrated detectability at it, with a calibration.
+    pub calibrated_detectability: Option<f64>,
+    /// The zones it counts in.
+    pub zones: &'a [String],
+}
+
+impl<'a> DetectionFields<'a> {
+    /// The fields of detection `d`.
+    pub fn of(d: &'a DetectionResult) -> Self {
+        DetectionFields {
+            id: &d.item.id,
+            class: d.item.class.as_deref(),
+            score: d.item.score,
+            status: d.status,
+            class_used: &d.class_used,
+            class_known: d.class_known,
+            detectability_centre: d.detectability_centre,
+            detectability_box: d.detectability_box,
+            calibrated_detectability: d.calibrated_detectability,
+            zones: &d.zones,
+        }
+    }
+}
+
+/// A reference item's fields in the vector outputs (truth.geojson, the GeoPackage's
+/// `truth`), in their documented order.
+#[derive(Debug, Clone, Serialize)]
+pub struct TruthFields<'a> {
+    /// The item's id.
+    pub id: &'a str,
+    /// `used` or `outside_raster`.
+    pub status: crate::survey::field_qa::TruthStatus,
+    /// Its class as given.
+    pub class: Option<&'a str>,
+    /// The class whose detectability predicts it.
+    pub class_used: &'a str,
+    /// Whether its class is one of the model's.
+    pub class_known: bool,
+    /// The map's detectability at it.
+    pub predicted_detectability: Option<f64>,
+    /// Foliar cover above its height in its cell, %.
+    pub fcover_pct: Option<f64>,
+    /// Vegetation height in its cell, m.
+    pub hv_m: Option<f64>,
+    /// The median Hv of its cell's eight neighbours, m.
+    pub hv_around_m: Option<f64>,
+    /// Whether a detection matched it.
+    pub found: bool,
+    /// The detection that did.
+    pub detection: Option<&'a str>,
+}
+
+impl<'a> TruthFields<'a> {
+    /// The fields of reference item `t`.
+    pub fn of(t: &'a crate::survey::field_qa::TruthResult) -> Self {
+        TruthFields {
+            id: &t.item.id,
+            status: t.status,
+            class: t.item.class.as_deref(),
+            class_used: &t.class_used,
+            class_known: t.class_known,
+            predicted_detectability: t.predicted,
+            fcover_pct: t.fcover_pct,
+            hv_m: t.hv_m,
+            hv_around_m: t.hv_around_m,
+            found: t.found,
+            detection: t.detection.as_deref(),
+        }
+    }
+}
+
 /// Detection features in the order given (the readers' canonical order); `extra(i)` adds
 /// properties (e.g. the matched truth id).
 ///
@@ -369,18 +461,10 @@ pub fn detection_features(
         .zip(geometries)
         .enumerate()
         .map(|(i, (d, g))| {
-            let mut p = obj(json!({
-                "id": d.item.id,
-                "class": d.item.class,
-                "score": d.item.score,
-                "status": d.status,
-                "class_used": d.class_used,
-                "class_known": d.class_known,
-                "detectability_centre": d.detectability_centre,
-                "detectability_box": d.detectability_box,
-                "calibrated_detectability": d.calibrated_detectability,
-                "zones": d.zones,
-            }));
+            let mut p = match serde_json::to_value(DetectionFields::of(d)) {
+                Ok(Value::Object(m)) => m,
+                _ => Map::new(),
+            };
             p.extend(extra(i));
             feature(g, p)
         })

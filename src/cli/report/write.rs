@@ -14,7 +14,7 @@ use clearsight::io::gpkg::{CoverageLayer, GeoPackage, TableStyle, VectorLayer};
 use clearsight::io::styles::{project_relative, stage_qgz, stage_sidecar};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
-    detection_features, footprint_geometries, obj, zone_features, zone_geometries,
+    detection_features, footprint_geometries, obj, zone_features, zone_geometries, TruthFields,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::report::summary::{
@@ -571,19 +571,7 @@ fn truth_features(
         .iter()
         .zip(geometries)
         .map(|(t, g)| {
-            let props = json!({
-                "id": t.item.id,
-                "status": t.status,
-                "class": t.item.class,
-                "class_used": t.class_used,
-                "class_known": t.class_known,
-                "predicted_detectability": t.predicted,
-                "fcover_pct": t.fcover_pct,
-                "hv_m": t.hv_m,
-                "hv_around_m": t.hv_around_m,
-                "found": t.found,
-                "detection": t.detection,
-            });
+            let props = serde_json::to_value(TruthFields::of(t)).unwrap_or_default();
             clearsight::io::vector::feature(g, obj(props))
         })
         .collect())
