@@ -163,11 +163,12 @@ pub fn zone_properties(r: &ZoneResult) -> Map<String, Value> {
     }
 }
 
-/// One column per class, `<prefix><class>`: flattened into [`ZoneFields`].
+/// Named values in their order, written as one JSON object, or as columns when
+/// flattened into a struct (one per class in [`ZoneFields`]).
 #[derive(Debug, Clone)]
-pub struct PerClass<T>(pub Vec<(String, T)>);
+pub struct Entries<T>(pub Vec<(String, T)>);
 
-impl<T: Serialize> Serialize for PerClass<T> {
+impl<T: Serialize> Serialize for Entries<T> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         use serde::ser::SerializeMap;
         let mut m = s.serialize_map(Some(self.0.len()))?;
@@ -212,7 +213,7 @@ pub struct ZoneFields<'a> {
     pub n_found: usize,
     /// `found_<class>`: detections counted per class, every class (0 where none).
     #[serde(flatten)]
-    pub found: PerClass<usize>,
+    pub found: Entries<usize>,
     /// The map's D̄ of the reference class over the zone (unimaged as 0).
     pub mean_detectability: Option<f64>,
     /// The same through the calibration: the one the figures use.
@@ -221,7 +222,7 @@ pub struct ZoneFields<'a> {
     pub effective_detectability: Option<f64>,
     /// `mean_detectability_<class>`: the map's D̄ per class.
     #[serde(flatten)]
-    pub mean_detectability_by_class: PerClass<Option<f64>>,
+    pub mean_detectability_by_class: Entries<Option<f64>>,
     /// Diagnostic: n / D̄.
     pub expected_total_per_area: Option<f64>,
     /// Diagnostic: n / D̄ − n.
@@ -313,11 +314,11 @@ impl<'a> ZoneFields<'a> {
             area_m2: e.area_m2,
             imaged_fraction: e.imaged_fraction,
             n_found: e.n_found,
-            found: PerClass(found),
+            found: Entries(found),
             mean_detectability: e.mean_detectability,
             calibrated_detectability: e.calibrated.as_ref().map(|c| c.mean_detectability),
             effective_detectability: e.effective_detectability,
-            mean_detectability_by_class: PerClass(
+            mean_detectability_by_class: Entries(
                 r.layers
                     .detectability_by_class
                     .iter()

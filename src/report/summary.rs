@@ -2,7 +2,6 @@
 //! document (README, "summary.json"), so that its fields are named and ordered in one
 //! place rather than assembled by hand where the files are written.
 
-use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 
 use crate::field::calibration::FieldCalibration;
@@ -10,6 +9,7 @@ use crate::field::settings::MapSettings;
 use crate::geometry::grid::Grid;
 use crate::import::ImportStats;
 use crate::model::RecallModel;
+use crate::report::geojson::Entries;
 use crate::survey::field_qa::QaResult;
 use crate::survey::site::{CalibrationSource, SiteParams};
 
@@ -22,20 +22,6 @@ pub struct InputDigest<'a> {
     pub path: &'a str,
     /// Its SHA-256, hex.
     pub sha256: &'a str,
-}
-
-/// Each vector input's CRS, and why, in the order read: written as a JSON object.
-#[derive(Debug, Clone, Copy)]
-pub struct CrsNotes<'a>(pub &'a [(String, String)]);
-
-impl Serialize for CrsNotes<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut m = s.serialize_map(Some(self.0.len()))?;
-        for (k, v) in self.0 {
-            m.serialize_entry(k, v)?;
-        }
-        m.end()
-    }
 }
 
 /// The field calibration a report used, with the draws it took of it.
@@ -147,8 +133,8 @@ pub struct ReportSummary<'a> {
     pub inputs: Vec<InputDigest<'a>>,
     /// How detector outputs were imported (YOLO, COCO), when they were.
     pub detections_import: Option<&'a ImportStats>,
-    /// Each vector input's CRS and why.
-    pub vector_crs: CrsNotes<'a>,
+    /// Each vector input's CRS and why, in the order read.
+    pub vector_crs: Entries<&'a str>,
     /// The analysis's parameters.
     pub parameters: &'a SiteParams,
     /// The recall model.

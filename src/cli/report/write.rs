@@ -14,11 +14,12 @@ use clearsight::io::gpkg::{CoverageLayer, GeoPackage, TableStyle, VectorLayer};
 use clearsight::io::styles::{project_relative, stage_qgz, stage_sidecar};
 use clearsight::io::vector::{spatial_ref, stage_feature_collection, wgs84, Reprojector};
 use clearsight::report::geojson::{
-    detection_features, footprint_geometries, obj, zone_features, zone_geometries, TruthFields,
+    detection_features, footprint_geometries, obj, zone_features, zone_geometries, Entries,
+    TruthFields,
 };
 use clearsight::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use clearsight::report::summary::{
-    CrsNotes, FieldCalibrationUsed, InputDigest, RasterSummary, ReportSummary,
+    FieldCalibrationUsed, InputDigest, RasterSummary, ReportSummary,
 };
 use clearsight::style::project::{qgs, Layer, Source};
 use clearsight::style::raster::{band_style, BandRamp};
@@ -290,7 +291,12 @@ fn write_rest(
             .map(|(role, path, sha256)| InputDigest { role, path, sha256 })
             .collect(),
         detections_import: inp.import.as_ref(),
-        vector_crs: CrsNotes(&inp.crs_notes),
+        vector_crs: Entries(
+            inp.crs_notes
+                .iter()
+                .map(|(k, v)| (k.clone(), v.as_str()))
+                .collect(),
+        ),
         parameters: params,
         model: &inp.model,
         field_calibration: inp
