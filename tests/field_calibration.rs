@@ -321,7 +321,7 @@ fn bad_field_inputs_are_refused_with_the_reason() {
     assert!(e.contains("without --truth"), "{e}");
     // A tampered bundle: its manifest no longer matches.
     let tampered = d.join("tampered");
-    copy_dir(&t.bundles[0], &tampered);
+    common::copy_tree(&t.bundles[0], &tampered);
     let truth = tampered.join("truth.geojson");
     let text =
         std::fs::read_to_string(&truth)
@@ -426,14 +426,6 @@ fn one_site_or_few_items_fit_with_a_warning() {
         c.tau_ci95[1],
         eight.tau_ci95[1]
     );
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
-    }
 }
 
 /// The coverage study at small scale (`bench/coverage` runs it at full scale): test

@@ -20,20 +20,6 @@ fn golden_file() -> PathBuf {
     common::root().join("tests/golden/outputs.sha256")
 }
 
-/// Copies `from` into `to`, folders included.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_tree(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
-}
-
 /// Runs clearsight in `cwd` with a fixed time and two threads; asserts success.
 fn run(cwd: &Path, args: &[&str]) {
     let o = Command::new(env!("CARGO_BIN_EXE_clearsight"))
@@ -72,7 +58,7 @@ fn digests(base: &Path, dir: &Path, out: &mut Vec<(String, String)>) {
 fn the_readme_examples_write_the_recorded_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    copy_tree(&common::root().join("samples"), &d.join("samples"));
+    common::copy_tree(&common::root().join("samples"), &d.join("samples"));
     let model = "samples/recall-model.toml";
     let demo = |n: &str| format!("samples/demo-site/{n}");
     // The quick start.

@@ -343,26 +343,12 @@ fn install_plugin(dist: &Path, plugins: &Path) -> PathBuf {
     zip_path
 }
 
-/// Copies the folder `from` into `to`, recursively.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_tree(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
-}
-
 #[test]
 fn qgis_process_runs_the_report_on_the_shipped_sample() {
     let dir = tempfile::tempdir().unwrap();
     // A copy: QGIS keeps the statistics of what it draws beside each raster.
     let site = dir.path().join("demo-site");
-    copy_tree(&root().join("samples/demo-site"), &site);
+    common::copy_tree(&root().join("samples/demo-site"), &site);
     let sample = |name: &str| site.join(name).to_string_lossy().into_owned();
     let (config, plugins) = (dir.path().join("profile"), dir.path().join("plugins"));
     std::fs::create_dir_all(&config).unwrap();
@@ -625,7 +611,7 @@ fn a_memory_layer_of_zones_is_exported_and_the_outputs_are_loaded() {
     let plugins = dir.path().join("plugins");
     install_plugin(&dir.path().join("dist"), &plugins);
     let site = dir.path().join("demo-site");
-    copy_tree(&root().join("samples/demo-site"), &site);
+    common::copy_tree(&root().join("samples/demo-site"), &site);
     let out = dir.path().join("out");
     let o = Command::new(python())
         .arg(root().join("tests/qgis/memory_layer_report.py"))

@@ -206,6 +206,20 @@ pub fn report_site(site: &Path, out: &Path, extra: &[&str]) -> Output {
     ok(&args)
 }
 
+/// Copies the folder `from` into `to`, recursively.
+pub fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
 /// Even-odd ray cast: the independent point-in-polygon of the tests that judge zones.
 pub fn inside(ring: &[(f64, f64)], x: f64, y: f64) -> bool {
     let mut odd = false;
