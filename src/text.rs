@@ -28,6 +28,16 @@ pub fn short(s: &str, max: usize) -> String {
     t
 }
 
+/// `v` with at most `max_decimals` decimals and no trailing zeros (`2.50` → `2.5`,
+/// `3.000` → `3`): a figure in a label or a sentence.
+pub fn number(v: f64, max_decimals: usize) -> String {
+    let s = format!("{v:.max_decimals$}");
+    match s.contains('.') {
+        true => s.trim_end_matches('0').trim_end_matches('.').to_string(),
+        false => s,
+    }
+}
+
 /// The first `k` of `items` joined by `sep`, then how many more there are
 /// ("a, b, c, and 4 more"): a warning names a few and counts the rest.
 pub fn some_of(items: &[String], k: usize, sep: &str) -> String {
@@ -41,6 +51,14 @@ pub fn some_of(items: &[String], k: usize, sep: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_drop_trailing_zeros_only_after_the_point() {
+        assert_eq!(number(2.5, 2), "2.5");
+        assert_eq!(number(3.0, 3), "3");
+        assert_eq!(number(10.0, 0), "10");
+        assert_eq!(number(0.0125 * 100.0, 2), "1.25");
+    }
 
     #[test]
     fn controls_and_overrides_are_shown_not_obeyed() {

@@ -19,6 +19,7 @@ use std::fmt;
 
 use serde::Serialize;
 
+use crate::text::number;
 use crate::units::parse_length_m;
 
 /// Largest additive rate accepted, metres per day: faster than any grass.
@@ -100,16 +101,10 @@ impl std::str::FromStr for Growth {
 impl fmt::Display for Growth {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Growth::Additive { m_per_day } => write!(f, "{} cm/day", fmt_num(m_per_day * 100.0)),
-            Growth::Relative { per_day } => write!(f, "{} %/day", fmt_num(per_day * 100.0)),
+            Growth::Additive { m_per_day } => write!(f, "{} cm/day", number(m_per_day * 100.0, 4)),
+            Growth::Relative { per_day } => write!(f, "{} %/day", number(per_day * 100.0, 4)),
         }
     }
-}
-
-/// A number to at most 4 decimals, without trailing zeros.
-fn fmt_num(v: f64) -> String {
-    let s = format!("{v:.4}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 impl Growth {
@@ -126,7 +121,7 @@ impl Growth {
                 if m_per_day > MAX_ADDITIVE_M_PER_DAY {
                     return Err(format!(
                         "{} cm/day is faster than vegetation grows; at most {} cm/day (did you mean mm?)",
-                        fmt_num(m_per_day * 100.0),
+                        number(m_per_day * 100.0, 4),
                         MAX_ADDITIVE_M_PER_DAY * 100.0
                     ));
                 }
@@ -138,7 +133,7 @@ impl Growth {
                 if per_day > MAX_RELATIVE_PER_DAY {
                     return Err(format!(
                         "{} %/day is faster than vegetation grows; at most {} %/day",
-                        fmt_num(per_day * 100.0),
+                        number(per_day * 100.0, 4),
                         MAX_RELATIVE_PER_DAY * 100.0
                     ));
                 }

@@ -7,6 +7,7 @@
 use std::fmt::Write;
 
 use super::svg::n2;
+use crate::text::number;
 
 /// The largest 1, 2 or 5 × 10^k not above `max` (`None` unless `max` is finite and > 0).
 pub fn nice_at_most(max: f64) -> Option<f64> {
@@ -69,17 +70,12 @@ pub fn tick_label(value: f64, step: f64) -> String {
 /// A ground length as text: `50 m`, `0.5 m`, `2 km`.
 pub fn length_label(metres: f64) -> String {
     if metres >= 1000.0 {
-        format!("{} km", trim(metres / 1000.0))
+        format!("{} km", number(metres / 1000.0, 3))
     } else if metres >= 0.01 {
-        format!("{} m", trim(metres))
+        format!("{} m", number(metres, 3))
     } else {
-        format!("{} mm", trim(metres * 1000.0))
+        format!("{} mm", number(metres * 1000.0, 3))
     }
-}
-
-fn trim(v: f64) -> String {
-    let s = format!("{v:.3}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// How world coordinates map onto the map's drawing area.

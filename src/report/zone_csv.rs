@@ -27,18 +27,10 @@ pub const COLUMNS: [&str; 14] = [
 /// `x` with `decimals` decimals, trailing zeros dropped; empty for none.
 fn rounded(x: Option<f64>, decimals: usize) -> String {
     match x.filter(|v| v.is_finite()) {
-        Some(v) => {
-            let s = format!("{v:.decimals$}");
-            let s = match s.contains('.') {
-                true => s.trim_end_matches('0').trim_end_matches('.').to_string(),
-                false => s,
-            };
-            if s == "-0" {
-                "0".into()
-            } else {
-                s
-            }
-        }
+        Some(v) => match crate::text::number(v, decimals) {
+            s if s == "-0" => "0".into(),
+            s => s,
+        },
         None => String::new(),
     }
 }

@@ -2,6 +2,7 @@
 //! their rank and name; detections and reference items by class and status.
 
 use super::{expr_field, expr_text, hex, qgis_rgba, xml, Style};
+use crate::text::number;
 
 /// The zones' field that their colour grades: the expected number of items that
 /// remain per hectare, the report's headline figure per zone and the one that ranks
@@ -104,12 +105,6 @@ fn zone_colour(i: usize) -> [u8; 3] {
     [c.r, c.g, c.b]
 }
 
-/// A figure for a label: at most two decimals, no trailing zeros.
-fn short(v: f64) -> String {
-    let s = format!("{v:.2}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
-}
-
 /// One `<Option>` of a symbol layer's properties.
 fn opt(name: &str, value: &str) -> String {
     format!(
@@ -205,7 +200,7 @@ pub fn zone_style(z: &ZoneStyle) -> Style {
     // A zone with no figure is graded with the most: nothing rules out any number.
     let attr = format!("coalesce({}, {top})", expr_field(z.field));
     let label_of = |i: usize, (lo, hi): (f64, f64)| {
-        let mut l = format!("{} – {} per ha", short(lo), short(hi));
+        let mut l = format!("{} – {} per ha", number(lo, 2), number(hi, 2));
         if i + 1 == breaks.len() {
             l.push_str(" (or not imaged)");
         }
@@ -287,7 +282,7 @@ pub fn zone_style(z: &ZoneStyle) -> Style {
             "zones outlined by {} ({} classes from 0 to {}; a zone with no figure in the top class) and labelled rank · name",
             z.field,
             breaks.len(),
-            short(top)
+            number(top, 2)
         ),
         qml_body,
         sld: sld_document("zones", &(rules + &text)),

@@ -56,8 +56,7 @@ impl GsdNote {
 
 /// Centimetres, to what a DSM's pixel means (two decimals at most).
 fn cm(m: f64) -> String {
-    let s = format!("{:.2}", m * 100.0);
-    format!("{} cm", s.trim_end_matches('0').trim_end_matches('.'))
+    format!("{} cm", crate::text::number(m * 100.0, 2))
 }
 
 /// The classes (name, height in metres) whose height spans fewer than
