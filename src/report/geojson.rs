@@ -287,18 +287,19 @@ impl<'a> ZoneFields<'a> {
             s(&r.layers.fcover_pct),
         );
         let rem = e.remaining.as_ref();
-        let mut found: Vec<(String, usize)> = Vec::new();
-        for c in r
+        // Every class of the map, 0 where none was found (a detection counts under the
+        // map class it was weighed by, so no found class is missing here).
+        let found = r
             .layers
             .detectability_by_class
             .keys()
-            .chain(r.found_by_class.keys())
-        {
-            let key = format!("found_{c}");
-            if !found.iter().any(|(k, _)| *k == key) {
-                found.push((key, r.found_by_class.get(c).copied().unwrap_or(0)));
-            }
-        }
+            .map(|c| {
+                (
+                    format!("found_{c}"),
+                    r.found_by_class.get(c).copied().unwrap_or(0),
+                )
+            })
+            .collect();
         ZoneFields {
             id: &r.id,
             name: &r.name,

@@ -69,17 +69,10 @@ fn first_clause(e: &SiteError) -> String {
     text.split(": check").next().unwrap_or(&text).to_string()
 }
 
-/// A footprint's corner points (its point, for a point).
-fn corners(f: &Footprint) -> Vec<(f64, f64)> {
-    match *f {
-        Footprint::Point { x, y } => vec![(x, y)],
-        Footprint::Box {
-            xmin,
-            ymin,
-            xmax,
-            ymax,
-        } => vec![(xmin, ymin), (xmax, ymax)],
-    }
+/// A footprint's bounding-box corners (its point twice, for a point).
+fn corners(f: &Footprint) -> [(f64, f64); 2] {
+    let (xmin, ymin, xmax, ymax) = f.bbox();
+    [(xmin, ymin), (xmax, ymax)]
 }
 
 /// A vector input to read again.
