@@ -8,7 +8,11 @@
 //! - `P(at least one remains somewhere) = 1 − mean_b Π_z P_z(R = 0 | b)`, exactly;
 //! - the 95 % interval comes from seeded samples of the sum: per draw, each zone's count
 //!   drawn from its predictive mixture (a negative binomial as a Gamma–Poisson), widened,
-//!   as a zone's is, to hold the expected value.
+//!   as a zone's is, to hold the expected value. On a site of more than
+//!   [`SAMPLED_ZONES`] zones, where so many independent counts add up to a smooth
+//!   distribution and sampling each would cost zones × samples, the sum under each draw is
+//!   the negative binomial of its exact mean and variance, and the interval the exact
+//!   quantiles of their mixture over the draws.
 //!
 //! A site with a zone not imaged has no finite total: its figures are `None`.
 
@@ -16,10 +20,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Gamma, Poisson};
 
-use crate::survey::remaining::{remaining_given, NegBin, Remaining, SiteRemaining, ZoneEvidence};
+use crate::survey::remaining::{
+    mixture_quantiles, remaining_given, NegBin, Remaining, SiteRemaining, ZoneEvidence,
+};
 
 /// Samples of the site's total behind its interval.
 pub const TOTAL_SAMPLES: usize = 20_000;
+
+/// Up to this many zones the site's interval is sampled; beyond, moment-matched.
+pub const SAMPLED_ZONES: usize = 200;
 
 /// The site's figures as the sum of `zones` (the same evidence `fitted` was made from,
 /// in its order). `seed` seeds the samples of the interval.
@@ -30,6 +39,9 @@ pub fn site_total(fitted: &SiteRemaining, zones: &[ZoneEvidence], seed: u64) -> 
         return Remaining::not_imaged(area_m2);
     };
     let draws = fitted.density_by_draw.len().max(1);
+    if zones.len() > SAMPLED_ZONES {
+        return moment_matched(fitted, zones, expected, area_m2);
+    }
     let per_draw = TOTAL_SAMPLES.div_ceil(draws);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut samples: Vec<u64> = Vec::with_capacity(per_draw * draws);
@@ -56,6 +68,55 @@ pub fn site_total(fitted: &SiteRemaining, zones: &[ZoneEvidence], seed: u64) -> 
     ];
     let p_any = (1.0 - none_anywhere / draws as f64).clamp(0.0, 1.0);
     Remaining::estimated(expected, q, p_any, area_m2)
+}
+
+/// The site's figures when its zones are many: per draw, the sum of the zones'
+/// independent counts as the negative binomial of its exact mean and variance (a Poisson
+/// where the variance does not exceed the mean), the interval the quantiles of their
+/// equal mixture over the draws, P(at least one) exact.
+fn moment_matched(
+    fitted: &SiteRemaining,
+    zones: &[ZoneEvidence],
+    expected: f64,
+    area_m2: f64,
+) -> Remaining {
+    let draws = fitted.density_by_draw.len().max(1);
+    let w = 1.0 / draws as f64;
+    let mut none_anywhere = 0.0;
+    let mut sums = Vec::with_capacity(draws);
+    for (b, density) in fitted.density_by_draw.iter().enumerate() {
+        let (mut mean, mut var, mut none) = (0.0, 0.0, 1.0);
+        for z in zones {
+            let mix = remaining_given(density, z.area_m2, z.p(b), &z.finds);
+            let m: f64 = mix.iter().map(|(w, c)| w * c.mean()).sum();
+            // E[X²] of an NB: var + mean², var = mean / (1 − u).
+            let second: f64 = mix
+                .iter()
+                .map(|(w, c)| w * (c.mean() / (1.0 - c.u) + c.mean() * c.mean()))
+                .sum();
+            mean += m;
+            var += (second - m * m).max(0.0);
+            none *= mix.iter().map(|(w, c)| w * (1.0 - c.p_any())).sum::<f64>();
+        }
+        none_anywhere += none;
+        sums.push((w, moment_negbin(mean, var)));
+    }
+    let q = mixture_quantiles(&sums, &[0.025, 0.975]);
+    let p_any = (1.0 - none_anywhere / draws as f64).clamp(0.0, 1.0);
+    Remaining::estimated(expected, [q[0], q[1]], p_any, area_m2)
+}
+
+/// The negative binomial of mean `mean` and variance `var` (`u = 1 − mean / var`); a
+/// Poisson's limit (u small, size large) where `var ≤ mean`; the count 0 for mean 0.
+fn moment_negbin(mean: f64, var: f64) -> NegBin {
+    if mean.is_nan() || mean <= 0.0 {
+        return NegBin { size: 1.0, u: 0.0 };
+    }
+    let u = (1.0 - mean / var.max(mean * (1.0 + 1e-9))).clamp(1e-12, 1.0 - 1e-12);
+    NegBin {
+        size: mean * (1.0 - u) / u,
+        u,
+    }
 }
 
 /// One count from a mixture of negative binomials: a component by its weight, then a
@@ -120,6 +181,50 @@ mod tests {
             .unwrap();
         assert!(hi >= top, "{hi} < {top}");
         assert_eq!(site.area_m2, 400.0);
+    }
+
+    #[test]
+    fn many_zones_moment_matched_agree_with_their_samples() {
+        // 300 zones of every cover, most with nothing found, under 20 calibration draws:
+        // the moment-matched interval against the sampled one on the same fit.
+        let zones: Vec<ZoneEvidence> = (0..300)
+            .map(|i| {
+                let p = 0.05 + 0.9 * (i % 10) as f64 / 9.0;
+                ZoneEvidence {
+                    area_m2: 50.0 + (i % 7) as f64 * 20.0,
+                    detectability: (0..20)
+                        .map(|b| (p * (0.8 + 0.02 * b as f64)).min(1.0))
+                        .collect(),
+                    finds: Finds::count(if i % 3 == 0 { (i % 5) as u64 } else { 0 }),
+                }
+            })
+            .collect();
+        let fitted = remaining(&zones, &Hyper::EmpiricalBayes(Hyperprior::default())).unwrap();
+        let matched = site_total(&fitted, &zones, 5);
+        let expected = matched.expected.unwrap();
+        // The sampled path, forced on the same zones.
+        let sampled = {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let mut totals: Vec<u64> = Vec::new();
+            for (b, density) in fitted.density_by_draw.iter().enumerate() {
+                let mixes: Vec<_> = zones
+                    .iter()
+                    .map(|z| remaining_given(density, z.area_m2, z.p(b), &z.finds))
+                    .collect();
+                for _ in 0..1000 {
+                    totals.push(mixes.iter().map(|m| sample(m, &mut rng)).sum());
+                }
+            }
+            totals.sort_unstable();
+            let n = totals.len();
+            [totals[n / 40], totals[n - n / 40 - 1]]
+        };
+        let [lo, hi] = matched.interval_95.unwrap();
+        assert!(lo as f64 <= expected && expected <= hi as f64);
+        for (m, s) in [lo, hi].iter().zip(sampled) {
+            let rel = (*m as f64 - s as f64).abs() / s as f64;
+            assert!(rel < 0.05, "{:?} vs sampled {sampled:?}", [lo, hi]);
+        }
     }
 
     #[test]

@@ -2,14 +2,17 @@
 //! sites pooled) by the maximum of the zero-inflated negative-binomial marginal
 //! likelihood times the hyperprior, by Nelder–Mead.
 
+use super::newton::newton_max;
 use super::*;
 
 /// A zone as the empirical-Bayes fit sees it: effective area `A p̄` and the finds.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct FitZone<'a> {
     effective_m2: f64,
     finds: &'a [(f64, f64)],
-    likelihood: bool,
+    /// For finds that are a likelihood, `ln w − lnΓ(n + 1) + n ln E` per component, the
+    /// part of its log-probability that does not depend on the fit's parameters.
+    fixed: Option<Vec<f64>>,
 }
 
 /// `ln(e^x + e^y)` without overflow.
@@ -59,44 +62,108 @@ pub(super) fn ln_finds_pmf(
     }
 }
 
+/// `lnΓ(α + n) − lnΓ(α)` for whole counts n up to a bound, as a running sum of
+/// logarithms: one logarithm per count for a whole site, instead of lnΓ per zone and
+/// count at every evaluation of the fit. Counts that are not whole (expected
+/// finds) or beyond the bound take lnΓ itself.
+struct LnGammaTable {
+    alpha: f64,
+    lg_alpha: f64,
+    /// `shift[n] = lnΓ(α + n) − lnΓ(α)`.
+    shift: Vec<f64>,
+}
+
+/// The largest count the table holds.
+const TABLE_MAX: usize = 4096;
+
+impl LnGammaTable {
+    fn new(alpha: f64, max_n: usize) -> LnGammaTable {
+        let len = max_n.min(TABLE_MAX) + 1;
+        let mut shift = Vec::with_capacity(len);
+        let mut s = 0.0;
+        for k in 0..len {
+            shift.push(s);
+            s += (alpha + k as f64).ln();
+        }
+        LnGammaTable {
+            alpha,
+            lg_alpha: ln_gamma(alpha),
+            shift,
+        }
+    }
+
+    /// The table's index for count `n`, when it has one.
+    fn index(&self, n: f64) -> Option<usize> {
+        (n.fract() == 0.0 && n >= 0.0 && n < self.shift.len() as f64).then_some(n as usize)
+    }
+
+    /// `lnΓ(α + n) − lnΓ(α)`.
+    fn shift(&self, n: f64) -> f64 {
+        match self.index(n) {
+            Some(k) => self.shift[k],
+            None => ln_gamma(self.alpha + n) - self.lg_alpha,
+        }
+    }
+}
+
+/// The largest whole count among the zones' finds (for [`LnGammaTable`]).
+fn max_count(zones: &[FitZone]) -> usize {
+    zones
+        .iter()
+        .flat_map(|z| z.finds.iter())
+        .map(|&(_, n)| n)
+        .filter(|n| n.is_finite())
+        .fold(0.0, f64::max)
+        .min(TABLE_MAX as f64) as usize
+}
+
 /// The log marginal likelihood of the zones at `[logit π, ln α, ln μ]`, up to a constant:
 /// per zone the expected (over its finds) log of the zero-inflated negative binomial:
 /// `ln(π + (1 − π)(1 + μE/α)^(−α))` for no find, and for n finds
 /// `ln(1 − π) + lnΓ(α + n) − lnΓ(α) − α ln(1 + μE/α) + n ln μ − n ln(α + μE)`,
-/// E = A p̄ (written to lose nothing when α is large).
+/// E = A p̄ (written to lose nothing when α is large). For detections whose count of
+/// true finds is a likelihood, `ln Σ_n w_n P(n)` with P the full pmf (with `n ln E −
+/// lnΓ(n + 1)`).
 pub(super) fn log_marginal(zones: &[FitZone], theta: &Theta) -> f64 {
     let [t, a, m] = *theta;
     let (alpha, mu) = (a.exp(), m.exp());
     let (ln_empty, ln_full) = ln_shares(t);
-    let lg_alpha = ln_gamma(alpha);
+    let table = LnGammaTable::new(alpha, max_count(zones));
     zones
         .iter()
         .map(|z| {
             let x = mu * z.effective_m2;
             let ln_none = -alpha * (x / alpha).ln_1p();
-            if z.likelihood {
-                // ln Σ_n w_n P(n): the detections' likelihood.
-                return z
+            let ln_zero = log_add(ln_empty, ln_full + ln_none);
+            // ln μ − ln(α + μE), shared by every count.
+            let per_find = m - (alpha + x).ln();
+            let ln_some = |n: f64| ln_full + table.shift(n) + ln_none + n * per_find;
+            if let Some(fixed) = &z.fixed {
+                // ln Σ_n w_n P(n), the detections' likelihood: the terms' largest first
+                // (no logarithm or exponential), then one exponential per term.
+                let term = |(&(_, n), c): (&(f64, f64), &f64)| {
+                    c + if n == 0.0 { ln_zero } else { ln_some(n) }
+                };
+                let top = z
                     .finds
                     .iter()
-                    .map(|&(w, n)| {
-                        w.ln()
-                            + ln_finds_pmf(ln_empty, ln_full, alpha, m, lg_alpha, z.effective_m2, n)
-                    })
-                    .fold(f64::NEG_INFINITY, log_add);
+                    .zip(fixed)
+                    .map(term)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if top == f64::NEG_INFINITY {
+                    return top;
+                }
+                let sum: f64 = z
+                    .finds
+                    .iter()
+                    .zip(fixed)
+                    .map(|t| (term(t) - top).exp())
+                    .sum();
+                return top + sum.ln();
             }
             z.finds
                 .iter()
-                .map(|&(w, n)| {
-                    let l = if n == 0.0 {
-                        log_add(ln_empty, ln_full + ln_none)
-                    } else {
-                        ln_full + ln_gamma(alpha + n) - lg_alpha
-                            + ln_none
-                            + n * (m - (alpha + x).ln())
-                    };
-                    w * l
-                })
+                .map(|&(w, n)| w * if n == 0.0 { ln_zero } else { ln_some(n) })
                 .sum::<f64>()
         })
         .sum()
@@ -108,7 +175,7 @@ pub(super) fn log_posterior(zones: &[FitZone], prior: &Hyperprior, theta: &Theta
 }
 
 /// Nelder–Mead maximisation of `f` from `start`, initial simplex steps `step`, until the
-/// simplex's values agree to 10⁻¹¹ or 4000 evaluations.
+/// simplex's values agree to 10⁻¹¹ of their size or 4000 evaluations.
 pub(super) fn nelder_mead(f: &dyn Fn(&Theta) -> f64, start: Theta, step: f64) -> Theta {
     let mut simplex: Vec<(Theta, f64)> = (0..4)
         .map(|i| {
@@ -130,7 +197,8 @@ pub(super) fn nelder_mead(f: &dyn Fn(&Theta) -> f64, start: Theta, step: f64) ->
     while evaluations < 4000 {
         // Best first.
         simplex.sort_by(|x, y| y.1.total_cmp(&x.1));
-        if (simplex[0].1 - simplex[3].1).abs() < 1e-11 {
+        // Relative: a sum over thousands of zones carries rounding far above 10⁻¹¹.
+        if (simplex[0].1 - simplex[3].1).abs() < 1e-11 * simplex[0].1.abs().max(1.0) {
             break;
         }
         let mut centroid = [0.0; 3];
@@ -197,9 +265,10 @@ pub(super) fn to_theta(g: &DensityGamma) -> Theta {
 
 /// The empirical-Bayes fit of the density distribution to `zones` (imaged ones only):
 /// the maximum over `[logit π, ln α, ln μ]` of the marginal likelihood times the
-/// hyperprior. From `start`, Nelder–Mead (restarted once from where it stops); without
-/// one, from the best point of a coarse grid (logit π and ln α in steps of 1.5 over
-/// [−6, 6], ln μ in steps of 1 over ±9 about the hyperprior's centre). With no imaged
+/// hyperprior. From `start`, Newton's method (Nelder–Mead, restarted once from where it
+/// stops, where Newton does not converge); without one, Nelder–Mead from the best point
+/// of a coarse grid (logit π and ln α in steps of 1.5 over [−6, 6], ln μ in steps of 1
+/// over ±9 about the hyperprior's centre), polished by Newton. With no imaged
 /// zone, the hyperprior's centre.
 pub(super) fn fit_draw(
     zones: &[FitZone],
@@ -237,19 +306,41 @@ pub(super) fn fit_draw(
             (best.0, 1.0)
         }
     };
+    // From a fit nearby (a calibration draw's, from the site's central fit) Newton's
+    // method converges in a few steps; Nelder–Mead is the fallback, and the search from
+    // the grid, whose end Newton then polishes.
+    if start.is_some() {
+        if let Some(theta) = newton_max(&f, first) {
+            return from_theta(&theta);
+        }
+    }
     let once = nelder_mead(&f, first, step);
-    from_theta(&nelder_mead(&f, once, 0.05))
+    let twice = nelder_mead(&f, once, 0.05);
+    from_theta(&newton_max(&f, twice).unwrap_or(twice))
 }
 
-/// The zones at draw b as the fit takes them: imaged zones only.
+/// The zones at draw b as the fit takes them: imaged zones only, with the constant part
+/// of each likelihood term (`ln w − lnΓ(n + 1) + n ln(A p̄)` per component of finds that
+/// are a likelihood) worked out once rather than at every evaluation.
 pub(super) fn fit_zones(zones: &[ZoneEvidence], b: usize) -> Vec<FitZone<'_>> {
     zones
         .iter()
         .filter(|z| !z.not_imaged())
-        .map(|z| FitZone {
-            effective_m2: z.area_m2 * z.p(b),
-            finds: &z.finds.components,
-            likelihood: z.finds.likelihood,
+        .map(|z| {
+            let effective_m2 = z.area_m2 * z.p(b);
+            let ln_e = effective_m2.ln();
+            let fixed = z.finds.likelihood.then(|| {
+                z.finds
+                    .components
+                    .iter()
+                    .map(|&(w, n)| w.ln() - ln_gamma(n + 1.0) + n * ln_e)
+                    .collect()
+            });
+            FitZone {
+                effective_m2,
+                finds: &z.finds.components,
+                fixed,
+            }
         })
         .filter(|z| z.effective_m2 > 0.0)
         .collect()

@@ -83,6 +83,7 @@
 
 use std::cmp::Ordering;
 
+use rayon::prelude::*;
 use serde::Serialize;
 use statrs::function::gamma::{gamma_lr, ln_gamma};
 
@@ -157,6 +158,7 @@ mod density;
 mod finds;
 mod fit;
 mod negbin;
+mod newton;
 mod rank;
 
 pub use density::*;
@@ -318,6 +320,7 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
                 vec![central]
             } else {
                 (0..draws)
+                    .into_par_iter()
                     .map(|b| fit_draw(&fit_zones(zones, b), prior, Some(&central)))
                     .collect()
             };
@@ -325,7 +328,7 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
         }
     };
     let figures = zones
-        .iter()
+        .par_iter()
         .map(|z| {
             if z.not_imaged() {
                 return Remaining::not_imaged(z.area_m2);
@@ -590,6 +593,60 @@ mod tests {
             }
         }
         best
+    }
+
+    #[test]
+    fn the_marginal_likelihood_is_the_direct_sum_of_each_zones_log_pmf() {
+        // Whole, fractional and likelihood finds; the table of lnΓ(α + n) − lnΓ(α) and the
+        // constant parts worked out once must give what lnΓ and the full pmf give.
+        let zones = vec![
+            zone(100.0, 0.9, 0),
+            zone(80.0, 0.4, 7),
+            ZoneEvidence {
+                area_m2: 50.0,
+                detectability: vec![0.7],
+                finds: Finds::expected(2.5).unwrap(),
+            },
+            ZoneEvidence {
+                area_m2: 120.0,
+                detectability: vec![0.6],
+                finds: Finds::with_false_rate(6, 0.01, 120.0).unwrap(),
+            },
+        ];
+        let fz = fit_zones(&zones, 0);
+        let thetas: [Theta; 3] = [[0.3, -0.4, -4.0], [-2.0, 1.5, -2.5], [1.0, 3.0, -6.0]];
+        for theta in thetas {
+            let [t, a, m] = theta;
+            let (alpha, (ln_empty, ln_full)) = (a.exp(), ln_shares(t));
+            let lg = ln_gamma(alpha);
+            let direct: f64 = zones
+                .iter()
+                .map(|z| {
+                    let e = z.area_m2 * z.p(0);
+                    let pmf = |n: f64| ln_finds_pmf(ln_empty, ln_full, alpha, m, lg, e, n);
+                    if z.finds.likelihood {
+                        z.finds
+                            .components
+                            .iter()
+                            .map(|&(w, n)| w * pmf(n).exp())
+                            .sum::<f64>()
+                            .ln()
+                    } else {
+                        // The expected log, up to the constant lnΓ(n + 1) − n ln E.
+                        z.finds
+                            .components
+                            .iter()
+                            .map(|&(w, n)| w * (pmf(n) + ln_gamma(n + 1.0) - n * e.ln()))
+                            .sum()
+                    }
+                })
+                .sum();
+            let ours = log_marginal(&fz, &theta);
+            assert!(
+                (ours - direct).abs() < 1e-9 * direct.abs(),
+                "{ours} vs {direct}"
+            );
+        }
     }
 
     #[test]

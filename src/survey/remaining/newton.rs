@@ -1,0 +1,192 @@
+//! Newton's method on the three hyperparameters, from a point near the maximum: how a
+//! calibration draw's fit starts from the site's central fit. Derivatives are central
+//! differences; a step that does not raise the objective is halved; a Hessian that is not
+//! negative definite, or no convergence in a few steps, gives up (the caller then falls
+//! back to Nelder–Mead).
+
+use super::fit::Theta;
+
+/// Finite-difference step on the unconstrained scale.
+const H: f64 = 1e-3;
+
+/// Newton steps before giving up.
+const MAX_STEPS: usize = 40;
+
+/// Converged when the step's largest coordinate is below this.
+const TOLERANCE: f64 = 1e-7;
+
+/// The gradient and Hessian of `f` at `x` (where `f(x) = fx`), by central differences:
+/// 18 evaluations.
+#[allow(clippy::needless_range_loop)] // i and j index the Hessian's rows and columns alike
+fn derivatives(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64) -> ([f64; 3], [[f64; 3]; 3]) {
+    let at = |d: &[(usize, f64)]| {
+        let mut y = *x;
+        for &(i, s) in d {
+            y[i] += s;
+        }
+        f(&y)
+    };
+    let mut g = [0.0; 3];
+    let mut hess = [[0.0; 3]; 3];
+    for i in 0..3 {
+        let (up, down) = (at(&[(i, H)]), at(&[(i, -H)]));
+        g[i] = (up - down) / (2.0 * H);
+        hess[i][i] = (up - 2.0 * fx + down) / (H * H);
+        for j in 0..i {
+            let v = (at(&[(i, H), (j, H)]) - at(&[(i, H), (j, -H)]) - at(&[(i, -H), (j, H)])
+                + at(&[(i, -H), (j, -H)]))
+                / (4.0 * H * H);
+            hess[i][j] = v;
+            hess[j][i] = v;
+        }
+    }
+    (g, hess)
+}
+
+/// `−H⁻¹ g` by the Cholesky factorisation of `−H`, or `None` when `−H` is not positive
+/// definite.
+fn solve(g: &[f64; 3], hess: &[[f64; 3]; 3]) -> Option<Theta> {
+    // −H = L Lᵀ.
+    let mut l = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..=i {
+            let sum: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            let v = -hess[i][j] - sum;
+            if i == j {
+                // Not positive, or not a number.
+                if v.is_nan() || v <= 0.0 {
+                    return None;
+                }
+                l[i][i] = v.sqrt();
+            } else {
+                l[i][j] = v / l[j][j];
+            }
+        }
+    }
+    // Solve (−H) d = g: L y = g, Lᵀ d = y.
+    let mut y = [0.0; 3];
+    for i in 0..3 {
+        y[i] = (g[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut d = [0.0; 3];
+    for i in (0..3).rev() {
+        d[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * d[k]).sum::<f64>()) / l[i][i];
+    }
+    d.iter().all(|v| v.is_finite()).then_some(d)
+}
+
+/// The Newton step `−H⁻¹ g`; where the function is not concave (`−H` not positive
+/// definite, as along a plateau of the shape α), the step of `H − τI` with the least
+/// shift τ (doubled from a thousandth of the largest curvature) that makes it so: a step
+/// between Newton's and the gradient's (Levenberg–Marquardt).
+fn step(g: &[f64; 3], hess: &[[f64; 3]; 3]) -> Option<Theta> {
+    if let Some(d) = solve(g, hess) {
+        return Some(d);
+    }
+    let scale = (0..3).map(|i| hess[i][i].abs()).fold(1e-12, f64::max);
+    let mut tau = 1e-3 * scale;
+    for _ in 0..60 {
+        let mut shifted = *hess;
+        for (i, row) in shifted.iter_mut().enumerate() {
+            row[i] -= tau;
+        }
+        if let Some(d) = solve(g, &shifted) {
+            return Some(d);
+        }
+        tau *= 2.0;
+    }
+    None
+}
+
+/// The maximum of `f` by Newton's method from `start`, or `None` when it does not
+/// converge (no step that rises, or more than [`MAX_STEPS`] steps).
+pub(super) fn newton_max(f: &dyn Fn(&Theta) -> f64, start: Theta) -> Option<Theta> {
+    let mut x = start;
+    let mut fx = f(&x);
+    if !fx.is_finite() {
+        return None;
+    }
+    for _ in 0..MAX_STEPS {
+        let (g, hess) = derivatives(f, &x, fx);
+        let d = step(&g, &hess)?;
+        let (y, fy, moved) = rise(f, &x, fx, &d)?;
+        (x, fx) = (y, fy);
+        if moved < TOLERANCE {
+            return Some(x);
+        }
+    }
+    None
+}
+
+/// Along `d` from `x` (`f(x) = fx`), halving until `f` does not fall by more than
+/// rounding: the point, its value and the step's largest coordinate.
+fn rise(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64, d: &Theta) -> Option<(Theta, f64, f64)> {
+    let mut scale = 1.0;
+    while scale >= 1e-4 {
+        let y = [
+            x[0] + scale * d[0],
+            x[1] + scale * d[1],
+            x[2] + scale * d[2],
+        ];
+        let fy = f(&y);
+        // Near the maximum the rise is below rounding: accept a step that does not fall
+        // by more than rounding either.
+        if fy >= fx - 1e-12 * fx.abs().max(1.0) {
+            let moved = d.iter().map(|v| (scale * v).abs()).fold(0.0, f64::max);
+            return Some((y, fy, moved));
+        }
+        scale *= 0.5;
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_the_maximum_of_a_smooth_concave_function() {
+        // A concave function with correlated coordinates and a non-quadratic part.
+        let f = |t: &Theta| {
+            -(t[0] - 1.0).powi(2) - 2.0 * (t[1] + 0.5).powi(2) - (t[2] - 2.0).powi(2)
+                + 0.5 * (t[0] - 1.0) * (t[1] + 0.5)
+                - 0.1 * (t[2] - 2.0).powi(4)
+        };
+        let x = newton_max(&f, [0.0, 0.0, 0.0]).unwrap();
+        for (got, want) in x.iter().zip([1.0, -0.5, 2.0]) {
+            assert!((got - want).abs() < 1e-6, "{x:?}");
+        }
+    }
+
+    #[test]
+    fn climbs_out_of_a_region_where_the_function_is_not_concave() {
+        // A plateau in t1 (as the likelihood's in ln α) held by a weak quadratic: convex
+        // where the climb starts (t1 = −2), concave at the maximum.
+        let g = |x: f64| 3.0 * x.tanh() - 0.05 * x * x;
+        let f = |t: &Theta| -(t[0] - 1.0).powi(2) - (t[2] + 1.0).powi(2) + g(t[1]);
+        // The maximum of g by bisection on g' = 3 sech² x − 0.1 x.
+        let dg = |x: f64| 3.0 / x.cosh().powi(2) - 0.1 * x;
+        let (mut lo, mut hi) = (0.0, 10.0);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if dg(mid) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let x = newton_max(&f, [0.0, -2.0, 0.0]).unwrap();
+        assert!((x[1] - lo).abs() < 1e-5, "{x:?} vs t1 = {lo}");
+        assert!(
+            (x[0] - 1.0).abs() < 1e-6 && (x[2] + 1.0).abs() < 1e-6,
+            "{x:?}"
+        );
+    }
+
+    #[test]
+    fn gives_up_where_there_is_no_maximum() {
+        // Rising without end: no step ever settles.
+        let f = |t: &Theta| t[0] + 0.5 * t[1] - 0.1 * t[2] * t[2];
+        assert_eq!(newton_max(&f, [0.3, 0.2, 0.1]), None);
+    }
+}
