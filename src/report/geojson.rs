@@ -4,11 +4,11 @@
 
 use rayon::prelude::*;
 use serde::Serialize;
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 
 use crate::error::Result;
 use crate::geometry::items::{Footprint, Zone};
-use crate::io::vector::{feature, point, polygon};
+use crate::io::vector::{feature, point, polygon, Geometry};
 use crate::survey::site::{DetectionResult, ZoneResult};
 
 /// Projects a list of points (raster CRS → output CRS).
@@ -148,7 +148,11 @@ pub fn zone_geometry(z: &Zone, project: Project) -> Result<Value> {
                 .collect()
         })
         .collect();
-    Ok(json!({"type": "MultiPolygon", "coordinates": coords}))
+    Ok(Geometry {
+        kind: "MultiPolygon",
+        coordinates: coords,
+    }
+    .to_value())
 }
 
 /// Every figure of a zone, flat, for GIS users, in the documented order (README,
@@ -476,6 +480,7 @@ pub fn detection_features(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
     use std::cell::Cell;
 
     /// One transformation for all footprints, each geometry from its own vertices, in

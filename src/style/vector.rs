@@ -241,41 +241,9 @@ pub fn zone_style(z: &ZoneStyle) -> Style {
     let rules: String = breaks
         .iter()
         .enumerate()
-        .map(|(i, &(lo, hi))| {
-            let field = xml(z.field);
-            let upper = format!(
-                "<ogc:PropertyIsLessThanOrEqualTo><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{hi}</ogc:Literal></ogc:PropertyIsLessThanOrEqualTo>"
-            );
-            let lower = match i {
-                0 => format!("<ogc:PropertyIsGreaterThanOrEqualTo><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{lo}</ogc:Literal></ogc:PropertyIsGreaterThanOrEqualTo>"),
-                _ => format!("<ogc:PropertyIsGreaterThan><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{lo}</ogc:Literal></ogc:PropertyIsGreaterThan>"),
-            };
-            let mut filter = format!("<ogc:And>{lower}{upper}</ogc:And>");
-            if i + 1 == breaks.len() {
-                filter = format!("<ogc:Or>{filter}<ogc:PropertyIsNull><ogc:PropertyName>{field}</ogc:PropertyName></ogc:PropertyIsNull></ogc:Or>");
-            }
-            let c = hex(zone_colour(i));
-            format!(
-                "        <se:Rule>\n\
-                 \x20         <se:Name>{}</se:Name>\n\
-                 \x20         <ogc:Filter xmlns:ogc=\"http://www.opengis.net/ogc\">{filter}</ogc:Filter>\n\
-                 \x20         <se:PolygonSymbolizer><se:Stroke><se:SvgParameter name=\"stroke\">#232323</se:SvgParameter><se:SvgParameter name=\"stroke-width\">5</se:SvgParameter></se:Stroke></se:PolygonSymbolizer>\n\
-                 \x20         <se:PolygonSymbolizer><se:Stroke><se:SvgParameter name=\"stroke\">{c}</se:SvgParameter><se:SvgParameter name=\"stroke-width\">3</se:SvgParameter></se:Stroke></se:PolygonSymbolizer>\n\
-                 \x20       </se:Rule>\n",
-                xml(&label_of(i, (lo, hi)))
-            )
-        })
+        .map(|(i, &b)| zone_sld_rule(z.field, (i, breaks.len()), b, &label_of(i, b)))
         .collect();
-    let label_parts: String = std::iter::once(z.rank_field)
-        .chain(z.name_fields.iter().copied())
-        .map(|f| format!("<ogc:PropertyName>{}</ogc:PropertyName>", xml(f)))
-        .collect::<Vec<_>>()
-        .join(" · ");
-    let text = format!(
-        "        <se:Rule>\n\
-         \x20         <se:TextSymbolizer><se:Label>{label_parts}</se:Label><se:Font><se:SvgParameter name=\"font-size\">12</se:SvgParameter><se:SvgParameter name=\"font-weight\">bold</se:SvgParameter></se:Font><se:Halo><se:Radius>2</se:Radius><se:Fill><se:SvgParameter name=\"fill\">#ffffff</se:SvgParameter></se:Fill></se:Halo><se:Fill><se:SvgParameter name=\"fill\">#141414</se:SvgParameter></se:Fill></se:TextSymbolizer>\n\
-         \x20       </se:Rule>\n"
-    );
+    let text = zone_sld_labels(z);
     Style {
         name: "zones by what remains per ha".into(),
         description: format!(
@@ -287,6 +255,46 @@ pub fn zone_style(z: &ZoneStyle) -> Style {
         qml_body,
         sld: sld_document("zones", &(rules + &text)),
     }
+}
+
+/// The SLD rule of the zones' class `i` of `n`, from `lo` to `hi`, labelled `label`.
+fn zone_sld_rule(field: &str, (i, n): (usize, usize), (lo, hi): (f64, f64), label: &str) -> String {
+    let field = xml(field);
+    let upper = format!(
+        "<ogc:PropertyIsLessThanOrEqualTo><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{hi}</ogc:Literal></ogc:PropertyIsLessThanOrEqualTo>"
+    );
+    let lower = match i {
+        0 => format!("<ogc:PropertyIsGreaterThanOrEqualTo><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{lo}</ogc:Literal></ogc:PropertyIsGreaterThanOrEqualTo>"),
+        _ => format!("<ogc:PropertyIsGreaterThan><ogc:PropertyName>{field}</ogc:PropertyName><ogc:Literal>{lo}</ogc:Literal></ogc:PropertyIsGreaterThan>"),
+    };
+    let mut filter = format!("<ogc:And>{lower}{upper}</ogc:And>");
+    if i + 1 == n {
+        filter = format!("<ogc:Or>{filter}<ogc:PropertyIsNull><ogc:PropertyName>{field}</ogc:PropertyName></ogc:PropertyIsNull></ogc:Or>");
+    }
+    let c = hex(zone_colour(i));
+    format!(
+        "        <se:Rule>\n\
+         \x20         <se:Name>{}</se:Name>\n\
+         \x20         <ogc:Filter xmlns:ogc=\"http://www.opengis.net/ogc\">{filter}</ogc:Filter>\n\
+         \x20         <se:PolygonSymbolizer><se:Stroke><se:SvgParameter name=\"stroke\">#232323</se:SvgParameter><se:SvgParameter name=\"stroke-width\">5</se:SvgParameter></se:Stroke></se:PolygonSymbolizer>\n\
+         \x20         <se:PolygonSymbolizer><se:Stroke><se:SvgParameter name=\"stroke\">{c}</se:SvgParameter><se:SvgParameter name=\"stroke-width\">3</se:SvgParameter></se:Stroke></se:PolygonSymbolizer>\n\
+         \x20       </se:Rule>\n",
+        xml(label)
+    )
+}
+
+/// The SLD rule that labels the zones `rank · name`.
+fn zone_sld_labels(z: &ZoneStyle) -> String {
+    let label_parts: String = std::iter::once(z.rank_field)
+        .chain(z.name_fields.iter().copied())
+        .map(|f| format!("<ogc:PropertyName>{}</ogc:PropertyName>", xml(f)))
+        .collect::<Vec<_>>()
+        .join(" · ");
+    format!(
+        "        <se:Rule>\n\
+         \x20         <se:TextSymbolizer><se:Label>{label_parts}</se:Label><se:Font><se:SvgParameter name=\"font-size\">12</se:SvgParameter><se:SvgParameter name=\"font-weight\">bold</se:SvgParameter></se:Font><se:Halo><se:Radius>2</se:Radius><se:Fill><se:SvgParameter name=\"fill\">#ffffff</se:SvgParameter></se:Fill></se:Halo><se:Fill><se:SvgParameter name=\"fill\">#141414</se:SvgParameter></se:Fill></se:TextSymbolizer>\n\
+         \x20       </se:Rule>\n"
+    )
 }
 
 /// An SLD 1.1 document of one named layer with `rules`.

@@ -117,9 +117,30 @@ pub fn feature(geometry: Value, properties: Map<String, Value>) -> Value {
     Value::Object(f)
 }
 
+/// A GeoJSON geometry as written: its type and coordinates.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Geometry<'a, C> {
+    /// `Point`, `Polygon`, `MultiPolygon`.
+    #[serde(rename = "type")]
+    pub kind: &'a str,
+    /// The coordinates, nested as the type asks.
+    pub coordinates: C,
+}
+
+impl<C: serde::Serialize> Geometry<'_, C> {
+    /// The geometry as a JSON value (null for coordinates JSON cannot hold).
+    pub fn to_value(&self) -> Value {
+        serde_json::to_value(self).unwrap_or(Value::Null)
+    }
+}
+
 /// A GeoJSON Point.
 pub fn point(p: (f64, f64)) -> Value {
-    serde_json::json!({"type": "Point", "coordinates": [p.0, p.1]})
+    Geometry {
+        kind: "Point",
+        coordinates: [p.0, p.1],
+    }
+    .to_value()
 }
 
 /// A GeoJSON Polygon from exterior ring(s).
@@ -128,7 +149,25 @@ pub fn polygon(rings: &[Vec<(f64, f64)>]) -> Value {
         .iter()
         .map(|r| r.iter().map(|p| [p.0, p.1]).collect())
         .collect();
-    serde_json::json!({"type": "Polygon", "coordinates": rings})
+    Geometry {
+        kind: "Polygon",
+        coordinates: rings,
+    }
+    .to_value()
+}
+
+/// A FeatureCollection's legacy `crs` member, naming its CRS.
+#[derive(serde::Serialize)]
+struct NamedCrs<'a> {
+    #[serde(rename = "type")]
+    kind: &'a str,
+    properties: CrsName<'a>,
+}
+
+/// The `properties` of a [`NamedCrs`].
+#[derive(serde::Serialize)]
+struct CrsName<'a> {
+    name: &'a str,
 }
 
 /// Writes a FeatureCollection atomically, one feature per line. `crs_name`, when given,
@@ -155,7 +194,14 @@ pub fn stage_feature_collection(
 ) -> Result<PendingFile> {
     let mut out = String::from("{\"type\":\"FeatureCollection\",\n");
     if let Some(name) = crs_name {
-        let crs = serde_json::json!({"type": "name", "properties": {"name": name}});
+        let crs = NamedCrs {
+            kind: "name",
+            properties: CrsName { name },
+        };
+        let crs = serde_json::to_string(&crs).map_err(|e| Error::Write {
+            path: path.to_path_buf(),
+            message: format!("its crs member: {e}"),
+        })?;
         out.push_str(&format!("\"crs\":{crs},\n"));
     }
     out.push_str("\"features\":[\n");
