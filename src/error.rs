@@ -204,6 +204,18 @@ pub enum Error {
         /// What is wrong and the fix.
         problem: String,
     },
+    /// A request that cannot be carried out as given: what is wrong, naming the input
+    /// or option, and the fix.
+    #[error("{0}")]
+    Refused(String),
+    /// What was being done when `cause` happened.
+    #[error("{context}: {cause}")]
+    While {
+        /// What was being done (`computing detectability from DSM.tif`).
+        context: String,
+        /// The error.
+        cause: Box<Error>,
+    },
     /// Plain I/O failure on a path.
     #[error("{path}: {source}")]
     Io {
@@ -253,6 +265,14 @@ pub fn reproject_fix(path: &std::path::Path, centre: Option<(f64, f64)>) -> Stri
 }
 
 impl Error {
+    /// This error, said to have happened while doing `context`.
+    pub fn while_(self, context: impl Into<String>) -> Self {
+        Error::While {
+            context: context.into(),
+            cause: Box::new(self),
+        }
+    }
+
     /// Builds a [`Error::Parameter`].
     pub fn parameter(
         name: &str,
