@@ -73,6 +73,71 @@
 //! // At least one item remaining is never likelier than the items expected.
 //! assert!(r.zones.iter().all(|z| z.p_any.unwrap() <= z.expected.unwrap()));
 //! ```
+//!
+//! A report from detections and zones in memory, on a detectability map of 0.5 m cells
+//! whose west half was seen well and whose east half hardly at all, into a folder:
+//! report.html, summary.json, GeoJSON and GeoPackage layers and a manifest
+//! ([`report::run()`]).
+//!
+//! ```
+//! use clearsight::geometry::grid::Grid;
+//! use clearsight::geometry::items::{Footprint, Item, Zone};
+//! use clearsight::io::raster::{GeoTiffWriter, RasterSpec};
+//! use clearsight::report::run::{DetectionSource, MapSource, Silent, ZoneSource};
+//! use clearsight::report::{run, ReportRequest};
+//! use ndarray::Array2;
+//!
+//! clearsight::io::init_gdal();
+//! let dir = tempfile::tempdir()?;
+//! let (x0, y0) = (500_000.0, 5_600_020.0);
+//! let utm36n = gdal::spatial_ref::SpatialRef::from_epsg(32636)?.to_wkt()?;
+//! let grid = Grid::new(40, 40, [x0, 0.5, 0.0, y0, 0.0, -0.5], utm36n);
+//! let map = dir.path().join("detectability.tif");
+//! let spec = RasterSpec {
+//!     grid,
+//!     band_names: vec!["detectability".into()],
+//!     band_metadata: vec![vec![]],
+//!     metadata: vec![],
+//! };
+//! let mut tif = GeoTiffWriter::create(&map, &spec)?;
+//! let seen = Array2::from_shape_fn((40, 40), |(_, x)| if x < 20 { 0.9f32 } else { 0.05 });
+//! tif.write_rows(0, 0, seen.view())?;
+//! tif.finish()?;
+//!
+//! let found = |i: usize, x: f64, y: f64| Item {
+//!     id: format!("D{i}"),
+//!     class: None,
+//!     score: Some(0.9),
+//!     footprint: Footprint::Point { x, y },
+//!     feature: i,
+//! };
+//! let square = |name: &str, west: f64| Zone {
+//!     id: name.into(),
+//!     name: name.into(),
+//!     polygons: vec![vec![vec![
+//!         (west, y0 - 20.0),
+//!         (west + 10.0, y0 - 20.0),
+//!         (west + 10.0, y0),
+//!         (west, y0),
+//!         (west, y0 - 20.0),
+//!     ]]],
+//! };
+//! let detections = vec![found(1, x0 + 3.0, y0 - 5.0), found(2, x0 + 6.0, y0 - 15.0)];
+//! let mut request = ReportRequest::new(
+//!     DetectionSource::Items(detections),
+//!     MapSource::Raster(map),
+//!     dir.path().join("report"),
+//! );
+//! request.zones = ZoneSource::Zones(vec![square("west", x0), square("east", x0 + 10.0)]);
+//! request.band = Some(1);
+//! let written = run(&request, &Silent)?;
+//! assert_eq!(written.zones, 2);
+//! assert!(written.report().is_file());
+//! assert!(written.files.contains(&"summary.json"));
+//! let summary = std::fs::read_to_string(written.folder.join("summary.json"))?;
+//! assert!(summary.contains("\"east\"") && summary.contains("\"west\""));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 

@@ -20,19 +20,6 @@ impl Bundle {
         ))
     }
 
-    /// Makes the bundle a BagIt bag rooted at `root`.
-    pub fn as_bag(&mut self, root: PathBuf, info: clearsight::io::evidence::bagit::BagInfo) {
-        self.0.as_bag(root, info);
-    }
-
-    /// Records an input whose SHA-256 the caller computed already.
-    ///
-    /// # Errors
-    /// When its size cannot be read.
-    pub fn input_hashed(&mut self, role: &str, path: &Path, sha256: String) -> anyhow::Result<()> {
-        Ok(self.0.input_hashed(role, path, sha256)?)
-    }
-
     /// Records an input and the files GDAL reads with it.
     ///
     /// # Errors

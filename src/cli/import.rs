@@ -1,17 +1,14 @@
 //! `clearsight import`: a detector's pixel boxes on image tiles (YOLO labels or COCO
 //! results) to one georeferenced detections file, duplicates at tile seams merged.
-//! `report` takes the same flags ([`DetectorArgs`]) instead of `--detections`.
+//! `report` takes the same flags ([`DetectorArgs`]) instead of `--detections`. The work
+//! is [`import_to_file`]'s.
 
 use std::path::PathBuf;
 
 use anyhow::bail;
 use clearsight::import::DEFAULT_MIN_IOS;
-use clearsight::io::targets::check_targets;
-use clearsight::io::vector::detector_output::{
-    detection_features, import_detections, DetectorFiles, ImportRequest, Imported,
-};
-use clearsight::io::vector::{feature, polygon, wgs84, write_feature_collection, Reprojector};
-use serde_json::Value;
+use clearsight::io::vector::detector_output::{DetectorFiles, ImportRequest};
+use clearsight::io::vector::import_file::import_to_file;
 
 use super::how::How;
 
@@ -85,20 +82,6 @@ impl DetectorArgs {
             min_ios: (!self.no_merge).then_some(self.merge_ios),
         }))
     }
-
-    /// The files and folders these flags name (for the never-overwrite-an-input check).
-    pub fn paths(&self) -> Vec<(&'static str, &std::path::Path)> {
-        [
-            ("--yolo", &self.yolo),
-            ("--names", &self.names),
-            ("--coco", &self.coco),
-            ("--coco-images", &self.coco_images),
-            ("--images", &self.images),
-        ]
-        .into_iter()
-        .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
-        .collect()
-    }
 }
 
 /// Arguments of `clearsight import`.
@@ -112,28 +95,6 @@ pub struct Args {
     pub output: PathBuf,
 }
 
-/// The imported boxes as RFC 7946 features (WGS84).
-///
-/// # Errors
-/// A reprojection failure.
-pub fn wgs84_features(imported: &Imported) -> anyhow::Result<Vec<Value>> {
-    let to_wgs = Reprojector::new(&imported.crs, &wgs84()?)?;
-    let mut out = Vec::new();
-    for f in detection_features(imported) {
-        let Some(geojson::Geometry {
-            value: geojson::Value::Polygon(rings),
-            ..
-        }) = &f.geometry
-        else {
-            continue;
-        };
-        let ring: Vec<(f64, f64)> = rings[0].iter().map(|p| (p[0], p[1])).collect();
-        let ring = to_wgs.points(&ring)?;
-        out.push(feature(polygon(&[ring]), f.properties.unwrap_or_default()));
-    }
-    Ok(out)
-}
-
 /// Runs `clearsight import`.
 ///
 /// # Errors
@@ -142,10 +103,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let Some(req) = a.detector.request()? else {
         bail!("give --yolo LABELS_DIR --images DIR, or --coco RESULTS.json --coco-images INSTANCES.json --images DIR");
     };
-    check_targets(&a.detector.paths(), &[a.output.as_path()], how.force)?;
-    let imported = import_detections(&req)?;
-    let features = wgs84_features(&imported)?;
-    write_feature_collection(&a.output, &features, None)?;
+    let imported = import_to_file(&req, &a.output, how.force)?;
     if !how.quiet {
         eprintln!("{}", imported.stats.sentence());
         eprintln!("wrote {}", a.output.display());

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use gdal::spatial_ref::SpatialRef;
 use gdal::Dataset;
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
 use crate::import::coco::{parse_instances, parse_results};
@@ -50,6 +50,25 @@ pub struct ImportRequest {
     pub images_crs: Option<String>,
     /// Merge seam duplicates at this IoS; `None`: keep every box.
     pub min_ios: Option<f64>,
+}
+
+impl ImportRequest {
+    /// The files and folders the import reads, with the options that name them (for
+    /// the never-write-over-an-input check).
+    pub fn paths(&self) -> Vec<(&'static str, &Path)> {
+        let mut v: Vec<(&'static str, &Path)> = match &self.files {
+            DetectorFiles::Yolo { labels, names } => {
+                let mut v = vec![("--yolo", labels.as_path())];
+                v.extend(names.as_deref().map(|n| ("--names", n)));
+                v
+            }
+            DetectorFiles::Coco { results, instances } => {
+                vec![("--coco", results.as_path()), ("--coco-images", instances)]
+            }
+        };
+        v.push(("--images", &self.images));
+        v
+    }
 }
 
 /// Georeferenced detections.
@@ -286,6 +305,31 @@ fn yolo_names(labels: &Path, names: Option<&Path>) -> Result<(Vec<String>, PathB
     Ok((list, file))
 }
 
+/// The note of YOLO label files that match their image only when case is ignored.
+fn folded_case_note(files: &[PathBuf], matched: &[Option<(PathBuf, bool)>]) -> Option<String> {
+    let folded: Vec<String> = files
+        .iter()
+        .zip(matched)
+        .filter_map(|(f, m)| {
+            let (image, exact) = m.as_ref()?;
+            (!exact).then(|| {
+                format!(
+                    "{} → {}",
+                    f.file_name().unwrap_or_default().to_string_lossy(),
+                    image.file_name().unwrap_or_default().to_string_lossy()
+                )
+            })
+        })
+        .collect();
+    (!folded.is_empty()).then(|| {
+        format!(
+            "{} YOLO label files match their image only when case is ignored, and were read so ({}); rename them to their images' names so that tools that match case find them too",
+            folded.len(),
+            short_list(&folded, 5)
+        )
+    })
+}
+
 /// Reads YOLO labels into world boxes.
 fn read_yolo(
     labels: &Path,
@@ -323,27 +367,7 @@ fn read_yolo(
     if !unmatched.is_empty() {
         return Err(unmatched_labels(labels, &unmatched, images));
     }
-    let folded: Vec<String> = files
-        .iter()
-        .zip(&matched)
-        .filter_map(|(f, m)| {
-            let (image, exact) = m.as_ref()?;
-            (!exact).then(|| {
-                format!(
-                    "{} → {}",
-                    f.file_name().unwrap_or_default().to_string_lossy(),
-                    image.file_name().unwrap_or_default().to_string_lossy()
-                )
-            })
-        })
-        .collect();
-    if !folded.is_empty() {
-        warnings.push(format!(
-            "{} YOLO label files match their image only when case is ignored, and were read so ({}); rename them to their images' names so that tools that match case find them too",
-            folded.len(),
-            short_list(&folded, 5)
-        ));
-    }
+    warnings.extend(folded_case_note(&files, &matched));
     let mut out = Vec::new();
     for (f, m) in files.into_iter().zip(matched) {
         let Some((image, _)) = m else { continue };
@@ -456,6 +480,36 @@ fn short_list(items: &[String], at_most: usize) -> String {
     }
 }
 
+/// The image file `file_name` (of image `id` in `instances`) in the images folder
+/// `dir`: as named, else by its base name.
+///
+/// # Errors
+/// The image is not in the folder.
+fn coco_image(
+    dir: &Path,
+    instances: &Path,
+    id: impl std::fmt::Display,
+    file_name: &str,
+) -> Result<PathBuf> {
+    let direct = dir.join(file_name);
+    let path = if direct.is_file() {
+        direct
+    } else {
+        let base = Path::new(file_name).file_name().unwrap_or_default();
+        dir.join(base)
+    };
+    if !path.is_file() {
+        return Err(err(
+            instances,
+            format!(
+                "image {id}: `{file_name}` is not in the images folder {}",
+                dir.display()
+            ),
+        ));
+    }
+    Ok(path)
+}
+
 /// Reads COCO results into world boxes.
 fn read_coco(
     results: &Path,
@@ -487,23 +541,7 @@ fn read_coco(
                 ),
             ));
         };
-        let direct = dir.join(&im.file_name);
-        let path = if direct.is_file() {
-            direct
-        } else {
-            let base = Path::new(&im.file_name).file_name().unwrap_or_default();
-            dir.join(base)
-        };
-        if !path.is_file() {
-            return Err(err(
-                instances,
-                format!(
-                    "image {id}: `{}` is not in the images folder {}",
-                    im.file_name,
-                    dir.display()
-                ),
-            ));
-        }
+        let path = coco_image(dir, instances, id, &im.file_name)?;
         let tile = open_tile(&path)?;
         if let (Some(w), Some(h)) = (im.width, im.height) {
             if (w, h) != (tile.width, tile.height) {
@@ -609,20 +647,7 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
     }
     let (srs, crs_note) = crs.finish(&req.images)?;
     stats.boxes = boxes.len();
-    let mut merged = match req.min_ios {
-        Some(t) => merge_seams(&boxes, t),
-        None => merge_seams(&boxes, f64::INFINITY),
-    };
-    merged.sort_by(|a, b| {
-        let k = |m: &MergedBox| [m.bbox.0, m.bbox.1, m.bbox.2, m.bbox.3];
-        k(a).iter()
-            .zip(k(b).iter())
-            .map(|(x, y)| x.total_cmp(y))
-            .find(|o| o.is_ne())
-            .unwrap_or(std::cmp::Ordering::Equal)
-            .then_with(|| a.class.cmp(&b.class))
-            .then_with(|| a.score.unwrap_or(-1.0).total_cmp(&b.score.unwrap_or(-1.0)))
-    });
+    let merged = merged_in_order(&boxes, req.min_ios);
     stats.merged = merged.iter().map(|m| m.merged).sum();
     stats.detections = merged.len();
     for m in &merged {
@@ -639,6 +664,38 @@ pub fn import_detections(req: &ImportRequest) -> Result<Imported> {
     })
 }
 
+/// The properties of an imported detection.
+#[derive(serde::Serialize)]
+struct ImportedFields<'a> {
+    /// `D0001`, … in the canonical order.
+    id: String,
+    /// The detector's class name.
+    class: &'a str,
+    /// The detector's confidence.
+    score: Option<f64>,
+    /// The tiles it was seen on, `;`-separated.
+    images: String,
+    /// How many boxes were merged into it.
+    merged: usize,
+}
+
+/// The boxes with seam duplicates merged at `min_ios` (none merged without), in a
+/// canonical order: by box, then class, then score.
+fn merged_in_order(boxes: &[GeoBox], min_ios: Option<f64>) -> Vec<MergedBox> {
+    let mut merged = merge_seams(boxes, min_ios.unwrap_or(f64::INFINITY));
+    merged.sort_by(|a, b| {
+        let k = |m: &MergedBox| [m.bbox.0, m.bbox.1, m.bbox.2, m.bbox.3];
+        k(a).iter()
+            .zip(k(b).iter())
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then_with(|| a.class.cmp(&b.class))
+            .then_with(|| a.score.unwrap_or(-1.0).total_cmp(&b.score.unwrap_or(-1.0)))
+    });
+    merged
+}
+
 /// The detections as GeoJSON features (Polygon boxes in the images' CRS) with `id`,
 /// `class`, `score`, `images` and `merged` properties.
 pub fn detection_features(imported: &Imported) -> Vec<geojson::Feature> {
@@ -649,12 +706,17 @@ pub fn detection_features(imported: &Imported) -> Vec<geojson::Feature> {
         .map(|(i, m)| {
             let (a, b, c, d) = m.bbox;
             let ring = vec![vec![a, b], vec![c, b], vec![c, d], vec![a, d], vec![a, b]];
-            let mut props = Map::new();
-            props.insert("id".into(), json!(format!("D{:04}", i + 1)));
-            props.insert("class".into(), json!(m.class));
-            props.insert("score".into(), m.score.map_or(Value::Null, |s| json!(s)));
-            props.insert("images".into(), json!(m.images.join(";")));
-            props.insert("merged".into(), json!(m.merged));
+            let props = ImportedFields {
+                id: format!("D{:04}", i + 1),
+                class: &m.class,
+                score: m.score,
+                images: m.images.join(";"),
+                merged: m.merged,
+            };
+            let props = match serde_json::to_value(props) {
+                Ok(Value::Object(map)) => map,
+                _ => Map::new(),
+            };
             geojson::Feature {
                 bbox: None,
                 geometry: Some(geojson::Geometry::new(geojson::Value::Polygon(vec![ring]))),

@@ -3,6 +3,7 @@
 pub mod detector_output;
 pub mod features;
 pub mod geojson_typed;
+pub mod import_file;
 pub mod items_csv;
 pub mod ogr;
 pub mod read_options;

@@ -3,14 +3,14 @@
 //! run is no bag, or the plain layout's files when it is one): removed after the new
 //! outputs are committed, with `--force`, so that the folder holds one run's outputs
 //! and nothing its manifest does not list. The signature is the bundle's to remove
-//! ([`crate::clearsight_cli::bundle`]). Only names a report writes are touched.
+//! ([`crate::io::evidence::bundle`]). Only names a report writes are touched.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::{Error, Result};
 
 /// Every file `report` may write in its output folder (or a bag's data/).
-pub(super) const MAY_WRITE: [&str; 13] = [
+pub const MAY_WRITE: [&str; 13] = [
     "report.html",
     "summary.json",
     "zones.geojson",
@@ -49,7 +49,7 @@ pub(super) fn stale_files(
         // An earlier bag: its tag files and its data/.
         None => {
             v.extend(
-                clearsight::io::evidence::bagit::TAG_FILES
+                crate::io::evidence::bagit::TAG_FILES
                     .iter()
                     .map(|n| output.join(n)),
             );
@@ -69,15 +69,16 @@ pub(super) fn remove_stale(
     output: &Path,
     bag_root: Option<&Path>,
     written: &[&str],
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>> {
     let base = bag_root.unwrap_or(output);
     let mut removed = Vec::new();
     for f in stale_files(output, bag_root, written) {
-        std::fs::remove_file(&f).with_context(|| {
-            format!(
+        std::fs::remove_file(&f).map_err(|e| Error::While {
+            context: format!(
                 "{}: cannot remove this file of the earlier run, which this run does not write again; remove it by hand, or its folder mixes two runs",
                 f.display()
-            )
+            ),
+            cause: Box::new(Error::Refused(e.to_string())),
         })?;
         let shown = f.strip_prefix(base).unwrap_or(&f);
         removed.push(shown.display().to_string());

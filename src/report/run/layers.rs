@@ -1,12 +1,14 @@
 //! Which raster band serves which model class: from `--band`, or matched by the bands'
 //! `CLASS` metadata or their `detectability_<H>cm` names.
 
-use anyhow::bail;
-use clearsight::io::raster::BandData;
-use clearsight::model::{ObjectClass, RecallCurve, RecallModel};
-use clearsight::units::cm_label;
+use std::path::Path;
 
-use super::Args;
+use crate::io::raster::BandData;
+use crate::model::{ObjectClass, RecallCurve, RecallModel};
+use crate::units::cm_label;
+use crate::{Error, Result};
+
+use super::request::ReportRequest;
 
 /// Classes recorded in a detectability raster's band metadata (`CLASS`, `OBJECT_HEIGHT_M`,
 /// `RECALL_K`, `RECALL_X0`), as a model.
@@ -53,15 +55,15 @@ pub(super) type ClassBands = Vec<(ObjectClass, usize, Option<usize>)>;
 /// come from a curve other than the one the report names (issue 10, item 8). The
 /// recomputed bands are appended to `bands`.
 pub(super) fn class_layers(
-    a: &Args,
+    req: &ReportRequest,
+    output: &Path,
     model: &RecallModel,
     bands: &mut Vec<BandData>,
-) -> anyhow::Result<(ClassBands, Vec<String>)> {
-    let raster = a
-        .detectability
-        .clone()
-        .unwrap_or_else(|| a.output.join("detectability.tif"));
-    if let Some(n) = a.band {
+) -> Result<(ClassBands, Vec<String>)> {
+    let raster = req
+        .detectability()
+        .map_or_else(|| output.join("detectability.tif"), Path::to_path_buf);
+    if let Some(n) = req.band {
         return single_band(&raster, n, model, bands);
     }
     let find = |bands: &[BandData], prefix: &str, c: &ObjectClass| {
@@ -86,43 +88,18 @@ pub(super) fn class_layers(
         check_height(&raster, &bands[d], c)?;
         let d = match curve_of(&bands[d]) {
             Some(curve) if curve.same_as(&c.curve) => d,
-            recorded => {
-                let Some(f) = f else {
-                    bail!(
-                        "{} band {} ('{}') was made with {}, but the model gives class {} k = {}, x0 = {}, and the raster has no Fcover band to recompute it from: make the raster with this model (`clearsight detectability DSM --model MODEL.toml`) or give the DSM with --dsm",
-                        raster.display(),
-                        d + 1,
-                        bands[d].description,
-                        recorded.map_or("a recall curve it does not record".to_string(), |r| format!("k = {}, x0 = {}", r.k, r.x0)),
-                        c.name,
-                        c.curve.k,
-                        c.curve.x0
-                    );
-                };
-                notes.push(format!(
-                    "{} band '{}' was made with {}; the detectability of class {} is recomputed from the raster's '{}' band with the model's curve (k = {}, x0 = {})",
-                    raster.display(),
-                    bands[d].description,
-                    recorded.map_or("an unrecorded recall curve".to_string(), |r| format!("k = {}, x0 = {}", r.k, r.x0)),
-                    c.name,
-                    bands[f].description,
-                    c.curve.k,
-                    c.curve.x0
-                ));
-                bands.push(recomputed(&bands[f], c));
-                bands.len() - 1
-            }
+            recorded => recompute(&raster, bands, (d, f), c, recorded, &mut notes)?,
         };
         out.push((c.clone(), d, f));
     }
     if out.is_empty() {
         let names: Vec<&str> = bands.iter().map(|b| b.description.as_str()).collect();
-        bail!(
+        return Err(Error::Refused(format!(
             "{}: no detectability band for any model class ({}); its bands are [{}]. Make it with `clearsight detectability --model` using the same model, or pick a band with --band",
             raster.display(),
             missing.join(", "),
             names.join(", ")
-        );
+        )));
     }
     if !missing.is_empty() {
         notes.push(format!(
@@ -134,26 +111,66 @@ pub(super) fn class_layers(
     Ok((out, notes))
 }
 
+/// The index of class `c`'s detectability recomputed from the Fcover band `f` with the
+/// class's curve, band `d` having been made with `recorded` (appended to `bands`, the
+/// note to `notes`).
+///
+/// # Errors
+/// The raster has no Fcover band to recompute it from.
+fn recompute(
+    raster: &Path,
+    bands: &mut Vec<BandData>,
+    (d, f): (usize, Option<usize>),
+    c: &ObjectClass,
+    recorded: Option<RecallCurve>,
+    notes: &mut Vec<String>,
+) -> Result<usize> {
+    let Some(f) = f else {
+        return Err(Error::Refused(format!(
+                "{} band {} ('{}') was made with {}, but the model gives class {} k = {}, x0 = {}, and the raster has no Fcover band to recompute it from: make the raster with this model (`clearsight detectability DSM --model MODEL.toml`) or give the DSM with --dsm",
+                raster.display(),
+                d + 1,
+                bands[d].description,
+                recorded.map_or("a recall curve it does not record".to_string(), |r| format!("k = {}, x0 = {}", r.k, r.x0)),
+                c.name,
+                c.curve.k,
+                c.curve.x0
+            )));
+    };
+    notes.push(format!(
+            "{} band '{}' was made with {}; the detectability of class {} is recomputed from the raster's '{}' band with the model's curve (k = {}, x0 = {})",
+            raster.display(),
+            bands[d].description,
+            recorded.map_or("an unrecorded recall curve".to_string(), |r| format!("k = {}, x0 = {}", r.k, r.x0)),
+            c.name,
+            bands[f].description,
+            c.curve.k,
+            c.curve.x0
+        ));
+    bands.push(recomputed(&bands[f], c));
+    Ok(bands.len() - 1)
+}
+
 /// `--band N`: one band of 0–1 values serves every class.
 fn single_band(
-    raster: &std::path::Path,
+    raster: &Path,
     n: usize,
     model: &RecallModel,
     bands: &[BandData],
-) -> anyhow::Result<(ClassBands, Vec<String>)> {
+) -> Result<(ClassBands, Vec<String>)> {
     if n == 0 || n > bands.len() {
-        bail!(
+        return Err(Error::Refused(format!(
             "--band {n}: {} has {} band(s)",
             raster.display(),
             bands.len()
-        );
+        )));
     }
     let b = &bands[n - 1];
     let valid = || b.values.iter().filter(|v| !v.is_nan());
     let max = valid().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
     let min = valid().fold(f32::INFINITY, |m, &v| m.min(v));
     if max > 1.0 + 1e-6 || min < -1e-6 {
-        bail!("{} band {n} ('{}') holds values from {min} to {max}, not detectability in 0–1: choose a detectability band with --band", raster.display(), b.description);
+        return Err(Error::Refused(format!("{} band {n} ('{}') holds values from {min} to {max}, not detectability in 0–1: choose a detectability band with --band", raster.display(), b.description)));
     }
     let reference = model
         .class(&model.default_class)
@@ -172,7 +189,7 @@ fn curve_of(b: &BandData) -> Option<RecallCurve> {
 }
 
 /// Refuses a band made for another object height than the class's.
-fn check_height(raster: &std::path::Path, b: &BandData, c: &ObjectClass) -> anyhow::Result<()> {
+fn check_height(raster: &Path, b: &BandData, c: &ObjectClass) -> Result<()> {
     let Some(h) = b
         .meta("OBJECT_HEIGHT_M")
         .and_then(|v| v.parse::<f64>().ok())
@@ -180,14 +197,14 @@ fn check_height(raster: &std::path::Path, b: &BandData, c: &ObjectClass) -> anyh
         return Ok(());
     };
     if (h - c.height_m).abs() > 1e-6 {
-        bail!(
+        return Err(Error::Refused(format!(
             "{} band '{}' is for objects {} tall, but the model's class {} is {} tall: its cover and detectability do not apply; make the raster with this model (`clearsight detectability DSM --model MODEL.toml`) or give the DSM with --dsm",
             raster.display(),
             b.description,
             cm_label(h),
             c.name,
             cm_label(c.height_m)
-        );
+        )));
     }
     Ok(())
 }

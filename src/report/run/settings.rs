@@ -3,23 +3,20 @@
 
 use std::path::Path;
 
-use anyhow::bail;
-use clearsight::field::settings::MapSettings;
-use clearsight::geometry::grid::Grid;
-use clearsight::io::raster::open_raster;
-use clearsight::model::RecallModel;
+use crate::field::settings::MapSettings;
+use crate::geometry::grid::Grid;
+use crate::io::raster::open_raster;
+use crate::model::RecallModel;
 use gdal::Metadata;
+
+use crate::{Error, Result};
 
 /// The settings of the detectability raster at `raster` (cells of `grid`, σ and valid
 /// share from its `SIGMA_M` and `MIN_VALID_FRAC` metadata) for `model`'s classes.
 ///
 /// # Errors
 /// The raster cannot be opened.
-pub(super) fn map_settings(
-    raster: &Path,
-    grid: &Grid,
-    model: &RecallModel,
-) -> anyhow::Result<MapSettings> {
+pub(super) fn map_settings(raster: &Path, grid: &Grid, model: &RecallModel) -> Result<MapSettings> {
     let ds = open_raster(raster)?;
     let number = |key: &str| {
         ds.metadata_item(key, "")
@@ -45,7 +42,7 @@ pub(super) fn check_calibration(
     model_path: Option<&Path>,
     here: &MapSettings,
     allow: bool,
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>> {
     let Some(cal) = model
         .field_calibration
         .as_ref()
@@ -58,13 +55,13 @@ pub(super) fn check_calibration(
         return Ok(vec![]);
     }
     if !allow {
-        bail!(
+        return Err(Error::Refused(format!(
             "{}: its field calibration was fitted on maps made with other settings than this report's: {}. Make the report with the calibration's settings (--cell {} m{}), recalibrate on QA reports made with this report's settings, or give --allow-calibration-mismatch to run with a warning",
             model_path.map_or("the model".into(), |p| p.display().to_string()),
             shifts.join("; "),
             cal.cell_m,
             cal.sigma_m.map_or(String::new(), |s| format!(" --sigma {s} m")),
-        );
+        )));
     }
     Ok(shifts
         .into_iter()

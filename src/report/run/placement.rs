@@ -2,24 +2,25 @@
 //! relative to it (distance, direction), and whether reading their files with x and y
 //! swapped (latitude given first) would make them meet it, with the fix.
 
-use clearsight::geometry::grid::Grid;
-use clearsight::geometry::items::{Footprint, Item, Zone};
-use clearsight::geometry::placement::{bounds_of, describe, offset, overlaps, Bounds};
-use clearsight::io::vector::features::{read_items, read_zones, swap_fix, ReadOptions};
-use clearsight::io::vector::spatial_ref;
-use clearsight::survey::site::{SiteAnalysis, SiteError, Status};
+use crate::geometry::grid::Grid;
+use crate::geometry::items::{Footprint, Item, Zone};
+use crate::geometry::placement::{bounds_of, describe, offset, overlaps, Bounds};
+use crate::io::vector::features::{read_items, read_zones, swap_fix, ReadOptions};
+use crate::io::vector::spatial_ref;
+use crate::survey::site::{SiteAnalysis, SiteError, Status};
 
-use super::Args;
+use super::request::ReportRequest;
+use crate::Error;
 
 /// The analysis's refusal, with where the inputs lie and, when it would help, the
 /// axes-swapped fix; other errors as they are.
 pub(super) fn explain(
     e: SiteError,
-    a: &Args,
+    req: &ReportRequest,
     grid: &Grid,
     zones: &[Zone],
     detections: &[Item],
-) -> anyhow::Error {
+) -> Error {
     let raster = grid.bounds();
     let (what, bounds, swapped_meets, file, flag) = match &e {
         SiteError::NoZoneOverlaps(_) => (
@@ -29,22 +30,20 @@ pub(super) fn explain(
                     .iter()
                     .flat_map(|p| p.iter().flat_map(|r| r.iter().copied()))
             })),
-            a.zones
-                .as_deref()
-                .is_some_and(|z| swapped_meets(a, grid, raster, Input::Zones(z))),
-            a.zones.as_deref(),
+            req.zones_file()
+                .is_some_and(|z| swapped_meets(req, grid, raster, Input::Zones(z))),
+            req.zones_file(),
             "--zones-crs",
         ),
         SiteError::AllOutside(_) => (
             "the detections",
             bounds_of(detections.iter().flat_map(|d| corners(&d.footprint))),
-            a.detections
-                .as_deref()
-                .is_some_and(|d| swapped_meets(a, grid, raster, Input::Items(d))),
-            a.detections.as_deref(),
+            req.detections_file()
+                .is_some_and(|d| swapped_meets(req, grid, raster, Input::Items(d))),
+            req.detections_file(),
             "--detections-crs",
         ),
-        SiteError::Zone { .. } | SiteError::Remaining(_) => return e.into(),
+        SiteError::Zone { .. } | SiteError::Remaining(_) => return Error::Refused(e.to_string()),
     };
     let place = match bounds.and_then(|b| offset(raster, b, grid.metres_per_unit)) {
         Some(o) => format!("{}.", describe(what, &o)),
@@ -60,7 +59,7 @@ pub(super) fn explain(
             " Check their CRS ({flag}, or --vector-crs for every input, when the file declares none) and that they belong to this site"
         ),
     };
-    anyhow::anyhow!("{}: {place}{fix}", first_clause(&e))
+    Error::Refused(format!("{}: {place}{fix}", first_clause(&e)))
 }
 
 /// The refusal's first sentence, without its generic hint.
@@ -83,15 +82,20 @@ enum Input<'a> {
 
 /// Whether the input, read again with every position's x and y swapped, overlaps
 /// `raster`. Reading errors (swapped positions that are no longitude/latitude) say no.
-fn swapped_meets(a: &Args, grid: &Grid, raster: Bounds, input: Input) -> bool {
+fn swapped_meets(req: &ReportRequest, grid: &Grid, raster: Bounds, input: Input) -> bool {
     let Ok(srs) = spatial_ref(&grid.crs_wkt, "raster CRS") else {
         return false;
     };
-    let vector_crs = a.vector_crs.as_deref();
+    let vector_crs = req.input_crs.vector.as_deref();
     let points: Option<Vec<(f64, f64)>> = match input {
         Input::Zones(z) => {
-            let opts = ReadOptions::new(&srs, "--zones-crs", a.zones_crs.as_deref(), vector_crs)
-                .with_axes_swapped();
+            let opts = ReadOptions::new(
+                &srs,
+                "--zones-crs",
+                req.input_crs.zones.as_deref(),
+                vector_crs,
+            )
+            .with_axes_swapped();
             read_zones(z, opts).ok().map(|(zones, _)| {
                 zones
                     .iter()
@@ -103,7 +107,7 @@ fn swapped_meets(a: &Args, grid: &Grid, raster: Bounds, input: Input) -> bool {
             let opts = ReadOptions::new(
                 &srs,
                 "--detections-crs",
-                a.detections_crs.as_deref(),
+                req.input_crs.detections.as_deref(),
                 vector_crs,
             )
             .with_axes_swapped();

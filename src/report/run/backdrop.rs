@@ -2,12 +2,13 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-use clearsight::geometry::grid::Grid;
-use clearsight::io::raster::ortho::read_ortho;
-use clearsight::report::map::{MAP_WIDTH_PX, ORTHO_MAX_PX};
-use clearsight::report::page::{MapBackdrop, OrthoLayer};
+use crate::geometry::grid::Grid;
+use crate::io::raster::ortho::read_ortho;
+use crate::report::map::{MAP_WIDTH_PX, ORTHO_MAX_PX};
+use crate::report::page::{MapBackdrop, OrthoLayer};
 use gdal::spatial_ref::SpatialRef;
+
+use crate::{Error, Result};
 
 /// The map's backdrop: the orthomosaic at `ortho` (if given) as a data URI, with a
 /// warning when it covers only part of the map; the CRS's name and unit.
@@ -16,7 +17,7 @@ pub(super) fn backdrop(
     grid: &Grid,
     srs: &SpatialRef,
     warnings: &mut Vec<String>,
-) -> anyhow::Result<MapBackdrop> {
+) -> Result<MapBackdrop> {
     let mut b = MapBackdrop {
         ortho: None,
         crs: srs.name().unwrap_or_default(),
@@ -36,11 +37,11 @@ pub(super) fn backdrop(
             100.0 * cover
         ));
     }
-    let uri = img.data_uri().with_context(|| {
-        format!(
+    let uri = img.data_uri().map_err(|e| {
+        Error::Refused(e.to_string()).while_(format!(
             "{}: encoding the orthomosaic for the report",
             path.display()
-        )
+        ))
     })?;
     b.ortho = Some(OrthoLayer {
         uri,
