@@ -212,6 +212,82 @@ pub enum Error {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A request refused before or during the work: the sentence names the input or
+    /// option at fault and the fix.
+    #[error("{0}")]
+    Refused(String),
+    /// An error with what was being done when it happened (shown as `context: cause`).
+    #[error("{context}")]
+    Context {
+        /// What was being done.
+        context: String,
+        /// The cause.
+        #[source]
+        source: Box<Error>,
+    },
+    /// GDAL failed (the caller's [`Error::Context`] names the file).
+    #[error(transparent)]
+    Gdal(#[from] gdal::errors::GdalError),
+    /// A JSON document could not be made or read.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// A page template could not be rendered.
+    #[error(transparent)]
+    Render(#[from] askama::Error),
+    /// An image could not be encoded.
+    #[error(transparent)]
+    Png(#[from] png::EncodingError),
+    /// An I/O failure the caller's [`Error::Context`] places.
+    #[error(transparent)]
+    IoBare(#[from] std::io::Error),
+}
+
+/// Returns early with [`Error::Refused`], the message formatted as by `format!`.
+macro_rules! refuse {
+    ($($t:tt)*) => {
+        return Err($crate::Error::Refused(format!($($t)*)))
+    };
+}
+pub(crate) use refuse;
+
+/// Adds what was being done to an error, as `anyhow::Context` does, keeping the cause.
+pub trait Context<T> {
+    /// The error, inside [`Error::Context`] with `context`.
+    ///
+    /// # Errors
+    /// The error given, with its context.
+    fn context(self, context: impl Into<String>) -> Result<T>;
+    /// As [`Context::context`], the text made only on error.
+    ///
+    /// # Errors
+    /// The error given, with its context.
+    fn with_context<S: Into<String>>(self, f: impl FnOnce() -> S) -> Result<T>;
+}
+
+impl<T, E: Into<Error>> Context<T> for std::result::Result<T, E> {
+    fn context(self, context: impl Into<String>) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            context: context.into(),
+            source: Box::new(e.into()),
+        })
+    }
+
+    fn with_context<S: Into<String>>(self, f: impl FnOnce() -> S) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            context: f().into(),
+            source: Box::new(e.into()),
+        })
+    }
+}
+
+impl<T> Context<T> for Option<T> {
+    fn context(self, context: impl Into<String>) -> Result<T> {
+        self.ok_or_else(|| Error::Refused(context.into()))
+    }
+
+    fn with_context<S: Into<String>>(self, f: impl FnOnce() -> S) -> Result<T> {
+        self.ok_or_else(|| Error::Refused(f().into()))
+    }
 }
 
 /// Result with the library's [`Error`].

@@ -85,6 +85,7 @@ pub mod import;
 pub mod io;
 pub mod model;
 pub mod programme;
+pub mod progress;
 pub mod report;
 pub mod sim;
 pub mod style;

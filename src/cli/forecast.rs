@@ -1,28 +1,19 @@
 //! `clearsight forecast`: detectability as vegetation grows, per zone and day, in one
-//! pass over the DSM (paper §5: when and where to fly).
-
-mod outputs;
-mod sink;
-mod two_dates;
+//! pass over the DSM (paper §5: when and where to fly). The work is
+//! [`clearsight::forecast::run`]'s; this file asks for it, records the outputs in the
+//! manifest and commits them.
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
 use clearsight::forecast::growth::{Growth, MAX_DAY};
-use clearsight::forecast::plan::ForecastPlan;
-use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
-use clearsight::geometry::items::{grid_zones, Zone};
-use clearsight::io::raster::DsmReader;
-use clearsight::io::targets::{check_targets, same_file};
-use clearsight::io::vector::features::{read_zones, ReadOptions};
-use clearsight::io::vector::spatial_ref;
-use clearsight::survey::coverage::Polygon;
-use clearsight::survey::site::polygons;
-use clearsight::terrain::{self};
+use clearsight::forecast::outputs::ForecastOutputs;
+use clearsight::forecast::run::ForecastRequest;
 use clearsight::units::Length;
 
-use super::detectability::{classes, TerrainArgs};
+use super::bundle::Bundle;
+use super::detectability::TerrainArgs;
 use super::how::How;
+use super::progress::Shown;
 use super::sign::SignArgs;
 
 /// Arguments of `clearsight forecast`.
@@ -105,9 +96,6 @@ pub struct Args {
     pub signing: SignArgs,
 }
 
-/// Most zones a forecast takes (each holds a sum per class, scenario and day).
-const MAX_ZONES: usize = 20_000;
-
 /// A day of `--days`: a whole number of days from today.
 fn parse_day(s: &str) -> Result<u32, String> {
     let t = s.trim();
@@ -123,86 +111,33 @@ fn parse_day(s: &str) -> Result<u32, String> {
     Ok(d as u32)
 }
 
-/// The files a forecast writes, in its folder.
-fn output_names(a: &Args) -> Vec<&'static str> {
-    let mut v = vec![
-        "forecast.tif",
-        "forecast.qml",
-        "summary.json",
-        "zones.geojson",
-        "forecast.html",
-        "manifest.json",
-    ];
-    if a.signing.sign.is_some() {
-        v.push("manifest.json.minisig");
-    }
-    v
-}
-
-/// Everything checked before the DSM is read.
-struct Checked {
-    /// Days between the two surveys and the later one's date, with --earlier.
-    dates: Option<outputs::Dates>,
-}
-
-fn check_args(a: &Args) -> anyhow::Result<Checked> {
-    if let Some(w) = a.days.windows(2).find(|w| w[1] <= w[0]) {
-        bail!(
-            "--days: {} comes after {}; give days in increasing order, e.g. --days 7,14,30",
-            w[1],
-            w[0]
-        );
-    }
-    if a.growth.is_none() && a.earlier.is_none() {
-        bail!("give --growth RATE (e.g. 1cm/day or 3%/day), or --earlier DSM with --earlier-date and --date to measure it");
-    }
-    if !(a.threshold > 0.0 && a.threshold < 1.0) {
-        bail!(
-            "--threshold {}: give a detectability between 0 and 1, e.g. 0.8",
-            a.threshold
-        );
-    }
-    let v0 = a.vegetated_above.metres();
-    if !(v0.is_finite() && (0.0..=0.5).contains(&v0)) {
-        bail!("--vegetated-above {v0} m: give a height of 0 to 50 cm, e.g. 1cm");
-    }
-    if let Some(c) = a.cut_to {
-        if !(c.metres().is_finite() && c.metres() >= 0.0 && c.metres() <= 2.0) {
-            bail!("--cut-to {}: give a height of 0 to 2 m, e.g. 5cm", c);
+impl Args {
+    /// The request these arguments make.
+    fn request(&self, force: bool) -> ForecastRequest {
+        ForecastRequest {
+            dsm: self.dsm.clone(),
+            band: self.band,
+            output: self.output.clone(),
+            growth: self.growth,
+            days: self.days.clone(),
+            zones: self.zones.clone(),
+            grid: self.grid,
+            zones_crs: self.zones_crs.clone(),
+            model: self.model.clone(),
+            object_heights: self.object_heights.clone(),
+            vegetated_above: self.vegetated_above,
+            threshold: self.threshold,
+            cut_to: self.cut_to,
+            earlier: self.earlier.clone(),
+            earlier_date: self.earlier_date.clone(),
+            date: self.date.clone(),
+            map_day: self.map_day,
+            site: self.site.clone(),
+            method: self.terrain.method(),
+            sign_key: self.signing.sign.clone(),
+            force,
         }
     }
-    if let Some(m) = a.map_day {
-        if m != 0 && !a.days.contains(&m) {
-            bail!("--map-day {m}: not one of --days (or 0, today)");
-        }
-    }
-    let date = a
-        .date
-        .as_deref()
-        .map(|d| outputs::parse_date("--date", d))
-        .transpose()?;
-    let dates = match (&a.earlier_date, date) {
-        (Some(e), Some(d)) => {
-            let e = outputs::parse_date("--earlier-date", e)?;
-            let between = (d - e) as f64;
-            if between <= 0.0 {
-                bail!(
-                    "--earlier-date {} is not before --date {}: the earlier survey must come first",
-                    a.earlier_date.as_deref().unwrap_or_default(),
-                    a.date.as_deref().unwrap_or_default()
-                );
-            }
-            Some(outputs::Dates {
-                today: Some(d),
-                between: Some(between),
-            })
-        }
-        (_, d) => Some(outputs::Dates {
-            today: d,
-            between: None,
-        }),
-    };
-    Ok(Checked { dates })
 }
 
 /// Runs `clearsight forecast`.
@@ -220,197 +155,35 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
 }
 
 fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
-    let checked = check_args(a)?;
+    let request = a.request(how.force);
+    request.check()?;
     a.signing.key()?;
-    let model = classes(a.model.as_deref(), &a.object_heights)?;
-    let reference = model
-        .classes
-        .iter()
-        .position(|c| c.name == model.default_class)
-        .unwrap_or(0);
-    let targets: Vec<PathBuf> = output_names(a).iter().map(|n| a.output.join(n)).collect();
-    let mut inputs = vec![("the DSM", a.dsm.as_path())];
-    inputs.extend(a.earlier.as_deref().map(|p| ("--earlier", p)));
-    inputs.extend(a.zones.as_deref().map(|p| ("--zones", p)));
-    inputs.extend(a.model.as_deref().map(|p| ("--model", p)));
-    inputs.extend(a.signing.sign.as_deref().map(|p| ("--sign", p)));
-    let target_refs: Vec<&std::path::Path> = targets.iter().map(PathBuf::as_path).collect();
-    check_targets(&inputs, &target_refs, how.force)?;
-    if let Some(e) = a.earlier.as_deref().filter(|e| same_file(e, &a.dsm)) {
-        bail!(
-            "--earlier {} is the same file as the DSM: give the survey of an earlier date",
-            e.display()
+    let made = clearsight::forecast::run::run(&request, &mut Shown::new(how.quiet))?;
+    let warnings = commit(a, made)?;
+    if !how.quiet {
+        eprintln!(
+            "wrote {} (forecast.html, forecast.tif, forecast.qml, summary.json, zones.geojson, manifest.json)",
+            a.output.display()
         );
     }
-
-    let mut warnings = Vec::new();
-    if model.field_calibration.is_some() {
-        warnings.push(format!(
-            "{} carries a field calibration; the forecast's figures are the map's own, not calibrated: the report's calibrated detectability of today may be lower",
-            a.model.as_deref().map_or("the model".into(), |m| m.display().to_string())
-        ));
-    }
-    let reader = DsmReader::open_as(&a.dsm, a.band, a.terrain.z_unit)?;
-    let unit = reader.vertical_unit().to_string();
-    let grid = reader.grid().clone();
-    warnings.extend(super::detectability::check_gsd(
-        &a.dsm,
-        &model.classes,
-        grid.pixel_size_m(),
-        a.terrain.allow_coarse_gsd,
-    )?);
-    let params = a.terrain.params(model.classes.clone());
-    let tplan = params
-        .plan(grid.pixel_size_m())
-        .with_context(|| format!("parameters for {}", a.dsm.display()))?;
-    let cells = grid.coarsen(tplan.rule.block_px);
-    let srs = spatial_ref(&grid.crs_wkt, &format!("{}: CRS", a.dsm.display()))?;
-    let zones = read_zone_list(a, &srs, &grid, &mut warnings)?;
-    // The whole raster is the last zone: the site's own series.
-    let (x0, y0, x1, y1) = cells.bounds();
-    let mut parts: Vec<Vec<Polygon>> = zones.iter().map(polygons).collect();
-    parts.push(vec![Polygon::rect(x0, y0, x1, y1)]);
-    let weights = ZoneWeights::new(&cells, &parts).map_err(|(z, e)| {
-        let name = zones.get(z).map_or("the site", |z| z.name.as_str());
-        anyhow::anyhow!("zone '{name}': {e}")
-    })?;
-
-    let growth_src = match &a.earlier {
-        Some(earlier) => two_dates::measure(
-            &two_dates::Surveys {
-                earlier,
-                later: &a.dsm,
-                band: a.band,
-                params: &params,
-                between_days: checked
-                    .dates
-                    .as_ref()
-                    .and_then(|d| d.between)
-                    .unwrap_or(1.0),
-                vegetated_above_m: a.vegetated_above.metres(),
-                reference: &model.classes[reference],
-                z_unit: a.terrain.z_unit,
-            },
-            &parts,
-            &zones,
-            how.quiet,
-            &mut warnings,
-        )?,
-        None => two_dates::GrowthSource::given(a.growth.expect("checked")),
-    };
-    let plan = ForecastPlan::new(
-        model.classes.clone(),
-        reference,
-        &a.days,
-        growth_src.groups.clone(),
-        a.vegetated_above.metres(),
-        a.cut_to.map(Length::metres),
-    );
-    // Made now, removed again if the run fails.
-    let folders = clearsight::io::atomic::NewFolders::create(&a.output)
-        .with_context(|| format!("cannot create folder {}", a.output.display()))?;
-    let map_days = outputs::map_days(&plan.days, a.map_day);
-    let keep: Vec<usize> = map_days
-        .iter()
-        .filter_map(|&d| plan.entry(0, reference, d))
-        .collect();
-    let mut sink = sink::ForecastSink::create(
-        &a.output.join("forecast.tif"),
-        &plan,
-        &tplan.rule,
-        &cells,
-        &weights,
-        &growth_src.zone_group,
-        sink::Metadata {
-            dsm: &a.dsm,
-            growth: &growth_src.label,
-            params: &params,
-            source_px: (grid.width, grid.height),
-            keep: &keep,
-        },
-    )?;
-    let tile = a
-        .terrain
-        .tile_cells
-        .unwrap_or_else(|| tplan.default_tile_cells());
-    let n_tiles = tplan.tile_count(grid.width, grid.height, tile);
-    let pb = crate::clearsight_cli::progress::bar(n_tiles as u64, "DSM tiles", how.quiet);
-    let mut source = reader;
-    let stats = terrain::run(&mut source, &mut sink, &tplan, tile, &mut |done, _| {
-        pb.set_position(done as u64)
-    })?;
-    pb.finish_and_clear();
-    if stats.valid_cells == 0 {
-        bail!(
-            "{}: no cell has {:.0} % valid pixels; fill the DSM's gaps first (gdal_fillnodata.py) or lower --min-valid",
-            a.dsm.display(),
-            a.terrain.min_valid * 100.0
-        );
-    }
-    super::detectability::check_heights(&a.dsm, &unit, a.terrain.z_unit, &stats, &grid)?;
-    let (tif, sums, maps): (_, ZoneSums, _) = sink.finish()?;
-    outputs::write(outputs::Forecast {
-        args: a,
-        how,
-        plan: &plan,
-        cells: &cells,
-        zones: &zones,
-        weights: &weights,
-        sums: &sums,
-        growth: &growth_src,
-        dates: checked.dates.as_ref(),
-        tif,
-        maps: map_days.into_iter().zip(maps).collect(),
-        warnings,
-        detector: &model.detector,
-        reference_name: &model.classes[reference].name,
-    })?;
-    folders.keep();
+    super::print_warnings(&warnings, how.quiet, Some("summary.json and forecast.html"));
     Ok(())
 }
 
-/// The zones: read from --zones (into the DSM's CRS) or a --grid over it.
-fn read_zone_list(
-    a: &Args,
-    srs: &gdal::spatial_ref::SpatialRef,
-    grid: &clearsight::geometry::grid::Grid,
-    warnings: &mut Vec<String>,
-) -> anyhow::Result<Vec<Zone>> {
-    match &a.zones {
-        Some(z) => {
-            let (zones, notes) = read_zones(
-                z,
-                ReadOptions::new(srs, "--zones-crs", a.zones_crs.as_deref(), None),
-            )?;
-            warnings.extend(notes.warnings);
-            if zones.is_empty() {
-                bail!(
-                    "{}: no usable zone polygon; give Polygon features, or use --grid 10m",
-                    z.display()
-                );
-            }
-            if zones.len() > MAX_ZONES {
-                bail!(
-                    "{}: {} zones; a forecast takes at most {MAX_ZONES}: merge them or forecast parts of the site",
-                    z.display(),
-                    zones.len()
-                );
-            }
-            Ok(zones)
-        }
-        None => {
-            let side = a.grid.map_or(10.0, Length::metres);
-            let cell = a.terrain.cell.metres().max(grid.pixel_size_m());
-            if !(side.is_finite() && side >= cell) {
-                bail!("--grid {side} m: give a zone side of at least one cell ({cell} m), e.g. --grid 10m");
-            }
-            let (x0, y0, x1, y1) = grid.bounds();
-            let n = ((x1 - x0) * grid.metres_per_unit / side).ceil()
-                * ((y1 - y0) * grid.metres_per_unit / side).ceil();
-            if n > MAX_ZONES as f64 {
-                bail!("--grid {side} m makes {n:.0} zones over this DSM; at most {MAX_ZONES}: give a larger side");
-            }
-            Ok(grid_zones(grid.bounds(), side / grid.metres_per_unit))
-        }
+/// Records the forecast's inputs and outputs in manifest.json and commits them all
+/// (signed with `--sign`); returns the warnings.
+fn commit(a: &Args, made: ForecastOutputs) -> anyhow::Result<Vec<String>> {
+    let mut bundle = Bundle::new(
+        a.output.join("manifest.json"),
+        serde_json::to_value(&made.parameters)?,
+    );
+    for (role, p) in &made.inputs {
+        bundle.input(role, p)?;
     }
+    for (role, file) in made.files {
+        bundle.output(role, file)?;
+    }
+    bundle.commit_signed(Some(&a.signing))?;
+    made.folders.keep();
+    Ok(made.warnings)
 }

@@ -103,3 +103,44 @@ impl TermLike for Lines {
         self.emit()
     }
 }
+
+/// The command line's [`clearsight::progress::Progress`]: a [`bar`] per stage, notes as
+/// `note: …` lines on stderr; nothing with `--quiet`.
+#[derive(Debug)]
+pub struct Shown {
+    /// `--quiet`.
+    quiet: bool,
+    /// The current stage's bar.
+    bar: Option<ProgressBar>,
+}
+
+impl Shown {
+    /// Progress shown unless `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Shown { quiet, bar: None }
+    }
+}
+
+impl clearsight::progress::Progress for Shown {
+    fn start(&mut self, what: &str, total: u64) {
+        self.bar = Some(bar(total, what, self.quiet));
+    }
+
+    fn set(&mut self, done: u64) {
+        if let Some(b) = &self.bar {
+            b.set_position(done);
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+
+    fn note(&mut self, text: &str) {
+        if !self.quiet {
+            let _ = writeln!(std::io::stderr(), "{text}");
+        }
+    }
+}

@@ -4,11 +4,18 @@
 //! ([`growth`]), so one pass over the DSM gives every date's foliar cover ([`counts`],
 //! [`plan`]). Zone means stream in as the cells do ([`zones`]). Two surveys of one site
 //! measure the rate per zone ([`rates`]) once their misregistration is checked
-//! ([`registration`]).
+//! ([`registration`]). [`run`] is the whole command: a DSM (or two) and zones in,
+//! forecast.tif, summary.json, zones.geojson and forecast.html staged out ([`outputs`],
+//! [`page`]).
 
 pub mod counts;
 pub mod growth;
+pub mod outputs;
+pub mod page;
 pub mod plan;
 pub mod rates;
 pub mod registration;
+pub mod run;
+pub mod sink;
+pub mod two_dates;
 pub mod zones;

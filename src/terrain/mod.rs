@@ -3,7 +3,8 @@
 //!
 //! The algorithms here never touch files: a [`RowSource`] supplies windows of the DSM
 //! and a [`CellSink`] takes the results, tile by tile (see [`pipeline`]), so memory
-//! depends on the tile, never on the raster's size.
+//! depends on the tile, never on the raster's size. [`job`] runs them from a DSM file
+//! to staged GeoTIFFs.
 
 pub mod cells;
 pub mod chunked;
@@ -12,6 +13,7 @@ pub mod fast_filter;
 pub mod fast_gaussian;
 pub mod gaussian;
 pub mod gsd;
+pub mod job;
 pub mod pages;
 pub mod pipeline;
 pub mod plausible;

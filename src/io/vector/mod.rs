@@ -117,6 +117,20 @@ pub fn feature(geometry: Value, properties: Map<String, Value>) -> Value {
     Value::Object(f)
 }
 
+/// A GeoJSON feature whose properties are `properties`' fields, in their order: for
+/// the serde structs that give every writer of a product the same fields.
+///
+/// # Errors
+/// [`Error::Json`] when `properties` does not serialize to an object.
+pub fn feature_of<T: serde::Serialize>(geometry: Value, properties: &T) -> Result<Value> {
+    match serde_json::to_value(properties)? {
+        Value::Object(m) => Ok(feature(geometry, m)),
+        other => Err(Error::Refused(format!(
+            "feature properties must be an object, not {other}"
+        ))),
+    }
+}
+
 /// A GeoJSON Point.
 pub fn point(p: (f64, f64)) -> Value {
     serde_json::json!({"type": "Point", "coordinates": [p.0, p.1]})

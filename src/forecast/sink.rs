@@ -7,15 +7,14 @@ use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
-use anyhow::Context;
-
-use clearsight::forecast::plan::ForecastPlan;
-use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
-use clearsight::geometry::grid::Grid;
-use clearsight::io::atomic::PendingFile;
-use clearsight::io::raster::{GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY};
-use clearsight::terrain::cells::CellRule;
-use clearsight::terrain::{CellSink, DetectabilityParams, SharedWork, TileWork};
+use crate::error::{Context, Result};
+use crate::forecast::plan::ForecastPlan;
+use crate::forecast::zones::{ZoneSums, ZoneWeights};
+use crate::geometry::grid::Grid;
+use crate::io::atomic::PendingFile;
+use crate::io::raster::{GeoTiffWriter, RasterSpec, NODATA, SOURCE_SIZE_KEY};
+use crate::terrain::cells::CellRule;
+use crate::terrain::{CellSink, DetectabilityParams, SharedWork, TileWork};
 use ndarray::{Array2, ArrayView2};
 
 /// What the raster's metadata records.
@@ -31,6 +30,10 @@ pub struct Metadata<'a> {
     /// Entries whose bands are also kept in memory (the page's maps).
     pub keep: &'a [usize],
 }
+
+/// What a finished [`ForecastSink`] gives: forecast.tif staged, the zones' sums and the
+/// kept bands.
+pub type Finished = (PendingFile, ZoneSums, Vec<Array2<f32>>);
 
 /// Writes forecast.tif and gathers the zone sums.
 pub struct ForecastSink<'a> {
@@ -60,7 +63,7 @@ impl<'a> ForecastSink<'a> {
         weights: &'a ZoneWeights,
         zone_group: &'a [usize],
         meta: Metadata,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self> {
         let bands = plan.raster_entries();
         let band_names = bands
             .iter()
@@ -158,7 +161,7 @@ impl<'a> ForecastSink<'a> {
     ///
     /// # Errors
     /// When the raster cannot be written.
-    pub fn finish(self) -> anyhow::Result<(PendingFile, ZoneSums, Vec<Array2<f32>>)> {
+    pub fn finish(self) -> Result<Finished> {
         let writer = self.writer.context("a sink made by create")?;
         let kept = self.kept.into_iter().map(|(_, b)| b).collect();
         Ok((writer.close()?, self.sums, kept))
@@ -176,7 +179,7 @@ impl CellSink for ForecastSink<'_> {
         row0: usize,
         col0: usize,
         bands: &[Array2<f32>],
-    ) -> clearsight::Result<()> {
+    ) -> crate::Result<()> {
         if let (Some(hv), Some(b)) = (&mut self.hv, bands.first()) {
             hv.slice_mut(ndarray::s![row0..row0 + b.nrows(), col0..col0 + b.ncols()])
                 .assign(b);
@@ -193,7 +196,7 @@ impl CellSink for ForecastSink<'_> {
         row0: usize,
         col0: usize,
         result: Box<dyn Any + Send>,
-    ) -> clearsight::Result<()> {
+    ) -> crate::Result<()> {
         let Ok(cells) = result.downcast::<TileCells>() else {
             return Ok(());
         };

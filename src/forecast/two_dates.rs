@@ -1,27 +1,29 @@
 //! Growth measured from two surveys of one site: Hv of both on the later survey's cell
 //! grid, their misregistration checked by cross-correlation, and each zone's rate
-//! ([`clearsight::forecast::rates`]).
+//! ([`crate::forecast::rates`]).
 
 use std::path::Path;
 
-use anyhow::{bail, Context};
-use clearsight::forecast::growth::{Growth, MAX_ADDITIVE_M_PER_DAY};
-use clearsight::forecast::plan::ForecastPlan;
-use clearsight::forecast::rates::{fit_rate, measured_rates, MeasuredRate, RateFit};
-use clearsight::forecast::registration::{misregistration, Shift};
-use clearsight::forecast::zones::{ZoneSums, ZoneWeights};
-use clearsight::geometry::grid::Grid;
-use clearsight::geometry::items::Zone;
-use clearsight::io::raster::DsmReader;
-use clearsight::io::vector::spatial_ref;
-use clearsight::model::ObjectClass;
-use clearsight::survey::coverage::Polygon;
-use clearsight::terrain::{self, DetectabilityParams};
-use clearsight::text::some_of;
+use crate::error::{refuse, Context, Error, Result};
+use crate::forecast::growth::{Growth, MAX_ADDITIVE_M_PER_DAY};
+use crate::forecast::plan::ForecastPlan;
+use crate::forecast::rates::{fit_rate, measured_rates, MeasuredRate, RateFit};
+use crate::forecast::registration::{misregistration, Shift};
+use crate::forecast::zones::{ZoneSums, ZoneWeights};
+use crate::geometry::grid::Grid;
+use crate::geometry::items::Zone;
+use crate::io::raster::DsmReader;
+use crate::io::vector::spatial_ref;
+use crate::model::ObjectClass;
+use crate::survey::coverage::Polygon;
+use crate::terrain::{self, DetectabilityParams};
+use crate::text::some_of;
 use ndarray::Array2;
 use serde::Serialize;
 
 use super::sink::ForecastSink;
+use crate::progress::Progress;
+use crate::terrain::job::check_heights;
 
 /// Where the forecast's growth comes from.
 #[derive(Debug, Clone, Serialize)]
@@ -90,7 +92,7 @@ pub struct Surveys<'a> {
     /// Band of both.
     pub band: usize,
     /// The unit of both DSMs' heights, when `--z-unit` gives it.
-    pub z_unit: Option<clearsight::units::ZUnit>,
+    pub z_unit: Option<crate::units::ZUnit>,
     /// The method's parameters.
     pub params: &'a DetectabilityParams,
     /// Days between the surveys (> 0).
@@ -113,24 +115,24 @@ struct Pass {
 
 fn count_pass(
     dsm: &Path,
-    (band, z_unit): (usize, Option<clearsight::units::ZUnit>),
+    (band, z_unit): (usize, Option<crate::units::ZUnit>),
     params: &DetectabilityParams,
     plan: &ForecastPlan,
     parts: &[Vec<Polygon>],
-) -> anyhow::Result<Pass> {
+) -> Result<Pass> {
     let mut reader = DsmReader::open_as(dsm, band, z_unit)?;
     let dsm_grid = reader.grid().clone();
     let tplan = params
         .plan(dsm_grid.pixel_size_m())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", dsm.display()))?;
+        .map_err(|e| Error::Refused(format!("{}: {e}", dsm.display())))?;
     let cells = dsm_grid.coarsen(tplan.rule.block_px);
-    let weights =
-        ZoneWeights::new(&cells, parts).map_err(|(z, e)| anyhow::anyhow!("zone {}: {e}", z + 1))?;
+    let weights = ZoneWeights::new(&cells, parts)
+        .map_err(|(z, e)| Error::Refused(format!("zone {}: {e}", z + 1)))?;
     let mut sink = ForecastSink::counting(plan, &tplan.rule, &cells, &weights);
     let tile = tplan.default_tile_cells();
     let stats = terrain::run(&mut reader, &mut sink, &tplan, tile, &mut |_, _| {})?;
     let unit = reader.vertical_unit().to_string();
-    crate::clearsight_cli::detectability::check_heights(dsm, &unit, z_unit, &stats, &dsm_grid)?;
+    check_heights(dsm, &unit, z_unit, &stats, &dsm_grid)?;
     let (sums, hv) = sink.into_counts();
     Ok(Pass {
         hv: hv.context("Hv of a counting pass")?,
@@ -148,12 +150,12 @@ fn on_later_grid(
     (eg, hv): (&Grid, &Array2<f32>),
     lg: &Grid,
     (earlier_dsm, later_dsm): (&Grid, &Grid),
-) -> anyhow::Result<Array2<f32>> {
+) -> Result<Array2<f32>> {
     let (e, l) = (s.earlier.display(), s.later.display());
     let se = spatial_ref(&eg.crs_wkt, &format!("{e}: CRS"))?;
     let sl = spatial_ref(&lg.crs_wkt, &format!("{l}: CRS"))?;
     if se != sl {
-        bail!("--earlier {e} is not in the CRS of {l}; reproject it onto the later survey's grid (gdalwarp -t_srs …) or check that both are of the same site");
+        refuse!("--earlier {e} is not in the CRS of {l}; reproject it onto the later survey's grid (gdalwarp -t_srs …) or check that both are of the same site");
     }
     let (ge, gl) = (eg.geotransform, lg.geotransform);
     let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs();
@@ -164,15 +166,15 @@ fn on_later_grid(
     };
     let (pe, pl) = (earlier_dsm.geotransform, later_dsm.geotransform);
     if !(same(pe[1], pl[1]) && same(pe[5], pl[5])) {
-        bail!("--earlier {e}: its pixels ({} m) are not those of {l} ({} m), and vegetation height depends on the pixel size (a coarser DSM smooths the canopy); resample it onto the later survey's pixel grid first, e.g. {fix}", pe[1].abs(), pl[1].abs());
+        refuse!("--earlier {e}: its pixels ({} m) are not those of {l} ({} m), and vegetation height depends on the pixel size (a coarser DSM smooths the canopy); resample it onto the later survey's pixel grid first, e.g. {fix}", pe[1].abs(), pl[1].abs());
     }
     if !(same(ge[1], gl[1]) && same(ge[5], gl[5])) || ge[2] != 0.0 || ge[4] != 0.0 {
-        bail!("--earlier {e}: its cells ({} m) are not those of {l} ({} m); resample it onto the later survey's pixel grid first, e.g. {fix}", ge[1].abs(), gl[1].abs());
+        refuse!("--earlier {e}: its cells ({} m) are not those of {l} ({} m); resample it onto the later survey's pixel grid first, e.g. {fix}", ge[1].abs(), gl[1].abs());
     }
     let ox = (ge[0] - gl[0]) / gl[1];
     let oy = (ge[3] - gl[3]) / gl[5];
     if (ox - ox.round()).abs() > 0.05 || (oy - oy.round()).abs() > 0.05 {
-        bail!("--earlier {e}: its cell grid is offset from that of {l} by ({ox:.2}, {oy:.2}) cells, not a whole number; resample it onto the later survey's grid first, e.g. {fix}");
+        refuse!("--earlier {e}: its cell grid is offset from that of {l} by ({ox:.2}, {oy:.2}) cells, not a whole number; resample it onto the later survey's grid first, e.g. {fix}");
     }
     let (ox, oy) = (ox.round() as i64, oy.round() as i64);
     let out = Array2::from_shape_fn((lg.height, lg.width), |(r, c)| {
@@ -193,6 +195,20 @@ const MAX_SHIFT_CELLS: usize = 3;
 /// Steps of growth the first survey's forecast is counted at, to fit the rate.
 const FIT_STEPS: u32 = 400;
 
+/// The two surveys' Hv on the later cell grid, counted for the rate's fit.
+struct Compared {
+    earlier: Pass,
+    later: Pass,
+    /// The earlier Hv on the later grid.
+    ehv: Array2<f32>,
+    /// The misregistration found.
+    registration: Option<Shift>,
+    /// Growth per fitting step, metres.
+    step: f64,
+    /// The largest growth the fit looks at, metres.
+    span: f64,
+}
+
 /// Measures each zone's growth from the two surveys: the rate with which the first
 /// survey's forecast of the reference class reaches the second survey's mean
 /// detectability ([`fit_rate`]). `parts` are the zones' polygons, the site last.
@@ -202,23 +218,83 @@ const FIT_STEPS: u32 = 400;
 /// class whose detectability growth cannot change.
 pub fn measure(
     s: &Surveys,
-    parts: &[Vec<Polygon>],
-    zones: &[Zone],
-    quiet: bool,
+    (parts, zones): (&[Vec<Polygon>], &[Zone]),
+    progress: &mut dyn Progress,
     warnings: &mut Vec<String>,
-) -> anyhow::Result<GrowthSource> {
-    if !quiet {
-        eprintln!(
-            "measuring growth from {} to {}",
-            s.earlier.display(),
-            s.later.display()
-        );
-    }
+) -> Result<GrowthSource> {
+    progress.note(&format!(
+        "measuring growth from {} to {}",
+        s.earlier.display(),
+        s.later.display()
+    ));
+    let c = compare(s, parts, warnings)?;
+    let cell = c.later.cells.pixel_size_m();
+    let (hv_rates, hv_site) = measured_rates(
+        c.ehv.view(),
+        c.later.hv.view(),
+        &c.later.weights,
+        s.between_days,
+        s.vegetated_above_m,
+        cell * cell,
+    );
+    let measure_zone = |z: usize, hv_change: MeasuredRate| {
+        let e = c.earlier.sums.means(z, c.earlier.weights.areas_m2[z]).means;
+        let l = c.later.sums.means(z, c.later.weights.areas_m2[z]).means[0];
+        ZoneMeasure {
+            fit: fit_rate(&e, l, c.step, s.between_days),
+            detectability_earlier: e[0],
+            detectability_later: l,
+            hv_change,
+        }
+    };
+    let site = measure_zone(zones.len(), hv_site);
+    let measures: Vec<ZoneMeasure> = (0..zones.len())
+        .map(|z| measure_zone(z, hv_rates[z]))
+        .collect();
+    let site_rate = match site.fit {
+        RateFit::Fitted { m_per_day } | RateFit::AtLeast { m_per_day } => m_per_day,
+        RateFit::NoLoss => 0.0,
+        RateFit::Undetermined => refuse!(
+            "the site's detectability of {} does not change with growth in either survey (no vegetation near the object's height, or no valid cell in common): the surveys cannot measure a rate; give --growth",
+            s.reference.name
+        ),
+    };
+    let (groups, zone_group) = zone_groups(s, (zones, &measures), site_rate, c.span, warnings);
+    let name = |p: &Path| {
+        p.file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+    };
+    Ok(GrowthSource {
+        label: format!(
+            "measured per zone from {} ({} days earlier); site {:.3} cm/day",
+            name(s.earlier),
+            s.between_days,
+            site_rate * 100.0
+        ),
+        groups,
+        zone_group,
+        measured: Some(Measured {
+            earlier: name(s.earlier),
+            between_days: s.between_days,
+            shift_m: c
+                .registration
+                .map(|r| (r.dx_cells * cell, r.dy_cells * cell)),
+            registration: c.registration,
+            zones: measures,
+            site,
+            site_m_per_day: site_rate,
+        }),
+    })
+}
+
+/// Counts both surveys, moves the earlier Hv onto the later grid and checks their
+/// overlap and registration.
+fn compare(s: &Surveys, parts: &[Vec<Polygon>], warnings: &mut Vec<String>) -> Result<Compared> {
     let class = s.reference.clone();
     let (h, v0) = (class.height_m, s.vegetated_above_m);
     let span = (h - v0).min(MAX_ADDITIVE_M_PER_DAY * s.between_days);
     if span <= 0.0 {
-        bail!(
+        refuse!(
             "the reference class {} is {} m high, not above --vegetated-above {v0} m: growth cannot change its detectability, so the surveys cannot measure it; give --growth, or a lower --vegetated-above",
             class.name,
             h
@@ -237,14 +313,31 @@ pub fn measure(
     );
     let earlier = count_pass(s.earlier, (s.band, s.z_unit), s.params, &stepped, parts)?;
     let later = count_pass(s.later, (s.band, s.z_unit), s.params, &today, parts)?;
-    let lg = &later.cells;
     let ehv = on_later_grid(
         s,
         (&earlier.cells, &earlier.hv),
-        lg,
+        &later.cells,
         (&earlier.dsm_grid, &later.dsm_grid),
     )?;
-    let lhv = &later.hv;
+    check_overlap(s, &ehv, &later.hv, warnings)?;
+    let registration = check_registration(s, &ehv, &later, warnings)?;
+    Ok(Compared {
+        earlier,
+        later,
+        ehv,
+        registration,
+        step,
+        span,
+    })
+}
+
+/// Refuses surveys with no valid cell in common; warns when they share little.
+fn check_overlap(
+    s: &Surveys,
+    ehv: &Array2<f32>,
+    lhv: &Array2<f32>,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
     let both = ehv
         .iter()
         .zip(lhv)
@@ -252,7 +345,7 @@ pub fn measure(
         .count();
     let later_valid = lhv.iter().filter(|v| v.is_finite()).count();
     if both == 0 {
-        bail!(
+        refuse!(
             "--earlier {} and {} have no valid cell in common: are they surveys of the same site?",
             s.earlier.display(),
             s.later.display()
@@ -264,10 +357,21 @@ pub fn measure(
             100.0 * both as f64 / later_valid.max(1) as f64
         ));
     }
-    let cell = lg.pixel_size_m();
-    let registration = misregistration(ehv.view(), lhv.view(), MAX_SHIFT_CELLS);
+    Ok(())
+}
+
+/// The surveys' misregistration by cross-correlation of their Hv: refused beyond a
+/// cell, warned about when it cannot be checked well.
+fn check_registration(
+    s: &Surveys,
+    ehv: &Array2<f32>,
+    later: &Pass,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Shift>> {
+    let cell = later.cells.pixel_size_m();
+    let registration = misregistration(ehv.view(), later.hv.view(), MAX_SHIFT_CELLS);
     match &registration {
-        Some(r) if r.magnitude_cells() > 1.0 => bail!(
+        Some(r) if r.magnitude_cells() > 1.0 => refuse!(
             "the surveys are misregistered: {} is shifted {}{:.2} m east and {:.2} m south of --earlier {} (more than one {cell} m cell; correlation {:.2}); co-register them first, e.g. on ground control points",
             s.later.display(),
             // At the edge of the search, the shift may be larger still.
@@ -284,42 +388,24 @@ pub fn measure(
         Some(_) => {}
         None => warnings.push("misregistration could not be checked: the two Hv maps have too few cells in common or no variation".into()),
     }
-    let (hv_rates, hv_site) = measured_rates(
-        ehv.view(),
-        lhv.view(),
-        &later.weights,
-        s.between_days,
-        v0,
-        cell * cell,
-    );
-    let measure_zone = |z: usize, hv_change: MeasuredRate| {
-        let e = earlier.sums.means(z, earlier.weights.areas_m2[z]).means;
-        let l = later.sums.means(z, later.weights.areas_m2[z]).means[0];
-        ZoneMeasure {
-            fit: fit_rate(&e, l, step, s.between_days),
-            detectability_earlier: e[0],
-            detectability_later: l,
-            hv_change,
-        }
-    };
-    let site = measure_zone(zones.len(), hv_site);
-    let measures: Vec<ZoneMeasure> = (0..zones.len())
-        .map(|z| measure_zone(z, hv_rates[z]))
-        .collect();
-    let site_rate = match site.fit {
-        RateFit::Fitted { m_per_day } | RateFit::AtLeast { m_per_day } => m_per_day,
-        RateFit::NoLoss => 0.0,
-        RateFit::Undetermined => bail!(
-            "the site's detectability of {} does not change with growth in either survey (no vegetation near the object's height, or no valid cell in common): the surveys cannot measure a rate; give --growth",
-            s.reference.name
-        ),
-    };
+    Ok(registration)
+}
+
+/// Each zone's growth group from its measure (group 0 is the site's rate), with
+/// warnings naming the zones whose rate is none, a bound or not measurable.
+fn zone_groups(
+    s: &Surveys,
+    (zones, measures): (&[Zone], &[ZoneMeasure]),
+    site_rate: f64,
+    span: f64,
+    warnings: &mut Vec<String>,
+) -> (Vec<Growth>, Vec<usize>) {
     let mut groups = vec![Growth::Additive {
         m_per_day: site_rate,
     }];
     let mut zone_group = Vec::with_capacity(zones.len());
     let (mut fell, mut beyond, mut undetermined) = (Vec::new(), Vec::new(), Vec::new());
-    for (zone, m) in zones.iter().zip(&measures) {
+    for (zone, m) in zones.iter().zip(measures) {
         let rate = match m.fit {
             RateFit::Fitted { m_per_day } => Some(m_per_day),
             RateFit::AtLeast { m_per_day } => {
@@ -363,27 +449,5 @@ pub fn measure(
             some_of(&undetermined, 3, ", ")
         ));
     }
-    let name = |p: &Path| {
-        p.file_name()
-            .map_or(String::new(), |n| n.to_string_lossy().into_owned())
-    };
-    Ok(GrowthSource {
-        label: format!(
-            "measured per zone from {} ({} days earlier); site {:.3} cm/day",
-            name(s.earlier),
-            s.between_days,
-            site_rate * 100.0
-        ),
-        groups,
-        zone_group,
-        measured: Some(Measured {
-            earlier: name(s.earlier),
-            between_days: s.between_days,
-            shift_m: registration.map(|r| (r.dx_cells * cell, r.dy_cells * cell)),
-            registration,
-            zones: measures,
-            site,
-            site_m_per_day: site_rate,
-        }),
-    })
+    (groups, zone_group)
 }
