@@ -5,9 +5,12 @@
 //!
 //! The detector is simulated as the method assumes: each mine is found with probability
 //! Recall(its true local foliar cover above its height), plus a few false positives.
+//! [`site_files::write_site`] writes a site out ([`imagery`] its images).
 
+pub mod imagery;
 pub mod noise;
 pub mod ortho;
+pub mod site_files;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

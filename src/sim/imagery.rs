@@ -7,12 +7,12 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-use clearsight::geometry::grid::Grid;
-use clearsight::io::atomic::{stage, PendingFile};
-use clearsight::io::raster::rgb::{stage_jpeg_tile, RgbTiffWriter};
-use clearsight::sim::ortho::ortho_rgb;
-use clearsight::sim::{Detection, Mine, Site, MINE_TYPES};
+use crate::error::{Context, Result};
+use crate::geometry::grid::Grid;
+use crate::io::atomic::{stage, PendingFile};
+use crate::io::raster::rgb::{stage_jpeg_tile, RgbTiffWriter};
+use crate::sim::ortho::ortho_rgb;
+use crate::sim::{Detection, Mine, Site, MINE_TYPES};
 use rayon::prelude::*;
 
 /// Tile side, pixels (YOLOv8's default input size).
@@ -65,19 +65,14 @@ fn rgb_block(site: &Site, mines: &[Mine], rows: (usize, usize), cols: (usize, us
 ///
 /// # Errors
 /// I/O failures.
-pub fn write_ortho(
-    site: &Site,
-    grid: &Grid,
-    mines: &[Mine],
-    out: &Path,
-) -> anyhow::Result<PendingFile> {
+pub fn write_ortho(site: &Site, grid: &Grid, mines: &[Mine], out: &Path) -> Result<PendingFile> {
     let mut w = RgbTiffWriter::create(&out.join("ortho.tif"), grid)?;
     let n = grid.width;
     for lo in (0..grid.height).step_by(256) {
         let hi = (lo + 256).min(grid.height);
         w.write_rows(lo, &rgb_block(site, mines, (lo, hi), (0, n)))?;
     }
-    Ok(w.close()?)
+    w.close()
 }
 
 /// The YOLO label lines of one tile.
@@ -133,7 +128,7 @@ pub fn write_tiles(
     mines: &[Mine],
     dets: &[Detection],
     out: &Path,
-) -> anyhow::Result<Vec<(String, PendingFile)>> {
+) -> Result<Vec<(String, PendingFile)>> {
     let (images, labels) = (out.join("tiles/images"), out.join("tiles/labels"));
     for d in [&images, &labels] {
         std::fs::create_dir_all(d)
