@@ -234,6 +234,18 @@ pub enum Error {
     /// A page template could not be rendered.
     #[error(transparent)]
     Render(#[from] askama::Error),
+    /// Grass parameters out of range.
+    #[error(transparent)]
+    GrassParams(#[from] crate::calibrate::params::ParamError),
+    /// Grass could not be grown or painted on an image.
+    #[error(transparent)]
+    Occlusion(#[from] crate::calibrate::occlusion::OcclusionError),
+    /// An image or mask could not be read.
+    #[error(transparent)]
+    Image(#[from] crate::io::images::ImageError),
+    /// A CSV table could not be read or written.
+    #[error(transparent)]
+    Csv(#[from] csv::Error),
     /// An image could not be encoded.
     #[error(transparent)]
     Png(#[from] png::EncodingError),

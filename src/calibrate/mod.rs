@@ -8,11 +8,13 @@
 //! intervals ([`mle`]). [`plot`] draws both against the paper's curve.
 //!
 //! Everything here works on in-memory arrays and values; reading and writing images and
-//! tables is in [`crate::io`].
+//! tables is in [`crate::io`], except [`occlude`], which writes a folder of occluded
+//! images for a detector to run on.
 
 pub mod binned;
 pub mod fit;
 pub mod mle;
+pub mod occlude;
 pub mod occlusion;
 pub mod outcome;
 pub mod params;
