@@ -243,6 +243,9 @@ pub enum Error {
     /// An image or mask could not be read.
     #[error(transparent)]
     Image(#[from] crate::io::images::ImageError),
+    /// A table (a site list, detector results) is unusable.
+    #[error(transparent)]
+    Table(#[from] crate::io::outcomes::TableError),
     /// A CSV table could not be read or written.
     #[error(transparent)]
     Csv(#[from] csv::Error),

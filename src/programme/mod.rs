@@ -2,7 +2,9 @@
 //! probably still hold per hectare, and field recall pooled over every site with truth.
 //! Pure: the figures come in as each report wrote them ([`zones::ZoneFigures`] from a
 //! zone's GeoJSON properties, [`pool::SiteItems`] from its QA), and the reading of
-//! report folders lives in [`crate::io::sites::site_folder`].
+//! report folders lives in [`crate::io::sites::site_folder`]. [`batch`] runs every
+//! site's report from one site list.
 
+pub mod batch;
 pub mod pool;
 pub mod zones;
