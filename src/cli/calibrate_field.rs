@@ -130,6 +130,48 @@ fn from_bundles(
         })
         .collect();
     pb.finish_and_clear();
+    let (bundles, base) = checked_bundles(dirs, read, base)?;
+    let settings = pooled_settings(&bundles)?;
+    let (units, notes) = units_of(&bundles, &base)?;
+    Ok(Pooled {
+        title: bundles
+            .iter()
+            .map(|b| b.site.clone())
+            .collect::<Vec<_>>()
+            .join(", "),
+        site_names: bundles.iter().map(|b| b.site.clone()).collect(),
+        bundles: bundles
+            .iter()
+            .map(|b| clearsight::field::calibration::BundleRef {
+                site: b.site.clone(),
+                path: b.path.display().to_string(),
+                manifest_sha256: b.manifest_sha256.clone(),
+                generated: b.generated.clone(),
+                items: b.items.len(),
+                found: b.items.iter().filter(|t| t.found).count(),
+            })
+            .collect(),
+        detections: bundles
+            .iter()
+            .flat_map(|b| b.detections.iter().copied())
+            .collect(),
+        base,
+        units,
+        notes,
+        settings,
+    })
+}
+
+/// The bundles read, each given once, each with reference items, all of one model
+/// (`base`, or the first bundle's); with that model.
+///
+/// # Errors
+/// A bundle unreadable or given twice, without items, or of another model.
+fn checked_bundles(
+    dirs: &[PathBuf],
+    read: Vec<anyhow::Result<FieldBundle>>,
+    base: Option<RecallModel>,
+) -> anyhow::Result<(Vec<FieldBundle>, RecallModel)> {
     let mut bundles: Vec<FieldBundle> = Vec::new();
     for (d, b) in dirs.iter().zip(read) {
         let b = b?;
@@ -165,7 +207,18 @@ fn from_bundles(
             );
         }
     }
-    let settings = pooled_settings(&bundles)?;
+    Ok((bundles, base))
+}
+
+/// The reference items of every bundle as calibration units, with notes on the items
+/// left out.
+///
+/// # Errors
+/// An item of a class the model does not have.
+fn units_of(
+    bundles: &[FieldBundle],
+    base: &RecallModel,
+) -> anyhow::Result<(Vec<Unit>, Vec<String>)> {
     let mut notes = Vec::new();
     let mut units = Vec::new();
     for (s, b) in bundles.iter().enumerate() {
@@ -189,33 +242,7 @@ fn from_bundles(
             });
         }
     }
-    Ok(Pooled {
-        title: bundles
-            .iter()
-            .map(|b| b.site.clone())
-            .collect::<Vec<_>>()
-            .join(", "),
-        site_names: bundles.iter().map(|b| b.site.clone()).collect(),
-        bundles: bundles
-            .iter()
-            .map(|b| clearsight::field::calibration::BundleRef {
-                site: b.site.clone(),
-                path: b.path.display().to_string(),
-                manifest_sha256: b.manifest_sha256.clone(),
-                generated: b.generated.clone(),
-                items: b.items.len(),
-                found: b.items.iter().filter(|t| t.found).count(),
-            })
-            .collect(),
-        detections: bundles
-            .iter()
-            .flat_map(|b| b.detections.iter().copied())
-            .collect(),
-        base,
-        units,
-        notes,
-        settings,
-    })
+    Ok((units, notes))
 }
 
 /// The map settings the QA reports share; refused when they differ (the calibration
