@@ -135,6 +135,20 @@ impl<C: serde::Serialize> Geometry<'_, C> {
     }
 }
 
+/// A GeoJSON feature whose properties are `properties`' fields, in their order: for
+/// the serde structs that give every writer of a product the same fields.
+///
+/// # Errors
+/// [`Error::Json`] when `properties` does not serialize to an object.
+pub fn feature_of<T: serde::Serialize>(geometry: Value, properties: &T) -> Result<Value> {
+    match serde_json::to_value(properties)? {
+        Value::Object(m) => Ok(feature(geometry, m)),
+        other => Err(Error::Refused(format!(
+            "feature properties must be an object, not {other}"
+        ))),
+    }
+}
+
 /// A GeoJSON Point.
 pub fn point(p: (f64, f64)) -> Value {
     Geometry {
