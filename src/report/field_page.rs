@@ -122,45 +122,9 @@ fn tally(items: &[&PageItem]) -> (u32, u32, String, String, String) {
     )
 }
 
-/// The page.
-///
-/// # Errors
-/// Rendering failures (askama).
-pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
-    let c = input.calibration;
-    let qa = QaParams::default();
-    let before = field_recall(&outcomes(&input.items, |i| i.predicted), &qa);
-    let after = field_recall(&outcomes(&input.items, |i| i.calibrated), &qa);
-    let rolling = |f: &crate::survey::qa::FieldRecallQa| -> Vec<(f64, f64)> {
-        f.rolling.as_ref().map_or(vec![], |r| {
-            r.predicted_pct
-                .iter()
-                .copied()
-                .zip(r.observed_pct.iter().copied())
-                .collect()
-        })
-    };
-    let fit = |f: &crate::survey::qa::FieldRecallQa| f.fit_pct.map(|l| (l.slope, l.intercept));
-    let k = c.coefficients.len();
-    let coefficients = (0..k)
-        .map(|i| {
-            (
-                c.parameters.get(i).cloned().unwrap_or_default(),
-                format!("{:.4}", c.coefficients[i]),
-                format!("{:.4}", c.covariance[i][i].max(0.0).sqrt()),
-            )
-        })
-        .collect();
-    let held = input.held_out.iter().filter(|h| h.covered).count();
-    let held_out_summary = if input.held_out.is_empty() {
-        "not possible with one site.".to_string()
-    } else {
-        format!(
-            "the 95 % interval holds it at {held} of {} sites.",
-            input.held_out.len()
-        )
-    };
-    let sites_table = (0..input.site_names.len())
+/// The per-site table's rows, with each site's left-out check.
+fn sites_table(input: &FieldPageInput) -> Vec<SiteRow> {
+    (0..input.site_names.len())
         .map(|s| {
             let group: Vec<&PageItem> = input.items.iter().filter(|i| i.site == s).collect();
             let (n, f, recall, pred, cal) = tally(&group);
@@ -181,8 +145,13 @@ pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
                 }),
             )
         })
-        .collect();
-    let classes_table = c
+        .collect()
+}
+
+/// The per-class table's rows: class, items, found, recall, map predicts, calibrated.
+fn classes_table(input: &FieldPageInput) -> Vec<(String, String, String, String, String, String)> {
+    input
+        .calibration
         .classes
         .iter()
         .enumerate()
@@ -198,7 +167,88 @@ pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
                 cal,
             )
         })
-        .collect();
+        .collect()
+}
+
+/// The fitted coefficients: parameter, estimate, standard error.
+fn coefficients(c: &FieldCalibration) -> Vec<(String, String, String)> {
+    (0..c.coefficients.len())
+        .map(|i| {
+            (
+                c.parameters.get(i).cloned().unwrap_or_default(),
+                format!("{:.4}", c.coefficients[i]),
+                format!("{:.4}", c.covariance[i][i].max(0.0).sqrt()),
+            )
+        })
+        .collect()
+}
+
+/// How often the left-out sites' intervals held their counts, as the end of a sentence.
+fn held_out_summary(held_out: &[HeldOut]) -> String {
+    let held = held_out.iter().filter(|h| h.covered).count();
+    if held_out.is_empty() {
+        "not possible with one site.".to_string()
+    } else {
+        format!(
+            "the 95 % interval holds it at {held} of {} sites.",
+            held_out.len()
+        )
+    }
+}
+
+/// The forms compared: form, formula, parameters, held-out log-likelihood.
+fn selection(c: &FieldCalibration) -> Vec<(String, String, String, String)> {
+    c.selection
+        .iter()
+        .map(|s| {
+            (
+                s.form.name().to_string(),
+                s.form.formula().to_string(),
+                s.parameters.to_string(),
+                fmt(s.held_out_log_likelihood, 1),
+            )
+        })
+        .collect()
+}
+
+/// The data fitted on: site, folder or row, when made, SHA-256.
+fn bundles(c: &FieldCalibration) -> Vec<(String, String, String, String)> {
+    c.bundles
+        .iter()
+        .map(|b| {
+            (
+                b.site.clone(),
+                b.path.clone(),
+                b.generated.clone(),
+                b.manifest_sha256.clone(),
+            )
+        })
+        .collect()
+}
+
+/// The page.
+///
+/// # Errors
+/// Rendering failures (askama).
+pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
+    let c = input.calibration;
+    let qa = QaParams::default();
+    let before = field_recall(&outcomes(&input.items, |i| i.predicted), &qa);
+    let after = field_recall(&outcomes(&input.items, |i| i.calibrated), &qa);
+    let rolling = |f: &crate::survey::qa::FieldRecallQa| -> Vec<(f64, f64)> {
+        f.rolling.as_ref().map_or(vec![], |r| {
+            r.predicted_pct
+                .iter()
+                .copied()
+                .zip(r.observed_pct.iter().copied())
+                .collect()
+        })
+    };
+    let fit = |f: &crate::survey::qa::FieldRecallQa| f.fit_pct.map(|l| (l.slope, l.intercept));
+    let coefficients = coefficients(c);
+    let held_out_summary = held_out_summary(input.held_out);
+    let sites_table = sites_table(input);
+    let classes_table = classes_table(input);
     let all: Vec<&PageItem> = input.items.iter().collect();
     let (_, _, recall, predicted, _) = tally(&all);
     let lead = format!(
@@ -222,18 +272,7 @@ pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
         tau: format!("{:.3}", c.tau),
         tau_ci: format!("{:.3}–{:.3}", c.tau_ci95[0], c.tau_ci95[1]),
         selection_method: c.selection_method.clone(),
-        selection: c
-            .selection
-            .iter()
-            .map(|s| {
-                (
-                    s.form.name().to_string(),
-                    s.form.formula().to_string(),
-                    s.parameters.to_string(),
-                    fmt(s.held_out_log_likelihood, 1),
-                )
-            })
-            .collect(),
+        selection: selection(c),
         reliability_svg: reliability_svg(
             &calibration(&outcomes(&input.items, |i| i.predicted), 10),
             &calibration(&outcomes(&input.items, |i| i.calibrated), 10),
@@ -254,18 +293,7 @@ pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
         held_out_summary,
         sites_table,
         classes_table,
-        bundles: c
-            .bundles
-            .iter()
-            .map(|b| {
-                (
-                    b.site.clone(),
-                    b.path.clone(),
-                    b.generated.clone(),
-                    b.manifest_sha256.clone(),
-                )
-            })
-            .collect(),
+        bundles: bundles(c),
     }
     .render()
 }
