@@ -684,6 +684,91 @@ fn chromium_renders_the_report_without_network() {
     assert!(pages >= 2, "{pages} PDF pages");
 }
 
+/// What the probe reports about the page laid out at one width: the page's and the
+/// viewport's widths, elements reaching past the viewport or scrolling sideways, and the
+/// first zone row's layout and text.
+const LAYOUT_PROBE: &str = r#"
+document.querySelectorAll('details').forEach(function (d) { d.open = true; });
+var root = document.documentElement, wide = [];
+document.querySelectorAll('body *').forEach(function (e) {
+  var r = e.getBoundingClientRect();
+  var scrolls = e.scrollWidth > e.clientWidth + 1 && getComputedStyle(e).overflowX != 'visible';
+  if ((r.width > 0 && r.right > root.clientWidth + 1) || scrolls)
+    wide.push(e.tagName + '.' + (e.getAttribute('class') || ''));
+});
+var row = document.querySelector('#zone-table tbody tr');
+var small = [];
+document.querySelectorAll('figure svg text').forEach(function (t) {
+  var h = parseFloat(getComputedStyle(t).fontSize) * t.closest('svg').getBoundingClientRect().width / t.closest('svg').viewBox.baseVal.width;
+  if (t.textContent.trim() && h < 11) small.push(t.textContent);
+});
+report(JSON.stringify({ scroll: root.scrollWidth, client: root.clientWidth, wide: wide.slice(0, 6),
+  display: getComputedStyle(row).display, card: row.innerText, small: small.slice(0, 6) }));
+"#;
+
+#[test]
+fn the_page_fits_a_phone_a_tablet_and_a_desktop_with_zone_cards_on_the_phone() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let out = report(
+        dir.path(),
+        &raster,
+        "rep",
+        &[
+            "--zones",
+            &sample("zones.geojson"),
+            "--truth",
+            &sample("truth.geojson"),
+        ],
+    );
+    let zones = json(&out.join("zones.geojson"));
+    let first = &zones["features"][0]["properties"];
+    let name = first["name"].as_str().unwrap();
+    let interval = format!(
+        "{}–{}",
+        first["remaining_lo_95"].as_u64().unwrap(),
+        first["remaining_hi_95"].as_u64().unwrap()
+    );
+    for width in [390, 800, 1280] {
+        let probe = common::chromium::probe_at_width(
+            chromium(),
+            &out.join("report.html"),
+            dir.path(),
+            width,
+            LAYOUT_PROBE,
+        );
+        let p: Value = serde_json::from_str(&probe).unwrap();
+        assert_eq!(p["client"], width, "{probe}");
+        assert!(
+            p["scroll"].as_u64() <= p["client"].as_u64(),
+            "horizontal scroll at {width} px: {probe}"
+        );
+        assert_eq!(p["wide"], serde_json::json!([]), "too wide at {width} px");
+        let card = p["card"].as_str().unwrap();
+        // Cards on a phone and a tablet; the table's row on a desktop.
+        let want = if width < 900 { "grid" } else { "table-row" };
+        assert_eq!(p["display"], want, "{probe}");
+        for text in [
+            name.to_string(),
+            format!("{:.1}", first["remaining_expected"].as_f64().unwrap()),
+            interval.clone(),
+            format!(
+                "{:.1}",
+                first["remaining_expected_per_ha"].as_f64().unwrap()
+            ),
+            "found where a PFM-1 is seen".to_string(),
+        ] {
+            assert!(
+                card.contains(&text),
+                "{text} not in the first zone at {width} px: {card}"
+            );
+        }
+        if width == 1280 {
+            assert_eq!(p["small"], serde_json::json!([]), "plot text under 11 px");
+        }
+    }
+}
+
 #[test]
 fn classes_missing_from_the_raster_fall_back_with_a_warning() {
     let dir = tempfile::tempdir().unwrap();

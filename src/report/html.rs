@@ -10,6 +10,10 @@ use askama::Template;
 pub struct ZoneRow {
     /// Priority rank (1 = clear first; — for the site and the ground outside zones).
     pub rank: String,
+    /// The row's anchor, which the map's badges link to (empty: not a ranked zone).
+    pub anchor: String,
+    /// Why the zone stands where it does, in one line.
+    pub why: String,
     /// Zone name.
     pub name: String,
     /// Area, m².
@@ -99,6 +103,8 @@ pub struct ReportPage {
     pub map_caption: String,
     /// The colour legend.
     pub legend_svg: String,
+    /// The colour ramp's name (viridis), which the legend states.
+    pub ramp_name: String,
     /// Which detectability colours the map: `calibrated` or `map`.
     pub map_colour: String,
     /// Whether truth markers are drawn.
@@ -121,12 +127,51 @@ pub struct ReportPage {
     pub qa: Option<QaView>,
     /// Provenance (key, value).
     pub provenance: Vec<(String, String)>,
-    /// Inputs: role, file, SHA-256.
+    /// Inputs: role, file (escaped HTML that may break only after a `/`), the first
+    /// [`SHORT_HASH`] hex digits of its SHA-256.
     pub inputs: Vec<(String, String, String)>,
+    /// Glossary: each figure's name on the page, and what it is (formula, field names).
+    pub glossary: Vec<(String, String)>,
     /// Model: class, height, k, X0, Recall(0).
     pub model: Vec<(String, String, String, String, String)>,
     /// Plain-language limitations.
     pub limitations: Vec<String>,
+}
+
+/// How many hex digits of an input's SHA-256 the page shows (manifest.json has all 64):
+/// 48 bits, enough to tell a site's files apart by eye.
+pub const SHORT_HASH: usize = 12;
+
+/// An input file's path as escaped HTML that a line may break only after a `/`, so a
+/// file name is never broken.
+pub fn breakable_path(path: &str) -> String {
+    super::svg::esc(path).replace('/', "/<wbr>")
+}
+
+/// The glossary: every figure of the page in its words, with the formula's name and the
+/// field that holds it in summary.json and the GIS layers (zones.geojson, report.gpkg,
+/// zones.csv).
+pub fn glossary(reference: &str) -> Vec<(String, String)> {
+    [
+        ("expected remaining", "The number of items probably still in the zone: the mean of the zero-inflated negative-binomial posterior of the items not found, given the finds and the zone's detectability, with the item density fitted across the site's zones by empirical Bayes. Field: remaining_expected."),
+        ("95 % interval", "The central 95 % of that posterior: the number remaining lies in it with probability 0.95. Fields: remaining_lo_95, remaining_hi_95."),
+        ("P(at least one remains)", "The posterior probability that one item or more remains in the zone, 1 − P(R = 0). Field: remaining_p_any."),
+        ("expected remaining / ha", "Expected remaining divided by the zone's area in hectares; the default ranking. Field: remaining_expected_per_ha."),
+        ("detectability", "The probability that the detector sees a surface item on the ground given the vegetation over it, the paper's sigmoid of foliar cover (Eq. 5), averaged over the zone's area (ground not imaged counts as 0), calibrated to field recall when there is a calibration. Fields: calibrated_detectability, else mean_detectability."),
+        ("imaged", "The share of the zone's area imaged with a valid detectability. Field: imaged_fraction."),
+        ("found", "Detections at or above the score threshold inside the zone. Field: n_found."),
+        ("Hv, Fcover", "Vegetation height above ground (DSM minus its morphological ground estimate, in cm) and foliar cover above the object's height (%), the zone's mean (and 95th percentile of Hv). Fields: hv_mean_m, hv_p95_m, fcover_mean_pct."),
+        ("map detectability", "The detectability as the map gives it, before any calibration. Field: mean_detectability."),
+        ("expected total (n/D̄)", "Diagnostic: each find divided by its class's mean detectability over the zone, a ratio estimator. Field: expected_total_per_area."),
+        ("HT total ± SE", "Diagnostic: the Horvitz–Thompson estimator, the sum of 1/p over the finds at each find's own detectability p, with its standard error. Fields: expected_total_ht, ht_std_error."),
+        ("95 % upper bound (map)", "Diagnostic: the largest number present still consistent, at 95 % (one-sided binomial bound), with finding only what was found at the map's detectability. Field: upper_bound_95."),
+        ("chance one item is missed (1 − D̄)", "Diagnostic: the probability that a single item in the zone goes unseen, one minus the mean detectability; not the probability that any item remains. Field: p_miss."),
+        ("found / ha", "Diagnostic: finds per hectare. Field: found_per_ha."),
+        ("field recall", "On sites with known items: the share of reference items matched by a detection, true positives ÷ (true positives + false negatives)."),
+    ]
+    .iter()
+    .map(|(k, v)| (k.to_string(), v.replace("surface item", &format!("surface item (a {reference})"))))
+    .collect()
 }
 
 /// The method's limitations, in plain words, for every report.

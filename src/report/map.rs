@@ -70,16 +70,33 @@ pub struct MapSpec<'a> {
 /// (every item is still in the report's tables and GeoJSON).
 pub const MAX_MARKERS: usize = 20_000;
 
+/// What the report's map adds to its zones: a numbered badge (the zone's rank) that links
+/// to the zone's row of the page, with the name beside it where it has room.
+#[derive(Debug, Clone, Default)]
+pub struct ZoneBadge {
+    /// The badge's text (the rank).
+    pub badge: String,
+    /// The fragment it links to, e.g. `#zone-1`.
+    pub href: String,
+}
+
 /// Renders the map as an inline SVG element. Ring vertices less than half a screen pixel
 /// from the last one drawn are skipped, so a zone of a million vertices draws as a few
-/// thousand; at most [`MAX_MARKERS`] markers are drawn.
+/// thousand; at most [`MAX_MARKERS`] markers are drawn. Each zone's label is drawn at it.
 pub fn map_svg(spec: &MapSpec) -> String {
+    map_svg_with_badges(spec, &[])
+}
+
+/// [`map_svg`] with a badge per zone (in the order of `spec.zones`; none beyond
+/// `badges`): each zone then shows its badge, linked to its row, and its label (the
+/// name) beside it only where the name overlaps no other label ([`place_names`]); a
+/// numbered key on the page names the rest.
+pub fn map_svg_with_badges(spec: &MapSpec, badges: &[ZoneBadge]) -> String {
     let (xmin, ymin, xmax, ymax) = spec.extent;
     let w = spec.width_px;
     let scale = w / (xmax - xmin).max(f64::MIN_POSITIVE);
     let h = (ymax - ymin) * scale;
-    let sx = |x: f64| (x - xmin) * scale;
-    let sy = |y: f64| (ymax - y) * scale;
+    let to_px = Px { xmin, ymax, scale };
     let frame = Frame {
         extent: spec.extent,
         scale,
@@ -105,16 +122,44 @@ pub fn map_svg(spec: &MapSpec) -> String {
         n2(ml),
         n2(mt)
     );
+    s.push_str(&images_svg(spec, &to_px, (w, h)));
+    s.push_str(&zones_svg(&spec.zones, badges, &to_px, (w, h)));
+    s.push_str(&markers_svg(&spec.items, &to_px));
+    s.push_str(&furniture_svg(&frame));
+    s.push_str("</g>");
+    // The frame and ticks last, so the frame line is drawn over the imagery's edge.
+    s.push_str(&ticks_svg(&frame));
+    s.push_str("</svg>");
+    s
+}
+
+/// World to screen: x from the west edge, y down from the north edge.
+struct Px {
+    xmin: f64,
+    ymax: f64,
+    scale: f64,
+}
+
+impl Px {
+    fn at(&self, (x, y): (f64, f64)) -> (f64, f64) {
+        ((x - self.xmin) * self.scale, (self.ymax - y) * self.scale)
+    }
+}
+
+/// The orthomosaic (if any) and the detectability raster over the drawing area.
+fn images_svg(spec: &MapSpec, px: &Px, (w, h): (f64, f64)) -> String {
+    let mut s = String::new();
     if let Some(u) = &spec.underlay {
         let (a, b, c, d) = u.extent;
+        let (x, y) = px.at((a, d));
         let _ = write!(
             s,
             r#"<image class="ortho" href="{}" x="{}" y="{}" width="{}" height="{}" preserveAspectRatio="none"/>"#,
             u.uri,
-            n2(sx(a)),
-            n2(sy(d)),
-            n2((c - a) * scale),
-            n2((d - b) * scale)
+            n2(x),
+            n2(y),
+            n2((c - a) * px.scale),
+            n2((d - b) * px.scale)
         );
     }
     let _ = write!(
@@ -129,34 +174,155 @@ pub fn map_svg(spec: &MapSpec) -> String {
         n2(w),
         n2(h)
     );
-    for z in &spec.zones {
-        let mut d = String::new();
-        for ring in z.polygons.iter().flatten() {
-            let mut last: Option<(f64, f64)> = None;
-            for p in ring {
-                let q = (sx(p.0), sy(p.1));
-                if last.is_some_and(|l| (l.0 - q.0).abs() < 0.5 && (l.1 - q.1).abs() < 0.5) {
-                    continue;
-                }
-                let m = if last.is_none() { "M" } else { "L" };
-                let _ = write!(d, "{m}{},{} ", n2(q.0), n2(q.1));
-                last = Some(q);
+    s
+}
+
+/// A zone's outline as path data in screen coordinates, thinned to half a pixel.
+fn path_data(polygons: &[Vec<Vec<(f64, f64)>>], px: &Px) -> String {
+    let mut d = String::new();
+    for ring in polygons.iter().flatten() {
+        let mut last: Option<(f64, f64)> = None;
+        for &p in ring {
+            let q = px.at(p);
+            if last.is_some_and(|l| (l.0 - q.0).abs() < 0.5 && (l.1 - q.1).abs() < 0.5) {
+                continue;
             }
-            d.push_str("Z ");
+            let m = if last.is_none() { "M" } else { "L" };
+            let _ = write!(d, "{m}{},{} ", n2(q.0), n2(q.1));
+            last = Some(q);
         }
-        let (cx, cy) = label_point(z.polygons);
+        d.push_str("Z ");
+    }
+    d.trim_end().to_string()
+}
+
+/// Radius of a zone's badge, in map px.
+pub const BADGE_R_PX: f64 = 13.0;
+
+/// The largest size a zone's name is drawn at, in map px (the page's CSS draws it
+/// smaller on a wide screen): names are placed so that none overlaps at this size.
+pub const NAME_FONT_PX: f64 = 20.0;
+
+/// Zone outlines with their labels: the label centred at the zone without badges; with
+/// them, the badge there and the name beside it where it has room.
+fn zones_svg(zones: &[MapZone], badges: &[ZoneBadge], px: &Px, size: (f64, f64)) -> String {
+    let at: Vec<(f64, f64)> = zones
+        .iter()
+        .map(|z| px.at(label_point(z.polygons)))
+        .collect();
+    let names: Vec<&str> = zones.iter().map(|z| z.label.as_str()).collect();
+    let beside = place_names(&at[..badges.len().min(at.len())], &names, size);
+    let mut s = String::new();
+    for (i, z) in zones.iter().enumerate() {
+        let d = path_data(z.polygons, px);
+        let (cx, cy) = at[i];
+        let Some(b) = badges.get(i) else {
+            let _ = write!(
+                s,
+                r#"<g class="zone"><path d="{d}" fill-rule="evenodd"><title>{}</title></path><text x="{}" y="{}">{}</text></g>"#,
+                esc(&z.tooltip),
+                n2(cx),
+                n2(cy),
+                esc(&z.label)
+            );
+            continue;
+        };
         let _ = write!(
             s,
-            r#"<g class="zone"><path d="{}" fill-rule="evenodd"><title>{}</title></path><text x="{}" y="{}">{}</text></g>"#,
-            d.trim_end(),
+            r#"<a class="zone" href="{}"><path d="{d}" fill-rule="evenodd"><title>{}</title></path><g class="badge"><circle cx="{x}" cy="{y}" r="{r}"/><text x="{x}" y="{y}">{}</text></g>"#,
+            esc(&b.href),
             esc(&z.tooltip),
-            n2(sx(cx)),
-            n2(sy(cy)),
-            esc(&z.label)
+            esc(&b.badge),
+            x = n2(cx),
+            y = n2(cy),
+            r = n2(BADGE_R_PX),
         );
+        if let Some(side) = beside.get(i).copied().flatten() {
+            let (x, class) = match side {
+                Side::Right => (cx + BADGE_R_PX + 4.0, "zname"),
+                Side::Left => (cx - BADGE_R_PX - 4.0, "zname left"),
+            };
+            let _ = write!(
+                s,
+                r#"<text class="{class}" x="{}" y="{}">{}</text>"#,
+                n2(x),
+                n2(cy),
+                esc(&z.label)
+            );
+        }
+        s.push_str("</a>");
     }
-    let step = spec.items.len().div_ceil(MAX_MARKERS).max(1);
-    for it in spec.items.iter().step_by(step) {
+    s
+}
+
+/// Which side of its badge a zone's name is drawn on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// Starting just right of the badge.
+    Right,
+    /// Ending just left of it.
+    Left,
+}
+
+/// A rectangle `(x0, y0, x1, y1)`.
+type Rect = (f64, f64, f64, f64);
+
+fn overlaps(a: Rect, b: Rect) -> bool {
+    a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+}
+
+/// The width of `text` at `font` px, about (0.6 em a character: generous for sans-serif).
+pub fn text_width_px(text: &str, font: f64) -> f64 {
+    text.chars().count() as f64 * 0.6 * font
+}
+
+/// Where each zone's name goes beside its badge centred at `at[i]` (the drawing area is
+/// `size` px): right of it, else left, so that it stays on the map and overlaps no badge
+/// and no name placed before it (names are placed in order: the first zone's first);
+/// `None` where neither side has room (the page's numbered key names that zone).
+pub fn place_names(at: &[(f64, f64)], names: &[&str], size: (f64, f64)) -> Vec<Option<Side>> {
+    let r = BADGE_R_PX;
+    let mut taken: Vec<Rect> = at
+        .iter()
+        .map(|&(x, y)| (x - r, y - r, x + r, y + r))
+        .collect();
+    let half = 0.6 * NAME_FONT_PX;
+    let mut out = Vec::with_capacity(at.len());
+    for (i, &(x, y)) in at.iter().enumerate() {
+        let w = text_width_px(names.get(i).copied().unwrap_or(""), NAME_FONT_PX);
+        let right = (x + r + 4.0, y - half, x + r + 4.0 + w, y + half);
+        let left = (x - r - 4.0 - w, y - half, x - r - 4.0, y + half);
+        let fits = |b: Rect, taken: &[Rect]| {
+            b.0 >= 0.0
+                && b.1 >= 0.0
+                && b.2 <= size.0
+                && b.3 <= size.1
+                && taken
+                    .iter()
+                    .enumerate()
+                    .all(|(j, t)| j == i || !overlaps(b, *t))
+        };
+        let side = if w <= 0.0 {
+            None
+        } else if fits(right, &taken) {
+            taken.push(right);
+            Some(Side::Right)
+        } else if fits(left, &taken) {
+            taken.push(left);
+            Some(Side::Left)
+        } else {
+            None
+        };
+        out.push(side);
+    }
+    out
+}
+
+/// Detection boxes and truth circles, at most [`MAX_MARKERS`] (an even subset beyond).
+fn markers_svg(items: &[MapItem], px: &Px) -> String {
+    let mut s = String::new();
+    let step = items.len().div_ceil(MAX_MARKERS).max(1);
+    for it in items.iter().step_by(step) {
         let t = esc(&it.tooltip);
         match it.footprint {
             Footprint::Box {
@@ -165,8 +331,8 @@ pub fn map_svg(spec: &MapSpec) -> String {
                 xmax: c,
                 ymax: d,
             } if it.class.starts_with("det") => {
-                let (bw, bh) = (((c - a) * scale).max(5.0), ((d - b) * scale).max(5.0));
-                let (cx, cy) = (sx(0.5 * (a + c)), sy(0.5 * (b + d)));
+                let (bw, bh) = (((c - a) * px.scale).max(5.0), ((d - b) * px.scale).max(5.0));
+                let (cx, cy) = px.at((0.5 * (a + c), 0.5 * (b + d)));
                 let _ = write!(
                     s,
                     r#"<rect class="{}" x="{}" y="{}" width="{}" height="{}"><title>{t}</title></rect>"#,
@@ -178,13 +344,13 @@ pub fn map_svg(spec: &MapSpec) -> String {
                 );
             }
             fp => {
-                let (x, y) = fp.centre();
+                let (x, y) = px.at(fp.centre());
                 let _ = write!(
                     s,
                     r#"<circle class="{}" cx="{}" cy="{}" r="6"><title>{t}</title></circle>"#,
                     it.class,
-                    n2(sx(x)),
-                    n2(sy(y))
+                    n2(x),
+                    n2(y)
                 );
             }
         }
@@ -193,14 +359,9 @@ pub fn map_svg(spec: &MapSpec) -> String {
         let _ = write!(
             s,
             r#"<text class="note" x="8" y="18">every {step}th of {} markers drawn</text>"#,
-            spec.items.len()
+            items.len()
         );
     }
-    s.push_str(&furniture_svg(&frame));
-    s.push_str("</g>");
-    // The frame and ticks last, so the frame line is drawn over the imagery's edge.
-    s.push_str(&ticks_svg(&frame));
-    s.push_str("</svg>");
     s
 }
 
@@ -233,7 +394,7 @@ fn label_point(polygons: &[Vec<Vec<(f64, f64)>>]) -> (f64, f64) {
 /// A horizontal colour-bar legend for detectability 0–100 %.
 pub fn legend_svg(colour: impl Fn(f64) -> String) -> String {
     let mut s = String::from(
-        r#"<svg class="legend" viewBox="0 0 320 42" width="320" height="42" xmlns="http://www.w3.org/2000/svg"><defs><linearGradient id="dg">"#,
+        r#"<svg class="legend" viewBox="0 0 330 42" width="330" height="42" xmlns="http://www.w3.org/2000/svg"><defs><linearGradient id="dg">"#,
     );
     for i in 0..=10 {
         let v = i as f64 / 10.0;
@@ -303,5 +464,71 @@ mod tests {
             "north edge maps to y = 0: {svg}"
         );
         assert!(svg.contains("M0.00,100.00 L200.00,100.00"));
+    }
+
+    #[test]
+    fn names_go_beside_badges_where_they_have_room_and_nowhere_else() {
+        // Three badges on a 400 × 200 map: the second 30 px right of the first, whose
+        // name would run over it; the third at the right edge.
+        let at = [(100.0, 100.0), (130.0, 100.0), (390.0, 50.0)];
+        let sides = place_names(&at, &["Flower patch", "East", "Far"], (400.0, 200.0));
+        // The first name does not fit right (the second badge) but fits left only if
+        // 12 characters (144 px) fit in the 83 px before the badge: they do not.
+        assert_eq!(sides[0], None);
+        assert_eq!(sides[1], Some(Side::Right));
+        assert_eq!(sides[2], Some(Side::Left), "no room right of the edge");
+        // Nothing overlaps: the same two names far apart both go right.
+        let apart = place_names(&[(20.0, 20.0), (20.0, 150.0)], &["A", "B"], (400.0, 200.0));
+        assert_eq!(apart, [Some(Side::Right), Some(Side::Right)]);
+        assert!((text_width_px("abcd", 10.0) - 24.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn badges_link_zones_to_their_rows() {
+        let ring = vec![vec![vec![
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (10.0, 5.0),
+            (0.0, 5.0),
+            (0.0, 0.0),
+        ]]];
+        let spec = MapSpec {
+            extent: (0.0, 0.0, 10.0, 5.0),
+            metres_per_unit: 1.0,
+            image_uri: "data:image/png;base64,AA",
+            underlay: None,
+            zones: vec![MapZone {
+                polygons: &ring,
+                label: "Meadow <1>".into(),
+                tooltip: "t".into(),
+            }],
+            items: vec![],
+            width_px: 400.0,
+        };
+        let badge = ZoneBadge {
+            badge: "1".into(),
+            href: "#zone-1".into(),
+        };
+        let svg = map_svg_with_badges(&spec, &[badge]);
+        assert!(
+            svg.contains(r##"<a class="zone" href="#zone-1">"##),
+            "{svg}"
+        );
+        assert!(
+            svg.contains(
+                r#"<circle cx="200.00" cy="100.00" r="13.00"/><text x="200.00" y="100.00">1</text>"#
+            ),
+            "{svg}"
+        );
+        assert!(
+            svg.contains(r#"<text class="zname" x="217.00" y="100.00">Meadow &lt;1&gt;</text>"#),
+            "{svg}"
+        );
+        // Without badges, as the forecast draws it: the name centred, no link.
+        let plain = map_svg(&spec);
+        assert!(
+            !plain.contains("<a ")
+                && plain.contains(r#"<text x="200.00" y="100.00">Meadow &lt;1&gt;</text>"#)
+        );
     }
 }

@@ -4,9 +4,11 @@
 
 use ndarray::ArrayView2;
 
-use super::html::{limitations, ReportPage, ZoneRow};
+use super::html::{breakable_path, glossary, limitations, ReportPage, ZoneRow, SHORT_HASH};
 use super::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
-use super::map::{legend_svg, map_svg, MapItem, MapSpec, MapZone, Underlay, MAP_WIDTH_PX};
+use super::map::{
+    legend_svg, map_svg_with_badges, MapItem, MapSpec, MapZone, Underlay, ZoneBadge, MAP_WIDTH_PX,
+};
 use crate::geometry::grid::Grid;
 use crate::geometry::items::{Item, Zone};
 use crate::model::RecallModel;
@@ -109,7 +111,34 @@ pub fn used_detectability(z: &ZoneResult) -> Option<f64> {
     }
 }
 
-fn zone_row(z: &ZoneResult) -> ZoneRow {
+/// The page's anchor of a ranked zone's row (`zone-3`); the map's badges link to it.
+pub fn zone_anchor(rank: usize) -> String {
+    format!("zone-{rank}")
+}
+
+/// Why a zone stands where it does, in one line: what was found there and how well a
+/// `reference` item could be seen.
+pub fn why_line(z: &ZoneResult, reference: &str) -> String {
+    let e = &z.estimate;
+    if e.remaining.as_ref().and_then(|r| r.expected).is_none() {
+        return "nothing imaged: no figure rules out any number here".into();
+    }
+    let found = match e.n_found {
+        0 => "nothing found".to_string(),
+        1 => "1 found".to_string(),
+        n => format!("{n} found"),
+    };
+    let seen = format!(
+        "{found} where a {reference} is seen {} of the time",
+        pct(used_detectability(z))
+    );
+    match e.imaged_fraction {
+        Some(f) if f < 0.995 => format!("{seen}; {} of the ground imaged", pct(Some(f))),
+        _ => seen,
+    }
+}
+
+fn zone_row(z: &ZoneResult, reference: &str) -> ZoneRow {
     let e = &z.estimate;
     let ht = &e.horvitz_thompson;
     let det = z.layers.detectability.summary;
@@ -121,6 +150,12 @@ fn zone_row(z: &ZoneResult) -> ZoneRow {
         } else {
             z.rank.to_string()
         },
+        anchor: if z.rank == 0 {
+            String::new()
+        } else {
+            zone_anchor(z.rank)
+        },
+        why: why_line(z, reference),
         name: z.name.clone(),
         area: fmt(Some(e.area_m2), 0),
         imaged: pct(e.imaged_fraction),
@@ -274,19 +309,17 @@ pub struct MapInput<'a> {
     pub backdrop: &'a MapBackdrop,
 }
 
-fn map(a: &SiteAnalysis, m: &MapInput) -> String {
-    let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
-    let uri = data_uri(&png);
+/// The map's zones in priority order, each labelled with its name, and their badges.
+fn map_zones<'a>(a: &SiteAnalysis, m: &MapInput<'a>) -> (Vec<MapZone<'a>>, Vec<ZoneBadge>) {
     let by_id: std::collections::HashMap<&str, &Zone> =
         m.zones.iter().rev().map(|z| (z.id.as_str(), z)).collect();
-    let zones = a
-        .zones
+    a.zones
         .iter()
         .filter_map(|r| {
             let z = by_id.get(r.id.as_str())?;
-            Some(MapZone {
+            let zone = MapZone {
                 polygons: &z.polygons,
-                label: r.rank.to_string(),
+                label: r.name.clone(),
                 tooltip: {
                     let f = RemainingText::of(r.estimate.remaining.as_ref());
                     format!(
@@ -302,9 +335,18 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
                         pct(used_detectability(r)),
                     )
                 },
-            })
+            };
+            let badge = ZoneBadge {
+                badge: r.rank.to_string(),
+                href: format!("#{}", zone_anchor(r.rank)),
+            };
+            Some((zone, badge))
         })
-        .collect();
+        .unzip()
+}
+
+/// The map's markers: reference items, then detections over them.
+fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
     // Reference items first, so the detection boxes stay visible on top of them.
     let mut items: Vec<MapItem> = m
         .truth
@@ -344,7 +386,14 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
                 ),
             }),
     );
-    map_svg(&MapSpec {
+    items
+}
+
+fn map(a: &SiteAnalysis, m: &MapInput) -> String {
+    let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
+    let uri = data_uri(&png);
+    let (zones, badges) = map_zones(a, m);
+    let spec = MapSpec {
         extent: m.grid.bounds(),
         metres_per_unit: m.grid.metres_per_unit,
         image_uri: &uri,
@@ -353,9 +402,10 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
             extent: o.extent,
         }),
         zones,
-        items,
+        items: map_items(a, m),
         width_px: MAP_WIDTH_PX,
-    })
+    };
+    map_svg_with_badges(&spec, &badges)
 }
 
 /// Builds the page (QA section filled in separately).
@@ -428,6 +478,7 @@ fn page(
         has_ortho: m.backdrop.ortho.is_some(),
         map_caption: m.backdrop.caption(),
         legend_svg: legend_svg(detectability_css),
+        ramp_name: crate::style::ramp::NAME.to_string(),
         map_colour: match m.calibrated {
             true => "calibrated".into(),
             false => "the map's".into(),
@@ -437,15 +488,23 @@ fn page(
         calibrated: a.site.estimate.calibrated.is_some(),
         own_calibration: a.remaining_model.calibration == CalibrationSource::Field,
         trust_note: trust_note(model, a.remaining_model.calibration, None),
-        zones: a.zones.iter().map(zone_row).collect(),
-        outside: a.outside.as_ref().map(zone_row),
-        total: Some(zone_row(&a.site)).map(|mut t| {
+        zones: a.zones.iter().map(|z| zone_row(z, reference)).collect(),
+        outside: a.outside.as_ref().map(|z| zone_row(z, reference)),
+        total: Some(zone_row(&a.site, reference)).map(|mut t| {
             t.area = fmt(a.site.estimate.remaining.as_ref().map(|r| r.area_m2), 0);
             t
         }),
         qa: None,
         provenance: meta.provenance.clone(),
-        inputs: meta.inputs.clone(),
+        inputs: meta
+            .inputs
+            .iter()
+            .map(|(role, file, sha)| {
+                let short = sha.get(..SHORT_HASH).unwrap_or(sha).to_string();
+                (role.clone(), breakable_path(file), short)
+            })
+            .collect(),
+        glossary: glossary(reference),
         model: model_rows,
         limitations: limitations(),
     }
@@ -514,6 +573,60 @@ pub fn qa_view(
 ) -> super::html::QaView {
     use super::plots::{recall_vs_cover_svg, rolling_recall_svg};
     let f = &q.field;
+    let o = &q.matching.overall;
+    let fit = f.fit_pct.map(|l| (l.slope, l.intercept));
+    let points: Vec<(f64, f64)> = f
+        .rolling
+        .as_ref()
+        .map(|r| {
+            r.predicted_pct
+                .iter()
+                .copied()
+                .zip(r.observed_pct.iter().copied())
+                .collect()
+        })
+        .unwrap_or_default();
+    let items: Vec<(f64, bool)> = q
+        .truth
+        .iter()
+        .filter_map(|t| t.fcover_pct.map(|c| (c, t.found)))
+        .collect();
+    let bins: Vec<(f64, f64, usize)> = q
+        .cover_bins
+        .iter()
+        .map(|b| (0.5 * (b.lower_pct + b.upper_pct), 100.0 * b.recall, b.count))
+        .collect();
+    let outside = match q.outside_raster {
+        0 => String::new(),
+        n => format!(" {n} more lie outside the raster and are left out of recall."),
+    };
+    let lead = format!(
+        "{} reference items on the raster; {} found by a detection scoring at least the threshold.{outside} Items are sorted by predicted detectability and averaged over windows of {} (paper Fig. 12). Field recall usually runs below the prediction.",
+        q.truth.len() - q.outside_raster,
+        o.true_positives,
+        f.rolling.as_ref().map_or("—".to_string(), |r| r.window.to_string())
+    );
+    super::html::QaView {
+        lead,
+        classes: qa_classes(q),
+        cards: qa_cards(q),
+        rolling_svg: rolling_recall_svg(
+            &points,
+            fit,
+            "this site",
+            "predicted detectability (rolling mean, %)",
+        ),
+        cover_svg: recall_vs_cover_svg(&items, &bins, curve),
+        reliability: reliability_rows(&f.calibration),
+    }
+}
+
+/// The QA section's rows per class (all first): class, items, TP, FN, FP, recall,
+/// precision.
+#[allow(clippy::type_complexity)]
+fn qa_classes(
+    q: &crate::survey::field_qa::QaResult,
+) -> Vec<(String, String, String, String, String, String, String)> {
     let count = |c: &crate::survey::matching::Counts, n: usize| {
         (
             n.to_string(),
@@ -551,29 +664,15 @@ pub fn qa_view(
             g,
         ));
     }
+    classes
+}
+
+/// The QA section's headline figures (value, label).
+fn qa_cards(q: &crate::survey::field_qa::QaResult) -> Vec<(String, String)> {
+    let f = &q.field;
+    let o = &q.matching.overall;
     let fit = f.fit_pct.map(|l| (l.slope, l.intercept));
-    let points: Vec<(f64, f64)> = f
-        .rolling
-        .as_ref()
-        .map(|r| {
-            r.predicted_pct
-                .iter()
-                .copied()
-                .zip(r.observed_pct.iter().copied())
-                .collect()
-        })
-        .unwrap_or_default();
-    let items: Vec<(f64, bool)> = q
-        .truth
-        .iter()
-        .filter_map(|t| t.fcover_pct.map(|c| (c, t.found)))
-        .collect();
-    let bins: Vec<(f64, f64, usize)> = q
-        .cover_bins
-        .iter()
-        .map(|b| (0.5 * (b.lower_pct + b.upper_pct), 100.0 * b.recall, b.count))
-        .collect();
-    let cards = vec![
+    vec![
         (
             pct(o.recall),
             "field recall (matched reference items)".to_string(),
@@ -597,10 +696,14 @@ pub fn qa_view(
             "expected calibration error (10 bins)".into(),
         ),
         (fmt(f.calibration.brier_score, 3), "Brier score".into()),
-    ];
-    let reliability = f
-        .calibration
-        .bins
+    ]
+}
+
+/// The reliability table's rows: bin, items, mean predicted, observed, Wilson interval.
+fn reliability_rows(
+    c: &crate::survey::calibration::Calibration,
+) -> Vec<(String, String, String, String, String)> {
+    c.bins
         .iter()
         .filter(|b| b.count > 0)
         .map(|b| {
@@ -614,28 +717,5 @@ pub fn qa_view(
                 }),
             )
         })
-        .collect();
-    let outside = match q.outside_raster {
-        0 => String::new(),
-        n => format!(" {n} more lie outside the raster and are left out of recall."),
-    };
-    let lead = format!(
-        "{} reference items on the raster; {} found by a detection scoring at least the threshold.{outside} Items are sorted by predicted detectability and averaged over windows of {} (paper Fig. 12). Field recall usually runs below the prediction.",
-        q.truth.len() - q.outside_raster,
-        o.true_positives,
-        f.rolling.as_ref().map_or("—".to_string(), |r| r.window.to_string())
-    );
-    super::html::QaView {
-        lead,
-        classes,
-        cards,
-        rolling_svg: rolling_recall_svg(
-            &points,
-            fit,
-            "this site",
-            "predicted detectability (rolling mean, %)",
-        ),
-        cover_svg: recall_vs_cover_svg(&items, &bins, curve),
-        reliability,
-    }
+        .collect()
 }

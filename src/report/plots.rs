@@ -36,6 +36,107 @@ fn svg_plot(
     }
 }
 
+/// Size of the QA plots: drawn at about the size the page shows them (half of a 1100 px
+/// page, or the full width of a phone), so that their text reads at 11 px or more.
+const QA_SIZE: (u32, u32) = (560, 470);
+
+/// Height of the QA plots' legend strip under the chart, in px, for `rows` entries.
+fn legend_height(rows: usize) -> u32 {
+    12 + 24 * rows as u32
+}
+
+/// Font of the QA plots' tick labels and axis titles.
+/// (plotters writes a font of size s as 0.8 s px).
+const TICK_FONT: (&str, u32) = ("sans-serif", 16);
+const DESC_FONT: (&str, u32) = ("sans-serif", 17);
+
+/// How a legend entry is drawn.
+#[derive(Debug, Clone, Copy)]
+enum Mark {
+    /// A line of that colour and width.
+    Line(RGBAColor, u32),
+    /// A dot of that colour and radius.
+    Dot(RGBAColor, i32),
+}
+
+/// Draws one QA plot on a white SVG canvas of [`QA_SIZE`]: the chart on top, its legend
+/// in a strip below it, off the data; a drawing error becomes a visible note.
+fn qa_plot(
+    legend: &[(String, Mark)],
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>>,
+) -> String {
+    let mut s = String::new();
+    let r = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let root = SVGBackend::with_string(&mut s, QA_SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (chart, strip) = root.split_vertically(QA_SIZE.1 - legend_height(legend.len()));
+        draw(&chart)?;
+        for (i, (label, mark)) in legend.iter().enumerate() {
+            let y = 14 + 24 * i as i32;
+            match *mark {
+                Mark::Line(c, w) => {
+                    strip.draw(&PathElement::new(vec![(60, y), (84, y)], c.stroke_width(w)))?
+                }
+                Mark::Dot(c, r) => strip.draw(&Circle::new((72, y), r, c.filled()))?,
+            }
+            strip.draw(&Text::new(
+                label.clone(),
+                (94, y - 8),
+                ("sans-serif", 16).into_font(),
+            ))?;
+        }
+        root.present()?;
+        Ok(())
+    })();
+    match r {
+        Ok(()) => s,
+        Err(e) => fail(e),
+    }
+}
+
+/// The part of the line `y = a·x + b` inside the square `[lo, hi]²`, as its two ends
+/// (none when it misses the square): drawn so, a line leaves the plot at its edge instead
+/// of running along it.
+pub fn line_in_box(a: f64, b: f64, lo: f64, hi: f64) -> Vec<(f64, f64)> {
+    let (mut x0, mut x1) = (lo, hi);
+    if a.abs() > 1e-12 {
+        let (xa, xb) = ((lo - b) / a, (hi - b) / a);
+        x0 = x0.max(xa.min(xb));
+        x1 = x1.min(xa.max(xb));
+    } else if !(lo..=hi).contains(&b) {
+        return vec![];
+    }
+    if x0 > x1 {
+        return vec![];
+    }
+    vec![(x0, a * x0 + b), (x1, a * x1 + b)]
+}
+
+/// An axis range in percent fitted to `values`: from a multiple of 10 below the least to
+/// one above the greatest, at least 20 wide and within 0–100 (0–100 when there are none).
+pub fn fitted_pct_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if lo > hi {
+        return (0.0, 100.0);
+    }
+    let mut lo = ((lo.clamp(0.0, 100.0) - 2.0) / 10.0).floor().max(0.0) * 10.0;
+    let mut hi = ((hi.clamp(0.0, 100.0) + 2.0) / 10.0).ceil().min(10.0) * 10.0;
+    if hi - lo < 20.0 {
+        if hi >= 100.0 {
+            lo = hi - 20.0;
+        } else {
+            hi = (lo + 20.0).min(100.0);
+            lo = hi - 20.0;
+        }
+    }
+    (lo, hi)
+}
+
 /// The legend box both plots use.
 fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     c: &mut ChartContext<'a, DB, CT>,
@@ -61,49 +162,63 @@ pub fn rolling_recall_svg(
     who: &str,
     x_desc: &str,
 ) -> String {
-    svg_plot(|root| {
+    // One range for both axes, fitted to the data, so the 1:1 line stays the diagonal.
+    let (lo, hi) = fitted_pct_range(points.iter().flat_map(|p| [p.0, p.1]));
+    let (pa, pb) = PAPER_FIELD_FIT;
+    let mut legend = vec![
+        (
+            "1:1 (found as predicted)".to_string(),
+            Mark::Line(BLACK.mix(0.5), 1),
+        ),
+        (
+            "paper, nine minefields: y = 0.83x + 7.14".to_string(),
+            Mark::Line(BLUE.to_rgba(), 2),
+        ),
+        (format!("{who} (rolling means)"), Mark::Dot(RED.mix(0.6), 4)),
+    ];
+    if let Some((a, b)) = fit {
+        legend.push((
+            format!("{who}: {}", line_equation(a, b, 2)),
+            Mark::Line(RED.to_rgba(), 2),
+        ));
+    }
+    qa_plot(&legend, |root| {
         let mut c = ChartBuilder::on(root)
             .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..100f64, 0f64..100f64)?;
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, lo..hi)?;
         c.configure_mesh()
             .x_desc(x_desc)
             .y_desc("observed recall (rolling mean, %)")
+            .label_style(TICK_FONT)
+            .axis_desc_style(DESC_FONT)
             .light_line_style(WHITE)
             .draw()?;
-        let line = |a: f64, b: f64| {
-            (0..=100)
-                .step_by(5)
-                .map(move |x| (x as f64, (a * x as f64 + b).clamp(0.0, 100.0)))
-        };
-        c.draw_series(LineSeries::new(line(1.0, 0.0), BLACK.mix(0.5)))?
-            .label("1:1")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
-        let (pa, pb) = PAPER_FIELD_FIT;
-        c.draw_series(LineSeries::new(line(pa, pb), BLUE.stroke_width(2)))?
-            .label("paper, nine minefields: y = 0.83x + 7.14")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+        c.draw_series(LineSeries::new(
+            line_in_box(1.0, 0.0, lo, hi),
+            BLACK.mix(0.5),
+        ))?;
+        c.draw_series(LineSeries::new(
+            line_in_box(pa, pb, lo, hi),
+            BLUE.stroke_width(2),
+        ))?;
         c.draw_series(
             points
                 .iter()
                 .map(|&(x, y)| Circle::new((x, y), 3, RED.mix(0.6).filled())),
-        )?
-        .label(format!("{who} (rolling means)"))
-        .legend(|(x, y)| Circle::new((x + 9, y), 3, RED.filled()));
+        )?;
         if let Some((a, b)) = fit {
             // The fit is drawn over the data's range only: outside it, it says nothing.
             let lo = points.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
             let hi = points.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
             let span = (0..=20).map(move |i| {
                 let x = lo + (hi - lo) * i as f64 / 20.0;
-                (x, (a * x + b).clamp(0.0, 100.0))
+                (x, a * x + b)
             });
-            c.draw_series(LineSeries::new(span, RED.stroke_width(2)))?
-                .label(format!("{who}: {}", line_equation(a, b, 2)))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+            c.draw_series(LineSeries::new(span, RED.stroke_width(2)))?;
         }
-        legend(&mut c, SeriesLabelPosition::UpperLeft)
+        Ok(())
     })
 }
 
@@ -223,38 +338,49 @@ pub fn reliability_svg(
             .collect()
     };
     let (pb, pa) = (points(before), points(after));
-    svg_plot(|root| {
+    let (lo, hi) = fitted_pct_range(
+        pb.iter()
+            .chain(&pa)
+            .flat_map(|&(x, y, l, h, _)| [x, y, l, h]),
+    );
+    let series = [
+        (&pb, RGBColor(150, 80, 40), "the map as it is", -0.6),
+        (&pa, RGBColor(30, 120, 70), "field-calibrated", 0.6),
+    ];
+    let mut legend = vec![(
+        "1:1 (calibrated: found as predicted)".to_string(),
+        Mark::Line(BLACK.mix(0.5), 1),
+    )];
+    for (_, colour, name, _) in &series {
+        legend.push((
+            format!("{name}, with Wilson 95 % intervals"),
+            Mark::Dot(colour.to_rgba(), 5),
+        ));
+    }
+    qa_plot(&legend, |root| {
         let mut c = ChartBuilder::on(root)
             .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..100f64, 0f64..100f64)?;
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, lo..hi)?;
         c.configure_mesh()
             .x_desc("probability of detection, mean per bin (%)")
             .y_desc("observed recall in the bin (%)")
+            .label_style(TICK_FONT)
+            .axis_desc_style(DESC_FONT)
             .light_line_style(WHITE)
             .draw()?;
-        c.draw_series(LineSeries::new(
-            [(0.0, 0.0), (100.0, 100.0)],
-            BLACK.mix(0.5),
-        ))?
-        .label("1:1 (calibrated)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
-        for (pts, colour, name, dx) in [
-            (&pb, RGBColor(150, 80, 40), "the map as it is", -0.6),
-            (&pa, RGBColor(30, 120, 70), "field-calibrated", 0.6),
-        ] {
+        c.draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.mix(0.5)))?;
+        for (pts, colour, _, dx) in series {
             c.draw_series(pts.iter().map(|&(x, _, lo, hi, _)| {
                 PathElement::new(vec![(x + dx, lo), (x + dx, hi)], colour.mix(0.6))
             }))?;
             c.draw_series(pts.iter().map(|&(x, y, _, _, n)| {
                 let r = (2.0 + (n as f64).sqrt() * 0.8).min(10.0) as i32;
                 Circle::new((x + dx, y), r, colour.mix(0.8).filled())
-            }))?
-            .label(name)
-            .legend(move |(x, y)| Circle::new((x + 9, y), 4, colour.filled()));
+            }))?;
         }
-        legend(&mut c, SeriesLabelPosition::UpperLeft)
+        Ok(())
     })
 }
 
@@ -272,36 +398,57 @@ pub fn recall_vs_cover_svg(
     bins: &[(f64, f64, usize)],
     curve: &RecallCurve,
 ) -> String {
-    svg_plot(|root| {
+    // Cover from 0 to a round value past the items' and the curve's fall (X0).
+    let (_, top) = fitted_pct_range(
+        items
+            .iter()
+            .map(|i| i.0)
+            .chain(bins.iter().map(|b| b.0))
+            .chain([curve.x0 + 25.0]),
+    );
+    let legend = [
+        (
+            format!("model: k = {:.4}, X0 = {:.2}", curve.k, curve.x0),
+            Mark::Line(BLUE.to_rgba(), 2),
+        ),
+        (
+            "reference items (found at the top, missed at the bottom)".to_string(),
+            Mark::Dot(BLACK.mix(0.5), 3),
+        ),
+        (
+            "observed recall per cover bin (area ∝ items)".to_string(),
+            Mark::Dot(RED.mix(0.7), 5),
+        ),
+    ];
+    qa_plot(&legend, |root| {
         let mut c = ChartBuilder::on(root)
             .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..100f64, -5f64..105f64)?;
+            .x_label_area_size(44)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..top, -5f64..105f64)?;
         c.configure_mesh()
             .x_desc("foliar cover above the object's height (%)")
             .y_desc("recall (%)")
+            .label_style(TICK_FONT)
+            .axis_desc_style(DESC_FONT)
             .light_line_style(WHITE)
             .draw()?;
         c.draw_series(LineSeries::new(
-            (0..=200).map(|i| (i as f64 * 0.5, 100.0 * curve.recall(i as f64 * 0.5))),
+            (0..=200).map(|i| {
+                let x = top * i as f64 / 200.0;
+                (x, 100.0 * curve.recall(x))
+            }),
             BLUE.stroke_width(2),
-        ))?
-        .label(format!("model: k = {:.4}, X0 = {:.2}", curve.k, curve.x0))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+        ))?;
         c.draw_series(items.iter().map(|&(f, found)| {
             let y = if found { 102.0 } else { -2.0 };
-            Circle::new((f.clamp(0.0, 100.0), y), 2, BLACK.mix(0.35).filled())
-        }))?
-        .label("truth items (found at top, missed at bottom)")
-        .legend(|(x, y)| Circle::new((x + 9, y), 2, BLACK.mix(0.5).filled()));
+            Circle::new((f.clamp(0.0, top), y), 2, BLACK.mix(0.35).filled())
+        }))?;
         c.draw_series(bins.iter().map(|&(x, y, n)| {
             let r = (2.0 + (n as f64).sqrt() * 1.5).min(12.0) as i32;
             Circle::new((x, y), r, RED.mix(0.7).filled())
-        }))?
-        .label("observed recall per bin (area ∝ count)")
-        .legend(|(x, y)| Circle::new((x + 9, y), 4, RED.filled()));
-        legend(&mut c, SeriesLabelPosition::UpperRight)
+        }))?;
+        Ok(())
     })
 }
 
@@ -331,5 +478,41 @@ mod tests {
         );
         assert!(svg.contains("X0 = 35.81"));
         assert!(svg.matches("<circle").count() >= 3);
+    }
+
+    #[test]
+    fn axes_fit_the_data_and_lines_stop_at_the_frame() {
+        assert_eq!(fitted_pct_range([83.0, 99.5, 76.7]), (70.0, 100.0));
+        assert_eq!(fitted_pct_range([40.0, 45.0]), (30.0, 50.0));
+        assert_eq!(fitted_pct_range([1.0]), (0.0, 20.0));
+        assert_eq!(fitted_pct_range(std::iter::empty()), (0.0, 100.0));
+        assert_eq!(fitted_pct_range([f64::NAN, 150.0]), (80.0, 100.0));
+        // The paper's fit leaves the 70–100 square at its bottom edge, x = 75.73.
+        let l = line_in_box(0.83, 7.14, 70.0, 100.0);
+        assert!(
+            (l[0].0 - 75.734).abs() < 1e-3 && (l[0].1 - 70.0).abs() < 1e-9,
+            "{l:?}"
+        );
+        assert_eq!(l[1], (100.0, 90.14));
+        assert_eq!(
+            line_in_box(1.0, 0.0, 70.0, 100.0),
+            [(70.0, 70.0), (100.0, 100.0)]
+        );
+        assert_eq!(
+            line_in_box(1.0, 10.0, 70.0, 100.0),
+            [(70.0, 80.0), (90.0, 100.0)]
+        );
+        assert!(line_in_box(1.0, 50.0, 70.0, 100.0).is_empty());
+        assert!(line_in_box(1.0, 80.0, 0.0, 10.0).is_empty());
+        // Text big enough to read: 12.8 px or more on a 560 px plot, which the page shows
+        // at 520 px or more at 1280 px (11.9 px).
+        let svg = rolling_recall_svg(&[(80.0, 70.0), (95.0, 90.0)], None, "site", "x");
+        let sizes: Vec<f64> = svg
+            .split(r#"font-size=""#)
+            .skip(1)
+            .map(|r| r[..r.find('"').unwrap()].parse().unwrap())
+            .collect();
+        assert!(sizes.len() > 10, "{svg}");
+        assert!(sizes.iter().all(|&f| f >= 12.8), "{sizes:?}");
     }
 }

@@ -88,3 +88,59 @@ pub fn dump_dom(chromium: &str, page: &Path, dir: &Path, tag: &str, window: &str
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// Lays `page` out in a frame `width` px wide (Chromium's headless window is at least
+/// 500 px wide; a frame can be narrower) and returns what `script` reports about it.
+/// The script runs in a copy of the page without its Content-Security-Policy (which
+/// forbids scripts) and reports with `report(text)`.
+pub fn probe_at_width(chromium: &str, page: &Path, dir: &Path, width: u32, script: &str) -> String {
+    let html = std::fs::read_to_string(page).unwrap();
+    let csp = html
+        .find(r#"<meta http-equiv="Content-Security-Policy""#)
+        .unwrap();
+    let csp_end = csp + html[csp..].find('>').unwrap() + 1;
+    let probed = format!("{}{}", &html[..csp], &html[csp_end..]).replace(
+        "</body>",
+        &format!(
+            "<script>function report(t) {{ parent.postMessage(t, '*'); }}\n{script}</script></body>"
+        ),
+    );
+    let folder = page.parent().unwrap();
+    let copy = folder.join(format!("probe-{width}.html"));
+    std::fs::write(&copy, probed).unwrap();
+    let frame = folder.join(format!("frame-{width}.html"));
+    std::fs::write(
+        &frame,
+        format!(
+            r#"<html><head><title>none</title></head><body style="margin:0"><script>addEventListener('message', function (e) {{ document.title = 'PROBE[' + e.data + ']PROBE'; }});</script><iframe src="probe-{width}.html" style="border:0;width:{width}px;height:900px"></iframe></body></html>"#
+        ),
+    )
+    .unwrap();
+    // Virtual time lets the frame load and its message arrive before the DOM is dumped.
+    let out = Command::new(chromium)
+        .args(FLAGS)
+        .arg("--window-size=1400,1000")
+        .arg(format!(
+            "--user-data-dir={}",
+            dir.join(format!("frame-{width}-profile")).display()
+        ))
+        .arg("--hide-scrollbars")
+        .arg("--virtual-time-budget=5000")
+        .arg("--dump-dom")
+        .arg(format!("file://{}", frame.display()))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dom = String::from_utf8_lossy(&out.stdout).into_owned();
+    std::fs::remove_file(&copy).ok();
+    std::fs::remove_file(&frame).ok();
+    let start = dom
+        .find("PROBE[")
+        .unwrap_or_else(|| panic!("no report from the probe at {width} px: {dom}"));
+    let rest = &dom[start + 6..];
+    rest[..rest.find("]PROBE").unwrap()].to_string()
+}
