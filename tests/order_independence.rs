@@ -157,6 +157,10 @@ proptest! {
             for (a, b) in mine.iter().zip(ref_digests) {
                 text = text.replace(a.as_str(), b.as_str());
             }
+            // The page quotes each input's digest by its first 12 hex digits.
+            for (a, b) in mine.iter().zip(ref_digests) {
+                text = text.replace(&a[..12], &b[..12]);
+            }
             if name == "manifest.json" {
                 // The manifest lists the outputs' digests: equal where the outputs are
                 // byte-identical; summary.json and report.html quote the input digests,
