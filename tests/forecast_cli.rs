@@ -450,7 +450,7 @@ fn forecast_page_renders_in_chromium() {
     let dir = tempfile::tempdir().unwrap();
     let root = common::root();
     let out = dir.path().join("fc");
-    ok(&[
+    let run = ok(&[
         "forecast",
         root.join("samples/demo-site/dsm.tif").to_str().unwrap(),
         "--zones",
@@ -493,15 +493,36 @@ fn forecast_page_renders_in_chromium() {
     let external: Vec<&String> = urls.iter().filter(|u| **u != page).collect();
     assert!(external.is_empty(), "the page asked for {external:?}");
     let sum = summary(&out);
+    // The console answers the question too: one "fly before" line per zone and the site.
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let lines: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("fly before"))
+        .collect();
+    assert_eq!(
+        lines.len(),
+        sum["zones"].as_array().unwrap().len() + 1,
+        "{stdout}"
+    );
+    for z in sum["zones"].as_array().unwrap() {
+        let name = z["name"].as_str().unwrap();
+        let line = lines.iter().find(|l| l.contains(name)).expect(name);
+        match z["fly_before_day"].as_u64() {
+            Some(0) => assert!(line.ends_with("now: already below"), "{line}"),
+            Some(d) => assert!(line.contains(&format!("day {d} (2026-")), "{line}"),
+            None => assert!(line.ends_with("not within 14 days"), "{line}"),
+        }
+    }
     for z in sum["zones"].as_array().unwrap() {
         assert!(dom.contains(z["name"].as_str().unwrap()));
         if let Some(d) = z["fly_before_day"].as_u64().filter(|&d| d > 0) {
             assert!(dom.contains(&format!("day {d} (")), "fly-before day {d}");
         }
     }
-    // One map per day (today and the three asked for), the last shown.
+    // One map per day (today and the three asked for), today's shown.
     assert_eq!(dom.matches("class=\"daymap\"").count(), 4);
-    assert!(dom.contains("id=\"pick14\" checked") || dom.contains("id=\"pick14\" checked=\"\""));
+    assert!(dom.contains("id=\"pick0\" checked") || dom.contains("id=\"pick0\" checked=\"\""));
+    assert!(!dom.contains("id=\"pick14\" checked"));
     assert!(dom.contains("after a cut to 1.5 cm"));
     // The zones file is WGS84 with the flying day.
     let z: Value =

@@ -79,7 +79,7 @@ pub struct Args {
     /// Date of this DSM's survey (YYYY-MM-DD): days are also shown as dates.
     #[arg(long, value_name = "DATE")]
     pub date: Option<String>,
-    /// The day whose map the page opens on (default: the last day).
+    /// The day whose map the page opens on (default: today, day 0).
     #[arg(long = "map-day", value_name = "DAY")]
     pub map_day: Option<u32>,
     /// Site name for the page.
@@ -159,7 +159,18 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
     request.check()?;
     a.signing.key()?;
     let made = clearsight::forecast::run::run(&request, &mut Shown::new(how.quiet))?;
+    let fly_before = made.fly_before.clone();
     let warnings = commit(a, made)?;
+    // The answer the command is for, on stdout: each zone's last day to fly, most
+    // urgent first, the site last.
+    let width = fly_before
+        .iter()
+        .map(|(z, _)| z.chars().count())
+        .max()
+        .unwrap_or(0);
+    for (zone, answer) in &fly_before {
+        outln!("fly before  {zone:<width$}  {answer}");
+    }
     if !how.quiet {
         eprintln!(
             "wrote {} (forecast.html, forecast.tif, forecast.qml, summary.json, zones.geojson, manifest.json)",

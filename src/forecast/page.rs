@@ -218,7 +218,8 @@ fn chart(f: &Forecast, ranked: &Ranked) -> String {
 fn maps(f: &Forecast, zones: &[ZoneForecast]) -> Result<Vec<DayMap>> {
     let horizon = *f.plan.days.last().unwrap_or(&0);
     let today = f.dates.and_then(|d| d.today);
-    let map_day = f.request.map_day.unwrap_or(horizon);
+    // The page opens on today's map unless asked otherwise.
+    let map_day = f.request.map_day.unwrap_or(0);
     let by_id: std::collections::HashMap<&str, &ZoneForecast> =
         zones.iter().map(|z| (z.id.as_str(), z)).collect();
     let mut maps = Vec::new();
