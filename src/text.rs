@@ -38,6 +38,15 @@ pub fn number(v: f64, max_decimals: usize) -> String {
     }
 }
 
+/// A count and its noun, singular for one: `count(1, "site")` is "1 site",
+/// `count(3, "site")` "3 sites" (nouns that take an s).
+pub fn count(n: usize, noun: &str) -> String {
+    match n {
+        1 => format!("1 {noun}"),
+        _ => format!("{n} {noun}s"),
+    }
+}
+
 /// The first `k` of `items` joined by `sep`, then how many more there are
 /// ("a, b, c, and 4 more"): a warning names a few and counts the rest.
 pub fn some_of(items: &[String], k: usize, sep: &str) -> String {
@@ -51,6 +60,13 @@ pub fn some_of(items: &[String], k: usize, sep: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn counts_agree_with_their_noun() {
+        assert_eq!(count(1, "site"), "1 site");
+        assert_eq!(count(0, "zone"), "0 zones");
+        assert_eq!(count(12, "detection"), "12 detections");
+    }
 
     #[test]
     fn numbers_drop_trailing_zeros_only_after_the_point() {

@@ -192,11 +192,11 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     folders.keep();
     if !how.quiet {
         eprintln!(
-            "wrote {}: {} ({} sites, {} zones)",
+            "wrote {}: {} ({}, {})",
             a.output.display(),
             outputs.join(", "),
-            programme.sites.len(),
-            programme.order.len()
+            clearsight::text::count(programme.sites.len(), "site"),
+            clearsight::text::count(programme.order.len(), "zone")
         );
         eprintln!("open {}", a.output.join("index.html").display());
     }
@@ -395,7 +395,7 @@ fn assemble(
         .collect();
     if !low.is_empty() {
         warnings.push(format!(
-            "{} of {} sites with truth found fewer reference items than the map predicted, beyond chance (the field recall table lists them): {}. Their remaining-items figures are likely too low; calibrate the model with their truth (`clearsight calibrate --field`)",
+            "{} of {} sites with truth found fewer reference items than the map predicted, beyond chance (the field recall table lists them): {}. The map overstates what the detector sees there; their remaining-items figures weigh the finds by the field calibration each report names (the paper's Table 1 unless the model has the team's own), so where the team's detector runs below that too they are too low: calibrating on the team's QA sites (`clearsight calibrate --field`) makes them the team's",
             low.len(),
             with_truth.len(),
             some_of(&low, 10, "; ")

@@ -6,6 +6,7 @@ use clearsight::report::page::{fmt, pct};
 use clearsight::report::plots::rolling_recall_svg;
 use clearsight::report::programme_map::{programme_map_svg, MapSite, MapZone};
 use clearsight::report::programme_page::{ProgrammePage, RecallRow, SiteRow, ZoneRow};
+use clearsight::text::count;
 
 use super::{Args, Programme};
 use clearsight::programme::zones::ZoneFigures;
@@ -112,9 +113,9 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
         .collect();
     let zones_note = if p.order.len() > zones.len() {
         format!(
-            "The {} most urgent of {} zones are listed; every zone, with every figure, is in zones.geojson and zones.gpkg (--zones-listed shows more).",
+            "The {} most urgent of {} are listed; every zone, with every figure, is in zones.geojson and zones.gpkg (--zones-listed shows more).",
             zones.len(),
-            p.order.len()
+            count(p.order.len(), "zone")
         )
     } else {
         String::new()
@@ -159,9 +160,9 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
             MapSite {
                 label: (i + 1).to_string(),
                 tooltip: format!(
-                    "{}: {} zones; most urgent zone ranks {}",
+                    "{}: {}; most urgent zone ranks {}",
                     s.key,
-                    s.folder.zones.len(),
+                    count(s.folder.zones.len(), "zone"),
                     top_rank[i].map_or("—".into(), |r: usize| r.to_string())
                 ),
                 colour: urgent.map_or("#999999".into(), |z| colour(z, top)),
@@ -210,9 +211,9 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
     let pooled = p.recall.pooled.as_ref();
     let recall_lead = match pooled {
         Some(r) => format!(
-            "Over the {} sites with reference items ({} items), the detector found {:.1} % (95 % {:.1}–{:.1} %) where the map predicted {:.1} % on average. The rolling curve below pools every item of every site (windows of {}), as the paper pools its nine minefields (observed = 0.83 × predicted + 7.14 %).",
-            p.with_truth.len(),
-            r.n_items,
+            "Over {} with reference items ({}), the detector found {:.1} % (95 % {:.1}–{:.1} %) where the map predicted {:.1} % on average. The rolling curve below pools every item of every site (windows of {}), as the paper pools its nine minefields (observed = 0.83 × predicted + 7.14 %).",
+            count(p.with_truth.len(), "site"),
+            count(r.n_items, "item"),
             100.0 * r.recall,
             100.0 * r.recall_95.lower,
             100.0 * r.recall_95.upper,
@@ -259,7 +260,7 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                 ),
                 predicted: format!("{:.1} %", 100.0 * r.mean_predicted),
                 verdict: if r.below_prediction {
-                    "below prediction: figures likely too low".into()
+                    "field recall below the map's prediction".into()
                 } else if r.above_prediction {
                     "above prediction".into()
                 } else {
@@ -297,11 +298,11 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
         version: env!("CARGO_PKG_VERSION").into(),
         generated: p.generated.clone(),
         lead: format!(
-            "{} sites, {} zones over {:.2} ha, {} detections. Send teams first to {}.",
-            p.sites.len(),
-            p.order.len(),
+            "{}, {} over {:.2} ha, {}. Send teams first to {}.",
+            count(p.sites.len(), "site"),
+            count(p.order.len(), "zone"),
             area / 1e4,
-            found,
+            count(found as usize, "detection"),
             if first.is_empty() { "—".to_string() } else { first.join("; then ") }
         ),
         cards,
@@ -311,7 +312,7 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
         key,
         zones,
         zones_note,
-        ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare: the site's field-calibrated estimate when its model has a field calibration, else the map's per-area n/D̄ − n. The 95 % interval is the calibrated interval for the items present less the expected real finds, or, uncalibrated, from 0 to the one-sided 95 % upper bound less the finds. A zone whose ground was not imaged has no bound and ranks first. Ties go to the higher upper end. Where nothing was found the per-area figure is 0 whatever the detectability: read such a zone by its upper end and its imaged share.".into(),
+        ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare (expected remaining per ha, as each site's report works it out: nothing found weighed by how well the ground could be seen, through the site's field calibration or the paper's Table 1). Ties go to the higher upper end of the 95 % interval. A zone whose ground was not imaged has no finite figure and ranks first.".into(),
         recall_lead,
         recall_svg,
         recall_rows,
