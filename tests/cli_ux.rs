@@ -837,3 +837,52 @@ fn projected_coordinates_without_a_crs_are_told_the_rasters() {
         );
     }
 }
+
+/// `report --help` groups its options the way a user looks for them, general options
+/// last, and every length's default carries its unit.
+#[test]
+fn report_help_groups_options_and_gives_units() {
+    let out = ok(&["report", "--help"]);
+    let help = String::from_utf8_lossy(&out.stdout);
+    let at = |heading: &str| {
+        help.find(&format!("\n{heading}:\n"))
+            .unwrap_or_else(|| panic!("no {heading} group in\n{help}"))
+    };
+    let (inputs, method, outputs, evidence, general) = (
+        at("Inputs"),
+        at("Method"),
+        at("Outputs"),
+        at("Evidence"),
+        at("General"),
+    );
+    assert!(inputs < method && method < outputs && outputs < evidence && evidence < general);
+    let group_of = |flag: &str| {
+        // Past the usage line, which names the required ones too.
+        let i = inputs
+            + help[inputs..]
+                .find(flag)
+                .unwrap_or_else(|| panic!("no {flag}"));
+        [
+            ("Inputs", inputs),
+            ("Method", method),
+            ("Outputs", outputs),
+            ("Evidence", evidence),
+            ("General", general),
+        ]
+        .iter()
+        .rfind(|(_, start)| *start < i)
+        .map(|(name, _)| *name)
+        .unwrap()
+    };
+    assert_eq!(group_of("--dsm <DSM>"), "Inputs");
+    assert_eq!(group_of("--zones <ZONES>"), "Inputs");
+    assert_eq!(group_of("--map-as-is"), "Method");
+    assert_eq!(group_of("--sigma <LENGTH>"), "Method");
+    assert_eq!(group_of("--output <OUTPUT>"), "Outputs");
+    assert_eq!(group_of("--sign <KEY>"), "Evidence");
+    assert_eq!(group_of("--quiet"), "General");
+    for default in ["[default: 0.125m]", "[default: 0.5m]"] {
+        assert!(help.contains(default), "{default} missing");
+    }
+    assert!(!help.contains("instead of Deriche"), "stale wording");
+}

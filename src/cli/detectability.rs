@@ -58,10 +58,10 @@ pub struct Args {
 #[derive(Debug, Clone, clap::Args)]
 pub struct TerrainArgs {
     /// Gaussian σ of the high-pass.
-    #[arg(long, default_value = "0.125", value_name = "LENGTH")]
+    #[arg(long, default_value = "0.125m", value_name = "LENGTH")]
     pub sigma: Length,
     /// Cell side.
-    #[arg(long, default_value = "0.5", value_name = "LENGTH")]
+    #[arg(long, default_value = "0.5m", value_name = "LENGTH")]
     pub cell: Length,
     /// Quantile of vegetation height taken as Hv (0–1).
     #[arg(long, default_value_t = 0.99)]
@@ -74,8 +74,9 @@ pub struct TerrainArgs {
     /// that is more.
     #[arg(long = "tile-cells", alias = "strip-cells", value_name = "N")]
     pub tile_cells: Option<usize>,
-    /// Use the exact truncated Gaussian kernel (cost grows with σ) instead of Deriche's
-    /// recursive one (constant cost; Hv within a fraction of a millimetre of it).
+    /// Use the exact truncated Gaussian kernel (cost grows with σ) instead of the fast one
+    /// (a blur on a coarser grid, or Deriche's recursive filter below 24 px: constant
+    /// cost; Hv within a fraction of a millimetre of the exact one).
     #[arg(long = "exact-gaussian")]
     pub exact_gaussian: bool,
     /// The unit the DSM's heights are in (m, cm, mm, ft, us-ft): overrides the band's

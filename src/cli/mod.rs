@@ -34,10 +34,10 @@ use clap::{Parser, Subcommand};
 #[command(name = "clearsight", version, about, long_about = None)]
 pub struct Cli {
     /// No progress bar.
-    #[arg(long, short, global = true)]
+    #[arg(long, short, global = true, help_heading = "General")]
     pub quiet: bool,
     /// Replace outputs that exist (never an input); without it, existing outputs are refused.
-    #[arg(long, global = true)]
+    #[arg(long, global = true, help_heading = "General")]
     pub force: bool,
     /// The subcommand.
     #[command(subcommand)]

@@ -22,109 +22,122 @@ use super::sign::SignArgs;
 pub struct Args {
     /// Detector output: GeoJSON (Polygon boxes or Points; score/confidence, class/label),
     /// CSV or any OGR source; or pixel boxes on tiles with --yolo / --coco.
-    #[arg(long, required_unless_present_any = ["yolo", "coco"], conflicts_with_all = ["yolo", "coco"])]
+    #[arg(help_heading = "Inputs", long, required_unless_present_any = ["yolo", "coco"], conflicts_with_all = ["yolo", "coco"])]
     pub detections: Option<PathBuf>,
     /// Pixel-space detector outputs on image tiles, imported as `clearsight import` does.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Inputs")]
     pub detector: DetectorArgs,
     /// A detectability raster made earlier (`clearsight detectability`), or any 0–1 raster with --band.
-    #[arg(long, required_unless_present_any = ["dsm", "odm"], conflicts_with_all = ["dsm", "odm"])]
+    #[arg(help_heading = "Inputs", long, required_unless_present_any = ["dsm", "odm"], conflicts_with_all = ["dsm", "odm"])]
     pub detectability: Option<PathBuf>,
     /// A DSM: the detectability map is computed now and kept in the output folder.
-    #[arg(long, conflicts_with = "odm")]
+    #[arg(help_heading = "Inputs", long, conflicts_with = "odm")]
     pub dsm: Option<PathBuf>,
     /// An OpenDroneMap / WebODM project folder: its odm_dem/dsm.tif as --dsm and its
     /// odm_orthophoto/odm_orthophoto.tif as --ortho (unless --ortho is given).
-    #[arg(long, value_name = "DIR")]
+    #[arg(help_heading = "Inputs", long, value_name = "DIR")]
     pub odm: Option<PathBuf>,
     /// Use this band of --detectability for every class (values 0–1).
-    #[arg(long)]
+    #[arg(help_heading = "Inputs", long)]
     pub band: Option<usize>,
     /// Zones (GeoJSON polygons with a `name`).
-    #[arg(long, conflicts_with = "grid")]
+    #[arg(help_heading = "Inputs", long, conflicts_with = "grid")]
     pub zones: Option<PathBuf>,
     /// Or a regular grid of square zones of this side (default when no --zones: 10 m).
-    #[arg(long, value_name = "LENGTH")]
+    #[arg(help_heading = "Inputs", long, value_name = "LENGTH")]
     pub grid: Option<Length>,
     /// Validated reference items (GeoJSON or CSV), for the QA section.
-    #[arg(long)]
+    #[arg(help_heading = "Inputs", long)]
     pub truth: Option<PathBuf>,
     /// Recall model (TOML); default: the raster's band metadata, else the paper's curve.
-    #[arg(long)]
+    #[arg(help_heading = "Inputs", long)]
     pub model: Option<PathBuf>,
     /// Detections scoring below this are counted but not used.
-    #[arg(long = "min-score", default_value_t = 0.25)]
+    #[arg(help_heading = "Method", long = "min-score", default_value_t = 0.25)]
     pub min_score: f64,
     /// Floor on each detection's detectability in the Horvitz–Thompson estimate.
-    #[arg(long = "min-detectability", default_value_t = 0.05)]
+    #[arg(
+        help_heading = "Method",
+        long = "min-detectability",
+        default_value_t = 0.05
+    )]
     pub min_detectability: f64,
     /// Rank zones by expected remaining per hectare (clearing costs area), expected
     /// remaining, or the probability that at least one remains; ties by the upper end of
     /// the 95 % interval.
-    #[arg(long = "rank-by", default_value = "remaining-per-ha", value_parser = ["remaining-per-ha", "remaining", "p-any"])]
+    #[arg(help_heading = "Method", long = "rank-by", default_value = "remaining-per-ha", value_parser = ["remaining-per-ha", "remaining", "p-any"])]
     pub rank_by: String,
     /// Trust the map as it is: weigh the finds by the map's detectability, with no field
     /// calibration (by default a model without one of its own is calibrated with the
     /// paper's Table 1).
-    #[arg(long = "map-as-is")]
+    #[arg(help_heading = "Method", long = "map-as-is")]
     pub map_as_is: bool,
     /// The density of items in contaminated zones from the non-technical survey, as a
     /// range of items per hectare holding 90 % of zones (e.g. 5-200); by default it is
     /// fitted to this site's zones.
-    #[arg(long = "density-prior", value_name = "LOW-HIGH")]
+    #[arg(
+        help_heading = "Method",
+        long = "density-prior",
+        value_name = "LOW-HIGH"
+    )]
     pub density_prior: Option<String>,
     /// Draws of the field calibration behind every calibrated interval (seeded).
-    #[arg(long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
+    #[arg(help_heading = "Method", long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
     pub draws: usize,
     /// Run even when the model's field calibration was fitted on maps made with other
     /// settings (cell, σ, --min-valid, object heights, curves) than this report's; the
     /// report then warns of each.
-    #[arg(long = "allow-calibration-mismatch")]
+    #[arg(help_heading = "Method", long = "allow-calibration-mismatch")]
     pub allow_calibration_mismatch: bool,
     /// Site name for the report.
-    #[arg(long)]
+    #[arg(help_heading = "Inputs", long)]
     pub site: Option<String>,
     /// CRS of every vector input that declares none (CSV, GeoJSON without a `crs`
     /// member, a Shapefile without .prj), e.g. EPSG:32636; a source's own CRS wins.
-    #[arg(long = "vector-crs")]
+    #[arg(help_heading = "Inputs", long = "vector-crs")]
     pub vector_crs: Option<String>,
     /// CRS of the detections file when it declares none (overrides --vector-crs for it).
-    #[arg(long = "detections-crs")]
+    #[arg(help_heading = "Inputs", long = "detections-crs")]
     pub detections_crs: Option<String>,
     /// CRS of the zones file when it declares none.
-    #[arg(long = "zones-crs")]
+    #[arg(help_heading = "Inputs", long = "zones-crs")]
     pub zones_crs: Option<String>,
     /// CRS of the truth file when it declares none.
-    #[arg(long = "truth-crs")]
+    #[arg(help_heading = "Inputs", long = "truth-crs")]
     pub truth_crs: Option<String>,
     /// Write GeoJSON in the raster's CRS (with a legacy `crs` member) instead of WGS84.
-    #[arg(long = "native-crs")]
+    #[arg(help_heading = "Outputs", long = "native-crs")]
     pub native_crs: bool,
     /// Items per rolling window in the field-recall QA.
-    #[arg(long, default_value_t = 30)]
+    #[arg(help_heading = "Method", long, default_value_t = 30)]
     pub window: usize,
     /// Greatest centre distance for a detection to match a reference item.
-    #[arg(long = "match-distance", default_value = "0.5", value_name = "LENGTH")]
+    #[arg(
+        help_heading = "Method",
+        long = "match-distance",
+        default_value = "0.5m",
+        value_name = "LENGTH"
+    )]
     pub match_distance: Length,
     /// An orthomosaic (any GDAL raster: RGB(A), grey, 8- or 16-bit) to draw under the
     /// map, in the map's CRS; only the part under the map is read, at map size.
-    #[arg(long, value_name = "FILE")]
+    #[arg(help_heading = "Inputs", long, value_name = "FILE")]
     pub ortho: Option<PathBuf>,
     /// Output folder.
-    #[arg(short, long)]
+    #[arg(help_heading = "Outputs", short, long)]
     pub output: PathBuf,
     /// Detectability parameters for --dsm.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Method")]
     pub terrain: TerrainArgs,
     /// Signing the bundle.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Evidence")]
     pub signing: SignArgs,
     /// Write the output folder as a BagIt bag (RFC 8493): the outputs under data/, with
     /// bagit.txt, bag-info.txt and SHA-256 manifests, for archives.
-    #[arg(long)]
+    #[arg(help_heading = "Outputs", long)]
     pub bagit: bool,
     /// Also print the report to report.pdf (A4) with headless Chromium.
-    #[arg(long)]
+    #[arg(help_heading = "Outputs", long)]
     pub pdf: bool,
 }
 
