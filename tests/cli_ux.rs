@@ -886,3 +886,33 @@ fn report_help_groups_options_and_gives_units() {
     }
     assert!(!help.contains("instead of Deriche"), "stale wording");
 }
+
+/// `detectability` and `forecast` group their options in the same order as `report`.
+#[test]
+fn every_command_groups_its_options_in_one_order() {
+    for (command, groups) in [
+        (
+            "detectability",
+            &["Inputs", "Method", "Outputs", "General"][..],
+        ),
+        (
+            "forecast",
+            &["Inputs", "Method", "Outputs", "Evidence", "General"][..],
+        ),
+    ] {
+        let out = ok(&[command, "--help"]);
+        let help = String::from_utf8_lossy(&out.stdout);
+        let at: Vec<usize> = groups
+            .iter()
+            .map(|g| {
+                help.find(&format!("\n{g}:\n"))
+                    .unwrap_or_else(|| panic!("{command}: no {g} group in\n{help}"))
+            })
+            .collect();
+        assert!(at.windows(2).all(|w| w[0] < w[1]), "{command}: {help}");
+        assert!(
+            help.contains("[default: 0.125m]"),
+            "{command}: σ without its unit"
+        );
+    }
+}

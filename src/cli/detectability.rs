@@ -25,32 +25,37 @@ use super::progress::Shown;
 pub struct Args {
     /// The DSM (GeoTIFF or any GDAL raster in a metric CRS).
     pub dsm: PathBuf,
-    /// Output GeoTIFF (cell resolution).
-    #[arg(short, long)]
-    pub output: PathBuf,
+    /// Recall model (TOML): its classes give the bands (height and curve each).
+    #[arg(help_heading = "Inputs", long)]
+    pub model: Option<PathBuf>,
+    /// DSM band to read.
+    #[arg(help_heading = "Inputs", long, default_value_t = 1)]
+    pub band: usize,
     /// Object height Ho (metres, or with a unit: 2cm, 20mm); repeat for several. Default 2, 4, 6, 8 cm
     /// (without --model). Uses the paper's recall curve.
     #[arg(
+        help_heading = "Method",
         long = "object-height",
         value_name = "LENGTH",
         allow_hyphen_values = true
     )]
     pub object_heights: Vec<Length>,
     /// Method parameters.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Method")]
     pub terrain: TerrainArgs,
-    /// Recall model (TOML): its classes give the bands (height and curve each).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
+    /// Output GeoTIFF (cell resolution).
+    #[arg(help_heading = "Outputs", short, long)]
+    pub output: PathBuf,
     /// Also write the full-resolution vegetation height (DSM high-pass) here.
-    #[arg(long = "vegetation-height", value_name = "TIF")]
+    #[arg(
+        help_heading = "Outputs",
+        long = "vegetation-height",
+        value_name = "TIF"
+    )]
     pub vegetation_height: Option<PathBuf>,
-    /// DSM band to read.
-    #[arg(long, default_value_t = 1)]
-    pub band: usize,
     /// Print, on stderr, the thread time of each stage (decode, blur, quantile, cover
     /// counts, write, hash) in seconds and nanoseconds per DSM pixel.
-    #[arg(long)]
+    #[arg(help_heading = "Outputs", long)]
     pub timings: bool,
 }
 

@@ -21,33 +21,56 @@ use super::sign::SignArgs;
 pub struct Args {
     /// Today's DSM (GeoTIFF or any GDAL raster in a metric CRS).
     pub dsm: PathBuf,
-    /// Output folder: forecast.tif (with forecast.qml, its QGIS style), forecast.html,
-    /// summary.json, zones.geojson, manifest.json.
-    #[arg(short, long, value_name = "DIR")]
-    pub output: PathBuf,
-    /// Growth of vegetated pixels: additive (`1cm/day`, `5mm/day`, `2cm/week`) or
-    /// relative, compounded daily (`3%/day`). Not with --earlier, which measures it.
-    #[arg(long, allow_hyphen_values = true, value_name = "RATE")]
-    pub growth: Option<Growth>,
-    /// Days from today to forecast, in increasing order (today, day 0, is always
-    /// included), e.g. 7,14,30. At most 366.
-    #[arg(long, value_delimiter = ',', required = true, value_parser = parse_day, allow_hyphen_values = true)]
-    pub days: Vec<u32>,
     /// Zones (GeoJSON, GeoPackage, Shapefile…: polygons, named by a `name` property).
-    #[arg(long, conflicts_with = "grid")]
+    #[arg(help_heading = "Inputs", long, conflicts_with = "grid")]
     pub zones: Option<PathBuf>,
     /// Or square zones of this side over the DSM, named A1, A2, … B1 (default: 10 m).
-    #[arg(long, value_name = "LENGTH")]
+    #[arg(help_heading = "Inputs", long, value_name = "LENGTH")]
     pub grid: Option<Length>,
     /// CRS of a zones file that declares none (e.g. EPSG:32636).
-    #[arg(long = "zones-crs", value_name = "CRS")]
+    #[arg(help_heading = "Inputs", long = "zones-crs", value_name = "CRS")]
     pub zones_crs: Option<String>,
     /// Recall model (TOML): its classes (height and curve each); its default class is
     /// the zones' reference.
-    #[arg(long)]
+    #[arg(help_heading = "Inputs", long)]
     pub model: Option<PathBuf>,
+    /// An earlier DSM of the same site (same CRS and cell grid): the growth rate of each
+    /// zone is measured from the two surveys.
+    #[arg(help_heading = "Inputs", long, requires_all = ["earlier_date", "date"], conflicts_with = "growth")]
+    pub earlier: Option<PathBuf>,
+    /// Date of the earlier survey (YYYY-MM-DD).
+    #[arg(
+        help_heading = "Inputs",
+        long = "earlier-date",
+        value_name = "DATE",
+        requires = "earlier"
+    )]
+    pub earlier_date: Option<String>,
+    /// Date of this DSM's survey (YYYY-MM-DD): days are also shown as dates.
+    #[arg(help_heading = "Inputs", long, value_name = "DATE")]
+    pub date: Option<String>,
+    /// Site name for the page.
+    #[arg(help_heading = "Inputs", long)]
+    pub site: Option<String>,
+    /// DSM band to read.
+    #[arg(help_heading = "Inputs", long, default_value_t = 1)]
+    pub band: usize,
+    /// Growth of vegetated pixels: additive (`1cm/day`, `5mm/day`, `2cm/week`) or
+    /// relative, compounded daily (`3%/day`). Not with --earlier, which measures it.
+    #[arg(
+        help_heading = "Method",
+        long,
+        allow_hyphen_values = true,
+        value_name = "RATE"
+    )]
+    pub growth: Option<Growth>,
+    /// Days from today to forecast, in increasing order (today, day 0, is always
+    /// included), e.g. 7,14,30. At most 366.
+    #[arg(help_heading = "Method", long, value_delimiter = ',', required = true, value_parser = parse_day, allow_hyphen_values = true)]
+    pub days: Vec<u32>,
     /// Object height Ho (repeatable); default 2, 4, 6, 8 cm without --model.
     #[arg(
+        help_heading = "Method",
         long = "object-height",
         value_name = "LENGTH",
         allow_hyphen_values = true
@@ -56,6 +79,7 @@ pub struct Args {
     /// Pixels whose vegetation height is at or below this are bare ground: they do not
     /// grow.
     #[arg(
+        help_heading = "Method",
         long = "vegetated-above",
         default_value = "1cm",
         value_name = "LENGTH",
@@ -63,36 +87,34 @@ pub struct Args {
     )]
     pub vegetated_above: Length,
     /// A zone should be flown before its mean detectability falls below this (0–1).
-    #[arg(long, default_value_t = 0.8, allow_hyphen_values = true)]
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value_t = 0.8,
+        allow_hyphen_values = true
+    )]
     pub threshold: f64,
     /// What-if: vegetation cut to this height today (e.g. by a brush cutter), then
     /// growing; forecast beside the uncut series.
-    #[arg(long = "cut-to", value_name = "LENGTH", allow_hyphen_values = true)]
+    #[arg(
+        help_heading = "Method",
+        long = "cut-to",
+        value_name = "LENGTH",
+        allow_hyphen_values = true
+    )]
     pub cut_to: Option<Length>,
-    /// An earlier DSM of the same site (same CRS and cell grid): the growth rate of each
-    /// zone is measured from the two surveys.
-    #[arg(long, requires_all = ["earlier_date", "date"], conflicts_with = "growth")]
-    pub earlier: Option<PathBuf>,
-    /// Date of the earlier survey (YYYY-MM-DD).
-    #[arg(long = "earlier-date", value_name = "DATE", requires = "earlier")]
-    pub earlier_date: Option<String>,
-    /// Date of this DSM's survey (YYYY-MM-DD): days are also shown as dates.
-    #[arg(long, value_name = "DATE")]
-    pub date: Option<String>,
-    /// The day whose map the page opens on (default: today, day 0).
-    #[arg(long = "map-day", value_name = "DAY")]
-    pub map_day: Option<u32>,
-    /// Site name for the page.
-    #[arg(long)]
-    pub site: Option<String>,
     /// Method parameters (as for `detectability`).
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Method")]
     pub terrain: TerrainArgs,
-    /// DSM band to read.
-    #[arg(long, default_value_t = 1)]
-    pub band: usize,
+    /// Output folder: forecast.tif (with forecast.qml, its QGIS style), forecast.html,
+    /// summary.json, zones.geojson, manifest.json.
+    #[arg(help_heading = "Outputs", short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// The day whose map the page opens on (default: today, day 0).
+    #[arg(help_heading = "Outputs", long = "map-day", value_name = "DAY")]
+    pub map_day: Option<u32>,
     /// Signing the bundle.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Evidence")]
     pub signing: SignArgs,
 }
 
