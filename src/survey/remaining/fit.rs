@@ -25,7 +25,7 @@ pub(super) fn log_add(x: f64, y: f64) -> f64 {
 }
 
 /// The parameters of the fit on the unconstrained scale: `[logit π, ln α, ln μ]`.
-pub(super) type Theta = [f64; 3];
+pub(super) use super::newton::Theta;
 
 /// `ln π` and `ln(1 − π)` for `t = logit π`.
 pub(super) fn ln_shares(t: f64) -> (f64, f64) {

@@ -4,7 +4,8 @@
 //! negative definite, or no convergence in a few steps, gives up (the caller then falls
 //! back to Nelder–Mead).
 
-use super::fit::Theta;
+/// A point of the three parameters (for the density fit, `[logit π, ln α, ln μ]`).
+pub(super) type Theta = [f64; 3];
 
 /// Finite-difference step on the unconstrained scale.
 const H: f64 = 1e-3;
