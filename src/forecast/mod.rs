@@ -15,6 +15,8 @@ pub mod page;
 pub mod plan;
 pub mod rates;
 pub mod registration;
+pub mod request;
+pub mod results;
 pub mod run;
 pub mod sink;
 pub mod two_dates;

@@ -2,7 +2,7 @@
 //! mean detectability against day, one map per day and the method, formatted for
 //! [`ForecastPage`].
 
-use super::outputs::{date_label, fly_text, Forecast, Ranked, ScenarioResult, ZoneForecast};
+use super::results::{date_label, fly_text, Forecast, Ranked, ScenarioResult, ZoneForecast};
 use crate::error::{Context, Result};
 use crate::io::evidence::provenance::command_line;
 use crate::report::forecast_page::{DayMap, ForecastPage, ForecastRow};

@@ -5,9 +5,9 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{refuse, Context, Error, Result};
-use crate::forecast::growth::Growth;
-use crate::forecast::outputs::{self, Dates, ForecastOutputs};
+use crate::forecast::outputs::{self, ForecastOutputs};
 use crate::forecast::plan::ForecastPlan;
+use crate::forecast::results::Dates;
 use crate::forecast::sink::{self, ForecastSink};
 use crate::forecast::two_dates::{self, GrowthSource};
 use crate::forecast::zones::ZoneWeights;
@@ -22,56 +22,11 @@ use crate::model::RecallModel;
 use crate::progress::Progress;
 use crate::survey::coverage::Polygon;
 use crate::survey::site::polygons;
-use crate::terrain::job::{check_gsd, check_heights, classes, Method};
+use crate::terrain::job::{check_gsd, check_heights, classes};
 use crate::terrain::{self, DetectabilityParams, Plan};
 use crate::units::Length;
 
-/// What a forecast is asked for, as the command line gives it.
-#[derive(Debug, Clone)]
-pub struct ForecastRequest {
-    /// Today's DSM.
-    pub dsm: PathBuf,
-    /// Its band.
-    pub band: usize,
-    /// The output folder.
-    pub output: PathBuf,
-    /// The growth of vegetated pixels (or `earlier` to measure it).
-    pub growth: Option<Growth>,
-    /// Days from today, increasing.
-    pub days: Vec<u32>,
-    /// A zones file, or `None` for a grid.
-    pub zones: Option<PathBuf>,
-    /// The grid's side (default 10 m).
-    pub grid: Option<Length>,
-    /// CRS of a zones file that declares none.
-    pub zones_crs: Option<String>,
-    /// A recall model.
-    pub model: Option<PathBuf>,
-    /// Object heights (the paper's curve).
-    pub object_heights: Vec<Length>,
-    /// Bare ground is at or below this height.
-    pub vegetated_above: Length,
-    /// The detectability a zone should be flown before falling below (0–1).
-    pub threshold: f64,
-    /// What-if: vegetation cut to this height today.
-    pub cut_to: Option<Length>,
-    /// An earlier DSM of the site, to measure growth.
-    pub earlier: Option<PathBuf>,
-    /// Its date, `YYYY-MM-DD`.
-    pub earlier_date: Option<String>,
-    /// Today's DSM's date, `YYYY-MM-DD`.
-    pub date: Option<String>,
-    /// The day whose map the page opens on.
-    pub map_day: Option<u32>,
-    /// The site's name for the page.
-    pub site: Option<String>,
-    /// The method's settings.
-    pub method: Method,
-    /// The key the bundle will be signed with (an input outputs must not replace).
-    pub sign_key: Option<PathBuf>,
-    /// Replace outputs that exist.
-    pub force: bool,
-}
+pub use super::request::ForecastRequest;
 
 /// Most zones a forecast takes (each holds a sum per class, scenario and day).
 const MAX_ZONES: usize = 20_000;
