@@ -1,10 +1,14 @@
 //! A programme of many sites: every site's zones ranked together by the items they
 //! probably still hold per hectare, and field recall pooled over every site with truth.
-//! Pure: the figures come in as each report wrote them ([`zones::ZoneFigures`] from a
+//! The ranking and pooling are pure: the figures come in as each report wrote them ([`zones::ZoneFigures`] from a
 //! zone's GeoJSON properties, [`pool::SiteItems`] from its QA), and the reading of
 //! report folders lives in [`crate::io::sites::site_folder`]. [`batch`] runs every
-//! site's report from one site list.
+//! site's report from one site list; [`run`] makes a programme from report folders
+//! ([`outputs`] holds what it shows and stages, [`page`] its page).
 
 pub mod batch;
+pub mod outputs;
+pub mod page;
 pub mod pool;
+pub mod run;
 pub mod zones;

@@ -1,15 +1,17 @@
-//! Formats a [`Programme`] into the programme page.
+//! Formats a [`Programme`] into the programme page (index.html): cards, the sites, the
+//! map, the zones in clearance order and the pooled field recall.
 
 use askama::Template;
 
-use clearsight::report::page::{fmt, pct};
-use clearsight::report::plots::rolling_recall_svg;
-use clearsight::report::programme_map::{programme_map_svg, MapSite, MapZone};
-use clearsight::report::programme_page::{ProgrammePage, RecallRow, SiteRow, ZoneRow};
-use clearsight::text::count;
-
-use super::{Args, Programme};
-use clearsight::programme::zones::ZoneFigures;
+use crate::error::Result;
+use crate::programme::outputs::Programme;
+use crate::programme::run::ProgrammeRequest;
+use crate::programme::zones::ZoneFigures;
+use crate::report::page::{fmt, pct};
+use crate::report::plots::rolling_recall_svg;
+use crate::report::programme_map::{programme_map_svg, MapSite, MapZone};
+use crate::report::programme_page::{ProgrammePage, RecallRow, SiteRow, ZoneRow};
+use crate::text::count;
 
 /// Colour of zones without a finite figure (nothing imaged where it matters).
 const UNBOUNDED: &str = "#3d0008";
@@ -29,6 +31,7 @@ fn ramp(per_ha: f64, top: f64) -> String {
     format!("#{:02x}{:02x}{:02x}", c.r, c.g, c.b)
 }
 
+/// A zone's colour: the ramp's, or [`UNBOUNDED`] without a finite figure.
 fn colour(z: &ZoneFigures, top: f64) -> String {
     if z.unbounded() {
         return UNBOUNDED.into();
@@ -36,6 +39,7 @@ fn colour(z: &ZoneFigures, top: f64) -> String {
     ramp(z.remaining_per_ha().unwrap_or(0.0), top)
 }
 
+/// A zone's remaining items per hectare, as the page writes it.
 fn remaining_text(z: &ZoneFigures) -> String {
     if z.unbounded() {
         "unbounded (not imaged)".into()
@@ -44,6 +48,7 @@ fn remaining_text(z: &ZoneFigures) -> String {
     }
 }
 
+/// A zone's 95 % interval per hectare, as the page writes it.
 fn interval_text(z: &ZoneFigures) -> String {
     match z.interval_per_ha() {
         Some((lo, Some(hi))) => format!("{lo:.1} – {hi:.1}"),
@@ -52,6 +57,7 @@ fn interval_text(z: &ZoneFigures) -> String {
     }
 }
 
+/// A GeoJSON (multi)polygon's rings as coordinate pairs.
 fn rings(geometry: &serde_json::Value) -> Vec<Vec<Vec<(f64, f64)>>> {
     let ring = |r: &serde_json::Value| -> Vec<(f64, f64)> {
         r.as_array()
@@ -75,22 +81,104 @@ fn rings(geometry: &serde_json::Value) -> Vec<Vec<Vec<(f64, f64)>>> {
     }
 }
 
-/// The page's HTML.
-///
-/// # Errors
-/// Template rendering.
-pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
-    let top = scale_top(p);
-    // Each site's most urgent zone: its first place in the clearance order.
+/// Each site's most urgent zone: its first place in the clearance order.
+fn first_places(p: &Programme) -> Vec<Option<usize>> {
     let mut first = vec![None; p.sites.len()];
     for (k, &(si, _)) in p.order.iter().enumerate() {
         first[si].get_or_insert(k);
     }
+    first
+}
+
+/// The page's HTML.
+///
+/// # Errors
+/// Template rendering.
+pub fn build(p: &Programme, r: &ProgrammeRequest) -> Result<String> {
+    let top = scale_top(p);
+    let first = first_places(p);
     let top_rank: Vec<Option<usize>> = first.iter().map(|k| k.map(|k| k + 1)).collect();
-    let zones: Vec<ZoneRow> = p
-        .order
+    let zones = zone_rows(p, r.zones_listed, top);
+    let zones_note = if p.order.len() > zones.len() {
+        format!(
+            "The {} most urgent of {} are listed; every zone, with every figure, is in zones.geojson and zones.gpkg (--zones-listed shows more).",
+            zones.len(),
+            count(p.order.len(), "zone")
+        )
+    } else {
+        String::new()
+    };
+    let sites = site_rows(p, &top_rank);
+    let map_sites = map_sites(p, &first, &top_rank, top);
+    let key = vec![
+        (ramp(0.0, top), "0 / ha".to_string()),
+        (ramp(top / 2.0, top), format!("{:.1} / ha", top / 2.0)),
+        (ramp(top, top), format!("{top:.1} / ha")),
+        (UNBOUNDED.to_string(), "not imaged: no bound".to_string()),
+    ];
+    let totals = Totals::of(p);
+    let page = ProgrammePage {
+        title: r.title.clone(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        generated: p.generated.clone(),
+        lead: lead(p, &totals),
+        cards: cards(p, &totals),
+        warnings: p.warnings.clone(),
+        sites,
+        map_svg: programme_map_svg(&map_sites),
+        key,
+        zones,
+        zones_note,
+        ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare (expected remaining per ha, as each site's report works it out: nothing found weighed by how well the ground could be seen, through the site's field calibration or the paper's Table 1). Ties go to the higher upper end of the 95 % interval. A zone whose ground was not imaged has no finite figure and ranks first.".into(),
+        recall_lead: recall_lead(p, r.window),
+        recall_svg: recall_svg(p),
+        recall_rows: recall_rows(p),
+        excluded: p.excluded.clone(),
+        manifests: p
+            .sites
+            .iter()
+            .map(|s| {
+                (
+                    s.key.clone(),
+                    s.folder.manifest_path.display().to_string(),
+                    s.folder.manifest_sha256.clone(),
+                )
+            })
+            .collect(),
+    };
+    Ok(page.render()?)
+}
+
+/// The programme's sums over its sites.
+struct Totals {
+    /// m² in zones.
+    area: f64,
+    /// Detections.
+    found: u64,
+    /// Items probably remaining.
+    remaining: f64,
+}
+
+impl Totals {
+    /// The sums over `p`'s sites.
+    fn of(p: &Programme) -> Self {
+        Totals {
+            area: p.sites.iter().filter_map(|s| s.folder.totals.area_m2).sum(),
+            found: p.sites.iter().filter_map(|s| s.folder.totals.n_found).sum(),
+            remaining: p
+                .sites
+                .iter()
+                .filter_map(|s| s.folder.totals.remaining)
+                .sum(),
+        }
+    }
+}
+
+/// The zones listed, the first `listed` in clearance order.
+fn zone_rows(p: &Programme, listed: usize, top: f64) -> Vec<ZoneRow> {
+    p.order
         .iter()
-        .take(a.zones_listed)
+        .take(listed)
         .enumerate()
         .map(|(rank, &(si, zi))| {
             let s = &p.sites[si];
@@ -110,18 +198,12 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                 estimator: z.estimator.label().into(),
             }
         })
-        .collect();
-    let zones_note = if p.order.len() > zones.len() {
-        format!(
-            "The {} most urgent of {} are listed; every zone, with every figure, is in zones.geojson and zones.gpkg (--zones-listed shows more).",
-            zones.len(),
-            count(p.order.len(), "zone")
-        )
-    } else {
-        String::new()
-    };
-    let sites: Vec<SiteRow> = p
-        .sites
+        .collect()
+}
+
+/// The sites' table.
+fn site_rows(p: &Programme, top_rank: &[Option<usize>]) -> Vec<SiteRow> {
+    p.sites
         .iter()
         .enumerate()
         .map(|(i, s)| {
@@ -150,9 +232,17 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                 warnings: f.warnings.len().to_string(),
             }
         })
-        .collect();
-    let map_sites: Vec<MapSite> = p
-        .sites
+        .collect()
+}
+
+/// The map's sites, each coloured as its most urgent zone, with its zones.
+fn map_sites(
+    p: &Programme,
+    first: &[Option<usize>],
+    top_rank: &[Option<usize>],
+    top: f64,
+) -> Vec<MapSite> {
+    p.sites
         .iter()
         .enumerate()
         .map(|(i, s)| {
@@ -184,20 +274,11 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                     .collect(),
             }
         })
-        .collect();
-    let key = vec![
-        (ramp(0.0, top), "0 / ha".to_string()),
-        (ramp(top / 2.0, top), format!("{:.1} / ha", top / 2.0)),
-        (ramp(top, top), format!("{top:.1} / ha")),
-        (UNBOUNDED.to_string(), "not imaged: no bound".to_string()),
-    ];
-    let area: f64 = p.sites.iter().filter_map(|s| s.folder.totals.area_m2).sum();
-    let found: u64 = p.sites.iter().filter_map(|s| s.folder.totals.n_found).sum();
-    let remaining: f64 = p
-        .sites
-        .iter()
-        .filter_map(|s| s.folder.totals.remaining)
-        .sum();
+        .collect()
+}
+
+/// The page's first paragraph: what the programme holds and where to send teams first.
+fn lead(p: &Programme, t: &Totals) -> String {
     let first: Vec<String> = p
         .order
         .iter()
@@ -208,8 +289,51 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
             format!("{} at {} ({}/ha)", z.name, s.key, remaining_text(z))
         })
         .collect();
-    let pooled = p.recall.pooled.as_ref();
-    let recall_lead = match pooled {
+    format!(
+        "{}, {} over {:.2} ha, {}. Send teams first to {}.",
+        count(p.sites.len(), "site"),
+        count(p.order.len(), "zone"),
+        t.area / 1e4,
+        count(t.found as usize, "detection"),
+        if first.is_empty() {
+            "—".to_string()
+        } else {
+            first.join("; then ")
+        }
+    )
+}
+
+/// The figure cards under the lead.
+fn cards(p: &Programme, t: &Totals) -> Vec<(String, String)> {
+    let mut cards = vec![
+        (p.sites.len().to_string(), "sites".to_string()),
+        (p.order.len().to_string(), "zones".to_string()),
+        (
+            format!("{:.2}", t.area / 1e4),
+            "hectares in zones".to_string(),
+        ),
+        (t.found.to_string(), "detections".to_string()),
+        (
+            format!("{:.0}", t.remaining),
+            "items probably remaining (sum of the sites' figures)".to_string(),
+        ),
+    ];
+    if let Some(r) = p.recall.pooled.as_ref() {
+        cards.push((
+            format!(
+                "{:.0} % / {:.0} %",
+                100.0 * r.recall,
+                100.0 * r.mean_predicted
+            ),
+            "pooled field recall / predicted".to_string(),
+        ));
+    }
+    cards
+}
+
+/// The field recall section's paragraph.
+fn recall_lead(p: &Programme, window: usize) -> String {
+    match p.recall.pooled.as_ref() {
         Some(r) => format!(
             "Over {} with reference items ({}), the detector found {:.1} % (95 % {:.1}–{:.1} %) where the map predicted {:.1} % on average. The rolling curve below pools every item of every site (windows of {}), as the paper pools its nine minefields (observed = 0.83 × predicted + 7.14 %).",
             count(p.with_truth.len(), "site"),
@@ -218,12 +342,15 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
             100.0 * r.recall_95.lower,
             100.0 * r.recall_95.upper,
             100.0 * r.mean_predicted,
-            a.window
+            window
         ),
         None => "No site has reference items (truth): field recall cannot be compared with the prediction. Until it is, read every remaining-items figure as a lower bound.".into(),
-    };
-    let recall_svg = p
-        .recall
+    }
+}
+
+/// The pooled rolling recall curve (empty without one).
+fn recall_svg(p: &Programme) -> String {
+    p.recall
         .qa
         .rolling
         .as_ref()
@@ -241,9 +368,12 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                 "predicted detectability (rolling mean, %)",
             )
         })
-        .unwrap_or_default();
-    let recall_rows: Vec<RecallRow> = p
-        .with_truth
+        .unwrap_or_default()
+}
+
+/// The field recall table: every site with truth items with a prediction.
+fn recall_rows(p: &Programme) -> Vec<RecallRow> {
+    p.with_truth
         .iter()
         .enumerate()
         .filter_map(|(k, &i)| {
@@ -269,65 +399,5 @@ pub(super) fn build(p: &Programme, a: &Args) -> anyhow::Result<String> {
                 low: r.below_prediction,
             })
         })
-        .collect();
-    let mut cards = vec![
-        (p.sites.len().to_string(), "sites".to_string()),
-        (p.order.len().to_string(), "zones".to_string()),
-        (
-            format!("{:.2}", area / 1e4),
-            "hectares in zones".to_string(),
-        ),
-        (found.to_string(), "detections".to_string()),
-        (
-            format!("{remaining:.0}"),
-            "items probably remaining (sum of the sites' figures)".to_string(),
-        ),
-    ];
-    if let Some(r) = pooled {
-        cards.push((
-            format!(
-                "{:.0} % / {:.0} %",
-                100.0 * r.recall,
-                100.0 * r.mean_predicted
-            ),
-            "pooled field recall / predicted".to_string(),
-        ));
-    }
-    let page = ProgrammePage {
-        title: a.title.clone(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        generated: p.generated.clone(),
-        lead: format!(
-            "{}, {} over {:.2} ha, {}. Send teams first to {}.",
-            count(p.sites.len(), "site"),
-            count(p.order.len(), "zone"),
-            area / 1e4,
-            count(found as usize, "detection"),
-            if first.is_empty() { "—".to_string() } else { first.join("; then ") }
-        ),
-        cards,
-        warnings: p.warnings.clone(),
-        sites,
-        map_svg: programme_map_svg(&map_sites),
-        key,
-        zones,
-        zones_note,
-        ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare (expected remaining per ha, as each site's report works it out: nothing found weighed by how well the ground could be seen, through the site's field calibration or the paper's Table 1). Ties go to the higher upper end of the 95 % interval. A zone whose ground was not imaged has no finite figure and ranks first.".into(),
-        recall_lead,
-        recall_svg,
-        recall_rows,
-        excluded: p.excluded.clone(),
-        manifests: p
-            .sites
-            .iter()
-            .map(|s| {
-                (
-                    s.key.clone(),
-                    s.folder.manifest_path.display().to_string(),
-                    s.folder.manifest_sha256.clone(),
-                )
-            })
-            .collect(),
-    };
-    Ok(page.render()?)
+        .collect()
 }
