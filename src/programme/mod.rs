@@ -10,5 +10,6 @@ pub mod batch;
 pub mod outputs;
 pub mod page;
 pub mod pool;
+pub mod request;
 pub mod run;
 pub mod zones;

@@ -13,7 +13,7 @@ use crate::io::gpkg::{stage_geopackage, TableStyle, VectorLayer};
 use crate::io::sites::site_folder::SiteFolder;
 use crate::io::vector::{stage_feature_collection, wgs84};
 use crate::programme::pool::{PooledRecall, SiteRecall};
-use crate::programme::run::ProgrammeRequest;
+use crate::programme::request::ProgrammeRequest;
 use crate::programme::zones::Estimator;
 
 /// One site as the programme shows it.
