@@ -524,6 +524,37 @@ fn forecast_page_renders_in_chromium() {
     assert!(dom.contains("id=\"pick0\" checked") || dom.contains("id=\"pick0\" checked=\"\""));
     assert!(!dom.contains("id=\"pick14\" checked"));
     assert!(dom.contains("after a cut to 1.5 cm"));
+    // On a phone and a tablet the zone table is one card per zone, nothing wider than
+    // the screen; each card names its zone and labels its figures.
+    let first_zone = sum["zones"][0]["name"].as_str().unwrap();
+    let first_fly = match sum["zones"][0]["fly_before_day"].as_u64() {
+        Some(0) => "now: already below".to_string(),
+        Some(d) => format!("day {d} ("),
+        None => "not within 14 days".to_string(),
+    };
+    let first_fly = first_fly.as_str();
+    for width in [390, 800] {
+        let card = common::chromium::assert_fits_at_width(
+            chromium,
+            &out.join("forecast.html"),
+            dir.path(),
+            width,
+        );
+        for text in [first_zone, "0.2 cm/day", first_fly] {
+            assert!(
+                card.contains(text),
+                "{text} not in the card at {width} px: {card}"
+            );
+        }
+    }
+    for label in [
+        "imaged",
+        "growth",
+        "fly before",
+        "after a cut to 1.5 cm: fly before",
+    ] {
+        assert!(dom.contains(&format!("data-label=\"{label}\"")), "{label}");
+    }
     // The zones file is WGS84 with the flying day.
     let z: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("zones.geojson")).unwrap()).unwrap();

@@ -483,6 +483,32 @@ fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
         .filter(|u| !u.starts_with("file://") && !u.starts_with("data:"))
         .collect();
     assert!(external.is_empty(), "requests left the page: {external:?}");
+    // On a phone and a tablet every table is cards, nothing wider than the screen; the
+    // first zone's card names its site and zone and labels its figures.
+    for width in [390, 800] {
+        let card = common::chromium::assert_fits_at_width(
+            chromium,
+            &out.join("index.html"),
+            dir.path(),
+            width,
+        );
+        for text in [
+            zones[0]["site"].as_str().unwrap(),
+            zones[0]["zone"].as_str().unwrap(),
+        ] {
+            assert!(
+                card.contains(text),
+                "{text} not in the card at {width} px: {card}"
+            );
+        }
+    }
+    for label in [
+        "expected remaining / ha",
+        "95 % interval / ha",
+        "field recall / predicted",
+    ] {
+        assert!(dom.contains(&format!("data-label=\"{label}\"")), "{label}");
+    }
 }
 
 #[test]

@@ -144,3 +144,37 @@ pub fn probe_at_width(chromium: &str, page: &Path, dir: &Path, width: u32, scrip
     let rest = &dom[start + 6..];
     rest[..rest.find("]PROBE").unwrap()].to_string()
 }
+
+/// What [`fits_at_width`] asks of a page: the page's and the viewport's widths, the
+/// elements reaching past the viewport or scrolling sideways, and the first row of
+/// `#zone-table`'s layout and text.
+const FIT_PROBE: &str = r#"
+document.querySelectorAll('details').forEach(function (d) { d.open = true; });
+var root = document.documentElement, wide = [];
+document.querySelectorAll('body *').forEach(function (e) {
+  var r = e.getBoundingClientRect();
+  var scrolls = e.scrollWidth > e.clientWidth + 1 && getComputedStyle(e).overflowX != 'visible';
+  if ((r.width > 0 && r.right > root.clientWidth + 1) || scrolls)
+    wide.push(e.tagName + '.' + (e.getAttribute('class') || ''));
+});
+var row = document.querySelector('#zone-table tbody tr');
+report(JSON.stringify({ scroll: root.scrollWidth, client: root.clientWidth, wide: wide.slice(0, 6),
+  display: row ? getComputedStyle(row).display : '', card: row ? row.innerText : '' }));
+"#;
+
+/// Lays `page` out `width` px wide and asserts that nothing on it is wider than the frame
+/// (no sideways scroll, no element past the edge) and that `#zone-table`'s rows are cards
+/// below 900 px and table rows above. Returns the first zone row's text.
+pub fn assert_fits_at_width(chromium: &str, page: &Path, dir: &Path, width: u32) -> String {
+    let probe = probe_at_width(chromium, page, dir, width, FIT_PROBE);
+    let p: Value = serde_json::from_str(&probe).unwrap();
+    assert_eq!(p["client"], width, "{probe}");
+    assert!(
+        p["scroll"].as_u64() <= p["client"].as_u64(),
+        "horizontal scroll at {width} px: {probe}"
+    );
+    assert_eq!(p["wide"], serde_json::json!([]), "too wide at {width} px");
+    let want = if width < 900 { "grid" } else { "table-row" };
+    assert_eq!(p["display"], want, "zone rows at {width} px: {probe}");
+    p["card"].as_str().unwrap().to_string()
+}
