@@ -439,6 +439,46 @@ fn bad_inputs_are_refused_with_the_fix_and_nothing_written() {
     assert!(e.contains("no valid cell in common"), "{e}");
 }
 
+/// The forecast chart's legend entry for `label`: its text's height on the canvas, and
+/// how many strokes draw its mark (one: solid; several: dashed).
+fn legend_entry(svg: &str, label: &str) -> (f64, usize) {
+    let attr = |tag: &str, name: &str| -> String {
+        let at = tag.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+        tag[at..at + tag[at..].find('"').unwrap()].to_string()
+    };
+    let tag_start = svg
+        .match_indices("<text")
+        .map(|(i, _)| i)
+        .find(|&i| {
+            let body = &svg[i..];
+            let text = &body[body.find('>').unwrap() + 1..body.find("</text>").unwrap()];
+            text.trim() == label
+        })
+        .unwrap_or_else(|| panic!("no legend entry {label}"));
+    let tag = &svg[tag_start..tag_start + svg[tag_start..].find('>').unwrap()];
+    let (x, y): (f64, f64) = (
+        attr(tag, "x").parse().unwrap(),
+        attr(tag, "y").parse().unwrap(),
+    );
+    let strokes = svg
+        .split("<polyline")
+        .skip(1)
+        .filter(|p| {
+            let pts = attr(p, "points");
+            let pts: Vec<(f64, f64)> = pts
+                .split_whitespace()
+                .map(|xy| {
+                    let (a, b) = xy.split_once(',').unwrap();
+                    (a.parse().unwrap(), b.parse().unwrap())
+                })
+                .collect();
+            pts.iter()
+                .all(|&(px, py)| py == y + 8.0 && px < x && px > x - 40.0)
+        })
+        .count();
+    (y, strokes)
+}
+
 /// The page renders in a real browser, with no request leaving it, and shows the
 /// zones' flying days and a map for each day.
 #[test]
@@ -524,6 +564,24 @@ fn forecast_page_renders_in_chromium() {
     assert!(dom.contains("id=\"pick0\" checked") || dom.contains("id=\"pick0\" checked=\"\""));
     assert!(!dom.contains("id=\"pick14\" checked"));
     assert!(dom.contains("after a cut to 1.5 cm"));
+    // At 0.2 cm/day every vegetated pixel is above the 2 cm PFM-1 from day 5: the page
+    // says why the curves go flat there.
+    assert!(
+        dom.contains("Every curve goes flat from day 5: at 0.2 cm/day"),
+        "no note on the flat curves"
+    );
+    // The legend sits in a strip under the chart, the site solid and after the cut dashed.
+    let html = std::fs::read_to_string(out.join("forecast.html")).unwrap();
+    let chart = &html[html.find("id=\"series\"").unwrap()..];
+    let chart = &chart[..chart.find("</svg>").unwrap()];
+    let plot_bottom = 380.0;
+    let site = legend_entry(chart, "Demo &lt;site&gt;");
+    let cut = legend_entry(chart, "Demo &lt;site&gt; after a cut to 1.5cm");
+    assert!(
+        site.0 >= plot_bottom && cut.0 >= plot_bottom,
+        "{site:?} {cut:?}"
+    );
+    assert_eq!((site.1, cut.1), (1, 3), "site solid, after the cut dashed");
     // On a phone and a tablet the zone table is one card per zone, nothing wider than
     // the screen; each card names its zone and labels its figures.
     let first_zone = sum["zones"][0]["name"].as_str().unwrap();

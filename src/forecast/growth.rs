@@ -151,6 +151,23 @@ impl Growth {
         }
     }
 
+    /// The first day on which every vegetated pixel (above `vegetated_above_m` today)
+    /// has grown past `height_m`: from then the threshold stays at the floor
+    /// `vegetated_above_m` and detectability can fall no further. `None` when growth
+    /// never gets there (no growth).
+    pub fn floor_day(&self, height_m: f64, vegetated_above_m: f64) -> Option<f64> {
+        if height_m <= vegetated_above_m {
+            return Some(0.0);
+        }
+        let day = match *self {
+            Growth::Additive { m_per_day } => (height_m - vegetated_above_m) / m_per_day,
+            Growth::Relative { per_day } => {
+                (height_m / vegetated_above_m).ln() / (1.0 + per_day).ln()
+            }
+        };
+        (day.is_finite() && day >= 0.0).then_some(day)
+    }
+
     /// The threshold on today's `veg` that counts the pixels above `height_m` on `day`
     /// when pixels with `veg ≤ vegetated_above_m` do not grow: `min(Ho, max(v0, T))`.
     pub fn threshold(&self, height_m: f64, day: f64, vegetated_above_m: f64) -> f64 {
@@ -216,6 +233,23 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_floor_is_reached_when_the_lowest_vegetation_outgrows_the_object() {
+        let add = Growth::Additive { m_per_day: 0.002 };
+        let day = add.floor_day(0.02, 0.01).unwrap();
+        assert!((day - 5.0).abs() < 1e-9, "{day}");
+        // From that day the threshold is the floor and stays there.
+        assert_eq!(add.threshold(0.02, day + 1.0, 0.01), 0.01);
+        let rel = Growth::Relative { per_day: 0.1 };
+        let day = rel.floor_day(0.02, 0.01).unwrap();
+        assert!((rel.shifted(0.02, day) - 0.01).abs() < 1e-12, "{day}");
+        assert_eq!(add.floor_day(0.005, 0.01), Some(0.0));
+        assert_eq!(
+            Growth::Additive { m_per_day: 0.0 }.floor_day(0.02, 0.01),
+            None
+        );
+    }
 
     #[test]
     fn rates_parse_with_units_and_periods() {

@@ -88,6 +88,7 @@ pub(crate) fn page(f: &Forecast, ranked: &Ranked, generated: &str) -> Result<For
             .map(|c| cm_label(c).replace("cm", " cm"))
             .unwrap_or_default(),
         chart: chart(f, ranked),
+        chart_note: flat_note(f, ranked),
         maps: maps(f, zones)?,
         legend: legend_svg(detectability_css),
         warnings: ranked.warnings.clone(),
@@ -209,6 +210,32 @@ fn chart(f: &Forecast, ranked: &Ranked) -> String {
         ));
     }
     forecast_svg(&lines, f.request.threshold, horizon)
+}
+
+/// The sentence under the chart when curves go flat within the horizon: the day from
+/// which the site's growth has lifted every vegetated pixel above the reference class,
+/// so that only bare ground (which does not grow) is left; empty otherwise.
+fn flat_note(f: &Forecast, ranked: &Ranked) -> String {
+    let p = f.plan;
+    let cls = &p.classes[p.reference];
+    let horizon = *p.days.last().unwrap_or(&0) as f64;
+    let floor = |z: &ZoneForecast| z.growth.floor_day(cls.height_m, p.vegetated_above_m);
+    let Some(day) = floor(&ranked.site).filter(|&d| d < horizon) else {
+        return String::new();
+    };
+    let every = ranked
+        .zones
+        .iter()
+        .all(|z| floor(z).is_some_and(|d| (d - day).abs() < 1e-9));
+    let v0 = cm_label(p.vegetated_above_m).replace("cm", " cm");
+    format!(
+        "{} flat from day {}: at {} every vegetated pixel (taller than {v0} today) is above the {} ({}) by then, and the model keeps ground at or below {v0} bare, so detectability can fall no further. The flat stretch is the model's floor, not a fault; a slower growth rate or a lower --vegetated-above moves it.",
+        if every { "Every curve goes" } else { "The site's curve goes" },
+        day.ceil() as u32,
+        f.growth.label,
+        cls.name,
+        cm_label(cls.height_m).replace("cm", " cm"),
+    )
 }
 
 /// One map per day mapped, the page opening on `--map-day` (default the last day).

@@ -73,6 +73,8 @@ pub struct ForecastPage {
     pub cut: String,
     /// Detectability against day (inline SVG).
     pub chart: String,
+    /// The sentence under the chart explaining flat curves (empty: none go flat).
+    pub chart_note: String,
     /// Maps, one per day asked for.
     pub maps: Vec<DayMap>,
     /// The colour key (inline SVG).

@@ -1,7 +1,7 @@
 //! QA plots as inline SVG (plotters' SVG backend): observed versus predicted rolling
 //! recall (paper Fig. 12) and recall versus foliar cover with the sigmoid (Fig. 8/9).
 
-use plotters::coord::{CoordTranslate, Shift};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::model::RecallCurve;
@@ -9,31 +9,11 @@ use crate::model::RecallCurve;
 /// The paper's pooled field fit, observed = 0.83 · predicted + 7.14 (percent; §3.2).
 pub const PAPER_FIELD_FIT: (f64, f64) = (0.83, 7.14);
 
-const SIZE: (u32, u32) = (520, 380);
-
 fn fail(e: impl std::fmt::Display) -> String {
     format!(
         "<p class=\"warn\">plot could not be drawn: {}</p>",
         super::svg::esc(&e.to_string())
     )
-}
-
-/// Draws one plot on a white SVG canvas of [`SIZE`]; a drawing error becomes a visible note.
-fn svg_plot(
-    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>>,
-) -> String {
-    let mut s = String::new();
-    let r = (|| -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        draw(&root)?;
-        root.present()?;
-        Ok(())
-    })();
-    match r {
-        Ok(()) => s,
-        Err(e) => fail(e),
-    }
 }
 
 /// Size of the QA plots: drawn at about the size the page shows them (half of a 1100 px
@@ -57,6 +37,8 @@ enum Mark {
     Line(RGBAColor, u32),
     /// A dot of that colour and radius.
     Dot(RGBAColor, i32),
+    /// A dashed line of that colour and width.
+    Dashed(RGBAColor, u32),
 }
 
 /// Draws one QA plot on a white SVG canvas of [`QA_SIZE`]: the chart on top, its legend
@@ -65,23 +47,49 @@ fn qa_plot(
     legend: &[(String, Mark)],
     draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>>,
 ) -> String {
+    let chart = (QA_SIZE.0, QA_SIZE.1 - legend_height(legend.len()));
+    strip_plot(chart, 1, legend, draw)
+}
+
+/// Draws a chart of `chart` px on a white SVG canvas with its legend in a strip below
+/// it, `columns` entries a row, off the data; a drawing error becomes a visible note.
+fn strip_plot(
+    chart: (u32, u32),
+    columns: usize,
+    legend: &[(String, Mark)],
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), Box<dyn std::error::Error>>,
+) -> String {
+    let columns = columns.max(1);
+    let rows = legend.len().div_ceil(columns);
+    let size = (chart.0, chart.1 + legend_height(rows));
+    let column_px = (chart.0 as i32 - 60) / columns as i32;
     let mut s = String::new();
     let r = (|| -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::with_string(&mut s, QA_SIZE).into_drawing_area();
+        let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
         root.fill(&WHITE)?;
-        let (chart, strip) = root.split_vertically(QA_SIZE.1 - legend_height(legend.len()));
-        draw(&chart)?;
+        let (area, strip) = root.split_vertically(chart.1);
+        draw(&area)?;
         for (i, (label, mark)) in legend.iter().enumerate() {
-            let y = 14 + 24 * i as i32;
+            let x = 60 + column_px * (i % columns) as i32;
+            let y = 14 + 24 * (i / columns) as i32;
             match *mark {
-                Mark::Line(c, w) => {
-                    strip.draw(&PathElement::new(vec![(60, y), (84, y)], c.stroke_width(w)))?
+                Mark::Line(c, w) => strip.draw(&PathElement::new(
+                    vec![(x, y), (x + 24, y)],
+                    c.stroke_width(w),
+                ))?,
+                Mark::Dashed(c, w) => {
+                    for dash in [x, x + 10, x + 20] {
+                        strip.draw(&PathElement::new(
+                            vec![(dash, y), (dash + 5, y)],
+                            c.stroke_width(w),
+                        ))?
+                    }
                 }
-                Mark::Dot(c, r) => strip.draw(&Circle::new((72, y), r, c.filled()))?,
+                Mark::Dot(c, r) => strip.draw(&Circle::new((x + 12, y), r, c.filled()))?,
             }
             strip.draw(&Text::new(
                 label.clone(),
-                (94, y - 8),
+                (x + 34, y - 8),
                 ("sans-serif", 16).into_font(),
             ))?;
         }
@@ -135,22 +143,6 @@ pub fn fitted_pct_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
         }
     }
     (lo, hi)
-}
-
-/// The legend box both plots use.
-fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    c: &mut ChartContext<'a, DB, CT>,
-    at: SeriesLabelPosition,
-) -> Result<(), Box<dyn std::error::Error>>
-where
-    DB::ErrorType: 'static,
-{
-    c.configure_series_labels()
-        .position(at)
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
 }
 
 /// Observed versus predicted rolling recall, both in percent, with the 1:1 line, the
@@ -235,9 +227,12 @@ pub struct ForecastLine {
     pub dashed: bool,
 }
 
-/// Mean detectability (percent) against day from today, one line per zone, with the
-/// flying threshold and today marked.
-pub fn forecast_svg(lines: &[ForecastLine], threshold: f64, horizon_days: u32) -> String {
+/// Size of the forecast chart above its legend strip.
+const FORECAST_CHART: (u32, u32) = (640, 380);
+
+/// The colour and width each forecast line is drawn with: the site thick and black,
+/// named zones from a palette, unnamed ones thin and grey.
+fn forecast_styles(lines: &[ForecastLine]) -> Vec<ShapeStyle> {
     let palette = [
         BLUE,
         RED,
@@ -248,37 +243,10 @@ pub fn forecast_svg(lines: &[ForecastLine], threshold: f64, horizon_days: u32) -
         RGBColor(120, 70, 160),
         RGBColor(90, 90, 90),
     ];
-    svg_plot(|root| {
-        let hi = (horizon_days.max(1)) as f64;
-        let lo = -0.04 * hi;
-        let mut c = ChartBuilder::on(root)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(48)
-            .build_cartesian_2d(lo..hi * 1.02, 0f64..100f64)?;
-        c.configure_mesh()
-            .x_desc("days from today")
-            .y_desc("mean detectability (%)")
-            .light_line_style(WHITE)
-            .draw()?;
-        let t = threshold * 100.0;
-        c.draw_series(LineSeries::new(
-            vec![(lo, t), (hi * 1.02, t)],
-            RED.mix(0.7).stroke_width(1),
-        ))?
-        .label(format!("fly above {t:.0} %"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.mix(0.7)));
-        c.draw_series(LineSeries::new(
-            vec![(0.0, 0.0), (0.0, 100.0)],
-            BLACK.mix(0.35),
-        ))?;
-        c.draw_series(std::iter::once(Text::new(
-            "today",
-            (hi * 0.01, 4.0),
-            ("sans-serif", 12).into_font(),
-        )))?;
-        let mut coloured = 0;
-        for line in lines {
+    let mut coloured = 0;
+    lines
+        .iter()
+        .map(|line| {
             let colour = match (line.emphasis, line.label.is_empty()) {
                 (true, _) => BLACK,
                 (false, false) => {
@@ -292,26 +260,75 @@ pub fn forecast_svg(lines: &[ForecastLine], threshold: f64, horizon_days: u32) -
             } else {
                 1 + (!line.label.is_empty()) as u32
             };
-            let style = colour
-                .mix(if line.label.is_empty() && !line.emphasis {
-                    0.5
-                } else {
-                    1.0
-                })
-                .stroke_width(width);
-            let pts: Vec<(f64, f64)> = line.points.iter().map(|&(d, v)| (d, v * 100.0)).collect();
-            let series = if line.dashed {
-                c.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+            let alpha = if line.label.is_empty() && !line.emphasis {
+                0.5
             } else {
-                c.draw_series(LineSeries::new(pts, style))?
+                1.0
             };
-            if !line.label.is_empty() {
-                series
-                    .label(line.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
+            colour.mix(alpha).stroke_width(width)
+        })
+        .collect()
+}
+
+/// Mean detectability (percent) against day from today, one line per zone, with the
+/// flying threshold and today marked; the legend is a strip under the chart, each
+/// entry drawn as its line is (the after-cut line dashed).
+pub fn forecast_svg(lines: &[ForecastLine], threshold: f64, horizon_days: u32) -> String {
+    let styles = forecast_styles(lines);
+    let t = threshold * 100.0;
+    let threshold_style = RED.mix(0.7).stroke_width(1);
+    let mut legend = vec![(
+        format!("fly above {t:.0} %"),
+        Mark::Line(threshold_style.color, 1),
+    )];
+    for (line, style) in lines.iter().zip(&styles) {
+        if !line.label.is_empty() {
+            let (c, w) = (style.color, style.stroke_width);
+            let mark = if line.dashed {
+                Mark::Dashed(c, w)
+            } else {
+                Mark::Line(c, w)
+            };
+            legend.push((line.label.clone(), mark));
+        }
+    }
+    strip_plot(FORECAST_CHART, 2, &legend, |root| {
+        let hi = (horizon_days.max(1)) as f64;
+        let lo = -0.04 * hi;
+        let mut c = ChartBuilder::on(root)
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi * 1.02, 0f64..100f64)?;
+        c.configure_mesh()
+            .x_desc("days from today")
+            .y_desc("mean detectability (%)")
+            .label_style(TICK_FONT)
+            .axis_desc_style(TICK_FONT)
+            .light_line_style(WHITE)
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            vec![(lo, t), (hi * 1.02, t)],
+            threshold_style,
+        ))?;
+        c.draw_series(LineSeries::new(
+            vec![(0.0, 0.0), (0.0, 100.0)],
+            BLACK.mix(0.35),
+        ))?;
+        c.draw_series(std::iter::once(Text::new(
+            "today",
+            (hi * 0.01, 4.0),
+            TICK_FONT.into_font(),
+        )))?;
+        for (line, &style) in lines.iter().zip(&styles) {
+            let pts: Vec<(f64, f64)> = line.points.iter().map(|&(d, v)| (d, v * 100.0)).collect();
+            if line.dashed {
+                c.draw_series(DashedLineSeries::new(pts, 8, 5, style))?;
+            } else {
+                c.draw_series(LineSeries::new(pts, style))?;
             }
         }
-        legend(&mut c, SeriesLabelPosition::LowerRight)
+        Ok(())
     })
 }
 
