@@ -65,4 +65,27 @@ impl Bundle {
         let signing = sign.map(SignArgs::signing).transpose()?.flatten();
         Ok(self.0.commit_signed(signing.as_ref())?)
     }
+
+    /// What a library call staged, recorded and committed in one step: the manifest at
+    /// `manifest_path` with `parameters`, each of `inputs` hashed, each of `files` moved
+    /// into place, signed when `sign` names a key.
+    ///
+    /// # Errors
+    /// As [`Bundle::input`], [`Bundle::output`] and [`Bundle::commit_signed`].
+    pub fn commit_staged(
+        manifest_path: PathBuf,
+        parameters: &impl serde::Serialize,
+        inputs: &[(&str, PathBuf)],
+        files: Vec<(&'static str, PendingFile)>,
+        sign: &SignArgs,
+    ) -> anyhow::Result<()> {
+        let mut bundle = Bundle::new(manifest_path, serde_json::to_value(parameters)?);
+        for (role, p) in inputs {
+            bundle.input(role, p)?;
+        }
+        for (role, file) in files {
+            bundle.output(role, file)?;
+        }
+        bundle.commit_signed(Some(sign))
+    }
 }

@@ -206,17 +206,13 @@ fn forecast(a: &Args, how: How) -> anyhow::Result<()> {
 /// Records the forecast's inputs and outputs in manifest.json and commits them all
 /// (signed with `--sign`); returns the warnings.
 fn commit(a: &Args, made: ForecastOutputs) -> anyhow::Result<Vec<String>> {
-    let mut bundle = Bundle::new(
+    Bundle::commit_staged(
         a.output.join("manifest.json"),
-        serde_json::to_value(&made.parameters)?,
-    );
-    for (role, p) in &made.inputs {
-        bundle.input(role, p)?;
-    }
-    for (role, file) in made.files {
-        bundle.output(role, file)?;
-    }
-    bundle.commit_signed(Some(&a.signing))?;
+        &made.parameters,
+        &made.inputs,
+        made.files,
+        &a.signing,
+    )?;
     made.folders.keep();
     Ok(made.warnings)
 }

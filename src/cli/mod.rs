@@ -57,7 +57,8 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Grow synthetic grass over images of an object: occluded images, labels, occlusion.csv.
     Occlude(occlude::Args),
-    /// Fit a recall curve to detector results on occluded images; write a model file.
+    /// Fit a recall curve: to detector results on occluded images, or (`--field`) to QA
+    /// sites' field recall; write a model file.
     Calibrate(calibrate::Args),
     /// Make an Ed25519 key pair for signing evidence (KEY and KEY.pub, minisign format).
     Keygen(sign::KeygenArgs),
