@@ -422,15 +422,20 @@ pub fn legend_svg(colour: impl Fn(f64) -> String) -> String {
 mod tests {
     use super::*;
 
-    #[test]
-    fn map_places_items_and_escapes_text() {
-        let ring = vec![vec![vec![
+    /// One 10 × 5 m rectangle from the origin, as a zone's polygons.
+    fn ten_by_five() -> Vec<Vec<Vec<(f64, f64)>>> {
+        vec![vec![vec![
             (0.0, 0.0),
             (10.0, 0.0),
             (10.0, 5.0),
             (0.0, 5.0),
             (0.0, 0.0),
-        ]]];
+        ]]]
+    }
+
+    #[test]
+    fn map_places_items_and_escapes_text() {
+        let ring = ten_by_five();
         let spec = MapSpec {
             extent: (0.0, 0.0, 10.0, 5.0),
             metres_per_unit: 1.0,
@@ -485,13 +490,7 @@ mod tests {
 
     #[test]
     fn badges_link_zones_to_their_rows() {
-        let ring = vec![vec![vec![
-            (0.0, 0.0),
-            (10.0, 0.0),
-            (10.0, 5.0),
-            (0.0, 5.0),
-            (0.0, 0.0),
-        ]]];
+        let ring = ten_by_five();
         let spec = MapSpec {
             extent: (0.0, 0.0, 10.0, 5.0),
             metres_per_unit: 1.0,
