@@ -11,7 +11,7 @@ use clearsight::survey::remaining::{
 };
 use process::{
     bayes_expected_remaining, clearance, draw_density, draw_items, false_positive_rate, poisson,
-    simulate_site,
+    simulate_site, DensityLaw,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -22,30 +22,32 @@ fn the_bayes_posterior_mean_is_what_the_process_gives() {
     let mut true_p: Vec<f64> = (0..16).map(|c| 0.15 + 0.02 * c as f64).collect();
     true_p[..4].iter_mut().for_each(|p| *p = 0.0);
     let area = 120.0;
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
     let fp = false_positive_rate() * area;
-    // Σ R, Σ R², count, by detections 0..=5.
-    let mut sums = [(0.0f64, 0.0f64, 0u64); 6];
-    for _ in 0..400_000 {
-        let d = draw_density(&mut rng);
-        let (present, found) = draw_items(&mut rng, d, &true_p, area);
-        let det = found + poisson(&mut rng, fp);
-        if let Some(s) = sums.get_mut(det as usize) {
-            let r = (present - found) as f64;
-            s.0 += r;
-            s.1 += r * r;
-            s.2 += 1;
+    for (seed, law) in [(7, DensityLaw::Uniform), (8, DensityLaw::Gamma)] {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // Σ R, Σ R², count, by detections 0..=5.
+        let mut sums = [(0.0f64, 0.0f64, 0u64); 6];
+        for _ in 0..400_000 {
+            let d = draw_density(&mut rng, law);
+            let (present, found) = draw_items(&mut rng, d, &true_p, area);
+            let det = found + poisson(&mut rng, fp);
+            if let Some(s) = sums.get_mut(det as usize) {
+                let r = (present - found) as f64;
+                s.0 += r;
+                s.1 += r * r;
+                s.2 += 1;
+            }
         }
-    }
-    for (k, &(sr, sr2, n)) in sums.iter().enumerate() {
-        let n = n as f64;
-        let mean = sr / n;
-        let se = ((sr2 / n - mean * mean) / n).sqrt();
-        let exact = bayes_expected_remaining(&true_p, area, k as u64);
-        assert!(
-            (exact - mean).abs() < 4.0 * se + 1e-3,
-            "{k} detections: {exact} vs simulated {mean} ± {se}"
-        );
+        for (k, &(sr, sr2, n)) in sums.iter().enumerate() {
+            let n = n as f64;
+            let mean = sr / n;
+            let se = ((sr2 / n - mean * mean) / n).sqrt();
+            let exact = bayes_expected_remaining(&true_p, area, k as u64, law);
+            assert!(
+                (exact - mean).abs() < 4.0 * se + 1e-3,
+                "{law:?}, {k} detections: {exact} vs simulated {mean} ± {se}"
+            );
+        }
     }
 }
 
@@ -56,7 +58,7 @@ fn on_forty_sites_the_intervals_hold_and_the_order_clears_well() {
     let (mut auc_est, mut auc_bayes, mut auc_found) = (0.0, 0.0, 0.0);
     let (mut truth, mut estimate) = (0.0, 0.0);
     for s in 0..40 {
-        let sim = simulate_site(9_000 + s, 24);
+        let sim = simulate_site(9_000 + s, 24, DensityLaw::Uniform);
         let evidence: Vec<ZoneEvidence> = sim
             .iter()
             .map(|z| ZoneEvidence {
@@ -87,7 +89,10 @@ fn on_forty_sites_the_intervals_hold_and_the_order_clears_well() {
         }
         let bayes: Vec<f64> = sim
             .iter()
-            .map(|z| bayes_expected_remaining(&z.true_p, z.area_m2, z.detections()) / z.area_m2)
+            .map(|z| {
+                bayes_expected_remaining(&z.true_p, z.area_m2, z.detections(), DensityLaw::Uniform)
+                    / z.area_m2
+            })
             .collect();
         let by = |v: Vec<f64>| {
             let mut o: Vec<usize> = (0..v.len()).collect();

@@ -130,11 +130,14 @@ fn nothing_found_under_dense_cover_ranks_above_bare_ground_without_and_with_a_ca
         );
         let dense = a.zones[at("A1")].estimate.remaining.as_ref().unwrap();
         assert!(dense.expected.unwrap() > 0.5, "{dense:?}");
-        assert!(dense.p_any.unwrap() > 0.3, "{dense:?}");
-        // The bare zone where nothing was found holds least.
+        // The bare zone where nothing was found holds least: far less than the dense one
+        // in expected count and in the chance that anything remains (a quarter or more
+        // under dense cover: four zones leave the share of clean ground uncertain).
         assert_eq!(names[3], "B1", "{names:?}");
         let bare = a.zones[at("B1")].estimate.remaining.as_ref().unwrap();
         assert!(bare.expected.unwrap() < dense.expected.unwrap() / 5.0);
+        assert!(dense.p_any.unwrap() > 0.25, "{dense:?}");
+        assert!(bare.p_any.unwrap() < dense.p_any.unwrap() / 5.0, "{bare:?}");
         coherent(&a);
         // No ground outside the zones: the site is the sum of the four.
         assert!(a.outside.is_none());

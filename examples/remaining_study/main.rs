@@ -17,8 +17,8 @@ use clearsight::survey::remaining::{
     rank, remaining, Finds, Hyper, Hyperprior, RankBy, Remaining, Status, ZoneEvidence,
 };
 use process::{
-    bayes_expected_remaining, clearance, false_positive_rate, simulate_site, SimZone, ENVIRONMENTS,
-    PRECISION,
+    bayes_expected_remaining, clearance, false_positive_rate, simulate_site, DensityLaw, SimZone,
+    ENVIRONMENTS, PRECISION,
 };
 
 /// Shares of area at which the clearance table reads the curves.
@@ -43,8 +43,8 @@ enum FalseDetections {
     Precision,
 }
 
-fn run_site(seed: u64, zones: usize, mode: FalseDetections) -> SiteRun {
-    let sim = simulate_site(seed, zones);
+fn run_site(seed: u64, zones: usize, mode: FalseDetections, law: DensityLaw) -> SiteRun {
+    let sim = simulate_site(seed, zones, law);
     let evidence = |perfect: bool| -> Vec<ZoneEvidence> {
         sim.iter()
             .map(|z| ZoneEvidence {
@@ -68,7 +68,7 @@ fn run_site(seed: u64, zones: usize, mode: FalseDetections) -> SiteRun {
     });
     let bayes = sim
         .iter()
-        .map(|z| bayes_expected_remaining(&z.true_p, z.area_m2, z.detections()))
+        .map(|z| bayes_expected_remaining(&z.true_p, z.area_m2, z.detections(), law))
         .collect();
     SiteRun {
         zones: sim,
@@ -105,6 +105,7 @@ fn main() {
     let mut zones = 24usize;
     let mut seed = 1u64;
     let mut mode = FalseDetections::Rate;
+    let mut law = DensityLaw::Uniform;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
     while i < args.len() {
@@ -112,9 +113,11 @@ fn main() {
         match (args[i].as_str(), args.get(i + 1).map(String::as_str)) {
             ("--false-detections", Some("rate")) => mode = FalseDetections::Rate,
             ("--false-detections", Some("precision")) => mode = FalseDetections::Precision,
+            ("--density-law", Some("uniform")) => law = DensityLaw::Uniform,
+            ("--density-law", Some("gamma")) => law = DensityLaw::Gamma,
             _ => {}
         }
-        if args[i] == "--false-detections" {
+        if args[i] == "--false-detections" || args[i] == "--density-law" {
             i += 2;
             continue;
         }
@@ -123,14 +126,21 @@ fn main() {
             ("--zones", Some(v)) => zones = v as usize,
             ("--seed", Some(v)) => seed = v,
             _ => {
-                eprintln!("usage: remaining_study [--sites N] [--zones N] [--seed N] [--false-detections rate|precision]");
+                eprintln!("usage: remaining_study [--sites N] [--zones N] [--seed N] [--false-detections rate|precision] [--density-law uniform|gamma]");
                 std::process::exit(2);
             }
         }
         i += 2;
     }
     let runs: Vec<SiteRun> = (0..sites as u64)
-        .map(|s| run_site(seed.wrapping_mul(1_000_003).wrapping_add(s), zones, mode))
+        .map(|s| {
+            run_site(
+                seed.wrapping_mul(1_000_003).wrapping_add(s),
+                zones,
+                mode,
+                law,
+            )
+        })
         .collect();
 
     // The process as simulated.
@@ -140,6 +150,14 @@ fn main() {
     let fps: u64 = all.iter().map(|z| z.false_positives).sum();
     let unimaged = all.iter().filter(|z| z.map_mean() == 0.0).count();
     println!("## What remains: simulation study (seed {seed}, {sites} sites × {zones} zones)\n");
+    println!(
+        "Densities of the zones that hold items: {}.\n",
+        match law {
+            DensityLaw::Uniform => "uniform on 0–40 per 100 m²",
+            DensityLaw::Gamma =>
+                "a Gamma of the uniform's mean and variance (the estimator's own law)",
+        }
+    );
     println!(
         "False detections given to the estimator {}.\n",
         match mode {

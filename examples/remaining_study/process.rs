@@ -3,7 +3,9 @@
 //! - items come in clusters (1 + Poisson(3) items each, all in one cell of the zone), not
 //!   as a Poisson count;
 //! - zone densities are 0 in half the zones and uniform on 0–40 per 100 m² in the other
-//!   half (a point mass and a uniform, not a Gamma);
+//!   half (a point mass and a uniform, not a Gamma); [`DensityLaw::Gamma`] puts a Gamma of
+//!   the same mean and variance in place of the uniform, to measure how much of the
+//!   estimator's error comes from that law alone;
 //! - the detector's field recall departs from the map: the paper's Fig. 12 line
 //!   (observed = 0.83 · predicted + 0.0714), and worse again in tall vegetation (× 0.8
 //!   where the map says 0.3, × 0.6 where it says 0.1); recall varies from cell to cell
@@ -17,6 +19,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, Poisson};
+use statrs::distribution::{ContinuousCDF, Gamma};
 
 /// Environments: name and the map's detectability there.
 pub const ENVIRONMENTS: [(&str, f64); 5] = [
@@ -113,8 +116,42 @@ impl SimZone {
     }
 }
 
-/// A site of `zones` zones, a pure function of `seed`.
-pub fn simulate_site(seed: u64, zones: usize) -> Vec<SimZone> {
+/// The law of the density of a zone that holds items.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DensityLaw {
+    /// Uniform on 0–[`MAX_DENSITY`]: the study's process.
+    Uniform,
+    /// A Gamma of the uniform's mean and variance (shape 3, mean `MAX_DENSITY / 2`): the
+    /// law the estimator assumes, all else in the process unchanged.
+    Gamma,
+}
+
+impl DensityLaw {
+    /// The Gamma of the uniform's mean and variance.
+    fn gamma() -> Gamma {
+        let mean = MAX_DENSITY / 2.0;
+        Gamma::new(3.0, 3.0 / mean).expect("a valid Gamma")
+    }
+
+    /// One density drawn from the law.
+    fn draw(self, rng: &mut ChaCha8Rng) -> f64 {
+        match self {
+            DensityLaw::Uniform => rng.random_range(0.0..MAX_DENSITY),
+            DensityLaw::Gamma => Self::gamma().inverse_cdf(rng.random::<f64>()),
+        }
+    }
+
+    /// The law's quantile at `u` in (0, 1).
+    fn quantile(self, u: f64) -> f64 {
+        match self {
+            DensityLaw::Uniform => u * MAX_DENSITY,
+            DensityLaw::Gamma => Self::gamma().inverse_cdf(u),
+        }
+    }
+}
+
+/// A site of `zones` zones, a pure function of `seed` and the density law.
+pub fn simulate_site(seed: u64, zones: usize, law: DensityLaw) -> Vec<SimZone> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0030);
     let fp_rate = false_positive_rate();
     let jitter = Normal::new(0.0, 0.6).expect("a valid normal");
@@ -138,7 +175,7 @@ pub fn simulate_site(seed: u64, zones: usize) -> Vec<SimZone> {
                 map_p.iter_mut().take(k).for_each(|p| *p = 0.0);
             }
             let true_p: Vec<f64> = map_p.iter().map(|&p| true_recall(env, p)).collect();
-            let density = draw_density(&mut rng);
+            let density = draw_density(&mut rng, law);
             let (present, found) = draw_items(&mut rng, density, &true_p, area_m2);
             let false_positives = poisson(&mut rng, fp_rate * area_m2);
             SimZone {
@@ -155,12 +192,12 @@ pub fn simulate_site(seed: u64, zones: usize) -> Vec<SimZone> {
         .collect()
 }
 
-/// A zone's density: 0 for half the zones, uniform on 0–0.4 per m² for the others.
-pub fn draw_density(rng: &mut ChaCha8Rng) -> f64 {
+/// A zone's density: 0 for half the zones, drawn from `law` for the others.
+pub fn draw_density(rng: &mut ChaCha8Rng, law: DensityLaw) -> f64 {
     if rng.random::<f64>() < 0.5 {
         0.0
     } else {
-        rng.random_range(0.0..MAX_DENSITY)
+        law.draw(rng)
     }
 }
 
@@ -197,9 +234,14 @@ pub fn poisson(rng: &mut ChaCha8Rng, mean: f64) -> u64 {
 /// `g(j) = P(j found)` and `h(j) = E[missed; j found]` (mixtures over the cells and the
 /// cluster size). The found count is compound Poisson (Panjer's recursion), the
 /// detections that convolved with the false positives' Poisson, and by Mecke's formula
-/// `E[R; D = k] = Λ Σ_j h(j) P(D = k − j)`. The density's law (half 0, half uniform on
-/// 0–0.4 per m²) is integrated by the midpoint rule.
-pub fn bayes_expected_remaining(true_p: &[f64], area_m2: f64, detections: u64) -> f64 {
+/// `E[R; D = k] = Λ Σ_j h(j) P(D = k − j)`. The density's law (half 0, half `law`) is
+/// integrated by the midpoint rule on its quantiles.
+pub fn bayes_expected_remaining(
+    true_p: &[f64],
+    area_m2: f64,
+    detections: u64,
+    law: DensityLaw,
+) -> f64 {
     let k = detections as usize;
     // Cluster size pmf: 1 + Poisson(3).
     let mut size = vec![0.0; MAX_CLUSTER + 1];
@@ -262,7 +304,7 @@ pub fn bayes_expected_remaining(true_p: &[f64], area_m2: f64, detections: u64) -
     let (p0, _) = at(0.0);
     let (mut num, mut den) = (0.0, 0.5 * p0);
     for i in 0..DENSITY_POINTS {
-        let d = (i as f64 + 0.5) / DENSITY_POINTS as f64 * MAX_DENSITY;
+        let d = law.quantile((i as f64 + 0.5) / DENSITY_POINTS as f64);
         let (p, r) = at(d);
         num += 0.5 * r / DENSITY_POINTS as f64;
         den += 0.5 * p / DENSITY_POINTS as f64;

@@ -163,12 +163,26 @@ mod tests {
         let site = site_total(&fitted, &zones, 7);
         let sum: f64 = fitted.zones.iter().map(|z| z.expected.unwrap()).sum();
         assert!((site.expected.unwrap() - sum).abs() < 1e-12);
-        // P(any) of the site: 1 − Π(1 − P_z) with one draw, at least the largest zone's.
+        // P(any) of the site: 1 − Π(1 − P_z) under each density distribution the figures
+        // mix (zones are independent given it, not across them), averaged.
+        let k = fitted.density_by_draw.len();
+        assert_eq!(
+            k, 6,
+            "one draw: the six points of the fit's Laplace approximation"
+        );
         let none: f64 = fitted
-            .zones
+            .density_by_draw
             .iter()
-            .map(|z| 1.0 - z.p_any.unwrap())
-            .product();
+            .map(|d| {
+                let given = remaining(&zones, &Hyper::Given(*d)).unwrap();
+                given
+                    .zones
+                    .iter()
+                    .map(|z| 1.0 - z.p_any.unwrap())
+                    .product::<f64>()
+            })
+            .sum::<f64>()
+            / k as f64;
         assert!((site.p_any.unwrap() - (1.0 - none)).abs() < 1e-9);
         let [lo, hi] = site.interval_95.unwrap();
         assert!(lo as f64 <= sum && sum <= hi as f64);

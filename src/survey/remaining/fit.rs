@@ -2,7 +2,7 @@
 //! sites pooled) by the maximum of the zero-inflated negative-binomial marginal
 //! likelihood times the hyperprior, by Nelder–Mead.
 
-use super::newton::newton_max;
+use super::newton::{laplace_points, newton_max};
 use super::*;
 
 /// A zone as the empirical-Bayes fit sees it: effective area `A p̄` and the finds.
@@ -395,6 +395,41 @@ pub fn fit_density(
     draw_count(zones)?;
     let med = medians(zones);
     Ok(fit_draw(&fit_zones(&med, 0), prior, None))
+}
+
+/// Where the density distribution of a site may lie, given its zones: the offsets from
+/// `central` (the empirical-Bayes fit at each zone's median p̄) of the six points of the
+/// Laplace approximation of the fit's posterior (the marginal likelihood times the
+/// hyperprior), on `[logit π, ln α, ln μ]`. A site of few zones, or few finds, leaves
+/// its density distribution uncertain; figures averaged over these points carry that
+/// uncertainty, where the fit alone would take the maximum for the truth and make every
+/// zone's P(at least one remains) too sure. One zero offset where there is no imaged
+/// zone or the posterior has no curvature at the fit.
+pub(super) fn hyper_offsets(
+    zones: &[ZoneEvidence],
+    prior: &Hyperprior,
+    central: &DensityGamma,
+) -> Vec<Theta> {
+    let med = medians(zones);
+    let fit = fit_zones(&med, 0);
+    if fit.is_empty() {
+        return vec![[0.0; 3]];
+    }
+    let f = |theta: &Theta| log_posterior(&fit, prior, theta);
+    let x = to_theta(central);
+    match laplace_points(&f, &x) {
+        Some(points) => points
+            .iter()
+            .map(|p| [p[0] - x[0], p[1] - x[1], p[2] - x[2]])
+            .collect(),
+        None => vec![[0.0; 3]],
+    }
+}
+
+/// `g` moved by `offset` on `[logit π, ln α, ln μ]`.
+pub(super) fn shifted(g: &DensityGamma, offset: &Theta) -> DensityGamma {
+    let t = to_theta(g);
+    from_theta(&[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]])
 }
 
 /// One density distribution for a programme's sites: the empirical-Bayes fit over all

@@ -316,12 +316,19 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
         Hyper::Given(g) => (DensitySource::Given, *g, vec![*g; draws]),
         Hyper::EmpiricalBayes(prior) => {
             let central = fit_density(zones, prior)?;
+            // The fit's own uncertainty: without a calibration, the six points of its
+            // Laplace approximation; with one, each draw's fit moved by one of them in
+            // turn (draw b by point b mod 6), at no extra fit.
+            let offsets = hyper_offsets(zones, prior, &central);
             let by_draw: Vec<DensityGamma> = if draws == 1 {
-                vec![central]
+                offsets.iter().map(|o| shifted(&central, o)).collect()
             } else {
                 (0..draws)
                     .into_par_iter()
-                    .map(|b| fit_draw(&fit_zones(zones, b), prior, Some(&central)))
+                    .map(|b| {
+                        let fit = fit_draw(&fit_zones(zones, b), prior, Some(&central));
+                        shifted(&fit, &offsets[b % offsets.len()])
+                    })
                     .collect()
             };
             (DensitySource::EmpiricalBayes, central, by_draw)
@@ -333,7 +340,7 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
             if z.not_imaged() {
                 return Remaining::not_imaged(z.area_m2);
             }
-            let w = 1.0 / draws as f64;
+            let w = 1.0 / by_draw.len() as f64;
             let mix: Vec<(f64, NegBin)> = by_draw
                 .iter()
                 .enumerate()
@@ -777,12 +784,18 @@ mod tests {
         };
         let map = remaining(&site, &eb()).unwrap();
         check(&map, "map");
-        // Ranked on what remains (per ha, the default, or in all), the dense zone is first.
-        // On P(at least one remains) the medium zone may precede it: its two finds prove
-        // it holds items, while the dense zone may be clean.
+        // Ranked on what remains (per ha, the default, or in all), the dense zone comes
+        // before both bare zones (checked above) and holds about as much as the medium
+        // zone with two finds: four zones leave the spread of densities α so uncertain
+        // that the two are within a fifth of each other, and either may be first.
         for by in [RankBy::RemainingPerHa, RankBy::Remaining] {
-            assert_eq!(rank(&map.zones, by)[0], 0, "{}", by.name());
+            assert!(rank(&map.zones, by)[..2].contains(&0), "{}", by.name());
         }
+        let (dense, medium) = (
+            map.zones[0].expected.unwrap(),
+            map.zones[3].expected.unwrap(),
+        );
+        assert!((dense / medium - 1.0).abs() < 0.2, "{dense} vs {medium}");
         // Through a calibration's draws, field recall below the map and uncertain.
         let draws = |p: f64| -> Vec<f64> {
             (0..200)
@@ -868,9 +881,18 @@ mod tests {
             remaining(&b, &eb()).unwrap(),
             remaining(&both, &eb()).unwrap(),
         );
-        // Each draw's own fit is the fit of that draw alone (to the optimiser's precision).
-        for (fit, alone) in mixed.density_by_draw.iter().zip([ra.density, rb.density]) {
-            let (x, y) = (to_theta(fit), to_theta(&alone));
+        // Each draw's own fit is the fit of that draw alone (to the optimiser's precision),
+        // moved by its point of the central fit's Laplace approximation.
+        let offsets = hyper_offsets(&both, &Hyperprior::default(), &mixed.density);
+        assert_eq!(offsets.len(), 6);
+        for (b, (fit, alone)) in mixed
+            .density_by_draw
+            .iter()
+            .zip([ra.density, rb.density])
+            .enumerate()
+        {
+            let back = offsets[b].map(|v| -v);
+            let (x, y) = (to_theta(&shifted(fit, &back)), to_theta(&alone));
             assert!(
                 (0..3).all(|d| (x[d] - y[d]).abs() < 1e-3),
                 "{fit:?} vs {alone:?}"
@@ -900,11 +922,12 @@ mod tests {
                 );
             }
         }
-        // Identical draws are the one value.
+        // Identical draws are the one value (six of them, so that each takes one of the
+        // six points of the fit's Laplace approximation, as the one value takes all six).
         let same: Vec<ZoneEvidence> = a
             .iter()
             .map(|x| ZoneEvidence {
-                detectability: vec![x.detectability[0]; 5],
+                detectability: vec![x.detectability[0]; 6],
                 ..x.clone()
             })
             .collect();

@@ -47,7 +47,21 @@ fn derivatives(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64) -> ([f64; 3], [[f6
 /// `−H⁻¹ g` by the Cholesky factorisation of `−H`, or `None` when `−H` is not positive
 /// definite.
 fn solve(g: &[f64; 3], hess: &[[f64; 3]; 3]) -> Option<Theta> {
-    // −H = L Lᵀ.
+    let l = cholesky_neg(hess)?;
+    // Solve (−H) d = g: L y = g, Lᵀ d = y.
+    let mut y = [0.0; 3];
+    for i in 0..3 {
+        y[i] = (g[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut d = [0.0; 3];
+    for i in (0..3).rev() {
+        d[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * d[k]).sum::<f64>()) / l[i][i];
+    }
+    d.iter().all(|v| v.is_finite()).then_some(d)
+}
+
+/// L of `−H = L Lᵀ` (lower triangular), or `None` when `−H` is not positive definite.
+fn cholesky_neg(hess: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let mut l = [[0.0; 3]; 3];
     for i in 0..3 {
         for j in 0..=i {
@@ -64,16 +78,7 @@ fn solve(g: &[f64; 3], hess: &[[f64; 3]; 3]) -> Option<Theta> {
             }
         }
     }
-    // Solve (−H) d = g: L y = g, Lᵀ d = y.
-    let mut y = [0.0; 3];
-    for i in 0..3 {
-        y[i] = (g[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
-    }
-    let mut d = [0.0; 3];
-    for i in (0..3).rev() {
-        d[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * d[k]).sum::<f64>()) / l[i][i];
-    }
-    d.iter().all(|v| v.is_finite()).then_some(d)
+    Some(l)
 }
 
 /// The Newton step `−H⁻¹ g`; where the function is not concave (`−H` not positive
@@ -141,6 +146,38 @@ fn rise(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64, d: &Theta) -> Option<(The
     None
 }
 
+/// The points of the third-degree spherical–radial cubature rule for a normal of mean `x`
+/// and covariance `(−H)⁻¹`, H the Hessian of `f` at `x`: `x ± √3 · L⁻ᵀ eᵢ` for
+/// `−H = L Lᵀ`, six points of equal weight whose mean is `x` and covariance `(−H)⁻¹`.
+/// At the maximum of a log posterior this is its Laplace approximation, so that a
+/// figure averaged over the points carries the uncertainty of the maximum's place.
+/// `None` where `−H` is not positive definite (no maximum there).
+pub(super) fn laplace_points(f: &dyn Fn(&Theta) -> f64, x: &Theta) -> Option<[Theta; 6]> {
+    let fx = f(x);
+    if !fx.is_finite() {
+        return None;
+    }
+    let (_, hess) = derivatives(f, x, fx);
+    let l = cholesky_neg(&hess)?;
+    let mut points = [*x; 6];
+    for i in 0..3 {
+        // Lᵀ c = eᵢ by back substitution.
+        let mut c = [0.0; 3];
+        for r in (0..3).rev() {
+            let e = if r == i { 1.0 } else { 0.0 };
+            c[r] = (e - (r + 1..3).map(|k| l[k][r] * c[k]).sum::<f64>()) / l[r][r];
+        }
+        for (d, v) in c.iter().enumerate() {
+            points[2 * i][d] += 3f64.sqrt() * v;
+            points[2 * i + 1][d] -= 3f64.sqrt() * v;
+        }
+    }
+    points
+        .iter()
+        .all(|p| p.iter().all(|v| v.is_finite()))
+        .then_some(points)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,6 +219,45 @@ mod tests {
             (x[0] - 1.0).abs() < 1e-6 && (x[2] + 1.0).abs() < 1e-6,
             "{x:?}"
         );
+    }
+
+    #[test]
+    fn laplace_points_have_the_mean_and_covariance_of_the_inverse_curvature() {
+        // A Gaussian log density with correlated coordinates: −½ (x − m)ᵀ A (x − m).
+        let m = [0.5, -1.0, 2.0];
+        let a = [[2.0, 0.6, -0.3], [0.6, 1.5, 0.2], [-0.3, 0.2, 0.8]];
+        let f = |t: &Theta| {
+            let d = [t[0] - m[0], t[1] - m[1], t[2] - m[2]];
+            let mut q = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    q += d[i] * a[i][j] * d[j];
+                }
+            }
+            -0.5 * q
+        };
+        let points = laplace_points(&f, &m).unwrap();
+        // Their covariance times A is the identity (central differences are exact on a
+        // quadratic but for rounding).
+        let mut cov = [[0.0; 3]; 3];
+        for p in &points {
+            for i in 0..3 {
+                for j in 0..3 {
+                    cov[i][j] += (p[i] - m[i]) * (p[j] - m[j]) / 6.0;
+                }
+            }
+        }
+        for i in 0..3 {
+            let mean: f64 = points.iter().map(|p| p[i]).sum::<f64>() / 6.0;
+            assert!((mean - m[i]).abs() < 1e-12, "{points:?}");
+            for j in 0..3 {
+                let prod: f64 = (0..3).map(|k| cov[i][k] * a[k][j]).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((prod - want).abs() < 1e-5, "Σ A = {cov:?} · A");
+            }
+        }
+        // No curvature, no points.
+        assert_eq!(laplace_points(&|t: &Theta| t[0] * t[0], &[0.0; 3]), None);
     }
 
     #[test]
