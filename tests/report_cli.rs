@@ -796,3 +796,104 @@ fn classes_missing_from_the_raster_fall_back_with_a_warning() {
         .iter()
         .any(|f| f["properties"]["class_used"] == "PFM-1"));
 }
+
+/// What the probe reports after tapping the first marker of class `mark` (and then a
+/// zone's badge) on the map: the card's display before and after, the element the
+/// page then targets, and the card's text.
+const TAP_PROBE: &str = r##"
+function tap(el) { el.dispatchEvent(new MouseEvent('click', { bubbles: true, cancelable: true, view: window })); }
+var out = {}, mark = document.querySelector('svg.map a.mark[href^="#detection-"]');
+var id = mark ? mark.getAttribute('href').slice(1) : '', card = document.getElementById(id);
+out.mark = id;
+out.card_before = card ? getComputedStyle(card).display : 'no card';
+tap(mark.querySelector('rect, circle'));
+setTimeout(function () {
+  out.target = (document.querySelector(':target') || {}).id || '';
+  out.card_after = getComputedStyle(card).display;
+  out.card_height = card.getBoundingClientRect().height;
+  out.text = card.innerText;
+  out.truth_card = !!document.querySelector('ol.marks li[id^="reference-"]');
+  tap(document.querySelector('svg.map a.zone path'));
+  setTimeout(function () {
+    var t = document.querySelector(':target');
+    out.zone_target = t ? t.id : '';
+    out.zone_shade = t ? getComputedStyle(t.querySelector('td')).backgroundColor : '';
+    out.card_after_zone = getComputedStyle(card).display;
+    report(JSON.stringify(out));
+  }, 100);
+}, 100);
+"##;
+
+/// A touch screen shows no hover text: tapping a detection on the map brings up its
+/// card (`:target`, no script), and tapping a zone its row.
+#[test]
+fn tapping_a_marker_shows_its_details_without_script() {
+    let dir = tempfile::tempdir().unwrap();
+    let raster = detectability(dir.path());
+    let out = report(
+        dir.path(),
+        &raster,
+        "rep",
+        &[
+            "--zones",
+            &sample("zones.geojson"),
+            "--truth",
+            &sample("truth.geojson"),
+        ],
+    );
+    let page = out.join("report.html");
+    let html = std::fs::read_to_string(&page).unwrap();
+    // Every marker's link has its card on the page.
+    let links: Vec<&str> = html
+        .match_indices(r##"<a class="mark" href="#"##)
+        .map(|(i, m)| {
+            let rest = &html[i + m.len()..];
+            &rest[..rest.find('"').unwrap()]
+        })
+        .collect();
+    let detections = json(&out.join("detections.geojson"));
+    let on_raster = detections["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["properties"]["status"] != "outside_raster")
+        .count();
+    let truth = json(&out.join("truth.geojson"))["features"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert_eq!(links.len(), on_raster + truth, "one link per marker");
+    for id in &links {
+        assert_eq!(
+            html.matches(&format!(r#"<li id="{id}""#)).count(),
+            1,
+            "{id}"
+        );
+    }
+    let probe = common::chromium::probe_at_width(chromium(), &page, dir.path(), 390, TAP_PROBE);
+    let p: Value = serde_json::from_str(&probe).unwrap();
+    let id = p["mark"].as_str().unwrap();
+    assert!(id.starts_with("detection-"), "{probe}");
+    assert_eq!(
+        p["card_before"], "none",
+        "cards are hidden until tapped: {probe}"
+    );
+    assert_eq!(p["target"], id, "the tap targets the card: {probe}");
+    assert_eq!(p["card_after"], "block", "{probe}");
+    assert!(p["card_height"].as_f64().unwrap() > 10.0, "{probe}");
+    let text = p["text"].as_str().unwrap();
+    assert!(
+        text.contains("detection ") && text.contains("score") && text.contains("detectability"),
+        "{probe}"
+    );
+    assert_eq!(p["truth_card"], true, "{probe}");
+    assert!(
+        p["zone_target"].as_str().unwrap().starts_with("zone-"),
+        "{probe}"
+    );
+    assert_eq!(
+        p["zone_shade"], "rgb(255, 243, 196)",
+        "the zone's row is marked: {probe}"
+    );
+    assert_eq!(p["card_after_zone"], "none", "one card at a time: {probe}");
+}

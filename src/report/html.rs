@@ -97,6 +97,9 @@ pub struct ReportPage {
     pub warnings: Vec<String>,
     /// The map (built with escaping).
     pub map_svg: String,
+    /// The cards the map's markers link to, one shown at a time by `:target` (built with
+    /// escaping).
+    pub map_marks: String,
     /// Whether an orthomosaic lies under the map (the page then offers a layer control).
     pub has_ortho: bool,
     /// What lies under the map; what its ticks, north arrow and scale bar mean.

@@ -1,7 +1,9 @@
 //! The report's map: the detectability raster as an embedded PNG with zones, detections
 //! and truth items drawn over it in SVG, optionally over an orthomosaic, in a frame of
 //! coordinate ticks with a scale bar and north arrow ([`super::frame`]). Hover details
-//! are SVG `<title>` elements, so the map needs no script.
+//! are SVG `<title>` elements; for a touch screen, which shows no hover, each zone links
+//! to its row of the page and each marker to its card in [`marker_details`], shown by
+//! the page's `:target` style, so the map needs no script.
 //!
 //! Layers, bottom to top: orthomosaic (`image.ortho`), detectability (`image.detlayer`,
 //! semi-transparent over an orthomosaic, class `over`), zones, markers, scale bar and
@@ -29,8 +31,11 @@ pub struct MapItem {
     pub footprint: Footprint,
     /// Style: `det`, `det-low` (below the score threshold), `truth-found`, `truth-missed`.
     pub class: &'static str,
-    /// Hover text.
+    /// Hover text, and the text of its card.
     pub tooltip: String,
+    /// The id of its card on the page (`detection-3`), which the marker links to; empty
+    /// for none.
+    pub anchor: String,
 }
 
 /// An image under the detectability layer.
@@ -318,12 +323,23 @@ pub fn place_names(at: &[(f64, f64)], names: &[&str], size: (f64, f64)) -> Vec<O
     out
 }
 
-/// Detection boxes and truth circles, at most [`MAX_MARKERS`] (an even subset beyond).
+/// The markers drawn: every one up to [`MAX_MARKERS`], an evenly spaced subset beyond,
+/// and the step between them.
+fn drawn(items: &[MapItem]) -> (impl Iterator<Item = &MapItem>, usize) {
+    let step = items.len().div_ceil(MAX_MARKERS).max(1);
+    (items.iter().step_by(step), step)
+}
+
+/// Detection boxes and truth circles, at most [`MAX_MARKERS`] (an even subset beyond),
+/// each linked to its card where it has one.
 fn markers_svg(items: &[MapItem], px: &Px) -> String {
     let mut s = String::new();
-    let step = items.len().div_ceil(MAX_MARKERS).max(1);
-    for it in items.iter().step_by(step) {
+    let (shown, step) = drawn(items);
+    for it in shown {
         let t = esc(&it.tooltip);
+        if !it.anchor.is_empty() {
+            let _ = write!(s, r##"<a class="mark" href="#{}">"##, esc(&it.anchor));
+        }
         match it.footprint {
             Footprint::Box {
                 xmin: a,
@@ -354,6 +370,9 @@ fn markers_svg(items: &[MapItem], px: &Px) -> String {
                 );
             }
         }
+        if !it.anchor.is_empty() {
+            s.push_str("</a>");
+        }
     }
     if step > 1 {
         let _ = write!(
@@ -362,6 +381,24 @@ fn markers_svg(items: &[MapItem], px: &Px) -> String {
             items.len()
         );
     }
+    s
+}
+
+/// The cards of the markers [`map_svg`] draws with an anchor, as an HTML list: one
+/// `<li id="ANCHOR">` each, with the marker's text. The page hides them but the one a
+/// tapped marker targets (`:target`), just below the map.
+pub fn marker_details(items: &[MapItem]) -> String {
+    let mut s = String::from(r#"<ol class="marks">"#);
+    for it in drawn(items).0.filter(|it| !it.anchor.is_empty()) {
+        let _ = write!(
+            s,
+            r#"<li id="{}" class="{}">{}</li>"#,
+            esc(&it.anchor),
+            it.class,
+            esc(&it.tooltip)
+        );
+    }
+    s.push_str("</ol>");
     s
 }
 
@@ -450,6 +487,7 @@ mod tests {
                 footprint: Footprint::Point { x: 5.0, y: 5.0 },
                 class: "truth-found",
                 tooltip: "M1".into(),
+                anchor: String::new(),
             }],
             width_px: 200.0,
         };
@@ -528,6 +566,52 @@ mod tests {
         assert!(
             !plain.contains("<a ")
                 && plain.contains(r#"<text x="200.00" y="100.00">Meadow &lt;1&gt;</text>"#)
+        );
+    }
+
+    #[test]
+    fn markers_link_to_cards_of_the_markers_drawn() {
+        let item = |i: usize| MapItem {
+            footprint: Footprint::Point {
+                x: (i % 10) as f64,
+                y: 1.0,
+            },
+            class: "truth-missed",
+            tooltip: format!("reference <{i}>"),
+            anchor: format!("reference-{}", i + 1),
+        };
+        let spec = MapSpec {
+            extent: (0.0, 0.0, 10.0, 5.0),
+            metres_per_unit: 1.0,
+            image_uri: "data:image/png;base64,AA",
+            underlay: None,
+            zones: vec![],
+            items: vec![item(0), item(1)],
+            width_px: 200.0,
+        };
+        let svg = map_svg(&spec);
+        assert!(
+            svg.contains(r##"<a class="mark" href="#reference-2"><circle class="truth-missed""##),
+            "{svg}"
+        );
+        let cards = marker_details(&spec.items);
+        assert!(
+            cards.contains(r#"<li id="reference-1" class="truth-missed">reference &lt;0&gt;</li>"#),
+            "{cards}"
+        );
+        // Beyond the markers drawn, only the drawn ones get a card.
+        let many: Vec<MapItem> = (0..MAX_MARKERS + 1).map(item).collect();
+        let cards = marker_details(&many);
+        assert_eq!(cards.matches("<li ").count(), MAX_MARKERS.div_ceil(2) + 1);
+        assert!(cards.contains(r#"id="reference-3""#) && !cards.contains(r#"id="reference-2""#));
+        // An item without an anchor is drawn unlinked and gets no card.
+        let plain = MapItem {
+            anchor: String::new(),
+            ..item(0)
+        };
+        assert_eq!(
+            marker_details(std::slice::from_ref(&plain)),
+            r#"<ol class="marks"></ol>"#
         );
     }
 }

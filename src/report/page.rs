@@ -7,7 +7,8 @@ use ndarray::ArrayView2;
 use super::html::{breakable_path, glossary, limitations, ReportPage, ZoneRow, SHORT_HASH};
 use super::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
 use super::map::{
-    legend_svg, map_svg_with_badges, MapItem, MapSpec, MapZone, Underlay, ZoneBadge, MAP_WIDTH_PX,
+    legend_svg, map_svg_with_badges, marker_details, MapItem, MapSpec, MapZone, Underlay,
+    ZoneBadge, MAP_WIDTH_PX,
 };
 use crate::geometry::grid::Grid;
 use crate::geometry::items::{Item, Zone};
@@ -351,7 +352,8 @@ fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
     let mut items: Vec<MapItem> = m
         .truth
         .iter()
-        .map(|(t, found, tip)| MapItem {
+        .enumerate()
+        .map(|(i, (t, found, tip))| MapItem {
             footprint: t.footprint,
             class: if *found {
                 "truth-found"
@@ -359,13 +361,16 @@ fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
                 "truth-missed"
             },
             tooltip: tip.clone(),
+            anchor: format!("reference-{}", i + 1),
         })
         .collect();
     items.extend(
         a.detections
             .iter()
-            .filter(|d| d.status != Status::OutsideRaster)
-            .map(|d| MapItem {
+            .enumerate()
+            .filter(|(_, d)| d.status != Status::OutsideRaster)
+            .map(|(i, d)| MapItem {
+                anchor: format!("detection-{}", i + 1),
                 footprint: d.item.footprint,
                 class: if d.status == Status::Used {
                     "det"
@@ -389,7 +394,8 @@ fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
     items
 }
 
-fn map(a: &SiteAnalysis, m: &MapInput) -> String {
+/// The map's SVG, and the cards its markers link to.
+fn map(a: &SiteAnalysis, m: &MapInput) -> (String, String) {
     let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
     let uri = data_uri(&png);
     let (zones, badges) = map_zones(a, m);
@@ -405,7 +411,10 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> String {
         items: map_items(a, m),
         width_px: MAP_WIDTH_PX,
     };
-    map_svg_with_badges(&spec, &badges)
+    (
+        map_svg_with_badges(&spec, &badges),
+        marker_details(&spec.items),
+    )
 }
 
 /// Builds the page (QA section filled in separately).
@@ -465,6 +474,7 @@ fn page(
             )
         })
         .collect();
+    let (map_svg, map_marks) = map(a, m);
     ReportPage {
         site: meta.site.clone(),
         version: env!("CARGO_PKG_VERSION").to_string(),
@@ -474,7 +484,8 @@ fn page(
         lead: lead(a, reference),
         cards,
         warnings: meta.warnings.clone(),
-        map_svg: map(a, m),
+        map_svg,
+        map_marks,
         has_ortho: m.backdrop.ortho.is_some(),
         map_caption: m.backdrop.caption(),
         legend_svg: legend_svg(detectability_css),
