@@ -3,8 +3,6 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
     remove_partial_files_on_signal();
     // The `clearsight` launcher blocked SIGINT and SIGTERM before this program was
@@ -15,7 +13,7 @@ fn main() -> ExitCode {
     set.add(nix::sys::signal::Signal::SIGTERM);
     let _ =
         nix::sys::signal::sigprocmask(nix::sys::signal::SigmaskHow::SIG_UNBLOCK, Some(&set), None);
-    let cli = clearsight_cli::Cli::parse();
+    let cli = clearsight_cli::parse();
     clearsight::io::init_gdal();
     match clearsight_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

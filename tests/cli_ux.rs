@@ -887,19 +887,95 @@ fn report_help_groups_options_and_gives_units() {
     assert!(!help.contains("instead of Deriche"), "stale wording");
 }
 
-/// `detectability` and `forecast` group their options in the same order as `report`.
+/// The heading of the group `flag` is listed under in `help` (past the usage line).
+fn group_of<'h>(help: &'h str, flag: &str) -> &'h str {
+    let usage = help.find("Usage:").unwrap();
+    let body = usage + help[usage..].find("\n\n").unwrap();
+    let at = body
+        + help[body..]
+            .find(&format!(" {flag}"))
+            .unwrap_or_else(|| panic!("no {flag} in\n{help}"));
+    let heading_end = help[..at].rfind(":\n").unwrap();
+    let heading_start = help[..heading_end].rfind('\n').unwrap() + 1;
+    &help[heading_start..heading_end]
+}
+
+/// Every command groups its options in the same order as `report` (inputs, method,
+/// outputs, evidence, general), with units in the defaults that have one, and names
+/// its required inputs in its usage line.
 #[test]
 fn every_command_groups_its_options_in_one_order() {
-    for (command, groups) in [
+    // (command, its groups in order, (flag, the group it is in))
+    type Groups<'a> = (&'a str, &'a [&'a str], &'a [(&'a str, &'a str)]);
+    let commands: [Groups; 9] = [
         (
             "detectability",
-            &["Inputs", "Method", "Outputs", "General"][..],
+            &["Inputs", "Method", "Outputs", "General"],
+            &[("--sigma", "Method"), ("--output", "Outputs")],
         ),
         (
             "forecast",
-            &["Inputs", "Method", "Outputs", "Evidence", "General"][..],
+            &["Inputs", "Method", "Outputs", "Evidence", "General"],
+            &[("--growth", "Method"), ("--sign", "Evidence")],
         ),
-    ] {
+        (
+            "programme",
+            &["Inputs", "Method", "Outputs", "Evidence", "General"],
+            &[
+                ("--exclude-failing", "Inputs"),
+                ("--window", "Method"),
+                ("--output", "Outputs"),
+                ("--sign", "Evidence"),
+                ("--force", "General"),
+            ],
+        ),
+        (
+            "batch",
+            &["Inputs", "Outputs", "General"],
+            &[
+                ("--model", "Inputs"),
+                ("--output", "Outputs"),
+                ("--jobs", "General"),
+                ("--shard", "General"),
+            ],
+        ),
+        (
+            "verify",
+            &["Evidence", "General"],
+            &[("--pubkey", "Evidence"), ("--inputs", "Evidence")],
+        ),
+        (
+            "keygen",
+            &["Outputs", "General"],
+            &[("--output", "Outputs")],
+        ),
+        (
+            "simulate",
+            &["Method", "Outputs", "General"],
+            &[("--gsd", "Method"), ("--imagery", "Outputs")],
+        ),
+        (
+            "import",
+            &["Inputs", "Method", "Outputs", "General"],
+            &[
+                ("--yolo", "Inputs"),
+                ("--merge-ios", "Method"),
+                ("--output", "Outputs"),
+                ("--quiet", "General"),
+            ],
+        ),
+        (
+            "occlude",
+            &["Inputs", "Method", "Outputs", "General"],
+            &[
+                ("--pairs", "Inputs"),
+                ("--density", "Method"),
+                ("--count", "Outputs"),
+                ("--output", "Outputs"),
+            ],
+        ),
+    ];
+    for (command, groups, flags) in commands {
         let out = ok(&[command, "--help"]);
         let help = String::from_utf8_lossy(&out.stdout);
         let at: Vec<usize> = groups
@@ -910,9 +986,136 @@ fn every_command_groups_its_options_in_one_order() {
             })
             .collect();
         assert!(at.windows(2).all(|w| w[0] < w[1]), "{command}: {help}");
-        assert!(
-            help.contains("[default: 0.125m]"),
-            "{command}: σ without its unit"
-        );
+        for (flag, group) in flags {
+            assert_eq!(group_of(&help, flag), *group, "{command} {flag}: {help}");
+        }
+        if ["detectability", "forecast"].contains(&command) {
+            assert!(
+                help.contains("[default: 0.125m]"),
+                "{command}: σ without its unit"
+            );
+        }
     }
+    let help =
+        |command: &str| String::from_utf8_lossy(&ok(&[command, "--help"]).stdout).into_owned();
+    let simulate = help("simulate");
+    for default in ["[default: 0.01m]", "[default: 40m]"] {
+        assert!(simulate.contains(default), "simulate: {default} missing");
+    }
+    // The usage line names what must be given.
+    let usage = |command: &str| {
+        let h = help(command);
+        h.lines()
+            .find(|l| l.starts_with("Usage:"))
+            .unwrap()
+            .to_string()
+    };
+    for (command, required) in [
+        ("import", &["--yolo", "--coco", "--images", "--output"][..]),
+        ("occlude", &["--image", "--mask", "--pairs", "--output"]),
+        (
+            "report",
+            &[
+                "--detections",
+                "--yolo",
+                "--dsm",
+                "--detectability",
+                "--output",
+            ],
+        ),
+        ("programme", &["<DIR>", "--output"]),
+        ("batch", &["<SITES.csv>", "--output"]),
+        ("verify", &["<TARGET>"]),
+        ("keygen", &["--output"]),
+    ] {
+        let u = usage(command);
+        for r in required {
+            assert!(u.contains(r), "{command}: {r} not in {u}");
+        }
+    }
+    // A simulated site's side given with its unit is the same site.
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    ok(&[
+        "simulate",
+        "-q",
+        "--size-m",
+        "6",
+        "--gsd",
+        "0.02",
+        "-o",
+        s(&a),
+    ]);
+    ok(&[
+        "simulate",
+        "-q",
+        "--size-m",
+        "600cm",
+        "--gsd",
+        "2cm",
+        "-o",
+        s(&b),
+    ]);
+    assert_eq!(
+        std::fs::read(a.join("dsm.tif")).unwrap(),
+        std::fs::read(b.join("dsm.tif")).unwrap()
+    );
+}
+
+/// `keygen` makes the folder its key goes in, and `-q` silences it.
+#[test]
+fn keygen_makes_its_folder_and_is_quiet_with_q() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("keys/team/a.key");
+    let out = ok(&["keygen", "-o", s(&key)]);
+    assert!(key.is_file() && key.with_extension("key.pub").is_file());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("wrote"));
+    let quiet = dir.path().join("more/b.key");
+    let out = ok(&["keygen", "-q", "-o", s(&quiet)]);
+    assert!(quiet.is_file());
+    assert!(
+        out.stdout.is_empty() && out.stderr.is_empty(),
+        "-q prints nothing: {}",
+        stderr(&out)
+    );
+    // A folder that cannot be made is a clear error, and nothing is written.
+    let file = dir.path().join("plain");
+    std::fs::write(&file, "x").unwrap();
+    let e = fails(&["keygen", "-q", "-o", s(&file.join("k.key"))]);
+    assert!(e.contains("plain") && e.contains("folder"), "{e}");
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+}
+
+/// `verify` writes nothing: `--force` there is refused as a command-line error, not
+/// silently ignored.
+#[test]
+fn verify_refuses_force_which_it_could_not_honour() {
+    let dir = tempfile::tempdir().unwrap();
+    let site = dir.path().join("site");
+    ok(&[
+        "simulate",
+        "-q",
+        "--size-m",
+        "4",
+        "--gsd",
+        "0.02",
+        "-o",
+        s(&site),
+    ]);
+    ok(&["verify", "-q", s(&site)]);
+    for args in [
+        ["verify", "--force", s(&site)],
+        ["--force", "verify", s(&site)],
+    ] {
+        let out = clearsight(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        let e = stderr(&out);
+        assert!(e.contains("--force does not apply to verify"), "{e}");
+        assert!(out.stdout.is_empty(), "nothing verified: {e}");
+    }
+    let help = String::from_utf8_lossy(&ok(&["verify", "--help"]).stdout).into_owned();
+    assert!(
+        help.contains("--force") && help.contains("is refused here"),
+        "{help}"
+    );
 }

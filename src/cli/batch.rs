@@ -17,28 +17,34 @@ pub struct Args {
     /// optionally zones, truth, orthomosaic, model; paths relative to the CSV's folder.
     #[arg(value_name = "SITES.csv")]
     pub sites: PathBuf,
-    /// Output folder: one report folder per site, `OUT/<name>/`.
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// Sites run at once (each report also uses every core for its own work).
-    #[arg(long, short = 'j', default_value_t = 1)]
-    pub jobs: usize,
-    /// Run only shard I of N (1-based): the sites in rows I, I+N, I+2N, … e.g.
-    /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<Shard>,
     /// Recall model (TOML) for every site whose row gives none (a row's own wins).
     /// `-- --model FILE` does the same, its path relative to the CSV's folder.
-    #[arg(long, value_name = "FILE")]
+    #[arg(help_heading = "Inputs", long, value_name = "FILE")]
     pub model: Option<PathBuf>,
     /// Zones for every site whose row gives none (e.g. one grid of zones shared by
     /// sites of one field); `-- --zones FILE` likewise.
-    #[arg(long, value_name = "FILE")]
+    #[arg(help_heading = "Inputs", long, value_name = "FILE")]
     pub zones: Option<PathBuf>,
     /// Validated reference items for every site whose row gives none; `-- --truth
     /// FILE` likewise.
-    #[arg(long, value_name = "FILE")]
+    #[arg(help_heading = "Inputs", long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
+    /// Output folder: one report folder per site, `OUT/<name>/`.
+    #[arg(help_heading = "Outputs", short, long)]
+    pub output: PathBuf,
+    /// Sites run at once (each report also uses every core for its own work).
+    #[arg(
+        help_heading = "General",
+        long,
+        short = 'j',
+        default_value = "1",
+        value_name = "SITES"
+    )]
+    pub jobs: usize,
+    /// Run only shard I of N (1-based): the sites in rows I, I+N, I+2N, … e.g.
+    /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`.
+    #[arg(help_heading = "General", long, value_name = "I/N")]
+    pub shard: Option<Shard>,
     /// Options passed to every site's `clearsight report`, after `--` (e.g. `-- --grid 10m
     /// --sign team.key`); their paths are relative to the CSV's folder, as the CSV's are.
     #[arg(last = true, value_name = "REPORT OPTIONS")]

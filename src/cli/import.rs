@@ -17,6 +17,7 @@ use super::how::How;
 pub struct DetectorArgs {
     /// A folder of YOLO label files (`class cx cy w h [conf]` per line, one .txt per image).
     #[arg(
+        help_heading = "Inputs",
         long,
         value_name = "LABELS_DIR",
         conflicts_with = "coco",
@@ -25,26 +26,32 @@ pub struct DetectorArgs {
     pub yolo: Option<PathBuf>,
     /// YOLO class names: a data.yaml or one name per line (default: data.yaml in or
     /// above the label folder, or its classes.txt).
-    #[arg(long, value_name = "FILE", requires = "yolo")]
+    #[arg(help_heading = "Inputs", long, value_name = "FILE", requires = "yolo")]
     pub names: Option<PathBuf>,
     /// COCO detection results (JSON array of {image_id, category_id, bbox, score}).
-    #[arg(long, value_name = "RESULTS.json", requires_all = ["coco_images", "images"])]
+    #[arg(help_heading = "Inputs", long, value_name = "RESULTS.json", requires_all = ["coco_images", "images"])]
     pub coco: Option<PathBuf>,
     /// The COCO instances file naming the results' images and categories.
-    #[arg(long = "coco-images", value_name = "INSTANCES.json", requires = "coco")]
+    #[arg(
+        help_heading = "Inputs",
+        long = "coco-images",
+        value_name = "INSTANCES.json",
+        requires = "coco"
+    )]
     pub coco_images: Option<PathBuf>,
     /// The folder of the image tiles the detector ran on (GeoTIFF, or JPEG/PNG with a
     /// world file).
-    #[arg(long, value_name = "DIR")]
+    #[arg(help_heading = "Inputs", long, value_name = "DIR")]
     pub images: Option<PathBuf>,
     /// CRS of tiles that declare none (a world file holds no CRS), e.g. EPSG:32636.
-    #[arg(long = "images-crs")]
+    #[arg(help_heading = "Inputs", long = "images-crs", value_name = "CRS")]
     pub images_crs: Option<String>,
-    /// Merge same-class boxes whose intersection over the smaller box is at least this.
-    #[arg(long = "merge-ios", default_value_t = DEFAULT_MIN_IOS)]
+    /// Merge same-class boxes whose intersection over the smaller box is at least this
+    /// share of the smaller box (0–1).
+    #[arg(help_heading = "Method", long = "merge-ios", default_value_t = DEFAULT_MIN_IOS, value_name = "SHARE")]
     pub merge_ios: f64,
     /// Keep every box (no merging at tile seams).
-    #[arg(long = "no-merge")]
+    #[arg(help_heading = "Method", long = "no-merge")]
     pub no_merge: bool,
 }
 
@@ -86,12 +93,15 @@ impl DetectorArgs {
 
 /// Arguments of `clearsight import`.
 #[derive(Debug, clap::Args)]
+#[command(
+    override_usage = "clearsight import (--yolo <LABELS_DIR> | --coco <RESULTS.json> --coco-images <INSTANCES.json>) --images <DIR> --output <OUTPUT> [OPTIONS]"
+)]
 pub struct Args {
     /// The detector's outputs and images.
     #[command(flatten)]
     pub detector: DetectorArgs,
     /// Output detections file (GeoJSON, WGS84 longitude/latitude as RFC 7946 asks).
-    #[arg(short, long)]
+    #[arg(help_heading = "Outputs", short, long)]
     pub output: PathBuf,
 }
 

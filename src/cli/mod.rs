@@ -74,6 +74,26 @@ pub enum Command {
     Batch(batch::Args),
 }
 
+/// Parses the command line (exiting with clap's message and status 2 on a bad one),
+/// and refuses a flag the command would ignore: `verify` writes nothing, so a `--force`
+/// given to it would promise what it cannot do.
+pub fn parse() -> Cli {
+    let cli = Cli::parse();
+    if cli.force && matches!(cli.command, Command::Verify(_)) {
+        let mut cmd = <Cli as clap::CommandFactory>::command();
+        cmd.build();
+        if let Some(verify) = cmd.find_subcommand_mut("verify") {
+            verify
+                .error(
+                    clap::error::ErrorKind::ArgumentConflict,
+                    "--force does not apply to verify, which writes nothing (it re-hashes the files a manifest lists); run it without --force",
+                )
+                .exit();
+        }
+    }
+    cli
+}
+
 /// Runs the parsed command.
 ///
 /// # Errors

@@ -11,48 +11,82 @@ use super::progress::Shown;
 
 /// Arguments of `clearsight occlude`.
 #[derive(Debug, clap::Args)]
+#[command(
+    override_usage = "clearsight occlude (--image <IMAGE> --mask <MASK> | --pairs <PAIRS>) --output <OUTPUT> [OPTIONS]"
+)]
 pub struct Args {
     /// Base image showing the object (PNG, JPEG or TIFF); give --mask with it.
-    #[arg(long, requires = "mask", conflicts_with = "pairs")]
+    #[arg(
+        help_heading = "Inputs",
+        long,
+        requires = "mask",
+        conflicts_with = "pairs"
+    )]
     pub image: Option<PathBuf>,
     /// Object mask for --image: same size, 0 = background, one other value (1 or 255) =
     /// object. Masks with more grey levels are refused (threshold them first).
-    #[arg(long, requires = "image")]
+    #[arg(help_heading = "Inputs", long, requires = "image")]
     pub mask: Option<PathBuf>,
     /// Several image/mask pairs: a folder with name.png + name_mask.png files, or a list
     /// file with one `image,mask` line per pair (paths relative to the list file).
-    #[arg(long, conflicts_with = "image")]
+    #[arg(help_heading = "Inputs", long, conflicts_with = "image")]
     pub pairs: Option<PathBuf>,
-    /// Number of occluded images to write (spread evenly over the pairs).
-    #[arg(long, default_value_t = 500)]
-    pub count: usize,
     /// Roots per pixel of the expanded box: min:max, or one value to hold it fixed.
-    #[arg(long, default_value = "0.001:0.03", value_name = "MIN:MAX")]
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "0.001:0.03",
+        value_name = "MIN:MAX"
+    )]
     pub density: ParamRange,
     /// Blade length in pixels: min:max or one value.
-    #[arg(long, default_value = "5:60", value_name = "MIN:MAX")]
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "5:60",
+        value_name = "MIN:MAX"
+    )]
     pub length: ParamRange,
-    /// Blade width in pixels (w paints w−1 extra pixels below each blade pixel).
-    #[arg(long, default_value = "1:6", value_name = "MIN:MAX")]
+    /// Blade width in pixels (w paints w−1 extra pixels below each blade pixel): min:max
+    /// or one value.
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "1:6",
+        value_name = "MIN:MAX"
+    )]
     pub width: ParamRange,
     /// Grass colour (#RRGGBB); repeat for several. Default: the base image's greenest pixels.
-    #[arg(long = "color", value_name = "#RRGGBB")]
+    #[arg(help_heading = "Method", long = "color", value_name = "#RRGGBB")]
     pub colors: Vec<Colour>,
     /// Lay the parameters on a grid (--steps levels per ranged parameter, cycled over the
     /// images) instead of drawing them at random.
-    #[arg(long)]
+    #[arg(help_heading = "Method", long)]
     pub grid: bool,
     /// Levels per ranged parameter with --grid.
-    #[arg(long, default_value_t = 5, value_name = "N")]
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "5",
+        value_name = "LEVELS"
+    )]
     pub steps: usize,
-    /// Class index written in the YOLO label files.
-    #[arg(long = "class-id", default_value_t = 0)]
-    pub class_id: u32,
     /// Random seed: the same seed and inputs give the same files, whatever the thread count.
-    #[arg(long, default_value_t = 1)]
+    #[arg(help_heading = "Method", long, default_value_t = 1)]
     pub seed: u64,
+    /// Number of occluded images to write (spread evenly over the pairs).
+    #[arg(
+        help_heading = "Outputs",
+        long,
+        default_value = "500",
+        value_name = "IMAGES"
+    )]
+    pub count: usize,
+    /// Class index written in the YOLO label files.
+    #[arg(help_heading = "Outputs", long = "class-id", default_value_t = 0)]
+    pub class_id: u32,
     /// Output folder (new or empty): images/, grass/, labels/ and occlusion.csv.
-    #[arg(short, long)]
+    #[arg(help_heading = "Outputs", short, long)]
     pub output: PathBuf,
 }
 

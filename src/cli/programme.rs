@@ -23,28 +23,38 @@ pub struct Args {
     /// `clearsight batch` output).
     #[arg(required = true, value_name = "DIR")]
     pub dirs: Vec<PathBuf>,
-    /// Output folder.
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// The programme's name, for the page.
-    #[arg(long, default_value = "Programme")]
-    pub title: String,
-    /// Pool sites whose reports used different recall models (their figures then do not
-    /// compare like for like; the page says so).
-    #[arg(long = "allow-mixed-models")]
-    pub allow_mixed_models: bool,
     /// Leave out folders that fail verification or cannot be read (each is named on the
     /// page and in summary.json) instead of refusing the programme.
-    #[arg(long = "exclude-failing")]
+    #[arg(help_heading = "Inputs", long = "exclude-failing")]
     pub exclude_failing: bool,
-    /// Items per rolling window in the pooled field recall.
-    #[arg(long, default_value_t = 30)]
+    /// Pool sites whose reports used different recall models (their figures then do not
+    /// compare like for like; the page says so).
+    #[arg(help_heading = "Method", long = "allow-mixed-models")]
+    pub allow_mixed_models: bool,
+    /// Reference items per rolling window in the pooled field recall.
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "30",
+        value_name = "ITEMS"
+    )]
     pub window: usize,
+    /// Output folder.
+    #[arg(help_heading = "Outputs", short, long)]
+    pub output: PathBuf,
+    /// The programme's name, for the page.
+    #[arg(help_heading = "Outputs", long, default_value = "Programme")]
+    pub title: String,
     /// Zones listed on the page (every zone is in zones.geojson and zones.gpkg).
-    #[arg(long = "zones-listed", default_value_t = 500)]
+    #[arg(
+        help_heading = "Outputs",
+        long = "zones-listed",
+        default_value = "500",
+        value_name = "ZONES"
+    )]
     pub zones_listed: usize,
     /// Signing the bundle.
-    #[command(flatten)]
+    #[command(flatten, next_help_heading = "Evidence")]
     pub signing: SignArgs,
 }
 

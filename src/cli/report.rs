@@ -19,6 +19,9 @@ use super::sign::SignArgs;
 
 /// Arguments of `clearsight report`.
 #[derive(Debug, clap::Args)]
+#[command(
+    override_usage = "clearsight report (--detections <DETECTIONS> | --yolo <LABELS_DIR> --images <DIR> | --coco <RESULTS.json> --coco-images <INSTANCES.json> --images <DIR>) (--dsm <DSM> | --detectability <DETECTABILITY> | --odm <DIR>) --output <OUTPUT> [OPTIONS]"
+)]
 pub struct Args {
     /// Detector output: GeoJSON (Polygon boxes or Points; score/confidence, class/label),
     /// CSV or any OGR source; or pixel boxes on tiles with --yolo / --coco.

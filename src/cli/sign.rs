@@ -46,8 +46,8 @@ impl SignArgs {
 /// Arguments of `clearsight keygen`.
 #[derive(Debug, clap::Args)]
 pub struct KeygenArgs {
-    /// The secret key to write; the public key goes to KEY.pub.
-    #[arg(short, long, value_name = "KEY")]
+    /// The secret key to write; the public key goes to KEY.pub (missing folders are made).
+    #[arg(help_heading = "Outputs", short, long, value_name = "KEY")]
     pub output: PathBuf,
 }
 

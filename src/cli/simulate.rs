@@ -15,27 +15,37 @@ use super::progress::Shown;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Random seed: the same seed gives the same site, byte for byte.
-    #[arg(long, default_value_t = 1)]
+    #[arg(help_heading = "Method", long, default_value_t = 1)]
     pub seed: u64,
-    /// Side of the square site, metres.
-    #[arg(long = "size-m", default_value_t = 40.0)]
-    pub size_m: f64,
+    /// Side of the square site (metres, or a length with its unit).
+    #[arg(
+        help_heading = "Method",
+        long = "size-m",
+        default_value = "40m",
+        value_name = "LENGTH"
+    )]
+    pub size_m: Length,
     /// Ground sampling distance (pixel size).
-    #[arg(long, default_value = "0.01", value_name = "LENGTH")]
+    #[arg(
+        help_heading = "Method",
+        long,
+        default_value = "0.01m",
+        value_name = "LENGTH"
+    )]
     pub gsd: Length,
     /// EPSG code of the projected (metric) CRS to place the site in.
-    #[arg(long, default_value_t = 32636)]
+    #[arg(help_heading = "Outputs", long, default_value_t = 32636)]
     pub epsg: u32,
     /// Simulate a field detector that departs from its curve as real ones do: logit p =
     /// offset + 0.8 · logit(Recall), the offset drawn per site (seed) from [−1.4, 0.2].
-    #[arg(long = "field-departure")]
+    #[arg(help_heading = "Method", long = "field-departure")]
     pub field_departure: bool,
     /// Also write the orthomosaic (ortho.tif) and the overlapping image tiles a detector
     /// ran on, with the detections as YOLO labels per tile (tiles/).
-    #[arg(long)]
+    #[arg(help_heading = "Outputs", long)]
     pub imagery: bool,
     /// Output folder.
-    #[arg(short, long)]
+    #[arg(help_heading = "Outputs", short, long)]
     pub output: PathBuf,
 }
 
@@ -46,7 +56,7 @@ pub struct Args {
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let request = SimulateRequest {
         seed: a.seed,
-        size_m: a.size_m,
+        size_m: a.size_m.metres(),
         gsd_m: a.gsd.metres(),
         epsg: a.epsg,
         field_departure: a.field_departure,

@@ -8,14 +8,17 @@ use super::how::How;
 
 /// Arguments of `clearsight verify`.
 #[derive(Debug, clap::Args)]
+#[command(
+    after_help = "verify writes nothing: --force, which lets the other commands replace their outputs, is refused here."
+)]
 pub struct Args {
     /// An output folder holding manifest.json, or a manifest file (e.g. det.tif.manifest.json).
     pub target: PathBuf,
     /// Also re-hash the inputs, at the paths the manifest gives (relative to the current folder).
-    #[arg(long)]
+    #[arg(help_heading = "Evidence", long)]
     pub inputs: bool,
     /// Also check manifest.json.minisig against this minisign public key (KEY.pub).
-    #[arg(long, value_name = "KEY.pub")]
+    #[arg(help_heading = "Evidence", long, value_name = "KEY.pub")]
     pub pubkey: Option<PathBuf>,
 }
 

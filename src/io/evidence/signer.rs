@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::io::atomic::{commit_all, PendingFile};
+use crate::io::atomic::{commit_all, NewFolders, PendingFile};
 use crate::io::evidence::manifest::{verify, Status};
 use crate::io::evidence::provenance::timestamp;
 use crate::io::evidence::signing::{
@@ -73,16 +73,24 @@ pub struct KeyPair {
     pub id: String,
 }
 
-/// Writes a new Ed25519 key pair at `key` and `key.pub`; existing files are replaced
-/// only with `force`.
+/// Writes a new Ed25519 key pair at `key` and `key.pub`, making the folder they go in
+/// (and its parents) when missing; existing files are replaced only with `force`. A
+/// failure leaves no key and no folder it made.
 ///
 /// # Errors
 /// Existing files (without `force`), I/O failures.
 pub fn keygen(key: &Path, force: bool) -> Result<KeyPair> {
     let public = PathBuf::from(format!("{}.pub", key.display()));
     check_targets(&[], &[key, public.as_path()], force)?;
+    let folders = match key.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(dir) => Some(NewFolders::create(dir)?),
+        None => None,
+    };
     let (s, p, id) = stage_keypair(key)?;
     commit_all(vec![s, p])?;
+    if let Some(f) = folders {
+        f.keep();
+    }
     Ok(KeyPair {
         secret: key.to_path_buf(),
         public,
