@@ -129,7 +129,7 @@ pub enum ModelError {
     },
     /// The TOML is malformed or has wrong or unknown keys.
     #[error(
-        "model file {path} is malformed: {message}\n  (see README, 'Model file', for the format)"
+        "model file {path} is malformed: {message}\n  (see docs/model-file.md for the format)"
     )]
     Syntax {
         /// The file.
@@ -185,7 +185,7 @@ struct ClassEntry {
 }
 
 impl RecallModel {
-    /// Reads a model from a TOML file (format in the README, sample in `samples/`).
+    /// Reads a model from a TOML file (format in docs/model-file.md, sample in `samples/`).
     ///
     /// # Errors
     /// [`ModelError`] naming the file and the offending key.

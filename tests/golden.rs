@@ -1,11 +1,11 @@
-//! Nothing changes for users unless meant to: the README's quick start and its forecast,
-//! programme and field-calibration examples, run with `SOURCE_DATE_EPOCH` set, write
+//! Nothing changes for users unless meant to: the README's quick start and the forecast,
+//! programme and field-calibration examples of docs/commands.md, run with `SOURCE_DATE_EPOCH` set, write
 //! files whose SHA-256 are those recorded in `tests/golden/outputs.sha256`.
 //!
 //! A change that alters an output on purpose records the new digests with
 //! `CLEARSIGHT_BLESS=1 cargo test --test golden` and says in its commit why each
 //! changed file changed. The runs happen in a folder of their own, with the inputs
-//! copied under the same relative names the README uses, so no absolute path (which
+//! copied under the same relative names the examples use, so no absolute path (which
 //! differs between checkouts) reaches an output; two threads fix the work split.
 
 use std::path::{Path, PathBuf};
@@ -118,7 +118,7 @@ fn the_readme_examples_write_the_recorded_bytes() {
         d,
         &["programme", "-q", "out/demo-site", "-o", "out/programme"],
     );
-    // Field calibration from three small QA sites, as the README's example does it.
+    // Field calibration from three small QA sites, as docs/commands.md's example does it.
     let mut field = vec![];
     for seed in ["31", "32", "33"] {
         let sim = format!("out/qa{seed}/site");

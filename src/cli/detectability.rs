@@ -89,7 +89,7 @@ pub struct TerrainArgs {
     #[arg(long = "z-unit", value_name = "UNIT")]
     pub z_unit: Option<ZUnit>,
     /// Make the map even when the DSM's pixel is coarser than an object is tall (its
-    /// foliar cover then counts height noise; see "GSD" in the README). Warned about.
+    /// foliar cover then counts height noise; see "GSD" in docs/commands.md). Warned about.
     #[arg(long = "allow-coarse-gsd")]
     pub allow_coarse_gsd: bool,
 }

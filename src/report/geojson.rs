@@ -155,7 +155,7 @@ pub fn zone_geometry(z: &Zone, project: Project) -> Result<Value> {
     .to_value())
 }
 
-/// Every figure of a zone, flat, for GIS users, in the documented order (README,
+/// Every figure of a zone, flat, for GIS users, in the documented order (docs/commands.md,
 /// "Fields of the vector outputs"): who it is (`id`, `name`, `rank`), the headline
 /// (what remains), what was seen and found (one `found_<class>` and one
 /// `mean_detectability_<class>` column per class), then the diagnostics and the rasters'
@@ -184,7 +184,7 @@ impl<T: Serialize> Serialize for Entries<T> {
 }
 
 /// A zone's fields in the vector outputs (zones.geojson, the GeoPackage's `zones`), in
-/// their documented order: see [`zone_properties`] and the README's field table.
+/// their documented order: see [`zone_properties`] and the field table of docs/commands.md.
 #[derive(Debug, Clone, Serialize)]
 pub struct ZoneFields<'a> {
     /// The zone's id.

@@ -1,5 +1,5 @@
 //! `summary.json` of a report: every figure of the run, machine-readable, as one typed
-//! document (README, "summary.json"), so that its fields are named and ordered in one
+//! document (docs/commands.md, "summary.json"), so that its fields are named and ordered in one
 //! place rather than assembled by hand where the files are written.
 
 use serde::Serialize;
