@@ -32,6 +32,14 @@
 //!   range of items per ha as the central 90 % of the Gamma);
 //! - a programme's sites pooled ([`fit_pooled`]: one fit over all their zones).
 //!
+//! An empirical-Bayes fit is not taken for the truth: a site of 24 zones leaves π, α and
+//! β uncertain, and the maximum alone made P(at least one remains) too sure (in the
+//! study, 4–9 points above the share observed between 0.2 and 0.8). The figures mix the
+//! six points of the third-degree cubature rule for the fit's Laplace approximation
+//! (mean at the maximum, covariance the inverse of the log posterior's curvature there):
+//! without a calibration, six density distributions of weight 1/6; with one, each
+//! draw's own fit moved by one of the six offsets in turn (draw b by offset b mod 6).
+//!
 //! # What goes in
 //! - Detectability as draws ([`ZoneEvidence::detectability`]): one value for a map taken
 //!   as it is, or one p̄ per shared draw of a field calibration (draw b is the same
