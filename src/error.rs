@@ -248,6 +248,12 @@ pub enum Error {
     /// Grass could not be grown or painted on an image.
     #[error(transparent)]
     Occlusion(#[from] crate::calibrate::occlusion::OcclusionError),
+    /// No recall curve can be fitted to a detector's outcomes.
+    #[error(transparent)]
+    Fit(#[from] crate::calibrate::FitError),
+    /// No field calibration can be fitted to the QA sites' truth.
+    #[error(transparent)]
+    Field(#[from] crate::field::FieldError),
     /// An image or mask could not be read.
     #[error(transparent)]
     Image(#[from] crate::io::images::ImageError),

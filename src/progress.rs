@@ -25,3 +25,76 @@ impl Progress for Silent {
     fn finish(&mut self) {}
     fn note(&mut self, _: &str) {}
 }
+
+/// Runs `work` as one stage of `total` units of `what`, for work that counts its units
+/// on many threads: `work` gets a tick to call once per unit done (from any thread),
+/// and the ticks reach `progress` on this thread, which [`Progress`] needs. The stage is
+/// finished when `work` returns; a panic in `work` goes on in the caller.
+pub fn counted<T, F>(progress: &mut dyn Progress, what: &str, total: u64, work: F) -> T
+where
+    T: Send,
+    F: FnOnce(&(dyn Fn() + Sync)) -> T + Send,
+{
+    progress.start(what, total);
+    let (tick, ticks) = std::sync::mpsc::channel::<()>();
+    let outcome = std::thread::scope(|scope| {
+        let worker = scope.spawn(move || {
+            let tick = move || {
+                let _ = tick.send(());
+            };
+            work(&tick)
+        });
+        let mut done = 0;
+        for () in ticks {
+            done += 1;
+            progress.set(done);
+        }
+        worker.join()
+    });
+    progress.finish();
+    outcome.unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Records what a run reports.
+    #[derive(Default)]
+    struct Log(Vec<String>);
+
+    impl Progress for Log {
+        fn start(&mut self, what: &str, total: u64) {
+            self.0.push(format!("start {what} {total}"));
+        }
+        fn set(&mut self, done: u64) {
+            self.0.push(format!("set {done}"));
+        }
+        fn finish(&mut self) {
+            self.0.push("finish".into());
+        }
+        fn note(&mut self, text: &str) {
+            self.0.push(text.into());
+        }
+    }
+
+    #[test]
+    fn ticks_from_many_threads_count_up_to_the_total_in_order() {
+        use rayon::prelude::*;
+        let mut log = Log::default();
+        let sum = counted(&mut log, "items", 50, |tick| {
+            (0..50u64)
+                .into_par_iter()
+                .map(|i| {
+                    tick();
+                    i
+                })
+                .sum::<u64>()
+        });
+        assert_eq!(sum, 1225);
+        let mut want = vec!["start items 50".to_string()];
+        want.extend((1..=50).map(|i| format!("set {i}")));
+        want.push("finish".into());
+        assert_eq!(log.0, want);
+    }
+}

@@ -9,7 +9,8 @@
 //!
 //! Everything here works on in-memory arrays and values; reading and writing images and
 //! tables is in [`crate::io`], except [`occlude`], which writes a folder of occluded
-//! images for a detector to run on.
+//! images for a detector to run on, and [`run`], the whole `clearsight calibrate
+//! --results` command: a [`request::CalibrateRequest`] in, a model file out.
 
 pub mod binned;
 pub mod fit;
@@ -19,5 +20,7 @@ pub mod occlusion;
 pub mod outcome;
 pub mod params;
 pub mod plot;
+pub mod request;
+pub mod run;
 
 pub use fit::{calibrate, Calibration, FitError, Outcome};

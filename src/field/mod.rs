@@ -25,6 +25,10 @@
 //! - [`validate`]: each site left out in turn, its count of items estimated from the
 //!   others' calibration and compared with the count known.
 //!
+//! [`run`] is the whole `clearsight calibrate --field | --field-table` command: a
+//! [`request::FieldCalibrationRequest`] in, the truth of the QA sites pooled ([`pool`]),
+//! the calibration fitted and a model file (and page) written.
+//!
 //! Aggregated rows (found of present per site or environment) are the same likelihood
 //! in binomial form: a [`Unit`] has `present ≥ 1`.
 
@@ -32,10 +36,13 @@ pub mod calibration;
 pub mod fit;
 pub mod form;
 pub mod likelihood;
+pub mod pool;
 pub mod posterior;
 pub mod precision;
 pub mod quadrature;
 pub mod refit;
+pub mod request;
+pub mod run;
 pub mod select;
 pub mod settings;
 pub mod table1;

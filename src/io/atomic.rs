@@ -290,6 +290,19 @@ pub fn write_atomic(target: &Path, bytes: &[u8]) -> Result<()> {
     stage(target, bytes)?.commit()
 }
 
+/// Writes every `(target, text)` to a temporary beside its target, then renames them
+/// all as one step: on an error none of the targets is touched.
+///
+/// # Errors
+/// [`Error::Write`] naming the first target that cannot be written or renamed.
+pub fn write_all_atomic(files: &[(PathBuf, String)]) -> Result<()> {
+    let staged = files
+        .iter()
+        .map(|(target, text)| stage(target, text.as_bytes()))
+        .collect::<Result<Vec<_>>>()?;
+    commit_all(staged)
+}
+
 /// Writes `bytes` to a temporary file for `target`, to be committed later.
 ///
 /// # Errors
