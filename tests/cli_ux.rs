@@ -916,3 +916,26 @@ fn every_command_groups_its_options_in_one_order() {
         );
     }
 }
+
+/// `calibrate --help` groups its options as the other commands do, and its usage line
+/// names the inputs of which one is required.
+#[test]
+fn calibrate_help_groups_options_and_names_its_inputs() {
+    let out = ok(&["calibrate", "--help"]);
+    let help = String::from_utf8_lossy(&out.stdout);
+    let at: Vec<usize> = ["Inputs", "Method", "Outputs", "General"]
+        .iter()
+        .map(|g| {
+            help.find(&format!("\n{g}:\n"))
+                .unwrap_or_else(|| panic!("no {g} group in\n{help}"))
+        })
+        .collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{help}");
+    let usage = help.lines().find(|l| l.starts_with("Usage:")).unwrap();
+    assert!(
+        usage.contains("<--results <CSV>|--field <DIR>|--field-table <CSV>>"),
+        "{usage}"
+    );
+    let method = &help[at[1]..at[2]];
+    assert!(method.contains("--height <LENGTH>") && method.contains("Default 2cm"));
+}
