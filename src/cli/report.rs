@@ -202,7 +202,10 @@ pub fn request(a: &Args, force: bool) -> anyhow::Result<ReportRequest> {
         true => Weighing::MapAsIs,
         false => Weighing::Calibrated,
     };
-    r.density_prior = a.density_prior.as_deref().map(density_prior).transpose()?;
+    r.density_prior = (a.density_prior.as_deref())
+        .map(DensityGamma::parse_range_per_ha)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     r.draws = a.draws;
     r.allow_calibration_mismatch = a.allow_calibration_mismatch;
     r.site.clone_from(&a.site);
@@ -290,19 +293,4 @@ fn print_written(w: &ReportOutputs, quiet: bool) {
         );
     }
     eprintln!("open {}", w.report().display());
-}
-
-/// `--density-prior LOW-HIGH`: items per hectare holding the central 90 % of the
-/// contaminated zones' densities.
-fn density_prior(text: &str) -> anyhow::Result<DensityGamma> {
-    let bad = || {
-        anyhow::anyhow!(
-            "--density-prior {text}: give a range of items per hectare as LOW-HIGH, e.g. 5-200 (0 < LOW < HIGH)"
-        )
-    };
-    let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
-    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
-    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
-    DensityGamma::from_range_per_ha(lo, hi)
-        .map_err(|e| anyhow::anyhow!("--density-prior {text}: {e}"))
 }

@@ -121,6 +121,22 @@ impl DensityGamma {
         let rate_m2 = gamma_quantile(shape, 0.05) / (low / M2_PER_HA);
         DensityGamma::new(shape, rate_m2)
     }
+
+    /// `--density-prior LOW-HIGH`: items per hectare holding the central 90 % of the
+    /// contaminated zones' densities, as [`DensityGamma::from_range_per_ha`] takes them.
+    ///
+    /// # Errors
+    /// A sentence naming `--density-prior`, the text and the fix, for text that is not
+    /// `LOW-HIGH` or a range no Gamma fits.
+    pub fn parse_range_per_ha(text: &str) -> Result<DensityGamma, String> {
+        let bad = || {
+            format!("--density-prior {text}: give a range of items per hectare as LOW-HIGH, e.g. 5-200 (0 < LOW < HIGH)")
+        };
+        let (lo, hi) = text.split_once('-').ok_or_else(bad)?;
+        let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+        let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+        DensityGamma::from_range_per_ha(lo, hi).map_err(|e| format!("--density-prior {text}: {e}"))
+    }
 }
 
 /// The `p` quantile of a Gamma(shape, rate 1): bisection on ln x of the regularised lower
@@ -194,5 +210,29 @@ impl Hyperprior {
         let zs = (theta[1] - self.ln_shape_mean) / self.ln_shape_sd;
         let zd = (theta[2] - self.ln_density_mean) / self.ln_density_sd;
         -0.5 * (ze * ze + zs * zs + zd * zd)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_density_range_is_read_as_the_gamma_holding_it_and_bad_text_names_the_fix() {
+        let g = DensityGamma::parse_range_per_ha(" 5 - 200").unwrap();
+        assert!((g.quantile_per_ha(0.05) - 5.0).abs() < 1e-6);
+        assert!((g.quantile_per_ha(0.95) - 200.0).abs() < 1e-4);
+        for text in ["200", "a-5", "5-b"] {
+            let e = DensityGamma::parse_range_per_ha(text).unwrap_err();
+            assert!(
+                e.starts_with(&format!("--density-prior {text}: give a range")),
+                "{e}"
+            );
+        }
+        let e = DensityGamma::parse_range_per_ha("200-5").unwrap_err();
+        assert!(
+            e.starts_with("--density-prior 200-5: ") && !e.contains("LOW-HIGH"),
+            "{e}"
+        );
     }
 }
