@@ -19,7 +19,7 @@ use crate::survey::coverage::{
 };
 use crate::survey::estimate::horvitz_thompson;
 use crate::survey::remaining::{
-    rank, remaining, DensityGamma, DensitySource, Finds, Hyper, RankBy, ZoneEvidence,
+    rank, remaining, DensityGamma, DensitySource, Finds, Hyper, RankBy, SiteRemaining, ZoneEvidence,
 };
 use crate::survey::sample::{box_mean, point_value};
 use crate::survey::site_total::site_total;
@@ -570,50 +570,10 @@ pub fn analyse(
     if !detections.is_empty() && detections.iter().all(outside) {
         return Err(SiteError::AllOutside(detections.len()));
     }
-    let index = ZoneIndex::new(zones);
-    let mut per_zone: Vec<Vec<usize>> = vec![Vec::new(); zones.len()];
-    for (i, d) in dets.iter_mut().enumerate() {
-        if d.status != Status::Used {
-            continue;
-        }
-        let (x, y) = d.item.footprint.centre();
-        for z in index.zones_at(x, y) {
-            per_zone[z].push(i);
-            d.zones.push(zones[z].id.clone());
-        }
-    }
-    // Zones are independent: computed in parallel, then taken in their order (so the
-    // first zone that fails gives the error, as one after the other would).
-    type Computed = Result<(ZoneResult, ZoneEvidence, PixelCoverage), SiteError>;
-    let computed: Vec<Option<Computed>> = zones
-        .par_iter()
-        .zip(&per_zone)
-        .map(|(z, members)| {
-            overlaps_data(layers, z).then(|| {
-                let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
-                let cov = coverage(layers, z)?;
-                let (r, e) = zone_result(layers, (&z.id, &z.name), &cov, &ds, params)?;
-                Ok((r, e, cov))
-            })
-        })
-        .collect();
-    let mut results = Vec::with_capacity(zones.len());
-    let mut evidence = Vec::with_capacity(zones.len() + 1);
-    let mut covs = Vec::with_capacity(zones.len());
-    let mut outside = Vec::new();
-    for (z, r) in zones.iter().zip(computed) {
-        match r {
-            None => outside.push(z.name.clone()),
-            Some(r) => {
-                let (r, e, c) = r?;
-                results.push(r);
-                evidence.push(e);
-                covs.push(c);
-            }
-        }
-    }
+    let per_zone = assign_to_zones(&mut dets, zones);
+    let mut computed = compute_zones(layers, zones, &per_zone, &dets, params)?;
     let imaged = |r: &ZoneResult| r.layers.detectability.summary.is_some();
-    if !zones.is_empty() && !results.iter().any(imaged) {
+    if !zones.is_empty() && !computed.results.iter().any(imaged) {
         return Err(SiteError::NoZoneOverlaps(zones.len()));
     }
     let (a, b, c, d) = layers.grid.bounds();
@@ -626,29 +586,19 @@ pub fn analyse(
     let used: Vec<&DetectionResult> = dets.iter().filter(|d| d.status == Status::Used).collect();
     let (mut site, site_evidence) =
         zone_result(layers, ("site", "whole site"), &site_cov, &used, params)?;
-    // The ground outside every zone: a row of its own, and a part of the site's figure.
-    let rest_cov = outside_coverage(&site_cov, &covs.iter().collect::<Vec<_>>(), layers.grid);
-    let rest = if results.is_empty() {
-        evidence.push(site_evidence);
-        None
-    } else if rest_cov.area_m2 > 1e-6 * site_cov.area_m2 {
-        let ds: Vec<&DetectionResult> = used
-            .iter()
-            .copied()
-            .filter(|d| d.zones.is_empty())
-            .collect();
-        let (r, e) = zone_result(
-            layers,
-            (OUTSIDE_ID, "outside zones"),
-            &rest_cov,
-            &ds,
-            params,
-        )?;
-        evidence.push(e);
-        Some(r)
-    } else {
-        None
-    };
+    let rest = outside_zones(
+        layers,
+        &mut computed,
+        (&site_cov, site_evidence),
+        &used,
+        params,
+    )?;
+    let Computed {
+        mut results,
+        evidence,
+        outside,
+        ..
+    } = computed;
     let fitted =
         remaining(&evidence, &params.density).map_err(|e| SiteError::Remaining(e.to_string()))?;
     for (r, f) in results.iter_mut().zip(&fitted.zones) {
@@ -663,16 +613,139 @@ pub fn analyse(
         &evidence,
         crate::survey::calibrated::DRAW_SEED,
     ));
+    Ok(SiteAnalysis {
+        site,
+        zones: ranked(&results, params.rank_by),
+        detections: dets,
+        counts,
+        zones_outside: outside,
+        outside: rest,
+        remaining_model: remaining_model(layers, params, &fitted),
+    })
+}
+
+/// Each used detection joined to the zones its centre lies in: the detections of
+/// every zone, by index, and each detection's zone ids.
+fn assign_to_zones(dets: &mut [DetectionResult], zones: &[Zone]) -> Vec<Vec<usize>> {
+    let index = ZoneIndex::new(zones);
+    let mut per_zone: Vec<Vec<usize>> = vec![Vec::new(); zones.len()];
+    for (i, d) in dets.iter_mut().enumerate() {
+        if d.status != Status::Used {
+            continue;
+        }
+        let (x, y) = d.item.footprint.centre();
+        for z in index.zones_at(x, y) {
+            per_zone[z].push(i);
+            d.zones.push(zones[z].id.clone());
+        }
+    }
+    per_zone
+}
+
+/// The zones that overlap the data, each with its result, evidence and coverage, in
+/// zone order; the names of those that do not.
+struct Computed {
+    results: Vec<ZoneResult>,
+    evidence: Vec<ZoneEvidence>,
+    covs: Vec<PixelCoverage>,
+    outside: Vec<String>,
+}
+
+/// Computes every zone that overlaps the data. Zones are independent: computed in
+/// parallel, then taken in their order (so the first zone that fails gives the error,
+/// as one after the other would).
+fn compute_zones(
+    layers: &Layers,
+    zones: &[Zone],
+    per_zone: &[Vec<usize>],
+    dets: &[DetectionResult],
+    params: &SiteParams,
+) -> Result<Computed, SiteError> {
+    type One = Result<(ZoneResult, ZoneEvidence, PixelCoverage), SiteError>;
+    let computed: Vec<Option<One>> = zones
+        .par_iter()
+        .zip(per_zone)
+        .map(|(z, members)| {
+            overlaps_data(layers, z).then(|| {
+                let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
+                let cov = coverage(layers, z)?;
+                let (r, e) = zone_result(layers, (&z.id, &z.name), &cov, &ds, params)?;
+                Ok((r, e, cov))
+            })
+        })
+        .collect();
+    let mut c = Computed {
+        results: Vec::with_capacity(zones.len()),
+        evidence: Vec::with_capacity(zones.len() + 1),
+        covs: Vec::with_capacity(zones.len()),
+        outside: Vec::new(),
+    };
+    for (z, r) in zones.iter().zip(computed) {
+        match r {
+            None => c.outside.push(z.name.clone()),
+            Some(r) => {
+                let (r, e, cov) = r?;
+                c.results.push(r);
+                c.evidence.push(e);
+                c.covs.push(cov);
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// The ground outside every zone: a row of its own (when it has any area), and a part
+/// of the site's figure, its evidence last among the zones'. Without zones the whole
+/// site's evidence stands in.
+fn outside_zones(
+    layers: &Layers,
+    computed: &mut Computed,
+    (site_cov, site_evidence): (&PixelCoverage, ZoneEvidence),
+    used: &[&DetectionResult],
+    params: &SiteParams,
+) -> Result<Option<ZoneResult>, SiteError> {
+    let covs: Vec<&PixelCoverage> = computed.covs.iter().collect();
+    let rest_cov = outside_coverage(site_cov, &covs, layers.grid);
+    if computed.results.is_empty() {
+        computed.evidence.push(site_evidence);
+        return Ok(None);
+    }
+    if rest_cov.area_m2 <= 1e-6 * site_cov.area_m2 {
+        return Ok(None);
+    }
+    let ds: Vec<&DetectionResult> = used
+        .iter()
+        .copied()
+        .filter(|d| d.zones.is_empty())
+        .collect();
+    let (r, e) = zone_result(
+        layers,
+        (OUTSIDE_ID, "outside zones"),
+        &rest_cov,
+        &ds,
+        params,
+    )?;
+    computed.evidence.push(e);
+    Ok(Some(r))
+}
+
+/// The zones in clearance order (by `rank_by`), numbered from 1.
+fn ranked(results: &[ZoneResult], rank_by: RankBy) -> Vec<ZoneResult> {
     let figures: Vec<_> = results
         .iter()
         .filter_map(|r| r.estimate.remaining.clone())
         .collect();
-    let order = rank(&figures, params.rank_by);
+    let order = rank(&figures, rank_by);
     let mut ranked: Vec<ZoneResult> = order.iter().map(|&i| results[i].clone()).collect();
     for (k, r) in ranked.iter_mut().enumerate() {
         r.rank = k + 1;
     }
-    let remaining_model = RemainingModel {
+    ranked
+}
+
+/// How the figures of what remains were made: the calibration, the density fitted.
+fn remaining_model(layers: &Layers, params: &SiteParams, fitted: &SiteRemaining) -> RemainingModel {
+    RemainingModel {
         calibration: match layers.field {
             Some(_) => params.calibration,
             None => CalibrationSource::MapAsIs,
@@ -690,16 +763,7 @@ pub fn analyse(
             .field
             .is_some_and(|f| f.calibration.precision.is_some()),
         rank_by: params.rank_by.name(),
-    };
-    Ok(SiteAnalysis {
-        site,
-        zones: ranked,
-        detections: dets,
-        counts,
-        zones_outside: outside,
-        outside: rest,
-        remaining_model,
-    })
+    }
 }
 
 #[cfg(test)]
