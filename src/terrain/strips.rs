@@ -30,7 +30,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Mutex};
 
-use ndarray::{s, ArrayView2};
+use ndarray::{s, Array2, ArrayView2};
 use rayon::prelude::*;
 
 use super::chunked::RowsByChunk;
@@ -164,7 +164,6 @@ pub fn run(
         .clone()
         .with_reference(super::reference::reference_elevation(source)?);
     let side = strip_cells.max(1) * plan.rule.block_px;
-    let total = plan.tile_count(width, height, strip_cells);
     // Reads are whole storage blocks: batches of at least MIN_TASK_ROWS rows and parts of
     // at least MIN_PART_COLS columns, each from a block's first row or column.
     let row_bounds = prefetch::bounds(&source.row_starts(), MIN_TASK_ROWS, height);
@@ -174,17 +173,7 @@ pub fn run(
     // One strip at a time, read through one reader per worker, each for its own part
     // of the strip's columns.
     let parts = rayon::current_num_threads().max(1);
-    // The most rows a block needs with its halo: the room every strip reserves.
-    let max_rows = f
-        .row_blocks(height)
-        .iter()
-        .map(|&(a, e)| {
-            let need = f.span_y(a, e, height);
-            need.1 - need.0
-        })
-        .max()
-        .unwrap_or(0);
-    let wants_veg = sink.wants_veg();
+    let (max_rows, wants_veg) = (max_block_rows(f, height), sink.wants_veg());
     let geometry = |x: usize| Geometry {
         cols: (x, (x + side).min(width)),
         size: (width, height),
@@ -192,34 +181,28 @@ pub fn run(
         max_rows,
         wants_veg,
     };
+    let mut out = Delivery {
+        plan,
+        sink,
+        progress,
+        stats: RunStats::default(),
+        done: 0,
+        total: plan.tile_count(width, height, strip_cells),
+    };
     let pool = Mutex::new(Vec::new());
     let readers: Vec<Box<dyn RowSource + Send>> =
         (0..parts).map_while(|_| source.reopen()).collect();
     if readers.len() < parts {
         // The source cannot be shared: one strip at a time, read on this thread.
         drop(readers);
-        let mut stats = RunStats::default();
-        let mut done = 0;
         for x in (0..width).step_by(side) {
-            let mut emit = |r: TileResult| -> Result<()> {
-                time(Stage::Write, || r.deliver(plan, sink, &mut stats))?;
-                done += 1;
-                progress(done, total);
-                Ok(())
-            };
             let mut reads = Reads::Caller(&mut *source);
-            strip(plan, f, &pool, geometry(x), &mut reads, &mut emit)?;
+            strip(plan, f, &pool, geometry(x), &mut reads, &mut |r| {
+                out.deliver(r)
+            })?;
         }
-        return Ok(stats);
+        return Ok(out.stats);
     }
-    // Results wait for the caller's thread in a bounded channel: when the sink is
-    // slower than the workers, the strips wait instead of piling up blocks.
-    let (tx, rx) = mpsc::sync_channel::<Message>(2);
-    let mut stats = RunStats::default();
-    let mut done = 0;
-    let pool = &pool;
-    let cancel = AtomicBool::new(false);
-    let cancel = &cancel;
     let strips: Vec<Geometry> = (0..width).step_by(side).map(geometry).collect();
     let schedule = Schedule {
         spans: strips
@@ -230,68 +213,142 @@ pub fn run(
         col_starts,
         parts: readers.len(),
     };
-    let schedule = &schedule;
-    // The strips run one after another on a thread of their own, whose stages' parallel
-    // work goes to rayon's workers; this thread writes what they send. (A strip is not
-    // a rayon job: a worker waiting inside a parallel stage could take it up.)
+    let strips = Strips {
+        plan,
+        f,
+        pool: &pool,
+        strips: &strips,
+    };
+    run_ahead(&strips, readers, &schedule, &mut out)?;
+    Ok(out.stats)
+}
+
+/// The most rows a block of rows needs with its halo: the room every strip reserves.
+fn max_block_rows(f: &FastFilter, height: usize) -> usize {
+    f.row_blocks(height)
+        .iter()
+        .map(|&(a, e)| {
+            let need = f.span_y(a, e, height);
+            need.1 - need.0
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// The caller's side of a run: each block's result written to the sink, counted and
+/// reported.
+struct Delivery<'a> {
+    plan: &'a Plan,
+    sink: &'a mut dyn CellSink,
+    progress: &'a mut dyn FnMut(usize, usize),
+    stats: RunStats,
+    /// Blocks written, of `total`.
+    done: usize,
+    total: usize,
+}
+
+impl Delivery<'_> {
+    /// Writes a block's result.
+    fn deliver(&mut self, r: TileResult) -> Result<()> {
+        let (plan, sink, stats) = (self.plan, &mut *self.sink, &mut self.stats);
+        time(Stage::Write, || r.deliver(plan, sink, stats))?;
+        self.done += 1;
+        (self.progress)(self.done, self.total);
+        Ok(())
+    }
+}
+
+/// The strips of a run and what computes them.
+struct Strips<'a> {
+    plan: &'a Plan,
+    f: &'a FastFilter,
+    pool: &'a Mutex<Vec<Buffers>>,
+    strips: &'a [Geometry<'a>],
+}
+
+/// Runs the strips one after another on a thread of their own, whose stages' parallel
+/// work goes to rayon's workers, their rows read ahead by `readers`; this thread
+/// writes what they send. (A strip is not a rayon job: a worker waiting inside a
+/// parallel stage could take it up.)
+fn run_ahead(
+    strips: &Strips,
+    readers: Vec<Box<dyn RowSource + Send>>,
+    schedule: &Schedule,
+    out: &mut Delivery,
+) -> Result<()> {
+    // Results wait for the caller's thread in a bounded channel: when the sink is
+    // slower than the workers, the strips wait instead of piling up blocks.
+    let (tx, rx) = mpsc::sync_channel::<Message>(2);
+    let cancel = AtomicBool::new(false);
+    let cancel = &cancel;
     let outcome = std::thread::scope(|scope| {
         let mut batches = prefetch::start(scope, readers, schedule, cancel);
-        scope.spawn(move || {
-            for &geometry in &strips {
-                if cancel.load(Ordering::Relaxed) {
-                    break;
-                }
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    let mut emit = |r: TileResult| -> Result<()> {
-                        // The receiver lives until the strip thread has ended.
-                        let _ = tx.send(Message::Block(r));
-                        Ok(())
-                    };
-                    let mut reads = Reads::Ahead(&mut batches, cancel);
-                    strip(plan, f, pool, geometry, &mut reads, &mut emit)?;
-                    batches.next_strip()
-                }));
-                let failed = !matches!(r, Ok(Ok(())));
-                let _ = tx.send(Message::End(r));
-                if failed {
-                    break;
-                }
-            }
-        });
-        // The first failure (error or panic); after it, results are dropped and the
-        // strip stops at its next block. Every message is received, so that the strip
-        // never waits on a full channel; the channel closes when the strip thread ends.
-        let mut failure: Option<std::thread::Result<crate::error::Error>> = None;
-        for msg in rx.iter() {
-            let failed = match msg {
-                Message::Block(r) if failure.is_none() => {
-                    time(Stage::Write, || r.deliver(plan, sink, &mut stats))
-                        .map(|()| {
-                            done += 1;
-                            progress(done, total);
-                        })
-                        .err()
-                        .map(Ok)
-                }
-                Message::Block(_) => None,
-                Message::End(r) => match r {
-                    Ok(Ok(())) => None,
-                    Ok(Err(e)) => Some(Ok(e)),
-                    Err(panic) => Some(Err(panic)),
-                },
-            };
-            if let (Some(f), None) = (failed, &failure) {
-                cancel.store(true, Ordering::Relaxed);
-                failure = Some(f);
-            }
-        }
-        failure
+        scope.spawn(move || send_strips(strips, &mut batches, cancel, &tx));
+        receive(&rx, out, cancel)
     });
     match outcome {
-        None => Ok(stats),
+        None => Ok(()),
         Some(Ok(e)) => Err(e),
         Some(Err(panic)) => std::panic::resume_unwind(panic),
     }
+}
+
+/// The strip thread: computes each strip from the rows read ahead and sends its
+/// blocks, then how it ended; stops after the first failure or when cancelled.
+fn send_strips(
+    s: &Strips,
+    batches: &mut Batches,
+    cancel: &AtomicBool,
+    tx: &mpsc::SyncSender<Message>,
+) {
+    for &geometry in s.strips {
+        if cancel.load(Ordering::Relaxed) {
+            break;
+        }
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let mut emit = |r: TileResult| -> Result<()> {
+                // The receiver lives until the strip thread has ended.
+                let _ = tx.send(Message::Block(r));
+                Ok(())
+            };
+            let mut reads = Reads::Ahead(&mut *batches, cancel);
+            strip(s.plan, s.f, s.pool, geometry, &mut reads, &mut emit)?;
+            batches.next_strip()
+        }));
+        let failed = !matches!(r, Ok(Ok(())));
+        let _ = tx.send(Message::End(r));
+        if failed {
+            break;
+        }
+    }
+}
+
+/// Writes the blocks the strip thread sends until it ends; returns the first failure
+/// (error or panic). After it, results are dropped and `cancel` stops the strip at its
+/// next block. Every message is received, so that the strip never waits on a full
+/// channel; the channel closes when the strip thread ends.
+fn receive(
+    rx: &mpsc::Receiver<Message>,
+    out: &mut Delivery,
+    cancel: &AtomicBool,
+) -> Option<std::thread::Result<crate::error::Error>> {
+    let mut failure: Option<std::thread::Result<crate::error::Error>> = None;
+    for msg in rx.iter() {
+        let failed = match msg {
+            Message::Block(r) if failure.is_none() => out.deliver(r).err().map(Ok),
+            Message::Block(_) => None,
+            Message::End(r) => match r {
+                Ok(Ok(())) => None,
+                Ok(Err(e)) => Some(Ok(e)),
+                Err(panic) => Some(Err(panic)),
+            },
+        };
+        if let (Some(f), None) = (failed, &failure) {
+            cancel.store(true, Ordering::Relaxed);
+            failure = Some(f);
+        }
+    }
+    failure
 }
 
 /// What a strip sends to the caller's thread.
@@ -376,28 +433,7 @@ fn strip(
                 row_bounds,
             )?;
         }
-        let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
-            .expect("the strip holds rows × span values");
-        let spare = std::mem::take(&mut strip.spare);
-        let veg = match f {
-            FastFilter::Recursive(g) => {
-                let out = dsm.slice(s![
-                    rows.0 - strip.lo..rows.1 - strip.lo,
-                    cols.0 - strip.span.0..cols.1 - strip.span.0
-                ]);
-                vertical(g, rows, height, strip.lo, &strip.h, out, &ox, spare)
-            }
-            FastFilter::Coarse(c) => {
-                let win = DsmWindow {
-                    data: dsm,
-                    row0: strip.lo,
-                    col0: strip.span.0,
-                    height,
-                    width,
-                };
-                coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse, spare)
-            }
-        };
+        let veg = block_highpass(f, &mut strip, rows, (width, height), &ox);
         let tile = Tile { rows, cols };
         if wants_veg {
             emit(summarise(plan, veg, tile, true))?;
@@ -412,6 +448,41 @@ fn strip(
         .unwrap_or_else(|poisoned| poisoned.into_inner())
         .push(strip.into_buffers());
     Ok(())
+}
+
+/// The vegetation height of output rows `rows` of the strip, from the DSM rows it holds
+/// (with the recursive filter's horizontal pass, whose ones response across is `ox`),
+/// in the memory of the block done before.
+fn block_highpass(
+    f: &FastFilter,
+    strip: &mut StripRows,
+    rows: (usize, usize),
+    (width, height): (usize, usize),
+    ox: &[f32],
+) -> Array2<f32> {
+    let cols = strip.cols;
+    let dsm = ArrayView2::from_shape((strip.rows(), strip.sw()), &strip.dsm[..])
+        .expect("the strip holds rows × span values");
+    let spare = std::mem::take(&mut strip.spare);
+    match f {
+        FastFilter::Recursive(g) => {
+            let out = dsm.slice(s![
+                rows.0 - strip.lo..rows.1 - strip.lo,
+                cols.0 - strip.span.0..cols.1 - strip.span.0
+            ]);
+            vertical(g, rows, height, strip.lo, &strip.h, out, ox, spare)
+        }
+        FastFilter::Coarse(c) => {
+            let win = DsmWindow {
+                data: dsm,
+                row0: strip.lo,
+                col0: strip.span.0,
+                height,
+                width,
+            };
+            coarse_gaussian::highpass_block(c, &win, rows, cols, &mut strip.coarse, spare)
+        }
+    }
 }
 
 /// Reads rows `new.0..new.1` of the strip (from the rows read ahead, or in reads of
@@ -578,55 +649,22 @@ mod tests {
         }
         let mut reference: Option<Vec<Array2<f32>>> = None;
         let sources = [(1, true), (7, true), (1, false), (4, false)];
-        for (strip_cells, (block_rows, reopen)) in
+        for (strip_cells, &(block_rows, reopen)) in
             [1, 2, 5, 7, 100].into_iter().zip(sources.iter().cycle())
         {
-            let mut sink = VegSink {
-                size: (h, w),
-                ..Default::default()
+            let source = TestSource {
+                block_rows,
+                reopen,
+                ..TestSource::new(input.clone())
             };
-            let mut ticks = 0;
-            // Three workers, so three readers, whatever this machine has.
-            let workers = rayon::ThreadPoolBuilder::new()
-                .num_threads(3)
-                .build()
-                .unwrap();
-            let stats = workers
-                .install(|| {
-                    run(
-                        &mut TestSource {
-                            block_rows: *block_rows,
-                            reopen: *reopen,
-                            ..TestSource::new(input.clone())
-                        },
-                        &mut sink,
-                        plan,
-                        &f,
-                        strip_cells,
-                        &mut |done, total| {
-                            ticks += 1;
-                            assert_eq!(done, ticks);
-                            assert_eq!(total, plan.tile_count(w, h, strip_cells));
-                        },
-                    )
-                })
-                .unwrap();
-            assert_eq!(ticks, plan.tile_count(w, h, strip_cells));
-            assert_eq!(stats.cells, h.div_ceil(5) * w.div_ceil(5));
-            let got = sink.veg.unwrap();
+            let sink = run_on_three_workers(plan, &f, source, strip_cells);
             assert!(
-                got.iter()
-                    .zip(&want)
-                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                same_bits(&[sink.veg.unwrap()], std::slice::from_ref(&want)),
                 "{h} × {w}, strips of {strip_cells} cells, blocks of {block_rows} rows, reopen {reopen}"
             );
             match &reference {
                 None => reference = Some(sink.cells.bands),
-                Some(bands) => {
-                    for (a, b) in sink.cells.bands.iter().zip(bands) {
-                        assert!(a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()));
-                    }
-                }
+                Some(bands) => assert!(same_bits(&sink.cells.bands, bands)),
             }
         }
         // A sink that does not keep the vegetation height, whose blocks reuse the
@@ -642,12 +680,57 @@ mod tests {
             &mut |_, _| {},
         )
         .unwrap();
-        for (a, b) in cells.bands.iter().zip(reference.as_ref().unwrap()) {
-            assert!(
-                a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()),
-                "{h} × {w}, cells without the vegetation height"
-            );
-        }
+        assert!(
+            same_bits(&cells.bands, reference.as_ref().unwrap()),
+            "{h} × {w}, cells without the vegetation height"
+        );
+    }
+
+    /// Whether two lists of arrays hold the same bits, pair by pair.
+    fn same_bits(a: &[Array2<f32>], b: &[Array2<f32>]) -> bool {
+        a.iter()
+            .zip(b)
+            .all(|(a, b)| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits()))
+    }
+
+    /// Runs `source` in strips of `strip_cells` cells on three workers (so three
+    /// readers, whatever this machine has), checking the progress it reports and the
+    /// cells it makes; the sink with the vegetation height.
+    fn run_on_three_workers(
+        plan: &Plan,
+        f: &FastFilter,
+        mut source: TestSource,
+        strip_cells: usize,
+    ) -> VegSink {
+        let (h, w) = source.data.dim();
+        let mut sink = VegSink {
+            size: (h, w),
+            ..Default::default()
+        };
+        let mut ticks = 0;
+        let workers = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let stats = workers
+            .install(|| {
+                run(
+                    &mut source,
+                    &mut sink,
+                    plan,
+                    f,
+                    strip_cells,
+                    &mut |done, total| {
+                        ticks += 1;
+                        assert_eq!(done, ticks);
+                        assert_eq!(total, plan.tile_count(w, h, strip_cells));
+                    },
+                )
+            })
+            .unwrap();
+        assert_eq!(ticks, plan.tile_count(w, h, strip_cells));
+        assert_eq!(stats.cells, h.div_ceil(5) * w.div_ceil(5));
+        sink
     }
 
     /// Fails on its `fail_at`-th block.
