@@ -241,15 +241,87 @@ pub fn highpass_block(
     scratch: &mut Scratch,
     out: Vec<f32>,
 ) -> Array2<f32> {
-    let k = f.factor;
-    let r = f.radius;
-    let reference = f.reference32();
-    let (ey, ex) = (f.extent(rows.0, rows.1), f.extent(cols.0, cols.1));
-    let ny = (ey.1 - ey.0) as usize;
-    let nx = (ex.1 - ex.0) as usize;
-    let ns = nx - 2 * r;
-    let nb = ny - 2 * r;
-    let (th, tw) = (rows.1 - rows.0, cols.1 - cols.0);
+    let g = BlockGrid::new(f, rows, cols);
+    let Scratch {
+        sums,
+        rows: hr,
+        held,
+        up,
+    } = scratch;
+    row_pass(f, win, &g, sums, hr, held);
+    column_pass(f, &g, hr, up);
+    interpolate_rows(f, win, &g, up, out)
+}
+
+/// Where an output block lies on the coarse grid.
+#[derive(Debug, Clone, Copy)]
+struct BlockGrid {
+    /// Output rows and columns (raster indices).
+    rows: (usize, usize),
+    cols: (usize, usize),
+    /// Coarse rows and columns the block needs, with the filter's support.
+    ey: (isize, isize),
+    ex: (isize, isize),
+    /// Their counts.
+    ny: usize,
+    nx: usize,
+    /// Coarse columns after the row pass, coarse rows after the column pass.
+    ns: usize,
+    nb: usize,
+    /// Output rows and columns.
+    th: usize,
+    tw: usize,
+}
+
+impl BlockGrid {
+    fn new(f: &CoarseGaussian, rows: (usize, usize), cols: (usize, usize)) -> Self {
+        let r = f.radius;
+        let (ey, ex) = (f.extent(rows.0, rows.1), f.extent(cols.0, cols.1));
+        let ny = (ey.1 - ey.0) as usize;
+        let nx = (ex.1 - ex.0) as usize;
+        BlockGrid {
+            rows,
+            cols,
+            ey,
+            ex,
+            ny,
+            nx,
+            ns: nx - 2 * r,
+            nb: ny - 2 * r,
+            th: rows.1 - rows.0,
+            tw: cols.1 - cols.0,
+        }
+    }
+}
+
+impl Held {
+    /// Coarse rows `first..first + count` of the block grid `g` of `win`'s raster, for `f`.
+    fn of(f: &CoarseGaussian, win: &DsmWindow, g: &BlockGrid, first: isize, count: usize) -> Self {
+        Held {
+            first,
+            count,
+            cols: g.ex,
+            size: (win.width, win.height),
+            filter: (f.factor, f.radius, f.reference32().to_bits()),
+        }
+    }
+}
+
+/// 1–2a: box sums of each coarse row and their pass along the row, into `hr`, for the
+/// rows not held from the block before (those are moved to the front); `held` then
+/// says which rows `hr` holds.
+fn row_pass(
+    f: &CoarseGaussian,
+    win: &DsmWindow,
+    g: &BlockGrid,
+    sums: &mut Vec<f32>,
+    hr: &mut Vec<f32>,
+    held: &mut Option<Held>,
+) {
+    let (k, reference, taps) = (f.factor, f.reference32(), f.taps());
+    let BlockGrid {
+        ey, ex, ny, nx, ns, ..
+    } = *g;
     // Window columns of the pixels under coarse columns `ex`, reflected, and the
     // contiguous run of window columns that holds them all.
     let colmap: Vec<usize> = (ex.0 * k as isize..ex.1 * k as isize)
@@ -258,26 +330,9 @@ pub fn highpass_block(
     let c_lo = colmap.iter().copied().min().unwrap_or(0);
     let c_hi = colmap.iter().copied().max().map_or(0, |m| m + 1);
     let colmap: Vec<usize> = colmap.iter().map(|&c| c - c_lo).collect();
-    let taps = f.taps();
-
-    // 1–2a: box sums of each coarse row and their pass along the row, for the rows not
-    // held from the block before.
-    let Scratch {
-        sums,
-        rows: hr,
-        held,
-        up,
-    } = scratch;
-    let key = |first: isize, count: usize| Held {
-        first,
-        count,
-        cols: ex,
-        size: (win.width, win.height),
-        filter: (k, r, reference.to_bits()),
-    };
     let kept = match *held {
         Some(h)
-            if h == key(h.first, h.count)
+            if h == Held::of(f, win, g, h.first, h.count)
                 && h.first <= ey.0
                 && ey.0 <= h.first + h.count as isize =>
         {
@@ -320,11 +375,22 @@ pub fn highpass_block(
                 }
             })
         });
-    *held = Some(key(ey.0, ny));
+    *held = Some(Held::of(f, win, g, ey.0, ny));
+}
 
-    // 2b–3a: the column pass of each coarse row the interpolation reads, `V / M`, and
-    // that interpolated at the output's columns.
-    let sx0 = ex.0 + r as isize;
+/// 2b–3a: the column pass of each coarse row the interpolation reads, `V / M`, and
+/// that interpolated at the output's columns, into `up` (coarse rows × output columns).
+fn column_pass(f: &CoarseGaussian, g: &BlockGrid, hr: &[f32], up: &mut Vec<f32>) {
+    let (k, taps) = (f.factor, f.taps());
+    let BlockGrid {
+        cols,
+        ex,
+        ns,
+        nb,
+        tw,
+        ..
+    } = *g;
+    let sx0 = ex.0 + f.radius as isize;
     let col_phases: Vec<(usize, [f32; 4])> = (0..k.min(tw))
         .map(|p| {
             let (j0, t) = f.locate(cols.0 + p);
@@ -332,7 +398,6 @@ pub fn highpass_block(
         })
         .collect();
     super::pages::resize(up, nb * tw, 0.0);
-    let hr = &hr[..];
     up.par_chunks_mut(tw).enumerate().for_each(|(i, up)| {
         time(Stage::BlurColumns, || {
             let mut b = vec![0.0f32; 2 * ns];
@@ -346,12 +411,28 @@ pub fn highpass_block(
             }
         })
     });
+}
 
-    // 3b: interpolation down the rows, and `veg = DSM − blur`.
-    let sy0 = ey.0 + r as isize;
+/// 3b: interpolation of `up` down the rows, and `veg = DSM − blur`, in `out`'s memory.
+fn interpolate_rows(
+    f: &CoarseGaussian,
+    win: &DsmWindow,
+    g: &BlockGrid,
+    up: &[f32],
+    out: Vec<f32>,
+) -> Array2<f32> {
+    let reference = f.reference32();
+    let BlockGrid {
+        rows,
+        cols,
+        ey,
+        th,
+        tw,
+        ..
+    } = *g;
+    let sy0 = ey.0 + f.radius as isize;
     let out = super::pages::refilled(out, th * tw, f32::NAN);
     let mut veg = Array2::from_shape_vec((th, tw), out).expect("th × tw values");
-    let up = &up[..];
     veg.as_slice_mut()
         .expect("a new array is contiguous")
         .par_chunks_mut(tw * FINE_ROWS_PER_TASK)
