@@ -73,16 +73,13 @@ pub struct Args {
     pub detector: Option<String>,
 }
 
-/// Runs `clearsight calibrate`: `--results` here, `--field` and `--field-table` by
-/// [`super::calibrate_field::run`].
+/// Runs `clearsight calibrate --results RESULTS` (`--field` and `--field-table` runs go
+/// to [`super::calibrate_field::run`]).
 ///
 /// # Errors
 /// Unreadable or invalid tables, data no curve can be fitted to, I/O failures; on error
 /// no output is written.
-pub fn run(a: Args, how: How) -> anyhow::Result<()> {
-    let Some(results) = a.results.clone() else {
-        return super::calibrate_field::run(&a, how);
-    };
+pub fn run(a: Args, results: PathBuf, how: How) -> anyhow::Result<()> {
     let request = CalibrateRequest {
         results,
         occlusion: a.occlusion.clone(),
