@@ -210,6 +210,58 @@ pub fn fit_calibration_with(
     classes: &[String],
     opts: &FitOptions,
 ) -> Result<Fitted, FieldError> {
+    let (n, found) = check_data(data)?;
+    let mut warnings = Vec::new();
+    let class_counts = class_counts(data, classes.len());
+    for (c, (k, _)) in classes.iter().zip(&class_counts) {
+        if *k == 0.0 {
+            warnings.push(format!("class {c} has no field truth: it is calibrated with the pooled fit of the other classes"));
+        }
+    }
+    let mut chosen = if data.sites.len() >= 2 {
+        let forms = candidate_forms(data, classes);
+        cross_validated(data, &forms, opts, &mut warnings)?
+    } else {
+        warnings.push("one site only: no cross-validation is possible, the logistic recalibration is used, and the spread between sites comes from the prior alone (wide intervals); calibrate on several sites".into());
+        Chosen {
+            form: Form::Logistic,
+            reason: "one site: the logistic recalibration, without cross-validation".into(),
+            selection: vec![],
+            selection_method: "none (one site)".to_string(),
+            posterior: posterior(Form::Logistic, data)?,
+            held_out: vec![],
+        }
+    };
+    if n < FEW_ITEMS {
+        warnings.push(format!(
+            "only {n} reference items (fewer than {FEW_ITEMS}): the calibration is uncertain and its intervals wide; add items"
+        ));
+    }
+    if (2..5).contains(&data.sites.len()) {
+        warnings.push(format!(
+            "only {} sites: the spread between sites is weakly determined, and its prior widens the intervals",
+            data.sites.len()
+        ));
+    }
+    let counts = Counts {
+        sites: data.sites.len(),
+        items: n,
+        found,
+        class_mix: class_counts.iter().map(|(k, _)| k / n).collect(),
+    };
+    let held_out = std::mem::take(&mut chosen.held_out);
+    Ok(Fitted {
+        calibration: chosen.into_calibration(classes, counts, warnings),
+        held_out,
+    })
+}
+
+/// The items and finds of data a calibration can be fitted to.
+///
+/// # Errors
+/// No data, all outcomes alike, outcomes separated by the prediction, or no
+/// logistic fit.
+fn check_data(data: &Data) -> Result<(f64, f64), FieldError> {
     let n = data.items();
     if data.units.is_empty() || n == 0.0 {
         return Err(FieldError::Empty);
@@ -227,125 +279,139 @@ pub fn fit_calibration_with(
         });
     }
     fit_ml(Form::Logistic, data, TAU_SEARCH_MAX)?;
-    let mut warnings = Vec::new();
-    let forms = candidate_forms(data, classes);
-    let class_counts = class_counts(data, classes.len());
-    for (c, (k, _)) in classes.iter().zip(&class_counts) {
-        if *k == 0.0 {
-            warnings.push(format!("class {c} has no field truth: it is calibrated with the pooled fit of the other classes"));
+    Ok((n, found))
+}
+
+/// The form chosen, why and how, its τ posterior and its held-out check.
+struct Chosen {
+    form: Form,
+    reason: String,
+    selection: Vec<SelectionRow>,
+    selection_method: String,
+    posterior: TauPosterior,
+    held_out: Vec<HeldOut>,
+}
+
+/// What a calibration was fitted on.
+struct Counts {
+    sites: usize,
+    items: f64,
+    found: f64,
+    /// Each class's share of the items.
+    class_mix: Vec<f64>,
+}
+
+/// The best of `forms` by leaving sites out that can also be fitted on all the data
+/// and without each site; the forms left out of the choice, and why, in `warnings`.
+///
+/// # Errors
+/// When every form is dropped, the reason the last one failed (which says more than
+/// "nothing fits").
+fn cross_validated(
+    data: &Data,
+    forms: &[Form],
+    opts: &FitOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Chosen, FieldError> {
+    let mut scores = cross_validate(data, forms, opts.refits, opts.fold_done);
+    let selection = scores
+        .iter()
+        .map(|s| SelectionRow {
+            form: s.form,
+            held_out_log_likelihood: s.held_out_log_likelihood,
+            parameters: s.parameters,
+        })
+        .collect();
+    for s in scores.iter().filter(|s| s.form.is_fitted()) {
+        if let Some(note) = &s.note {
+            warnings.push(format!(
+                "{} is left out of the choice: it cannot be fitted {note}",
+                s.form.name()
+            ));
         }
     }
-    let (method, reason, selection, selection_method, posterior, held_out) = if data.sites.len()
-        >= 2
-    {
-        let mut scores = cross_validate(data, &forms, opts.refits, opts.fold_done);
-        let rows = scores
-            .iter()
-            .map(|s| SelectionRow {
-                form: s.form,
-                held_out_log_likelihood: s.held_out_log_likelihood,
-                parameters: s.parameters,
-            })
-            .collect();
-        for s in scores.iter().filter(|s| s.form.is_fitted()) {
-            if let Some(note) = &s.note {
-                warnings.push(format!(
-                    "{} is left out of the choice: it cannot be fitted {note}",
-                    s.form.name()
-                ));
-            }
-        }
-        // The best form that can also be fitted on all the data and without each site.
-        let mut dropped: Option<FieldError> = None;
-        let (form, why, post, held_out) = loop {
-            // When every form was dropped, the reason the last one failed says more than
-            // "nothing fits".
-            let (form, why) = match choose(&scores) {
-                Ok(c) => c,
-                Err(e) => return Err(dropped.unwrap_or(e)),
-            };
-            let checked = posterior(form, data).and_then(|post| {
-                let rows = leave_one_out(
-                    data,
+    let mut dropped: Option<FieldError> = None;
+    loop {
+        let (form, reason) = match choose(&scores) {
+            Ok(c) => c,
+            Err(e) => return Err(dropped.unwrap_or(e)),
+        };
+        let checked = posterior(form, data).and_then(|post| {
+            let rows = leave_one_out(
+                data,
+                form,
+                &post,
+                opts.draws,
+                opts.seed,
+                opts.refits,
+                opts.fold_done,
+            )?;
+            Ok((post, rows))
+        });
+        match checked {
+            Ok((posterior, held_out)) => {
+                let how = match opts.refits {
+                    Refits::OneStep => "leave one site out (one-step refits from the fit of all sites, checked against the exact objective)",
+                    Refits::Exact => "leave one site out (every fold refitted from scratch)",
+                };
+                return Ok(Chosen {
                     form,
-                    &post,
-                    opts.draws,
-                    opts.seed,
-                    opts.refits,
-                    opts.fold_done,
-                )?;
-                Ok((post, rows))
-            });
-            match checked {
-                Ok((post, rows)) => break (form, why, post, rows),
-                Err(e) => {
-                    warnings.push(format!("{} scored best but cannot be fitted on all the data and without each site in turn ({e}); the next best form is used", form.name()));
-                    dropped = Some(e);
-                    for s in scores.iter_mut().filter(|s| s.form == form) {
-                        s.held_out_log_likelihood = None;
-                    }
+                    reason,
+                    selection,
+                    selection_method: how.to_string(),
+                    posterior,
+                    held_out,
+                });
+            }
+            Err(e) => {
+                warnings.push(format!("{} scored best but cannot be fitted on all the data and without each site in turn ({e}); the next best form is used", form.name()));
+                dropped = Some(e);
+                for s in scores.iter_mut().filter(|s| s.form == form) {
+                    s.held_out_log_likelihood = None;
                 }
             }
-        };
-        let how = match opts.refits {
-            Refits::OneStep => "leave one site out (one-step refits from the fit of all sites, checked against the exact objective)",
-            Refits::Exact => "leave one site out (every fold refitted from scratch)",
-        };
-        (form, why, rows, how.to_string(), post, held_out)
-    } else {
-        warnings.push("one site only: no cross-validation is possible, the logistic recalibration is used, and the spread between sites comes from the prior alone (wide intervals); calibrate on several sites".into());
-        (
-            Form::Logistic,
-            "one site: the logistic recalibration, without cross-validation".into(),
-            vec![],
-            "none (one site)".to_string(),
-            posterior(Form::Logistic, data)?,
-            vec![],
-        )
-    };
-    if n < FEW_ITEMS {
-        warnings.push(format!(
-            "only {n} reference items (fewer than {FEW_ITEMS}): the calibration is uncertain and its intervals wide; add items"
-        ));
+        }
     }
-    if (2..5).contains(&data.sites.len()) {
-        warnings.push(format!(
-            "only {} sites: the spread between sites is weakly determined, and its prior widens the intervals",
-            data.sites.len()
-        ));
+}
+
+impl Chosen {
+    /// The calibration as the model file keeps it.
+    fn into_calibration(
+        self,
+        classes: &[String],
+        counts: Counts,
+        warnings: Vec<String>,
+    ) -> FieldCalibration {
+        let method = self.form;
+        let mode = self.posterior.mode().clone();
+        let k = mode.coefficients.len();
+        let (tau_mean, tau_lo, tau_hi) = self.posterior.tau_summary();
+        FieldCalibration {
+            method,
+            formula: format!("{} + u_site, u_site ~ N(0, tau^2)", method.formula()),
+            parameters: method.parameter_names(classes),
+            coefficients: mode.coefficients.clone(),
+            covariance: (0..k)
+                .map(|i| mode.covariance[i * k..(i + 1) * k].to_vec())
+                .collect(),
+            tau: tau_mean,
+            tau_ci95: [tau_lo, tau_hi],
+            tau_prior: format!("half-normal, scale {TAU_PRIOR_SCALE} (logit scale)"),
+            class_mix: counts.class_mix,
+            classes: classes.to_vec(),
+            sites: counts.sites,
+            items: counts.items as usize,
+            found: counts.found as usize,
+            selection_method: self.selection_method,
+            reason: self.reason,
+            selection: self.selection,
+            warnings,
+            bundles: vec![],
+            posterior: self.posterior,
+            precision: None,
+            settings: None,
+        }
     }
-    let mode = posterior.mode().clone();
-    let k = mode.coefficients.len();
-    let (tau_mean, tau_lo, tau_hi) = posterior.tau_summary();
-    let calibration = FieldCalibration {
-        method,
-        formula: format!("{} + u_site, u_site ~ N(0, tau^2)", method.formula()),
-        parameters: method.parameter_names(classes),
-        coefficients: mode.coefficients.clone(),
-        covariance: (0..k)
-            .map(|i| mode.covariance[i * k..(i + 1) * k].to_vec())
-            .collect(),
-        tau: tau_mean,
-        tau_ci95: [tau_lo, tau_hi],
-        tau_prior: format!("half-normal, scale {TAU_PRIOR_SCALE} (logit scale)"),
-        class_mix: class_counts.iter().map(|(k, _)| k / n).collect(),
-        classes: classes.to_vec(),
-        sites: data.sites.len(),
-        items: n as usize,
-        found: found as usize,
-        selection_method,
-        reason,
-        selection,
-        warnings,
-        bundles: vec![],
-        posterior,
-        precision: None,
-        settings: None,
-    };
-    Ok(Fitted {
-        calibration,
-        held_out,
-    })
 }
 
 /// The τ posterior of `form` on `data`, over a grid reaching three times the
