@@ -98,82 +98,28 @@ pub fn field_qa(
     let used: Vec<usize> = (0..analysis.detections.len())
         .filter(|&i| analysis.detections[i].status == Status::Used)
         .collect();
-    let dets: Vec<Detection> = used
-        .iter()
-        .map(|&i| {
-            let d = &analysis.detections[i].item;
-            Detection {
-                class: d.class.clone().unwrap_or_default(),
-                score: d.score.unwrap_or(1.0),
-                footprint: d.footprint,
-            }
-        })
-        .collect();
     let on_raster: Vec<usize> = (0..truth.len())
         .filter(|&k| {
             let (x, y) = truth[k].footprint.centre();
             layers.grid.holds(x, y)
         })
         .collect();
-    let items: Vec<TruthItem> = on_raster
+    let matching = match_on_raster(analysis, &used, truth, &on_raster, match_params);
+    let mut unknown_classes = BTreeMap::new();
+    let results: Vec<TruthResult> = truth
         .iter()
-        .map(|&k| TruthItem {
-            class: truth[k].class.clone().unwrap_or_default(),
-            footprint: truth[k].footprint,
+        .enumerate()
+        .map(|(k, t)| {
+            let matched = matching.truth_detection[k].map(|d| used[d]);
+            let r = truth_result(layers, analysis, t, matched);
+            if !r.class_known {
+                *unknown_classes
+                    .entry(t.class.clone().unwrap_or_else(|| "(none)".into()))
+                    .or_default() += 1;
+            }
+            r
         })
         .collect();
-    let mut matching = match_detections(&dets, &items, match_params);
-    // Indices into the items on the raster, back to indices into all the truth.
-    let mut truth_detection = vec![None; truth.len()];
-    for (j, &k) in on_raster.iter().enumerate() {
-        truth_detection[k] = matching.truth_detection[j];
-    }
-    for m in &mut matching.matches {
-        m.truth = on_raster[m.truth];
-    }
-    for t in matching.detection_truth.iter_mut().flatten() {
-        *t = on_raster[*t];
-    }
-    matching.truth_detection = truth_detection;
-    let mut unknown_classes = BTreeMap::new();
-    let mut results = Vec::with_capacity(truth.len());
-    for (k, t) in truth.iter().enumerate() {
-        let (li, known) = layers.layer_for(t.class.as_deref());
-        if !known {
-            *unknown_classes
-                .entry(t.class.clone().unwrap_or_else(|| "(none)".into()))
-                .or_default() += 1;
-        }
-        let layer = &layers.classes[li];
-        let (x, y) = t.footprint.centre();
-        let matched = matching.truth_detection[k].map(|d| used[d]);
-        let status = if layers.grid.holds(x, y) {
-            TruthStatus::Used
-        } else {
-            TruthStatus::OutsideRaster
-        };
-        results.push(TruthResult {
-            item: t.clone(),
-            status,
-            class_used: layer.class.name.clone(),
-            class_known: known,
-            predicted: point_value(layers.grid, layer.detectability, x, y).map(f64::from),
-            fcover_pct: layer
-                .fcover
-                .and_then(|b| point_value(layers.grid, b, x, y))
-                .map(f64::from),
-            hv_m: layers
-                .hv
-                .and_then(|b| point_value(layers.grid, b, x, y))
-                .map(f64::from),
-            hv_around_m: layers
-                .hv_around
-                .and_then(|b| point_value(layers.grid, b, x, y))
-                .map(f64::from),
-            found: matched.is_some(),
-            detection: matched.map(|d| analysis.detections[d].item.id.clone()),
-        });
-    }
     let qa_items: Vec<QaItem> = results
         .iter()
         .filter(|r| r.status == TruthStatus::Used)
@@ -196,6 +142,84 @@ pub fn field_qa(
         field,
         unknown_classes,
         detection_truth,
+    }
+}
+
+/// The used detections (`used`, indices into the analysis's) matched one to one to the
+/// reference items on the raster (`on_raster`, indices into `truth`); the report's
+/// indices refer to used detections and to all of `truth`.
+fn match_on_raster(
+    analysis: &SiteAnalysis,
+    used: &[usize],
+    truth: &[Item],
+    on_raster: &[usize],
+    match_params: &MatchParams,
+) -> MatchReport {
+    let dets: Vec<Detection> = used
+        .iter()
+        .map(|&i| {
+            let d = &analysis.detections[i].item;
+            Detection {
+                class: d.class.clone().unwrap_or_default(),
+                score: d.score.unwrap_or(1.0),
+                footprint: d.footprint,
+            }
+        })
+        .collect();
+    let items: Vec<TruthItem> = on_raster
+        .iter()
+        .map(|&k| TruthItem {
+            class: truth[k].class.clone().unwrap_or_default(),
+            footprint: truth[k].footprint,
+        })
+        .collect();
+    let mut matching = match_detections(&dets, &items, match_params);
+    // Indices into the items on the raster, back to indices into all the truth.
+    let mut truth_detection = vec![None; truth.len()];
+    for (j, &k) in on_raster.iter().enumerate() {
+        truth_detection[k] = matching.truth_detection[j];
+    }
+    for m in &mut matching.matches {
+        m.truth = on_raster[m.truth];
+    }
+    for t in matching.detection_truth.iter_mut().flatten() {
+        *t = on_raster[*t];
+    }
+    matching.truth_detection = truth_detection;
+    matching
+}
+
+/// A reference item with the map's values at it and the detection that matched it
+/// (`matched`, an index into the analysis's detections).
+fn truth_result(
+    layers: &Layers,
+    analysis: &SiteAnalysis,
+    t: &Item,
+    matched: Option<usize>,
+) -> TruthResult {
+    let (li, known) = layers.layer_for(t.class.as_deref());
+    let layer = &layers.classes[li];
+    let (x, y) = t.footprint.centre();
+    let status = if layers.grid.holds(x, y) {
+        TruthStatus::Used
+    } else {
+        TruthStatus::OutsideRaster
+    };
+    let at = |band: Option<ndarray::ArrayView2<f32>>| {
+        band.and_then(|b| point_value(layers.grid, b, x, y))
+            .map(f64::from)
+    };
+    TruthResult {
+        item: t.clone(),
+        status,
+        class_used: layer.class.name.clone(),
+        class_known: known,
+        predicted: point_value(layers.grid, layer.detectability, x, y).map(f64::from),
+        fcover_pct: at(layer.fcover),
+        hv_m: at(layers.hv),
+        hv_around_m: at(layers.hv_around),
+        found: matched.is_some(),
+        detection: matched.map(|d| analysis.detections[d].item.id.clone()),
     }
 }
 
