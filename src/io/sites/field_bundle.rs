@@ -102,29 +102,7 @@ fn model_of(summary: &Value, path: &Path) -> Result<RecallModel> {
 /// [`Error::Manifest`] naming the folder when the manifest fails (a file changed or
 /// missing), the report has no truth, or its files are not a clearsight report's.
 pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
-    if !dir.join("manifest.json").is_file() {
-        return Err(berr(
-            dir,
-            "no manifest.json: give a folder written by `clearsight report --truth`",
-        ));
-    }
-    let v = verify(dir, false)?;
-    if !v.is_intact() {
-        let bad: Vec<&str> = v
-            .checks
-            .iter()
-            .filter(|c| c.status != crate::io::evidence::manifest::Status::Ok)
-            .map(|c| c.entry.path.as_str())
-            .collect();
-        return Err(berr(
-            dir,
-            format!(
-                "the manifest check fails ({} changed or missing): the bundle is not the one the report wrote, so it cannot be evidence; see `clearsight verify {}`",
-                bad.join(", "),
-                dir.display()
-            ),
-        ));
-    }
+    check_intact(dir)?;
     let summary_path = dir.join("summary.json");
     let summary = read_json(&summary_path)?;
     if summary["qa"].is_null() {
@@ -133,48 +111,8 @@ pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
             "the report was made without --truth: it holds no reference items to calibrate on; rerun it with --truth",
         ));
     }
-    let truth_path = dir.join("truth.geojson");
-    let truth = read_json(&truth_path)?;
-    let features = truth["features"]
-        .as_array()
-        .ok_or_else(|| berr(&truth_path, "has no 'features' array"))?;
-    let mut items = Vec::new();
-    let mut without_prediction = 0;
-    for (i, f) in features.iter().enumerate() {
-        let p = &f["properties"];
-        if p["status"].as_str().is_some_and(|s| s != "used") {
-            continue;
-        }
-        let Some(predicted) = p["predicted_detectability"].as_f64() else {
-            without_prediction += 1;
-            continue;
-        };
-        let (Some(class), Some(found)) = (p["class_used"].as_str(), p["found"].as_bool()) else {
-            return Err(berr(
-                &truth_path,
-                format!(
-                    "feature {}: no class_used or found property; is it a clearsight truth layer?",
-                    i + 1
-                ),
-            ));
-        };
-        items.push(TruthRow {
-            class: class.to_string(),
-            predicted,
-            hv_m: p["hv_around_m"].as_f64().unwrap_or(f64::NAN),
-            found,
-        });
-    }
-    let det_path = dir.join("detections.geojson");
-    let dets = read_json(&det_path)?;
-    let detections = dets["features"]
-        .as_array()
-        .ok_or_else(|| berr(&det_path, "has no 'features' array"))?
-        .iter()
-        .map(|f| &f["properties"])
-        .filter(|p| p["status"] == "used")
-        .map(|p| (p["score"].as_f64(), !p["matched_truth"].is_null()))
-        .collect();
+    let (items, without_prediction) = truth_rows(&dir.join("truth.geojson"))?;
+    let detections = used_detections(&dir.join("detections.geojson"))?;
     let model = model_of(&summary, &summary_path)?;
     let raster = &summary["raster"];
     let settings = raster["cell_m"].as_f64().map(|cell| {
@@ -199,4 +137,89 @@ pub fn read_bundle(dir: &Path) -> Result<FieldBundle> {
         items,
         without_prediction,
     })
+}
+
+/// The folder has a manifest and every file it lists is as the report wrote it.
+///
+/// # Errors
+/// [`Error::Manifest`] naming the folder and the files changed or missing.
+fn check_intact(dir: &Path) -> Result<()> {
+    if !dir.join("manifest.json").is_file() {
+        return Err(berr(
+            dir,
+            "no manifest.json: give a folder written by `clearsight report --truth`",
+        ));
+    }
+    let v = verify(dir, false)?;
+    if v.is_intact() {
+        return Ok(());
+    }
+    let bad: Vec<&str> = v
+        .checks
+        .iter()
+        .filter(|c| c.status != crate::io::evidence::manifest::Status::Ok)
+        .map(|c| c.entry.path.as_str())
+        .collect();
+    Err(berr(
+        dir,
+        format!(
+            "the manifest check fails ({} changed or missing): the bundle is not the one the report wrote, so it cannot be evidence; see `clearsight verify {}`",
+            bad.join(", "),
+            dir.display()
+        ),
+    ))
+}
+
+/// The used reference items of a report's truth layer that have a prediction, and how
+/// many have none.
+///
+/// # Errors
+/// [`Error::Manifest`] for a layer that is not a clearsight truth layer.
+fn truth_rows(truth_path: &Path) -> Result<(Vec<TruthRow>, usize)> {
+    let truth = read_json(truth_path)?;
+    let features = truth["features"]
+        .as_array()
+        .ok_or_else(|| berr(truth_path, "has no 'features' array"))?;
+    let mut items = Vec::new();
+    let mut without_prediction = 0;
+    for (i, f) in features.iter().enumerate() {
+        let p = &f["properties"];
+        if p["status"].as_str().is_some_and(|s| s != "used") {
+            continue;
+        }
+        let Some(predicted) = p["predicted_detectability"].as_f64() else {
+            without_prediction += 1;
+            continue;
+        };
+        let (Some(class), Some(found)) = (p["class_used"].as_str(), p["found"].as_bool()) else {
+            return Err(berr(
+                truth_path,
+                format!(
+                    "feature {}: no class_used or found property; is it a clearsight truth layer?",
+                    i + 1
+                ),
+            ));
+        };
+        items.push(TruthRow {
+            class: class.to_string(),
+            predicted,
+            hv_m: p["hv_around_m"].as_f64().unwrap_or(f64::NAN),
+            found,
+        });
+    }
+    Ok((items, without_prediction))
+}
+
+/// Every used detection of a report's detections layer: its score, and whether it
+/// matched a reference item.
+fn used_detections(det_path: &Path) -> Result<Vec<(Option<f64>, bool)>> {
+    let dets = read_json(det_path)?;
+    Ok(dets["features"]
+        .as_array()
+        .ok_or_else(|| berr(det_path, "has no 'features' array"))?
+        .iter()
+        .map(|f| &f["properties"])
+        .filter(|p| p["status"] == "used")
+        .map(|p| (p["score"].as_f64(), !p["matched_truth"].is_null()))
+        .collect())
 }

@@ -39,91 +39,22 @@ const HINT: &str = "a field table needs columns name, predicted (mean detectabil
 pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
     let (mut rdr, header) = open(path)?;
     let col = |c: &'static str| header.require(path, c, HINT);
-    let (name, pred, hv, found, present) = (
-        col("name")?,
-        col("predicted")?,
-        col("hv_m")?,
-        col("found")?,
-        col("present")?,
-    );
-    let class_col = header.find("class");
+    let cols = Columns {
+        name: col("name")?,
+        pred: col("predicted")?,
+        hv: col("hv_m")?,
+        found: col("found")?,
+        present: col("present")?,
+        class: header.find("class"),
+    };
     let mut rows: Vec<FieldRow> = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| TableError::Read {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let line = rec.position().map(|p| p.line()).unwrap_or(0);
-        let cell = |i: usize| rec.get(i).unwrap_or("");
-        let bad = |column, value: &str, problem| TableError::Value {
-            path: path.to_path_buf(),
-            line,
-            column,
-            value: value.to_string(),
-            problem,
-        };
-        let predicted = cell(pred)
-            .parse::<f64>()
-            .ok()
-            .filter(|v| (0.0..=1.0).contains(v))
-            .ok_or_else(|| bad("predicted", cell(pred), "is not a detectability: give the mean predicted detectability as a fraction 0-1 (0.97, not 97)"))?;
-        let hv_m = cell(hv)
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite() && (0.0..10.0).contains(v))
-            .ok_or_else(|| {
-                bad(
-                    "hv_m",
-                    cell(hv),
-                    "is not a vegetation height: give the mean Hv in metres (0.033 for 3.3 cm)",
-                )
-            })?;
-        let count = |i: usize, column| {
-            cell(i)
-                .parse::<u32>()
-                .map_err(|_| bad(column, cell(i), "is not a whole number of items"))
-        };
-        let (f, p) = (count(found, "found")?, count(present, "present")?);
-        if p == 0 {
-            return Err(bad(
-                "present",
-                cell(present),
-                "is 0: a row needs items present",
-            ));
-        }
-        if f > p {
-            return Err(bad("found", cell(found), "is more than present"));
-        }
-        let n = cell(name).to_string();
-        if n.is_empty() {
-            return Err(bad("name", "", "is empty: name the site or environment"));
-        }
-        if rows.iter().any(|r| r.name == n) {
-            return Err(bad(
-                "name",
-                &n,
-                "repeats an earlier row's name: give each row its own",
-            ));
-        }
-        let class = match class_col.map(cell) {
-            Some("") => {
-                return Err(bad(
-                    "class",
-                    "",
-                    "is empty: name the row's object class, as the model names it",
-                ))
-            }
-            c => c.map(str::to_string),
-        };
-        rows.push(FieldRow {
-            line,
-            name: n,
-            predicted,
-            hv_m,
-            found: f,
-            present: p,
-            class,
-        });
+        let row = read_row(path, &rec, &cols, &rows)?;
+        rows.push(row);
     }
     if rows.is_empty() {
         return Err(TableError::Join {
@@ -133,6 +64,100 @@ pub fn read_field_table(path: &Path) -> Result<Vec<FieldRow>, TableError> {
         });
     }
     Ok(rows)
+}
+
+/// Where a field table's columns are.
+struct Columns {
+    name: usize,
+    pred: usize,
+    hv: usize,
+    found: usize,
+    present: usize,
+    class: Option<usize>,
+}
+
+/// One record of a field table, after the rows `earlier` (whose names it must not
+/// repeat).
+///
+/// # Errors
+/// [`TableError::Value`] naming the line, column and fix.
+fn read_row(
+    path: &Path,
+    rec: &csv::StringRecord,
+    cols: &Columns,
+    earlier: &[FieldRow],
+) -> Result<FieldRow, TableError> {
+    let line = rec.position().map(|p| p.line()).unwrap_or(0);
+    let cell = |i: usize| rec.get(i).unwrap_or("");
+    let bad = |column, value: &str, problem| TableError::Value {
+        path: path.to_path_buf(),
+        line,
+        column,
+        value: value.to_string(),
+        problem,
+    };
+    let predicted = cell(cols.pred)
+        .parse::<f64>()
+        .ok()
+        .filter(|v| (0.0..=1.0).contains(v))
+        .ok_or_else(|| bad("predicted", cell(cols.pred), "is not a detectability: give the mean predicted detectability as a fraction 0-1 (0.97, not 97)"))?;
+    let hv_m = cell(cols.hv)
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && (0.0..10.0).contains(v))
+        .ok_or_else(|| {
+            bad(
+                "hv_m",
+                cell(cols.hv),
+                "is not a vegetation height: give the mean Hv in metres (0.033 for 3.3 cm)",
+            )
+        })?;
+    let count = |i: usize, column| {
+        cell(i)
+            .parse::<u32>()
+            .map_err(|_| bad(column, cell(i), "is not a whole number of items"))
+    };
+    let (f, p) = (count(cols.found, "found")?, count(cols.present, "present")?);
+    if p == 0 {
+        return Err(bad(
+            "present",
+            cell(cols.present),
+            "is 0: a row needs items present",
+        ));
+    }
+    if f > p {
+        return Err(bad("found", cell(cols.found), "is more than present"));
+    }
+    let n = cell(cols.name).to_string();
+    if n.is_empty() {
+        return Err(bad("name", "", "is empty: name the site or environment"));
+    }
+    if earlier.iter().any(|r| r.name == n) {
+        return Err(bad(
+            "name",
+            &n,
+            "repeats an earlier row's name: give each row its own",
+        ));
+    }
+    let class = match cols.class.map(cell) {
+        Some("") => {
+            return Err(bad(
+                "class",
+                "",
+                "is empty: name the row's object class, as the model names it",
+            ))
+        }
+        c => c.map(str::to_string),
+    };
+    Ok(FieldRow {
+        line,
+        name: n,
+        predicted,
+        hv_m,
+        found: f,
+        present: p,
+        class,
+    })
 }
 
 /// The class each row's items belong to, as an index into `model`'s classes: the row's

@@ -175,35 +175,7 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
     if !mpath.is_file() {
         return Err(not_report("no manifest.json"));
     }
-    let v = verify(given, false).map_err(|e| FolderError::Unreadable {
-        dir: given.to_path_buf(),
-        file: "manifest.json".into(),
-        problem: e.to_string(),
-    })?;
-    for needed in ["summary.json", "zones.geojson"] {
-        if !v.manifest.outputs.iter().any(|o| o.path == needed) {
-            return Err(not_report(&format!("its manifest lists no {needed}")));
-        }
-    }
-    let bad: Vec<String> = v
-        .checks
-        .iter()
-        .filter(|c| c.status != Status::Ok)
-        .map(|c| {
-            let what = match &c.status {
-                Status::Missing => "missing",
-                Status::Differs { .. } => "changed",
-                _ => "unreadable",
-            };
-            format!("{} ({what})", c.entry.path)
-        })
-        .collect();
-    if !bad.is_empty() {
-        return Err(FolderError::Tampered {
-            dir: given.to_path_buf(),
-            files: bad.join(", "),
-        });
-    }
+    let manifest = verified(given)?;
     let dir = mpath
         .parent()
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
@@ -235,21 +207,11 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
         .as_str()
         .filter(|s| !s.trim().is_empty())
         .map_or(folder_name, str::to_string);
-    let est = &summary["site_figures"]["estimate"];
-    let remaining = est["calibrated"]["expected_undetected"]
-        .as_f64()
-        .or_else(|| est["per_area_expected_undetected"].as_f64());
-    let totals = SiteTotals {
-        area_m2: est["area_m2"].as_f64(),
-        n_found: est["n_found"].as_u64(),
-        mean_detectability: est["mean_detectability"].as_f64(),
-        remaining,
-    };
     let qa = qa_items(&summary).map_err(|p| unreadable("summary.json", p))?;
     Ok(SiteFolder {
         given: given.to_path_buf(),
         dir,
-        manifest: v.manifest,
+        manifest,
         manifest_path: mpath,
         manifest_sha256,
         site,
@@ -261,7 +223,7 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
             "model": summary["model"],
             "field_calibration": summary["field_calibration"],
         }),
-        totals,
+        totals: site_totals(&summary),
         zones,
         qa,
         warnings: summary["warnings"]
@@ -273,6 +235,62 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
             })
             .unwrap_or_default(),
     })
+}
+
+/// The folder's manifest, once it lists a report's outputs and every file it lists is
+/// as it was written.
+///
+/// # Errors
+/// [`FolderError`]: an unreadable manifest, one without a report's outputs, files
+/// missing or changed.
+fn verified(given: &Path) -> Result<Manifest, FolderError> {
+    let v = verify(given, false).map_err(|e| FolderError::Unreadable {
+        dir: given.to_path_buf(),
+        file: "manifest.json".into(),
+        problem: e.to_string(),
+    })?;
+    for needed in ["summary.json", "zones.geojson"] {
+        if !v.manifest.outputs.iter().any(|o| o.path == needed) {
+            return Err(FolderError::NotAReport {
+                dir: given.to_path_buf(),
+                why: format!("its manifest lists no {needed}"),
+            });
+        }
+    }
+    let bad: Vec<String> = v
+        .checks
+        .iter()
+        .filter(|c| c.status != Status::Ok)
+        .map(|c| {
+            let what = match &c.status {
+                Status::Missing => "missing",
+                Status::Differs { .. } => "changed",
+                _ => "unreadable",
+            };
+            format!("{} ({what})", c.entry.path)
+        })
+        .collect();
+    if !bad.is_empty() {
+        return Err(FolderError::Tampered {
+            dir: given.to_path_buf(),
+            files: bad.join(", "),
+        });
+    }
+    Ok(v.manifest)
+}
+
+/// The site's figures a summary.json records.
+fn site_totals(summary: &Value) -> SiteTotals {
+    let est = &summary["site_figures"]["estimate"];
+    let remaining = est["calibrated"]["expected_undetected"]
+        .as_f64()
+        .or_else(|| est["per_area_expected_undetected"].as_f64());
+    SiteTotals {
+        area_m2: est["area_m2"].as_f64(),
+        n_found: est["n_found"].as_u64(),
+        mean_detectability: est["mean_detectability"].as_f64(),
+        remaining,
+    }
 }
 
 /// The truth items a report's QA used (status `used`, with a prediction).

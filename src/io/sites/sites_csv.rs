@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use crate::io::outcomes::{open, TableError};
+use crate::io::outcomes::{open, Header, TableError};
 
 /// The columns a site list may have.
 pub const COLUMNS: [&str; 8] = [
@@ -93,13 +93,15 @@ fn bad_name(name: &str) -> Option<&'static str> {
     }
 }
 
-/// Reads a site list.
+/// Each input column present: its name and position.
+type InputColumns = Vec<(&'static str, usize)>;
+
+/// The columns of a site list's header: the name's, and every input's in [`COLUMNS`]
+/// order.
 ///
 /// # Errors
-/// [`TableError`] naming the file, line and column: an unknown or missing column, a
-/// name that cannot be a folder name, a repeated name, or no row at all.
-pub fn read_sites(path: &Path) -> Result<Vec<SiteRow>, TableError> {
-    let (mut rdr, header) = open(path)?;
+/// [`TableError`]: an unknown or repeated column, a needed one missing.
+fn columns(path: &Path, header: &Header) -> Result<(usize, InputColumns), TableError> {
     if let Some(unknown) = header
         .names()
         .iter()
@@ -134,6 +136,17 @@ pub fn read_sites(path: &Path) -> Result<Vec<SiteRow>, TableError> {
         .filter(|c| **c != "name")
         .filter_map(|c| header.find(c).map(|i| (*c, i)))
         .collect();
+    Ok((name_col, cols))
+}
+
+/// Reads a site list.
+///
+/// # Errors
+/// [`TableError`] naming the file, line and column: an unknown or missing column, a
+/// name that cannot be a folder name, a repeated name, or no row at all.
+pub fn read_sites(path: &Path) -> Result<Vec<SiteRow>, TableError> {
+    let (mut rdr, header) = open(path)?;
+    let (name_col, cols) = columns(path, &header)?;
     let mut rows: Vec<SiteRow> = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| TableError::Read {
