@@ -184,6 +184,62 @@ struct ClassEntry {
     x0: f64,
 }
 
+impl ClassEntry {
+    /// The class this entry gives, after the classes `earlier`; `at` names a field of
+    /// it for errors.
+    ///
+    /// # Errors
+    /// The key at fault and what is wrong with it: an empty or repeated name, a height
+    /// that is not a positive length, `k` zero or not finite, `x0` not finite.
+    fn checked(
+        self,
+        earlier: &[ObjectClass],
+        at: impl Fn(&str) -> String,
+    ) -> Result<ObjectClass, (String, String)> {
+        let bad = |field: &str, problem: &str| Err((at(field), problem.to_string()));
+        let name = self.name.trim().to_string();
+        if name.is_empty() {
+            return bad("name", "is empty: give the detector's class label");
+        }
+        if earlier.iter().any(|o| o.name == name) {
+            return bad(
+                "name",
+                "repeats an earlier class: class names must be unique",
+            );
+        }
+        let height_m = match self.height {
+            LengthValue::Metres(m) => m,
+            LengthValue::Text(t) => match parse_length_m(&t) {
+                Ok(m) => m,
+                Err(e) => return bad("height", &format!("is not a length: {e}")),
+            },
+        };
+        if !(height_m.is_finite() && height_m > 0.0) {
+            return bad(
+                "height",
+                "must be a positive length (metres, or with a unit like \"2cm\")",
+            );
+        }
+        if !self.k.is_finite() || self.k == 0.0 {
+            return bad(
+                "k",
+                "must be a finite, non-zero number (negative: recall falls with cover)",
+            );
+        }
+        if !self.x0.is_finite() {
+            return bad("x0", "must be a finite number of percent");
+        }
+        Ok(ObjectClass {
+            name,
+            height_m,
+            curve: RecallCurve {
+                k: self.k,
+                x0: self.x0,
+            },
+        })
+    }
+}
+
 impl RecallModel {
     /// Reads a model from a TOML file (format in the README, sample in `samples/`).
     ///
@@ -217,47 +273,10 @@ impl RecallModel {
                 "is missing: add at least one [[class]] table with name, height, k and x0",
             ));
         }
-        let mut classes = Vec::with_capacity(file.classes.len());
+        let mut classes: Vec<ObjectClass> = Vec::with_capacity(file.classes.len());
         for (i, c) in file.classes.into_iter().enumerate() {
-            let at = |field: &str| format!("class[{}].{field}", i + 1);
-            let name = c.name.trim().to_string();
-            if name.is_empty() {
-                return Err(invalid(
-                    at("name"),
-                    "is empty: give the detector's class label",
-                ));
-            }
-            if classes.iter().any(|o: &ObjectClass| o.name == name) {
-                return Err(invalid(
-                    at("name"),
-                    "repeats an earlier class: class names must be unique",
-                ));
-            }
-            let height_m = match c.height {
-                LengthValue::Metres(m) => m,
-                LengthValue::Text(t) => parse_length_m(&t)
-                    .map_err(|e| invalid(at("height"), &format!("is not a length: {e}")))?,
-            };
-            if !(height_m.is_finite() && height_m > 0.0) {
-                return Err(invalid(
-                    at("height"),
-                    "must be a positive length (metres, or with a unit like \"2cm\")",
-                ));
-            }
-            if !c.k.is_finite() || c.k == 0.0 {
-                return Err(invalid(
-                    at("k"),
-                    "must be a finite, non-zero number (negative: recall falls with cover)",
-                ));
-            }
-            if !c.x0.is_finite() {
-                return Err(invalid(at("x0"), "must be a finite number of percent"));
-            }
-            classes.push(ObjectClass {
-                name,
-                height_m,
-                curve: RecallCurve { k: c.k, x0: c.x0 },
-            });
+            let class = c.checked(&classes, |field| format!("class[{}].{field}", i + 1));
+            classes.push(class.map_err(|(key, problem)| invalid(key, &problem))?);
         }
         let default_class = match file.default_class {
             Some(d) if !classes.iter().any(|c| c.name == d) => {

@@ -75,19 +75,10 @@ fn nice_length(max_m: f64) -> f64 {
 
 /// The map as an SVG element; every text escaped.
 pub fn programme_map_svg(sites: &[MapSite]) -> String {
-    let Some((x0, y0, x1, y1)) = bounds(sites) else {
+    let Some(bounds) = bounds(sites) else {
         return String::from(r#"<p class="sub">No zone has a geometry to draw.</p>"#);
     };
-    let lat_mid = 0.5 * (y0 + y1);
-    let k = lat_mid.to_radians().cos().max(0.01);
-    // At least ~50 m of extent, so that a single small site does not fill the frame.
-    let pad = 0.0005f64.max(0.05 * ((x1 - x0) * k).max(y1 - y0));
-    let (ex0, ex1) = (x0 * k - pad, x1 * k + pad);
-    let (ey0, ey1) = (y0 - pad, y1 + pad);
-    let scale = ((WIDTH - 2.0 * MARGIN) / (ex1 - ex0)).min((HEIGHT - 2.0 * MARGIN) / (ey1 - ey0));
-    let ox = MARGIN + 0.5 * ((WIDTH - 2.0 * MARGIN) - (ex1 - ex0) * scale);
-    let oy = MARGIN + 0.5 * ((HEIGHT - 2.0 * MARGIN) - (ey1 - ey0) * scale);
-    let px = |lon: f64, lat: f64| (ox + (lon * k - ex0) * scale, oy + (ey1 - lat) * scale);
+    let frame = Frame::around(bounds);
     let mut s = format!(
         r#"<svg class="pmap" viewBox="0 0 {w} {h}" width="{w}" height="{h}" xmlns="http://www.w3.org/2000/svg" role="img" aria-label="Map of the programme's sites"><rect class="frame" x="0.5" y="0.5" width="{w1}" height="{h1}"/>"#,
         w = WIDTH,
@@ -96,52 +87,111 @@ pub fn programme_map_svg(sites: &[MapSite]) -> String {
         h1 = HEIGHT - 1.0
     );
     for site in sites {
-        s.push_str(r#"<g class="zones">"#);
-        for z in &site.zones {
-            let mut d = String::new();
-            for ring in z.polygons.iter().flatten() {
-                for (i, &(lon, lat)) in ring.iter().enumerate() {
-                    let (x, y) = px(lon, lat);
-                    let _ = write!(d, "{}{},{} ", if i == 0 { "M" } else { "L" }, n2(x), n2(y));
-                }
-                d.push('Z');
-            }
-            let _ = write!(
-                s,
-                r#"<path d="{d}" fill="{}"><title>{}</title></path>"#,
-                esc(&z.colour),
-                esc(&z.tooltip)
-            );
-        }
-        s.push_str("</g>");
+        draw_zones(&mut s, site, &frame);
     }
     let labels = sites.len() <= MAX_LABELS;
     for site in sites {
-        let Some((lon, lat)) = site_centre(site) else {
-            continue;
-        };
-        let (x, y) = px(lon, lat);
+        draw_marker(&mut s, site, &frame, labels);
+    }
+    draw_scale_bar(&mut s, frame.scale);
+    s
+}
+
+/// Where (lon, lat) lands in the drawing: the bounds padded, scaled to fit, centred.
+struct Frame {
+    /// cos of the mean latitude: metres east per metre north in a degree.
+    k: f64,
+    /// West and north edges of the padded extent (x in degrees × k, y in degrees).
+    ex0: f64,
+    ey1: f64,
+    /// px per degree of latitude.
+    scale: f64,
+    /// Offsets that centre the extent.
+    ox: f64,
+    oy: f64,
+}
+
+impl Frame {
+    fn around((x0, y0, x1, y1): (f64, f64, f64, f64)) -> Frame {
+        let lat_mid = 0.5 * (y0 + y1);
+        let k = lat_mid.to_radians().cos().max(0.01);
+        // At least ~50 m of extent, so that a single small site does not fill the frame.
+        let pad = 0.0005f64.max(0.05 * ((x1 - x0) * k).max(y1 - y0));
+        let (ex0, ex1) = (x0 * k - pad, x1 * k + pad);
+        let (ey0, ey1) = (y0 - pad, y1 + pad);
+        let scale =
+            ((WIDTH - 2.0 * MARGIN) / (ex1 - ex0)).min((HEIGHT - 2.0 * MARGIN) / (ey1 - ey0));
+        Frame {
+            k,
+            ex0,
+            ey1,
+            scale,
+            ox: MARGIN + 0.5 * ((WIDTH - 2.0 * MARGIN) - (ex1 - ex0) * scale),
+            oy: MARGIN + 0.5 * ((HEIGHT - 2.0 * MARGIN) - (ey1 - ey0) * scale),
+        }
+    }
+
+    /// The drawing's (x, y) of a point.
+    fn px(&self, lon: f64, lat: f64) -> (f64, f64) {
+        (
+            self.ox + (lon * self.k - self.ex0) * self.scale,
+            self.oy + (self.ey1 - lat) * self.scale,
+        )
+    }
+}
+
+/// A site's zones, filled with their colours.
+fn draw_zones(s: &mut String, site: &MapSite, frame: &Frame) {
+    s.push_str(r#"<g class="zones">"#);
+    for z in &site.zones {
+        let mut d = String::new();
+        for ring in z.polygons.iter().flatten() {
+            for (i, &(lon, lat)) in ring.iter().enumerate() {
+                let (x, y) = frame.px(lon, lat);
+                let _ = write!(d, "{}{},{} ", if i == 0 { "M" } else { "L" }, n2(x), n2(y));
+            }
+            d.push('Z');
+        }
         let _ = write!(
             s,
-            r#"<g class="site"><circle cx="{}" cy="{}" r="6" fill="{}"><title>{}</title></circle>"#,
-            n2(x),
-            n2(y),
-            esc(&site.colour),
-            esc(&site.tooltip)
+            r#"<path d="{d}" fill="{}"><title>{}</title></path>"#,
+            esc(&z.colour),
+            esc(&z.tooltip)
         );
-        if labels {
-            let _ = write!(
-                s,
-                r#"<text x="{}" y="{}">{}</text>"#,
-                n2(x + 9.0),
-                n2(y + 4.0),
-                esc(&site.label)
-            );
-        }
-        s.push_str("</g>");
     }
-    // Scale bar: a round length of at most a quarter of the width, in metres on the
-    // ground at the mean latitude (1° of latitude ≈ 111.32 km).
+    s.push_str("</g>");
+}
+
+/// A site's marker at its centre, with its label when `labels`.
+fn draw_marker(s: &mut String, site: &MapSite, frame: &Frame, labels: bool) {
+    let Some((lon, lat)) = site_centre(site) else {
+        return;
+    };
+    let (x, y) = frame.px(lon, lat);
+    let _ = write!(
+        s,
+        r#"<g class="site"><circle cx="{}" cy="{}" r="6" fill="{}"><title>{}</title></circle>"#,
+        n2(x),
+        n2(y),
+        esc(&site.colour),
+        esc(&site.tooltip)
+    );
+    if labels {
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{}">{}</text>"#,
+            n2(x + 9.0),
+            n2(y + 4.0),
+            esc(&site.label)
+        );
+    }
+    s.push_str("</g>");
+}
+
+/// The scale bar, closing the drawing: a round length of at most a quarter of the
+/// width, in metres on the ground at the mean latitude (1° of latitude ≈ 111.32 km),
+/// for a drawing of `scale` px per degree of latitude.
+fn draw_scale_bar(s: &mut String, scale: f64) {
     let m_per_px = 111_320.0 / scale;
     let len_m = nice_length(0.25 * (WIDTH - 2.0 * MARGIN) * m_per_px);
     let len_px = len_m / m_per_px;
@@ -158,7 +208,6 @@ pub fn programme_map_svg(sites: &[MapSite]) -> String {
         w = n2(len_px),
         ty = n2(HEIGHT - MARGIN),
     );
-    s
 }
 
 #[cfg(test)]

@@ -39,6 +39,24 @@ pub fn band_style(b: &BandRamp) -> Style {
         b.stops.first().map_or(0.0, |s| s.0),
         b.stops.last().map_or(1.0, |s| s.0),
     );
+    let qml_body = qml_body(b, lo, hi);
+    let sld = sld(b);
+    Style {
+        name: b.title.to_string(),
+        description: format!(
+            "band {} ({}) from {} to {} on a colour-blind-safe ramp; no value is clear",
+            b.band,
+            b.title,
+            num(lo),
+            num(hi)
+        ),
+        qml_body,
+        sld,
+    }
+}
+
+/// The QML renderer of a band on a ramp from `lo` to `hi`.
+fn qml_body(b: &BandRamp, lo: f64, hi: f64) -> String {
     let items: String = b
         .stops
         .iter()
@@ -51,7 +69,7 @@ pub fn band_style(b: &BandRamp) -> Style {
             )
         })
         .collect();
-    let qml_body = format!(
+    format!(
         "  <pipe>\n\
          \x20   <rasterrenderer type=\"singlebandpseudocolor\" band=\"{band}\" opacity=\"{opacity}\" alphaBand=\"-1\" classificationMin=\"{lo}\" classificationMax=\"{hi}\" nodataColor=\"\">\n\
          \x20     <rasterTransparency/>\n\
@@ -78,7 +96,11 @@ pub fn band_style(b: &BandRamp) -> Style {
         opacity = num(b.opacity),
         lo = num(lo),
         hi = num(hi),
-    );
+    )
+}
+
+/// The SLD of a band on a ramp.
+fn sld(b: &BandRamp) -> String {
     let points: String = b
         .stops
         .iter()
@@ -91,7 +113,7 @@ pub fn band_style(b: &BandRamp) -> Style {
         })
         .collect();
     let title = xml(b.title);
-    let sld = format!(
+    format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n\
          <StyledLayerDescriptor version=\"1.1.0\" xmlns=\"http://www.opengis.net/sld\" xmlns:se=\"http://www.opengis.net/se\" xmlns:ogc=\"http://www.opengis.net/ogc\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xsi:schemaLocation=\"http://www.opengis.net/sld http://schemas.opengis.net/sld/1.1.0/StyledLayerDescriptor.xsd\">\n\
          \x20 <NamedLayer>\n\
@@ -115,19 +137,7 @@ pub fn band_style(b: &BandRamp) -> Style {
          \x20 </NamedLayer>\n\
          </StyledLayerDescriptor>\n",
         band = b.band,
-    );
-    Style {
-        name: b.title.to_string(),
-        description: format!(
-            "band {} ({}) from {} to {} on a colour-blind-safe ramp; no value is clear",
-            b.band,
-            b.title,
-            num(lo),
-            num(hi)
-        ),
-        qml_body,
-        sld,
-    }
+    )
 }
 
 #[cfg(test)]
