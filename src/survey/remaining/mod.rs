@@ -930,8 +930,14 @@ mod tests {
                 );
             }
         }
-        // Identical draws are the one value (six of them, so that each takes one of the
-        // six points of the fit's Laplace approximation, as the one value takes all six).
+    }
+
+    #[test]
+    fn identical_draws_are_the_one_value_and_draws_agree_in_number() {
+        let a = [zone(100.0, 0.2, 1), zone(50.0, 0.8, 4), zone(100.0, 0.5, 0)];
+        let ra = remaining(&a, &eb()).unwrap();
+        // Six identical draws, so that each takes one of the six points of the fit's
+        // Laplace approximation, as the one value takes all six.
         let same: Vec<ZoneEvidence> = a
             .iter()
             .map(|x| ZoneEvidence {
@@ -949,7 +955,13 @@ mod tests {
             assert!((x.p_any.unwrap() - y.p_any.unwrap()).abs() < 1e-6);
         }
         // Draws must agree in number across zones.
-        let mut bad = both.clone();
+        let mut bad: Vec<ZoneEvidence> = a
+            .iter()
+            .map(|x| ZoneEvidence {
+                detectability: vec![x.detectability[0], 0.5],
+                ..x.clone()
+            })
+            .collect();
         bad[1].detectability = vec![0.5; 3];
         assert_eq!(
             remaining(&bad, &eb()),
