@@ -10,51 +10,11 @@ use serde_json::{Map, Value};
 use crate::error::Result;
 use crate::io::atomic::{NewFolders, PendingFile};
 use crate::io::gpkg::{stage_geopackage, TableStyle, VectorLayer};
-use crate::io::sites::site_folder::SiteFolder;
 use crate::io::vector::{stage_feature_collection, wgs84};
-use crate::programme::pool::{PooledRecall, SiteRecall};
+pub use crate::programme::contents::{Programme, Site};
+use crate::programme::pool::SiteRecall;
 use crate::programme::request::ProgrammeRequest;
 use crate::programme::zones::Estimator;
-
-/// One site as the programme shows it.
-#[derive(Debug, Clone)]
-pub struct Site {
-    /// The report folder read.
-    pub folder: SiteFolder,
-    /// A name unique in the programme (the site's, with its folder when two share one).
-    pub key: String,
-    /// Link to its report.html, relative to the output folder.
-    pub link: String,
-    /// Its folder relative to the output folder.
-    pub rel_dir: String,
-}
-
-/// Everything the outputs show.
-#[derive(Debug, Clone)]
-pub struct Programme {
-    /// The sites, in the order read.
-    pub sites: Vec<Site>,
-    /// (site, zone index) in clearance order.
-    pub order: Vec<(usize, usize)>,
-    /// Field recall, per site with truth and pooled.
-    pub recall: PooledRecall,
-    /// Sites with truth, as indices into `sites` (the order of `recall.sites`).
-    pub with_truth: Vec<usize>,
-    /// Folders left out: the folder and why.
-    pub excluded: Vec<(String, String)>,
-    /// The warnings summary.json and the page record.
-    pub warnings: Vec<String>,
-    /// When the programme was made.
-    pub generated: String,
-}
-
-impl Programme {
-    /// Site `i`'s field recall, when it has truth items with a prediction.
-    pub fn recall_of(&self, i: usize) -> Option<&SiteRecall> {
-        let k = self.with_truth.iter().position(|&k| k == i)?;
-        self.recall.sites[k].as_ref()
-    }
-}
 
 /// The parameters of a programme's manifest.
 #[derive(Debug, Clone, Serialize)]

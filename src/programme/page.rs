@@ -4,7 +4,7 @@
 use askama::Template;
 
 use crate::error::Result;
-use crate::programme::outputs::Programme;
+use crate::programme::contents::Programme;
 use crate::programme::run::ProgrammeRequest;
 use crate::programme::zones::ZoneFigures;
 use crate::report::page::{fmt, pct};
