@@ -219,10 +219,17 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
             .as_str()
             .unwrap_or("unnamed detector")
             .to_string(),
-        model: serde_json::json!({
-            "model": summary["model"],
-            "field_calibration": summary["field_calibration"],
-        }),
+        model: serde_json::Value::Object(
+            [
+                ("model".to_string(), summary["model"].clone()),
+                (
+                    "field_calibration".to_string(),
+                    summary["field_calibration"].clone(),
+                ),
+            ]
+            .into_iter()
+            .collect(),
+        ),
         totals: site_totals(&summary),
         zones,
         qa,
