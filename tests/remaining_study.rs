@@ -131,3 +131,52 @@ fn on_forty_sites_the_intervals_hold_and_the_order_clears_well() {
     );
     assert!(auc_est > auc_found, "{auc_est} vs found count {auc_found}");
 }
+
+/// Mean predicted and observed share of zones where anything remains, over the zones
+/// whose P(at least one remains) lies in [0.2, 0.8): where a plug-in fit errs most.
+fn middle_reliability(sites: std::ops::Range<u64>, plug_in: bool) -> (f64, f64, usize) {
+    let (mut predicted, mut observed, mut n) = (0.0, 0.0, 0usize);
+    for s in sites {
+        let sim = simulate_site(s, 24, DensityLaw::Uniform);
+        let evidence: Vec<ZoneEvidence> = sim
+            .iter()
+            .map(|z| ZoneEvidence {
+                area_m2: z.area_m2,
+                detectability: vec![z.true_mean()],
+                finds: Finds::with_false_rate(z.detections(), false_positive_rate(), z.area_m2)
+                    .unwrap(),
+            })
+            .collect();
+        let eb = Hyper::EmpiricalBayes(Hyperprior::default());
+        let hyper = if plug_in {
+            // The fit's maximum taken for the truth.
+            Hyper::Given(remaining(&evidence, &eb).unwrap().density)
+        } else {
+            eb
+        };
+        for (z, e) in sim.iter().zip(remaining(&evidence, &hyper).unwrap().zones) {
+            if let Some(p) = e.p_any.filter(|p| (0.2..0.8).contains(p)) {
+                predicted += p;
+                observed += (z.remaining() > 0) as u8 as f64;
+                n += 1;
+            }
+        }
+    }
+    (predicted / n as f64, observed / n as f64, n)
+}
+
+#[test]
+fn p_any_is_reliable_where_a_plug_in_fit_is_too_sure() {
+    let (p, o, n) = middle_reliability(20_000..20_300, false);
+    assert!(n > 800, "{n} zones");
+    assert!(
+        (p - o).abs() < 0.04,
+        "predicted {p}, observed {o}, {n} zones"
+    );
+    // The same zones under the fit's maximum alone: too sure that something remains.
+    let (pp, po, _) = middle_reliability(20_000..20_300, true);
+    assert!(
+        pp - po > (p - o).abs(),
+        "plug-in {pp} vs {po}; mixed {p} vs {o}"
+    );
+}
