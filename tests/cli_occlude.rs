@@ -361,3 +361,105 @@ fn occlude_refuses_bad_inputs_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not an empty folder"));
     assert_eq!(std::fs::read_dir(p.join("out")).unwrap().count(), 1);
 }
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// `--force` replaces an earlier run's output folder whole, as the other commands
+/// replace their outputs; it never replaces a folder holding anything else or an input.
+#[test]
+fn force_replaces_an_earlier_run_and_nothing_else() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    make_pair(p, "base", 40, 30, &Rect(10, 20, 10, 30));
+    let args = |count: &'static str, force: bool| {
+        let mut v = vec![
+            "occlude",
+            "--image",
+            "base.png",
+            "--mask",
+            "base_mask.png",
+            "--count",
+            count,
+            "-o",
+            "out",
+        ];
+        if force {
+            v.push("--force");
+        }
+        v
+    };
+    let o = run(&args("5", false), p);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(names(&p.join("out/images")).len(), 5);
+    // Without --force, the earlier run is kept and the message says how to replace it.
+    let o = run(&args("3", false), p);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("not an empty folder") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(names(&p.join("out/images")).len(), 5);
+    // With it, the folder holds the new run only: 3 images, none of the old 5 beside them.
+    let o = run(&args("3", true), p);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(names(&p.join("out/images")).len(), 3);
+    assert_eq!(names(&p.join("out/labels")).len(), 3);
+    assert_eq!(csv_rows(&p.join("out/occlusion.csv")).len(), 3);
+    assert_eq!(
+        names(&p.join("out")),
+        ["grass", "images", "labels", "occlusion.csv"]
+    );
+    let hidden: Vec<String> = names(p)
+        .into_iter()
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "left aside: {hidden:?}");
+    // A folder holding what occlude does not write is not replaced, even with --force.
+    std::fs::write(p.join("out/notes.txt"), "mine").unwrap();
+    let o = run(&args("2", true), p);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("notes.txt") && err.contains("does not write"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(p.join("out/notes.txt")).unwrap(),
+        "mine"
+    );
+    assert_eq!(names(&p.join("out/images")).len(), 3);
+    std::fs::remove_file(p.join("out/notes.txt")).unwrap();
+    // Nor one that holds an input of the run.
+    let first = names(&p.join("out/images")).remove(0);
+    std::fs::copy(p.join("base_mask.png"), p.join("out/images/mask.png")).unwrap();
+    let image = format!("out/images/{first}");
+    let o = run(
+        &[
+            "occlude",
+            "--image",
+            &image,
+            "--mask",
+            "out/images/mask.png",
+            "--count",
+            "2",
+            "-o",
+            "out",
+            "--force",
+        ],
+        p,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains(&image) && err.contains("inside the output folder"),
+        "{err}"
+    );
+    assert!(p.join(&image).is_file());
+    assert_eq!(names(&p.join("out/images")).len(), 4);
+}

@@ -56,7 +56,13 @@ pub struct OccludeRequest {
     pub seed: u64,
     /// Output folder (new or empty).
     pub output: PathBuf,
+    /// Replace an earlier run's output folder (one that holds only what occlude writes,
+    /// [`WRITES`], and no input).
+    pub force: bool,
 }
+
+/// What occlude writes in its output folder: all that `force` may replace there.
+pub const WRITES: [&str; 4] = ["images", "grass", "labels", "occlusion.csv"];
 
 /// What an occlusion run wrote.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,11 +124,13 @@ struct Row {
     roots: usize,
 }
 
-/// Writes the occluded images of `a` into a new folder, committed at the end.
+/// Writes the occluded images of `a` into a new folder, committed at the end (with
+/// `a.force`, in place of an earlier run's output folder).
 ///
 /// # Errors
-/// Bad inputs or parameters (nothing is written then), I/O failures (the output
-/// folder is then not created).
+/// Bad inputs or parameters, an output folder that is not empty (without `a.force`) or
+/// holds more than an earlier run's output (nothing is written then), I/O failures (the
+/// output folder is then not created, or left as it was).
 pub fn occlude(a: &OccludeRequest, progress: &mut dyn Progress) -> Result<Occluded> {
     let space = GrassSpace::new(a.density, a.length, a.width)?;
     if a.count == 0 {
@@ -141,7 +149,11 @@ pub fn occlude(a: &OccludeRequest, progress: &mut dyn Progress) -> Result<Occlud
         .map(|(i, m)| check_base(i, m, &a.colours, progress))
         .collect::<Result<Vec<_>>>()?;
     warn_unused(a, &space, bases.len(), progress);
-    let pending = PendingDir::new(&a.output)?;
+    let pending = if replaces(a, &pairs)? {
+        PendingDir::replacing(&a.output)?
+    } else {
+        PendingDir::new(&a.output)?
+    };
     for sub in ["images", "grass", "labels"] {
         std::fs::create_dir(pending.path().join(sub))
             .with_context(|| format!("cannot create {}", pending.path().join(sub).display()))?;
@@ -157,6 +169,65 @@ pub fn occlude(a: &OccludeRequest, progress: &mut dyn Progress) -> Result<Occlud
         max_pct: occ.1,
         mean_pct: occ.2 / a.count as f64,
     })
+}
+
+/// Whether the run replaces an earlier output folder: with `force`, when `a.output` holds
+/// only what occlude writes ([`WRITES`]) and none of the run's inputs (`pairs`, the list
+/// or folder naming them) lies in it; false when it is new or empty.
+///
+/// # Errors
+/// A folder holding anything else, a file in its place, an input inside it, or (without
+/// `force`) a folder that is not empty: each refused, nothing written.
+fn replaces(a: &OccludeRequest, pairs: &[(PathBuf, PathBuf)]) -> Result<bool> {
+    let out = &a.output;
+    if !out.exists() {
+        return Ok(false);
+    }
+    let shown = out.display();
+    if !out.is_dir() {
+        refuse!("-o {shown}: is a file; give a folder for the images, grass masks, labels and occlusion.csv");
+    }
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .with_context(|| format!("cannot list {shown}"))?
+        .map(|e| e.map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect::<std::io::Result<_>>()
+        .with_context(|| format!("cannot list {shown}"))?;
+    if names.is_empty() {
+        return Ok(false);
+    }
+    if !a.force {
+        refuse!("-o {shown}: already exists and is not an empty folder; choose a new output folder, or give --force to replace an earlier occlude run's output there");
+    }
+    names.sort();
+    let strays: Vec<&String> = names
+        .iter()
+        .filter(|n| !WRITES.contains(&n.as_str()))
+        .collect();
+    if !strays.is_empty() {
+        let list: Vec<&str> = strays.iter().take(5).map(|n| n.as_str()).collect();
+        refuse!(
+            "-o {shown}: holds {} that occlude does not write ({}{}); --force replaces only an earlier run's images/, grass/, labels/ and occlusion.csv: choose a new output folder or move them away",
+            if strays.len() == 1 { "a file" } else { "files" },
+            list.join(", "),
+            if strays.len() > 5 { ", …" } else { "" }
+        );
+    }
+    let root = out
+        .canonicalize()
+        .with_context(|| format!("cannot resolve {shown}"))?;
+    let inputs = pairs
+        .iter()
+        .flat_map(|(i, m)| [i, m])
+        .chain(a.pairs.as_ref());
+    for input in inputs {
+        if input.canonicalize().is_ok_and(|p| p.starts_with(&root)) {
+            refuse!(
+                "{}: an input inside the output folder {shown}, which --force would replace; copy it elsewhere or choose a new output folder",
+                input.display()
+            );
+        }
+    }
+    Ok(true)
 }
 
 /// Says when --count is too small for every grid cell or every base image to be used.

@@ -114,7 +114,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Batch(a) => batch::run(a, how),
         Command::Keygen(a) => sign::keygen(a, how),
         Command::Sign(a) => sign::sign(a, how),
-        Command::Occlude(a) => occlude::run(a, how.quiet),
+        Command::Occlude(a) => occlude::run(a, how),
         Command::Calibrate(a) => match a.results.clone() {
             Some(results) => calibrate::run(a, results, how),
             None => calibrate_field::run(&a, how),

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use clearsight::calibrate::occlude::{occlude, Colour, OccludeRequest};
 use clearsight::calibrate::params::ParamRange;
 
+use super::how::How;
 use super::progress::Shown;
 
 /// Arguments of `clearsight occlude`.
@@ -85,7 +86,8 @@ pub struct Args {
     /// Class index written in the YOLO label files.
     #[arg(help_heading = "Outputs", long = "class-id", default_value_t = 0)]
     pub class_id: u32,
-    /// Output folder (new or empty): images/, grass/, labels/ and occlusion.csv.
+    /// Output folder (new or empty; with --force, an earlier occlude run's, replaced
+    /// whole): images/, grass/, labels/ and occlusion.csv.
     #[arg(help_heading = "Outputs", short, long)]
     pub output: PathBuf,
 }
@@ -93,9 +95,11 @@ pub struct Args {
 /// Runs `clearsight occlude`.
 ///
 /// # Errors
-/// Bad inputs or parameters (nothing is written then), I/O failures (the output
-/// folder is then not created).
-pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
+/// Bad inputs or parameters (nothing is written then), an output folder that is not
+/// empty (without `--force`) or holds more than an earlier run's output, I/O failures
+/// (the output folder is then not created, or left as it was).
+pub fn run(a: Args, how: How) -> anyhow::Result<()> {
+    let quiet = how.quiet;
     let request = OccludeRequest {
         image: a.image,
         mask: a.mask,
@@ -110,6 +114,7 @@ pub fn run(a: Args, quiet: bool) -> anyhow::Result<()> {
         class_id: a.class_id,
         seed: a.seed,
         output: a.output,
+        force: how.force,
     };
     let done = occlude(&request, &mut Shown::new(quiet))?;
     if !quiet {

@@ -317,6 +317,8 @@ pub struct PendingDir {
     tmp: PathBuf,
     target: PathBuf,
     committed: bool,
+    /// Whether a folder at the target is replaced on commit ([`PendingDir::replacing`]).
+    replace: bool,
 }
 
 impl PendingDir {
@@ -326,11 +328,30 @@ impl PendingDir {
     /// # Errors
     /// [`Error::Write`] when the target holds files or the folders cannot be made.
     pub fn new(target: &Path) -> Result<Self> {
+        Self::open(target, false)
+    }
+
+    /// Prepares to fill `target` like [`PendingDir::new`], but a folder already at the
+    /// target, whatever it holds, is replaced whole on commit (moved aside, the new
+    /// folder renamed in, the old one deleted), and left as it was if the run fails. The
+    /// caller checks first that it holds only what may be replaced (an earlier run's
+    /// outputs, no input).
+    ///
+    /// # Errors
+    /// [`Error::Write`] when the target is a file or the folders cannot be made.
+    pub fn replacing(target: &Path) -> Result<Self> {
+        Self::open(target, true)
+    }
+
+    fn open(target: &Path, replace: bool) -> Result<Self> {
         let fail = |message: String| Error::Write {
             path: target.to_path_buf(),
             message,
         };
-        if target.exists() {
+        if replace && target.exists() && !target.is_dir() {
+            return Err(fail("is a file; give a folder".into()));
+        }
+        if !replace && target.exists() {
             let empty = std::fs::read_dir(target)
                 .map(|mut d| d.next().is_none())
                 .unwrap_or(false);
@@ -362,6 +383,7 @@ impl PendingDir {
             tmp,
             target: target.to_path_buf(),
             committed: false,
+            replace,
         })
     }
 
@@ -376,15 +398,40 @@ impl PendingDir {
     /// [`Error::Write`] when the rename fails.
     pub fn commit(mut self) -> Result<()> {
         let mut reg = registry();
-        if self.target.is_dir() {
-            let _ = std::fs::remove_dir(&self.target);
-        }
-        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::Write {
+        let fail = |e: std::io::Error| Error::Write {
             path: self.target.clone(),
             message: e.to_string(),
-        })?;
+        };
+        // A folder being replaced goes aside first, beside the pending one, and comes
+        // back if the new one cannot take its place.
+        let aside = if self.replace && self.target.is_dir() {
+            let name = self.tmp.file_name().unwrap_or_default().to_string_lossy();
+            let aside = self
+                .tmp
+                .with_file_name(name.replace(".partial-", ".replaced-"));
+            let _ = std::fs::remove_dir_all(&aside);
+            std::fs::rename(&self.target, &aside).map_err(fail)?;
+            Some(aside)
+        } else {
+            if self.target.is_dir() {
+                let _ = std::fs::remove_dir(&self.target);
+            }
+            None
+        };
+        if let Err(e) = std::fs::rename(&self.tmp, &self.target) {
+            if let Some(a) = &aside {
+                let _ = std::fs::rename(a, &self.target);
+            }
+            return Err(fail(e));
+        }
         reg.retain(|p| p != &self.tmp);
         self.committed = true;
+        if let Some(a) = aside {
+            std::fs::remove_dir_all(&a).map_err(|e| Error::Write {
+                path: a,
+                message: format!("cannot remove the replaced folder: {e}"),
+            })?;
+        }
         Ok(())
     }
 }
@@ -437,6 +484,36 @@ mod tests {
         assert!(target.join("a.png").is_file());
         let e = PendingDir::new(&target).unwrap_err().to_string();
         assert!(e.contains("not an empty folder"), "{e}");
+        // Replacing: the old folder stays whole until the new one commits, then the new
+        // one is all there is.
+        std::fs::create_dir(target.join("old")).unwrap();
+        std::fs::write(target.join("old/b.png"), "old").unwrap();
+        {
+            let p = PendingDir::replacing(&target).unwrap();
+            std::fs::write(p.path().join("c.png"), "new").unwrap();
+        }
+        assert!(target.join("a.png").is_file() && target.join("old/b.png").is_file());
+        let p = PendingDir::replacing(&target).unwrap();
+        std::fs::write(p.path().join("c.png"), "new").unwrap();
+        p.commit().unwrap();
+        let names = |d: &Path| -> Vec<String> {
+            let mut v: Vec<String> = std::fs::read_dir(d)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&target), ["c.png"]);
+        assert_eq!(
+            names(&dir.path().join("run")),
+            ["out"],
+            "nothing left aside"
+        );
+        let file = dir.path().join("run/file");
+        std::fs::write(&file, "x").unwrap();
+        let e = PendingDir::replacing(&file).unwrap_err().to_string();
+        assert!(e.contains("is a file"), "{e}");
         // A pending folder is registered for the signal handler until committed or dropped.
         let other = dir.path().join("run/second");
         let p = PendingDir::new(&other).unwrap();
