@@ -613,6 +613,28 @@ fn forecast_page_renders_in_chromium() {
     ] {
         assert!(dom.contains(&format!("data-label=\"{label}\"")), "{label}");
     }
+    // A touch screen shows no hover text: tapping a zone on today's map (the one the
+    // page opens on) shows that day's card of the zone.
+    let (id, text) = common::chromium::tap_shows_card(
+        chromium,
+        &out.join("forecast.html"),
+        dir.path(),
+        390,
+        "#map0 svg.map a.zone",
+    );
+    assert!(id.starts_with("day0-zone"), "{id}");
+    let zone = sum["zones"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|z| text.starts_with(&format!("{}: ", z["name"].as_str().unwrap())))
+        .unwrap_or_else(|| panic!("no zone's card: {text}"));
+    assert!(
+        text.contains("mean detectability")
+            && text.contains("on today (2026-05-14)")
+            && text.contains("fly before: "),
+        "{text} ({zone})"
+    );
     // The zones file is WGS84 with the flying day.
     let z: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("zones.geojson")).unwrap()).unwrap();

@@ -502,6 +502,46 @@ fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
             );
         }
     }
+    // A touch screen shows no hover text: tapping a site's marker or a zone on the map
+    // shows its card, with the site's report one tap further; a finger finds each site.
+    let index = out.join("index.html");
+    let (id, text) =
+        common::chromium::tap_shows_card(chromium, &index, dir.path(), 390, "svg.pmap a.site");
+    assert_eq!(id, "site-1");
+    assert!(
+        text.starts_with("north: ")
+            && text.contains("most urgent zone ranks")
+            && text.contains("the site's report"),
+        "{text}"
+    );
+    let (id, text) =
+        common::chromium::tap_shows_card(chromium, &index, dir.path(), 390, "svg.pmap .zones a");
+    assert!(id.starts_with("site-1-zone-"), "{id}");
+    assert!(
+        text.starts_with("north · ") && text.contains("remaining per ha"),
+        "{text}"
+    );
+    // The card links where the site table's row does.
+    let html = std::fs::read_to_string(&index).unwrap();
+    let row = r#"<td class="l name" data-label="site"><a href=""#;
+    let at = html.find(row).unwrap() + row.len();
+    let link = &html[at..at + html[at..].find('"').unwrap()];
+    assert!(link.ends_with("north/report.html"), "{link}");
+    let report_link = format!(r#"<a href="{link}">the site's report</a>"#);
+    assert!(html.contains(&report_link), "{report_link}");
+    let taps = common::chromium::finger_taps(
+        chromium,
+        &index,
+        dir.path(),
+        390,
+        "svg.pmap a.site",
+        "svg.pmap .scalebar",
+    );
+    assert_eq!(taps.len(), sites.len());
+    assert!(taps.iter().all(|t| t.width >= 24.0), "{taps:?}");
+    // The simulated sites lie on one another: the one drawn last, on top, takes the
+    // taps about its centre.
+    assert_eq!(taps.last().unwrap().own, 4, "{taps:?}");
     for label in [
         "expected remaining / ha",
         "95 % interval / ha",

@@ -797,35 +797,42 @@ fn classes_missing_from_the_raster_fall_back_with_a_warning() {
         .any(|f| f["properties"]["class_used"] == "PFM-1"));
 }
 
-/// What the probe reports after tapping the first marker of class `mark` (and then a
-/// zone's badge) on the map: the card's display before and after, the element the
-/// page then targets, and the card's text.
+/// What the probe reports after tapping the first detection's marker (and then a
+/// zone's badge) on the map: its row's display before and after, the element the page
+/// then targets, the row's text and its table's head.
 const TAP_PROBE: &str = r##"
 function tap(el) { el.dispatchEvent(new MouseEvent('click', { bubbles: true, cancelable: true, view: window })); }
-var out = {}, mark = document.querySelector('svg.map a.mark[href^="#detection-"]');
-var id = mark ? mark.getAttribute('href').slice(1) : '', card = document.getElementById(id);
+var out = {}, mark = document.querySelector('svg.map .marks a[href^="#d"]');
+var id = mark ? mark.getAttribute('href').slice(1) : '', row = document.getElementById(id);
+var table = row ? row.closest('table') : null;
 out.mark = id;
-out.card_before = card ? getComputedStyle(card).display : 'no card';
-tap(mark.querySelector('rect, circle'));
+out.row_before = row ? getComputedStyle(row).display : 'no row';
+out.table_before = table ? getComputedStyle(table).display : 'no table';
+tap(mark.querySelector('use, rect'));
 setTimeout(function () {
   out.target = (document.querySelector(':target') || {}).id || '';
-  out.card_after = getComputedStyle(card).display;
-  out.card_height = card.getBoundingClientRect().height;
-  out.text = card.innerText;
-  out.truth_card = !!document.querySelector('ol.marks li[id^="reference-"]');
+  out.row_after = getComputedStyle(row).display;
+  out.table_after = getComputedStyle(table).display;
+  out.row_height = row.getBoundingClientRect().height;
+  out.text = row.innerText;
+  out.head = table.tHead.innerText;
+  out.rows_shown = Array.prototype.filter.call(table.tBodies[0].rows, function (r) { return getComputedStyle(r).display != 'none'; }).length;
+  out.truth_row = !!document.querySelector('table.marks tr[id^="r"]');
   tap(document.querySelector('svg.map a.zone path'));
   setTimeout(function () {
     var t = document.querySelector(':target');
     out.zone_target = t ? t.id : '';
     out.zone_shade = t ? getComputedStyle(t.querySelector('td')).backgroundColor : '';
-    out.card_after_zone = getComputedStyle(card).display;
+    out.row_after_zone = getComputedStyle(row).display;
+    out.table_after_zone = getComputedStyle(table).display;
     report(JSON.stringify(out));
   }, 100);
 }, 100);
 "##;
 
 /// A touch screen shows no hover text: tapping a detection on the map brings up its
-/// card (`:target`, no script), and tapping a zone its row.
+/// row of details (`:target`, no script), and tapping a zone its row of the zone table.
+/// On a phone a finger finds each marker: its link takes a tap 8 px from its centre.
 #[test]
 fn tapping_a_marker_shows_its_details_without_script() {
     let dir = tempfile::tempdir().unwrap();
@@ -843,13 +850,14 @@ fn tapping_a_marker_shows_its_details_without_script() {
     );
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();
-    // Every marker's link has its card on the page.
+    // Every marker's link has its row on the page.
     let links: Vec<&str> = html
-        .match_indices(r##"<a class="mark" href="#"##)
+        .match_indices(r##"" href="#"##)
         .map(|(i, m)| {
             let rest = &html[i + m.len()..];
             &rest[..rest.find('"').unwrap()]
         })
+        .filter(|id| id.starts_with('d') || id.starts_with('r'))
         .collect();
     let detections = json(&out.join("detections.geojson"));
     let on_raster = detections["features"]
@@ -865,7 +873,7 @@ fn tapping_a_marker_shows_its_details_without_script() {
     assert_eq!(links.len(), on_raster + truth, "one link per marker");
     for id in &links {
         assert_eq!(
-            html.matches(&format!(r#"<li id="{id}""#)).count(),
+            html.matches(&format!(r#"<tr id="{id}">"#)).count(),
             1,
             "{id}"
         );
@@ -873,20 +881,38 @@ fn tapping_a_marker_shows_its_details_without_script() {
     let probe = common::chromium::probe_at_width(chromium(), &page, dir.path(), 390, TAP_PROBE);
     let p: Value = serde_json::from_str(&probe).unwrap();
     let id = p["mark"].as_str().unwrap();
-    assert!(id.starts_with("detection-"), "{probe}");
+    assert!(id.starts_with('d'), "{probe}");
     assert_eq!(
-        p["card_before"], "none",
-        "cards are hidden until tapped: {probe}"
+        (&p["row_before"], &p["table_before"]),
+        (&"none".into(), &"none".into()),
+        "details are hidden until tapped: {probe}"
     );
-    assert_eq!(p["target"], id, "the tap targets the card: {probe}");
-    assert_eq!(p["card_after"], "block", "{probe}");
-    assert!(p["card_height"].as_f64().unwrap() > 10.0, "{probe}");
-    let text = p["text"].as_str().unwrap();
-    assert!(
-        text.contains("detection ") && text.contains("score") && text.contains("detectability"),
+    assert_eq!(p["target"], id, "the tap targets the row: {probe}");
+    assert_eq!(
+        (&p["row_after"], &p["table_after"]),
+        (&"table-row".into(), &"table".into()),
         "{probe}"
     );
-    assert_eq!(p["truth_card"], true, "{probe}");
+    assert_eq!(p["rows_shown"], 1, "only the tapped marker's row: {probe}");
+    assert!(p["row_height"].as_f64().unwrap() > 10.0, "{probe}");
+    let head = p["head"].as_str().unwrap();
+    assert!(
+        head.contains("detection") && head.contains("score") && head.contains("detectability"),
+        "{probe}"
+    );
+    // The row is the detection's: its id and score as detections.geojson has them.
+    let n: usize = id[1..].parse().unwrap();
+    let f = &detections["features"][n - 1]["properties"];
+    let text = p["text"].as_str().unwrap();
+    assert!(
+        text.contains(
+            &f["id"]
+                .as_str()
+                .map_or_else(|| f["id"].to_string(), String::from)
+        ) && text.contains(&format!("{:.2}", f["score"].as_f64().unwrap())),
+        "{probe} vs {f}"
+    );
+    assert_eq!(p["truth_row"], true, "{probe}");
     assert!(
         p["zone_target"].as_str().unwrap().starts_with("zone-"),
         "{probe}"
@@ -895,5 +921,22 @@ fn tapping_a_marker_shows_its_details_without_script() {
         p["zone_shade"], "rgb(255, 243, 196)",
         "the zone's row is marked: {probe}"
     );
-    assert_eq!(p["card_after_zone"], "none", "one card at a time: {probe}");
+    assert_eq!(
+        (&p["row_after_zone"], &p["table_after_zone"]),
+        (&"none".into(), &"none".into()),
+        "one target at a time: {probe}"
+    );
+
+    // A finger at 390 px: every marker's hit circle is at least 24 CSS px across, and
+    // each marker that stands clear takes a tap 8 px from its centre on all four sides.
+    let taps = common::chromium::finger_taps(
+        chromium(),
+        &page,
+        dir.path(),
+        390,
+        "svg.map .marks a",
+        "svg.map .badge, svg.map .scalebar, svg.map .north",
+    );
+    assert_eq!(taps.len(), links.len());
+    common::chromium::assert_fingers_find(&taps, 3);
 }

@@ -7,7 +7,7 @@ use crate::error::{Context, Result};
 use crate::io::evidence::provenance::command_line;
 use crate::report::forecast_page::{DayMap, ForecastPage, ForecastRow};
 use crate::report::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
-use crate::report::map::{legend_svg, map_svg, MapSpec, MapZone, MAP_WIDTH_PX};
+use crate::report::map::{legend_svg, map_svg, zone_details, MapSpec, MapZone, MAP_WIDTH_PX};
 use crate::report::plots::{forecast_svg, ForecastLine};
 use crate::units::cm_label;
 
@@ -257,7 +257,8 @@ fn maps(f: &Forecast, zones: &[ZoneForecast]) -> Result<Vec<DayMap>> {
         let map_zones = f
             .zones
             .iter()
-            .filter_map(|zone| {
+            .enumerate()
+            .filter_map(|(k, zone)| {
                 let z = by_id.get(zone.id.as_str())?;
                 let v = z
                     .grown
@@ -279,6 +280,8 @@ fn maps(f: &Forecast, zones: &[ZoneForecast]) -> Result<Vec<DayMap>> {
                         day_label(day, today),
                         fly_text(&z.grown, horizon)
                     ),
+                    // A tap on the zone shows this day's card of it.
+                    anchor: format!("day{day}-zone{}", k + 1),
                 })
             })
             .collect();
@@ -295,6 +298,7 @@ fn maps(f: &Forecast, zones: &[ZoneForecast]) -> Result<Vec<DayMap>> {
             day,
             label: day_label(day, today),
             svg: map_svg(&spec),
+            cards: zone_details(&spec.zones),
             checked: day == map_day,
         });
     }

@@ -126,6 +126,7 @@ pub fn build(p: &Programme, r: &ProgrammeRequest) -> Result<String> {
         warnings: p.warnings.clone(),
         sites,
         map_svg: programme_map_svg(&map_sites),
+        map_cards: map_cards(p, &map_sites),
         key,
         zones,
         zones_note,
@@ -248,6 +249,7 @@ fn map_sites(
         .map(|(i, s)| {
             let urgent = first[i].map(|k| &s.folder.zones[p.order[k].1].figures);
             MapSite {
+                anchor: format!("site-{}", i + 1),
                 label: (i + 1).to_string(),
                 tooltip: format!(
                     "{}: {}; most urgent zone ranks {}",
@@ -260,7 +262,9 @@ fn map_sites(
                     .folder
                     .zones
                     .iter()
-                    .map(|z| MapZone {
+                    .enumerate()
+                    .map(|(j, z)| MapZone {
+                        anchor: format!("site-{}-zone-{}", i + 1, j + 1),
                         polygons: rings(&z.geometry),
                         colour: colour(&z.figures, top),
                         tooltip: format!(
@@ -273,6 +277,22 @@ fn map_sites(
                     })
                     .collect(),
             }
+        })
+        .collect()
+}
+
+/// The cards the map's sites and zones link to: (anchor, hover text, the site's report),
+/// each site followed by its zones.
+fn map_cards(p: &Programme, sites: &[MapSite]) -> Vec<(String, String, String)> {
+    sites
+        .iter()
+        .zip(&p.sites)
+        .flat_map(|(m, s)| {
+            std::iter::once((m.anchor.clone(), m.tooltip.clone(), s.link.clone())).chain(
+                m.zones
+                    .iter()
+                    .map(|z| (z.anchor.clone(), z.tooltip.clone(), s.link.clone())),
+            )
         })
         .collect()
 }

@@ -33,6 +33,9 @@ pub struct DayMap {
     pub label: String,
     /// The map (inline SVG).
     pub svg: String,
+    /// The cards its zones link to, one shown at a time by `:target` (HTML, built with
+    /// escaping).
+    pub cards: String,
     /// Whether the page opens on it.
     pub checked: bool,
 }

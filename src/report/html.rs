@@ -97,8 +97,8 @@ pub struct ReportPage {
     pub warnings: Vec<String>,
     /// The map (built with escaping).
     pub map_svg: String,
-    /// The cards the map's markers link to, one shown at a time by `:target` (built with
-    /// escaping).
+    /// The tables of the map's markers' details, one row shown at a time by `:target`
+    /// (built with escaping).
     pub map_marks: String,
     /// Whether an orthomosaic lies under the map (the page then offers a layer control).
     pub has_ortho: bool,

@@ -1,13 +1,17 @@
 //! The report's map: the detectability raster as an embedded PNG with zones, detections
 //! and truth items drawn over it in SVG, optionally over an orthomosaic, in a frame of
-//! coordinate ticks with a scale bar and north arrow ([`super::frame`]). Hover details
-//! are SVG `<title>` elements; for a touch screen, which shows no hover, each zone links
-//! to its row of the page and each marker to its card in [`marker_details`], shown by
-//! the page's `:target` style, so the map needs no script.
+//! coordinate ticks with a scale bar and north arrow ([`super::frame`]). A zone's hover
+//! text is an SVG `<title>`; for a touch screen, which shows no hover, each zone links to
+//! its row of the page (or to its card, [`MapZone::anchor`]) and each marker to its row
+//! in [`marker_details`], shown by the page's `:target` style, so the map needs no
+//! script. A marker's link holds an invisible circle (class `hit`) that the page's CSS
+//! sizes so that a finger finds it on a phone.
 //!
 //! Layers, bottom to top: orthomosaic (`image.ortho`), detectability (`image.detlayer`,
-//! semi-transparent over an orthomosaic, class `over`), zones, markers, scale bar and
-//! north arrow. The page's CSS hides or fades `.detlayer` from a control next to the map.
+//! semi-transparent over an orthomosaic, class `over`), zone outlines, markers (`g.marks`),
+//! zone badges with their names, scale bar and north arrow: a badge stays tappable over
+//! the markers' hit circles. The page's CSS hides or fades `.detlayer` from a control
+//! next to the map.
 
 use std::fmt::Write;
 
@@ -23,6 +27,9 @@ pub struct MapZone<'a> {
     pub label: String,
     /// Hover text.
     pub tooltip: String,
+    /// Without a badge: the id of the zone's card on the page, which the zone links to
+    /// (see [`zone_details`]); empty for none.
+    pub anchor: String,
 }
 
 /// A detection or truth marker to draw.
@@ -31,11 +38,21 @@ pub struct MapItem {
     pub footprint: Footprint,
     /// Style: `det`, `det-low` (below the score threshold), `truth-found`, `truth-missed`.
     pub class: &'static str,
-    /// Hover text, and the text of its card.
-    pub tooltip: String,
-    /// The id of its card on the page (`detection-3`), which the marker links to; empty
-    /// for none.
+    /// Its row in the table of its kind under the map ([`marker_details`]): one cell per
+    /// column of that table.
+    pub details: Vec<String>,
+    /// The id of that row on the page (`d3`), which the marker links to; empty for none
+    /// (the marker is then drawn unlinked, with no row).
     pub anchor: String,
+}
+
+/// A table of markers' details under the map ([`marker_details`]): a header and one row
+/// per marker of its kind, each row hidden but the one a tapped marker targets.
+pub struct MarkTable<'a> {
+    /// The markers it lists: those whose class starts with this (`det`, `truth`).
+    pub class_prefix: &'a str,
+    /// Its column heads.
+    pub columns: &'a [&'a str],
 }
 
 /// An image under the detectability layer.
@@ -117,9 +134,14 @@ pub fn map_svg_with_badges(spec: &MapSpec, badges: &[ZoneBadge]) -> String {
     );
     let _ = write!(
         s,
-        r#"<defs><clipPath id="mapclip"><rect x="0" y="0" width="{}" height="{}"/></clipPath></defs>"#,
+        r#"<defs><clipPath id="mapclip"><rect x="0" y="0" width="{}" height="{}"/></clipPath>{}</defs>"#,
         n2(w),
-        n2(h)
+        n2(h),
+        if spec.items.iter().any(|it| !it.anchor.is_empty()) {
+            MARK_DEFS
+        } else {
+            ""
+        }
     );
     let _ = write!(
         s,
@@ -128,8 +150,10 @@ pub fn map_svg_with_badges(spec: &MapSpec, badges: &[ZoneBadge]) -> String {
         n2(mt)
     );
     s.push_str(&images_svg(spec, &to_px, (w, h)));
-    s.push_str(&zones_svg(&spec.zones, badges, &to_px, (w, h)));
+    let (outlines, badges) = zones_svg(&spec.zones, badges, &to_px, (w, h));
+    s.push_str(&outlines);
     s.push_str(&markers_svg(&spec.items, &to_px));
+    s.push_str(&badges);
     s.push_str(&furniture_svg(&frame));
     s.push_str("</g>");
     // The frame and ticks last, so the frame line is drawn over the imagery's edge.
@@ -208,23 +232,38 @@ pub const BADGE_R_PX: f64 = 13.0;
 /// smaller on a wide screen): names are placed so that none overlaps at this size.
 pub const NAME_FONT_PX: f64 = 20.0;
 
-/// Zone outlines with their labels: the label centred at the zone without badges; with
-/// them, the badge there and the name beside it where it has room.
-fn zones_svg(zones: &[MapZone], badges: &[ZoneBadge], px: &Px, size: (f64, f64)) -> String {
+/// Zone outlines with their labels, and the badges to draw over the markers: without
+/// badges, each label centred at its zone (the zone linked to its card where it has an
+/// [`MapZone::anchor`]); with them, an outline linked to the zone's row, and, in the
+/// second string, the badge (same link) with the name beside it where it has room.
+fn zones_svg(
+    zones: &[MapZone],
+    badges: &[ZoneBadge],
+    px: &Px,
+    size: (f64, f64),
+) -> (String, String) {
     let at: Vec<(f64, f64)> = zones
         .iter()
         .map(|z| px.at(label_point(z.polygons)))
         .collect();
     let names: Vec<&str> = zones.iter().map(|z| z.label.as_str()).collect();
     let beside = place_names(&at[..badges.len().min(at.len())], &names, size);
-    let mut s = String::new();
+    let (mut s, mut over) = (String::new(), String::new());
     for (i, z) in zones.iter().enumerate() {
         let d = path_data(z.polygons, px);
         let (cx, cy) = at[i];
         let Some(b) = badges.get(i) else {
+            let (open, close) = if z.anchor.is_empty() {
+                (r#"<g class="zone">"#.to_string(), "</g>")
+            } else {
+                (
+                    format!(r##"<a class="zone" href="#{}">"##, esc(&z.anchor)),
+                    "</a>",
+                )
+            };
             let _ = write!(
                 s,
-                r#"<g class="zone"><path d="{d}" fill-rule="evenodd"><title>{}</title></path><text x="{}" y="{}">{}</text></g>"#,
+                r#"{open}<path d="{d}" fill-rule="evenodd"><title>{}</title></path><text x="{}" y="{}">{}</text>{close}"#,
                 esc(&z.tooltip),
                 n2(cx),
                 n2(cy),
@@ -234,9 +273,14 @@ fn zones_svg(zones: &[MapZone], badges: &[ZoneBadge], px: &Px, size: (f64, f64))
         };
         let _ = write!(
             s,
-            r#"<a class="zone" href="{}"><path d="{d}" fill-rule="evenodd"><title>{}</title></path><g class="badge"><circle cx="{x}" cy="{y}" r="{r}"/><text x="{x}" y="{y}">{}</text></g>"#,
+            r#"<a class="zone" href="{}"><path d="{d}" fill-rule="evenodd"><title>{}</title></path></a>"#,
             esc(&b.href),
             esc(&z.tooltip),
+        );
+        let _ = write!(
+            over,
+            r#"<a class="zone" href="{}"><g class="badge"><circle cx="{x}" cy="{y}" r="{r}"/><text x="{x}" y="{y}">{}</text></g>"#,
+            esc(&b.href),
             esc(&b.badge),
             x = n2(cx),
             y = n2(cy),
@@ -248,15 +292,27 @@ fn zones_svg(zones: &[MapZone], badges: &[ZoneBadge], px: &Px, size: (f64, f64))
                 Side::Left => (cx - BADGE_R_PX - 4.0, "zname left"),
             };
             let _ = write!(
-                s,
+                over,
                 r#"<text class="{class}" x="{}" y="{}">{}</text>"#,
                 n2(x),
                 n2(cy),
                 esc(&z.label)
             );
         }
-        s.push_str("</a>");
+        over.push_str("</a>");
     }
+    (s, over)
+}
+
+/// The cards of the zones [`map_svg`] draws without badges but with an anchor, as an
+/// HTML list: one `<li id="ANCHOR">` each, with the zone's hover text. The page hides
+/// them but the one a tapped zone targets (`:target`).
+pub fn zone_details(zones: &[MapZone]) -> String {
+    let mut s = String::from(r#"<ol class="marks">"#);
+    for z in zones.iter().filter(|z| !z.anchor.is_empty()) {
+        let _ = write!(s, r#"<li id="{}">{}</li>"#, esc(&z.anchor), esc(&z.tooltip));
+    }
+    s.push_str("</ol>");
     s
 }
 
@@ -330,17 +386,29 @@ fn drawn(items: &[MapItem]) -> (impl Iterator<Item = &MapItem>, usize) {
     (items.iter().step_by(step), step)
 }
 
+/// A marker's coordinate: a tenth of a map pixel is finer than any screen shows it, and
+/// 20 000 markers are written with it.
+fn n1(v: f64) -> String {
+    format!("{v:.1}")
+}
+
+/// What the linked markers of [`markers_svg`] reuse (`<use>`): a truth or point marker
+/// (`#mk`: the circle drawn and its hit circle) and a box's hit circle (`#mh`). The hit
+/// circles are sized by the page's CSS, with a selector that names only their class:
+/// the copies in a `<use>` match no selector that names an element around them.
+const MARK_DEFS: &str =
+    r#"<g id="mk"><circle r="6"/><circle class="hit"/></g><circle id="mh" class="hit"/>"#;
+
 /// Detection boxes and truth circles, at most [`MAX_MARKERS`] (an even subset beyond),
-/// each linked to its card where it has one.
+/// in a `g.marks` layer, styled by their class. Where it has a row to link to, a marker
+/// is a link around the box or circle drawn and an invisible hit circle at its centre
+/// (both by `<use>` of [`MARK_DEFS`] for a circle: 20 000 markers are written).
 fn markers_svg(items: &[MapItem], px: &Px) -> String {
-    let mut s = String::new();
+    let mut s = String::from(r#"<g class="marks">"#);
     let (shown, step) = drawn(items);
     for it in shown {
-        let t = esc(&it.tooltip);
-        if !it.anchor.is_empty() {
-            let _ = write!(s, r##"<a class="mark" href="#{}">"##, esc(&it.anchor));
-        }
-        match it.footprint {
+        let (x, y) = px.at(it.footprint.centre());
+        let shape = match it.footprint {
             Footprint::Box {
                 xmin: a,
                 ymin: b,
@@ -348,32 +416,41 @@ fn markers_svg(items: &[MapItem], px: &Px) -> String {
                 ymax: d,
             } if it.class.starts_with("det") => {
                 let (bw, bh) = (((c - a) * px.scale).max(5.0), ((d - b) * px.scale).max(5.0));
-                let (cx, cy) = px.at((0.5 * (a + c), 0.5 * (b + d)));
+                Some(format!(
+                    r#"x="{}" y="{}" width="{}" height="{}""#,
+                    n1(x - bw / 2.0),
+                    n1(y - bh / 2.0),
+                    n1(bw),
+                    n1(bh)
+                ))
+            }
+            _ => None,
+        };
+        let (c, x, y) = (it.class, n1(x), n1(y));
+        match (it.anchor.is_empty(), shape) {
+            (true, Some(r)) => {
+                let _ = write!(s, r#"<rect class="{c}" {r}/>"#);
+            }
+            (true, None) => {
+                let _ = write!(s, r#"<circle class="{c}" cx="{x}" cy="{y}" r="6"/>"#);
+            }
+            (false, Some(r)) => {
                 let _ = write!(
                     s,
-                    r#"<rect class="{}" x="{}" y="{}" width="{}" height="{}"><title>{t}</title></rect>"#,
-                    it.class,
-                    n2(cx - bw / 2.0),
-                    n2(cy - bh / 2.0),
-                    n2(bw),
-                    n2(bh)
+                    r##"<a class="{c}" href="#{}"><rect {r}/><use href="#mh" x="{x}" y="{y}"/></a>"##,
+                    esc(&it.anchor)
                 );
             }
-            fp => {
-                let (x, y) = px.at(fp.centre());
+            (false, None) => {
                 let _ = write!(
                     s,
-                    r#"<circle class="{}" cx="{}" cy="{}" r="6"><title>{t}</title></circle>"#,
-                    it.class,
-                    n2(x),
-                    n2(y)
+                    r##"<a class="{c}" href="#{}"><use href="#mk" x="{x}" y="{y}"/></a>"##,
+                    esc(&it.anchor)
                 );
             }
-        }
-        if !it.anchor.is_empty() {
-            s.push_str("</a>");
         }
     }
+    s.push_str("</g>");
     if step > 1 {
         let _ = write!(
             s,
@@ -384,21 +461,40 @@ fn markers_svg(items: &[MapItem], px: &Px) -> String {
     s
 }
 
-/// The cards of the markers [`map_svg`] draws with an anchor, as an HTML list: one
-/// `<li id="ANCHOR">` each, with the marker's text. The page hides them but the one a
-/// tapped marker targets (`:target`), just below the map.
-pub fn marker_details(items: &[MapItem]) -> String {
-    let mut s = String::from(r#"<ol class="marks">"#);
-    for it in drawn(items).0.filter(|it| !it.anchor.is_empty()) {
-        let _ = write!(
-            s,
-            r#"<li id="{}" class="{}">{}</li>"#,
-            esc(&it.anchor),
-            it.class,
-            esc(&it.tooltip)
-        );
+/// The details of the markers [`map_svg`] draws with an anchor, as one HTML table per
+/// entry of `tables` that has any: a header, then one `<tr id="ANCHOR">` per marker with
+/// its [`MapItem::details`] (end tags left out, as HTML allows: 20 000 rows are written
+/// with it). The page shows a table only while one of its rows is targeted, and of its
+/// rows only that one, just below the map.
+pub fn marker_details(items: &[MapItem], tables: &[MarkTable]) -> String {
+    let mut s = String::new();
+    for t in tables {
+        let mut rows = drawn(items)
+            .0
+            .filter(|it| !it.anchor.is_empty() && it.class.starts_with(t.class_prefix))
+            .peekable();
+        if rows.peek().is_none() {
+            continue;
+        }
+        s.push_str(r#"<table class="marks"><thead><tr>"#);
+        for c in t.columns {
+            let _ = write!(s, "<th>{}</th>", esc(c));
+        }
+        s.push_str("</tr></thead><tbody>");
+        for it in rows {
+            let _ = write!(s, r#"<tr id="{}">"#, esc(&it.anchor));
+            // Trailing empty cells are left out.
+            let n = it
+                .details
+                .iter()
+                .rposition(|c| !c.is_empty())
+                .map_or(0, |i| i + 1);
+            for c in &it.details[..n] {
+                let _ = write!(s, "<td>{}", esc(c));
+            }
+        }
+        s.push_str("</tbody></table>");
     }
-    s.push_str("</ol>");
     s
 }
 
@@ -482,11 +578,12 @@ mod tests {
                 polygons: &ring,
                 label: "1".into(),
                 tooltip: "<script>alert(1)</script>".into(),
+                anchor: String::new(),
             }],
             items: vec![MapItem {
                 footprint: Footprint::Point { x: 5.0, y: 5.0 },
                 class: "truth-found",
-                tooltip: "M1".into(),
+                details: vec!["M1".into()],
                 anchor: String::new(),
             }],
             width_px: 200.0,
@@ -503,8 +600,9 @@ mod tests {
         assert!(svg.contains(r#"class="north""#));
         assert!(svg.contains("&lt;script&gt;") && !svg.contains("<script>"));
         assert!(
-            svg.contains(r#"cx="100.00" cy="0.00""#),
-            "north edge maps to y = 0: {svg}"
+            svg.contains(r#"<circle class="truth-found" cx="100.0" cy="0.0" r="6"/>"#)
+                && !svg.contains(r#"id="mk""#),
+            "north edge maps to y = 0, and a marker without a row is not linked: {svg}"
         );
         assert!(svg.contains("M0.00,100.00 L200.00,100.00"));
     }
@@ -538,8 +636,14 @@ mod tests {
                 polygons: &ring,
                 label: "Meadow <1>".into(),
                 tooltip: "t".into(),
+                anchor: String::new(),
             }],
-            items: vec![],
+            items: vec![MapItem {
+                footprint: Footprint::Point { x: 5.0, y: 2.5 },
+                class: "det",
+                details: vec!["7".into()],
+                anchor: "d1".into(),
+            }],
             width_px: 400.0,
         };
         let badge = ZoneBadge {
@@ -548,7 +652,16 @@ mod tests {
         };
         let svg = map_svg_with_badges(&spec, &[badge]);
         assert!(
-            svg.contains(r##"<a class="zone" href="#zone-1">"##),
+            svg.contains(r##"<a class="zone" href="#zone-1"><path "##),
+            "{svg}"
+        );
+        // The badge is drawn over the markers, so that their hit circles do not cover it.
+        let (marker, badge) = (
+            svg.find(r##"href="#d1""##).unwrap(),
+            svg.find(r#"<g class="badge">"#).unwrap(),
+        );
+        assert!(
+            svg.find("<path ").unwrap() < marker && marker < badge,
             "{svg}"
         );
         assert!(
@@ -561,24 +674,51 @@ mod tests {
             svg.contains(r#"<text class="zname" x="217.00" y="100.00">Meadow &lt;1&gt;</text>"#),
             "{svg}"
         );
-        // Without badges, as the forecast draws it: the name centred, no link.
+        // Without badges or markers, as the forecast draws it: the name centred, no link
+        // without an anchor, and a link to the zone's card with one.
+        let mut spec = MapSpec {
+            items: vec![],
+            ..spec
+        };
         let plain = map_svg(&spec);
         assert!(
             !plain.contains("<a ")
                 && plain.contains(r#"<text x="200.00" y="100.00">Meadow &lt;1&gt;</text>"#)
         );
+        spec.zones[0].anchor = "d7-zone-1".into();
+        let linked = map_svg(&spec);
+        assert!(
+            linked.contains(r##"<a class="zone" href="#d7-zone-1"><path "##),
+            "{linked}"
+        );
+        assert_eq!(
+            zone_details(&spec.zones),
+            r#"<ol class="marks"><li id="d7-zone-1">t</li></ol>"#
+        );
     }
 
+    /// The tables [`marker_details`] is asked for in these tests.
+    const TABLES: [MarkTable; 2] = [
+        MarkTable {
+            class_prefix: "det",
+            columns: &["detection", "score"],
+        },
+        MarkTable {
+            class_prefix: "truth",
+            columns: &["reference item", "found"],
+        },
+    ];
+
     #[test]
-    fn markers_link_to_cards_of_the_markers_drawn() {
+    fn markers_link_to_rows_of_the_markers_drawn() {
         let item = |i: usize| MapItem {
             footprint: Footprint::Point {
                 x: (i % 10) as f64,
                 y: 1.0,
             },
             class: "truth-missed",
-            tooltip: format!("reference <{i}>"),
-            anchor: format!("reference-{}", i + 1),
+            details: vec![format!("<{i}>"), "missed".into(), String::new()],
+            anchor: format!("r{}", i + 1),
         };
         let spec = MapSpec {
             extent: (0.0, 0.0, 10.0, 5.0),
@@ -591,27 +731,47 @@ mod tests {
         };
         let svg = map_svg(&spec);
         assert!(
-            svg.contains(r##"<a class="mark" href="#reference-2"><circle class="truth-missed""##),
+            svg.contains(
+                r##"<a class="truth-missed" href="#r2"><use href="#mk" x="20.0" y="80.0"/></a>"##
+            ) && svg.contains(MARK_DEFS),
             "{svg}"
         );
-        let cards = marker_details(&spec.items);
-        assert!(
-            cards.contains(r#"<li id="reference-1" class="truth-missed">reference &lt;0&gt;</li>"#),
-            "{cards}"
+        let rows = marker_details(&spec.items, &TABLES);
+        assert_eq!(
+            rows,
+            r#"<table class="marks"><thead><tr><th>reference item</th><th>found</th></tr></thead><tbody><tr id="r1"><td>&lt;0&gt;<td>missed<tr id="r2"><td>&lt;1&gt;<td>missed</tbody></table>"#,
+            "only the tables with markers, trailing empty cells left out"
         );
-        // Beyond the markers drawn, only the drawn ones get a card.
+        // Beyond the markers drawn, only the drawn ones get a row.
         let many: Vec<MapItem> = (0..MAX_MARKERS + 1).map(item).collect();
-        let cards = marker_details(&many);
-        assert_eq!(cards.matches("<li ").count(), MAX_MARKERS.div_ceil(2) + 1);
-        assert!(cards.contains(r#"id="reference-3""#) && !cards.contains(r#"id="reference-2""#));
-        // An item without an anchor is drawn unlinked and gets no card.
+        let rows = marker_details(&many, &TABLES);
+        assert_eq!(rows.matches("<tr id=").count(), MAX_MARKERS.div_ceil(2) + 1);
+        assert!(rows.contains(r#"id="r3""#) && !rows.contains(r#"id="r2""#));
+        // An item without an anchor is drawn unlinked and gets no row.
         let plain = MapItem {
             anchor: String::new(),
             ..item(0)
         };
-        assert_eq!(
-            marker_details(std::slice::from_ref(&plain)),
-            r#"<ol class="marks"></ol>"#
+        assert_eq!(marker_details(std::slice::from_ref(&plain), &TABLES), "");
+        // A box is drawn about its centre.
+        let boxed = MapItem {
+            footprint: Footprint::Box {
+                xmin: 1.0,
+                ymin: 1.0,
+                xmax: 2.0,
+                ymax: 3.0,
+            },
+            class: "det",
+            details: vec!["3".into()],
+            anchor: "d1".into(),
+        };
+        let svg = map_svg(&MapSpec {
+            items: vec![boxed],
+            ..spec
+        });
+        assert!(
+            svg.contains(r##"<a class="det" href="#d1"><rect x="20.0" y="40.0" width="20.0" height="40.0"/><use href="#mh" x="30.0" y="60.0"/></a>"##),
+            "{svg}"
         );
     }
 }

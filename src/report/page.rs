@@ -7,8 +7,8 @@ use ndarray::ArrayView2;
 use super::html::{breakable_path, glossary, limitations, ReportPage, ZoneRow, SHORT_HASH};
 use super::image::{data_uri, detectability_css, detectability_rgba, png_bytes};
 use super::map::{
-    legend_svg, map_svg_with_badges, marker_details, MapItem, MapSpec, MapZone, Underlay,
-    ZoneBadge, MAP_WIDTH_PX,
+    legend_svg, map_svg_with_badges, marker_details, MapItem, MapSpec, MapZone, MarkTable,
+    Underlay, ZoneBadge, MAP_WIDTH_PX,
 };
 use crate::geometry::grid::Grid;
 use crate::geometry::items::{Item, Zone};
@@ -304,8 +304,9 @@ pub struct MapInput<'a> {
     pub grid: &'a Grid,
     /// Zone geometry, in the analysis' order of ids.
     pub zones: &'a [Zone],
-    /// Truth items with found flags and tooltips.
-    pub truth: Vec<(Item, bool, String)>,
+    /// Truth items with found flags and their rows under the map (the cells of
+    /// [`MARK_TABLES`]' reference table).
+    pub truth: Vec<(Item, bool, Vec<String>)>,
     /// Orthomosaic and CRS.
     pub backdrop: &'a MapBackdrop,
 }
@@ -336,6 +337,8 @@ fn map_zones<'a>(a: &SiteAnalysis, m: &MapInput<'a>) -> (Vec<MapZone<'a>>, Vec<Z
                         pct(used_detectability(r)),
                     )
                 },
+                // The badge links the zone to its row.
+                anchor: String::new(),
             };
             let badge = ZoneBadge {
                 badge: r.rank.to_string(),
@@ -346,6 +349,24 @@ fn map_zones<'a>(a: &SiteAnalysis, m: &MapInput<'a>) -> (Vec<MapZone<'a>>, Vec<Z
         .unzip()
 }
 
+/// The tables of the map's markers' details, detections and reference items, that
+/// [`map_items`]' rows fill.
+pub const MARK_TABLES: [MarkTable; 2] = [
+    MarkTable {
+        class_prefix: "det",
+        columns: &["detection", "class", "score", "detectability", "note"],
+    },
+    MarkTable {
+        class_prefix: "truth",
+        columns: &[
+            "reference item",
+            "class",
+            "predicted detectability",
+            "found",
+        ],
+    },
+];
+
 /// The map's markers: reference items, then detections over them.
 fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
     // Reference items first, so the detection boxes stay visible on top of them.
@@ -353,15 +374,15 @@ fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
         .truth
         .iter()
         .enumerate()
-        .map(|(i, (t, found, tip))| MapItem {
+        .map(|(i, (t, found, row))| MapItem {
             footprint: t.footprint,
             class: if *found {
                 "truth-found"
             } else {
                 "truth-missed"
             },
-            tooltip: tip.clone(),
-            anchor: format!("reference-{}", i + 1),
+            details: row.clone(),
+            anchor: format!("r{}", i + 1),
         })
         .collect();
     items.extend(
@@ -370,31 +391,30 @@ fn map_items(a: &SiteAnalysis, m: &MapInput) -> Vec<MapItem> {
             .enumerate()
             .filter(|(_, d)| d.status != Status::OutsideRaster)
             .map(|(i, d)| MapItem {
-                anchor: format!("detection-{}", i + 1),
+                anchor: format!("d{}", i + 1),
                 footprint: d.item.footprint,
                 class: if d.status == Status::Used {
                     "det"
                 } else {
                     "det-low"
                 },
-                tooltip: format!(
-                    "detection {} · {} · score {} · detectability {}{}",
-                    d.item.id,
-                    d.item.class.as_deref().unwrap_or("no class"),
+                details: vec![
+                    d.item.id.clone(),
+                    d.item.class.clone().unwrap_or_else(|| "no class".into()),
                     fmt(d.item.score, 2),
                     pct(d.detectability_centre),
                     if d.status == Status::BelowMinScore {
-                        " · below --min-score"
+                        "below --min-score".into()
                     } else {
-                        ""
-                    }
-                ),
+                        String::new()
+                    },
+                ],
             }),
     );
     items
 }
 
-/// The map's SVG, and the cards its markers link to.
+/// The map's SVG, and the tables of details its markers link to.
 fn map(a: &SiteAnalysis, m: &MapInput) -> (String, String) {
     let png = png_bytes(m.band, detectability_rgba).unwrap_or_default();
     let uri = data_uri(&png);
@@ -413,7 +433,7 @@ fn map(a: &SiteAnalysis, m: &MapInput) -> (String, String) {
     };
     (
         map_svg_with_badges(&spec, &badges),
-        marker_details(&spec.items),
+        marker_details(&spec.items, &MARK_TABLES),
     )
 }
 

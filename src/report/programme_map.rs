@@ -2,6 +2,9 @@
 //! equirectangular projection scaled at the sites' mean latitude (true to a few per cent
 //! over a programme's extent), coloured by expected remaining items per hectare, with a
 //! marker per site so that sites too small to see at this scale can still be found.
+//! Hover text is an SVG `<title>`; for a touch screen, each zone and site with an anchor
+//! links to its card on the page (shown by `:target`), a site's marker through an
+//! invisible hit circle (class `hit`) that the page's CSS sizes for a finger.
 
 use std::fmt::Write as _;
 
@@ -25,6 +28,8 @@ pub struct MapZone {
     pub colour: String,
     /// Hover text.
     pub tooltip: String,
+    /// The id of its card on the page, which it links to; empty for none.
+    pub anchor: String,
 }
 
 /// One site on the map.
@@ -36,6 +41,8 @@ pub struct MapSite {
     pub tooltip: String,
     /// Marker colour (its most urgent zone's).
     pub colour: String,
+    /// The id of its card on the page, which its marker links to; empty for none.
+    pub anchor: String,
     /// Its zones.
     pub zones: Vec<MapZone>,
 }
@@ -73,6 +80,21 @@ fn nice_length(max_m: f64) -> f64 {
         .unwrap_or(p)
 }
 
+/// The opening and closing tags around a zone or site of class `class`: a link to
+/// `#anchor`, or a plain group without an anchor (a zone without one is not wrapped).
+fn link(anchor: &str, class: &str) -> (String, &'static str) {
+    let class = if class.is_empty() {
+        String::new()
+    } else {
+        format!(r#" class="{class}""#)
+    };
+    match (anchor.is_empty(), class.is_empty()) {
+        (false, _) => (format!(r##"<a{class} href="#{}">"##, esc(anchor)), "</a>"),
+        (true, false) => (format!("<g{class}>"), "</g>"),
+        (true, true) => (String::new(), ""),
+    }
+}
+
 /// The map as an SVG element; every text escaped.
 pub fn programme_map_svg(sites: &[MapSite]) -> String {
     let Some((x0, y0, x1, y1)) = bounds(sites) else {
@@ -106,9 +128,10 @@ pub fn programme_map_svg(sites: &[MapSite]) -> String {
                 }
                 d.push('Z');
             }
+            let (open, close) = link(&z.anchor, "");
             let _ = write!(
                 s,
-                r#"<path d="{d}" fill="{}"><title>{}</title></path>"#,
+                r#"{open}<path d="{d}" fill="{}"><title>{}</title></path>{close}"#,
                 esc(&z.colour),
                 esc(&z.tooltip)
             );
@@ -121,14 +144,18 @@ pub fn programme_map_svg(sites: &[MapSite]) -> String {
             continue;
         };
         let (x, y) = px(lon, lat);
+        let (open, close) = link(&site.anchor, "site");
         let _ = write!(
             s,
-            r#"<g class="site"><circle cx="{}" cy="{}" r="6" fill="{}"><title>{}</title></circle>"#,
+            r#"{open}<circle cx="{}" cy="{}" r="6" fill="{}"><title>{}</title></circle>"#,
             n2(x),
             n2(y),
             esc(&site.colour),
             esc(&site.tooltip)
         );
+        if !site.anchor.is_empty() {
+            let _ = write!(s, r#"<circle class="hit" cx="{}" cy="{}"/>"#, n2(x), n2(y));
+        }
         if labels {
             let _ = write!(
                 s,
@@ -138,7 +165,7 @@ pub fn programme_map_svg(sites: &[MapSite]) -> String {
                 esc(&site.label)
             );
         }
-        s.push_str("</g>");
+        s.push_str(close);
     }
     // Scale bar: a round length of at most a quarter of the width, in metres on the
     // ground at the mean latitude (1° of latitude ≈ 111.32 km).
@@ -181,13 +208,23 @@ mod tests {
             label: label.into(),
             tooltip: "<b>x</b>".into(),
             colour: "#ff0000".into(),
+            anchor: format!("site-{label}"),
             zones: vec![MapZone {
                 polygons: square(lon, 0.0, 0.01),
                 colour: "#00ff00".into(),
                 tooltip: "z".into(),
+                anchor: String::new(),
             }],
         };
         let svg = programme_map_svg(&[site("west", 30.0), site("east", 31.0)]);
+        // A site links to its card through its marker and a hit circle at it; a zone
+        // without an anchor is not linked.
+        assert!(
+            svg.contains(r##"<a class="site" href="#site-west"><circle cx="##)
+                && svg.matches(r#"<circle class="hit" cx="#).count() == 2
+                && svg.contains(r##"<g class="zones"><path d="##),
+            "{svg}"
+        );
         let cx = |label: &str| -> f64 {
             let at = svg.find(&format!(">{label}</text>")).unwrap();
             let c = svg[..at].rfind("cx=\"").unwrap();

@@ -105,6 +105,9 @@ pub struct ProgrammePage {
     pub sites: Vec<SiteRow>,
     /// The overview map (built with escaping).
     pub map_svg: String,
+    /// The cards its sites and zones link to, one shown at a time by `:target`: (id,
+    /// text, link to the site's report).
+    pub map_cards: Vec<(String, String, String)>,
     /// The colour key, (colour, label).
     pub key: Vec<(String, String)>,
     /// Zones in clearance order (the most urgent, as many as `--zones-listed` asks).

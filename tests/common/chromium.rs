@@ -178,3 +178,134 @@ pub fn assert_fits_at_width(chromium: &str, page: &Path, dir: &Path, width: u32)
     assert_eq!(p["display"], want, "zone rows at {width} px: {probe}");
     p["card"].as_str().unwrap().to_string()
 }
+
+/// A marker on a map as a finger meets it ([`finger_taps`]).
+#[derive(Debug, Clone)]
+pub struct FingerTap {
+    /// Width of its hit area in CSS px (its `.hit` circle's box, or its link's where the
+    /// circle is a `<use>` copy).
+    pub width: f64,
+    /// How many of the four points 8 px left, right, above and below its centre
+    /// hit-test to its own link.
+    pub own: u32,
+    /// Whether it stands clear: no other marker's centre within its hit area's width,
+    /// and nothing matching `covers` over those four points.
+    pub clear: bool,
+}
+
+/// What [`finger_taps`] asks of a page: `LINKS` and `COVERS` are replaced by selectors.
+const FINGER_PROBE: &str = r##"
+var marks = Array.prototype.slice.call(document.querySelectorAll('LINKS'));
+var others = Array.prototype.slice.call(document.querySelectorAll('COVERS'));
+function area(a) { return (a.querySelector('.hit') || a).getBoundingClientRect(); }
+var centres = marks.map(function (a) { var r = area(a); return [r.left + r.width / 2, r.top + r.height / 2, r.width]; });
+var out = [];
+marks.forEach(function (a, i) {
+  a.scrollIntoView({ block: 'center', inline: 'center' });
+  var r = area(a), cx = r.left + r.width / 2, cy = r.top + r.height / 2;
+  var points = [[cx - 8, cy], [cx + 8, cy], [cx, cy - 8], [cx, cy + 8]];
+  var own = points.filter(function (p) { var e = document.elementFromPoint(p[0], p[1]); return e && e.closest('a') === a; }).length;
+  var covered = others.some(function (o) { var b = o.getBoundingClientRect(); return points.some(function (p) { return p[0] >= b.left && p[0] <= b.right && p[1] >= b.top && p[1] <= b.bottom; }); });
+  var crowded = centres.some(function (c, j) { return j != i && Math.hypot(c[0] - centres[i][0], c[1] - centres[i][1]) < centres[i][2]; });
+  out.push({ width: r.width, own: own, clear: !covered && !crowded });
+});
+report(JSON.stringify(out));
+"##;
+
+/// Lays `page` out `width` px wide and taps about each marker link matching `links` as
+/// a finger would, with the real hit-testing of the page's own SVG and CSS
+/// (`elementFromPoint` runs in the probe's copy only: the page has no script).
+pub fn finger_taps(
+    chromium: &str,
+    page: &Path,
+    dir: &Path,
+    width: u32,
+    links: &str,
+    covers: &str,
+) -> Vec<FingerTap> {
+    let script = FINGER_PROBE
+        .replace("LINKS", links)
+        .replace("COVERS", covers);
+    let probe = probe_at_width(chromium, page, dir, width, &script);
+    let marks: Vec<Value> = serde_json::from_str(&probe).unwrap();
+    marks
+        .iter()
+        .map(|m| FingerTap {
+            width: m["width"].as_f64().unwrap(),
+            own: m["own"].as_u64().unwrap() as u32,
+            clear: m["clear"] == true,
+        })
+        .collect()
+}
+
+/// Asserts what a finger needs of the markers `taps` describes: each hit area at least
+/// 24 CSS px across, at least `min_clear` markers standing clear, and each of those
+/// taking a tap 8 px off its centre on every side.
+pub fn assert_fingers_find(taps: &[FingerTap], min_clear: usize) {
+    assert!(!taps.is_empty(), "no marker");
+    let narrowest = taps.iter().map(|t| t.width).fold(f64::INFINITY, f64::min);
+    assert!(narrowest >= 24.0, "a marker {narrowest} px across");
+    let clear: Vec<&FingerTap> = taps.iter().filter(|t| t.clear).collect();
+    assert!(
+        clear.len() >= min_clear,
+        "too few markers stand clear: {taps:?}"
+    );
+    assert!(
+        clear.iter().all(|t| t.own == 4),
+        "a tap 8 px off a marker's centre misses it: {taps:?}"
+    );
+}
+
+/// What [`tap_shows_card`] asks of a page: `LINK` is replaced by a selector.
+const CARD_PROBE: &str = r##"
+function tap(el) { el.dispatchEvent(new MouseEvent('click', { bubbles: true, cancelable: true, view: window })); }
+var link = document.querySelector('LINK'), out = {};
+var id = link ? link.getAttribute('href').slice(1) : '', card = document.getElementById(id);
+out.id = id;
+out.before = card ? getComputedStyle(card).display : 'no card';
+if (link) tap(link.querySelector('path, circle, rect, use') || link);
+setTimeout(function () {
+  out.target = (document.querySelector(':target') || {}).id || '';
+  out.after = card ? getComputedStyle(card).display : '';
+  out.height = card ? card.getBoundingClientRect().height : 0;
+  out.text = card ? card.innerText : '';
+  out.shown = Array.prototype.filter.call(document.querySelectorAll('ol.marks li'), function (c) { return getComputedStyle(c).display != 'none'; }).length;
+  report(JSON.stringify(out));
+}, 100);
+"##;
+
+/// Lays `page` out `width` px wide, taps the first link matching `link` (a zone or
+/// marker on a map) and asserts that the card it links to (an `ol.marks` item) was
+/// hidden, is the page's target afterwards, shown and the only card shown. Returns the
+/// card's id and text.
+pub fn tap_shows_card(
+    chromium: &str,
+    page: &Path,
+    dir: &Path,
+    width: u32,
+    link: &str,
+) -> (String, String) {
+    let probe = probe_at_width(
+        chromium,
+        page,
+        dir,
+        width,
+        &CARD_PROBE.replace("LINK", link),
+    );
+    let p: Value = serde_json::from_str(&probe).unwrap();
+    let id = p["id"].as_str().unwrap().to_string();
+    assert!(!id.is_empty(), "no link {link}: {probe}");
+    assert_eq!(
+        p["before"], "none",
+        "cards are hidden until tapped: {probe}"
+    );
+    assert_eq!(
+        p["target"],
+        id.as_str(),
+        "the tap targets the card: {probe}"
+    );
+    assert_eq!(p["after"], "block", "the card is shown: {probe}");
+    assert!(p["height"].as_f64().unwrap() > 10.0, "{probe}");
+    assert_eq!(p["shown"], 1, "one card at a time: {probe}");
+    (id, p["text"].as_str().unwrap().to_string())
+}

@@ -281,16 +281,16 @@ fn page_html(m: Made, meta: &PageMeta) -> Result<String> {
             q.truth
                 .iter()
                 .map(|t| {
-                    let tip = format!(
-                        "reference {} · {} · predicted {} · {}",
-                        t.item.id,
-                        t.item.class.as_deref().unwrap_or("no class"),
+                    // The cells of page::MARK_TABLES' reference table.
+                    let row = vec![
+                        t.item.id.clone(),
+                        t.item.class.clone().unwrap_or_else(|| "no class".into()),
                         pct(t.predicted),
                         t.detection
                             .as_deref()
-                            .map_or("missed".to_string(), |d| format!("found by {d}"))
-                    );
-                    (t.item.clone(), t.found, tip)
+                            .map_or("missed".to_string(), |d| format!("by detection {d}")),
+                    ];
+                    (t.item.clone(), t.found, row)
                 })
                 .collect()
         })
