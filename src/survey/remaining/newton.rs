@@ -222,6 +222,8 @@ mod tests {
     }
 
     #[test]
+    // Matrix products read as the formulas do, by index.
+    #[allow(clippy::needless_range_loop)]
     fn laplace_points_have_the_mean_and_covariance_of_the_inverse_curvature() {
         // A Gaussian log density with correlated coordinates: −½ (x − m)ᵀ A (x − m).
         let m = [0.5, -1.0, 2.0];
