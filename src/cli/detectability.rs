@@ -10,9 +10,9 @@ use clearsight::io::styles::{sidecar_path, stage_sidecar};
 use clearsight::io::targets::check_targets;
 use clearsight::style::raster::{band_style, BandRamp};
 use clearsight::terrain::job::{
-    classes, output_folders, vegetation_height_style, Executed, Method,
+    classes, execute, output_folders, reference_band, vegetation_height_style, Executed, Job,
+    Method,
 };
-pub use clearsight::terrain::job::{reference_band, Job};
 use clearsight::terrain::DetectabilityParams;
 use clearsight::units::{Length, ZUnit};
 
@@ -115,18 +115,6 @@ impl TerrainArgs {
     }
 }
 
-/// Computes the detectability raster of `job` ([`clearsight::terrain::job::execute`]),
-/// with its progress shown unless `quiet`.
-///
-/// # Errors
-/// Bad input or parameters, I/O failures; on error nothing is left at the outputs.
-pub fn execute(job: &Job, quiet: bool) -> anyhow::Result<Executed> {
-    Ok(clearsight::terrain::job::execute(
-        job,
-        &mut Shown::new(quiet),
-    )?)
-}
-
 /// Runs `clearsight detectability`: the raster (and vegetation height) and, beside it,
 /// `<OUT>.manifest.json`, committed together.
 ///
@@ -160,7 +148,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let folders = output_folders(&outputs)?;
     let started = std::time::Instant::now();
     let mut hashes = Prehash::start(inputs.iter().map(|(_, p)| p.to_path_buf()).collect());
-    let executed = execute(&job, how.quiet)?;
+    let executed = execute(&job, &mut Shown::new(how.quiet))?;
     let (title, warnings) = record(
         &job,
         &default_class,

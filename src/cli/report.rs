@@ -2,19 +2,20 @@
 //! HTML evidence report, GeoJSON layers and summary.json. The flags become a
 //! [`ReportRequest`]; [`clearsight::report::run()`] does the work.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use clearsight::model::RecallModel;
+use clearsight::progress::Progress;
 use clearsight::report::run::{
-    DetectionSource, DsmMap, Host, InputCrs, Layout, MadeMap, MapSource, OutputCrs, ReportOutputs,
-    ReportRequest, TerrainRecord, Weighing, ZoneSource,
+    DetectionSource, DsmMap, Host, InputCrs, Layout, MapSource, OutputCrs, ReportOutputs,
+    ReportRequest, Weighing, ZoneSource,
 };
 use clearsight::survey::remaining::{DensityGamma, RankBy};
 use clearsight::units::Length;
 
-use super::detectability::{execute, reference_band, Job, TerrainArgs};
+use super::detectability::TerrainArgs;
 use super::how::How;
 use super::import::DetectorArgs;
+use super::progress::Shown;
 use super::sign::SignArgs;
 
 /// Arguments of `clearsight report`.
@@ -150,10 +151,7 @@ pub struct Args {
 /// Bad input (named), I/O failures; nothing half-written.
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let request = request(&a, how.force)?;
-    let host = Console {
-        terrain: &a.terrain,
-        quiet: how.quiet,
-    };
+    let host = Console { quiet: how.quiet };
     let written = clearsight::report::run(&request, &host)?;
     print_written(&written, how.quiet);
     super::print_warnings(
@@ -185,7 +183,7 @@ pub fn request(a: &Args, force: bool) -> anyhow::Result<ReportRequest> {
         (Some(dsm), _) => MapSource::Dsm(DsmMap {
             dsm,
             project: a.odm.clone(),
-            terrain: terrain_record(&a.terrain),
+            method: a.terrain.method(),
         }),
         (None, Some(d)) => MapSource::Raster(d.clone()),
         (None, None) => anyhow::bail!("give --detectability RASTER or --dsm DSM"),
@@ -232,54 +230,21 @@ pub fn request(a: &Args, force: bool) -> anyhow::Result<ReportRequest> {
     Ok(r)
 }
 
-/// What the manifest records of the map's settings.
-fn terrain_record(t: &TerrainArgs) -> TerrainRecord {
-    TerrainRecord {
-        sigma_m: t.sigma.metres(),
-        cell_m: t.cell.metres(),
-        quantile: t.quantile,
-        min_valid: t.min_valid,
-    }
-}
-
-/// The terminal's side of a report: progress lines on stderr, the map made from a DSM
-/// as `clearsight detectability` makes it.
-struct Console<'a> {
-    terrain: &'a TerrainArgs,
+/// The terminal's side of a report: progress lines and the map's progress bar on
+/// stderr, unless `quiet`.
+struct Console {
     quiet: bool,
 }
 
-impl Host for Console<'_> {
+impl Host for Console {
     fn progress(&self, line: &str) {
         if !self.quiet {
             eprintln!("{line}");
         }
     }
 
-    fn make_map(
-        &self,
-        dsm: &DsmMap,
-        model: &RecallModel,
-        output: &Path,
-    ) -> clearsight::Result<MadeMap> {
-        let job = Job {
-            dsm: dsm.dsm.clone(),
-            band: 1,
-            output: output.to_path_buf(),
-            vegetation_height: None,
-            params: self.terrain.params(model.classes.clone()),
-            detector: model.detector.clone(),
-            tile_cells: self.terrain.tile_cells,
-            z_unit: self.terrain.z_unit,
-            allow_coarse_gsd: self.terrain.allow_coarse_gsd,
-        };
-        let (plan, files, notes) =
-            execute(&job, self.quiet).map_err(|e| clearsight::Error::Refused(format!("{e:#}")))?;
-        Ok(MadeMap {
-            files,
-            notes,
-            reference_band: reference_band(&plan, &model.default_class),
-        })
+    fn map_progress(&self) -> Box<dyn Progress + '_> {
+        Box::new(Shown::new(self.quiet))
     }
 }
 

@@ -438,6 +438,25 @@ pub struct Method {
     pub allow_coarse_gsd: bool,
 }
 
+impl Default for Method {
+    /// [`DetectabilityParams::default`]'s settings, strips of the default size, the
+    /// heights' unit from the DSM, a coarse GSD refused: `clearsight detectability`'s
+    /// defaults.
+    fn default() -> Self {
+        let p = DetectabilityParams::default();
+        Method {
+            sigma: Length(p.sigma_m),
+            cell: Length(p.cell_m),
+            quantile: p.quantile,
+            min_valid: p.min_valid_frac,
+            tile_cells: None,
+            exact_gaussian: p.exact_gaussian,
+            z_unit: None,
+            allow_coarse_gsd: false,
+        }
+    }
+}
+
 impl Method {
     /// The parameters for these classes.
     pub fn params(&self, classes: Vec<ObjectClass>) -> DetectabilityParams {

@@ -1,49 +1,28 @@
-//! What a report's caller provides ([`Host`]: progress lines, the map made from a
-//! DSM) and gets back ([`ReportOutputs`]: what was written, the warnings).
+//! What a report's caller provides ([`Host`]: where progress goes) and gets back
+//! ([`ReportOutputs`]: what was written, the warnings).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use crate::io::atomic::PendingFile;
-use crate::model::RecallModel;
-use crate::{Error, Result};
+use crate::progress::Progress;
 
-use super::request::DsmMap;
-
-/// What the caller provides a report with: somewhere for progress lines to go and,
-/// for a map made from a DSM ([`super::MapSource::Dsm`]), the map's maker.
+/// Where a report's progress goes: lines for a person and, while a map is made from a
+/// DSM ([`super::MapSource::Dsm`]), its stages and notes. By default, nowhere.
 pub trait Host {
     /// A line of progress for a person (what an import read and merged).
     fn progress(&self, _line: &str) {}
 
-    /// Makes the detectability map of `model`'s classes from `dsm`, staged at `output`
-    /// (not committed: the report commits it with its other outputs).
-    ///
-    /// # Errors
-    /// The map cannot be made; by default, always: give a map made earlier instead.
-    fn make_map(&self, dsm: &DsmMap, _model: &RecallModel, _output: &Path) -> Result<MadeMap> {
-        Err(Error::Refused(format!(
-            "{}: this program makes no detectability map from a DSM; give a detectability raster made earlier (`clearsight detectability`)",
-            dsm.dsm.display()
-        )))
+    /// Where the progress of making the detectability map from a DSM goes (its tiles
+    /// done, its notes on the DSM's CRS and units).
+    fn map_progress(&self) -> Box<dyn Progress + '_> {
+        Box::new(crate::progress::Silent)
     }
 }
 
-/// A [`Host`] that drops progress lines and makes no map from a DSM.
+/// A [`Host`] that drops all progress.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Silent;
 
 impl Host for Silent {}
-
-/// A detectability map made from a DSM by a [`Host`].
-#[derive(Debug)]
-pub struct MadeMap {
-    /// The staged files, the raster first.
-    pub files: Vec<PendingFile>,
-    /// What making it noted (recorded with the report's warnings).
-    pub notes: Vec<String>,
-    /// The band of the reference class's detectability in the raster (from 1).
-    pub reference_band: usize,
-}
 
 /// What a report wrote.
 pub struct ReportOutputs {

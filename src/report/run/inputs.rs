@@ -6,6 +6,7 @@
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 
+use crate::error::Context;
 use crate::field::settings::MapSettings;
 use crate::geometry::grid::Grid;
 use crate::geometry::items::{grid_zones, Item, Zone};
@@ -19,13 +20,14 @@ use crate::io::vector::ogr::Source;
 use crate::io::vector::spatial_ref;
 use crate::model::RecallModel;
 use crate::report::page::MapBackdrop;
+use crate::terrain::job::{execute, reference_band, Job};
 use crate::units::Length;
 use crate::{Error, Result};
 
 use super::backdrop::backdrop;
 use super::host::Host;
 use super::layers::model_from_bands;
-use super::request::{DetectionSource, MapSource, ReportRequest, ZoneSource};
+use super::request::{DetectionSource, DsmMap, MapSource, ReportRequest, ZoneSource};
 use super::settings;
 
 /// Everything read from the inputs.
@@ -52,7 +54,7 @@ pub(super) struct Inputs {
     pub map_settings: MapSettings,
 }
 
-/// The detectability raster: given, or made now from the DSM into `output` by `host`.
+/// The detectability raster: given, or made now from the DSM into `output`.
 struct Map {
     raster: PathBuf,
     staged: Vec<PendingFile>,
@@ -71,17 +73,8 @@ fn map(
     match &req.map {
         MapSource::Dsm(d) => {
             files.push(("dsm".into(), d.dsm.clone()));
-            let made = host
-                .make_map(d, model, &output.join("detectability.tif"))
-                .map_err(|e| {
-                    e.while_(format!("computing detectability from {}", d.dsm.display()))
-                })?;
-            Ok(Map {
-                raster: made.files[0].path().to_path_buf(),
-                staged: made.files,
-                notes: made.notes,
-                made_band: Some(made.reference_band),
-            })
+            made_map(d, model, &output.join("detectability.tif"), host)
+                .context(format!("computing detectability from {}", d.dsm.display()))
         }
         MapSource::Raster(r) => {
             files.push(("detectability".into(), r.clone()));
@@ -93,6 +86,30 @@ fn map(
             })
         }
     }
+}
+
+/// The detectability map of `model`'s classes made from `d` as `clearsight
+/// detectability` makes it, staged at `output` (not committed: the report commits it
+/// with its other outputs), its progress shown through `host`.
+fn made_map(d: &DsmMap, model: &RecallModel, output: &Path, host: &dyn Host) -> Result<Map> {
+    let job = Job {
+        dsm: d.dsm.clone(),
+        band: 1,
+        output: output.to_path_buf(),
+        vegetation_height: None,
+        params: d.method.params(model.classes.clone()),
+        detector: model.detector.clone(),
+        tile_cells: d.method.tile_cells,
+        z_unit: d.method.z_unit,
+        allow_coarse_gsd: d.method.allow_coarse_gsd,
+    };
+    let (plan, staged, notes) = execute(&job, &mut *host.map_progress())?;
+    Ok(Map {
+        raster: staged[0].path().to_path_buf(),
+        staged,
+        notes,
+        made_band: Some(reference_band(&plan, &model.default_class)),
+    })
 }
 
 /// Reads every input of `req`, the map made into `output` from a DSM.

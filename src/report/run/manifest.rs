@@ -28,7 +28,7 @@ pub(super) struct ManifestParameters<'a> {
     /// `--match-distance`, metres.
     match_distance_m: f64,
     /// The settings of the map made from the DSM, when one was.
-    dsm_terrain: Option<&'a TerrainRecord>,
+    dsm_terrain: Option<TerrainRecord>,
 }
 
 impl<'a> ManifestParameters<'a> {
@@ -46,7 +46,7 @@ impl<'a> ManifestParameters<'a> {
             native_crs: req.output_crs == OutputCrs::Native,
             window: req.window,
             match_distance_m: req.match_distance.metres(),
-            dsm_terrain: req.dsm().map(|d| &d.terrain),
+            dsm_terrain: req.dsm().map(|d| TerrainRecord::from(&d.method)),
         }
     }
 }

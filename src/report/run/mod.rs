@@ -26,7 +26,7 @@ mod targets;
 mod warnings;
 mod write;
 
-pub use host::{Host, MadeMap, ReportOutputs, Retained, Silent};
+pub use host::{Host, ReportOutputs, Retained, Silent};
 pub use request::{
     DetectionSource, DsmMap, InputCrs, Layout, MapSource, OutputCrs, ReportRequest, TerrainRecord,
     Weighing, ZoneSource,

@@ -9,6 +9,7 @@ use crate::geometry::items::{Item, Zone};
 use crate::io::evidence::signer::Signing;
 use crate::io::vector::detector_output::ImportRequest;
 use crate::survey::remaining::{DensityGamma, RankBy};
+use crate::terrain::job::Method;
 use crate::units::Length;
 use crate::{Error, Result};
 
@@ -28,7 +29,8 @@ pub enum DetectionSource {
 pub enum MapSource {
     /// A detectability raster made earlier (`--detectability`).
     Raster(PathBuf),
-    /// A DSM: the map is made now by the [`super::Host`] and kept in the output folder.
+    /// A DSM: the map is made now, as `clearsight detectability` makes it, and kept in
+    /// the output folder.
     Dsm(DsmMap),
 }
 
@@ -39,8 +41,19 @@ pub struct DsmMap {
     pub dsm: PathBuf,
     /// The OpenDroneMap project folder it came from (`--odm`), if any.
     pub project: Option<PathBuf>,
-    /// The map's settings, as the manifest records them.
-    pub terrain: TerrainRecord,
+    /// How the map is made (σ, cell, quantile…); the object classes are the model's.
+    pub method: Method,
+}
+
+impl DsmMap {
+    /// The map of `dsm` made with the default settings (`clearsight detectability`'s).
+    pub fn new(dsm: impl Into<PathBuf>) -> Self {
+        DsmMap {
+            dsm: dsm.into(),
+            project: None,
+            method: Method::default(),
+        }
+    }
 }
 
 /// The settings of a map made from a DSM, as the manifest records them.
@@ -54,6 +67,17 @@ pub struct TerrainRecord {
     pub quantile: f64,
     /// Least share of a cell's pixels that must be valid.
     pub min_valid: f64,
+}
+
+impl From<&Method> for TerrainRecord {
+    fn from(m: &Method) -> Self {
+        TerrainRecord {
+            sigma_m: m.sigma.metres(),
+            cell_m: m.cell.metres(),
+            quantile: m.quantile,
+            min_valid: m.min_valid,
+        }
+    }
 }
 
 /// The zones the figures are given for.
