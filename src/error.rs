@@ -208,14 +208,6 @@ pub enum Error {
     /// or option, and the fix.
     #[error("{0}")]
     Refused(String),
-    /// What was being done when `cause` happened.
-    #[error("{context}: {cause}")]
-    While {
-        /// What was being done (`computing detectability from DSM.tif`).
-        context: String,
-        /// The error.
-        cause: Box<Error>,
-    },
     /// Plain I/O failure on a path.
     #[error("{path}: {source}")]
     Io {
@@ -224,10 +216,12 @@ pub enum Error {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// An error with what was being done when it happened (shown as `context: cause`).
+    /// An error with what was being done when it happened ([`Context::context`]). Its
+    /// message is the context alone and the cause is its source: printed with its chain
+    /// (as `clearsight` prints errors, anyhow's `{:#}`), `context: cause`.
     #[error("{context}")]
     Context {
-        /// What was being done.
+        /// What was being done (`computing detectability from DSM.tif`).
         context: String,
         /// The cause.
         #[source]
@@ -358,14 +352,6 @@ pub fn reproject_fix(path: &std::path::Path, centre: Option<(f64, f64)>) -> Stri
 }
 
 impl Error {
-    /// This error, said to have happened while doing `context`.
-    pub fn while_(self, context: impl Into<String>) -> Self {
-        Error::While {
-            context: context.into(),
-            cause: Box::new(self),
-        }
-    }
-
     /// Builds a [`Error::Parameter`].
     pub fn parameter(
         name: &str,

@@ -4,6 +4,7 @@
 
 use ndarray::Array2;
 
+use crate::error::Context;
 use crate::field::FieldCalibration;
 use crate::geometry::items::Item;
 use crate::report::map::MAX_MARKERS;
@@ -58,12 +59,9 @@ pub(super) fn calibration(req: &ReportRequest, inputs: &Inputs) -> Result<Calibr
     };
     let table1 = match source {
         CalibrationSource::Table1 => Some(
-            crate::field::table1::calibration(&inputs.model.default_class, hv.is_some()).map_err(
-                |e| {
-                    Error::Refused(e.to_string())
-                        .while_("fitting the default calibration to the paper's Table 1")
-                },
-            )?,
+            crate::field::table1::calibration(&inputs.model.default_class, hv.is_some())
+                .map_err(|e| Error::Refused(e.to_string()))
+                .context("fitting the default calibration to the paper's Table 1")?,
         ),
         _ => None,
     };

@@ -8,6 +8,7 @@ use crate::report::map::{MAP_WIDTH_PX, ORTHO_MAX_PX};
 use crate::report::page::{MapBackdrop, OrthoLayer};
 use gdal::spatial_ref::SpatialRef;
 
+use crate::error::Context;
 use crate::{Error, Result};
 
 /// The map's backdrop: the orthomosaic at `ortho` (if given) as a data URI, with a
@@ -37,12 +38,15 @@ pub(super) fn backdrop(
             100.0 * cover
         ));
     }
-    let uri = img.data_uri().map_err(|e| {
-        Error::Refused(e.to_string()).while_(format!(
-            "{}: encoding the orthomosaic for the report",
-            path.display()
-        ))
-    })?;
+    let uri = img
+        .data_uri()
+        .map_err(|e| Error::Refused(e.to_string()))
+        .with_context(|| {
+            format!(
+                "{}: encoding the orthomosaic for the report",
+                path.display()
+            )
+        })?;
     b.ortho = Some(OrthoLayer {
         uri,
         extent: img.extent,

@@ -6,6 +6,7 @@
 //! the [`ReportOutputs`] written out. It prints nothing: progress lines go to the
 //! [`Host`], and the warnings come back with the outputs.
 
+use crate::error::Context;
 use crate::io::atomic::NewFolders;
 use crate::Result;
 
@@ -41,12 +42,8 @@ pub use stale::MAY_WRITE;
 pub fn run(request: &ReportRequest, host: &dyn Host) -> Result<ReportOutputs> {
     request.validate()?;
     let out = targets::Output::of(request)?;
-    let folders = NewFolders::create(&out.folder).map_err(|e| {
-        e.while_(format!(
-            "cannot create output folder {}",
-            out.folder.display()
-        ))
-    })?;
+    let folders = NewFolders::create(&out.folder)
+        .with_context(|| format!("cannot create output folder {}", out.folder.display()))?;
     let mut inputs = inputs::read_inputs(request, &out.folder, host)?;
     let (classes, band_notes) =
         layers::class_layers(request, &out.folder, &inputs.model, &mut inputs.bands)?;

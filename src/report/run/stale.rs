@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::error::Context;
 use crate::{Error, Result};
 
 /// Every file `report` may write in its output folder (or a bag's data/).
@@ -73,13 +74,12 @@ pub(super) fn remove_stale(
     let base = bag_root.unwrap_or(output);
     let mut removed = Vec::new();
     for f in stale_files(output, bag_root, written) {
-        std::fs::remove_file(&f).map_err(|e| Error::While {
-            context: format!(
+        std::fs::remove_file(&f)
+            .map_err(|e| Error::Refused(e.to_string()))
+            .with_context(|| format!(
                 "{}: cannot remove this file of the earlier run, which this run does not write again; remove it by hand, or its folder mixes two runs",
                 f.display()
-            ),
-            cause: Box::new(Error::Refused(e.to_string())),
-        })?;
+            ))?;
         let shown = f.strip_prefix(base).unwrap_or(&f);
         removed.push(shown.display().to_string());
     }

@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 
 use askama::Template;
 
+use crate::error::Context;
 use crate::io::atomic::{stage, PendingFile};
 use crate::io::evidence::bagit::BagInfo;
 use crate::io::evidence::bundle::Bundle;
@@ -327,7 +328,8 @@ fn page_html(m: Made, meta: &PageMeta) -> Result<String> {
     page.qa = qa.map(|q| qa_view(q, &r.class.curve));
     page.trust_note = trust_note(&inp.model, p.calibration, qa);
     page.render()
-        .map_err(|e| Error::Refused(e.to_string()).while_("rendering the HTML report"))
+        .map_err(|e| Error::Refused(e.to_string()))
+        .context("rendering the HTML report")
 }
 
 /// Stages the map's style, the GeoJSON layers and the zone table into `bundle`, after
@@ -350,7 +352,8 @@ fn stage_layers(m: Made, r: &Rest, bundle: &mut Bundle) -> Result<()> {
     let zones = stage_feature_collection(&out("zones.geojson"), zone_feats, crs)?;
     bundle.output("zones", zones)?;
     let table = crate::report::zone_csv::zones_csv(&m.analysed.analysis)
-        .map_err(|e| Error::Refused(e.to_string()).while_("the zone table"))?;
+        .map_err(|e| Error::Refused(e.to_string()))
+        .context("the zone table")?;
     bundle.output("zone table", stage(&out("zones.csv"), table.as_bytes())?)?;
     let dets = stage_feature_collection(&out("detections.geojson"), det_feats, crs)?;
     bundle.output("detections", dets)?;
