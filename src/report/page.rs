@@ -350,7 +350,7 @@ fn map_zones<'a>(a: &SiteAnalysis, m: &MapInput<'a>) -> (Vec<MapZone<'a>>, Vec<Z
 }
 
 /// The tables of the map's markers' details, detections and reference items, that
-/// [`map_items`]' rows fill.
+/// the rows made for each marker fill.
 pub const MARK_TABLES: [MarkTable; 2] = [
     MarkTable {
         class_prefix: "det",

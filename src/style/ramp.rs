@@ -76,4 +76,72 @@ mod tests {
             assert!(luma(w[1].1) > luma(w[0].1), "{w:?}");
         }
     }
+
+    /// Machado, Oliveira & Fernandes (2009), severity 1.0, on linear RGB.
+    const DEUTERANOPIA: [[f64; 3]; 3] = [
+        [0.367322, 0.860646, -0.227968],
+        [0.280085, 0.672501, 0.047413],
+        [-0.011820, 0.042940, 0.968881],
+    ];
+    const PROTANOPIA: [[f64; 3]; 3] = [
+        [0.152286, 1.052583, -0.204868],
+        [0.114503, 0.786281, 0.099216],
+        [-0.003882, -0.048116, 1.051998],
+    ];
+
+    /// CIELAB (D65) of an sRGB colour as a reader with the deficiency `m` sees it.
+    fn seen_lab(c: [u8; 3], m: &[[f64; 3]; 3]) -> [f64; 3] {
+        let lin = |u: u8| {
+            let v = f64::from(u) / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        let rgb = [lin(c[0]), lin(c[1]), lin(c[2])];
+        let sim: Vec<f64> = m
+            .iter()
+            .map(|row| (0..3).map(|k| row[k] * rgb[k]).sum::<f64>().clamp(0.0, 1.0))
+            .collect();
+        let x = 0.4124 * sim[0] + 0.3576 * sim[1] + 0.1805 * sim[2];
+        let y = 0.2126 * sim[0] + 0.7152 * sim[1] + 0.0722 * sim[2];
+        let z = 0.0193 * sim[0] + 0.1192 * sim[1] + 0.9505 * sim[2];
+        let f = |t: f64| {
+            if t > 216.0 / 24389.0 {
+                t.cbrt()
+            } else {
+                (24389.0 / 27.0 * t + 16.0) / 116.0
+            }
+        };
+        let (fx, fy, fz) = (f(x / 0.95047), f(y), f(z / 1.08883));
+        [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+    }
+
+    fn delta_e(a: [f64; 3], b: [f64; 3]) -> f64 {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn the_ramp_stays_distinguishable_to_red_green_colour_blind_readers() {
+        for m in [&DEUTERANOPIA, &PROTANOPIA] {
+            let at = |v: f64| seen_lab(colour(v), m);
+            // Its ends and its middle far apart (ΔE*ab), neighbouring tenths apart, and
+            // lightness still rising along it.
+            assert!(delta_e(at(0.0), at(1.0)) > 60.0);
+            assert!(delta_e(at(0.0), at(0.5)) > 30.0);
+            assert!(delta_e(at(0.5), at(1.0)) > 30.0);
+            for w in STOPS.windows(2) {
+                let (a, b) = (seen_lab(w[0].1, m), seen_lab(w[1].1, m));
+                assert!(delta_e(a, b) > 5.0, "{w:?}: ΔE {}", delta_e(a, b));
+                assert!(b[0] > a[0], "{w:?}: L* {} then {}", a[0], b[0]);
+            }
+        }
+        // The check can fail: a red–yellow–green ramp (ColorBrewer RdYlGn's ends and
+        // middle) loses its ends to a deuteranope.
+        let (red, yellow, green) = ([215, 48, 39], [255, 255, 191], [26, 152, 80]);
+        let d = |a, b| delta_e(seen_lab(a, &DEUTERANOPIA), seen_lab(b, &DEUTERANOPIA));
+        assert!(d(red, green) < 30.0, "{}", d(red, green));
+        assert!(d(red, yellow) > 30.0);
+    }
 }
