@@ -7,7 +7,7 @@ use crate::error::Result;
 use crate::programme::contents::Programme;
 use crate::programme::run::ProgrammeRequest;
 use crate::programme::zones::ZoneFigures;
-use crate::report::page::{fmt, pct};
+use crate::report::page::{fmt, pct, per_ha};
 use crate::report::plots::rolling_recall_svg;
 use crate::report::programme_map::{programme_map_svg, MapSite, MapZone};
 use crate::report::programme_page::{ProgrammePage, RecallRow, SiteRow, ZoneRow};
@@ -44,15 +44,15 @@ fn remaining_text(z: &ZoneFigures) -> String {
     if z.unbounded() {
         "unbounded (not imaged)".into()
     } else {
-        fmt(z.remaining_per_ha(), 1)
+        per_ha(z.remaining_per_ha())
     }
 }
 
 /// A zone's 95 % interval per hectare, as the page writes it.
 fn interval_text(z: &ZoneFigures) -> String {
     match z.interval_per_ha() {
-        Some((lo, Some(hi))) => format!("{lo:.1} – {hi:.1}"),
-        Some((lo, None)) => format!("{lo:.1} – no bound"),
+        Some((lo, Some(hi))) => format!("{} – {}", per_ha(Some(lo)), per_ha(Some(hi))),
+        Some((lo, None)) => format!("{} – no bound", per_ha(Some(lo))),
         None => "—".into(),
     }
 }

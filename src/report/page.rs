@@ -43,6 +43,19 @@ pub fn fmt(v: Option<f64>, d: usize) -> String {
     }
 }
 
+/// A figure per hectare rounded to what it means: two significant figures from 10 up
+/// (a zone's count scaled to a hectare carries no more), one decimal below; an em dash
+/// when there is none. The exact value is in summary.json.
+pub fn per_ha(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() && x.abs() >= 10.0 => {
+            let step = 10f64.powi(x.abs().log10().floor() as i32 - 1);
+            format!("{:.0}", (x / step).round() * step)
+        }
+        other => fmt(other, 1),
+    }
+}
+
 /// A probability as a percentage with one decimal.
 pub fn pct(v: Option<f64>) -> String {
     match v {
@@ -91,7 +104,7 @@ impl RemainingText {
                 expected: format!("{e:.1}"),
                 interval: interval(r.interval_95),
                 p_any: pct(r.p_any),
-                per_ha: fmt(r.expected_per_ha, 1),
+                per_ha: per_ha(r.expected_per_ha),
             },
             None => RemainingText {
                 expected: "not imaged".into(),
@@ -184,7 +197,7 @@ fn zone_row(z: &ZoneResult, reference: &str) -> ZoneRow {
         ),
         upper: upper(z),
         p_miss: pct(e.p_miss),
-        density: fmt(e.found_per_ha, 1),
+        density: per_ha(e.found_per_ha),
         hv: z
             .layers
             .hv_m
@@ -749,4 +762,28 @@ fn reliability_rows(
             )
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_ha_keeps_two_significant_figures_from_ten_up() {
+        let cases = [
+            (989.9, "990"),
+            (2089.5, "2100"),
+            (10.0, "10"),
+            (99.6, "100"),
+            (9.96, "10.0"),
+            (3.14, "3.1"),
+            (0.0, "0.0"),
+            (123_456.0, "120000"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(per_ha(Some(v)), want, "{v}");
+        }
+        assert_eq!(per_ha(None), "—");
+        assert_eq!(per_ha(Some(f64::NAN)), "—");
+    }
 }
