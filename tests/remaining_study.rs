@@ -11,7 +11,7 @@ use clearsight::survey::remaining::{
 };
 use process::{
     bayes_expected_remaining, clearance, draw_density, draw_items, false_positive_rate, poisson,
-    simulate_site, DensityLaw,
+    simulate_site, DensityLaw, SimZone,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -51,6 +51,19 @@ fn the_bayes_posterior_mean_is_what_the_process_gives() {
     }
 }
 
+/// A simulated site's zones as the estimator sees them with a perfect calibration (the
+/// true field recall) and the false detections' rate per area.
+fn perfectly_calibrated(sim: &[SimZone]) -> Vec<ZoneEvidence> {
+    sim.iter()
+        .map(|z| ZoneEvidence {
+            area_m2: z.area_m2,
+            detectability: vec![z.true_mean()],
+            finds: Finds::with_false_rate(z.detections(), false_positive_rate(), z.area_m2)
+                .unwrap(),
+        })
+        .collect()
+}
+
 #[test]
 fn on_forty_sites_the_intervals_hold_and_the_order_clears_well() {
     let (mut zones, mut covered) = (0usize, 0usize);
@@ -59,15 +72,7 @@ fn on_forty_sites_the_intervals_hold_and_the_order_clears_well() {
     let (mut truth, mut estimate) = (0.0, 0.0);
     for s in 0..40 {
         let sim = simulate_site(9_000 + s, 24, DensityLaw::Uniform);
-        let evidence: Vec<ZoneEvidence> = sim
-            .iter()
-            .map(|z| ZoneEvidence {
-                area_m2: z.area_m2,
-                detectability: vec![z.true_mean()],
-                finds: Finds::with_false_rate(z.detections(), false_positive_rate(), z.area_m2)
-                    .unwrap(),
-            })
-            .collect();
+        let evidence = perfectly_calibrated(&sim);
         let est = remaining(&evidence, &Hyper::EmpiricalBayes(Hyperprior::default()))
             .unwrap()
             .zones;
@@ -138,15 +143,7 @@ fn middle_reliability(sites: std::ops::Range<u64>, plug_in: bool) -> (f64, f64, 
     let (mut predicted, mut observed, mut n) = (0.0, 0.0, 0usize);
     for s in sites {
         let sim = simulate_site(s, 24, DensityLaw::Uniform);
-        let evidence: Vec<ZoneEvidence> = sim
-            .iter()
-            .map(|z| ZoneEvidence {
-                area_m2: z.area_m2,
-                detectability: vec![z.true_mean()],
-                finds: Finds::with_false_rate(z.detections(), false_positive_rate(), z.area_m2)
-                    .unwrap(),
-            })
-            .collect();
+        let evidence = perfectly_calibrated(&sim);
         let eb = Hyper::EmpiricalBayes(Hyperprior::default());
         let hyper = if plug_in {
             // The fit's maximum taken for the truth.
