@@ -204,7 +204,7 @@ fn check(out: &Path) {
             format!("<b>{e:.1}</b>"),
             format!("<b>{lo}–{hi}</b>"),
             format!(">{:.1} %<", 100.0 * p),
-            format!(">{}<", per_ha_text(per_ha)),
+            format!(">{}<", common::per_ha_text(per_ha)),
         ] {
             assert!(
                 row.contains(&text),
@@ -444,15 +444,4 @@ fn the_map_is_coloured_with_the_detectability_the_table_uses() {
         checked += 1;
     }
     assert!(checked >= 5);
-}
-
-/// A figure per ha as the page writes it: two significant figures from 10 up (through
-/// scientific notation's rounding), one decimal below.
-fn per_ha_text(v: f64) -> String {
-    if v.abs() >= 10.0 {
-        let rounded: f64 = format!("{v:.1e}").parse().unwrap();
-        format!("{rounded:.0}")
-    } else {
-        format!("{v:.1}")
-    }
 }

@@ -752,10 +752,7 @@ fn the_page_fits_a_phone_a_tablet_and_a_desktop_with_zone_cards_on_the_phone() {
             name.to_string(),
             format!("{:.1}", first["remaining_expected"].as_f64().unwrap()),
             interval.clone(),
-            format!(
-                "{:.1}",
-                first["remaining_expected_per_ha"].as_f64().unwrap()
-            ),
+            common::per_ha_text(first["remaining_expected_per_ha"].as_f64().unwrap()),
             "found where a PFM-1 is seen".to_string(),
         ] {
             assert!(

@@ -180,7 +180,7 @@ fn the_quick_start_pdf_holds_every_zone_column_in_six_pages_at_most() {
             format!("{:.1}", f("remaining_expected")),
             format!("{}–{}", p["remaining_lo_95"], p["remaining_hi_95"]),
             format!("{:.1} %", 100.0 * f("remaining_p_any")),
-            format!("{:.1}", f("remaining_expected_per_ha")),
+            common::per_ha_text(f("remaining_expected_per_ha")),
             format!(
                 "{:.1} / {:.1}",
                 100.0 * f("hv_mean_m"),
@@ -188,7 +188,7 @@ fn the_quick_start_pdf_holds_every_zone_column_in_six_pages_at_most() {
             ),
             format!("{:.1}", f("fcover_mean_pct")),
             format!("{:.1} %", 100.0 * f("p_miss")),
-            format!("{:.1}", f("found_per_ha")),
+            common::per_ha_text(f("found_per_ha")),
         ] {
             assert!(
                 text.contains(&value),

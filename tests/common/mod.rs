@@ -239,3 +239,14 @@ pub fn ring(positions: &[serde_json::Value]) -> Vec<(f64, f64)> {
         .map(|v| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap()))
         .collect()
 }
+
+/// A figure per ha as the page writes it: two significant figures from 10 up (through
+/// scientific notation's rounding), one decimal below.
+pub fn per_ha_text(v: f64) -> String {
+    if v.abs() >= 10.0 {
+        let rounded: f64 = format!("{v:.1e}").parse().unwrap();
+        format!("{rounded:.0}")
+    } else {
+        format!("{v:.1}")
+    }
+}
