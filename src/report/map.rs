@@ -16,7 +16,7 @@
 use std::fmt::Write;
 
 use super::frame::{furniture_svg, ticks_svg, Frame, MARGIN_PX};
-use super::svg::{esc, n2};
+use super::svg::{esc, link, n2};
 use crate::geometry::items::Footprint;
 
 /// A zone outline to draw.
@@ -253,14 +253,7 @@ fn zones_svg(
         let d = path_data(z.polygons, px);
         let (cx, cy) = at[i];
         let Some(b) = badges.get(i) else {
-            let (open, close) = if z.anchor.is_empty() {
-                (r#"<g class="zone">"#.to_string(), "</g>")
-            } else {
-                (
-                    format!(r##"<a class="zone" href="#{}">"##, esc(&z.anchor)),
-                    "</a>",
-                )
-            };
+            let (open, close) = link(&z.anchor, "zone");
             let _ = write!(
                 s,
                 r#"{open}<path d="{d}" fill-rule="evenodd"><title>{}</title></path><text x="{}" y="{}">{}</text>{close}"#,

@@ -8,7 +8,7 @@
 
 use std::fmt::Write as _;
 
-use super::svg::{esc, n2};
+use super::svg::{esc, link, n2};
 
 /// Drawing width in px.
 const WIDTH: f64 = 960.0;
@@ -78,21 +78,6 @@ fn nice_length(max_m: f64) -> f64 {
         .map(|m| m * p)
         .find(|&l| l <= max_m)
         .unwrap_or(p)
-}
-
-/// The opening and closing tags around a zone or site of class `class`: a link to
-/// `#anchor`, or a plain group without an anchor (a zone without one is not wrapped).
-fn link(anchor: &str, class: &str) -> (String, &'static str) {
-    let class = if class.is_empty() {
-        String::new()
-    } else {
-        format!(r#" class="{class}""#)
-    };
-    match (anchor.is_empty(), class.is_empty()) {
-        (false, _) => (format!(r##"<a{class} href="#{}">"##, esc(anchor)), "</a>"),
-        (true, false) => (format!("<g{class}>"), "</g>"),
-        (true, true) => (String::new(), ""),
-    }
 }
 
 /// The map as an SVG element; every text escaped.

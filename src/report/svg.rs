@@ -36,6 +36,22 @@ pub fn n2(v: f64) -> String {
     format!("{v:.2}")
 }
 
+/// The opening and closing tags around a drawn thing of class `class` (a zone, a site):
+/// a link to `#anchor` that a tap follows, or without an anchor a plain group (nothing,
+/// when there is no class either).
+pub fn link(anchor: &str, class: &str) -> (String, &'static str) {
+    let class = if class.is_empty() {
+        String::new()
+    } else {
+        format!(r#" class="{class}""#)
+    };
+    match (anchor.is_empty(), class.is_empty()) {
+        (false, _) => (format!(r##"<a{class} href="#{}">"##, esc(anchor)), "</a>"),
+        (true, false) => (format!("<g{class}>"), "</g>"),
+        (true, true) => (String::new(), ""),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
