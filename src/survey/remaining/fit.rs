@@ -397,25 +397,36 @@ pub fn fit_density(
     Ok(fit_draw(&fit_zones(&med, 0), prior, None))
 }
 
-/// Where the density distribution of a site may lie, given its zones: the offsets from
-/// `central` (the empirical-Bayes fit at each zone's median p̄) of the six points of the
-/// Laplace approximation of the fit's posterior (the marginal likelihood times the
-/// hyperprior), on `[logit π, ln α, ln μ]`. A site of few zones, or few finds, leaves
-/// its density distribution uncertain; figures averaged over these points carry that
-/// uncertainty, where the fit alone would take the maximum for the truth and make every
-/// zone's P(at least one remains) too sure. One zero offset where there is no imaged
-/// zone or the posterior has no curvature at the fit.
-pub(super) fn hyper_offsets(
+/// The central fit of [`fit_density`] and the offsets of its Laplace points
+/// ([`hyper_offsets`]), from one reading of the zones at their median p̄.
+pub(super) fn fit_density_and_offsets(
     zones: &[ZoneEvidence],
+    prior: &Hyperprior,
+) -> (DensityGamma, Vec<Theta>) {
+    let med = medians(zones);
+    let fit = fit_zones(&med, 0);
+    let central = fit_draw(&fit, prior, None);
+    let offsets = hyper_offsets(&fit, prior, &central);
+    (central, offsets)
+}
+
+/// Where the density distribution of a site may lie, given its zones as the central fit
+/// sees them (`fit`: each zone at its median p̄) and that fit (`central`): the offsets
+/// from `central` of the six points of the Laplace approximation of the fit's posterior
+/// (the marginal likelihood times the hyperprior), on `[logit π, ln α, ln μ]`. A site of
+/// few zones, or few finds, leaves its density distribution uncertain; figures averaged
+/// over these points carry that uncertainty, where the fit alone would take the maximum
+/// for the truth and make every zone's P(at least one remains) too sure. One zero offset
+/// where there is no imaged zone or the posterior has no curvature at the fit.
+pub(super) fn hyper_offsets(
+    fit: &[FitZone],
     prior: &Hyperprior,
     central: &DensityGamma,
 ) -> Vec<Theta> {
-    let med = medians(zones);
-    let fit = fit_zones(&med, 0);
     if fit.is_empty() {
         return vec![[0.0; 3]];
     }
-    let f = |theta: &Theta| log_posterior(&fit, prior, theta);
+    let f = |theta: &Theta| log_posterior(fit, prior, theta);
     let x = to_theta(central);
     match laplace_points(&f, &x) {
         Some(points) => points

@@ -323,11 +323,10 @@ pub fn remaining(zones: &[ZoneEvidence], hyper: &Hyper) -> Result<SiteRemaining,
     let (source, density, by_draw) = match hyper {
         Hyper::Given(g) => (DensitySource::Given, *g, vec![*g; draws]),
         Hyper::EmpiricalBayes(prior) => {
-            let central = fit_density(zones, prior)?;
             // The fit's own uncertainty: without a calibration, the six points of its
             // Laplace approximation; with one, each draw's fit moved by one of them in
             // turn (draw b by point b mod 6), at no extra fit.
-            let offsets = hyper_offsets(zones, prior, &central);
+            let (central, offsets) = fit_density_and_offsets(zones, prior);
             let by_draw: Vec<DensityGamma> = if draws == 1 {
                 offsets.iter().map(|o| shifted(&central, o)).collect()
             } else {
@@ -891,7 +890,7 @@ mod tests {
         );
         // Each draw's own fit is the fit of that draw alone (to the optimiser's precision),
         // moved by its point of the central fit's Laplace approximation.
-        let offsets = hyper_offsets(&both, &Hyperprior::default(), &mixed.density);
+        let offsets = fit_density_and_offsets(&both, &Hyperprior::default()).1;
         assert_eq!(offsets.len(), 6);
         for (b, (fit, alone)) in mixed
             .density_by_draw
