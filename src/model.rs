@@ -390,6 +390,12 @@ fn check_calibration(f: &crate::field::FieldCalibration) -> Result<(), String> {
     {
         return Err("class_mix must give a share in 0-1 for every class; refit with clearsight calibrate --field".into());
     }
+    if !(f.tau_zone.is_finite() && f.tau_zone >= 0.0) {
+        return Err(format!(
+            "tau_zone = {}: the spread between zones must be a finite number ≥ 0; refit with clearsight calibrate --field",
+            f.tau_zone
+        ));
+    }
     if f.posterior.points.is_empty() {
         return Err("has an empty posterior grid; refit with clearsight calibrate --field".into());
     }

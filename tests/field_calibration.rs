@@ -155,6 +155,44 @@ fn calibrating_on_qa_sites_writes_a_model_that_reads_back() {
         page.matches("xmlns=\"http://www.w3.org/2000/svg\"").count()
     );
     assert!(page.contains("Reliability") && page.contains("<svg"));
+    // Each reference item records the zone it is counted in, and the zones tell the
+    // spread between the zones of a site.
+    let zones = json(&t.bundles[0].join("zones.geojson"));
+    // The ground outside every zone is the summary's "outside" row.
+    let mut ids: Vec<&str> = zones["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["properties"]["id"].as_str().unwrap())
+        .collect();
+    ids.push("outside");
+    let truth = json(&t.bundles[0].join("truth.geojson"));
+    let recorded: std::collections::BTreeSet<&str> = truth["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["properties"]["zone"].as_str().unwrap())
+        .collect();
+    assert!(recorded.len() >= 2, "{recorded:?}");
+    assert!(
+        recorded.iter().all(|z| ids.contains(z)),
+        "{recorded:?} in {ids:?}"
+    );
+    let per_site = ids.len();
+    assert!(
+        c.tau_zone_from >= 2 * 8 && c.tau_zone_from <= per_site * 8,
+        "{} QA zones",
+        c.tau_zone_from
+    );
+    assert!(c.tau_zone.is_finite() && c.formula.contains("v_zone"));
+    assert!(t.stdout.contains("tau_zone = "), "{}", t.stdout);
+    assert!(page.contains("τ zone"));
+    // A negative spread in a model file is refused, naming the key.
+    let text = std::fs::read_to_string(&t.model).unwrap();
+    let line = text.lines().find(|l| l.starts_with("tau_zone =")).unwrap();
+    let bad = text.replace(line, "tau_zone = -0.5");
+    let e = clearsight::model::RecallModel::from_toml_str(&bad, "field.toml").unwrap_err();
+    assert!(e.to_string().contains("tau_zone = -0.5"), "{e}");
 }
 
 #[test]

@@ -74,6 +74,13 @@ fn print_summary(made: &FieldOutputs) {
         cal.tau_ci95[0],
         cal.tau_ci95[1]
     );
+    if cal.tau_zone_from > 0 {
+        outln!(
+            "  tau_zone = {:.3}, spread between the zones of a site on the logit scale (from {} QA zones)",
+            cal.tau_zone,
+            cal.tau_zone_from
+        );
+    }
     if let Some(pr) = &cal.precision {
         outln!(
             "false positives: {} of {} used detections matched a reference item; P(real) = expit({:.3} + {:.3} (score − 0.5))",

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::fit::fit_ml;
-use super::form::{expit, Form};
+use super::form::{expit, Covariates, Form};
 use super::likelihood::Data;
 use super::posterior::{Draw, TauPosterior, TAU_PRIOR_SCALE};
 use super::refit::Refits;
@@ -66,6 +66,14 @@ pub struct FieldCalibration {
     pub tau_ci95: [f64; 2],
     /// The prior on τ, in words.
     pub tau_prior: String,
+    /// The spread of a zone's departure from its site's curve, `v_zone ~ N(0,
+    /// tau_zone²)` on the logit scale ([`super::zone_spread`]); 0 when the QA reports
+    /// do not tell their zones apart.
+    #[serde(default)]
+    pub tau_zone: f64,
+    /// The QA zones `tau_zone` was estimated from (0: not estimated).
+    #[serde(default)]
+    pub tau_zone_from: usize,
     /// Classes, in the order of class intercepts; other classes take their mean.
     pub classes: Vec<String>,
     /// The share of each class among the QA sites' items present: the mix a report's
@@ -397,6 +405,8 @@ impl Chosen {
             tau: tau_mean,
             tau_ci95: [tau_lo, tau_hi],
             tau_prior: format!("half-normal, scale {TAU_PRIOR_SCALE} (logit scale)"),
+            tau_zone: 0.0,
+            tau_zone_from: 0,
             class_mix: counts.class_mix,
             classes: classes.to_vec(),
             sites: counts.sites,
@@ -454,11 +464,26 @@ impl FieldCalibration {
 
     /// The calibrated probability under one draw.
     pub fn probability(&self, draw: &Draw, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
-        expit(
-            self.method
-                .eta_at(&draw.theta, predicted, log_hv_ratio, class, None)
-                + draw.u,
-        )
+        self.probability_in_zone(draw, 0.0, predicted, log_hv_ratio, class)
+    }
+
+    /// The calibrated probability under one draw in a zone whose effect is `v`
+    /// ([`FieldCalibration::tau_zone`]).
+    pub fn probability_in_zone(
+        &self,
+        draw: &Draw,
+        v: f64,
+        predicted: f64,
+        log_hv_ratio: f64,
+        class: usize,
+    ) -> f64 {
+        let c = Covariates::new(predicted, log_hv_ratio);
+        self.probability_of(draw, v, &c, class)
+    }
+
+    /// As [`FieldCalibration::probability_in_zone`], for covariates prepared once.
+    pub fn probability_of(&self, draw: &Draw, v: f64, c: &Covariates, class: usize) -> f64 {
+        expit(self.method.eta_of(&draw.theta, c, class, None) + draw.u + v)
     }
 
     /// The calibrated probability at the coefficients' mode, for a site like the

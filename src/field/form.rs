@@ -159,8 +159,24 @@ impl Form {
         class: usize,
         grad: Option<&mut [f64]>,
     ) -> f64 {
-        let pred = clamp_pred(predicted);
-        let l = logit(pred);
+        self.eta_of(
+            theta,
+            &Covariates::new(predicted, log_hv_ratio),
+            class,
+            grad,
+        )
+    }
+
+    /// As [`Form::eta_at`], for covariates prepared once (what a calibration's draws
+    /// read at one place, each with its own θ).
+    pub fn eta_of(
+        self,
+        theta: &[f64],
+        c: &Covariates,
+        class: usize,
+        grad: Option<&mut [f64]>,
+    ) -> f64 {
+        let (pred, l) = (c.pred, c.logit);
         match self {
             Form::Identity => l,
             Form::Paper => logit(clamp_pred(PAPER_INTERCEPT + PAPER_SLOPE * pred)),
@@ -186,11 +202,7 @@ impl Form {
                 theta[0] + theta[1] * l
             }
             Form::LogisticHv => {
-                let h = if log_hv_ratio.is_finite() {
-                    log_hv_ratio
-                } else {
-                    0.0
-                };
+                let h = c.hv;
                 if let Some(g) = grad {
                     g[0] = 1.0;
                     g[1] = l;
@@ -203,11 +215,7 @@ impl Form {
                 // without an intercept of its own (absent from the field data) takes the
                 // mean of the others.
                 let slopes = if self == Form::LogisticClassHv { 2 } else { 1 };
-                let h = if log_hv_ratio.is_finite() {
-                    log_hv_ratio
-                } else {
-                    0.0
-                };
+                let h = c.hv;
                 let n = theta.len() - slopes;
                 if let Some(g) = grad {
                     g.iter_mut().for_each(|v| *v = 0.0);
@@ -229,6 +237,34 @@ impl Form {
                 let hv_term = if slopes == 2 { theta[1] * h } else { 0.0 };
                 theta[0] * l + hv_term + alpha
             }
+        }
+    }
+}
+
+/// A place's covariates as every form reads them: the prediction taken into `[PRED_EPS,
+/// 1 − PRED_EPS]`, its logit, and the Hv ratio ([`log_hv_ratio`]; 0 where unknown).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Covariates {
+    /// The prediction, clamped.
+    pub pred: f64,
+    /// Its logit.
+    pub logit: f64,
+    /// The Hv ratio, 0 where unknown.
+    pub hv: f64,
+}
+
+impl Covariates {
+    /// The covariates of a prediction and an Hv ratio (NaN: unknown).
+    pub fn new(predicted: f64, log_hv_ratio: f64) -> Covariates {
+        let pred = clamp_pred(predicted);
+        Covariates {
+            pred,
+            logit: logit(pred),
+            hv: if log_hv_ratio.is_finite() {
+                log_hv_ratio
+            } else {
+                0.0
+            },
         }
     }
 }

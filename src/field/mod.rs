@@ -18,6 +18,8 @@
 //! - [`posterior`]: τ on a grid (half-normal prior, profile likelihood, Laplace volume)
 //!   and seeded draws of (θ, u) for a new site, which carry into every interval the
 //!   uncertainty of the parameters and the spread between sites;
+//! - [`zone_spread`]: how far a site's zones depart from its curve (`τ_zone`), from the
+//!   zones the QA reports record, carried into every zone's draws;
 //! - [`precision`]: the probability that a detection is real, by its score, so that
 //!   false positives do not count as finds;
 //! - [`calibration`]: the fitted calibration as a model file keeps it;
@@ -47,6 +49,7 @@ pub mod select;
 pub mod settings;
 pub mod table1;
 pub mod validate;
+pub mod zone_spread;
 
 pub use calibration::{fit_calibration, FieldCalibration};
 pub use form::Form;

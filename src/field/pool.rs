@@ -25,6 +25,10 @@ pub struct Pooled {
     pub base: RecallModel,
     /// Every reference item (or table row) as a unit.
     pub units: Vec<Unit>,
+    /// For each unit, the QA zone it lies in, numbered across all sites (a site's
+    /// ground outside every zone is a zone of its own); `None` where the report does
+    /// not record it, and for table rows.
+    pub zones: Vec<Option<usize>>,
     /// Used detections of the QA sites: (score, matched a reference item).
     pub detections: Vec<(Option<f64>, bool)>,
     /// The sites' names, by site index.
@@ -63,6 +67,7 @@ pub fn from_reports(
     let (bundles, base) = checked_bundles(dirs, read, base)?;
     let settings = pooled_settings(&bundles)?;
     let (units, notes) = units_of(&bundles, &base)?;
+    let zones = zones_of(&bundles);
     Ok(Pooled {
         title: bundles
             .iter()
@@ -77,6 +82,7 @@ pub fn from_reports(
             .collect(),
         base,
         units,
+        zones,
         notes,
         settings,
     })
@@ -174,6 +180,22 @@ fn units_of(bundles: &[FieldBundle], base: &RecallModel) -> Result<(Vec<Unit>, V
     Ok((units, notes))
 }
 
+/// The QA zone of each item of `bundles` (in [`units_of`]'s order), numbered across the
+/// sites in the order first met.
+fn zones_of(bundles: &[FieldBundle]) -> Vec<Option<usize>> {
+    let mut ids: std::collections::HashMap<(usize, &str), usize> = Default::default();
+    let mut out = Vec::new();
+    for (s, b) in bundles.iter().enumerate() {
+        for t in &b.items {
+            out.push(t.zone.as_deref().map(|z| {
+                let next = ids.len();
+                *ids.entry((s, z)).or_insert(next)
+            }));
+        }
+    }
+    out
+}
+
 /// The map settings the QA reports share; refused when they differ (the calibration
 /// would correct no one map), none when one does not record them.
 fn pooled_settings(bundles: &[FieldBundle]) -> Result<Option<MapSettings>> {
@@ -222,6 +244,7 @@ pub fn from_table(path: &Path, base: Option<RecallModel>) -> Result<Pooled> {
                 Unit::aggregated(i, c, r.predicted, r.hv_m, height, r.found, r.present)
             })
             .collect(),
+        zones: vec![None; rows.len()],
         bundles: rows
             .iter()
             .map(|r| BundleRef {

@@ -10,6 +10,7 @@ use crate::field::calibration::{fit_calibration_with, FitOptions};
 use crate::field::pool::{self, Pooled};
 use crate::field::precision::fit_precision;
 use crate::field::validate::HeldOut;
+use crate::field::zone_spread::{zone_spread, MIN_ZONES};
 use crate::field::{Data, FieldCalibration};
 use crate::io::atomic::write_all_atomic;
 use crate::io::targets::check_targets;
@@ -63,7 +64,8 @@ pub fn run(r: &FieldCalibrationRequest, progress: &mut dyn Progress) -> Result<F
         fit_calibration_with(&data, &classes, &opts)
     })
     .context("fitting the field calibration")?;
-    let cal = finished(fitted.calibration, &pooled)?;
+    let mut cal = finished(fitted.calibration, &pooled)?;
+    with_zone_spread(&mut cal, &pooled, classes.len())?;
     let model = RecallModel {
         field_calibration: Some(cal.clone()),
         ..pooled.base.clone()
@@ -112,6 +114,28 @@ fn finished(mut cal: FieldCalibration, pooled: &Pooled) -> Result<FieldCalibrati
         }
     }
     Ok(cal)
+}
+
+/// The calibration with the spread of its zones' departures from their site's curve,
+/// when the QA reports record zones enough to tell it ([`zone_spread`]), or a warning.
+///
+/// # Errors
+/// A zone-level fit that fails (the data no calibration fits).
+fn with_zone_spread(cal: &mut FieldCalibration, pooled: &Pooled, n_classes: usize) -> Result<()> {
+    let spread = zone_spread(cal.method, &pooled.units, &pooled.zones, n_classes)
+        .context("fitting the spread between zones")?;
+    match spread {
+        Some(s) => {
+            cal.tau_zone = s.tau;
+            cal.tau_zone_from = s.zones;
+            cal.formula
+                .push_str(" + v_zone, v_zone ~ N(0, tau_zone^2)");
+        }
+        None => cal.warnings.push(format!(
+            "the QA data do not tell zones apart (fewer than {MIN_ZONES} zones, or fewer than two sites with two zones or more, in reports that record each reference item's zone): a report's zones are taken to follow their site's curve exactly"
+        )),
+    }
+    Ok(())
 }
 
 /// The calibration's page: every unit's prediction beside its calibrated probability

@@ -76,6 +76,9 @@ struct FieldPage {
     coefficients: Vec<(String, String, String)>,
     tau: String,
     tau_ci: String,
+    /// τ_zone and what it was estimated from; empty when not estimated.
+    tau_zone: String,
+    tau_zone_from: String,
     selection_method: String,
     selection: Vec<(String, String, String, String)>,
     reliability_svg: String,
@@ -271,6 +274,12 @@ pub fn field_page(input: &FieldPageInput) -> Result<String, askama::Error> {
         coefficients,
         tau: format!("{:.3}", c.tau),
         tau_ci: format!("{:.3}–{:.3}", c.tau_ci95[0], c.tau_ci95[1]),
+        tau_zone: if c.tau_zone_from > 0 {
+            format!("{:.3}", c.tau_zone)
+        } else {
+            String::new()
+        },
+        tau_zone_from: format!("from {} QA zones", c.tau_zone_from),
         selection_method: c.selection_method.clone(),
         selection: selection(c),
         reliability_svg: reliability_svg(

@@ -429,6 +429,9 @@ pub struct TruthFields<'a> {
     pub found: bool,
     /// The detection that did.
     pub detection: Option<&'a str>,
+    /// The zone it is counted in: the first zone its centre lies in, or `outside` (the
+    /// id of the "outside zones" row) when it lies in none.
+    pub zone: &'a str,
 }
 
 impl<'a> TruthFields<'a> {
@@ -446,6 +449,7 @@ impl<'a> TruthFields<'a> {
             hv_around_m: t.hv_around_m,
             found: t.found,
             detection: t.detection.as_deref(),
+            zone: t.zone.as_deref().unwrap_or(crate::survey::site::OUTSIDE_ID),
         }
     }
 }

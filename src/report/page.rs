@@ -565,7 +565,7 @@ pub fn trust_note(
 ) -> String {
     if let (CalibrationSource::Field, Some(c)) = (source, &model.field_calibration) {
         return format!(
-            "Figures are calibrated with field truth: {} reference items from {} sites ({} model, chosen by {}), with the spread between sites (τ = {:.2}, 95 % {:.2}–{:.2}) and the fit's uncertainty carried into every interval{}. The map's own estimators are kept as diagnostics below the zone table.",
+            "Figures are calibrated with field truth: {} reference items from {} sites ({} model, chosen by {}), with the spread between sites (τ = {:.2}, 95 % {:.2}–{:.2}){} and the fit's uncertainty carried into every interval{}. The map's own estimators are kept as diagnostics below the zone table.",
             c.items,
             c.sites,
             c.method.name(),
@@ -573,6 +573,11 @@ pub fn trust_note(
             c.tau,
             c.tau_ci95[0],
             c.tau_ci95[1],
+            if c.tau_zone_from > 0 {
+                format!(", between the zones of a site (τ zone = {:.2}, from {} QA zones)", c.tau_zone, c.tau_zone_from)
+            } else {
+                String::new()
+            },
             match &c.precision {
                 Some(p) => format!("; detections count as finds with the probability that they are real, by score ({} of {} were on the QA sites)", p.real, p.detections),
                 None => String::new(),

@@ -14,14 +14,19 @@
 //! The point figure is `E[n] / median p̄` over the draws (see [`count_estimate`]);
 //! `p_remaining = E[1 − p̄^(n+1)]`, the probability that at least one item present was
 //! not found. Draws are seeded, so reruns are byte-identical.
+//!
+//! With a zone spread (`τ_zone`, [`crate::field::zone_spread`]) each zone adds its own
+//! effect `v_b ~ N(0, τ_zone²)` to every draw: one zone departs from the curve by its
+//! own amount, independently of the others, seeded by its id.
 
 use std::collections::HashMap;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Gamma, Poisson};
+use rand_distr::{Distribution, Gamma, Poisson, StandardNormal};
 use serde::Serialize;
 
+use crate::field::form::Covariates;
 use crate::field::posterior::Draw;
 use crate::field::FieldCalibration;
 
@@ -58,13 +63,11 @@ impl<'a> FieldModel<'a> {
 
     /// The calibrated probability at a place, averaged over the draws.
     pub fn mean_probability(&self, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
+        let c = Covariates::new(predicted, log_hv_ratio);
         let total: f64 = self
             .draws
             .iter()
-            .map(|d| {
-                self.calibration
-                    .probability(d, predicted, log_hv_ratio, class)
-            })
+            .map(|d| self.calibration.probability_of(d, 0.0, &c, class))
             .sum();
         total / self.draws.len() as f64
     }
@@ -78,6 +81,8 @@ pub struct ZoneCells {
     pub class: usize,
     /// `(area share, predicted, log_hv_ratio)`: see [`crate::field::Unit::log_hv_ratio`].
     pub cells: Vec<(f64, f64, f64)>,
+    /// Each cell's covariates, prepared once for all the draws.
+    prepared: Vec<Covariates>,
 }
 
 impl ZoneCells {
@@ -101,23 +106,47 @@ impl ZoneCells {
         let mut cells: Vec<(f64, f64, f64)> = merged.into_values().collect();
         // A fixed order, so that sums never depend on the hash map's.
         cells.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)));
-        ZoneCells { class, cells }
+        let prepared = cells
+            .iter()
+            .map(|&(_, p, h)| Covariates::new(p, h))
+            .collect();
+        ZoneCells {
+            class,
+            cells,
+            prepared,
+        }
     }
 
-    /// The zone's calibrated mean probability under one draw.
-    fn mean(&self, model: &FieldModel, draw: &Draw) -> f64 {
+    /// The zone's calibrated mean probability under one draw, its zone effect `v` added
+    /// on the logit scale.
+    fn mean(&self, model: &FieldModel, draw: &Draw, v: f64) -> f64 {
+        let cal = model.calibration;
         self.cells
             .iter()
-            .map(|&(share, p, h)| share * model.calibration.probability(draw, p, h, self.class))
+            .zip(&self.prepared)
+            .map(|(&(share, _, _), c)| share * cal.probability_of(draw, v, c, self.class))
             .sum::<f64>()
             .clamp(0.0, 1.0)
     }
+}
 
-    /// The zone's calibrated mean probability under each of the model's shared draws, in
-    /// their order: the p̄ draws [`crate::survey::remaining::ZoneEvidence`] takes.
-    pub fn mean_by_draw(&self, model: &FieldModel) -> Vec<f64> {
-        model.draws.iter().map(|d| self.mean(model, d)).collect()
-    }
+/// The zone effects of a zone under each of the model's draws: `v_b ~ N(0, τ_zone²)`
+/// ([`crate::field::zone_spread`]), seeded by the zone's id alone, so that a zone's
+/// figures never depend on the other zones.
+fn zone_effects(model: &FieldModel, zone_id: &str) -> Vec<f64> {
+    let tau = model.calibration.tau_zone;
+    let mut rng = ChaCha8Rng::seed_from_u64(zone_seed(zone_id) ^ 0x20E5_0FF5);
+    model
+        .draws
+        .iter()
+        .map(|_| {
+            if tau > 0.0 {
+                tau * rng.sample::<f64, _>(StandardNormal)
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// The calibrated probability of every cell of a detectability band for one class (the
@@ -211,14 +240,16 @@ pub fn calibrated_zone(
 ) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(zone_seed(zone_id) ^ 0x5A5A);
     let mut refs: Vec<f64> = Vec::with_capacity(model.draws.len());
+    let effects = zone_effects(model, zone_id);
     let draws: Vec<(usize, f64)> = model
         .draws
         .iter()
+        .zip(&effects)
         .enumerate()
-        .map(|(b, d)| {
+        .map(|(b, (d, &v))| {
             let mut p = 0.0;
             for (k, set) in sets.iter().enumerate() {
-                let m = set.mean(model, d);
+                let m = set.mean(model, d, v);
                 if k == reference {
                     refs.push(m);
                 }
@@ -313,6 +344,8 @@ mod tests {
             tau: 0.0,
             tau_ci95: [0.0, 0.0],
             tau_prior: String::new(),
+            tau_zone: 0.0,
+            tau_zone_from: 0,
             classes: vec!["A".into()],
             class_mix: vec![1.0],
             sites: 1,
@@ -419,6 +452,51 @@ mod tests {
             "the reference class's own"
         );
         assert!((e.expected_total - 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn each_zone_departs_from_the_curve_by_its_own_effect() {
+        // One cell at 0.5 (logit 0) and a zone spread of 0.8: each draw's p̄ is expit(v)
+        // for v ~ N(0, 0.8²), drawn for each zone apart.
+        let mut cal = exact(0.0, 1.0);
+        cal.tau_zone = 0.8;
+        let m = FieldModel::new(&cal, 20_000);
+        let sets = [ZoneCells::new(0, 1.0, [(1.0, 0.5, 0.0)].into_iter())];
+        let logits = |id: &str| -> Vec<f64> {
+            let e = calibrated_zone(&m, id, &sets, &[1.0], 0, &[None; 5]);
+            e.p_by_draw.iter().map(|&p| (p / (1.0 - p)).ln()).collect()
+        };
+        let (a, b) = (logits("A"), logits("B"));
+        let n = a.len() as f64;
+        let mean = a.iter().sum::<f64>() / n;
+        let sd = (a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!(
+            mean.abs() < 0.03 && (sd - 0.8).abs() < 0.03,
+            "mean {mean}, sd {sd}"
+        );
+        let cov = a.iter().zip(&b).map(|(x, y)| x * y).sum::<f64>() / n;
+        assert!(
+            (cov / 0.64).abs() < 0.05,
+            "zones A and B correlate: {}",
+            cov / 0.64
+        );
+        // Wider than without the zone spread, around the same centre.
+        let with = calibrated_zone(&m, "A", &sets, &[1.0], 0, &[None; 5]);
+        let without = calibrated_zone(
+            &FieldModel::new(&exact(0.0, 1.0), 20_000),
+            "A",
+            &sets,
+            &[1.0],
+            0,
+            &[None; 5],
+        );
+        assert!((with.effective_detectability - 0.5).abs() < 0.02);
+        assert!(
+            with.interval_95[1] > without.interval_95[1] + 2,
+            "{:?} vs {:?}",
+            with.interval_95,
+            without.interval_95
+        );
     }
 
     #[test]

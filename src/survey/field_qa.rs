@@ -10,7 +10,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::geometry::items::Item;
+use crate::geometry::items::{Item, Zone};
+use crate::geometry::join::ZoneIndex;
 use crate::survey::matching::{match_detections, Detection, MatchParams, MatchReport, TruthItem};
 use crate::survey::qa::{field_recall, FieldRecallQa, QaItem, QaParams};
 use crate::survey::sample::point_value;
@@ -51,6 +52,10 @@ pub struct TruthResult {
     pub found: bool,
     /// The id of the detection that matched it.
     pub detection: Option<String>,
+    /// The id of the first zone (in the zones' order) its centre lies in; `None`
+    /// outside every zone. A field calibration reads it to tell how far zones depart
+    /// from their site ([`crate::field::zone_spread`]).
+    pub zone: Option<String>,
 }
 
 /// Observed recall in a band of foliar cover (for the recall-vs-cover plot).
@@ -87,14 +92,17 @@ pub struct QaResult {
     pub detection_truth: Vec<Option<String>>,
 }
 
-/// Runs QA for the used detections of `analysis` against `truth`.
+/// Runs QA for the used detections of `analysis` against `truth`; `zones` are the
+/// report's zones, in its order (each reference item records the first it lies in).
 pub fn field_qa(
     layers: &Layers,
     analysis: &SiteAnalysis,
     truth: &[Item],
+    zones: &[Zone],
     match_params: &MatchParams,
     qa_params: &QaParams,
 ) -> QaResult {
+    let index = ZoneIndex::new(zones);
     let used: Vec<usize> = (0..analysis.detections.len())
         .filter(|&i| analysis.detections[i].status == Status::Used)
         .collect();
@@ -111,7 +119,9 @@ pub fn field_qa(
         .enumerate()
         .map(|(k, t)| {
             let matched = matching.truth_detection[k].map(|d| used[d]);
-            let r = truth_result(layers, analysis, t, matched);
+            let mut r = truth_result(layers, analysis, t, matched);
+            let (x, y) = t.footprint.centre();
+            r.zone = index.zones_at(x, y).first().map(|&z| zones[z].id.clone());
             if !r.class_known {
                 *unknown_classes
                     .entry(t.class.clone().unwrap_or_else(|| "(none)".into()))
@@ -220,6 +230,7 @@ fn truth_result(
         hv_around_m: at(layers.hv_around),
         found: matched.is_some(),
         detection: matched.map(|d| analysis.detections[d].item.id.clone()),
+        zone: None,
     }
 }
 
@@ -306,10 +317,12 @@ mod tests {
             &params,
         )
         .unwrap();
+        let zones = grid_zones((0.0, 0.0, 2.0, 1.0), 1.0);
         let q = field_qa(
             &layers,
             &a,
             &truth,
+            &zones,
             &MatchParams::default(),
             &QaParams {
                 window: 2,
@@ -323,6 +336,11 @@ mod tests {
         assert_eq!(q.truth[1].predicted, Some(0.2f32 as f64));
         assert_eq!(q.unknown_classes.get("Z"), Some(&1));
         assert_eq!(q.detection_truth, vec![Some("t1".to_string()), None]);
+        // t1 at x 0.35 lies in the first cell, t2 at x 1.5 in the second.
+        assert_eq!(
+            (q.truth[0].zone.as_deref(), q.truth[1].zone.as_deref()),
+            (Some(zones[0].id.as_str()), Some(zones[1].id.as_str()))
+        );
         assert_eq!(q.matching.overall.true_positives, 1);
         assert_eq!(q.matching.overall.false_negatives, 1);
         assert_eq!(q.cover_bins.len(), 2);

@@ -25,6 +25,9 @@ pub struct TruthRow {
     pub hv_m: f64,
     /// Whether a detection matched it.
     pub found: bool,
+    /// The zone it is counted in (`outside` for the ground outside every zone); `None`
+    /// for a report that does not record it.
+    pub zone: Option<String>,
 }
 
 /// A report folder read as field truth.
@@ -205,6 +208,7 @@ fn truth_rows(truth_path: &Path) -> Result<(Vec<TruthRow>, usize)> {
             predicted,
             hv_m: p["hv_around_m"].as_f64().unwrap_or(f64::NAN),
             found,
+            zone: p["zone"].as_str().map(str::to_string),
         });
     }
     Ok((items, without_prediction))

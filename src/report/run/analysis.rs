@@ -217,12 +217,12 @@ fn qa(
         window: req.window,
         n_bins: 10,
     };
-    let q = field_qa(layers, analysis, t, &mp, &qp);
+    let q = field_qa(layers, analysis, t, &inputs.zones, &mp, &qp);
     if q.outside_raster > 0 {
         warnings.push(format!("{} reference items lie outside the raster and are left out of matching and recall (listed with status outside_raster in truth.geojson)", q.outside_raster));
     }
     if analysis.outside.is_some() {
-        warnings.extend(outside_zones_note(&q, &inputs.zones));
+        warnings.extend(outside_zones_note(&q));
     }
     let reference_name = &layers.classes[layers.reference].class.name;
     for (class, n) in &q.unknown_classes {
@@ -235,12 +235,10 @@ fn qa(
 }
 
 /// The note of reference items outside every zone, if any are.
-fn outside_zones_note(q: &QaResult, zones: &[crate::geometry::items::Zone]) -> Option<String> {
-    let index = crate::geometry::join::ZoneIndex::new(zones);
+fn outside_zones_note(q: &QaResult) -> Option<String> {
     let (mut all, mut missed) = (0, 0);
     for t in q.truth.iter().filter(|t| t.status == TruthStatus::Used) {
-        let (x, y) = t.item.footprint.centre();
-        if index.zones_at(x, y).is_empty() {
+        if t.zone.is_none() {
             all += 1;
             missed += usize::from(!t.found);
         }
