@@ -1,18 +1,22 @@
 //! Empirical Bayes: the density distribution fitted to a site's zones (or a programme's
 //! sites pooled) by the maximum of the zero-inflated negative-binomial marginal
-//! likelihood times the hyperprior, by Nelder–Mead.
+//! likelihood times the hyperprior, by Newton's method on exact derivatives
+//! ([`super::jet`]) or Nelder–Mead.
 
-use super::newton::{laplace_points, newton_max};
+use statrs::function::gamma::digamma;
+
+use super::jet::log_posterior_jet;
+use super::newton::{laplace_points_from, newton_max_with};
 use super::*;
 
 /// A zone as the empirical-Bayes fit sees it: effective area `A p̄` and the finds.
 #[derive(Debug, Clone)]
 pub(super) struct FitZone<'a> {
-    effective_m2: f64,
-    finds: &'a [(f64, f64)],
+    pub(super) effective_m2: f64,
+    pub(super) finds: &'a [(f64, f64)],
     /// For finds that are a likelihood, `ln w − lnΓ(n + 1) + n ln E` per component, the
     /// part of its log-probability that does not depend on the fit's parameters.
-    fixed: Option<Vec<f64>>,
+    pub(super) fixed: Option<Vec<f64>>,
 }
 
 /// `ln(e^x + e^y)` without overflow.
@@ -66,18 +70,21 @@ pub(super) fn ln_finds_pmf(
 /// logarithms: one logarithm per count for a whole site, instead of lnΓ per zone and
 /// count at every evaluation of the fit. Counts that are not whole (expected
 /// finds) or beyond the bound take lnΓ itself.
-struct LnGammaTable {
+pub(super) struct LnGammaTable {
     alpha: f64,
     lg_alpha: f64,
     /// `shift[n] = lnΓ(α + n) − lnΓ(α)`.
     shift: Vec<f64>,
+    /// With derivatives: `ψ(α + n) − ψ(α) = Σ_{k<n} 1/(α + k)` and `ψ′(α) − ψ′(α + n)
+    /// = Σ_{k<n} 1/(α + k)²`, by the same running sums.
+    psi: Vec<(f64, f64)>,
 }
 
 /// The largest count the table holds.
 const TABLE_MAX: usize = 4096;
 
 impl LnGammaTable {
-    fn new(alpha: f64, max_n: usize) -> LnGammaTable {
+    pub(super) fn new(alpha: f64, max_n: usize) -> LnGammaTable {
         let len = max_n.min(TABLE_MAX) + 1;
         let mut shift = Vec::with_capacity(len);
         let mut s = 0.0;
@@ -89,6 +96,32 @@ impl LnGammaTable {
             alpha,
             lg_alpha: ln_gamma(alpha),
             shift,
+            psi: Vec::new(),
+        }
+    }
+
+    /// As [`LnGammaTable::new`], with the digamma and trigamma differences too.
+    pub(super) fn with_derivatives(alpha: f64, max_n: usize) -> LnGammaTable {
+        let mut t = LnGammaTable::new(alpha, max_n);
+        let (mut d1, mut d2) = (0.0, 0.0);
+        for k in 0..t.shift.len() {
+            t.psi.push((d1, d2));
+            let inv = 1.0 / (alpha + k as f64);
+            d1 += inv;
+            d2 += inv * inv;
+        }
+        t
+    }
+
+    /// `(ψ(α + n) − ψ(α), ψ′(α) − ψ′(α + n))` (a table made
+    /// [`LnGammaTable::with_derivatives`]).
+    pub(super) fn psi(&self, n: f64) -> (f64, f64) {
+        match self.index(n).and_then(|k| self.psi.get(k)) {
+            Some(&d) => d,
+            None => (
+                digamma(self.alpha + n) - digamma(self.alpha),
+                trigamma(self.alpha) - trigamma(self.alpha + n),
+            ),
         }
     }
 
@@ -98,7 +131,7 @@ impl LnGammaTable {
     }
 
     /// `lnΓ(α + n) − lnΓ(α)`.
-    fn shift(&self, n: f64) -> f64 {
+    pub(super) fn shift(&self, n: f64) -> f64 {
         match self.index(n) {
             Some(k) => self.shift[k],
             None => ln_gamma(self.alpha + n) - self.lg_alpha,
@@ -106,8 +139,21 @@ impl LnGammaTable {
     }
 }
 
+/// ψ′(x), x > 0: the recurrence ψ′(x) = ψ′(x + 1) + 1/x² up to x ≥ 10, then the
+/// asymptotic series to x⁻⁹ (error below 10⁻¹² there).
+pub(super) fn trigamma(mut x: f64) -> f64 {
+    let mut acc = 0.0;
+    while x < 10.0 {
+        acc += 1.0 / (x * x);
+        x += 1.0;
+    }
+    let r = 1.0 / x;
+    let r2 = r * r;
+    acc + r + r2 / 2.0 + r * r2 * (1.0 / 6.0 - r2 * (1.0 / 30.0 - r2 * (1.0 / 42.0 - r2 / 30.0)))
+}
+
 /// The largest whole count among the zones' finds (for [`LnGammaTable`]).
-fn max_count(zones: &[FitZone]) -> usize {
+pub(super) fn max_count(zones: &[FitZone]) -> usize {
     zones
         .iter()
         .flat_map(|z| z.finds.iter())
@@ -276,6 +322,11 @@ pub(super) fn fit_draw(
     start: Option<&DensityGamma>,
 ) -> DensityGamma {
     let f = |theta: &Theta| log_posterior(zones, prior, theta);
+    let exact = |theta: &Theta| {
+        let j = log_posterior_jet(zones, prior, theta);
+        (j.v, j.g, j.h)
+    };
+    let newton_max = |start: Theta| newton_max_with(&exact, start);
     let centre = [
         prior.logit_empty_mean,
         prior.ln_shape_mean,
@@ -310,13 +361,13 @@ pub(super) fn fit_draw(
     // method converges in a few steps; Nelder–Mead is the fallback, and the search from
     // the grid, whose end Newton then polishes.
     if start.is_some() {
-        if let Some(theta) = newton_max(&f, first) {
+        if let Some(theta) = newton_max(first) {
             return from_theta(&theta);
         }
     }
     let once = nelder_mead(&f, first, step);
     let twice = nelder_mead(&f, once, 0.05);
-    from_theta(&newton_max(&f, twice).unwrap_or(twice))
+    from_theta(&newton_max(twice).unwrap_or(twice))
 }
 
 /// The zones at draw b as the fit takes them: imaged zones only, with the constant part
@@ -426,9 +477,13 @@ pub(super) fn hyper_offsets(
     if fit.is_empty() {
         return vec![[0.0; 3]];
     }
-    let f = |theta: &Theta| log_posterior(fit, prior, theta);
     let x = to_theta(central);
-    match laplace_points(&f, &x) {
+    let j = log_posterior_jet(fit, prior, &x);
+    let points =
+        j.v.is_finite()
+            .then(|| laplace_points_from(&x, &j.h))
+            .flatten();
+    match points {
         Some(points) => points
             .iter()
             .map(|p| [p[0] - x[0], p[1] - x[1], p[2] - x[2]])

@@ -165,6 +165,7 @@ pub enum RemainingError {
 mod density;
 mod finds;
 mod fit;
+mod jet;
 mod negbin;
 mod newton;
 mod rank;

@@ -1,13 +1,14 @@
 //! Newton's method on the three hyperparameters, from a point near the maximum: how a
-//! calibration draw's fit starts from the site's central fit. Derivatives are central
-//! differences; a step that does not raise the objective is halved; a Hessian that is not
-//! negative definite, or no convergence in a few steps, gives up (the caller then falls
-//! back to Nelder–Mead).
+//! calibration draw's fit starts from the site's central fit. Derivatives are the
+//! caller's (exact ones, [`super::jet`]; central differences in the tests); a step that
+//! does not raise the objective is halved; a Hessian that is not negative definite, or
+//! no convergence in a few steps, gives up (the caller then falls back to Nelder–Mead).
 
 /// A point of the three parameters (for the density fit, `[logit π, ln α, ln μ]`).
 pub(super) type Theta = [f64; 3];
 
 /// Finite-difference step on the unconstrained scale.
+#[cfg(test)]
 const H: f64 = 1e-3;
 
 /// Newton steps before giving up.
@@ -18,6 +19,7 @@ const TOLERANCE: f64 = 1e-7;
 
 /// The gradient and Hessian of `f` at `x` (where `f(x) = fx`), by central differences:
 /// 18 evaluations.
+#[cfg(test)]
 #[allow(clippy::needless_range_loop)] // i and j index the Hessian's rows and columns alike
 fn derivatives(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64) -> ([f64; 3], [[f64; 3]; 3]) {
     let at = |d: &[(usize, f64)]| {
@@ -104,19 +106,37 @@ fn step(g: &[f64; 3], hess: &[[f64; 3]; 3]) -> Option<Theta> {
     None
 }
 
-/// The maximum of `f` by Newton's method from `start`, or `None` when it does not
-/// converge (no step that rises, or more than [`MAX_STEPS`] steps).
+/// An objective's value, gradient and Hessian at a point.
+pub(super) type Evaluation = (f64, [f64; 3], [[f64; 3]; 3]);
+
+/// The maximum of `f` by Newton's method from `start`, derivatives by central
+/// differences, or `None` when it does not converge (no step that rises, or more than
+/// [`MAX_STEPS`] steps). The tests' reference for [`newton_max_with`].
+#[cfg(test)]
 pub(super) fn newton_max(f: &dyn Fn(&Theta) -> f64, start: Theta) -> Option<Theta> {
+    newton_max_with(
+        &|x: &Theta| {
+            let fx = f(x);
+            let (g, h) = derivatives(f, x, fx);
+            (fx, g, h)
+        },
+        start,
+    )
+}
+
+/// As [`newton_max`], with the value and derivatives `e` gives in one pass (exact ones,
+/// where they are known): each step's point is evaluated once, its derivatives ready for
+/// the next step.
+pub(super) fn newton_max_with(e: &dyn Fn(&Theta) -> Evaluation, start: Theta) -> Option<Theta> {
     let mut x = start;
-    let mut fx = f(&x);
-    if !fx.is_finite() {
+    let mut at = e(&x);
+    if !at.0.is_finite() {
         return None;
     }
     for _ in 0..MAX_STEPS {
-        let (g, hess) = derivatives(f, &x, fx);
-        let d = step(&g, &hess)?;
-        let (y, fy, moved) = rise(f, &x, fx, &d)?;
-        (x, fx) = (y, fy);
+        let d = step(&at.1, &at.2)?;
+        let (y, next, moved) = rise(e, &x, at.0, &d)?;
+        (x, at) = (y, next);
         if moved < TOLERANCE {
             return Some(x);
         }
@@ -124,9 +144,14 @@ pub(super) fn newton_max(f: &dyn Fn(&Theta) -> f64, start: Theta) -> Option<Thet
     None
 }
 
-/// Along `d` from `x` (`f(x) = fx`), halving until `f` does not fall by more than
-/// rounding: the point, its value and the step's largest coordinate.
-fn rise(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64, d: &Theta) -> Option<(Theta, f64, f64)> {
+/// Along `d` from `x` (value `fx` there), halving until the objective does not fall by
+/// more than rounding: the point, its evaluation and the step's largest coordinate.
+fn rise(
+    e: &dyn Fn(&Theta) -> Evaluation,
+    x: &Theta,
+    fx: f64,
+    d: &Theta,
+) -> Option<(Theta, Evaluation, f64)> {
     let mut scale = 1.0;
     while scale >= 1e-4 {
         let y = [
@@ -134,12 +159,13 @@ fn rise(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64, d: &Theta) -> Option<(The
             x[1] + scale * d[1],
             x[2] + scale * d[2],
         ];
-        let fy = f(&y);
+        let at = e(&y);
+        let fy = at.0;
         // Near the maximum the rise is below rounding: accept a step that does not fall
         // by more than rounding either.
         if fy >= fx - 1e-12 * fx.abs().max(1.0) {
             let moved = d.iter().map(|v| (scale * v).abs()).fold(0.0, f64::max);
-            return Some((y, fy, moved));
+            return Some((y, at, moved));
         }
         scale *= 0.5;
     }
@@ -152,13 +178,19 @@ fn rise(f: &dyn Fn(&Theta) -> f64, x: &Theta, fx: f64, d: &Theta) -> Option<(The
 /// At the maximum of a log posterior this is its Laplace approximation, so that a
 /// figure averaged over the points carries the uncertainty of the maximum's place.
 /// `None` where `−H` is not positive definite (no maximum there).
+#[cfg(test)]
 pub(super) fn laplace_points(f: &dyn Fn(&Theta) -> f64, x: &Theta) -> Option<[Theta; 6]> {
     let fx = f(x);
     if !fx.is_finite() {
         return None;
     }
     let (_, hess) = derivatives(f, x, fx);
-    let l = cholesky_neg(&hess)?;
+    laplace_points_from(x, &hess)
+}
+
+/// As [`laplace_points`], from the Hessian `hess` at `x`.
+pub(super) fn laplace_points_from(x: &Theta, hess: &[[f64; 3]; 3]) -> Option<[Theta; 6]> {
+    let l = cholesky_neg(hess)?;
     let mut points = [*x; 6];
     for i in 0..3 {
         // Lᵀ c = eᵢ by back substitution.
