@@ -1148,6 +1148,14 @@ mod tests {
             assert_eq!(serde_json::to_value(by).unwrap(), by.name());
         }
         assert!("per-ha".parse::<RankBy>().is_err());
+        // Figures that differ by rounding alone tie, and the upper end decides: zone 0
+        // a hair above zone 2 still ranks after it.
+        let mut noisy = zones.clone();
+        noisy[0].expected_per_ha = noisy[0].expected_per_ha.map(|v| v * (1.0 + 1e-9));
+        assert_eq!(rank(&noisy, RankBy::RemainingPerHa), vec![3, 2, 0, 1]);
+        // A real difference still counts.
+        noisy[0].expected_per_ha = noisy[0].expected_per_ha.map(|v| v * 1.001);
+        assert_eq!(rank(&noisy, RankBy::RemainingPerHa), vec![3, 0, 2, 1]);
     }
 
     proptest! {

@@ -43,15 +43,35 @@ impl std::str::FromStr for RankBy {
     }
 }
 
+/// Significant digits the ranking compares figures to.
+const RANK_DIGITS: i32 = 6;
+
+/// `x` to [`RANK_DIGITS`] significant digits: figures that differ only by rounding (one
+/// build's exponential against another's, a fit converged a step further) compare
+/// equal, so that their order falls to the next key instead of to noise (unless they
+/// straddle a rounding edge).
+fn settled(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(RANK_DIGITS - 1 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
+}
+
 /// The clearance order: indices into `zones`, most urgent first. Zones not imaged come
 /// first (larger first: more ground where anything may be), then zones by the figure `by`
 /// names, descending, ties by the upper end of the 95 % interval (per ha for
 /// `RemainingPerHa`), then by position, so that the order is total and deterministic.
+/// Figures are compared to six significant digits, so that two that differ by rounding
+/// alone tie (unless they straddle a sixth digit's rounding edge).
 pub fn rank(zones: &[Remaining], by: RankBy) -> Vec<usize> {
-    let key = |z: &Remaining| match by {
-        RankBy::RemainingPerHa => (z.expected_per_ha, z.interval_95_per_ha.map(|i| i[1])),
-        RankBy::Remaining => (z.expected, z.interval_95.map(|i| i[1] as f64)),
-        RankBy::PAny => (z.p_any, z.interval_95.map(|i| i[1] as f64)),
+    let key = |z: &Remaining| {
+        let (figure, upper) = match by {
+            RankBy::RemainingPerHa => (z.expected_per_ha, z.interval_95_per_ha.map(|i| i[1])),
+            RankBy::Remaining => (z.expected, z.interval_95.map(|i| i[1] as f64)),
+            RankBy::PAny => (z.p_any, z.interval_95.map(|i| i[1] as f64)),
+        };
+        (figure.map(settled), upper.map(settled))
     };
     let descending = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(x), Some(y)) => y.total_cmp(&x),
