@@ -65,7 +65,7 @@ pub fn run(r: &FieldCalibrationRequest, progress: &mut dyn Progress) -> Result<F
     })
     .context("fitting the field calibration")?;
     let mut cal = finished(fitted.calibration, &pooled)?;
-    with_zone_spread(&mut cal, &pooled, classes.len())?;
+    with_zone_spread(&mut cal, &pooled, classes.len());
     let model = RecallModel {
         field_calibration: Some(cal.clone()),
         ..pooled.base.clone()
@@ -117,25 +117,23 @@ fn finished(mut cal: FieldCalibration, pooled: &Pooled) -> Result<FieldCalibrati
 }
 
 /// The calibration with the spread of its zones' departures from their site's curve,
-/// when the QA reports record zones enough to tell it ([`zone_spread`]), or a warning.
-///
-/// # Errors
-/// A zone-level fit that fails (the data no calibration fits).
-fn with_zone_spread(cal: &mut FieldCalibration, pooled: &Pooled, n_classes: usize) -> Result<()> {
-    let spread = zone_spread(cal.method, &pooled.units, &pooled.zones, n_classes)
-        .context("fitting the spread between zones")?;
-    match spread {
-        Some(s) => {
+/// when the QA reports record zones enough to tell it ([`zone_spread`]), or a warning
+/// (also when its fits fail: the calibration itself stands without it).
+fn with_zone_spread(cal: &mut FieldCalibration, pooled: &Pooled, n_classes: usize) {
+    match zone_spread(cal.method, &pooled.units, &pooled.zones, n_classes) {
+        Err(e) => cal.warnings.push(format!(
+            "the spread between zones could not be fitted ({e}): a report's zones are taken to follow their site's curve exactly"
+        )),
+        Ok(Some(s)) => {
             cal.tau_zone = s.tau;
             cal.tau_zone_from = s.zones;
             cal.formula
                 .push_str(" + v_zone, v_zone ~ N(0, tau_zone^2)");
         }
-        None => cal.warnings.push(format!(
+        Ok(None) => cal.warnings.push(format!(
             "the QA data do not tell zones apart (fewer than {MIN_ZONES} zones, or fewer than two sites with two zones or more, in reports that record each reference item's zone): a report's zones are taken to follow their site's curve exactly"
         )),
     }
-    Ok(())
 }
 
 /// The calibration's page: every unit's prediction beside its calibrated probability

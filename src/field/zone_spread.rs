@@ -80,8 +80,11 @@ pub fn zone_spread(
             .collect(),
         n_classes,
     );
-    let site_tau = fit_ml(form, &by_site, TAU_SEARCH_MAX)?.tau;
-    let zone_tau = fit_ml(form, &by_zone, TAU_SEARCH_MAX)?.tau;
+    let (site, zone) = rayon::join(
+        || fit_ml(form, &by_site, TAU_SEARCH_MAX),
+        || fit_ml(form, &by_zone, TAU_SEARCH_MAX),
+    );
+    let (site_tau, zone_tau) = (site?.tau, zone?.tau);
     let k = n_zones as f64 / per_site.len() as f64;
     let excess = (zone_tau * zone_tau - site_tau * site_tau).max(0.0) * k / (k - 1.0);
     Ok(Some(ZoneSpread {
