@@ -265,73 +265,83 @@ fn sample_detections(
     detections: &[Item],
     params: &SiteParams,
 ) -> (Vec<DetectionResult>, DetectionCounts) {
+    // Each detection on its own (in parallel: with a field calibration each averages
+    // its probability over every draw), then counted in their order.
+    let out: Vec<DetectionResult> = detections
+        .par_iter()
+        .map(|d| sample_detection(layers, d, params))
+        .collect();
     let mut counts = DetectionCounts {
         total: detections.len(),
         ..Default::default()
     };
-    let mut out = Vec::with_capacity(detections.len());
-    for d in detections {
-        let (li, known) = layers.layer_for(d.class.as_deref());
-        let layer = &layers.classes[li];
-        if !known {
+    for r in &out {
+        if !r.class_known {
             *counts
                 .unknown_classes
-                .entry(d.class.clone().unwrap_or_else(|| "(none)".into()))
+                .entry(r.item.class.clone().unwrap_or_else(|| "(none)".into()))
                 .or_default() += 1;
         }
-        let (cx, cy) = d.footprint.centre();
-        let inside = layers.grid.holds(cx, cy);
-
-        let status = if d.score.is_some_and(|s| s < params.min_score) {
-            Status::BelowMinScore
-        } else if !inside {
-            Status::OutsideRaster
-        } else {
-            Status::Used
-        };
-        let band = layer.detectability;
-        let centre = point_value(layers.grid, band, cx, cy).map(f64::from);
-        let boxed = match d.footprint {
-            Footprint::Box {
-                xmin,
-                ymin,
-                xmax,
-                ymax,
-            } => box_mean(layers.grid, band, xmin, ymin, xmax, ymax),
-            Footprint::Point { .. } => centre,
-        };
-        match status {
+        match r.status {
             Status::Used => counts.used += 1,
             Status::BelowMinScore => counts.below_min_score += 1,
             Status::OutsideRaster => counts.outside_raster += 1,
         }
-        if status == Status::Used && centre.is_none() && boxed.is_none() {
+        if r.status == Status::Used
+            && r.detectability_centre.is_none()
+            && r.detectability_box.is_none()
+        {
             counts.no_detectability += 1;
         }
-        let calibrated = layers.field.map(|f| match centre.or(boxed) {
-            Some(p) => {
-                let hv = layers
-                    .hv_around
-                    .and_then(|b| point_value(layers.grid, b, cx, cy))
-                    .map_or(f64::NAN, f64::from);
-                let class = f.calibration.class_index(&layer.class.name);
-                f.mean_probability(p, log_hv_ratio(hv, layer.class.height_m), class)
-            }
-            None => 0.0,
-        });
-        out.push(DetectionResult {
-            item: d.clone(),
-            status,
-            class_used: layer.class.name.clone(),
-            layer: li,
-            class_known: known,
-            detectability_centre: centre,
-            detectability_box: boxed,
-            calibrated_detectability: calibrated,
-            zones: vec![],
-        });
     }
     (out, counts)
+}
+
+/// One detection with the map's values at it.
+fn sample_detection(layers: &Layers, d: &Item, params: &SiteParams) -> DetectionResult {
+    let (li, known) = layers.layer_for(d.class.as_deref());
+    let layer = &layers.classes[li];
+    let (cx, cy) = d.footprint.centre();
+    let status = if d.score.is_some_and(|s| s < params.min_score) {
+        Status::BelowMinScore
+    } else if !layers.grid.holds(cx, cy) {
+        Status::OutsideRaster
+    } else {
+        Status::Used
+    };
+    let band = layer.detectability;
+    let centre = point_value(layers.grid, band, cx, cy).map(f64::from);
+    let boxed = match d.footprint {
+        Footprint::Box {
+            xmin,
+            ymin,
+            xmax,
+            ymax,
+        } => box_mean(layers.grid, band, xmin, ymin, xmax, ymax),
+        Footprint::Point { .. } => centre,
+    };
+    let calibrated = layers.field.map(|f| match centre.or(boxed) {
+        Some(p) => {
+            let hv = layers
+                .hv_around
+                .and_then(|b| point_value(layers.grid, b, cx, cy))
+                .map_or(f64::NAN, f64::from);
+            let class = f.calibration.class_index(&layer.class.name);
+            f.mean_probability(p, log_hv_ratio(hv, layer.class.height_m), class)
+        }
+        None => 0.0,
+    });
+    DetectionResult {
+        item: d.clone(),
+        status,
+        class_used: layer.class.name.clone(),
+        layer: li,
+        class_known: known,
+        detectability_centre: centre,
+        detectability_box: boxed,
+        calibrated_detectability: calibrated,
+        zones: vec![],
+    }
 }
 
 /// A zone's pixels, or the error naming it.

@@ -19,6 +19,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Gamma, Poisson};
+use rayon::prelude::*;
 
 use crate::survey::remaining::{
     mixture_quantiles, remaining_given, NegBin, Remaining, SiteRemaining, ZoneEvidence,
@@ -82,25 +83,34 @@ fn moment_matched(
 ) -> Remaining {
     let draws = fitted.density_by_draw.len().max(1);
     let w = 1.0 / draws as f64;
+    // The draws in parallel, each summing its zones in their order; then taken in the
+    // draws' order, as one after the other would.
+    let per_draw: Vec<(f64, NegBin)> = fitted
+        .density_by_draw
+        .par_iter()
+        .enumerate()
+        .map(|(b, density)| {
+            let (mut mean, mut var, mut none) = (0.0, 0.0, 1.0);
+            for z in zones {
+                let mix = remaining_given(density, z.area_m2, z.p(b), &z.finds);
+                let m: f64 = mix.iter().map(|(w, c)| w * c.mean()).sum();
+                // E[X²] of an NB: var + mean², var = mean / (1 − u).
+                let second: f64 = mix
+                    .iter()
+                    .map(|(w, c)| w * (c.mean() / (1.0 - c.u) + c.mean() * c.mean()))
+                    .sum();
+                mean += m;
+                var += (second - m * m).max(0.0);
+                none *= mix.iter().map(|(w, c)| w * (1.0 - c.p_any())).sum::<f64>();
+            }
+            (none, moment_negbin(mean, var))
+        })
+        .collect();
     let mut none_anywhere = 0.0;
-    let mut sums = Vec::with_capacity(draws);
-    for (b, density) in fitted.density_by_draw.iter().enumerate() {
-        let (mut mean, mut var, mut none) = (0.0, 0.0, 1.0);
-        for z in zones {
-            let mix = remaining_given(density, z.area_m2, z.p(b), &z.finds);
-            let m: f64 = mix.iter().map(|(w, c)| w * c.mean()).sum();
-            // E[X²] of an NB: var + mean², var = mean / (1 − u).
-            let second: f64 = mix
-                .iter()
-                .map(|(w, c)| w * (c.mean() / (1.0 - c.u) + c.mean() * c.mean()))
-                .sum();
-            mean += m;
-            var += (second - m * m).max(0.0);
-            none *= mix.iter().map(|(w, c)| w * (1.0 - c.p_any())).sum::<f64>();
-        }
+    for (none, _) in &per_draw {
         none_anywhere += none;
-        sums.push((w, moment_negbin(mean, var)));
     }
+    let sums: Vec<(f64, NegBin)> = per_draw.into_iter().map(|(_, nb)| (w, nb)).collect();
     let q = mixture_quantiles(&sums, &[0.025, 0.975]);
     let p_any = (1.0 - none_anywhere / draws as f64).clamp(0.0, 1.0);
     Remaining::estimated(expected, [q[0], q[1]], p_any, area_m2)

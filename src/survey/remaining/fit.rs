@@ -338,20 +338,26 @@ pub(super) fn fit_draw(
     let (first, step) = match start {
         Some(g) => (to_theta(g), 0.25),
         None => {
-            let mut best = (centre, f(&centre));
-            for i in 0..=8 {
-                for j in 0..=8 {
-                    for k in 0..=18 {
-                        let theta = [
-                            -6.0 + 1.5 * i as f64,
-                            -6.0 + 1.5 * j as f64,
-                            prior.ln_density_mean - 9.0 + k as f64,
-                        ];
-                        let v = f(&theta);
-                        if v > best.1 {
-                            best = (theta, v);
-                        }
-                    }
+            // The grid's points evaluated in parallel, the best taken in the grid's
+            // order (the first of equals), as one after the other would.
+            let grid: Vec<Theta> = std::iter::once(centre)
+                .chain((0..=8).flat_map(|i| {
+                    (0..=8).flat_map(move |j| {
+                        (0..=18).map(move |k| {
+                            [
+                                -6.0 + 1.5 * i as f64,
+                                -6.0 + 1.5 * j as f64,
+                                prior.ln_density_mean - 9.0 + k as f64,
+                            ]
+                        })
+                    })
+                }))
+                .collect();
+            let values: Vec<f64> = grid.par_iter().map(|t| f(t)).collect();
+            let mut best = (centre, values[0]);
+            for (theta, &v) in grid.iter().zip(&values).skip(1) {
+                if v > best.1 {
+                    best = (*theta, v);
                 }
             }
             (best.0, 1.0)
