@@ -202,6 +202,17 @@ fn a_calibrated_report_carries_intervals_and_ranks_by_them() {
     let rep = site(dir.path(), 31, false, &t.model);
     let sum = json(&rep.join("summary.json"));
     assert_eq!(sum["field_calibration"]["sites"], 8);
+    // The zone spread the figures carry, as the model file has it.
+    let m = clearsight::model::RecallModel::from_file(&t.model).unwrap();
+    let c = m.field_calibration.unwrap();
+    assert_eq!(
+        sum["field_calibration"]["tau_zone"].as_f64(),
+        Some(c.tau_zone)
+    );
+    assert_eq!(
+        sum["field_calibration"]["tau_zone_from"].as_u64(),
+        Some(c.tau_zone_from as u64)
+    );
     let mut prev: Option<f64> = None;
     for z in sum["zones"].as_array().unwrap() {
         let c = &z["estimate"]["calibrated"];

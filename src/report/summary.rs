@@ -41,6 +41,10 @@ pub struct FieldCalibrationUsed<'a> {
     pub tau: f64,
     /// Its 95 % interval.
     pub tau_ci95: [f64; 2],
+    /// The spread between the zones of a site (0: not estimated).
+    pub tau_zone: f64,
+    /// The QA zones it was estimated from.
+    pub tau_zone_from: usize,
     /// QA sites fitted.
     pub sites: usize,
     /// Reference items over them.
@@ -70,6 +74,8 @@ impl<'a> FieldCalibrationUsed<'a> {
             covariance: &c.covariance,
             tau: c.tau,
             tau_ci95: c.tau_ci95,
+            tau_zone: c.tau_zone,
+            tau_zone_from: c.tau_zone_from,
             sites: c.sites,
             items: c.items,
             found: c.found,
