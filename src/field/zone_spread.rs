@@ -12,9 +12,12 @@
 //! `zone` in truth.geojson) in two maximum-likelihood fits of the chosen form
 //! ([`super::fit::fit_ml`]): one with a random effect per site, one per zone. The zone
 //! fit's spread is that of `u_site + v_zone`, `τ_s² + τ_zone²`; the site fit's is
-//! `τ_s² + τ_zone²/K` for K zones per site (a site's effect absorbs the mean of its
-//! zones'), so `τ_zone² = (τ_zone-fit² − τ_site-fit²) · K / (K − 1)` (a moment
-//! correction for equal zones). Zones are taken as exchangeable: a zone of a report is
+//! `τ_s² + τ_zone² Σ w²` for zones holding shares w of their site's items (a site's
+//! effect absorbs its zones' weighted mean: `1/K` for K equal zones), so `τ_zone² =
+//! (τ_zone-fit² − τ_site-fit²) / (1 − Σ w²)`, `Σ w²` averaged over the sites (a moment
+//! correction). The site draws of a report keep the site fit's τ, which holds that
+//! absorbed share too, so a zone's spread in a report is `τ_zone² Σ w²` wider than
+//! estimated: slightly cautious. Zones are taken as exchangeable: a zone of a report is
 //! like a QA zone drawn at random, whatever its vegetation. A zone-level departure
 //! systematic for an environment (every meadow below the curve) is spread over all zones
 //! alike, so the intervals widen everywhere rather than move where it applies.
@@ -85,13 +88,31 @@ pub fn zone_spread(
         || fit_ml(form, &by_zone, TAU_SEARCH_MAX),
     );
     let (site_tau, zone_tau) = (site?.tau, zone?.tau);
-    let k = n_zones as f64 / per_site.len() as f64;
-    let excess = (zone_tau * zone_tau - site_tau * site_tau).max(0.0) * k / (k - 1.0);
+    let excess = (zone_tau * zone_tau - site_tau * site_tau).max(0.0) / (1.0 - absorbed(&kept));
     Ok(Some(ZoneSpread {
         tau: excess.sqrt(),
         zones: n_zones,
         sites: per_site.len(),
     }))
+}
+
+/// The share of the zone spread a site's effect absorbs, averaged over the sites: a
+/// site's effect is about its zones' effects weighted by their items, whose variance is
+/// `τ_zone² Σ w²` for shares w of the site's items (`1/K` for K equal zones).
+fn absorbed(kept: &[(Unit, usize)]) -> f64 {
+    let mut items: std::collections::BTreeMap<usize, std::collections::BTreeMap<usize, f64>> =
+        Default::default();
+    for (u, z) in kept {
+        *items.entry(u.site).or_default().entry(*z).or_default() += u.present;
+    }
+    let shares: Vec<f64> = items
+        .values()
+        .map(|zones| {
+            let total: f64 = zones.values().sum();
+            zones.values().map(|n| (n / total).powi(2)).sum::<f64>()
+        })
+        .collect();
+    shares.iter().sum::<f64>() / shares.len() as f64
 }
 
 #[cfg(test)]
@@ -112,14 +133,26 @@ mod tests {
         tau_zone: f64,
         seed: u64,
     ) -> (Vec<Unit>, Vec<Option<usize>>) {
+        simulate_sized(sites, &vec![per_zone; k], tau_site, tau_zone, seed)
+    }
+
+    /// As [`simulate`], with zones of `sizes` items in every site.
+    fn simulate_sized(
+        sites: usize,
+        sizes: &[usize],
+        tau_site: f64,
+        tau_zone: f64,
+        seed: u64,
+    ) -> (Vec<Unit>, Vec<Option<usize>>) {
+        let k = sizes.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let normal = Normal::new(0.0, 1.0).unwrap();
         let (mut units, mut zones) = (vec![], vec![]);
         for s in 0..sites {
             let u = tau_site * normal.sample(&mut rng);
-            for z in 0..k {
+            for (z, &size) in sizes.iter().enumerate() {
                 let v = tau_zone * normal.sample(&mut rng);
-                for _ in 0..per_zone {
+                for _ in 0..size {
                     let pred: f64 = rng.random_range(0.05..0.95);
                     let eta = 0.5 + (pred / (1.0 - pred)).ln() + u + v;
                     let found = rng.random::<f64>() < 1.0 / (1.0 + (-eta).exp());
@@ -151,6 +184,22 @@ mod tests {
             estimates.push(s.tau);
         }
         let mean = estimates.iter().sum::<f64>() / 3.0;
+        assert!((mean - 0.5).abs() < 0.1, "τ_zone {estimates:?}");
+    }
+
+    #[test]
+    fn unequal_zones_are_weighed_by_their_items() {
+        // Zones of 40, 5 and 5 items: a site's effect absorbs 0.66 of the zone spread,
+        // not the third of three equal zones.
+        let mut estimates = vec![];
+        for seed in 6..=9 {
+            let (units, zones) = simulate_sized(60, &[40, 5, 5], 0.3, 0.5, seed);
+            let s = zone_spread(Form::Logistic, &units, &zones, 1)
+                .unwrap()
+                .unwrap();
+            estimates.push(s.tau);
+        }
+        let mean = estimates.iter().sum::<f64>() / estimates.len() as f64;
         assert!((mean - 0.5).abs() < 0.1, "τ_zone {estimates:?}");
     }
 

@@ -130,6 +130,17 @@ impl ZoneCells {
     }
 }
 
+/// Whether a region's draws carry a zone effect of their own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ZoneEffect {
+    /// A zone (or the ground outside every zone, or a site without zones): its own
+    /// departure from the curve.
+    Own,
+    /// The whole site of a report with zones: a sum of zones whose departures average
+    /// out.
+    None,
+}
+
 /// The zone effects of a zone under each of the model's draws: `v_b ~ N(0, τ_zone²)`
 /// ([`crate::field::zone_spread`]), seeded by the zone's id alone, so that a zone's
 /// figures never depend on the other zones.
@@ -232,7 +243,7 @@ fn zone_seed(id: &str) -> u64 {
 /// positives never count as items.
 pub fn calibrated_zone(
     model: &FieldModel,
-    zone_id: &str,
+    (zone_id, effect): (&str, ZoneEffect),
     sets: &[ZoneCells],
     mix: &[f64],
     reference: usize,
@@ -240,7 +251,10 @@ pub fn calibrated_zone(
 ) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(zone_seed(zone_id) ^ 0x5A5A);
     let mut refs: Vec<f64> = Vec::with_capacity(model.draws.len());
-    let effects = zone_effects(model, zone_id);
+    let effects = match effect {
+        ZoneEffect::Own => zone_effects(model, zone_id),
+        ZoneEffect::None => vec![0.0; model.draws.len()],
+    };
     let draws: Vec<(usize, f64)> = model
         .draws
         .iter()
@@ -394,7 +408,7 @@ mod tests {
             4.0,
             [(2.0, 0.8, 0.0), (1.0, 0.4, 0.0)].into_iter(),
         )];
-        let e = calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[None; 4]);
+        let e = calibrated_zone(&model, ("Z", ZoneEffect::Own), &sets, &[1.0], 0, &[None; 4]);
         assert!((e.mean_detectability - 0.5).abs() < 1e-12);
         assert!((e.expected_total - 8.0).abs() < 1e-9);
         assert!((e.p_remaining - (1.0 - 0.5f64.powi(5))).abs() < 1e-12);
@@ -414,12 +428,15 @@ mod tests {
             e.interval_95
         );
         // Nothing found: the reference class's p̄.
-        let none = calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[]);
+        let none = calibrated_zone(&model, ("Z", ZoneEffect::Own), &sets, &[1.0], 0, &[]);
         assert_eq!(none.expected_total, 0.0);
         assert_eq!(none.interval_95[0], 0);
         assert!(none.interval_95[1].abs_diff(nb_quantile(1, 0.5, 0.975)) <= 1);
         // Seeded: the same figures again.
-        assert_eq!(none, calibrated_zone(&model, "Z", &sets, &[1.0], 0, &[]));
+        assert_eq!(
+            none,
+            calibrated_zone(&model, ("Z", ZoneEffect::Own), &sets, &[1.0], 0, &[])
+        );
     }
 
     #[test]
@@ -428,7 +445,14 @@ mod tests {
         let low = exact(-1.0, 1.0);
         let m = FieldModel::new(&low, 4000);
         let sets = [ZoneCells::new(0, 1.0, [(1.0, 0.9, 0.0)].into_iter())];
-        let e = calibrated_zone(&m, "Z", &sets, &[1.0], 0, &[Some(0.9); 9]);
+        let e = calibrated_zone(
+            &m,
+            ("Z", ZoneEffect::Own),
+            &sets,
+            &[1.0],
+            0,
+            &[Some(0.9); 9],
+        );
         let p = crate::field::form::expit(-1.0 + crate::field::form::logit(0.9));
         assert!((e.effective_detectability - p).abs() < 1e-12);
         assert!((e.expected_total - 9.0 / p).abs() < 1e-9);
@@ -445,7 +469,14 @@ mod tests {
             ZoneCells::new(0, 1.0, [(1.0, 0.9, 0.0)].into_iter()),
             ZoneCells::new(1, 1.0, [(1.0, 0.1, 0.0)].into_iter()),
         ];
-        let e = calibrated_zone(&m, "Z", &sets, &[0.5, 0.5], 1, &[None; 5]);
+        let e = calibrated_zone(
+            &m,
+            ("Z", ZoneEffect::Own),
+            &sets,
+            &[0.5, 0.5],
+            1,
+            &[None; 5],
+        );
         assert!((e.effective_detectability - 0.5).abs() < 1e-12);
         assert!(
             (e.mean_detectability - 0.1).abs() < 1e-12,
@@ -463,7 +494,7 @@ mod tests {
         let m = FieldModel::new(&cal, 20_000);
         let sets = [ZoneCells::new(0, 1.0, [(1.0, 0.5, 0.0)].into_iter())];
         let logits = |id: &str| -> Vec<f64> {
-            let e = calibrated_zone(&m, id, &sets, &[1.0], 0, &[None; 5]);
+            let e = calibrated_zone(&m, (id, ZoneEffect::Own), &sets, &[1.0], 0, &[None; 5]);
             e.p_by_draw.iter().map(|&p| (p / (1.0 - p)).ln()).collect()
         };
         let (a, b) = (logits("A"), logits("B"));
@@ -481,10 +512,10 @@ mod tests {
             cov / 0.64
         );
         // Wider than without the zone spread, around the same centre.
-        let with = calibrated_zone(&m, "A", &sets, &[1.0], 0, &[None; 5]);
+        let with = calibrated_zone(&m, ("A", ZoneEffect::Own), &sets, &[1.0], 0, &[None; 5]);
         let without = calibrated_zone(
             &FieldModel::new(&exact(0.0, 1.0), 20_000),
-            "A",
+            ("A", ZoneEffect::Own),
             &sets,
             &[1.0],
             0,
@@ -497,6 +528,11 @@ mod tests {
             with.interval_95,
             without.interval_95
         );
+        // A region that takes no effect of its own (a whole site with zones): the
+        // curve itself in every draw.
+        let whole = calibrated_zone(&m, ("A", ZoneEffect::None), &sets, &[1.0], 0, &[None; 5]);
+        assert!(whole.p_by_draw.iter().all(|&p| p == 0.5));
+        assert_eq!(whole.interval_95, without.interval_95);
     }
 
     #[test]

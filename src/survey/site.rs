@@ -13,7 +13,7 @@ use crate::geometry::grid::Grid;
 use crate::geometry::items::{Footprint, Item, Zone};
 use crate::geometry::join::ZoneIndex;
 use crate::model::ObjectClass;
-use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells};
+use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells, ZoneEffect};
 use crate::survey::coverage::{
     area_mean, pixel_coverage, raster_stats, PixelCoverage, PixelWeight, Polygon, ZoneRasterStats,
 };
@@ -393,12 +393,12 @@ fn thinned(all: &[f64]) -> Vec<f64> {
 /// of what remains takes from it.
 fn zone_result(
     layers: &Layers,
-    zone: (&str, &str),
+    zone: (&str, &str, ZoneEffect),
     cov: &PixelCoverage,
     dets: &[&DetectionResult],
     params: &SiteParams,
 ) -> Result<(ZoneResult, ZoneEvidence), SiteError> {
-    let (id, name) = zone;
+    let (id, name, effect) = zone;
     let reference = &layers.classes[layers.reference];
     let det_stats = raster_stats(reference.detectability, cov);
     // D̄ per class over the whole zone: unimaged ground is ground where nothing was seen.
@@ -446,7 +446,7 @@ fn zone_result(
         finds: Finds::count(dets.len() as u64),
     };
     if let Some(field) = layers.field {
-        let (c, p_real) = calibrated(layers, field, id, cov, dets, params);
+        let (c, p_real) = calibrated(layers, field, (id, effect), cov, dets, params);
         evidence.detectability = thinned(&c.p_by_draw);
         if let Some(p_real) = p_real {
             evidence.finds = Finds::poisson_binomial(&p_real)
@@ -479,7 +479,7 @@ fn zone_result(
 fn calibrated(
     layers: &Layers,
     field: &FieldModel,
-    zone_id: &str,
+    (zone_id, effect): (&str, ZoneEffect),
     cov: &PixelCoverage,
     dets: &[&DetectionResult],
     params: &SiteParams,
@@ -528,7 +528,7 @@ fn calibrated(
         .position(|&li| li == layers.reference)
         .unwrap_or(0);
     let scores: Vec<Option<f64>> = dets.iter().map(|d| d.item.score).collect();
-    let mut e = calibrated_zone(field, zone_id, &sets, &mix, reference, &scores);
+    let mut e = calibrated_zone(field, (zone_id, effect), &sets, &mix, reference, &scores);
     let p: Vec<f64> = dets
         .iter()
         .map(|d| d.calibrated_detectability.unwrap_or(0.0))
@@ -593,9 +593,21 @@ pub fn analyse(
         polygons: vec![vec![vec![(a, b), (c, b), (c, d), (a, d), (a, b)]]],
     };
     let site_cov = coverage(layers, &whole)?;
+    // A site without zones is one zone of ground, with its own departure from the
+    // curve; with zones, its row sums zones whose departures are their own and average
+    // out, so it takes none.
+    let whole = match zones.is_empty() {
+        true => ZoneEffect::Own,
+        false => ZoneEffect::None,
+    };
     let used: Vec<&DetectionResult> = dets.iter().filter(|d| d.status == Status::Used).collect();
-    let (mut site, site_evidence) =
-        zone_result(layers, ("site", "whole site"), &site_cov, &used, params)?;
+    let (mut site, site_evidence) = zone_result(
+        layers,
+        ("site", "whole site", whole),
+        &site_cov,
+        &used,
+        params,
+    )?;
     let rest = outside_zones(
         layers,
         &mut computed,
@@ -679,7 +691,8 @@ fn compute_zones(
             overlaps_data(layers, z).then(|| {
                 let ds: Vec<&DetectionResult> = members.iter().map(|&i| &dets[i]).collect();
                 let cov = coverage(layers, z)?;
-                let (r, e) = zone_result(layers, (&z.id, &z.name), &cov, &ds, params)?;
+                let (r, e) =
+                    zone_result(layers, (&z.id, &z.name, ZoneEffect::Own), &cov, &ds, params)?;
                 Ok((r, e, cov))
             })
         })
@@ -730,7 +743,7 @@ fn outside_zones(
         .collect();
     let (r, e) = zone_result(
         layers,
-        (OUTSIDE_ID, "outside zones"),
+        (OUTSIDE_ID, "outside zones", ZoneEffect::Own),
         &rest_cov,
         &ds,
         params,

@@ -353,7 +353,7 @@ pub(super) fn fit_draw(
                     })
                 }))
                 .collect();
-            let values: Vec<f64> = grid.par_iter().map(|t| f(t)).collect();
+            let values: Vec<f64> = grid.par_iter().map(&f).collect();
             let mut best = (centre, values[0]);
             for (theta, &v) in grid.iter().zip(&values).skip(1) {
                 if v > best.1 {

@@ -55,7 +55,13 @@ fn settled(x: f64) -> f64 {
         return x;
     }
     let scale = 10f64.powi(RANK_DIGITS - 1 - x.abs().log10().floor() as i32);
-    (x * scale).round() / scale
+    let v = (x * scale).round() / scale;
+    // Below about 10⁻³⁰³ the scale overflows: such a figure is its own rounding.
+    if v.is_finite() {
+        v
+    } else {
+        x
+    }
 }
 
 /// The clearance order: indices into `zones`, most urgent first. Zones not imaged come
@@ -95,4 +101,19 @@ pub fn rank(zones: &[Remaining], by: RankBy) -> Vec<usize> {
             .then_with(|| i.cmp(&j))
     });
     order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn figures_settle_to_six_digits_whatever_their_size() {
+        assert_eq!(settled(123.456789), 123.457);
+        assert_eq!(settled(-0.000123456789), -0.000123457);
+        assert_eq!(settled(9.9999996e12), 1.0e13);
+        for x in [1e-305, 5e-320, f64::MIN_POSITIVE, 1e300, 0.0] {
+            assert!(settled(x).is_finite(), "{x}");
+        }
+    }
 }
