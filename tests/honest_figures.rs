@@ -639,3 +639,46 @@ fn duplicate_zone_ids_are_refused() {
     );
     assert!(!o.join("summary.json").exists() && !o.join("detectability.tif").exists());
 }
+
+/// The outputs name the ground outside every zone `outside` and the whole site `site`:
+/// a zone of the input with either id would share its row and its seeds, so it is
+/// refused, naming the file, the feature and the fix, and nothing is written.
+#[test]
+fn zone_ids_the_outputs_reserve_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    dsm(&d.join("dsm.tif"), 100, 100, 0.02, None, |c, r| {
+        100.0 + 0.001 * (c + r) as f32
+    });
+    collection(&d.join("dets.geojson"), vec![]);
+    for id in ["outside", "site"] {
+        collection(
+            &d.join("zones.geojson"),
+            vec![
+                rect_zone("A", 0.0, 0.0, 1.0, 1.0),
+                rect_zone(id, 1.0, 0.0, 2.0, 1.0),
+            ],
+        );
+        let o = d.join(format!("out-{id}"));
+        let err = fails(&[
+            "report",
+            "-q",
+            "-o",
+            s(&o),
+            "--dsm",
+            s(&d.join("dsm.tif")),
+            "--detections",
+            s(&d.join("dets.geojson")),
+            "--zones",
+            s(&d.join("zones.geojson")),
+        ]);
+        assert!(
+            err.contains("zones.geojson")
+                && err.contains("zone feature 2")
+                && err.contains(&format!("the id '{id}'"))
+                && err.contains("give it another 'id'"),
+            "{err}"
+        );
+        assert!(!o.join("summary.json").exists());
+    }
+}

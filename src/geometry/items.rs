@@ -122,6 +122,13 @@ pub fn sort_canonical(items: &mut [Item]) {
     items.sort_by(Item::canonical_cmp);
 }
 
+/// The id the outputs give the ground outside every zone (its row in summary.json, the
+/// `zone` of a reference item there): no zone of the input may take it.
+pub const OUTSIDE_ZONE_ID: &str = "outside";
+
+/// The id of the whole site's row in summary.json: no zone of the input may take it.
+pub const WHOLE_SITE_ID: &str = "site";
+
 /// A named zone: one or more polygons (each an exterior ring and holes), raster CRS.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Zone {

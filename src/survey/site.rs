@@ -30,7 +30,7 @@ use crate::survey::zone::{estimate_zone, EstimateParams, ZoneEstimate, ZoneInput
 pub const REMAINING_DRAWS: usize = 200;
 
 /// Id of the ground outside every zone.
-pub const OUTSIDE_ID: &str = "outside";
+pub const OUTSIDE_ID: &str = crate::geometry::items::OUTSIDE_ZONE_ID;
 
 /// One object class's layers on the cell grid.
 #[derive(Debug, Clone)]
@@ -588,7 +588,7 @@ pub fn analyse(
     }
     let (a, b, c, d) = layers.grid.bounds();
     let whole = Zone {
-        id: "site".into(),
+        id: crate::geometry::items::WHOLE_SITE_ID.into(),
         name: "whole site".into(),
         polygons: vec![vec![vec![(a, b), (c, b), (c, d), (a, d), (a, b)]]],
     };

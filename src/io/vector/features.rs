@@ -15,7 +15,7 @@ use geojson::{GeoJson, Geometry, Value as Geo};
 use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
-use crate::geometry::items::{Footprint, Item, Zone};
+use crate::geometry::items::{Footprint, Item, Zone, OUTSIDE_ZONE_ID, WHOLE_SITE_ID};
 use crate::io::vector::ogr::{read_source, Source};
 use crate::io::vector::read_options::{choose_crs, crs_example, verr, OwnCrs};
 pub use crate::io::vector::read_options::{AssumedCrs, ReadNotes, ReadOptions};
@@ -238,6 +238,12 @@ fn zones_from_features(
         let id = feature_id(f, props).unwrap_or_else(|| format!("Z{n}"));
         let name = text_prop(props, &["name", "zone", "title"]).unwrap_or_else(|| id.clone());
         let at = |what: &str| format!("zone feature {n} ('{}'): {what}", short(&name));
+        if [OUTSIDE_ZONE_ID, WHOLE_SITE_ID].contains(&id.as_str()) {
+            return Err(verr(
+                path,
+                at(&format!("has the id '{id}', which the outputs give to {}; give it another 'id' property", if id == OUTSIDE_ZONE_ID { "the ground outside every zone" } else { "the whole site" })),
+            ));
+        }
         let geom = f
             .geometry
             .as_ref()
