@@ -604,35 +604,38 @@ fn horvitz_thompson_counts_every_find() {
     assert_eq!(sum["counts"]["no_detectability"], 1);
 }
 
-/// Zones are told apart by id (figures and geometry are joined on it): two zones with
-/// one id are refused, naming both, and nothing is written.
-#[test]
-fn duplicate_zone_ids_are_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
+/// `report` over a tilted 100 × 100 DSM with no detections and `zones`, into `out`
+/// under `d`; it must fail: its stderr.
+fn report_refusing_zones(d: &Path, zones: Vec<Value>, out: &Path) -> String {
     dsm(&d.join("dsm.tif"), 100, 100, 0.02, None, |c, r| {
         100.0 + 0.001 * (c + r) as f32
     });
     collection(&d.join("dets.geojson"), vec![]);
-    let mut b = rect_zone("A", 1.0, 0.0, 2.0, 1.0);
-    b["properties"]["name"] = "Second".into();
-    collection(
-        &d.join("zones.geojson"),
-        vec![rect_zone("A", 0.0, 0.0, 1.0, 1.0), b],
-    );
-    let o = d.join("out");
-    let err = fails(&[
+    collection(&d.join("zones.geojson"), zones);
+    fails(&[
         "report",
         "-q",
         "-o",
-        s(&o),
+        s(out),
         "--dsm",
         s(&d.join("dsm.tif")),
         "--detections",
         s(&d.join("dets.geojson")),
         "--zones",
         s(&d.join("zones.geojson")),
-    ]);
+    ])
+}
+
+/// Zones are told apart by id (figures and geometry are joined on it): two zones with
+/// one id are refused, naming both, and nothing is written.
+#[test]
+fn duplicate_zone_ids_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut b = rect_zone("A", 1.0, 0.0, 2.0, 1.0);
+    b["properties"]["name"] = "Second".into();
+    let o = d.join("out");
+    let err = report_refusing_zones(d, vec![rect_zone("A", 0.0, 0.0, 1.0, 1.0), b], &o);
     assert!(
         err.contains("zones.geojson") && err.contains("'A'") && err.contains("Second"),
         "{err}"
@@ -647,31 +650,13 @@ fn duplicate_zone_ids_are_refused() {
 fn zone_ids_the_outputs_reserve_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    dsm(&d.join("dsm.tif"), 100, 100, 0.02, None, |c, r| {
-        100.0 + 0.001 * (c + r) as f32
-    });
-    collection(&d.join("dets.geojson"), vec![]);
     for id in ["outside", "site"] {
-        collection(
-            &d.join("zones.geojson"),
-            vec![
-                rect_zone("A", 0.0, 0.0, 1.0, 1.0),
-                rect_zone(id, 1.0, 0.0, 2.0, 1.0),
-            ],
-        );
+        let zones = vec![
+            rect_zone("A", 0.0, 0.0, 1.0, 1.0),
+            rect_zone(id, 1.0, 0.0, 2.0, 1.0),
+        ];
         let o = d.join(format!("out-{id}"));
-        let err = fails(&[
-            "report",
-            "-q",
-            "-o",
-            s(&o),
-            "--dsm",
-            s(&d.join("dsm.tif")),
-            "--detections",
-            s(&d.join("dets.geojson")),
-            "--zones",
-            s(&d.join("zones.geojson")),
-        ]);
+        let err = report_refusing_zones(d, zones, &o);
         assert!(
             err.contains("zones.geojson")
                 && err.contains("zone feature 2")

@@ -310,14 +310,8 @@ mod tests {
             density: Hyper::EmpiricalBayes(Default::default()),
             calibration: crate::survey::site::CalibrationSource::MapAsIs,
         };
-        let a = analyse(
-            &layers,
-            &dets,
-            &grid_zones((0.0, 0.0, 2.0, 1.0), 1.0),
-            &params,
-        )
-        .unwrap();
         let zones = grid_zones((0.0, 0.0, 2.0, 1.0), 1.0);
+        let a = analyse(&layers, &dets, &zones, &params).unwrap();
         let q = field_qa(
             &layers,
             &a,
