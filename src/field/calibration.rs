@@ -464,24 +464,11 @@ impl FieldCalibration {
 
     /// The calibrated probability under one draw.
     pub fn probability(&self, draw: &Draw, predicted: f64, log_hv_ratio: f64, class: usize) -> f64 {
-        self.probability_in_zone(draw, 0.0, predicted, log_hv_ratio, class)
+        self.probability_of(draw, 0.0, &Covariates::new(predicted, log_hv_ratio), class)
     }
 
-    /// The calibrated probability under one draw in a zone whose effect is `v`
-    /// ([`FieldCalibration::tau_zone`]).
-    pub fn probability_in_zone(
-        &self,
-        draw: &Draw,
-        v: f64,
-        predicted: f64,
-        log_hv_ratio: f64,
-        class: usize,
-    ) -> f64 {
-        let c = Covariates::new(predicted, log_hv_ratio);
-        self.probability_of(draw, v, &c, class)
-    }
-
-    /// As [`FieldCalibration::probability_in_zone`], for covariates prepared once.
+    /// The calibrated probability under one draw at covariates prepared once, in a zone
+    /// whose effect is `v` ([`FieldCalibration::tau_zone`]; 0: the curve itself).
     pub fn probability_of(&self, draw: &Draw, v: f64, c: &Covariates, class: usize) -> f64 {
         expit(self.method.eta_of(&draw.theta, c, class, None) + draw.u + v)
     }

@@ -59,6 +59,24 @@ pub enum TableError {
     },
 }
 
+impl TableError {
+    /// The [`TableError::Value`] of a cell of `rec` in `path`: what a row's reader
+    /// calls with the column, the value found and the problem.
+    pub fn value_at<'a>(
+        path: &'a Path,
+        rec: &csv::StringRecord,
+    ) -> impl Fn(&'static str, &str, &'static str) -> TableError + 'a {
+        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        move |column, value, problem| TableError::Value {
+            path: path.to_path_buf(),
+            line,
+            column,
+            value: value.to_string(),
+            problem,
+        }
+    }
+}
+
 /// One row of a detector results table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResultRow {
@@ -168,13 +186,7 @@ pub fn read_results(path: &Path, occlusion_from_join: bool) -> Result<Vec<Result
         })?;
         let line = rec.position().map(|p| p.line()).unwrap_or(0);
         let cell = |i: usize| rec.get(i).unwrap_or("");
-        let bad = |column, value: &str, problem| TableError::Value {
-            path: path.to_path_buf(),
-            line,
-            column,
-            value: value.to_string(),
-            problem,
-        };
+        let bad = TableError::value_at(path, &rec);
         let det = match cell(detected) {
             "0" => false,
             "1" => true,

@@ -73,16 +73,15 @@ impl<'a> FieldModel<'a> {
     }
 }
 
-/// The imaged cells of a zone for one class: (share of the zone's area, prediction,
-/// Hv around over Ho), cells with equal prediction and Hv ratio (to 0.01) merged.
+/// The imaged cells of a zone for one class: (share of the zone's area, the covariates
+/// every draw reads there), cells with equal prediction and Hv ratio (to 0.01) merged.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ZoneCells {
     /// Calibration class index.
     pub class: usize,
-    /// `(area share, predicted, log_hv_ratio)`: see [`crate::field::Unit::log_hv_ratio`].
-    pub cells: Vec<(f64, f64, f64)>,
-    /// Each cell's covariates, prepared once for all the draws.
-    prepared: Vec<Covariates>,
+    /// `(area share, covariates)`, the covariates of the prediction and the Hv ratio
+    /// (see [`crate::field::Unit::log_hv_ratio`]), ordered by prediction, then Hv ratio.
+    pub cells: Vec<(f64, Covariates)>,
 }
 
 impl ZoneCells {
@@ -106,14 +105,12 @@ impl ZoneCells {
         let mut cells: Vec<(f64, f64, f64)> = merged.into_values().collect();
         // A fixed order, so that sums never depend on the hash map's.
         cells.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)));
-        let prepared = cells
-            .iter()
-            .map(|&(_, p, h)| Covariates::new(p, h))
-            .collect();
         ZoneCells {
             class,
-            cells,
-            prepared,
+            cells: cells
+                .into_iter()
+                .map(|(share, p, h)| (share, Covariates::new(p, h)))
+                .collect(),
         }
     }
 
@@ -123,8 +120,7 @@ impl ZoneCells {
         let cal = model.calibration;
         self.cells
             .iter()
-            .zip(&self.prepared)
-            .map(|(&(share, _, _), c)| share * cal.probability_of(draw, v, c, self.class))
+            .map(|(share, c)| share * cal.probability_of(draw, v, c, self.class))
             .sum::<f64>()
             .clamp(0.0, 1.0)
     }

@@ -89,13 +89,7 @@ fn read_row(
 ) -> Result<FieldRow, TableError> {
     let line = rec.position().map(|p| p.line()).unwrap_or(0);
     let cell = |i: usize| rec.get(i).unwrap_or("");
-    let bad = |column, value: &str, problem| TableError::Value {
-        path: path.to_path_buf(),
-        line,
-        column,
-        value: value.to_string(),
-        problem,
-    };
+    let bad = TableError::value_at(path, rec);
     let predicted = cell(cols.pred)
         .parse::<f64>()
         .ok()

@@ -49,7 +49,8 @@ impl Jet {
     }
 
     /// `ln Σ exp(cᵢ + termᵢ)` for constants cᵢ: the terms' derivatives mixed by their
-    /// weights. `None` when every term is −∞.
+    /// weights. `None` when every term is −∞. A few terms (a zone's "no find" has two)
+    /// keep their weights on the stack.
     fn log_sum_exp(terms: &[(f64, Jet)]) -> Option<Jet> {
         let top = terms
             .iter()
@@ -58,13 +59,23 @@ impl Jet {
         if top == f64::NEG_INFINITY || top.is_nan() {
             return None;
         }
-        let weights: Vec<f64> = terms.iter().map(|(c, t)| (c + t.v - top).exp()).collect();
+        let mut few = [0.0; 8];
+        let mut many = Vec::new();
+        let weights: &mut [f64] = if terms.len() <= few.len() {
+            &mut few[..terms.len()]
+        } else {
+            many.resize(terms.len(), 0.0);
+            &mut many
+        };
+        for (w, (c, t)) in weights.iter_mut().zip(terms) {
+            *w = (c + t.v - top).exp();
+        }
         let total: f64 = weights.iter().sum();
         let mut out = Jet {
             v: top + total.ln(),
             ..Jet::ZERO
         };
-        for ((_, t), w) in terms.iter().zip(&weights) {
+        for ((_, t), w) in terms.iter().zip(weights.iter()) {
             let s = w / total;
             for i in 0..3 {
                 out.g[i] += s * t.g[i];
@@ -116,9 +127,9 @@ impl Shared {
         }
     }
 
-    /// `ln(1 − π) + ln P(none | contaminated)` and, for each count n, `ln P(n)` (without
-    /// `n ln E − lnΓ(n + 1)`) in a zone of effective area `e`.
-    fn zone(&self, e: f64, finds: &[(f64, f64)]) -> (Jet, Vec<Jet>) {
+    /// What the counts of a zone of effective area `e` share: `ln(1 − π) + ln P(none |
+    /// contaminated)`, q and `ln μ − ln(α + x)`.
+    fn zone(&self, e: f64) -> ZoneTerms {
         let alpha = self.alpha;
         let x = self.mu * e;
         let q = x / (alpha + x);
@@ -136,30 +147,50 @@ impl Shared {
             },
             1.0,
         );
-        let per_find = self.m - (alpha + x).ln();
-        let some = finds
-            .iter()
-            .map(|&(_, n)| {
-                let (d1, d2) = self.table.psi(n);
-                let c = n * q * (1.0 - q);
-                let mut j = none;
-                j.add_scaled(
-                    &Jet {
-                        v: self.table.shift(n) + n * per_find,
-                        g: [0.0, alpha * d1 - n * (1.0 - q), n * (1.0 - q)],
-                        h: [
-                            [0.0; 3],
-                            [0.0, alpha * d1 - alpha * alpha * d2 - c, c],
-                            [0.0, c, -c],
-                        ],
-                    },
-                    1.0,
-                );
-                j
-            })
-            .collect();
-        (none, some)
+        ZoneTerms {
+            none,
+            q,
+            per_find: self.m - (alpha + x).ln(),
+        }
     }
+
+    /// `ln P(n)` of a zone (without `n ln E − lnΓ(n + 1)`): for no find, empty or
+    /// contaminated and unseen; for n finds, contaminated with n seen.
+    fn count(&self, z: &ZoneTerms, n: f64) -> Jet {
+        if n == 0.0 {
+            return Jet::log_sum_exp(&[(0.0, self.ln_empty), (0.0, z.none)]).unwrap_or(Jet {
+                v: f64::NEG_INFINITY,
+                ..Jet::ZERO
+            });
+        }
+        let (alpha, q) = (self.alpha, z.q);
+        let (d1, d2) = self.table.psi(n);
+        let c = n * q * (1.0 - q);
+        let mut j = z.none;
+        j.add_scaled(
+            &Jet {
+                v: self.table.shift(n) + n * z.per_find,
+                g: [0.0, alpha * d1 - n * (1.0 - q), n * (1.0 - q)],
+                h: [
+                    [0.0; 3],
+                    [0.0, alpha * d1 - alpha * alpha * d2 - c, c],
+                    [0.0, c, -c],
+                ],
+            },
+            1.0,
+        );
+        j
+    }
+}
+
+/// What the counts of one zone share at one point of the parameters.
+struct ZoneTerms {
+    /// `ln(1 − π) + ln P(none | contaminated)`.
+    none: Jet,
+    /// `x / (α + x)`, x = μE.
+    q: f64,
+    /// `ln μ − ln(α + x)`.
+    per_find: f64,
 }
 
 /// The log marginal likelihood of the zones and the hyperprior's log density at `theta`,
@@ -168,26 +199,25 @@ pub(super) fn log_posterior_jet(zones: &[FitZone], prior: &Hyperprior, theta: &T
     let shared = Shared::new(zones, theta);
     let mut total = Jet::ZERO;
     for z in zones {
-        let (none, some) = shared.zone(z.effective_m2, z.finds);
-        let zero = || {
-            Jet::log_sum_exp(&[(0.0, shared.ln_empty), (0.0, none)]).unwrap_or(Jet {
-                v: f64::NEG_INFINITY,
-                ..Jet::ZERO
-            })
-        };
-        let terms = z.finds.iter().zip(some).map(|(&(w, n), j)| {
-            let j = if n == 0.0 { zero() } else { j };
-            (w, j)
-        });
+        let terms = shared.zone(z.effective_m2);
         match &z.fixed {
             Some(fixed) => {
-                let terms: Vec<(f64, Jet)> = terms.zip(fixed).map(|((_, j), &c)| (c, j)).collect();
-                match Jet::log_sum_exp(&terms) {
+                let mixed: Vec<(f64, Jet)> = z
+                    .finds
+                    .iter()
+                    .zip(fixed)
+                    .map(|(&(_, n), &c)| (c, shared.count(&terms, n)))
+                    .collect();
+                match Jet::log_sum_exp(&mixed) {
                     Some(j) => total.add_scaled(&j, 1.0),
                     None => total.v = f64::NEG_INFINITY,
                 }
             }
-            None => terms.for_each(|(w, j)| total.add_scaled(&j, w)),
+            None => {
+                for &(w, n) in z.finds {
+                    total.add_scaled(&shared.count(&terms, n), w);
+                }
+            }
         }
     }
     let sd = [prior.logit_empty_sd, prior.ln_shape_sd, prior.ln_density_sd];
