@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::io::atomic::{NewFolders, PendingFile};
 use crate::io::gpkg::{stage_geopackage, TableStyle, VectorLayer};
 use crate::io::vector::{stage_feature_collection, wgs84};
-pub use crate::programme::contents::{Programme, Site};
+use crate::programme::contents::Programme;
 use crate::programme::pool::SiteRecall;
 use crate::programme::request::ProgrammeRequest;
 use crate::programme::zones::Estimator;
