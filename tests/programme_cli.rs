@@ -542,6 +542,15 @@ fn programme_ranks_every_zone_and_pools_recall_over_the_sites() {
     // The simulated sites lie on one another: the one drawn last, on top, takes the
     // taps about its centre.
     assert_eq!(taps.last().unwrap().own, 4, "{taps:?}");
+    // The hit circles take taps but are not seen.
+    let seen = common::chromium::probe_at_width(
+        chromium,
+        &index,
+        dir.path(),
+        390,
+        "var c = getComputedStyle(document.querySelector('svg.pmap .hit')); report(c.fill + ' ' + c.stroke);",
+    );
+    assert_eq!(seen.trim(), "none none", "{seen}");
     for label in [
         "expected remaining / ha",
         "95 % interval / ha",
