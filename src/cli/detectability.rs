@@ -13,7 +13,6 @@ use clearsight::terrain::job::{
     classes, execute, output_folders, reference_band, vegetation_height_style, Executed, Job,
     Method,
 };
-use clearsight::terrain::DetectabilityParams;
 use clearsight::units::{Length, ZUnit};
 
 use super::bundle::Bundle;
@@ -108,11 +107,6 @@ impl TerrainArgs {
             allow_coarse_gsd: self.allow_coarse_gsd,
         }
     }
-
-    /// The parameters for these classes.
-    pub fn params(&self, classes: Vec<clearsight::model::ObjectClass>) -> DetectabilityParams {
-        self.method().params(classes)
-    }
 }
 
 /// Runs `clearsight detectability`: the raster (and vegetation height) and, beside it,
@@ -124,17 +118,13 @@ impl TerrainArgs {
 pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     let model = classes(a.model.as_deref(), &a.object_heights)?;
     let default_class = model.default_class.clone();
-    let job = Job {
-        dsm: a.dsm,
-        band: a.band,
-        output: a.output,
-        vegetation_height: a.vegetation_height,
-        params: a.terrain.params(model.classes),
-        detector: model.detector,
-        tile_cells: a.terrain.tile_cells,
-        z_unit: a.terrain.z_unit,
-        allow_coarse_gsd: a.terrain.allow_coarse_gsd,
-    };
+    let job = Job::new(
+        (a.dsm, a.band),
+        a.output,
+        a.vegetation_height,
+        &a.terrain.method(),
+        &model,
+    );
     let mut manifest_name = job.output.clone().into_os_string();
     manifest_name.push(".manifest.json");
     let manifest = PathBuf::from(manifest_name);

@@ -65,6 +65,28 @@ pub struct ManifestParameters<'a> {
 }
 
 impl Job {
+    /// The job of mapping band `band` of `dsm` into `output` (and the vegetation height
+    /// into `vegetation_height`) with `method`, for `model`'s classes and detector.
+    pub fn new(
+        (dsm, band): (PathBuf, usize),
+        output: PathBuf,
+        vegetation_height: Option<PathBuf>,
+        method: &Method,
+        model: &RecallModel,
+    ) -> Job {
+        Job {
+            dsm,
+            band,
+            output,
+            vegetation_height,
+            params: method.params(model.classes.clone()),
+            detector: model.detector.clone(),
+            tile_cells: method.tile_cells,
+            z_unit: method.z_unit,
+            allow_coarse_gsd: method.allow_coarse_gsd,
+        }
+    }
+
     /// The files the job writes.
     pub fn outputs(&self) -> Vec<&Path> {
         std::iter::once(self.output.as_path())

@@ -92,17 +92,13 @@ fn map(
 /// detectability` makes it, staged at `output` (not committed: the report commits it
 /// with its other outputs), its progress shown through `host`.
 fn made_map(d: &DsmMap, model: &RecallModel, output: &Path, host: &dyn Host) -> Result<Map> {
-    let job = Job {
-        dsm: d.dsm.clone(),
-        band: 1,
-        output: output.to_path_buf(),
-        vegetation_height: None,
-        params: d.method.params(model.classes.clone()),
-        detector: model.detector.clone(),
-        tile_cells: d.method.tile_cells,
-        z_unit: d.method.z_unit,
-        allow_coarse_gsd: d.method.allow_coarse_gsd,
-    };
+    let job = Job::new(
+        (d.dsm.clone(), 1),
+        output.to_path_buf(),
+        None,
+        &d.method,
+        model,
+    );
     let (plan, staged, notes) = execute(&job, &mut *host.map_progress())?;
     Ok(Map {
         raster: staged[0].path().to_path_buf(),
