@@ -31,8 +31,6 @@ pub struct Pooled {
     pub zones: Vec<Option<usize>>,
     /// Used detections of the QA sites: (score, matched a reference item).
     pub detections: Vec<(Option<f64>, bool)>,
-    /// The sites' names, by site index.
-    pub site_names: Vec<String>,
     /// What the model file records of each site's evidence.
     pub bundles: Vec<BundleRef>,
     /// Notes for the calibration's warnings: items left out, what a table cannot say.
@@ -74,7 +72,6 @@ pub fn from_reports(
             .map(|b| b.site.clone())
             .collect::<Vec<_>>()
             .join(", "),
-        site_names: bundles.iter().map(|b| b.site.clone()).collect(),
         bundles: bundles.iter().map(bundle_ref).collect(),
         detections: bundles
             .iter()
@@ -234,7 +231,6 @@ pub fn from_table(path: &Path, base: Option<RecallModel>) -> Result<Pooled> {
         title: path
             .file_name()
             .map_or("field table".into(), |n| n.to_string_lossy().into_owned()),
-        site_names: rows.iter().map(|r| r.name.clone()).collect(),
         units: rows
             .iter()
             .enumerate()

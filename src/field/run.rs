@@ -28,8 +28,6 @@ pub struct FieldOutputs {
     pub calibration: FieldCalibration,
     /// Each site left out in turn, estimated from the others (none with one site).
     pub held_out: Vec<HeldOut>,
-    /// The sites' names, by site index.
-    pub site_names: Vec<String>,
     /// The files written: the model, then the page if asked for.
     pub written: Vec<PathBuf>,
 }
@@ -82,7 +80,6 @@ pub fn run(r: &FieldCalibrationRequest, progress: &mut dyn Progress) -> Result<F
     Ok(FieldOutputs {
         calibration: cal,
         held_out: fitted.held_out,
-        site_names: pooled.site_names,
         written: r.outputs(),
     })
 }
@@ -163,7 +160,7 @@ fn page(
         detector: pooled.base.detector.clone(),
         calibration: cal,
         items,
-        site_names: pooled.site_names.clone(),
+        site_names: pooled.bundles.iter().map(|b| b.site.clone()).collect(),
         held_out,
     })?)
 }
