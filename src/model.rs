@@ -365,6 +365,23 @@ impl RecallModel {
         out
     }
 
+    /// [`RecallModel::to_toml`], checked to read back as a model file (`path` names the
+    /// file to be written): what a calibration writes.
+    ///
+    /// # Errors
+    /// The text would not read back (a value the format cannot hold).
+    pub fn to_checked_toml(
+        &self,
+        provenance: Option<&toml::Table>,
+        path: &Path,
+    ) -> crate::error::Result<String> {
+        use crate::error::Context;
+        let text = self.to_toml(provenance);
+        RecallModel::from_toml_str(&text, &path.display().to_string())
+            .context("the model file written would not read back")?;
+        Ok(text)
+    }
+
     /// The same model without its field calibration: the detector and its curves, which
     /// two models must share for their figures to be pooled.
     pub fn base(&self) -> RecallModel {

@@ -65,9 +65,7 @@ pub fn run(r: &CalibrateRequest) -> Result<CalibrateOutputs> {
         default_class: class.clone(),
         field_calibration: None,
     };
-    let text = model.to_toml(Some(&provenance(r, &class, &c)?));
-    RecallModel::from_toml_str(&text, &r.output.display().to_string())
-        .context("the model file written would not read back")?;
+    let text = model.to_checked_toml(Some(&provenance(r, &class, &c)?), &r.output)?;
     let mut files = vec![(r.output.clone(), text)];
     if let Some(p) = &r.plot {
         let title = format!("Recall curve: {class}, {}", model.detector);

@@ -100,7 +100,10 @@ fn print_held_out(made: &FieldOutputs) {
     for h in held_out {
         outln!(
             "  {:<24} found {:>4} of {:>4}: expected {:>7.1}, 95 % {}–{} {}",
-            made.calibration.bundles.get(h.site).map_or("?", |b| b.site.as_str()),
+            made.calibration
+                .bundles
+                .get(h.site)
+                .map_or("?", |b| b.site.as_str()),
             h.found,
             h.present,
             h.expected,

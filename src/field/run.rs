@@ -68,9 +68,7 @@ pub fn run(r: &FieldCalibrationRequest, progress: &mut dyn Progress) -> Result<F
         field_calibration: Some(cal.clone()),
         ..pooled.base.clone()
     };
-    let text = model.to_toml(None);
-    RecallModel::from_toml_str(&text, &r.output.display().to_string())
-        .context("the model file written would not read back")?;
+    let text = model.to_checked_toml(None, &r.output)?;
     let mut files = vec![(r.output.clone(), text)];
     if let Some(p) = &r.plot {
         let page = page(&cal, &pooled, &data, &fitted.held_out, r.draws)?;
