@@ -3,6 +3,7 @@ against the reference items in it that the detector did not find, per environmen
 the team's calibration, the default (Table 1) one and the map as it is. Pure Python.
 
 usage: sites_remaining_eval.py OUT TRAIN TEST SIZE GSD MODE
+(a `pooled/` report beside the others, from --pooled, is scored too)
 """
 import os
 import sys
@@ -10,12 +11,15 @@ import sys
 from coverage_eval import inside, load
 
 
-HOWS = ["field", "table1", "map"]
+LABELS = {"field": "team's calibration", "pooled": "team's, density pooled", "table1": "Table 1 default", "map": "map as is"}
 
 
 def main():
     out, n_train, n_test, size, gsd, mode = sys.argv[1:7]
     n_train, n_test = int(n_train), int(n_test)
+    first = os.path.join(out, "sites", str(41 + n_train))
+    pooled = os.path.isfile(os.path.join(first, "pooled", "summary.json"))
+    HOWS = ["field"] + (["pooled"] if pooled else []) + ["table1", "map"]
     rows = {}
     for s in range(41 + n_train, 41 + n_train + n_test):
         d = os.path.join(out, "sites", str(s))
@@ -48,13 +52,16 @@ def main():
                     row["below"] += left > hi
                     row["expected"] += r["expected"]
     print(f"`bench/sites_remaining --train {n_train} --test {n_test} --size-m {size} --gsd {gsd}"
-          f"{' --departure' if mode == 'departure' else ''}`: the simulator's "
+          f"{' --departure' if mode == 'departure' else ''}{' --pooled' if pooled else ''}`: the simulator's "
           f"{'--field-departure mode' if mode == 'departure' else 'default mode (false positives, its own field recall)'}; "
           f"{n_test} test sites of {size} m at {gsd} m; each zone's 95 % interval of the number remaining "
           "against its reference items the detector did not find (truth above the interval in brackets).")
+    if pooled:
+        opts = open(os.path.join(out, "pooled-options.txt")).read().strip()
+        print(f"With `--pooled`, the density pooled over the test sites' zones by `clearsight programme` (`{opts}`).")
     print()
-    print("| zones | n | team's calibration: holds | expected ÷ true | Table 1 default: holds | expected ÷ true | map as is: holds | expected ÷ true |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| zones | n | " + " | ".join(f"{LABELS[h]}: holds | expected ÷ true" for h in HOWS) + " |")
+    print("|---|---:|" + "---:|---:|" * len(HOWS))
     order = sorted(k for k in rows if not k.startswith("**")) + [k for k in ("**nothing found**", "**all zones**") if k in rows]
     for k in order:
         cells = []

@@ -715,3 +715,70 @@ fn programme_refuses_tampered_mixed_and_foreign_folders() {
     let err = fails(&["programme", "-o", s(&dir.path().join("p4")), s(&inside)]);
     assert!(err.contains("not a report's summary"), "{err}");
 }
+
+/// Each site's `remaining_model.evidence`, read back as the density fit reads it.
+fn evidence(summary: &Value) -> Vec<clearsight::survey::remaining::ZoneEvidence> {
+    let records: Vec<clearsight::survey::remaining::EvidenceRecord> =
+        serde_json::from_value(summary["remaining_model"]["evidence"].clone()).unwrap();
+    records.iter().map(|r| r.to_evidence().unwrap()).collect()
+}
+
+#[test]
+fn programme_pools_the_density_over_its_sites_and_gives_it_back_to_the_batch() {
+    use clearsight::survey::remaining::{fit_density, DensityGamma, Hyperprior};
+    let dir = tempfile::tempdir().unwrap();
+    let reports = three_reports(dir.path());
+    let names = ["north", "east", "south"];
+    let summaries: Vec<Value> = names
+        .iter()
+        .map(|n| json(&reports.join(n).join("summary.json")))
+        .collect();
+    // Every zone of every site in one fit, through the single-site entry point.
+    let all: Vec<_> = summaries.iter().flat_map(evidence).collect();
+    let want = fit_density(&all, &Hyperprior::default()).unwrap();
+    let out = dir.path().join("programme");
+    let (code, _, err) = run(&["programme", "-o", s(&out), s(&reports)]);
+    assert_eq!(code, Some(0), "{err}");
+    let pooled = json(&out.join("summary.json"))["density_pooled"].clone();
+    assert_eq!(pooled["zones"].as_u64().unwrap() as usize, all.len());
+    assert_eq!(pooled["sites"], serde_json::json!(names));
+    let got: DensityGamma = serde_json::from_value(pooled["density"].clone()).unwrap();
+    assert_eq!(got, want);
+    // No site was reported with it yet; the command and the page say how.
+    assert_eq!(pooled["reported_with_it"], serde_json::json!([]));
+    let options: Vec<String> = serde_json::from_value(pooled["report_options"].clone()).unwrap();
+    assert_eq!(options[0], "--density-prior");
+    let shown = options.join(" ");
+    assert!(err.contains(&shown), "{err}");
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(page.contains("id=\"density\"") && page.contains(&shown));
+    // The batch again with those options: every site's figures use them...
+    let csv = dir.path().join("sites.csv");
+    let mut args = vec!["-q", "--force", "batch", s(&csv), "-o", s(&reports), "--"];
+    args.extend(options.iter().map(String::as_str));
+    ok(&args);
+    let empty = options.get(3).map(|e| e.parse().unwrap());
+    let given = DensityGamma::parse_prior(&options[1], empty).unwrap();
+    for (n, before) in names.iter().zip(&summaries) {
+        let after = json(&reports.join(n).join("summary.json"));
+        let model = &after["remaining_model"];
+        assert_eq!(model["density_source"], "given", "{n}");
+        let used: DensityGamma = serde_json::from_value(model["density"].clone()).unwrap();
+        assert_eq!(used, given, "{n}");
+        // ...and what the fit reads of each zone does not depend on the density.
+        assert_eq!(
+            model["evidence"], before["remaining_model"]["evidence"],
+            "{n}"
+        );
+    }
+    // ...which the programme then says, with the same pooled fit.
+    ok(&["-q", "--force", "programme", "-o", s(&out), s(&reports)]);
+    let again = json(&out.join("summary.json"))["density_pooled"].clone();
+    assert_eq!(again["density"], pooled["density"]);
+    assert_eq!(again["reported_with_it"], serde_json::json!(names));
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(
+        page.contains("Every site&#39;s figures were made with it."),
+        "{page}"
+    );
+}

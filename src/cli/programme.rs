@@ -86,6 +86,7 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
     a.signing.key()?;
     let made = clearsight::programme::run::run(&request, &mut Shown::new(how.quiet))?;
     let (sites, zones) = (made.sites, made.zones);
+    let density_note = made.density_note.clone();
     let warnings = commit(&a, made)?;
     if !how.quiet {
         eprintln!(
@@ -95,6 +96,9 @@ pub fn run(a: Args, how: How) -> anyhow::Result<()> {
             clearsight::text::count(sites, "site"),
             clearsight::text::count(zones, "zone")
         );
+        if let Some(note) = density_note {
+            eprintln!("{note}");
+        }
         eprintln!("open {}", a.output.join("index.html").display());
     }
     super::print_warnings(&warnings, how.quiet, Some("summary.json and index.html"));

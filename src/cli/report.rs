@@ -85,6 +85,15 @@ pub struct Args {
         value_name = "LOW-HIGH"
     )]
     pub density_prior: Option<String>,
+    /// With `--density-prior`: the share of zones that hold no item at all (0 to below
+    /// 1; by default 0, every zone contaminated at the range's densities).
+    #[arg(
+        help_heading = "Method",
+        long = "density-empty",
+        value_name = "SHARE",
+        requires = "density_prior"
+    )]
+    pub density_empty: Option<f64>,
     /// Draws of the field calibration behind every calibrated interval (seeded).
     #[arg(help_heading = "Method", long, default_value_t = clearsight::survey::calibrated::DEFAULT_DRAWS)]
     pub draws: usize,
@@ -204,7 +213,7 @@ pub fn request(a: &Args, force: bool) -> anyhow::Result<ReportRequest> {
         false => Weighing::Calibrated,
     };
     r.density_prior = (a.density_prior.as_deref())
-        .map(DensityGamma::parse_range_per_ha)
+        .map(|text| DensityGamma::parse_prior(text, a.density_empty))
         .transpose()
         .map_err(anyhow::Error::msg)?;
     r.draws = a.draws;

@@ -3,6 +3,7 @@
 //! output (summary.json, GeoJSON, GeoPackage, the page) is made from it.
 
 use crate::io::sites::site_folder::SiteFolder;
+use crate::programme::density::PooledDensity;
 use crate::programme::pool::{PooledRecall, SiteRecall};
 
 /// One site as the programme shows it.
@@ -29,6 +30,9 @@ pub struct Programme {
     pub recall: PooledRecall,
     /// Sites with truth, as indices into `sites` (the order of `recall.sites`).
     pub with_truth: Vec<usize>,
+    /// The density of items pooled over the sites, when two or more record their
+    /// zones' evidence.
+    pub density: Option<PooledDensity>,
     /// Folders left out: the folder and why.
     pub excluded: Vec<(String, String)>,
     /// The warnings summary.json and the page record.

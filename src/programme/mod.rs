@@ -4,10 +4,11 @@
 //! zone's GeoJSON properties, [`pool::SiteItems`] from its QA), and the reading of
 //! report folders lives in [`crate::io::sites::site_folder`]. [`batch`] runs every
 //! site's report from one site list; [`run`] makes a programme from report folders
-//! ([`contents`] holds what it shows, [`outputs`] the files it stages, [`page`] its page).
+//! ([`contents`] holds what it shows, [`density`] the density of items pooled over its sites, [`outputs`] the files it stages, [`page`] its page).
 
 pub mod batch;
 pub mod contents;
+pub mod density;
 pub mod outputs;
 pub mod page;
 pub mod pool;

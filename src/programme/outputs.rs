@@ -44,6 +44,8 @@ pub struct ProgrammeOutputs {
     pub sites: usize,
     /// Zones ranked.
     pub zones: usize,
+    /// The sentence on the density of items pooled over the sites, when there is one.
+    pub density_note: Option<String>,
     /// The output folder, if this run made it: keep it once the files are committed.
     pub folders: NewFolders,
 }
@@ -174,6 +176,7 @@ struct Summary<'a> {
     excluded: Vec<Excluded<'a>>,
     zones: Vec<&'a Value>,
     pooled_field_recall: PooledSummary<'a>,
+    density_pooled: &'a Option<crate::programme::density::PooledDensity>,
     warnings: &'a [String],
 }
 
@@ -222,6 +225,7 @@ fn summary_json(p: &Programme, features: &[Value]) -> Result<String> {
             pooled: &p.recall.pooled,
             qa: &p.recall.qa,
         },
+        density_pooled: &p.density,
         warnings: &p.warnings,
     };
     Ok(serde_json::to_string_pretty(&summary)? + "\n")
@@ -287,6 +291,7 @@ pub(crate) fn stage(
         files,
         sites: p.sites.len(),
         zones: p.order.len(),
+        density_note: p.density.as_ref().map(crate::programme::density::sentence),
         warnings: p.warnings,
         folders,
     })

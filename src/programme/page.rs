@@ -132,6 +132,11 @@ pub fn build(p: &Programme, r: &ProgrammeRequest) -> Result<String> {
         zones_note,
         ranking_note: "Every zone of every site, ranked by the items it probably still holds per hectare (expected remaining per ha, as each site's report works it out: nothing found weighed by how well the ground could be seen, through the site's field calibration or the paper's Table 1). Ties go to the higher upper end of the 95 % interval. A zone whose ground was not imaged has no finite figure and ranks first.".into(),
         recall_lead: recall_lead(p, r.window),
+        density_note: p
+            .density
+            .as_ref()
+            .map(crate::programme::density::sentence)
+            .unwrap_or_default(),
         recall_svg: recall_svg(p),
         recall_rows: recall_rows(p),
         excluded: p.excluded.clone(),

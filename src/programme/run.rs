@@ -262,7 +262,9 @@ fn assemble(
         },
     );
     zone_warnings(&sites, &tagged, &mut warnings);
+    let density = crate::programme::density::pool(&sites);
     let mut programme = Programme {
+        density,
         sites,
         order,
         recall,

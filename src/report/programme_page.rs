@@ -122,6 +122,8 @@ pub struct ProgrammePage {
     pub recall_svg: String,
     /// Per-site recall rows.
     pub recall_rows: Vec<RecallRow>,
+    /// The density of items pooled over the sites, a sentence (empty: none pooled).
+    pub density_note: String,
     /// Sites left out, with why.
     pub excluded: Vec<(String, String)>,
     /// Provenance: site, manifest path, manifest SHA-256.

@@ -19,7 +19,8 @@ use crate::survey::coverage::{
 };
 use crate::survey::estimate::horvitz_thompson;
 use crate::survey::remaining::{
-    rank, remaining, DensityGamma, DensitySource, Finds, Hyper, RankBy, SiteRemaining, ZoneEvidence,
+    rank, remaining, DensityGamma, DensitySource, EvidenceRecord, Finds, Hyper, RankBy,
+    SiteRemaining, ZoneEvidence,
 };
 use crate::survey::sample::{box_mean, point_value};
 use crate::survey::site_total::site_total;
@@ -226,6 +227,9 @@ pub struct RemainingModel {
     pub false_positives_modelled: bool,
     /// The figure that ranks the zones.
     pub rank_by: &'static str,
+    /// Each zone's evidence (the ground outside every zone last, when there is some),
+    /// as a programme pools the density over its sites.
+    pub evidence: Vec<EvidenceRecord>,
 }
 
 /// Why no honest analysis can be made.
@@ -642,7 +646,7 @@ pub fn analyse(
         counts,
         zones_outside: outside,
         outside: rest,
-        remaining_model: remaining_model(layers, params, &fitted),
+        remaining_model: remaining_model(layers, params, &fitted, &evidence),
     })
 }
 
@@ -767,7 +771,12 @@ fn ranked(results: &[ZoneResult], rank_by: RankBy) -> Vec<ZoneResult> {
 }
 
 /// How the figures of what remains were made: the calibration, the density fitted.
-fn remaining_model(layers: &Layers, params: &SiteParams, fitted: &SiteRemaining) -> RemainingModel {
+fn remaining_model(
+    layers: &Layers,
+    params: &SiteParams,
+    fitted: &SiteRemaining,
+    evidence: &[ZoneEvidence],
+) -> RemainingModel {
     RemainingModel {
         calibration: match layers.field {
             Some(_) => params.calibration,
@@ -786,6 +795,7 @@ fn remaining_model(layers: &Layers, params: &SiteParams, fitted: &SiteRemaining)
             .field
             .is_some_and(|f| f.calibration.precision.is_some()),
         rank_by: params.rank_by.name(),
+        evidence: EvidenceRecord::of(evidence),
     }
 }
 

@@ -11,6 +11,7 @@ use crate::io::evidence::provenance::sha256_file;
 use crate::io::vector::{spatial_ref, wgs84, Reprojector};
 use crate::programme::zones::ZoneFigures;
 use crate::survey::qa::QaItem;
+use crate::survey::remaining::{DensityGamma, EvidenceRecord, ZoneEvidence};
 
 /// Why a folder cannot join a programme.
 #[derive(Debug, thiserror::Error)]
@@ -108,6 +109,12 @@ pub struct SiteFolder {
     pub qa: Option<Vec<QaItem>>,
     /// The report's own warnings.
     pub warnings: Vec<String>,
+    /// What its density fit read of each zone (summary.json `remaining_model.evidence`),
+    /// for a programme to pool; `None` for a report that does not record it.
+    pub density_evidence: Option<Vec<ZoneEvidence>>,
+    /// The density distribution its figures used, and whether it was `given` (by
+    /// `--density-prior`) or fitted to the site (`empirical_bayes`).
+    pub density: Option<(String, DensityGamma)>,
 }
 
 /// The report folders among `paths`: each path that holds a manifest; for a
@@ -208,6 +215,12 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
         .filter(|s| !s.trim().is_empty())
         .map_or(folder_name, str::to_string);
     let qa = qa_items(&summary).map_err(|p| unreadable("summary.json", p))?;
+    let density_evidence = density_evidence(&summary).map_err(|p| unreadable("summary.json", p))?;
+    let model = &summary["remaining_model"];
+    let density = serde_json::from_value(model["density"].clone())
+        .ok()
+        .zip(model["density_source"].as_str())
+        .map(|(g, source)| (source.to_string(), g));
     Ok(SiteFolder {
         given: given.to_path_buf(),
         dir,
@@ -241,7 +254,28 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
                     .collect()
             })
             .unwrap_or_default(),
+        density_evidence,
+        density,
     })
+}
+
+/// summary.json's `remaining_model.evidence`, checked zone by zone.
+fn density_evidence(summary: &Value) -> Result<Option<Vec<ZoneEvidence>>, String> {
+    let v = &summary["remaining_model"]["evidence"];
+    if v.is_null() {
+        return Ok(None);
+    }
+    let records: Vec<EvidenceRecord> =
+        serde_json::from_value(v.clone()).map_err(|e| format!("remaining_model.evidence: {e}"))?;
+    records
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            r.to_evidence()
+                .map_err(|e| format!("remaining_model.evidence[{i}]: {e}; re-run its report"))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
 }
 
 /// The folder's manifest, once it lists a report's outputs and every file it lists is

@@ -6,7 +6,7 @@ use super::*;
 /// The distribution of densities across a site's zones: a share `empty` (π) of zones
 /// holds no item at all (λ = 0); in the others `λ ~ Gamma(shape, rate_m2)`, λ in items per
 /// m² (so `rate_m2` is in m²; their mean density is `shape / rate_m2`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct DensityGamma {
     /// π, the share of zones with no item at all (0 for a plain Gamma).
     pub empty: f64,
@@ -137,6 +137,58 @@ impl DensityGamma {
         let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
         DensityGamma::from_range_per_ha(lo, hi).map_err(|e| format!("--density-prior {text}: {e}"))
     }
+
+    /// `--density-prior LOW-HIGH` with `--density-empty SHARE` (none: 0), as a
+    /// programme's pooled density is given back to its sites.
+    ///
+    /// # Errors
+    /// As [`DensityGamma::parse_range_per_ha`], and a sentence naming `--density-empty`
+    /// for a share outside [0, 1).
+    pub fn parse_prior(range: &str, empty: Option<f64>) -> Result<DensityGamma, String> {
+        let g = DensityGamma::parse_range_per_ha(range)?;
+        match empty {
+            None => Ok(g),
+            Some(e) => g.with_empty(e).map_err(|_| {
+                format!("--density-empty {e}: give the share of zones with no item at all, from 0 up to but not including 1 (e.g. 0.4)")
+            }),
+        }
+    }
+
+    /// The options that give this distribution to a report: `--density-prior LOW-HIGH`
+    /// (its central 90 %, three significant digits) and, when some zones are empty,
+    /// `--density-empty SHARE` (two decimals).
+    pub fn report_options(&self) -> Vec<String> {
+        let mut out = vec![
+            "--density-prior".to_string(),
+            format!(
+                "{}-{}",
+                significant(self.quantile_per_ha(0.05)),
+                significant(self.quantile_per_ha(0.95))
+            ),
+        ];
+        let empty = (self.empty * 100.0).round() / 100.0;
+        if empty > 0.0 {
+            out.extend(["--density-empty".to_string(), format!("{empty}")]);
+        }
+        out
+    }
+}
+
+/// `v` to three significant digits, as text without trailing zeros.
+pub(crate) fn significant(v: f64) -> String {
+    if !(v.is_finite() && v > 0.0) {
+        return format!("{v}");
+    }
+    let digits = (2 - v.log10().floor() as i32).max(0) as usize;
+    let text = format!("{v:.digits$}");
+    let scale = 10f64.powi(v.log10().floor() as i32 - 2);
+    if digits == 0 {
+        format!("{}", ((v / scale).round() * scale).round())
+    } else if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
 }
 
 /// The `p` quantile of a Gamma(shape, rate 1): bisection on ln x of the regularised lower
@@ -234,5 +286,38 @@ mod tests {
             e.starts_with("--density-prior 200-5: ") && !e.contains("LOW-HIGH"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_distribution_given_back_as_options_reads_as_itself() {
+        // A pooled fit: 37 % of zones empty, the others spread as Gamma(0.7, ·).
+        let g = DensityGamma::new(0.7, 0.7 / 0.0123)
+            .unwrap()
+            .with_empty(0.372)
+            .unwrap();
+        let options = g.report_options();
+        assert_eq!(options[0], "--density-prior");
+        assert_eq!(options[2..], ["--density-empty", "0.37"]);
+        let back = DensityGamma::parse_prior(&options[1], Some(0.37)).unwrap();
+        for p in [0.05, 0.5, 0.95] {
+            let (a, b) = (g.quantile_per_ha(p), back.quantile_per_ha(p));
+            assert!((a - b).abs() < 0.005 * a, "{p}: {a} against {b}");
+        }
+        assert_eq!(back.empty, 0.37);
+        // Three significant digits, whatever the size.
+        assert_eq!(significant(0.012345), "0.0123");
+        assert_eq!(significant(12.345), "12.3");
+        assert_eq!(significant(12345.0), "12300");
+        assert_eq!(significant(99.96), "100");
+        // No zone empty: no --density-empty.
+        assert_eq!(
+            DensityGamma::new(2.0, 100.0)
+                .unwrap()
+                .report_options()
+                .len(),
+            2
+        );
+        let e = DensityGamma::parse_prior("5-200", Some(1.0)).unwrap_err();
+        assert!(e.starts_with("--density-empty 1: "), "{e}");
     }
 }

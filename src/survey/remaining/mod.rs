@@ -30,7 +30,8 @@
 //!   density α/β), which keeps a site with few zones or no finds at all proper;
 //! - the non-technical survey ([`Hyper::Given`], [`DensityGamma::from_range_per_ha`]: a
 //!   range of items per ha as the central 90 % of the Gamma);
-//! - a programme's sites pooled ([`fit_pooled`]: one fit over all their zones).
+//! - a programme's sites pooled ([`fit_pooled`]: one fit over all their zones, read from
+//!   each report's [`EvidenceRecord`]s and given back to every site as a range).
 //!
 //! An empirical-Bayes fit is not taken for the truth: a site of 24 zones leaves π, α and
 //! β uncertain, and the maximum alone made P(at least one remains) too sure (in the
@@ -169,12 +170,14 @@ mod jet;
 mod negbin;
 mod newton;
 mod rank;
+mod record;
 
 pub use density::*;
 pub use finds::*;
 pub use fit::*;
 pub use negbin::*;
 pub use rank::*;
+pub use record::*;
 
 /// Where the density distribution comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
