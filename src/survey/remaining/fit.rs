@@ -311,11 +311,11 @@ pub(super) fn to_theta(g: &DensityGamma) -> Theta {
 
 /// The empirical-Bayes fit of the density distribution to `zones` (imaged ones only):
 /// the maximum over `[logit π, ln α, ln μ]` of the marginal likelihood times the
-/// hyperprior. From `start`, Newton's method (Nelder–Mead, restarted once from where it
-/// stops, where Newton does not converge); without one, Nelder–Mead from the best point
-/// of a coarse grid (logit π and ln α in steps of 1.5 over [−6, 6], ln μ in steps of 1
-/// over ±9 about the hyperprior's centre), polished by Newton. With no imaged
-/// zone, the hyperprior's centre.
+/// hyperprior: Newton's method from `start`, or without one from the best point of a
+/// coarse grid (logit π and ln α in steps of 1.5 over [−6, 6], ln μ in steps of 1 over
+/// ±9 about the hyperprior's centre); where Newton does not converge, Nelder–Mead from
+/// there, restarted once from where it stops, polished by Newton. With no imaged zone,
+/// the hyperprior's centre.
 pub(super) fn fit_draw(
     zones: &[FitZone],
     prior: &Hyperprior,
@@ -363,13 +363,12 @@ pub(super) fn fit_draw(
             (best.0, 1.0)
         }
     };
-    // From a fit nearby (a calibration draw's, from the site's central fit) Newton's
-    // method converges in a few steps; Nelder–Mead is the fallback, and the search from
-    // the grid, whose end Newton then polishes.
-    if start.is_some() {
-        if let Some(theta) = newton_max(first) {
-            return from_theta(&theta);
-        }
+    // From a fit nearby (a calibration draw's, from the site's central fit) or the
+    // grid's best point, Newton's method (damped where the objective is not concave)
+    // converges in a few steps; Nelder–Mead is the fallback, whose end Newton then
+    // polishes.
+    if let Some(theta) = newton_max(first) {
+        return from_theta(&theta);
     }
     let once = nelder_mead(&f, first, step);
     let twice = nelder_mead(&f, once, 0.05);

@@ -541,6 +541,38 @@ mod tests {
             k += 1;
         }
         assert_eq!(median, k);
+        // A site's total: many components of means in the thousands, every first term
+        // far below the smallest double, one certain 0 among them.
+        let big: Vec<(f64, NegBin)> = (0..40)
+            .map(|i| {
+                let size = 500.0 + 300.0 * i as f64;
+                let u = 0.6 + 0.008 * i as f64;
+                (1.0 / 41.0, NegBin { size, u })
+            })
+            .chain(std::iter::once((1.0 / 41.0, NegBin { size: 1.0, u: 0.0 })))
+            .collect();
+        let cdf = |k: u64| -> f64 {
+            big.iter()
+                .map(|(w, c)| match c.u {
+                    0.0 => *w,
+                    _ => w * beta_reg(c.size, k as f64 + 1.0, 1.0 - c.u),
+                })
+                .sum()
+        };
+        let got = mixture_quantiles(&big, &[0.025, 0.5, 0.975]);
+        for (q, g) in [0.025, 0.5, 0.975].into_iter().zip(got) {
+            // The smallest k with P(≤ k) ≥ q, by bisection on the exact CDF.
+            let (mut lo, mut hi) = (0u64, 1u64 << 20);
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if cdf(mid) >= q {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            assert_eq!(g, lo, "q = {q}");
+        }
     }
 
     #[test]
@@ -663,6 +695,51 @@ mod tests {
             assert!(
                 (ours - direct).abs() < 1e-9 * direct.abs(),
                 "{ours} vs {direct}"
+            );
+        }
+    }
+
+    #[test]
+    fn newton_from_the_coarse_grid_reaches_the_maximum_nelder_mead_does() {
+        // Seeded sites of 3 to 40 zones, a third to all of them empty, any p̄: the fit
+        // (Newton from the coarse grid's best point) is at least as high as Nelder–Mead,
+        // restarted and polished, from the hyperprior's centre and from that point.
+        use rand::Rng;
+        let prior = Hyperprior::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(30);
+        for s in 0..60 {
+            let n_zones = rng.random_range(3..=40);
+            let empty = rng.random_range(0.3..1.0);
+            let density = GammaDist::new(rng.random_range(0.3..5.0), 0.01).unwrap();
+            let zones: Vec<ZoneEvidence> = (0..n_zones)
+                .map(|_| {
+                    let area = rng.random_range(20.0..400.0);
+                    let p = rng.random_range(0.02..1.0);
+                    let lambda = match rng.random::<f64>() < empty {
+                        true => 0.0,
+                        false => density.sample(&mut rng) * area * p,
+                    };
+                    let n = match lambda > 0.0 {
+                        true => Poisson::new(lambda).unwrap().sample(&mut rng) as u64,
+                        false => 0,
+                    };
+                    zone(area, p, n)
+                })
+                .collect();
+            let fz = fit_zones(&zones, 0);
+            let f = |t: &Theta| log_posterior(&fz, &prior, t);
+            let ours = f(&to_theta(&fit_draw(&fz, &prior, None)));
+            let centre = [0.0, 0.0, prior.ln_density_mean];
+            let reference = [centre, [-3.0, 1.5, -3.0], [3.0, -1.5, -6.0]]
+                .into_iter()
+                .map(|start| {
+                    let once = nelder_mead(&f, start, 1.0);
+                    f(&nelder_mead(&f, once, 0.05))
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                ours >= reference - 1e-8 * reference.abs().max(1.0),
+                "site {s}: {ours} < Nelder–Mead's {reference}"
             );
         }
     }

@@ -117,20 +117,25 @@ pub fn mixture_p_any(mix: &[(f64, NegBin)]) -> f64 {
 pub fn mixture_quantiles(mix: &[(f64, NegBin)], qs: &[f64]) -> Vec<u64> {
     let comps: Vec<&(f64, NegBin)> = mix.iter().filter(|(w, _)| *w > MIN_WEIGHT).collect();
     let total: f64 = comps.iter().map(|(w, _)| w).sum();
-    let mut ln_pmf: Vec<f64> = comps.iter().map(|(_, c)| c.size * (-c.u).ln_1p()).collect();
-    let ln_u: Vec<f64> = comps.iter().map(|(_, c)| c.u.ln()).collect();
+    // Each component's P(k) is kept as `scale · m`: `m` follows the mass function's
+    // ratio `P(k + 1) / P(k) = (k + size) u / (k + 1)` by multiplication alone, and
+    // whenever it strays beyond 10^±150 it is folded into `scale` (its logarithm kept
+    // apart, so that a first term far below the smallest double is no loss). A step
+    // then costs a product per component, not a logarithm and an exponential.
+    let mut ln_scale: Vec<f64> = comps.iter().map(|(_, c)| c.size * (-c.u).ln_1p()).collect();
+    let mut scale: Vec<f64> = comps
+        .iter()
+        .zip(&ln_scale)
+        .map(|((w, _), l)| w * l.exp())
+        .collect();
+    let mut m: Vec<f64> = vec![1.0; comps.len()];
     let mut out = Vec::with_capacity(qs.len());
     let mut cdf = 0.0;
     let mut k: u64 = 0;
     for &q in qs {
         loop {
             // P(count = k) summed in the mixture, then P(≤ k).
-            let mass: f64 = comps
-                .iter()
-                .zip(&ln_pmf)
-                .map(|((w, _), l)| w * l.exp())
-                .sum::<f64>()
-                / total;
+            let mass: f64 = scale.iter().zip(&m).map(|(f, x)| f * x).sum::<f64>() / total;
             let next = cdf + mass;
             // Rounding can leave the total a hair below 1: a tail that can hold no more
             // mass ends the search.
@@ -139,8 +144,15 @@ pub fn mixture_quantiles(mix: &[(f64, NegBin)], qs: &[f64]) -> Vec<u64> {
                 break;
             }
             cdf = next;
-            for ((l, lu), (_, c)) in ln_pmf.iter_mut().zip(&ln_u).zip(&comps) {
-                *l += ((k as f64 + c.size) / (k as f64 + 1.0)).ln() + lu;
+            let per = 1.0 / (k as f64 + 1.0);
+            for (i, (_, c)) in comps.iter().enumerate() {
+                let x = m[i] * ((k as f64 + c.size) * c.u * per);
+                m[i] = x;
+                if x != 0.0 && !(1e-150..=1e150).contains(&x) {
+                    ln_scale[i] += x.ln();
+                    m[i] = 1.0;
+                    scale[i] = comps[i].0 * ln_scale[i].exp();
+                }
             }
             k += 1;
         }
