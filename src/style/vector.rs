@@ -625,9 +625,9 @@ fn sld_item_rule(
 pub fn classes_of(features: &[serde_json::Value]) -> Vec<Option<String>> {
     let mut out: Vec<Option<String>> = Vec::new();
     for f in features {
-        let c = f["properties"]["class"].as_str().map(str::to_string);
-        if !out.contains(&c) {
-            out.push(c);
+        let c = f["properties"]["class"].as_str();
+        if !out.iter().any(|o| o.as_deref() == c) {
+            out.push(c.map(str::to_string));
         }
     }
     out

@@ -639,9 +639,10 @@ pub fn analyse(
         &evidence,
         crate::survey::calibrated::DRAW_SEED,
     ));
+    let zones = ranked(results, params.rank_by);
     Ok(SiteAnalysis {
         site,
-        zones: ranked(&results, params.rank_by),
+        zones,
         detections: dets,
         counts,
         zones_outside: outside,
@@ -757,13 +758,15 @@ fn outside_zones(
 }
 
 /// The zones in clearance order (by `rank_by`), numbered from 1.
-fn ranked(results: &[ZoneResult], rank_by: RankBy) -> Vec<ZoneResult> {
+fn ranked(results: Vec<ZoneResult>, rank_by: RankBy) -> Vec<ZoneResult> {
     let figures: Vec<_> = results
         .iter()
         .filter_map(|r| r.estimate.remaining.clone())
         .collect();
     let order = rank(&figures, rank_by);
-    let mut ranked: Vec<ZoneResult> = order.iter().map(|&i| results[i].clone()).collect();
+    // Moved into their places, not copied: each holds its draws.
+    let mut slots: Vec<Option<ZoneResult>> = results.into_iter().map(Some).collect();
+    let mut ranked: Vec<ZoneResult> = order.iter().filter_map(|&i| slots[i].take()).collect();
     for (k, r) in ranked.iter_mut().enumerate() {
         r.rank = k + 1;
     }

@@ -11,6 +11,7 @@ pub mod read_options;
 use std::path::Path;
 
 use gdal::spatial_ref::{AxisMappingStrategy, CoordTransform, SpatialRef};
+use rayon::prelude::*;
 use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
@@ -220,9 +221,24 @@ pub fn stage_feature_collection(
         out.push_str(&format!("\"crs\":{crs},\n"));
     }
     out.push_str("\"features\":[\n");
-    for (i, f) in features.iter().enumerate() {
-        out.push_str(&f.to_string());
-        out.push_str(if i + 1 < features.len() { ",\n" } else { "\n" });
+    // Chunks of features written on every core, joined in their order.
+    let chunks: Vec<String> = features
+        .par_chunks(1024)
+        .map(|chunk| {
+            let mut text = String::new();
+            for f in chunk {
+                text.push_str(&f.to_string());
+                text.push_str(",\n");
+            }
+            text
+        })
+        .collect();
+    for c in &chunks {
+        out.push_str(c);
+    }
+    if out.ends_with(",\n") {
+        out.truncate(out.len() - 2);
+        out.push('\n');
     }
     out.push_str("]}\n");
     stage(path, out.as_bytes())

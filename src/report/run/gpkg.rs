@@ -7,19 +7,19 @@ use crate::geometry::grid::Grid;
 use crate::io::atomic::PendingFile;
 use crate::io::gpkg::{CoverageLayer, GeoPackage, TableStyle, VectorLayer};
 use crate::io::vector::spatial_ref;
-use crate::style::site_styles;
+use crate::style::SiteStyles;
 use crate::{Error, Result};
 
 use super::features::{geometry_sets, FeatureSets, Figures};
 
 /// `report.gpkg`, staged: the detectability band and every layer in the raster's CRS.
-/// `features` gives the report's features once they are made (`None` when they were
-/// not); when `reproject`, their geometry is in another CRS and is made again from the
+/// `features` gives the report's features and their layers' styles once they are made
+/// (`None` when they were not); when `reproject`, their geometry is in another CRS and is made again from the
 /// figures in the raster's.
 pub(super) fn geopackage<'f, 'a>(
     target: &Path,
     figures: Figures,
-    (features, reproject): (impl FnOnce() -> Option<&'f FeatureSets>, bool),
+    (features, reproject): (impl FnOnce() -> Option<&'f (FeatureSets, SiteStyles)>, bool),
     (band, reference): (ndarray::ArrayView2<'a, f32>, &str),
     grid: &'a Grid,
     generated: &str,
@@ -40,7 +40,7 @@ pub(super) fn geopackage<'f, 'a>(
         true => Some(geometry_sets(figures, &|pts| Ok(pts.to_vec()))?),
         false => None,
     };
-    let Some((gz, gd, gt)) = features() else {
+    let Some(((gz, gd, gt), styles)) = features() else {
         return Err(Error::Refused(format!(
             "{}: the report's features were not made",
             target.display()
@@ -66,7 +66,6 @@ pub(super) fn geopackage<'f, 'a>(
         });
     }
     gpkg.write_layers(&vector_layers)?;
-    let styles = site_styles(gz, gd, gt.as_deref(), reference);
     let mut table_styles = vec![
         TableStyle {
             table: "zones",

@@ -17,7 +17,7 @@ use crate::report::geojson::Entries;
 use crate::report::page::{build_page, pct, qa_view, trust_note, MapInput, PageMeta};
 use crate::report::summary::{FieldCalibrationUsed, InputDigest, RasterSummary, ReportSummary};
 use crate::style::raster::{band_style, BandRamp};
-use crate::style::site_styles;
+use crate::style::{site_styles, SiteStyles};
 use crate::survey::site::Layers;
 use crate::{Error, Result};
 
@@ -65,12 +65,12 @@ pub(super) fn write_outputs(m: Made, retained: &mut Retained) -> Result<()> {
     let a = &m.analysed;
     let figures: Figures = (&a.analysis, &inp.zones, a.qa.as_ref());
     let reproject = m.req.output_crs == OutputCrs::Wgs84;
-    // The features, once made here, are shared with the GeoPackage's thread, which
-    // writes the raster and makes its own geometries meanwhile.
-    let built: OnceLock<FeatureSets> = OnceLock::new();
+    // The features and their layers' styles, once made here, are shared with the
+    // GeoPackage's thread, which writes the raster and makes its own geometries meanwhile.
+    let built: OnceLock<(FeatureSets, SiteStyles)> = OnceLock::new();
     let shared = &built;
     let written = std::thread::scope(|scope| {
-        let (ready, made) = std::sync::mpsc::channel::<&FeatureSets>();
+        let (ready, made) = std::sync::mpsc::channel::<&(FeatureSets, SiteStyles)>();
         // The GeoPackage is written on a thread of its own while the rest is made: SQLite
         // takes about a second for 10⁵ detections.
         let target = m.out.folder.join("report.gpkg");
@@ -91,13 +91,17 @@ pub(super) fn write_outputs(m: Made, retained: &mut Retained) -> Result<()> {
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
         };
         let features = feature_sets(figures, &|pts| to_out.points(pts))?;
-        let features = shared.get_or_init(|| features);
+        let (zf, df, tf) = &features;
+        let styles = site_styles(zf, df, tf.as_deref(), reference);
+        let both = shared.get_or_init(|| (features, styles));
         // The thread is waiting for them (it ends on its own if this thread fails).
-        let _ = ready.send(features);
+        let _ = ready.send(both);
+        let (features, styles) = (&both.0, &both.1);
         let rest = Rest {
             generated,
             crs_member: crs_member.as_deref(),
             features,
+            styles,
         };
         write_rest(m, rest, wait_gpkg, retained)
     });
@@ -105,11 +109,12 @@ pub(super) fn write_outputs(m: Made, retained: &mut Retained) -> Result<()> {
     written
 }
 
-/// The features in the output CRS, and when they were made.
+/// The features in the output CRS, their layers' styles, and when they were made.
 struct Rest<'b> {
     generated: &'b str,
     crs_member: Option<&'b str>,
     features: &'b FeatureSets,
+    styles: &'b SiteStyles,
 }
 
 /// The outputs besides the GeoPackage, which `gpkg` waits for, committed together.
@@ -147,10 +152,7 @@ fn write_rest(
         true => Some(print_pdf(m, shown.as_bytes())?),
         false => None,
     };
-    let (zf, df, tf) = r.features;
-    let reference = &m.layers.classes[m.layers.reference].class.name;
-    let styles = site_styles(zf, df, tf.as_deref(), reference);
-    let qgs = project::site_project(m.req, &m.out.folder, &inp.grid, &meta.site, &styles)?;
+    let qgs = project::site_project(m.req, &m.out.folder, &inp.grid, &meta.site, r.styles)?;
     bundle.output("geopackage", gpkg()?)?;
     bundle.output("QGIS project", stage_qgz(&out("report.qgz"), &qgs)?)?;
     bundle.output("summary", summary)?;
