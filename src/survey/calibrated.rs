@@ -276,14 +276,14 @@ pub fn calibrated_zone(
         })
         .collect();
     let mut e = count_estimate(&draws, zone_seed(zone_id));
-    refs.sort_by(f64::total_cmp);
-    e.mean_detectability = refs.get(refs.len() / 2).copied().unwrap_or(0.0);
+    let middle = refs.len() / 2;
+    e.mean_detectability = order_statistic(&mut refs, middle, f64::total_cmp).unwrap_or(0.0);
     e
 }
 
 /// The figures when draw b has `n_b` real finds at probability `p_b` of finding an
 /// item present, `draws[b] = (n_b, p_b)`: one `N − n_b ~ NegativeBinomial(n_b + 1, p_b)`
-/// per draw (a Poisson with a Gamma rate), seeded by `seed`. `mean_detectability` is
+/// per draw ([`missed_count`]), seeded by `seed`. `mean_detectability` is
 /// left at the mean of the `p_b`.
 pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -294,29 +294,29 @@ pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
         let missed = if pb >= 1.0 {
             0.0
         } else {
-            let lambda =
-                Gamma::new((n + 1) as f64, (1.0 - pb) / pb).map_or(0.0, |g| g.sample(&mut rng));
-            if lambda > 0.0 {
-                Poisson::new(lambda).map_or(0.0, |d| d.sample(&mut rng))
-            } else {
-                0.0
-            }
+            missed_count(n, pb, &mut rng)
         };
         totals.push(n as u64 + missed.min(u64::MAX as f64 / 2.0) as u64);
         sum_rem += 1.0 - pb.powi(n as i32 + 1);
         sum_n += n as f64;
     }
-    totals.sort_unstable();
     let b = totals.len().max(1);
-    let pick = |i: usize| totals.get(i.min(b - 1)).copied().unwrap_or(0);
+    let mut pick = |i: usize| {
+        let i = i.min(b - 1);
+        order_statistic(&mut totals, i, u64::cmp).unwrap_or(0)
+    };
+    let interval_95 = [
+        pick((0.025 * b as f64).floor() as usize),
+        pick(((0.975 * b as f64).ceil() as usize).max(1) - 1),
+    ];
     // The point figure divides the finds by the median p̄ of the draws. Neither the mean
     // of n / p_b (1/p is convex: uncertainty in p alone would inflate it) nor n / E[p̄]
     // (averaging over what is not known pulls a high p̄ towards 0.5) would do: the
     // median keeps its place under any monotone transform, so it sits where the
     // calibration's best guess of p̄ does.
     let mut ps: Vec<f64> = draws.iter().map(|d| d.1.clamp(1e-12, 1.0)).collect();
-    ps.sort_by(f64::total_cmp);
-    let p_median = ps.get(ps.len() / 2).copied().unwrap_or(1.0);
+    let middle = ps.len() / 2;
+    let p_median = order_statistic(&mut ps, middle, f64::total_cmp).unwrap_or(1.0);
     let n_mean = sum_n / b as f64;
     let expected_total = if n_mean > 0.0 { n_mean / p_median } else { 0.0 };
     CalibratedEstimate {
@@ -325,14 +325,59 @@ pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
         expected_total,
         expected_undetected: (expected_total - n_mean).max(0.0),
         expected_real_found: n_mean,
-        interval_95: [
-            pick((0.025 * b as f64).floor() as usize),
-            pick(((0.975 * b as f64).ceil() as usize).max(1) - 1),
-        ],
+        interval_95,
         p_remaining: sum_rem / b as f64,
         draws: draws.len(),
         horvitz_thompson: None,
         p_by_draw: draws.iter().map(|d| d.1).collect(),
+    }
+}
+
+/// The `i`-th smallest of `values` by `order` (0-based; `None` past the end), found
+/// without a full sort: the value a sort would put there, in O(n).
+fn order_statistic<T: Copy>(
+    values: &mut [T],
+    i: usize,
+    order: impl FnMut(&T, &T) -> std::cmp::Ordering,
+) -> Option<T> {
+    if i >= values.len() {
+        return None;
+    }
+    let (_, v, _) = values.select_nth_unstable_by(i, order);
+    Some(*v)
+}
+
+/// Below this mean a count of items missed is drawn by inversion.
+const INVERSION_MEAN: f64 = 64.0;
+
+/// One count of items missed where `n` were found at probability `p` of finding each:
+/// `NegativeBinomial(n + 1, p)`, `P(k) = C(k + n, k) p^(n+1) (1 − p)^k`. Where its mean
+/// is small (as it is wherever the ground was seen), by inversion: one uniform, and the
+/// mass function walked up from 0 by its ratio `(k + n + 1)(1 − p)/(k + 1)` until it
+/// passes the uniform, a few products; otherwise as a Poisson of a Gamma rate. Both
+/// draw the same distribution exactly.
+fn missed_count(n: usize, p: f64, rng: &mut ChaCha8Rng) -> f64 {
+    let (size, q) = ((n + 1) as f64, 1.0 - p);
+    let ln_first = size * p.ln();
+    if size * q / p <= INVERSION_MEAN && ln_first > -600.0 {
+        let target: f64 = rng.random();
+        let mut mass = ln_first.exp();
+        let mut below = mass;
+        let mut k = 0u64;
+        // A tail that rounding leaves a hair short of the uniform ends where its mass
+        // is gone.
+        while below < target && mass > 0.0 {
+            mass *= (k as f64 + size) / (k as f64 + 1.0) * q;
+            k += 1;
+            below += mass;
+        }
+        return k as f64;
+    }
+    let lambda = Gamma::new(size, q / p).map_or(0.0, |g| g.sample(rng));
+    if lambda > 0.0 {
+        Poisson::new(lambda).map_or(0.0, |d| d.sample(rng))
+    } else {
+        0.0
     }
 }
 
@@ -392,6 +437,72 @@ mod tests {
             pmf *= (k + r) as f64 / (k + 1) as f64 * (1.0 - p);
         }
         u64::MAX
+    }
+
+    #[test]
+    fn order_statistics_are_the_sorted_values() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for len in [1usize, 2, 7, 2000] {
+            let mut v: Vec<f64> = (0..len)
+                .map(|_| rng.random_range(0..50) as f64 / 7.0)
+                .collect();
+            v[0] = f64::NAN;
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            for i in [0, len / 2, len - 1] {
+                let got = order_statistic(&mut v, i, f64::total_cmp).unwrap();
+                assert_eq!(got.to_bits(), sorted[i].to_bits(), "{len}: {i}");
+            }
+            assert_eq!(order_statistic(&mut v, len, f64::total_cmp), None);
+        }
+    }
+
+    #[test]
+    fn missed_counts_follow_the_negative_binomial_in_either_sampler() {
+        // NB(n + 1, p): mean (n + 1)(1 − p)/p, variance (n + 1)(1 − p)/p². (4, 0.5) is
+        // drawn by inversion, (99, 0.3) (mean 233) as a Poisson of a Gamma rate, (0,
+        // 0.999) nearly always 0.
+        for (n, p) in [(4usize, 0.5f64), (99, 0.3), (0, 0.999), (20, 0.25)] {
+            let mut rng = ChaCha8Rng::seed_from_u64(7 + n as u64);
+            let draws = 200_000;
+            let xs: Vec<f64> = (0..draws).map(|_| missed_count(n, p, &mut rng)).collect();
+            let r = (n + 1) as f64;
+            let (mean, var) = (r * (1.0 - p) / p, r * (1.0 - p) / (p * p));
+            let m = xs.iter().sum::<f64>() / draws as f64;
+            let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (draws - 1) as f64;
+            let se = (var / draws as f64).sqrt();
+            assert!(
+                (m - mean).abs() < 4.0 * se + 1e-9,
+                "({n}, {p}): mean {m} vs {mean}"
+            );
+            // The sample variance's own spread: σ²·√(2/N + κ/N), κ the excess kurtosis
+            // 6/r + p²/(r(1 − p)) (large for a rare count).
+            let kurtosis = 6.0 / r + p * p / (r * (1.0 - p));
+            let var_se = var * ((2.0 + kurtosis) / draws as f64).sqrt();
+            assert!(
+                (v - var).abs() < 4.0 * var_se,
+                "({n}, {p}): var {v} vs {var}"
+            );
+            // The share at or below the distribution's median and 90 % point.
+            for q in [0.5, 0.9] {
+                let k = nb_quantile(n as u64 + 1, p, q);
+                let exact: f64 = {
+                    let mut pmf = p.powi(n as i32 + 1);
+                    let mut cdf = pmf;
+                    for j in 0..k {
+                        pmf *= (j + n as u64 + 1) as f64 / (j + 1) as f64 * (1.0 - p);
+                        cdf += pmf;
+                    }
+                    cdf
+                };
+                let share = xs.iter().filter(|&&x| x <= k as f64).count() as f64 / draws as f64;
+                assert!(
+                    (share - exact).abs() < 0.005,
+                    "({n}, {p}) at {k}: {share} vs {exact}"
+                );
+            }
+        }
     }
 
     #[test]
