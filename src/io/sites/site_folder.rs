@@ -216,11 +216,6 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
         .map_or(folder_name, str::to_string);
     let qa = qa_items(&summary).map_err(|p| unreadable("summary.json", p))?;
     let density_evidence = density_evidence(&summary).map_err(|p| unreadable("summary.json", p))?;
-    let model = &summary["remaining_model"];
-    let density = serde_json::from_value(model["density"].clone())
-        .ok()
-        .zip(model["density_source"].as_str())
-        .map(|(g, source)| (source.to_string(), g));
     Ok(SiteFolder {
         given: given.to_path_buf(),
         dir,
@@ -255,8 +250,15 @@ pub fn read_site_folder(given: &Path) -> Result<SiteFolder, FolderError> {
             })
             .unwrap_or_default(),
         density_evidence,
-        density,
+        density: density_used(&summary),
     })
+}
+
+/// summary.json's density distribution and where it came from, when it records them.
+fn density_used(summary: &Value) -> Option<(String, DensityGamma)> {
+    let model = &summary["remaining_model"];
+    let g = serde_json::from_value(model["density"].clone()).ok()?;
+    Some((model["density_source"].as_str()?.to_string(), g))
 }
 
 /// summary.json's `remaining_model.evidence`, checked zone by zone.
