@@ -2,8 +2,8 @@
 against the reference items in it that the detector did not find, per environment, for
 the team's calibration, the default (Table 1) one and the map as it is. Pure Python.
 
-usage: sites_remaining_eval.py OUT TRAIN TEST SIZE GSD MODE
-(a `pooled/` report beside the others, from --pooled, is scored too)
+usage: sites_remaining_eval.py OUT TRAIN TEST SIZE GSD MODE [pooled]
+(with `pooled`, each site's `pooled/` report, from --pooled, is scored too)
 """
 import os
 import sys
@@ -17,8 +17,7 @@ LABELS = {"field": "team's calibration", "pooled": "team's, density pooled", "ta
 def main():
     out, n_train, n_test, size, gsd, mode = sys.argv[1:7]
     n_train, n_test = int(n_train), int(n_test)
-    first = os.path.join(out, "sites", str(41 + n_train))
-    pooled = os.path.isfile(os.path.join(first, "pooled", "summary.json"))
+    pooled = sys.argv[7:8] == ["pooled"]
     HOWS = ["field"] + (["pooled"] if pooled else []) + ["table1", "map"]
     rows = {}
     for s in range(41 + n_train, 41 + n_train + n_test):

@@ -740,10 +740,12 @@ fn programme_pools_the_density_over_its_sites_and_gives_it_back_to_the_batch() {
     let (code, _, err) = run(&["programme", "-o", s(&out), s(&reports)]);
     assert_eq!(code, Some(0), "{err}");
     let pooled = json(&out.join("summary.json"))["density_pooled"].clone();
-    assert_eq!(pooled["zones"].as_u64().unwrap() as usize, all.len());
+    let imaged = all.iter().filter(|z| !z.not_imaged()).count();
+    assert_eq!(pooled["zones"].as_u64().unwrap() as usize, imaged);
     assert_eq!(pooled["sites"], serde_json::json!(names));
     let got: DensityGamma = serde_json::from_value(pooled["density"].clone()).unwrap();
     assert_eq!(got, want);
+    assert_eq!(pooled["density_mean_per_ha"], serde_json::json!(want.mean_per_ha()));
     // No site was reported with it yet; the command and the page say how.
     assert_eq!(pooled["reported_with_it"], serde_json::json!([]));
     let options: Vec<String> = serde_json::from_value(pooled["report_options"].clone()).unwrap();
@@ -759,6 +761,10 @@ fn programme_pools_the_density_over_its_sites_and_gives_it_back_to_the_batch() {
     ok(&args);
     let empty = options.get(3).map(|e| e.parse().unwrap());
     let given = DensityGamma::parse_prior(&options[1], empty).unwrap();
+    // The range summary.json states is the one the options give back.
+    let range = &pooled["range_90_per_ha"];
+    assert_eq!(range[0].as_f64().unwrap(), given.quantile_per_ha(0.05));
+    assert_eq!(range[1].as_f64().unwrap(), given.quantile_per_ha(0.95));
     for (n, before) in names.iter().zip(&summaries) {
         let after = json(&reports.join(n).join("summary.json"));
         let model = &after["remaining_model"];

@@ -44,7 +44,8 @@ pub struct ProgrammeOutputs {
     pub sites: usize,
     /// Zones ranked.
     pub zones: usize,
-    /// The sentence on the density of items pooled over the sites, when there is one.
+    /// The sentence on the density of items pooled over the sites and its report
+    /// options, when there is one.
     pub density_note: Option<String>,
     /// The output folder, if this run made it: keep it once the files are committed.
     pub folders: NewFolders,
@@ -291,7 +292,13 @@ pub(crate) fn stage(
         files,
         sites: p.sites.len(),
         zones: p.order.len(),
-        density_note: p.density.as_ref().map(crate::programme::density::sentence),
+        density_note: p.density.as_ref().map(|d| {
+            format!(
+                "{}\n  report options: {}",
+                crate::programme::density::sentence(d),
+                d.report_options.join(" ")
+            )
+        }),
         warnings: p.warnings,
         folders,
     })

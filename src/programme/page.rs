@@ -137,6 +137,11 @@ pub fn build(p: &Programme, r: &ProgrammeRequest) -> Result<String> {
             .as_ref()
             .map(crate::programme::density::sentence)
             .unwrap_or_default(),
+        density_options: p
+            .density
+            .as_ref()
+            .map(|d| d.report_options.join(" "))
+            .unwrap_or_default(),
         recall_svg: recall_svg(p),
         recall_rows: recall_rows(p),
         excluded: p.excluded.clone(),

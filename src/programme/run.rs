@@ -262,7 +262,14 @@ fn assemble(
         },
     );
     zone_warnings(&sites, &tagged, &mut warnings);
-    let density = crate::programme::density::pool(&sites);
+    let density = match crate::programme::density::pool(&sites) {
+        Some(Ok(d)) => Some(d),
+        Some(Err(why)) => {
+            warnings.push(why);
+            None
+        }
+        None => None,
+    };
     let mut programme = Programme {
         density,
         sites,

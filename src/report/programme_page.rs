@@ -124,6 +124,8 @@ pub struct ProgrammePage {
     pub recall_rows: Vec<RecallRow>,
     /// The density of items pooled over the sites, a sentence (empty: none pooled).
     pub density_note: String,
+    /// The report options that give it to a site.
+    pub density_options: String,
     /// Sites left out, with why.
     pub excluded: Vec<(String, String)>,
     /// Provenance: site, manifest path, manifest SHA-256.

@@ -283,7 +283,8 @@ pub fn calibrated_zone(
 
 /// The figures when draw b has `n_b` real finds at probability `p_b` of finding an
 /// item present, `draws[b] = (n_b, p_b)`: one `N − n_b ~ NegativeBinomial(n_b + 1, p_b)`
-/// per draw ([`missed_count`]), seeded by `seed`. `mean_detectability` is
+/// per draw (by inversion where its mean is small, else as a Poisson of a Gamma rate),
+/// seeded by `seed`. `mean_detectability` is
 /// left at the mean of the `p_b`.
 pub fn count_estimate(draws: &[(usize, f64)], seed: u64) -> CalibratedEstimate {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -267,8 +267,8 @@ fn density_evidence(summary: &Value) -> Result<Option<Vec<ZoneEvidence>>, String
     if v.is_null() {
         return Ok(None);
     }
-    let records: Vec<EvidenceRecord> =
-        serde_json::from_value(v.clone()).map_err(|e| format!("remaining_model.evidence: {e}"))?;
+    let records: Vec<EvidenceRecord> = serde_json::from_value(v.clone())
+        .map_err(|e| format!("remaining_model.evidence: {e}; re-run its report"))?;
     records
         .iter()
         .enumerate()

@@ -156,7 +156,8 @@ impl DensityGamma {
 
     /// The options that give this distribution to a report: `--density-prior LOW-HIGH`
     /// (its central 90 %, three significant digits) and, when some zones are empty,
-    /// `--density-empty SHARE` (two decimals).
+    /// `--density-empty SHARE` (to the decimals that keep both the empty share and the
+    /// contaminated one within 2 % of theirs).
     pub fn report_options(&self) -> Vec<String> {
         let mut out = vec![
             "--density-prior".to_string(),
@@ -166,12 +167,33 @@ impl DensityGamma {
                 significant(self.quantile_per_ha(0.95))
             ),
         ];
-        let empty = (self.empty * 100.0).round() / 100.0;
-        if empty > 0.0 {
-            out.extend(["--density-empty".to_string(), format!("{empty}")]);
+        if let Some(empty) = empty_text(self.empty) {
+            out.extend(["--density-empty".to_string(), empty]);
         }
         out
     }
+}
+
+/// A share of empty zones as `--density-empty` takes it: the fewest decimals (two at
+/// least) that keep both `empty` and `1 − empty` within 2 % of themselves, so that a
+/// share near 1 never rounds to 1 (which no report takes); `None` for a share that
+/// rounds to 0 at six decimals.
+fn empty_text(empty: f64) -> Option<String> {
+    if !(empty > 0.0 && empty < 1.0) {
+        return None;
+    }
+    for decimals in 2..=12 {
+        let scale = 10f64.powi(decimals);
+        let v = (empty * scale).round() / scale;
+        let close = |a: f64, b: f64| (a - b).abs() <= 0.02 * b;
+        if v == 0.0 && decimals >= 6 {
+            return None;
+        }
+        if v < 1.0 && close(v, empty) && close(1.0 - v, 1.0 - empty) {
+            return Some(format!("{v}"));
+        }
+    }
+    Some(format!("{empty}"))
 }
 
 /// `v` to three significant digits, as text without trailing zeros.
@@ -309,6 +331,22 @@ mod tests {
         assert_eq!(significant(12.345), "12.3");
         assert_eq!(significant(12345.0), "12300");
         assert_eq!(significant(99.96), "100");
+        // A share near 1 keeps enough decimals to stay below it, and near 0 to stay
+        // itself; one too small to matter is left out.
+        assert_eq!(empty_text(0.997).as_deref(), Some("0.997"));
+        assert_eq!(empty_text(0.9996).as_deref(), Some("0.9996"));
+        assert_eq!(empty_text(0.0123).as_deref(), Some("0.0123"));
+        assert_eq!(empty_text(0.37).as_deref(), Some("0.37"));
+        assert_eq!(empty_text(1e-9), None);
+        for e in [0.995, 0.9996, 0.5, 0.004] {
+            let text = empty_text(e).unwrap();
+            let back = DensityGamma::parse_prior("5-200", Some(text.parse().unwrap())).unwrap();
+            assert!((back.empty - e).abs() <= 0.02 * e, "{e}: {text}");
+            assert!(
+                ((1.0 - back.empty) - (1.0 - e)).abs() <= 0.02 * (1.0 - e),
+                "{e}: {text}"
+            );
+        }
         // No zone empty: no --density-empty.
         assert_eq!(
             DensityGamma::new(2.0, 100.0)

@@ -6,7 +6,7 @@
 use statrs::function::gamma::digamma;
 
 use super::jet::log_posterior_jet;
-use super::newton::{laplace_points_from, newton_max_with};
+use super::newton::{is_maximum, laplace_points_from, newton_max_with};
 use super::*;
 
 /// A zone as the empirical-Bayes fit sees it: effective area `A p̄` and the finds.
@@ -313,7 +313,7 @@ pub(super) fn to_theta(g: &DensityGamma) -> Theta {
 /// the maximum over `[logit π, ln α, ln μ]` of the marginal likelihood times the
 /// hyperprior: Newton's method from `start`, or without one from the best point of a
 /// coarse grid (logit π and ln α in steps of 1.5 over [−6, 6], ln μ in steps of 1 over
-/// ±9 about the hyperprior's centre); where Newton does not converge, Nelder–Mead from
+/// ±9 about the hyperprior's centre); where Newton does not reach a maximum, Nelder–Mead from
 /// there, restarted once from where it stops, polished by Newton. With no imaged zone,
 /// the hyperprior's centre.
 pub(super) fn fit_draw(
@@ -367,7 +367,8 @@ pub(super) fn fit_draw(
     // grid's best point, Newton's method (damped where the objective is not concave)
     // converges in a few steps; Nelder–Mead is the fallback, whose end Newton then
     // polishes.
-    if let Some(theta) = newton_max(first) {
+    let converged = newton_max(first).filter(|t| start.is_some() || is_maximum(&exact(t)));
+    if let Some(theta) = converged {
         return from_theta(&theta);
     }
     let once = nelder_mead(&f, first, step);

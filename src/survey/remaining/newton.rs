@@ -144,6 +144,19 @@ pub(super) fn newton_max_with(e: &dyn Fn(&Theta) -> Evaluation, start: Theta) ->
     None
 }
 
+/// Whether `x` is a maximum by the evaluation `at` there: the objective concave (`−H`
+/// positive definite) and the full Newton step from it below [`MAX_STEP_AT_MAXIMUM`] in
+/// every coordinate. [`newton_max_with`] stops on a step that its line search may have
+/// halved; a start far off (a coarse grid's point) is checked with this before it is
+/// taken for the fit.
+pub(super) fn is_maximum(at: &Evaluation) -> bool {
+    at.0.is_finite()
+        && solve(&at.1, &at.2).is_some_and(|d| d.iter().all(|v| v.abs() < MAX_STEP_AT_MAXIMUM))
+}
+
+/// The largest full Newton step, in any coordinate, at a point taken for a maximum.
+const MAX_STEP_AT_MAXIMUM: f64 = 1e-5;
+
 /// Along `d` from `x` (value `fx` there), halving until the objective does not fall by
 /// more than rounding: the point, its evaluation and the step's largest coordinate.
 fn rise(
