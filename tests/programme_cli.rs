@@ -745,7 +745,10 @@ fn programme_pools_the_density_over_its_sites_and_gives_it_back_to_the_batch() {
     assert_eq!(pooled["sites"], serde_json::json!(names));
     let got: DensityGamma = serde_json::from_value(pooled["density"].clone()).unwrap();
     assert_eq!(got, want);
-    assert_eq!(pooled["density_mean_per_ha"], serde_json::json!(want.mean_per_ha()));
+    assert_eq!(
+        pooled["density_mean_per_ha"],
+        serde_json::json!(want.mean_per_ha())
+    );
     // No site was reported with it yet; the command and the page say how.
     assert_eq!(pooled["reported_with_it"], serde_json::json!([]));
     let options: Vec<String> = serde_json::from_value(pooled["report_options"].clone()).unwrap();
