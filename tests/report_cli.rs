@@ -69,39 +69,20 @@ fn report(dir: &Path, raster: &Path, out: &str, extra: &[&str]) -> PathBuf {
     o
 }
 
-/// The demo site's map, then its report with zones and truth, into `dir/rep`.
-fn demo_report(dir: &Path) -> PathBuf {
+/// The demo site's map, then its report with zones, truth and `extra` options, into
+/// `dir/rep`.
+fn demo_report(dir: &Path, extra: &[&str]) -> PathBuf {
     let raster = detectability(dir);
-    report(
-        dir,
-        &raster,
-        "rep",
-        &[
-            "--zones",
-            &sample("zones.geojson"),
-            "--truth",
-            &sample("truth.geojson"),
-        ],
-    )
+    let (zones, truth) = (sample("zones.geojson"), sample("truth.geojson"));
+    let mut args = vec!["--zones", &zones, "--truth", &truth];
+    args.extend_from_slice(extra);
+    report(dir, &raster, "rep", &args)
 }
 
 #[test]
 fn full_report_on_the_demo_site() {
     let dir = tempfile::tempdir().unwrap();
-    let raster = detectability(dir.path());
-    let out = report(
-        dir.path(),
-        &raster,
-        "rep",
-        &[
-            "--zones",
-            &sample("zones.geojson"),
-            "--truth",
-            &sample("truth.geojson"),
-            "--site",
-            "Demo",
-        ],
-    );
+    let out = demo_report(dir.path(), &["--site", "Demo"]);
     assert_eq!(
         listing(&out),
         [
@@ -640,7 +621,7 @@ fn chromium_renders_the_report_without_network() {
         "the net-log check sees page requests: {urls:?}"
     );
 
-    let out = demo_report(dir.path());
+    let out = demo_report(dir.path(), &[]);
     let (png, urls) = render(&out.join("report.html"), dir.path(), "report");
     assert!(
         png.len() > 50_000 && png.starts_with(b"\x89PNG"),
@@ -714,7 +695,7 @@ report(JSON.stringify({ scroll: root.scrollWidth, client: root.clientWidth, wide
 #[test]
 fn the_page_fits_a_phone_a_tablet_and_a_desktop_with_zone_cards_on_the_phone() {
     let dir = tempfile::tempdir().unwrap();
-    let out = demo_report(dir.path());
+    let out = demo_report(dir.path(), &[]);
     let zones = json(&out.join("zones.geojson"));
     let first = &zones["features"][0]["properties"];
     let name = first["name"].as_str().unwrap();
@@ -827,7 +808,7 @@ setTimeout(function () {
 #[test]
 fn tapping_a_marker_shows_its_details_without_script() {
     let dir = tempfile::tempdir().unwrap();
-    let out = demo_report(dir.path());
+    let out = demo_report(dir.path(), &[]);
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();
     // Every marker's link has its row on the page.
