@@ -4,12 +4,12 @@
 
 use clearsight::field::table1;
 use clearsight::geometry::grid::Grid;
-use clearsight::geometry::items::{grid_zones, Footprint, Item, Zone};
+use clearsight::geometry::items::{grid_zones, Footprint, Item, Zone, OUTSIDE_ZONE_ID};
 use clearsight::model::{ObjectClass, RecallCurve};
 use clearsight::survey::calibrated::FieldModel;
 use clearsight::survey::remaining::{Hyper, RankBy, Status};
 use clearsight::survey::site::{
-    analyse, CalibrationSource, ClassLayer, Layers, SiteAnalysis, SiteParams, OUTSIDE_ID,
+    analyse, CalibrationSource, ClassLayer, Layers, SiteAnalysis, SiteParams,
 };
 use clearsight::survey::zone::EstimateParams;
 use ndarray::Array2;
@@ -213,7 +213,7 @@ fn the_ground_outside_every_zone_is_a_row_and_part_of_the_site() {
     ];
     let a = run(&band, &finds, &zones, None);
     let out = a.outside.as_ref().expect("ground outside the zones");
-    assert_eq!(out.id, OUTSIDE_ID);
+    assert_eq!(out.id, OUTSIDE_ZONE_ID);
     assert!((out.estimate.area_m2 - 200.0).abs() < 1e-9);
     assert_eq!(out.estimate.n_found, 2);
     // Its D̄ is the bottom half's: (0.7 + 0.3) / 2.

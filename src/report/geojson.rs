@@ -449,7 +449,10 @@ impl<'a> TruthFields<'a> {
             hv_around_m: t.hv_around_m,
             found: t.found,
             detection: t.detection.as_deref(),
-            zone: t.zone.as_deref().unwrap_or(crate::survey::site::OUTSIDE_ID),
+            zone: t
+                .zone
+                .as_deref()
+                .unwrap_or(crate::geometry::items::OUTSIDE_ZONE_ID),
         }
     }
 }

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::geometry::grid::Grid;
-use crate::geometry::items::{Footprint, Item, Zone};
+use crate::geometry::items::{Footprint, Item, Zone, OUTSIDE_ZONE_ID, WHOLE_SITE_ID};
 use crate::geometry::join::ZoneIndex;
 use crate::model::ObjectClass;
 use crate::survey::calibrated::{calibrated_zone, FieldModel, ZoneCells, ZoneEffect};
@@ -29,9 +29,6 @@ use crate::survey::zone::{estimate_zone, EstimateParams, ZoneEstimate, ZoneInput
 /// Calibration draws the model of what remains mixes (evenly spaced among the report's
 /// draws, the same ones in every zone): each has its own empirical-Bayes fit.
 pub const REMAINING_DRAWS: usize = 200;
-
-/// Id of the ground outside every zone.
-pub const OUTSIDE_ID: &str = crate::geometry::items::OUTSIDE_ZONE_ID;
 
 /// One object class's layers on the cell grid.
 #[derive(Debug, Clone)]
@@ -199,7 +196,7 @@ pub struct SiteAnalysis {
     pub counts: DetectionCounts,
     /// Zones left out: they do not overlap the raster's data extent at all.
     pub zones_outside: Vec<String>,
-    /// The ground of the raster outside every zone (id [`OUTSIDE_ID`]), when there is
+    /// The ground of the raster outside every zone (id [`OUTSIDE_ZONE_ID`]), when there is
     /// some: its figures count in the site's.
     pub outside: Option<ZoneResult>,
     /// How the figures of what remains were made.
@@ -592,7 +589,7 @@ pub fn analyse(
     }
     let (a, b, c, d) = layers.grid.bounds();
     let whole = Zone {
-        id: crate::geometry::items::WHOLE_SITE_ID.into(),
+        id: WHOLE_SITE_ID.into(),
         name: "whole site".into(),
         polygons: vec![vec![vec![(a, b), (c, b), (c, d), (a, d), (a, b)]]],
     };
@@ -607,7 +604,7 @@ pub fn analyse(
     let used: Vec<&DetectionResult> = dets.iter().filter(|d| d.status == Status::Used).collect();
     let (mut site, site_evidence) = zone_result(
         layers,
-        ("site", "whole site", whole),
+        (WHOLE_SITE_ID, "whole site", whole),
         &site_cov,
         &used,
         params,
@@ -748,7 +745,7 @@ fn outside_zones(
         .collect();
     let (r, e) = zone_result(
         layers,
-        (OUTSIDE_ID, "outside zones", ZoneEffect::Own),
+        (OUTSIDE_ZONE_ID, "outside zones", ZoneEffect::Own),
         &rest_cov,
         &ds,
         params,

@@ -225,19 +225,15 @@ pub fn stage_feature_collection(
     let chunks: Vec<String> = features
         .par_chunks(1024)
         .map(|chunk| {
-            let mut text = String::new();
-            for f in chunk {
-                text.push_str(&f.to_string());
-                text.push_str(",\n");
-            }
-            text
+            chunk
+                .iter()
+                .map(Value::to_string)
+                .collect::<Vec<_>>()
+                .join(",\n")
         })
         .collect();
-    for c in &chunks {
-        out.push_str(c);
-    }
-    if out.ends_with(",\n") {
-        out.truncate(out.len() - 2);
+    out.push_str(&chunks.join(",\n"));
+    if !features.is_empty() {
         out.push('\n');
     }
     out.push_str("]}\n");

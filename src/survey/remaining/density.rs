@@ -201,16 +201,8 @@ pub(crate) fn significant(v: f64) -> String {
     if !(v.is_finite() && v > 0.0) {
         return format!("{v}");
     }
-    let digits = (2 - v.log10().floor() as i32).max(0) as usize;
-    let text = format!("{v:.digits$}");
-    let scale = 10f64.powi(v.log10().floor() as i32 - 2);
-    if digits == 0 {
-        format!("{}", ((v / scale).round() * scale).round())
-    } else if text.contains('.') {
-        text.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        text
-    }
+    let decimals = (2 - v.log10().floor() as i32).max(0) as usize;
+    crate::text::number(to_significant(v, 3), decimals)
 }
 
 /// The `p` quantile of a Gamma(shape, rate 1): bisection on ln x of the regularised lower

@@ -367,13 +367,13 @@ pub(super) fn fit_draw(
     // grid's best point, Newton's method (damped where the objective is not concave)
     // converges in a few steps; Nelder–Mead is the fallback, whose end Newton then
     // polishes.
-    let converged = newton_max(first).filter(|t| start.is_some() || is_maximum(&exact(t)));
-    if let Some(theta) = converged {
+    let converged = newton_max(first).filter(|(_, at)| start.is_some() || is_maximum(at));
+    if let Some((theta, _)) = converged {
         return from_theta(&theta);
     }
     let once = nelder_mead(&f, first, step);
     let twice = nelder_mead(&f, once, 0.05);
-    from_theta(&newton_max(twice).unwrap_or(twice))
+    from_theta(&newton_max(twice).map_or(twice, |(theta, _)| theta))
 }
 
 /// The zones at draw b as the fit takes them: imaged zones only, with the constant part

@@ -122,12 +122,16 @@ pub(super) fn newton_max(f: &dyn Fn(&Theta) -> f64, start: Theta) -> Option<Thet
         },
         start,
     )
+    .map(|(x, _)| x)
 }
 
 /// As [`newton_max`], with the value and derivatives `e` gives in one pass (exact ones,
 /// where they are known): each step's point is evaluated once, its derivatives ready for
-/// the next step.
-pub(super) fn newton_max_with(e: &dyn Fn(&Theta) -> Evaluation, start: Theta) -> Option<Theta> {
+/// the next step. The maximum comes with its evaluation.
+pub(super) fn newton_max_with(
+    e: &dyn Fn(&Theta) -> Evaluation,
+    start: Theta,
+) -> Option<(Theta, Evaluation)> {
     let mut x = start;
     let mut at = e(&x);
     if !at.0.is_finite() {
@@ -138,7 +142,7 @@ pub(super) fn newton_max_with(e: &dyn Fn(&Theta) -> Evaluation, start: Theta) ->
         let (y, next, moved) = rise(e, &x, at.0, &d)?;
         (x, at) = (y, next);
         if moved < TOLERANCE {
-            return Some(x);
+            return Some((x, at));
         }
     }
     None

@@ -51,10 +51,16 @@ const RANK_DIGITS: i32 = 6;
 /// equal, so that their order falls to the next key instead of to noise (unless they
 /// straddle a rounding edge).
 fn settled(x: f64) -> f64 {
+    to_significant(x, RANK_DIGITS)
+}
+
+/// `x` rounded to `digits` significant digits (0 and figures that are not numbers as
+/// they are).
+pub(crate) fn to_significant(x: f64, digits: i32) -> f64 {
     if x == 0.0 || !x.is_finite() {
         return x;
     }
-    let scale = 10f64.powi(RANK_DIGITS - 1 - x.abs().log10().floor() as i32);
+    let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
     let v = (x * scale).round() / scale;
     // Below about 10⁻³⁰³ the scale overflows: such a figure is its own rounding.
     if v.is_finite() {
