@@ -791,3 +791,49 @@ fn programme_pools_the_density_over_its_sites_and_gives_it_back_to_the_batch() {
         "{page}"
     );
 }
+
+#[test]
+fn a_bad_density_prior_is_refused_naming_the_option_and_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), 1);
+    let sim = dir.path().join("sim1");
+    let base = |extra: &[&str]| {
+        let mut args: Vec<String> = [
+            "report",
+            "-q",
+            "--dsm",
+            s(&sim.join("dsm.tif")),
+            "--detections",
+            s(&sim.join("detections.geojson")),
+            "-o",
+            s(&dir.path().join("out")),
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect();
+        args.extend(extra.iter().map(|a| a.to_string()));
+        args
+    };
+    let run_with = |extra: &[&str]| {
+        let args = base(extra);
+        run(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    // A share of empty zones of 1 or more, or a range the wrong way round.
+    for (extra, names) in [
+        (
+            &["--density-prior", "5-200", "--density-empty", "1"][..],
+            "--density-empty 1: ",
+        ),
+        (&["--density-prior", "200-5"][..], "--density-prior 200-5: "),
+    ] {
+        let (code, _, err) = run_with(extra);
+        assert_eq!(code, Some(1), "{extra:?}: {err}");
+        assert!(err.contains(names), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // A share of empty zones without the range it qualifies.
+    let (code, _, err) = run_with(&["--density-empty", "0.4"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--density-prior"), "{err}");
+    assert!(!dir.path().join("out").exists(), "nothing is written");
+}
